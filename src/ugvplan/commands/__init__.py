@@ -1,0 +1,1 @@
+"""Sub-commands of the ``ugvplan`` command line (one module each, see :mod:`ugvplan.cli`)."""
