@@ -1,0 +1,1 @@
+"""Figures: maps (PNG) and charts for the workflow and the report."""
