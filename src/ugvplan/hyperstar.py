@@ -1,0 +1,831 @@
+"""The modified Hyperstar algorithm: risk-averse hyperpaths with an A*-style heuristic.
+
+The engine implements the corrected statement of ``design/hyperstar.md``: a backward label
+setting from the destination (Spiess & Florian 1989 with Bell's 2009 heuristic and early stop)
+followed by a loading pass that gives each link its proportion of link preference ``P`` and
+each node its probability ``y``. The link preference that replaces the frequency of
+Spiess & Florian is
+
+.. math::  F_a = (1 - R_a)^{w_{risk}} / D_a^{w_{delay}}
+
+(``w_risk = w_delay = 1`` is the thesis' ``(1 - R) / D``).
+
+Two entry points:
+
+* :func:`hyperstar` — one query on numpy arrays (validates, builds the graph, runs).
+* :class:`HyperstarGraph` — validate and build once, then :meth:`HyperstarGraph.run` many
+  queries; each query touches (and resets) only the nodes it labels, so an origin close to
+  the destination costs little however large the network is.
+
+:func:`hyperpath_frame` is a thin wrapper that takes a :class:`pandas.DataFrame` whose node
+ids are any hashable labels.
+
+Decisions (see ``docs/hyperstar.md``):
+
+* A link ``a = (i, j)`` is accepted when ``u_i > u_j + c_a`` (strictly) or when ``u_i`` is
+  still infinite. Ties are therefore rejected: this keeps the hyperpath acyclic even with
+  zero-cost links, so ``C = 0`` is allowed. The expected cost ``u`` is the same as with
+  ``>=``; only the split at an exactly tied node can differ.
+* ``C`` must be finite and ``>= 0``: an impassable link is dropped by the caller or given
+  ``R = 1`` or ``D = inf`` (both give ``F = 0``: the link is never used).
+* ``D = 0`` (``F = inf``) is the exact limit: ``u_i = u_j + c_a``, ``f_i = inf``; the node's
+  earlier accepted links drop out of the hyperpath (``accepted`` is cleared, ``P = 0``) and
+  later ones are rejected.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Hashable, Mapping
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+import pandas as pd
+
+from ugvplan.errors import InputError
+
+__all__ = [
+    "HyperpathResult",
+    "HyperstarGraph",
+    "hyperpath_frame",
+    "hyperstar",
+    "link_preference",
+]
+
+_INF = np.inf
+_SMALL_DEGREE = 32
+
+
+# --------------------------------------------------------------------------------------------
+# Result
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class HyperpathResult:
+    """The hyperpath from one origin to one destination.
+
+    Attributes
+    ----------
+    status : str
+        ``"ok"``, or ``"unreachable"`` when the origin has no usable path to the destination.
+    origin_cost : float
+        ``u[origin]``, the expected cost of the optimal strategy; ``inf`` when unreachable.
+    u : numpy.ndarray
+        float64 per node: the label (expected cost to the destination). Exact for every node
+        with ``y > 0``, and without a heuristic for every node with ``u <= origin_cost``;
+        nodes the early stop (or the heuristic) did not settle keep an upper bound or ``inf``.
+    y : numpy.ndarray
+        float64 per node: probability of passing the node (1 at the origin and the
+        destination when reachable; all 0 when unreachable).
+    accepted : numpy.ndarray
+        bool per link: the link is in the hyperpath set ``H`` of its tail node. Many accepted
+        links carry ``P = 0`` (their tail is not reached from the origin).
+    P : numpy.ndarray
+        float64 per link: proportion of link preference (probability of using the link);
+        0 everywhere when unreachable.
+    F : numpy.ndarray
+        float64 per link: the link preference used (read-only, shared with the graph).
+    route_nodes : numpy.ndarray
+        int64 node indices of the most-preferred route, origin to destination (from each node
+        the out-link with the largest ``P``; ties go to the smaller link index). Empty when
+        unreachable.
+    route_links : numpy.ndarray
+        int64 link indices of that route.
+    links_scanned : int
+        Number of links the label-setting pass scanned (the work measure).
+    """
+
+    status: str
+    origin_cost: float
+    u: np.ndarray
+    y: np.ndarray
+    accepted: np.ndarray
+    P: np.ndarray
+    F: np.ndarray
+    route_nodes: np.ndarray
+    route_links: np.ndarray
+    links_scanned: int
+
+
+# --------------------------------------------------------------------------------------------
+# Link preference and validation
+# --------------------------------------------------------------------------------------------
+
+
+def _check_weight(name: str, w: float) -> float:
+    w = float(w)
+    if not np.isfinite(w) or w < 0:
+        raise InputError(f"{name} = {w!r} must be a finite number >= 0")
+    return w
+
+
+def link_preference(R, D, w_risk: float = 1.0, w_delay: float = 1.0) -> np.ndarray:
+    """Return the link preference ``F = (1 - R)^w_risk / D^w_delay``.
+
+    Parameters
+    ----------
+    R : array_like
+        Visibility risk per link, in ``[0, 1]``.
+    D : array_like
+        Maximum delay per link, ``>= 0``; ``inf`` marks an impassable link.
+    w_risk, w_delay : float, optional
+        Finite weights ``>= 0`` (1 and 1 give the thesis' ``(1 - R) / D``).
+
+    Returns
+    -------
+    numpy.ndarray
+        float64 per link. ``F = 0`` where ``R = 1`` or ``D = inf`` (the link is never used,
+        whatever the weights); ``F = inf`` where ``D = 0`` and ``R < 1`` when
+        ``w_delay > 0`` (with ``w_delay = 0`` the delay is ignored and ``D = 0`` is not
+        special).
+
+    Notes
+    -----
+    No validation of the ranges is done here; :func:`hyperstar` validates its inputs.
+    """
+    w_risk = _check_weight("w_risk", w_risk)
+    w_delay = _check_weight("w_delay", w_delay)
+    R = np.asarray(R, dtype=np.float64)
+    D = np.asarray(D, dtype=np.float64)
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore", under="ignore"):
+        num = np.power(1.0 - R, w_risk)
+        den = np.power(D, w_delay)
+        F = num / den
+    F = np.asarray(F, dtype=np.float64)
+    if F.ndim == 0:
+        F = F.reshape(1)
+        out_scalar = True
+    else:
+        out_scalar = False
+    F = F.copy()
+    F[np.broadcast_to(D == _INF, F.shape)] = 0.0
+    F[np.broadcast_to(R >= 1.0, F.shape)] = 0.0
+    return F[0] if out_scalar else F
+
+
+def _link_name(k: int, tail: np.ndarray, head: np.ndarray, labels) -> str:
+    if labels is None:
+        return f"link {k} ({tail[k]} -> {head[k]})"
+    return f"link {k} ({labels[tail[k]]!r} -> {labels[head[k]]!r})"
+
+
+def _first_bad(mask: np.ndarray) -> int:
+    return int(np.flatnonzero(mask)[0])
+
+
+def _as_float_array(name: str, x, m: int) -> np.ndarray:
+    try:
+        a = np.asarray(x, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be numeric ({exc})") from None
+    if a.ndim != 1 or a.shape[0] != m:
+        raise InputError(f"{name} must be a 1-D array with one value per link ({m})")
+    return a
+
+
+def _validate_links(tail, head, C, R, D, n_nodes, labels=None):
+    """Validate and convert the link arrays; raise :class:`InputError` naming the link."""
+    tail_a = np.asarray(tail)
+    head_a = np.asarray(head)
+    if tail_a.ndim != 1 or head_a.ndim != 1 or tail_a.shape != head_a.shape:
+        raise InputError("tail and head must be 1-D arrays of the same length")
+    m = tail_a.shape[0]
+    for name, a in (("tail", tail_a), ("head", head_a)):
+        if a.dtype.kind not in "iu":
+            if a.dtype.kind == "f" and m and np.all(np.isfinite(a)) and np.all(a == np.round(a)):
+                continue
+            if m:
+                raise InputError(f"{name} must hold integer node indices 0..n_nodes-1")
+    tail_i = tail_a.astype(np.int64)
+    head_i = head_a.astype(np.int64)
+    if n_nodes is None:
+        n_nodes = int(max(tail_i.max(initial=-1), head_i.max(initial=-1)) + 1)
+    n_nodes = int(n_nodes)
+    for name, a in (("tail", tail_i), ("head", head_i)):
+        bad = (a < 0) | (a >= n_nodes)
+        if bad.any():
+            k = _first_bad(bad)
+            raise InputError(f"link {k}: {name} = {a[k]} is not a node index in 0..{n_nodes - 1}")
+    C_a = _as_float_array("C", C, m)
+    R_a = _as_float_array("R", R, m)
+    D_a = _as_float_array("D", D, m)
+    checks = (
+        (np.isnan(C_a), "C is NaN", C_a),
+        (np.isnan(R_a), "R is NaN", R_a),
+        (np.isnan(D_a), "D is NaN", D_a),
+        (C_a < 0, "C = {v} is negative", C_a),
+        (
+            np.isinf(C_a),
+            "C = {v} is not finite (drop impassable links or set R = 1 or D = inf)",
+            C_a,
+        ),
+        ((R_a < 0) | (R_a > 1), "R = {v} is outside [0, 1]", R_a),
+        (D_a < 0, "D = {v} is negative", D_a),
+    )
+    for mask, msg, vals in checks:
+        if mask.any():
+            k = _first_bad(mask)
+            name = _link_name(k, tail_i, head_i, labels)
+            raise InputError(f"{name}: " + msg.format(v=vals[k]))
+    return tail_i, head_i, C_a, R_a, D_a, n_nodes
+
+
+# --------------------------------------------------------------------------------------------
+# Numba kernels
+# --------------------------------------------------------------------------------------------
+
+
+@nb.njit(cache=True, nogil=True)
+def _sift_up(hn, hk, pos, p):
+    node = hn[p]
+    key = hk[p]
+    while p > 0:
+        parent = (p - 1) >> 1
+        if hk[parent] <= key:
+            break
+        hn[p] = hn[parent]
+        hk[p] = hk[parent]
+        pos[hn[p]] = p
+        p = parent
+    hn[p] = node
+    hk[p] = key
+    pos[node] = p
+
+
+@nb.njit(cache=True, nogil=True)
+def _sift_down(hn, hk, pos, p, size):
+    node = hn[p]
+    key = hk[p]
+    while True:
+        c = 2 * p + 1
+        if c >= size:
+            break
+        if c + 1 < size and hk[c + 1] < hk[c]:
+            c += 1
+        if hk[c] >= key:
+            break
+        hn[p] = hn[c]
+        hk[p] = hk[c]
+        pos[hn[p]] = p
+        p = c
+    hn[p] = node
+    hk[p] = key
+    pos[node] = p
+
+
+@nb.njit(cache=True, nogil=True)
+def _sort_in_links(order, sk, in_idx, s, e, tail, C, h):
+    """Sort the in-links ``in_idx[s:e]`` of one node by ``h[tail] + C`` into ``order``/``sk``.
+
+    Ties keep the link-index order (``in_idx`` is sorted by link index), so the result is
+    deterministic whatever the previous query left in ``order``.
+    """
+    for k in range(s, e):
+        a = in_idx[k]
+        order[k] = a
+        sk[k] = h[tail[a]] + C[a]
+    if e - s <= _SMALL_DEGREE:
+        for k in range(s + 1, e):
+            a = order[k]
+            v = sk[k]
+            q = k - 1
+            while q >= s and sk[q] > v:
+                order[q + 1] = order[q]
+                sk[q + 1] = sk[q]
+                q -= 1
+            order[q + 1] = a
+            sk[q + 1] = v
+    else:
+        idx = np.argsort(sk[s:e], kind="mergesort")
+        o2 = order[s:e][idx]
+        k2 = sk[s:e][idx]
+        order[s:e] = o2
+        sk[s:e] = k2
+
+
+@nb.njit(cache=True, nogil=True)
+def _hyperstar_kernel(
+    origin,
+    dest,
+    h,
+    in_ptr,
+    in_idx,
+    tail,
+    head,
+    C,
+    F,
+    u,
+    y,
+    P,
+    acc,
+    order,
+    sk,
+    f,
+    ptr,
+    state,
+    hn,
+    hk,
+    pos,
+    hlist,
+    touched,
+    best,
+    route_nodes,
+    route_links,
+):
+    """Label setting, loading and route extraction for one query.
+
+    ``u``, ``y``, ``P`` and ``acc`` are fresh result arrays (``inf``, 0, 0, False). The other
+    arrays are the graph's persistent workspace; on entry ``f = 0``, ``state = 0``,
+    ``pos = -1``, ``best = -1`` everywhere, and the kernel restores that for the nodes it
+    touched before returning.
+
+    Returns
+    -------
+    (links_scanned, n_route_nodes)
+    """
+    inf = np.inf
+    n = u.shape[0]
+    n_t = 0
+    n_h = 0
+    size = 0
+    scanned = 0
+
+    # label the destination
+    u[dest] = 0.0
+    state[dest] = 1
+    touched[n_t] = dest
+    n_t += 1
+    s = in_ptr[dest]
+    e = in_ptr[dest + 1]
+    if e > s:
+        _sort_in_links(order, sk, in_idx, s, e, tail, C, h)
+        ptr[dest] = s
+        hn[0] = dest
+        hk[0] = sk[s]
+        pos[dest] = 0
+        size = 1
+
+    # label setting: heap over nodes, key = u_j + min over unscanned in-links of h_tail + c
+    while size > 0:
+        j = hn[0]
+        key = hk[0]
+        if key > u[origin]:
+            break
+        k = ptr[j]
+        a = order[k]
+        k += 1
+        ptr[j] = k
+        if k < in_ptr[j + 1]:
+            hk[0] = u[j] + sk[k]
+            _sift_down(hn, hk, pos, 0, size)
+        else:
+            pos[j] = -1
+            size -= 1
+            if size > 0:
+                hn[0] = hn[size]
+                hk[0] = hk[size]
+                _sift_down(hn, hk, pos, 0, size)
+        scanned += 1
+
+        i = tail[a]
+        t = u[j] + C[a]
+        ui = u[i]
+        if ui > t:
+            fa = F[a]
+            fi = f[i]
+            if fa == inf:
+                ui = t
+                fi = inf
+            elif fi == 0.0:
+                ui = t + 1.0 / fa
+                fi = fa
+            else:
+                ui = (fi * ui + fa * t) / (fi + fa)
+                fi = fi + fa
+            u[i] = ui
+            f[i] = fi
+            acc[a] = True
+            hlist[n_h] = a
+            n_h += 1
+            if state[i] == 0:
+                state[i] = 1
+                touched[n_t] = i
+                n_t += 1
+                s = in_ptr[i]
+                e = in_ptr[i + 1]
+                if e > s:
+                    _sort_in_links(order, sk, in_idx, s, e, tail, C, h)
+                    ptr[i] = s
+                    hn[size] = i
+                    hk[size] = ui + sk[s]
+                    size += 1
+                    _sift_up(hn, hk, pos, size - 1)
+            else:
+                p = pos[i]
+                if p >= 0:
+                    hk[p] = ui + sk[ptr[i]]
+                    _sift_up(hn, hk, pos, p)
+
+    # loading in reverse acceptance order (a topological order of H)
+    n_route = 0
+    if u[origin] < inf:
+        y[origin] = 1.0
+        for q in range(n_h - 1, -1, -1):
+            a = hlist[q]
+            i = tail[a]
+            fi = f[i]
+            if fi == inf and F[a] != inf:
+                acc[a] = False  # dropped out: the node has a D = 0 link
+                continue
+            yi = y[i]
+            if yi == 0.0:
+                continue
+            if fi == inf:
+                p_a = yi
+            else:
+                p_a = F[a] / fi * yi
+            P[a] = p_a
+            y[head[a]] += p_a
+            b = best[i]
+            if b < 0 or p_a > P[b] or (p_a == P[b] and a < b):
+                best[i] = a
+        # most-preferred route
+        node = origin
+        route_nodes[0] = origin
+        n_route = 1
+        while node != dest and n_route <= n:
+            a = best[node]
+            if a < 0:
+                break
+            route_links[n_route - 1] = a
+            node = head[a]
+            route_nodes[n_route] = node
+            n_route += 1
+    else:
+        for q in range(n_h):
+            a = hlist[q]
+            if f[tail[a]] == inf and F[a] != inf:
+                acc[a] = False
+
+    # reset the workspace of the touched nodes
+    for q in range(n_t):
+        i = touched[q]
+        f[i] = 0.0
+        state[i] = 0
+        pos[i] = -1
+        best[i] = -1
+    return scanned, n_route
+
+
+# --------------------------------------------------------------------------------------------
+# Graph and queries
+# --------------------------------------------------------------------------------------------
+
+
+class HyperstarGraph:
+    """A validated network ready for many Hyperstar queries.
+
+    Parameters
+    ----------
+    tail, head : array_like of int
+        Node indices ``0 .. n_nodes - 1`` of each directed link ``(tail, head)``.
+    C : array_like of float
+        Undelayed cost per link, finite and ``>= 0``.
+    R : array_like of float
+        Visibility risk per link in ``[0, 1]``.
+    D : array_like of float
+        Maximum delay per link, ``>= 0``; ``inf`` allowed (the link is never used).
+    n_nodes : int, optional
+        Number of nodes; default ``max(tail, head) + 1``.
+    w_risk, w_delay : float, optional
+        Weights of the link preference, see :func:`link_preference`.
+    node_labels : sequence, optional
+        Labels used in error messages instead of node indices.
+
+    Raises
+    ------
+    ugvplan.errors.InputError
+        A ``ValueError`` naming the first offending link: NaN, ``C < 0`` or ``C = inf``,
+        ``R`` outside ``[0, 1]``, ``D < 0``, a node index out of range.
+
+    Notes
+    -----
+    Links with ``F = 0`` (``R = 1`` or ``D = inf``) are left out of the search structure.
+    The instance keeps a workspace that each :meth:`run` restores for the nodes it touched:
+    it is not safe to share one instance between threads.
+    """
+
+    def __init__(
+        self,
+        tail,
+        head,
+        C,
+        R,
+        D,
+        n_nodes: int | None = None,
+        w_risk: float = 1.0,
+        w_delay: float = 1.0,
+        node_labels=None,
+    ) -> None:
+        t, hd, c, r, d, n = _validate_links(tail, head, C, R, D, n_nodes, node_labels)
+        self.n_nodes: int = n
+        self.n_links: int = int(t.shape[0])
+        self.tail: np.ndarray = t
+        self.head: np.ndarray = hd
+        self.C: np.ndarray = c
+        self.R: np.ndarray = r
+        self.D: np.ndarray = d
+        self.w_risk = _check_weight("w_risk", w_risk)
+        self.w_delay = _check_weight("w_delay", w_delay)
+        F = link_preference(r, d, self.w_risk, self.w_delay)
+        F = np.ascontiguousarray(F, dtype=np.float64)
+        F.setflags(write=False)
+        self.F: np.ndarray = F
+        usable = np.flatnonzero(F > 0)
+        # CSC over the usable links: in-links of each node, by increasing link index
+        order = np.argsort(hd[usable], kind="stable")
+        self._in_idx = usable[order].astype(np.int64)
+        counts = np.bincount(hd[usable], minlength=n)
+        self._in_ptr = np.zeros(n + 1, dtype=np.int64)
+        np.cumsum(counts, out=self._in_ptr[1:])
+        mu = self._in_idx.shape[0]
+        # persistent workspace (reset per touched node by the kernel)
+        self._order = self._in_idx.copy()
+        self._sk = np.zeros(mu, dtype=np.float64)
+        self._f = np.zeros(n, dtype=np.float64)
+        self._ptr = np.zeros(n, dtype=np.int64)
+        self._state = np.zeros(n, dtype=np.int8)
+        self._hn = np.zeros(n, dtype=np.int64)
+        self._hk = np.zeros(n, dtype=np.float64)
+        self._pos = np.full(n, -1, dtype=np.int64)
+        self._hlist = np.zeros(max(mu, 1), dtype=np.int64)
+        self._touched = np.zeros(n, dtype=np.int64)
+        self._best = np.full(n, -1, dtype=np.int64)
+        self._route_nodes = np.zeros(n + 1, dtype=np.int64)
+        self._route_links = np.zeros(n + 1, dtype=np.int64)
+        self._zero_h = np.zeros(n, dtype=np.float64)
+        self._labels = node_labels
+
+    def _node(self, name: str, v) -> int:
+        try:
+            iv = int(v)
+        except (TypeError, ValueError):
+            raise InputError(f"{name} = {v!r} is not a node index") from None
+        if iv != v or not 0 <= iv < self.n_nodes:
+            raise InputError(f"{name} = {v!r} is not a node index in 0..{self.n_nodes - 1}")
+        return iv
+
+    def _heuristic(self, heuristic, origin: int) -> np.ndarray:
+        if heuristic is None:
+            return self._zero_h
+        h = np.ascontiguousarray(heuristic, dtype=np.float64)
+        if h.shape != (self.n_nodes,):
+            raise InputError(f"heuristic must have one value per node ({self.n_nodes})")
+        bad = ~np.isfinite(h) | (h < 0)
+        if bad.any():
+            k = _first_bad(bad)
+            raise InputError(f"heuristic[{k}] = {h[k]!r} must be finite and >= 0")
+        if h[origin] != 0.0:
+            raise InputError(
+                f"heuristic[origin] = {h[origin]!r}: a lower bound of the cost from the origin "
+                "must be 0 at the origin"
+            )
+        return h
+
+    def run(self, origin: int, destination: int, heuristic=None) -> HyperpathResult:
+        """Compute the hyperpath from ``origin`` to ``destination``.
+
+        Parameters
+        ----------
+        origin, destination : int
+            Node indices.
+        heuristic : array_like of float, optional
+            Per node, a lower bound of the UNDELAYED cost from the origin to the node, finite,
+            ``>= 0``, 0 at the origin and consistent (``h[head] <= h[tail] + C`` on every link;
+            the caller's responsibility). ``None`` means 0 everywhere (plain Spiess–Florian
+            with Bell's early stop). The heuristic changes no result, only the work.
+
+        Returns
+        -------
+        HyperpathResult
+        """
+        o = self._node("origin", origin)
+        d = self._node("destination", destination)
+        h = self._heuristic(heuristic, o)
+        n, m = self.n_nodes, self.n_links
+        u = np.full(n, _INF)
+        y = np.zeros(n)
+        P = np.zeros(m)
+        acc = np.zeros(m, dtype=np.bool_)
+        scanned, n_route = _hyperstar_kernel(
+            o,
+            d,
+            h,
+            self._in_ptr,
+            self._in_idx,
+            self.tail,
+            self.head,
+            self.C,
+            self.F,
+            u,
+            y,
+            P,
+            acc,
+            self._order,
+            self._sk,
+            self._f,
+            self._ptr,
+            self._state,
+            self._hn,
+            self._hk,
+            self._pos,
+            self._hlist,
+            self._touched,
+            self._best,
+            self._route_nodes,
+            self._route_links,
+        )
+        origin_cost = float(u[o])
+        status = "ok" if np.isfinite(origin_cost) else "unreachable"
+        route_nodes = self._route_nodes[:n_route].copy()
+        route_links = self._route_links[: max(n_route - 1, 0)].copy()
+        return HyperpathResult(
+            status=status,
+            origin_cost=origin_cost,
+            u=u,
+            y=y,
+            accepted=acc,
+            P=P,
+            F=self.F,
+            route_nodes=route_nodes,
+            route_links=route_links,
+            links_scanned=int(scanned),
+        )
+
+
+def hyperstar(
+    tail,
+    head,
+    C,
+    R,
+    D,
+    origin: int,
+    destination: int,
+    n_nodes: int | None = None,
+    heuristic: np.ndarray | None = None,
+    w_risk: float = 1.0,
+    w_delay: float = 1.0,
+) -> HyperpathResult:
+    """Compute the risk-averse hyperpath from ``origin`` to ``destination`` (one query).
+
+    Parameters
+    ----------
+    tail, head : array_like of int
+        Node indices ``0 .. n_nodes - 1`` of each directed link.
+    C : array_like of float
+        Undelayed cost (travel time) per link, finite and ``>= 0``.
+    R : array_like of float
+        Visibility risk per link, in ``[0, 1]``; ``R = 1`` forbids the link.
+    D : array_like of float
+        Maximum delay per link, ``>= 0``; ``D = 0`` means no waiting (``F = inf``, exact
+        limit), ``D = inf`` forbids the link.
+    origin, destination : int
+        Node indices.
+    n_nodes : int, optional
+        Number of nodes; default ``max(tail, head) + 1``.
+    heuristic : numpy.ndarray, optional
+        Per node, a consistent lower bound of the undelayed cost FROM THE ORIGIN (0 at the
+        origin); ``None`` = 0. See :meth:`HyperstarGraph.run`.
+    w_risk, w_delay : float, optional
+        Weights of ``F = (1 - R)^w_risk / D^w_delay``; 1 and 1 by default.
+
+    Returns
+    -------
+    HyperpathResult
+
+    Raises
+    ------
+    ugvplan.errors.InputError
+        (a ``ValueError``) naming the offending link or argument.
+
+    Examples
+    --------
+    >>> r = hyperstar([0, 0, 1], [1, 2, 2], [1.0, 3.0, 1.0], [0, 0, 0], [1, 1, 1], 0, 2)
+    >>> r.status, round(r.origin_cost, 4)
+    ('ok', 3.5)
+    """
+    g = HyperstarGraph(tail, head, C, R, D, n_nodes=n_nodes, w_risk=w_risk, w_delay=w_delay)
+    return g.run(origin, destination, heuristic=heuristic)
+
+
+# --------------------------------------------------------------------------------------------
+# DataFrame wrapper
+# --------------------------------------------------------------------------------------------
+
+
+def _numeric_column(df: pd.DataFrame, col: str) -> np.ndarray:
+    s = df[col]
+    conv = pd.to_numeric(s, errors="coerce")
+    bad = conv.isna() & s.notna()
+    if bad.any():
+        k = int(np.flatnonzero(bad.to_numpy())[0])
+        raise InputError(f"column {col!r}, row {k}: {s.iloc[k]!r} is not a number")
+    return conv.to_numpy(dtype=np.float64, na_value=np.nan)
+
+
+def hyperpath_frame(
+    df: pd.DataFrame,
+    origin: Hashable,
+    destination: Hashable,
+    *,
+    tail: str = "tail",
+    head: str = "head",
+    C: str = "C",
+    R: str = "R",
+    D: str = "D",
+    heuristic: Mapping | pd.Series | None = None,
+    w_risk: float = 1.0,
+    w_delay: float = 1.0,
+) -> tuple[pd.DataFrame, HyperpathResult, list]:
+    """Run :func:`hyperstar` on a table of links whose node ids are any hashable labels.
+
+    Parameters
+    ----------
+    df : pandas.DataFrame
+        One row per directed link; extra columns pass through.
+    origin, destination : hashable
+        Node labels as they appear in the ``tail``/``head`` columns.
+    tail, head, C, R, D : str, optional
+        Column names.
+    heuristic : mapping or pandas.Series, optional
+        Node label -> consistent lower bound of the undelayed cost from the origin. Every
+        node must be present. ``None`` = 0.
+    w_risk, w_delay : float, optional
+        Weights of the link preference.
+
+    Returns
+    -------
+    out : pandas.DataFrame
+        A copy of ``df`` with the columns ``accepted`` (bool) and ``P`` (float) added
+        (replaced if present).
+    result : HyperpathResult
+        Node arrays are indexed by the position of the label in ``pd.factorize`` order of
+        ``tail`` then ``head`` (see ``out``'s labels via ``route``).
+    route : list
+        The most-preferred route as a list of the original node labels.
+
+    Raises
+    ------
+    ugvplan.errors.InputError
+        Missing column, non-numeric or missing value, invalid value (naming the link),
+        unknown origin or destination.
+    """
+    for col in (tail, head, C, R, D):
+        if col not in df.columns:
+            raise InputError(f"missing column {col!r} (columns are {list(df.columns)})")
+    for col in (tail, head):
+        if df[col].isna().any():
+            k = int(np.flatnonzero(df[col].isna().to_numpy())[0])
+            raise InputError(f"column {col!r}, row {k}: missing node id")
+    values = {col: _numeric_column(df, col) for col in (C, R, D)}
+    m = len(df)
+    both = pd.concat([df[tail], df[head]], ignore_index=True)
+    codes, uniques = pd.factorize(both, sort=False)
+    labels = list(uniques.tolist()) if hasattr(uniques, "tolist") else list(uniques)
+    n = len(labels)
+    index_of = {lab: k for k, lab in enumerate(labels)}
+
+    def lookup(name: str, v) -> int:
+        try:
+            return index_of[v]
+        except (KeyError, TypeError):
+            raise InputError(f"unknown {name} {v!r}: not a node of the network") from None
+
+    o = lookup("origin", origin)
+    d = lookup("destination", destination)
+    h = None
+    if heuristic is not None:
+        h = np.zeros(n)
+        for k, lab in enumerate(labels):
+            try:
+                h[k] = float(heuristic[lab])
+            except (KeyError, IndexError):
+                raise InputError(f"heuristic has no value for node {lab!r}") from None
+    g = HyperstarGraph(
+        codes[:m],
+        codes[m:],
+        values[C],
+        values[R],
+        values[D],
+        n_nodes=n,
+        w_risk=w_risk,
+        w_delay=w_delay,
+        node_labels=labels,
+    )
+    res = g.run(o, d, heuristic=h)
+    out = df.copy()
+    out["accepted"] = res.accepted
+    out["P"] = res.P
+    route = [labels[int(k)] for k in res.route_nodes]
+    return out, res, route
