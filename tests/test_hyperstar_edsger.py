@@ -1,0 +1,89 @@
+"""Cross-check of the Hyperstar engine against edsger's Cython Spiess–Florian solver.
+
+With no heuristic, Hyperstar is Spiess & Florian with the frequency F = (1 - R) / D. edsger's
+``HyperpathGenerating.run()`` fails with pandas >= 3 (read-only buffer), so its kernel
+``edsger.spiess_florian.compute_SF_in`` is called directly with writable arrays.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ugvplan.hyperstar import HyperstarGraph
+
+sf = pytest.importorskip("edsger.spiess_florian")
+
+
+def two_way_grid(nx: int, ny: int, rng: np.random.Generator, risk: bool):
+    idx = np.arange(nx * ny).reshape(ny, nx)
+    a = np.concatenate([idx[:, :-1].ravel(), idx[:-1, :].ravel()])
+    b = np.concatenate([idx[:, 1:].ravel(), idx[1:, :].ravel()])
+    tail = np.concatenate([a, b])
+    head = np.concatenate([b, a])
+    m = tail.size
+    C = rng.uniform(0.1, 2.0, m)
+    D = rng.uniform(0.05, 3.0, m)
+    R = rng.uniform(0.0, 0.95, m) if risk else np.zeros(m)
+    return tail, head, C, R, D
+
+
+def edsger_sf(tail, head, C, F, n, origin, dest):
+    """All-to-one Spiess–Florian of edsger: labels u and link volumes for demand 1."""
+    m = tail.size
+    order = np.argsort(head, kind="stable")
+    indptr = np.zeros(n + 1, dtype=np.uint32)
+    indptr[1:] = np.cumsum(np.bincount(head, minlength=n))
+    v = np.zeros(m)
+    u = np.full(n, np.inf)
+    sf.compute_SF_in(
+        indptr,
+        order.astype(np.uint32),
+        np.array(C, dtype=np.float64),
+        np.array(F, dtype=np.float64),
+        tail.astype(np.uint32),
+        head.astype(np.uint32),
+        np.array([origin], dtype=np.uint32),
+        np.array([1.0]),
+        v,
+        u,
+        n,
+        dest,
+    )
+    return u, v
+
+
+@pytest.mark.parametrize("risk", [False, True], ids=["R=0", "random R"])
+@pytest.mark.parametrize("seed", range(8))
+def test_matches_edsger_on_random_two_way_grids(seed, risk):
+    rng = np.random.default_rng(seed + (100 if risk else 0))
+    nx, ny = int(rng.integers(4, 25)), int(rng.integers(4, 25))
+    n = nx * ny
+    tail, head, C, R, D = two_way_grid(nx, ny, rng, risk)
+    g = HyperstarGraph(tail, head, C, R, D, n_nodes=n)
+    for _ in range(3):
+        o, d = (int(k) for k in rng.choice(n, size=2, replace=False))
+        res = g.run(o, d)
+        u_ref, v_ref = edsger_sf(tail, head, C, g.F, n, o, d)
+        assert res.status == "ok"
+        assert res.origin_cost == pytest.approx(u_ref[o], rel=1e-9, abs=1e-9)
+        # every label the early stop settled (u <= u_origin) equals edsger's all-to-one label
+        settled = res.u <= res.origin_cost
+        assert settled.sum() >= 2
+        np.testing.assert_allclose(res.u[settled], u_ref[settled], rtol=1e-9, atol=1e-9)
+        assert np.all(u_ref[~settled] > res.origin_cost)
+        np.testing.assert_allclose(res.P, v_ref, rtol=0, atol=1e-9)
+        assert (res.P > 0).sum() == (v_ref > 1e-15).sum()
+
+
+def test_matches_edsger_on_the_whole_grid_corner_to_corner():
+    rng = np.random.default_rng(42)
+    tail, head, C, R, D = two_way_grid(40, 40, rng, risk=True)
+    n = 1600
+    res = HyperstarGraph(tail, head, C, R, D, n_nodes=n).run(0, n - 1)
+    u_ref, v_ref = edsger_sf(tail, head, C, res.F, n, 0, n - 1)
+    settled = res.u <= res.origin_cost
+    assert settled.mean() > 0.9
+    np.testing.assert_allclose(res.u[settled], u_ref[settled], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(res.P, v_ref, rtol=0, atol=1e-9)
+    assert res.origin_cost == pytest.approx(u_ref[0], rel=1e-12)
