@@ -1,0 +1,591 @@
+"""Tessellation of a DEM into the hexagonal terrain graph: cells, links and maneuvers.
+
+:func:`tessellate` builds a :class:`TerrainGraph` (everything vectorised, no Python loop
+over cells, links or maneuvers); :func:`write_graph` / :func:`read_graph` store it as
+``cells.parquet`` (GeoParquet, CRS in the metadata), ``links.parquet``,
+``maneuvers.parquet`` and ``cells.gpkg`` (for QGIS). The lattice itself is in
+:mod:`ugvplan.hexgrid`, soil assignment in :mod:`ugvplan.soilmap`. User documentation:
+``docs/grid.md``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import time
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+
+import geopandas as gpd
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+import shapely
+from pyproj import CRS
+from scipy import ndimage
+
+from ugvplan import hexgrid
+from ugvplan.errors import InputError
+from ugvplan.gradient import neighbour_table, plane_gradient
+from ugvplan.raster import Dem, bilinear, read_dem
+from ugvplan.soilmap import assign_soil, is_path_like
+from ugvplan.soils import SoilTable, load_soil_table
+
+_LOG = logging.getLogger(__name__)
+
+#: Fewest DEM pixel centres inside a hexagon for a roughness figure (else NaN).
+MIN_ROUGHNESS_PIXELS = 6
+
+#: Key of the graph parameters in the Parquet schema metadata of ``links.parquet``.
+META_KEY = b"ugvplan.grid"
+
+CELL_FILES = ("cells.parquet", "links.parquet", "maneuvers.parquet", "cells.gpkg")
+
+
+@dataclass
+class TerrainGraph:
+    """The hexagonal terrain graph.
+
+    Attributes
+    ----------
+    cells : geopandas.GeoDataFrame
+        One row per cell, row i has ``cell == i``. Columns ``cell, q, r, x, y, z,
+        slope_deg, gx, gy, gradient_ok, roughness_m, n_pixels, soil, soil_code,
+        geometry``.
+    links : pandas.DataFrame
+        Directed links, row i has ``link == i``. Columns ``link, from_cell, to_cell,
+        length_m, bearing_deg, ring``; sorted by ``from_cell`` then bearing.
+    maneuvers : pandas.DataFrame
+        Row i has ``maneuver == i``. Columns ``maneuver, in_link, out_link, via_cell,
+        turn_deg, turn_signed_deg``; sorted by ``in_link`` then ``turn_signed_deg``
+        descending (leftmost first).
+    crs : pyproj.CRS
+        The DEM's projected CRS.
+    spacing : float
+        Centroid spacing in metres.
+    connectivity : int
+        6 or 12.
+    max_turn_deg : float
+        Largest heading change of a maneuver.
+    """
+
+    cells: gpd.GeoDataFrame
+    links: pd.DataFrame
+    maneuvers: pd.DataFrame
+    crs: CRS
+    spacing: float
+    connectivity: int = 12
+    max_turn_deg: float = 90.0
+
+
+# --------------------------------------------------------------------------- region
+
+
+def _read_region(region, crs: CRS):
+    """Return (bbox, polygon or None) of the region in ``crs``."""
+    if isinstance(region, (str, Path)):
+        path = Path(region)
+        if not path.exists():
+            raise InputError(f"{path}: region file not found")
+        if path.stat().st_size == 0:
+            raise InputError(f"{path}: the region file is empty")
+        try:
+            layer = gpd.read_file(path)
+        except Exception as exc:  # pyogrio raises several types
+            raise InputError(f"{path}: cannot read the region ({exc})") from exc
+        layer = layer[layer.geometry.notna()] if len(layer) else layer
+        if len(layer) == 0:
+            raise InputError(f"{path}: the region file has no features")
+        if layer.crs is None:
+            raise InputError(f"{path}: the region has no CRS; assign one (ogr2ogr -a_srs)")
+        layer = layer.to_crs(crs)
+        poly = shapely.union_all(layer.geometry.values)
+        poly = shapely.make_valid(poly)
+        poly = shapely.intersection(poly, shapely.box(*poly.bounds))  # drop stray points
+        if poly.is_empty or poly.area <= 0:
+            raise InputError(f"{path}: the region holds no polygon area")
+        return tuple(poly.bounds), poly, str(path)
+    try:
+        xmin, ymin, xmax, ymax = (float(v) for v in region)
+    except (TypeError, ValueError) as exc:
+        raise InputError(
+            f"region must be (xmin, ymin, xmax, ymax) or a polygon file, got {region!r}"
+        ) from exc
+    if not (xmax > xmin and ymax > ymin):
+        raise InputError(
+            f"bbox {xmin} {ymin} {xmax} {ymax}: need xmin < xmax and ymin < ymax (DEM CRS)"
+        )
+    return (xmin, ymin, xmax, ymax), None, "bbox"
+
+
+# --------------------------------------------------------------------------- nodata
+
+
+def _nodata_touched(dem: Dem, poly: np.ndarray, x: np.ndarray, y: np.ndarray, bbox) -> np.ndarray:
+    """Whether each hexagon touches (intersects) a nodata pixel of the DEM.
+
+    A hexagon is connected, so if its centroid pixel is valid and it touches nodata it
+    touches a nodata pixel adjacent (8-connected) to a valid one: only those boundary
+    pixels are tested geometrically.
+    """
+    t = dem.transform
+    rows, cols = dem.shape
+    inv = ~t
+    c0, r0 = inv @ (bbox[0], bbox[3])
+    c1, r1 = inv @ (bbox[2], bbox[1])
+    c0 = max(int(np.floor(c0)) - 1, 0)
+    r0 = max(int(np.floor(r0)) - 1, 0)
+    c1 = min(int(np.ceil(c1)) + 1, cols)
+    r1 = min(int(np.ceil(r1)) + 1, rows)
+    window = np.isnan(dem.z[r0:r1, c0:c1])
+    touched = np.zeros(len(x), dtype=bool)
+    if not window.any():
+        return touched
+    col, row = inv @ (x, y)
+    col = np.clip(np.floor(col).astype(np.int64), 0, cols - 1)
+    row = np.clip(np.floor(row).astype(np.int64), 0, rows - 1)
+    touched |= np.isnan(dem.z[row, col])
+    edge = window & ndimage.binary_dilation(~window, structure=np.ones((3, 3), bool))
+    er, ec = np.nonzero(edge)
+    if er.size == 0:
+        return touched
+    er = er + r0
+    ec = ec + c0
+    px0, py0 = t @ (ec, er)
+    px1, py1 = t @ (ec + 1, er + 1)
+    boxes = shapely.box(
+        np.minimum(px0, px1), np.minimum(py0, py1), np.maximum(px0, px1), np.maximum(py0, py1)
+    )
+    keep = np.flatnonzero(~touched)
+    tree = shapely.STRtree(poly[keep])
+    _, hit = tree.query(boxes, predicate="intersects")
+    touched[keep[np.unique(hit)]] = True
+    return touched
+
+
+# --------------------------------------------------------------------------- roughness
+
+
+def _roughness(
+    dem: Dem, cell_index: dict, x: np.ndarray, y: np.ndarray, z: np.ndarray, spacing: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """RMS of the DEM pixels inside each hexagon about their least-squares plane.
+
+    Pixel centres are assigned to hexagons by axial rounding; the plane fit is done per
+    cell from bincount sums (one pass, in row blocks to bound memory).
+
+    Returns
+    -------
+    roughness : ndarray of float64
+        NaN where fewer than :data:`MIN_ROUGHNESS_PIXELS` pixel centres fall inside.
+    n_pixels : ndarray of int64
+        Pixel centres inside each hexagon.
+    """
+    n = len(x)
+    lut, qmin, rmin = cell_index["lut"], cell_index["qmin"], cell_index["rmin"]
+    t = dem.transform
+    inv = ~t
+    rad = hexgrid.circumradius(spacing)
+    xmin, xmax = x.min() - rad, x.max() + rad
+    ymin, ymax = y.min() - spacing, y.max() + spacing
+    rows, cols = dem.shape
+    c0, r0 = inv @ (xmin, ymax)
+    c1, r1 = inv @ (xmax, ymin)
+    c0, r0 = max(int(np.floor(c0)), 0), max(int(np.floor(r0)), 0)
+    c1, r1 = min(int(np.ceil(c1)) + 1, cols), min(int(np.ceil(r1)) + 1, rows)
+    sums = np.zeros((10, n))
+    cc = np.arange(c0, c1)
+    px = t.c + t.a * (cc + 0.5)
+    block = max(1, 4_000_000 // max(cc.size, 1))
+    for b0 in range(r0, r1, block):
+        rr = np.arange(b0, min(b0 + block, r1))
+        py = t.f + t.e * (rr + 0.5)
+        gx, gy = np.meshgrid(px, py)
+        zz = dem.z[b0 : b0 + rr.size, c0:c1]
+        q, r = hexgrid.xy_to_axial(gx, gy, spacing)
+        qi, ri = q - qmin, r - rmin
+        ok = (qi >= 0) & (ri >= 0) & (qi < lut.shape[0]) & (ri < lut.shape[1])
+        cid = np.full(q.shape, -1, dtype=np.int64)
+        cid[ok] = lut[qi[ok], ri[ok]]
+        ok = (cid >= 0) & np.isfinite(zz)
+        cid = cid[ok]
+        dx = gx[ok] - x[cid]
+        dy = gy[ok] - y[cid]
+        dz = zz[ok] - z[cid]
+        for k, w in enumerate((None, dx, dy, dx * dx, dy * dy, dx * dy, dz, dx * dz, dy * dz)):
+            sums[k] += np.bincount(cid, weights=w, minlength=n)
+        sums[9] += np.bincount(cid, weights=dz * dz, minlength=n)
+    s1, sx, sy, sxx, syy, sxy, sz, sxz, syz, szz = sums
+    a = np.stack(
+        [np.stack([s1, sx, sy], -1), np.stack([sx, sxx, sxy], -1), np.stack([sy, sxy, syy], -1)],
+        axis=1,
+    )
+    b = np.stack([sz, sxz, syz], -1)
+    valid = s1 >= MIN_ROUGHNESS_PIXELS
+    a_safe = np.where(valid[:, None, None], a, np.eye(3))
+    b_safe = np.where(valid[:, None], b, 0.0)
+    beta = np.linalg.solve(a_safe, b_safe[..., None])[..., 0]
+    ssr = szz - (beta * b_safe).sum(1)
+    rough = np.sqrt(np.maximum(ssr, 0.0) / np.maximum(s1, 1.0))
+    rough = np.where(valid, rough, np.nan)
+    return rough, s1.astype(np.int64)
+
+
+# --------------------------------------------------------------------------- graph
+
+
+def _links(q, r, connectivity: int, spacing: float):
+    """Directed links to the ring-1 (and ring-2) neighbours, plus the cell lookup."""
+    n = q.size
+    qmin, rmin = int(q.min()) - 2, int(r.min()) - 2
+    lut = np.full((int(q.max()) - qmin + 3, int(r.max()) - rmin + 3), -1, dtype=np.int64)
+    lut[q - qmin, r - rmin] = np.arange(n)
+    dirs = np.arange(12) if connectivity == 12 else np.arange(0, 12, 2)
+    dq = hexgrid.DIRECTIONS[dirs, 0]
+    dr = hexgrid.DIRECTIONS[dirs, 1]
+    to = lut[(q - qmin)[:, None] + dq[None, :], (r - rmin)[:, None] + dr[None, :]]
+    out_table = np.full((n, 12), -1, dtype=np.int64)
+    has = to >= 0
+    from_cell = np.broadcast_to(np.arange(n)[:, None], to.shape)[has]
+    to_cell = to[has]
+    direction = np.broadcast_to(dirs[None, :], to.shape)[has]
+    link_ids = np.arange(from_cell.size, dtype=np.int64)
+    out_table[from_cell, direction] = link_ids
+    ring = hexgrid.RINGS[direction]
+    length = np.where(ring == 1, spacing, hexgrid.SQRT3 * spacing)
+    links = pd.DataFrame(
+        {
+            "link": link_ids,
+            "from_cell": from_cell.astype(np.int64),
+            "to_cell": to_cell.astype(np.int64),
+            "length_m": length.astype(np.float64),
+            "bearing_deg": hexgrid.BEARINGS[direction],
+            "ring": ring.astype(np.int8),
+        }
+    )
+    index = {"lut": lut, "qmin": qmin, "rmin": rmin}
+    return links, direction, out_table, index
+
+
+def _maneuvers(links: pd.DataFrame, direction, out_table, connectivity: int, max_turn: float):
+    """(in_link, out_link) pairs through a cell with heading change ≤ ``max_turn``."""
+    step = 1 if connectivity == 12 else 2
+    # Offsets in direction steps of 30°, clockwise positive; the U-turn (±6) is excluded.
+    offsets = np.array(
+        [k for k in range(-5, 6) if k % step == 0 and abs(30 * k) <= max_turn + 1e-9]
+    )
+    # Ascending k = descending turn_signed_deg: the leftmost exit first.
+    to_cell = links["to_cell"].to_numpy()
+    out_dir = (direction[:, None] + offsets[None, :]) % 12
+    out_link = out_table[to_cell[:, None], out_dir]
+    has = out_link >= 0
+    in_link = np.broadcast_to(links["link"].to_numpy()[:, None], out_link.shape)[has]
+    via = np.broadcast_to(to_cell[:, None], out_link.shape)[has]
+    turn = np.broadcast_to(offsets[None, :], out_link.shape)[has]
+    return pd.DataFrame(
+        {
+            "maneuver": np.arange(in_link.size, dtype=np.int64),
+            "in_link": in_link.astype(np.int64),
+            "out_link": out_link[has].astype(np.int64),
+            "via_cell": via.astype(np.int64),
+            "turn_deg": np.abs(30.0 * turn),
+            "turn_signed_deg": -30.0 * turn + 0.0,
+        }
+    )
+
+
+def tessellate(
+    dem: str | Path,
+    region=None,
+    spacing: float = 30.0,
+    connectivity: int = 12,
+    max_turn_deg: float = 90.0,
+    soil: str | Path | None = None,
+    soil_field: str | None = None,
+    soil_table: SoilTable | None = None,
+    soil_codes: dict | None = None,
+    log: logging.Logger | None = None,
+) -> TerrainGraph:
+    """Tessellate a DEM region into a hexagonal terrain graph.
+
+    Parameters
+    ----------
+    dem : str or Path
+        GeoTIFF DEM in a projected CRS in metres (see :func:`ugvplan.raster.read_dem`).
+    region : None, tuple or str or Path
+        ``None``: the whole DEM; ``(xmin, ymin, xmax, ymax)`` in the DEM CRS; or a polygon
+        file (GPKG/GeoJSON), reprojected to the DEM CRS. A cell is kept only if its
+        whole hexagon is inside the region and the DEM extent and touches no nodata.
+    spacing : float
+        Centroid spacing in metres (30 m: the thesis' 779.4 m² hexagons). Must be at
+        least half the DEM pixel size.
+    connectivity : {12, 6}
+        Ring-1 neighbours only (6) or also the ring-2 "diagonal" ones (12).
+    max_turn_deg : float
+        Largest heading change of a maneuver, in [0, 180); U-turns are never maneuvers.
+    soil : str or Path, optional
+        ``None`` → ``"ML"`` everywhere; a class id (``"SF"``) or USCS group everywhere;
+        a polygon file (class column ``soil_field``) or a raster of integer codes
+        (mapped by ``soil_codes``). See :func:`ugvplan.soilmap.assign_soil`.
+    soil_field : str, optional
+        Class column of a soil polygon layer.
+    soil_table : SoilTable, optional
+        Valid classes; default :func:`ugvplan.soils.load_soil_table` ().
+    soil_codes : dict of int to str, optional
+        Raster code → class. Default: code i is ``soil_table.classes[i]``.
+    log : logging.Logger, optional
+        Where the counts (kept and left-out cells, links, maneuvers) are logged.
+
+    Returns
+    -------
+    TerrainGraph
+
+    Raises
+    ------
+    InputError
+        Unreadable/empty DEM or region, missing or geographic CRS, region not
+        overlapping the DEM, spacing below half the DEM resolution, fewer than 2 cells,
+        bad connectivity/turn limit, unknown soil class.
+    """
+    log = log or _LOG
+    t_start = time.perf_counter()
+    path = Path(dem)
+    if path.exists() and path.is_file() and path.stat().st_size == 0:
+        raise InputError(f"{path}: the DEM file is empty")
+    if connectivity not in (6, 12):
+        raise InputError(f"connectivity must be 6 or 12, got {connectivity!r}")
+    try:
+        spacing = float(spacing)
+        max_turn_deg = float(max_turn_deg)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"spacing and max turn must be numbers ({exc})") from exc
+    if not (0.0 <= max_turn_deg < 180.0):
+        raise InputError(f"max turn must be in [0, 180) degrees, got {max_turn_deg}")
+    d = read_dem(path)
+    res = max(d.res)
+    if not (np.isfinite(spacing) and spacing >= 0.5 * res):
+        raise InputError(
+            f"{path}: spacing {spacing} m is smaller than half the DEM resolution "
+            f"({res:g} m); use --spacing {0.5 * res:g} or more"
+        )
+    table = soil_table if soil_table is not None else load_soil_table()
+    if soil is not None and not is_path_like(soil):
+        table.code(str(soil))  # fail fast on an unknown class, before any work
+    dbox = d.bounds
+    if region is None:
+        bbox, poly, rname = dbox, None, "the whole DEM"
+    else:
+        bbox, poly, rname = _read_region(region, d.crs)
+    ibox = (max(bbox[0], dbox[0]), max(bbox[1], dbox[1]), min(bbox[2], dbox[2]))
+    ibox = (*ibox, min(bbox[3], dbox[3]))
+    overlap = ibox[2] > ibox[0] and ibox[3] > ibox[1]
+    if overlap and poly is not None:
+        overlap = poly.intersects(shapely.box(*dbox))
+    if not overlap:
+        raise InputError(
+            f"{rname}: the region {tuple(round(v, 1) for v in bbox)} does not overlap the "
+            f"DEM {path} (extent {tuple(round(v, 1) for v in dbox)}, {d.crs.name}); give "
+            f"it in the DEM's CRS"
+        )
+
+    q, r = hexgrid.candidates_in_bbox(*ibox, spacing)
+    n_candidates = q.size
+    x, y = hexgrid.axial_to_xy(q, r, spacing)
+    geom = hexgrid.hexagons(x, y, spacing)
+    n_outside = 0
+    if poly is not None and q.size:
+        shapely.prepare(poly)
+        inside = shapely.contains(poly, geom)
+        n_outside = int((~inside).sum())
+        q, r, x, y, geom = q[inside], r[inside], x[inside], y[inside], geom[inside]
+    touched = _nodata_touched(d, geom, x, y, ibox) if q.size else np.zeros(0, bool)
+    z = bilinear(d.z, d.transform, x, y)
+    no_z = ~touched & ~np.isfinite(z)
+    keep = ~touched & ~no_z
+    q, r, x, y, z, geom = q[keep], r[keep], x[keep], y[keep], z[keep], geom[keep]
+    n = q.size
+    log.info(
+        "tessellate %s: %d candidate hexagons in the region box; left out %d outside the "
+        "region polygon, %d touching DEM nodata, %d without a bilinear elevation; kept %d",
+        path,
+        n_candidates,
+        n_outside,
+        int(touched.sum()),
+        int(no_z.sum()),
+        n,
+    )
+    if n < 2:
+        raise InputError(
+            f"{path}: the region {tuple(round(v, 1) for v in ibox)} leaves {n} cell(s) at "
+            f"spacing {spacing:g} m (need at least 2); enlarge the region or reduce the spacing"
+        )
+
+    links, direction, out_table, index = _links(q, r, connectivity, spacing)
+    ring1 = links["ring"].to_numpy() == 1
+    nb = neighbour_table(
+        links["from_cell"].to_numpy()[ring1], links["to_cell"].to_numpy()[ring1], n, 6
+    )
+    gx, gy, gok = plane_gradient(x, y, z, nb)
+    rough, npix = _roughness(d, index, x, y, z, spacing)
+    codes = assign_soil(x, y, d.crs, table, soil, soil_field, soil_codes)
+    maneuvers = _maneuvers(links, direction, out_table, connectivity, max_turn_deg)
+
+    cells = gpd.GeoDataFrame(
+        {
+            "cell": np.arange(n, dtype=np.int64),
+            "q": q,
+            "r": r,
+            "x": x,
+            "y": y,
+            "z": z,
+            "slope_deg": np.degrees(np.arctan(np.hypot(gx, gy))),
+            "gx": gx,
+            "gy": gy,
+            "gradient_ok": gok,
+            "roughness_m": rough,
+            "n_pixels": npix,
+            "soil": np.asarray(table.classes, dtype=object)[codes],
+            "soil_code": codes.astype(np.int16),
+        },
+        geometry=geom,
+        crs=d.crs,
+    )
+    log.info(
+        "tessellate %s: %d cells, %d links, %d maneuvers (spacing %g m, %d-connected, "
+        "max turn %g°) in %.1f s",
+        path,
+        n,
+        len(links),
+        len(maneuvers),
+        spacing,
+        connectivity,
+        max_turn_deg,
+        time.perf_counter() - t_start,
+    )
+    return TerrainGraph(
+        cells=cells,
+        links=links,
+        maneuvers=maneuvers,
+        crs=d.crs,
+        spacing=spacing,
+        connectivity=connectivity,
+        max_turn_deg=max_turn_deg,
+    )
+
+
+# --------------------------------------------------------------------------- I/O
+
+
+def write_graph(graph: TerrainGraph, outdir: str | Path) -> None:
+    """Write the graph to ``outdir`` atomically.
+
+    Writes ``cells.parquet`` (GeoParquet with the CRS), ``links.parquet`` (the graph
+    parameters in its schema metadata under ``ugvplan.grid``), ``maneuvers.parquet`` and
+    ``cells.gpkg`` (layer ``cells``, for QGIS). Every file is first written under a
+    temporary name in ``outdir`` and renamed only when all are complete, so a failed
+    run leaves no partial file behind.
+    """
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    tag = f".tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
+    tmp = {name: outdir / f".{Path(name).stem}{tag}{Path(name).suffix}" for name in CELL_FILES}
+    meta = {
+        "spacing": graph.spacing,
+        "connectivity": graph.connectivity,
+        "max_turn_deg": graph.max_turn_deg,
+    }
+    try:
+        graph.cells.to_parquet(tmp["cells.parquet"], index=False)
+        table = pa.Table.from_pandas(graph.links, preserve_index=False)
+        schema_meta = dict(table.schema.metadata or {})
+        schema_meta[META_KEY] = json.dumps(meta).encode()
+        pq.write_table(table.replace_schema_metadata(schema_meta), tmp["links.parquet"])
+        pq.write_table(
+            pa.Table.from_pandas(graph.maneuvers, preserve_index=False),
+            tmp["maneuvers.parquet"],
+        )
+        graph.cells.to_file(tmp["cells.gpkg"], driver="GPKG", layer="cells", engine="pyogrio")
+        for name in CELL_FILES:
+            os.replace(tmp[name], outdir / name)
+    finally:
+        for p in tmp.values():
+            if p.exists():
+                p.unlink()
+
+
+def read_graph(outdir: str | Path) -> TerrainGraph:
+    """Read a graph written by :func:`write_graph`.
+
+    Raises
+    ------
+    InputError
+        A file is missing or unreadable.
+    """
+    outdir = Path(outdir)
+    for name in CELL_FILES[:3]:
+        if not (outdir / name).exists():
+            raise InputError(f"{outdir / name}: not found; run `ugvplan tessellate` first")
+    try:
+        cells = gpd.read_parquet(outdir / "cells.parquet")
+        links_table = pq.read_table(outdir / "links.parquet")
+        maneuvers = pd.read_parquet(outdir / "maneuvers.parquet")
+    except (OSError, ValueError, pa.ArrowException) as exc:
+        raise InputError(f"{outdir}: cannot read the graph ({exc})") from exc
+    links = links_table.to_pandas()
+    raw = (links_table.schema.metadata or {}).get(META_KEY)
+    if raw is not None:
+        meta = json.loads(raw)
+    else:
+        ring1 = links.loc[links["ring"] == 1, "length_m"]
+        meta = {
+            "spacing": float(ring1.min()) if len(ring1) else float("nan"),
+            "connectivity": 12 if (links["ring"] == 2).any() else 6,
+            "max_turn_deg": float(maneuvers["turn_deg"].max()),
+        }
+    if cells.crs is None:
+        raise InputError(f"{outdir / 'cells.parquet'}: the GeoParquet has no CRS")
+    return TerrainGraph(
+        cells=cells,
+        links=links,
+        maneuvers=maneuvers,
+        crs=CRS.from_user_input(cells.crs),
+        spacing=float(meta["spacing"]),
+        connectivity=int(meta["connectivity"]),
+        max_turn_deg=float(meta["max_turn_deg"]),
+    )
+
+
+def locate_cell(graph_or_cells, x: float, y: float) -> int:
+    """Id of the cell whose hexagon contains the point (x, y) in the DEM CRS.
+
+    The nearest centroid is the containing hexagon on a regular lattice; the point must
+    also lie inside that hexagon (boundary included), else it is outside the region.
+
+    Parameters
+    ----------
+    graph_or_cells : TerrainGraph or GeoDataFrame
+        The graph or its cells table.
+    x, y : float
+        Map coordinates.
+
+    Raises
+    ------
+    InputError
+        The point is outside the tessellated cells.
+    """
+    cells = graph_or_cells.cells if isinstance(graph_or_cells, TerrainGraph) else graph_or_cells
+    cx = cells["x"].to_numpy()
+    cy = cells["y"].to_numpy()
+    i = int(np.argmin((cx - x) ** 2 + (cy - y) ** 2))
+    hexagon = cells.geometry.iloc[i]
+    if not shapely.intersects_xy(hexagon, float(x), float(y)):
+        xmin, ymin, xmax, ymax = cells.total_bounds
+        raise InputError(
+            f"point ({x:.1f}, {y:.1f}) is outside the tessellated region (cells cover "
+            f"x {xmin:.1f}..{xmax:.1f}, y {ymin:.1f}..{ymax:.1f}, or it falls in a left-out "
+            f"cell); pick a point inside"
+        )
+    return int(cells["cell"].iloc[i])
