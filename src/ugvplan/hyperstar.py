@@ -576,9 +576,51 @@ class HyperstarGraph:
             raise InputError(f"{name} = {v!r} is not a node index in 0..{self.n_nodes - 1}")
         return iv
 
+    def undelayed_distance(self, origin: int) -> np.ndarray:
+        """Return the exact undelayed cost from ``origin`` to every node over the usable links.
+
+        Computed with :func:`scipy.sparse.csgraph.dijkstra` (parallel links keep their
+        smallest ``C``; zero costs are kept as edges). It is a consistent lower bound, so it
+        is a valid heuristic; nodes the origin cannot reach get the largest finite distance
+        (any value is a bound there) so that the result is finite.
+
+        Parameters
+        ----------
+        origin : int
+            Node index.
+
+        Returns
+        -------
+        numpy.ndarray
+            float64 per node, 0 at the origin.
+        """
+        import scipy.sparse as sp
+        from scipy.sparse.csgraph import dijkstra
+
+        o = self._node("origin", origin)
+        use = self.F > 0
+        t, hd, c = self.tail[use], self.head[use], self.C[use]
+        order = np.lexsort((c, hd, t))
+        t, hd, c = t[order], hd[order], c[order]
+        first = np.ones(t.size, dtype=bool)
+        first[1:] = (t[1:] != t[:-1]) | (hd[1:] != hd[:-1])
+        n = self.n_nodes
+        graph = sp.csr_matrix((c[first], (t[first], hd[first])), shape=(n, n))
+        dist = dijkstra(graph, directed=True, indices=o)
+        finite = np.isfinite(dist)
+        dist[~finite] = dist[finite].max() if finite.any() else 0.0
+        dist[o] = 0.0
+        return dist
+
     def _heuristic(self, heuristic, origin: int) -> np.ndarray:
         if heuristic is None:
             return self._zero_h
+        if isinstance(heuristic, str):
+            if heuristic == "none":
+                return self._zero_h
+            if heuristic == "dijkstra":
+                return self.undelayed_distance(origin)
+            raise InputError(f"heuristic {heuristic!r}: use an array, None, 'none' or 'dijkstra'")
         h = np.ascontiguousarray(heuristic, dtype=np.float64)
         if h.shape != (self.n_nodes,):
             raise InputError(f"heuristic must have one value per node ({self.n_nodes})")
@@ -600,11 +642,14 @@ class HyperstarGraph:
         ----------
         origin, destination : int
             Node indices.
-        heuristic : array_like of float, optional
+        heuristic : array_like of float or str, optional
             Per node, a lower bound of the UNDELAYED cost from the origin to the node, finite,
             ``>= 0``, 0 at the origin and consistent (``h[head] <= h[tail] + C`` on every link;
-            the caller's responsibility). ``None`` means 0 everywhere (plain Spiess–Florian
-            with Bell's early stop). The heuristic changes no result, only the work.
+            the caller's responsibility). ``None`` or ``"none"`` means 0 everywhere (plain
+            Spiess–Florian with Bell's early stop); ``"dijkstra"`` computes the exact bound
+            with :meth:`undelayed_distance` (costs one Dijkstra, so it pays only when the
+            graph is reused for many queries from one origin or the search is large). The
+            heuristic changes no result, only the work.
 
         Returns
         -------
@@ -744,7 +789,7 @@ def hyperpath_frame(
     C: str = "C",
     R: str = "R",
     D: str = "D",
-    heuristic: Mapping | pd.Series | None = None,
+    heuristic: Mapping | pd.Series | str | None = None,
     w_risk: float = 1.0,
     w_delay: float = 1.0,
 ) -> tuple[pd.DataFrame, HyperpathResult, list]:
@@ -758,9 +803,10 @@ def hyperpath_frame(
         Node labels as they appear in the ``tail``/``head`` columns.
     tail, head, C, R, D : str, optional
         Column names.
-    heuristic : mapping or pandas.Series, optional
+    heuristic : mapping, pandas.Series or str, optional
         Node label -> consistent lower bound of the undelayed cost from the origin. Every
-        node must be present. ``None`` = 0.
+        node must be present. ``None`` or ``"none"`` = 0; ``"dijkstra"`` = the exact
+        undelayed cost from the origin (see :meth:`HyperstarGraph.undelayed_distance`).
     w_risk, w_delay : float, optional
         Weights of the link preference.
 
@@ -804,8 +850,8 @@ def hyperpath_frame(
 
     o = lookup("origin", origin)
     d = lookup("destination", destination)
-    h = None
-    if heuristic is not None:
+    h = heuristic if heuristic is None or isinstance(heuristic, str) else None
+    if heuristic is not None and not isinstance(heuristic, str):
         h = np.zeros(n)
         for k, lab in enumerate(labels):
             try:
