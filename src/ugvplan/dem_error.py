@@ -1,0 +1,227 @@
+"""DEM error members: Gaussian error fields, member seeds and perturbed DEMs.
+
+Member ``k`` of a region is the DEM plus a zero-mean Gaussian error field ``e_k`` with
+standard deviation ``rmse`` and correlation ``rho(h)`` at a distance ``h``:
+
+* ``"exponential"`` ``rho(h) = exp(-h / L)`` (the default),
+* ``"gaussian"``    ``rho(h) = exp(-(h / L)**2)``,
+* ``"spherical"``   ``rho(h) = 1 - 1.5 h/L + 0.5 (h/L)**3`` for ``h < L``, 0 beyond,
+
+where ``L`` is the correlation length in metres. ``L = 0`` gives independent noise per
+pixel (the thesis' reading of the DEM's RMSE).
+
+Correlated fields are simulated by the spectral (circulant embedding) method: the grid is
+padded (by ``6 L`` for the exponential model, ``3 L`` for the Gaussian one and ``L`` for the
+spherical one), the covariance is laid on the torus of the padded grid, the square root of
+its real FFT (negative eigenvalues clipped to 0) is computed once per grid and model, and a
+field is ``irfft2(rfft2(white noise) * sqrt(eigenvalues))`` cropped to the DEM. This is
+``O(n log n)`` per member.
+
+Member streams depend only on ``(root_seed, member)``: :func:`member_rng` builds the
+generator of ``numpy.random.SeedSequence(root_seed).spawn(k + 1)[k]`` directly, so member
+``k`` has the same field whatever the number of members drawn, and the same seed gives
+the same bits.
+"""
+
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+
+import numpy as np
+from scipy import fft as sfft
+
+from ugvplan.errors import InputError
+from ugvplan.raster import Dem
+
+MODELS = ("exponential", "gaussian", "spherical")
+
+# Padding of the simulation grid, in correlation lengths, per model: beyond it the
+# correlation is negligible (exp(-6) = 0.0025, exp(-9) ~ 1e-4, 0 for the spherical model),
+# so the torus does not wrap correlated values onto each other.
+_PAD_L = {"exponential": 6.0, "gaussian": 3.0, "spherical": 1.0}
+
+
+def correlation(h: np.ndarray | float, corr_length_m: float, model: str = "exponential"):
+    """Model correlation ``rho(h)`` at distance(s) ``h`` (metres).
+
+    Parameters
+    ----------
+    h : array_like
+        Distances in metres (>= 0).
+    corr_length_m : float
+        Correlation length ``L`` in metres; ``L = 0`` gives 1 at ``h = 0`` and 0 elsewhere.
+    model : {"exponential", "gaussian", "spherical"}
+
+    Returns
+    -------
+    ndarray of float64
+    """
+    _check_model(model)
+    h = np.asarray(h, dtype=np.float64)
+    if corr_length_m == 0:
+        return (h == 0).astype(np.float64)
+    u = h / corr_length_m
+    if model == "exponential":
+        return np.exp(-u)
+    if model == "gaussian":
+        return np.exp(-(u**2))
+    return np.where(u < 1.0, 1.0 - 1.5 * u + 0.5 * u**3, 0.0)
+
+
+def member_rng(root_seed: int, member: int) -> np.random.Generator:
+    """The random generator of one member, a function of ``(root_seed, member)`` only.
+
+    It equals the generator built from ``numpy.random.SeedSequence(root_seed).spawn(n)
+    [member]`` for any ``n > member``, so adding members never changes existing ones.
+
+    Parameters
+    ----------
+    root_seed : int
+        The region's root seed (>= 0).
+    member : int
+        The member index (>= 0).
+
+    Returns
+    -------
+    numpy.random.Generator
+        A PCG64 generator.
+
+    Raises
+    ------
+    InputError
+        A negative or non-integer seed or member.
+    """
+    for name, value in (("root_seed", root_seed), ("member", member)):
+        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
+            raise InputError(f"dem_error: {name} = {value!r}; it must be an integer >= 0")
+    seq = np.random.SeedSequence(int(root_seed), spawn_key=(int(member),))
+    return np.random.Generator(np.random.PCG64(seq))
+
+
+def _check_model(model: str) -> None:
+    if model not in MODELS:
+        raise InputError(
+            f"dem_error: unknown correlation model {model!r}; use one of {', '.join(MODELS)}"
+        )
+
+
+def _check_params(rmse: float, corr_length_m: float, model: str) -> None:
+    if not (isinstance(rmse, int | float | np.floating | np.integer) and math.isfinite(rmse)):
+        raise InputError(f"dem_error: rmse = {rmse!r}; it must be a finite number of metres > 0")
+    if rmse <= 0:
+        raise InputError(f"dem_error: rmse = {rmse!r}; it must be > 0 (metres, e.g. 0.30)")
+    if not math.isfinite(corr_length_m) or corr_length_m < 0:
+        raise InputError(
+            f"dem_error: corr_length_m = {corr_length_m!r}; it must be >= 0 metres "
+            f"(0 = independent noise per pixel)"
+        )
+    _check_model(model)
+
+
+@lru_cache(maxsize=4)
+def _sqrt_spectrum(
+    shape: tuple[int, int], res_m: float, corr_length_m: float, model: str
+) -> np.ndarray:
+    """sqrt of the real FFT of the unit-variance covariance on the padded torus."""
+    rows, cols = shape
+    pad = math.ceil(_PAD_L[model] * corr_length_m / res_m)
+    n_r = sfft.next_fast_len(rows + pad, real=True)
+    n_c = sfft.next_fast_len(cols + pad, real=True)
+    ir = np.arange(n_r, dtype=np.float64)
+    ic = np.arange(n_c, dtype=np.float64)
+    dr = np.minimum(ir, n_r - ir) * res_m
+    dc = np.minimum(ic, n_c - ic) * res_m
+    h = np.hypot(dr[:, None], dc[None, :])
+    cov = correlation(h, corr_length_m, model)
+    lam = sfft.rfft2(cov).real
+    np.clip(lam, 0.0, None, out=lam)
+    out = np.sqrt(lam)
+    out.flags.writeable = False
+    return out
+
+
+def error_field(
+    shape: tuple[int, int],
+    res_m: float,
+    rmse: float,
+    corr_length_m: float = 0.0,
+    model: str = "exponential",
+    root_seed: int = 0,
+    member: int = 0,
+) -> np.ndarray:
+    """Draw the error field of one member.
+
+    Parameters
+    ----------
+    shape : tuple of int
+        (rows, cols) of the DEM.
+    res_m : float
+        Pixel size in metres (square pixels assumed; use the mean of x and y otherwise).
+    rmse : float
+        Standard deviation of the error in metres (> 0), e.g. 0.30.
+    corr_length_m : float, default 0
+        Correlation length ``L`` in metres; 0 = independent per pixel.
+    model : {"exponential", "gaussian", "spherical"}, default "exponential"
+    root_seed, member : int
+        The field depends only on these two (see :func:`member_rng`).
+
+    Returns
+    -------
+    ndarray of float64, shape ``shape``
+
+    Raises
+    ------
+    InputError
+        ``rmse <= 0``, ``corr_length_m < 0``, an unknown model, a bad shape or resolution.
+    """
+    _check_params(rmse, corr_length_m, model)
+    rows, cols = (int(s) for s in shape)
+    if rows < 1 or cols < 1:
+        raise InputError(f"dem_error: shape = {shape!r}; both sizes must be >= 1")
+    if not math.isfinite(res_m) or res_m <= 0:
+        raise InputError(f"dem_error: res_m = {res_m!r}; the pixel size must be > 0 metres")
+    rng = member_rng(root_seed, member)
+    if corr_length_m == 0:
+        return rng.standard_normal((rows, cols)) * float(rmse)
+    sq = _sqrt_spectrum((rows, cols), float(res_m), float(corr_length_m), model)
+    n_r = sq.shape[0]
+    n_c = _padded_cols(cols, float(res_m), float(corr_length_m), model)
+    white = rng.standard_normal((n_r, n_c))
+    spec = sfft.rfft2(white)
+    spec *= sq
+    field = sfft.irfft2(spec, s=(n_r, n_c))
+    out = field[:rows, :cols] * float(rmse)
+    return np.ascontiguousarray(out)
+
+
+def _padded_cols(cols: int, res_m: float, corr_length_m: float, model: str) -> int:
+    pad = math.ceil(_PAD_L[model] * corr_length_m / res_m)
+    return sfft.next_fast_len(cols + pad, real=True)
+
+
+def perturb_dem(
+    dem: Dem,
+    rmse: float,
+    corr_length_m: float = 0.0,
+    model: str = "exponential",
+    root_seed: int = 0,
+    member: int = 0,
+) -> np.ndarray:
+    """Member ``member`` of a DEM: ``z + e`` with ``e`` from :func:`error_field`.
+
+    Parameters
+    ----------
+    dem : Dem
+        The DEM (its pixel size is the mean of the x and y sizes).
+    rmse, corr_length_m, model, root_seed, member
+        As in :func:`error_field`.
+
+    Returns
+    -------
+    ndarray of float64
+        The perturbed elevations; NaN (nodata) stays NaN.
+    """
+    res = 0.5 * (dem.res[0] + dem.res[1])
+    e = error_field(dem.shape, res, rmse, corr_length_m, model, root_seed, member)
+    return dem.z + e
