@@ -1,0 +1,435 @@
+"""Line of sight: how many observers see each target, and full-raster viewsheds.
+
+The kernel is an exact R3 line of sight (Franklin & Ray 1994) in numba, targets in
+parallel (``prange``):
+
+* The sight line runs from the observer's eye (ground + observer height) to the target's
+  top (ground + target height, the vehicle: HMMWV 1.83 m by default), in 3-D.
+* It is stepped along its major axis one DEM column (or row) at a time; at each column
+  crossed the terrain is interpolated linearly between the two cells that straddle the
+  line, and the target is hidden as soon as one such terrain point is strictly above the
+  line (the walk stops at the first blocker). The observer's and the target's own cells
+  are not tested.
+* Earth curvature and refraction follow GDAL's convention: every elevation at horizontal
+  distance ``d`` from the observer is lowered by ``cc * d**2 / D_earth`` with
+  ``cc = 1 - 1/7 = 0.85714`` and ``D_earth = 2 * 6378137 m`` (the WGS 84 diameter);
+  ``curvature=False`` turns it off. A target beyond ``max_range_m`` is not visible.
+* :func:`viewshed` (the full raster, for checking against GIS tools) uses Franklin &
+  Ray's R2 by default (rays to the border cells only, same stepping and interpolation),
+  which agrees with R3 on ≥ 99.7 % of cells at a tenth of the cost; ``method="r3"``
+  gives the exact answer for every cell.
+* **Nodata on the path is ignored**: a NaN terrain value (or an interpolation touching
+  one) never blocks; the sight line passes over holes. Targets on nodata are not visible.
+* **Ground elevations** of observers and targets are bilinear in ``z`` at their exact
+  position (equal to the cell value at a cell centre), falling back to the containing
+  cell's value where a neighbour is nodata. ``z`` may be a perturbed member, so the error
+  moves observers and targets too.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numba as nb
+import numpy as np
+import pandas as pd
+from affine import Affine
+
+from ugvplan.errors import InputError
+from ugvplan.observers import observer_ground
+from ugvplan.raster import bilinear
+
+GDAL_CURVATURE_COEFF = 1.0 - 1.0 / 7.0
+EARTH_DIAMETER_M = 2.0 * 6378137.0
+HMMWV_HEIGHT_M = 1.83
+
+
+@nb.njit(cache=True, inline="always")
+def _los(z, oc, orow, zo, tc, tr, ztop, rx, ry, k):
+    """True if the target at pixel (tc, tr) with top elevation ztop is seen from the eye.
+
+    Pixel coordinates have cell centres at integers. ``k`` = cc / D_earth (0: flat).
+    """
+    nrows, ncols = z.shape
+    dx = tc - oc
+    dy = tr - orow
+    d2 = (dx * rx) ** 2 + (dy * ry) ** 2
+    # line height at fraction t: zo + t*(ztop - k*d2 - zo); terrain lowered by k*(t^2)*d2.
+    # blocked if z(t) > zo + t*s + k*d2*t^2, s = ztop - k*d2 - zo
+    s = ztop - k * d2 - zo
+    kd2 = k * d2
+    if abs(dx) >= abs(dy):
+        if dx == 0.0:
+            return True
+        slope = dy / dx
+        inv = 1.0 / dx
+        if dx > 0:
+            c0 = int(np.floor(oc)) + 1
+            c1 = int(np.ceil(tc)) - 1
+            step = 1
+        else:
+            c0 = int(np.ceil(oc)) - 1
+            c1 = int(np.floor(tc)) + 1
+            step = -1
+        n = (c1 - c0) * step + 1
+        c = c0
+        for _ in range(n):
+            t = (c - oc) * inv
+            r = orow + (c - oc) * slope
+            r0 = int(np.floor(r))
+            if r0 < 0:
+                zt = z[0, c]
+            elif r0 >= nrows - 1:
+                zt = z[nrows - 1, c]
+            else:
+                f = r - r0
+                zt = z[r0, c] + f * (z[r0 + 1, c] - z[r0, c])
+            if zt > zo + t * (s + kd2 * t):
+                return False
+            c += step
+    else:
+        slope = dx / dy
+        inv = 1.0 / dy
+        if dy > 0:
+            r0_ = int(np.floor(orow)) + 1
+            r1_ = int(np.ceil(tr)) - 1
+            step = 1
+        else:
+            r0_ = int(np.ceil(orow)) - 1
+            r1_ = int(np.floor(tr)) + 1
+            step = -1
+        n = (r1_ - r0_) * step + 1
+        rr = r0_
+        for _ in range(n):
+            t = (rr - orow) * inv
+            cpos = oc + (rr - orow) * slope
+            cc0 = int(np.floor(cpos))
+            if cc0 < 0:
+                zt = z[rr, 0]
+            elif cc0 >= ncols - 1:
+                zt = z[rr, ncols - 1]
+            else:
+                f = cpos - cc0
+                zt = z[rr, cc0] + f * (z[rr, cc0 + 1] - z[rr, cc0])
+            if zt > zo + t * (s + kd2 * t):
+                return False
+            rr += step
+    return True
+
+
+@nb.njit(cache=True, parallel=True)
+def _count_targets(z, oc, orow, zo, tcol, trow, ztop, rx, ry, k, max_d2, counts):
+    """Add 1 to counts[i] for every target i seen from one observer."""
+    n = tcol.size
+    for i in nb.prange(n):
+        if not np.isfinite(ztop[i]):
+            continue
+        dx = (tcol[i] - oc) * rx
+        dy = (trow[i] - orow) * ry
+        if max_d2 > 0 and dx * dx + dy * dy > max_d2:
+            continue
+        if _los(z, oc, orow, zo, tcol[i], trow[i], ztop[i], rx, ry, k):
+            counts[i] += 1
+
+
+@nb.njit(cache=True, parallel=True)
+def _viewshed_raster(z, oc, orow, zo, th, rx, ry, k, max_d2, out):
+    nrows, ncols = z.shape
+    for r in nb.prange(nrows):
+        for c in range(ncols):
+            zc = z[r, c]
+            if not np.isfinite(zc):
+                out[r, c] = 255
+                continue
+            dx = (c - oc) * rx
+            dy = (r - orow) * ry
+            if max_d2 > 0 and dx * dx + dy * dy > max_d2:
+                out[r, c] = 0
+                continue
+            if _los(z, oc, orow, zo, float(c), float(r), zc + th, rx, ry, k):
+                out[r, c] = 1
+            else:
+                out[r, c] = 0
+
+
+@nb.njit(cache=True, inline="always")
+def _r2_ray(z, oc, orow, zo, th, rx, ry, k, max_d2, ec, er, out):
+    """Walk one ray from the observer to the border cell (er, ec), marking seen cells.
+
+    Along the ray (stepped like :func:`_los`) the running maximum of the terrain's
+    elevation tangent is kept; the cell nearest to each ray point is marked visible if its
+    own top (cell value + th, at its own centre distance) rises above that maximum.
+    """
+    nrows, ncols = z.shape
+    dx = ec - oc
+    dy = er - orow
+    xmajor = abs(dx) >= abs(dy)
+    span = abs(dx) if xmajor else abs(dy)
+    if span == 0.0:
+        return
+    sx = dx / span
+    sy = dy / span
+    # start at the first column (row) crossed after the observer
+    if xmajor:
+        first = (np.floor(oc) + 1.0 - oc) if dx > 0 else (oc - np.ceil(oc) + 1.0)
+    else:
+        first = (np.floor(orow) + 1.0 - orow) if dy > 0 else (orow - np.ceil(orow) + 1.0)
+    hmax = -np.inf
+    u = first
+    while u <= span + 1e-9:
+        px = oc + u * sx
+        py = orow + u * sy
+        if xmajor:
+            c = int(np.rint(px))
+            r0 = int(np.floor(py))
+            if r0 < 0:
+                zt = z[0, c]
+            elif r0 >= nrows - 1:
+                zt = z[nrows - 1, c]
+            else:
+                f = py - r0
+                zt = z[r0, c] + f * (z[r0 + 1, c] - z[r0, c])
+            r = int(np.rint(py))
+        else:
+            r = int(np.rint(py))
+            c0 = int(np.floor(px))
+            if c0 < 0:
+                zt = z[r, 0]
+            elif c0 >= ncols - 1:
+                zt = z[r, ncols - 1]
+            else:
+                f = px - c0
+                zt = z[r, c0] + f * (z[r, c0 + 1] - z[r, c0])
+            c = int(np.rint(px))
+        if r < 0:
+            r = 0
+        elif r > nrows - 1:
+            r = nrows - 1
+        if c < 0:
+            c = 0
+        elif c > ncols - 1:
+            c = ncols - 1
+        d2 = (u * sx * rx) ** 2 + (u * sy * ry) ** 2
+        if max_d2 > 0 and d2 > max_d2:
+            return
+        ddx = (c - oc) * rx
+        ddy = (r - orow) * ry
+        dc2 = ddx * ddx + ddy * ddy
+        if dc2 > 0 and (max_d2 <= 0 or dc2 <= max_d2):
+            if (z[r, c] + th - k * dc2 - zo) / np.sqrt(dc2) >= hmax:
+                out[r, c] = 1
+        tan_t = (zt - k * d2 - zo) / np.sqrt(d2)
+        if tan_t > hmax:
+            hmax = tan_t
+        u += 1.0
+    return
+
+
+@nb.njit(cache=True, parallel=True)
+def _viewshed_r2(z, oc, orow, zo, th, rx, ry, k, max_d2, out):
+    nrows, ncols = z.shape
+    n_ray = 2 * (nrows + ncols)
+    for i in nb.prange(n_ray):
+        if i < ncols:
+            ec, er = float(i), 0.0
+        elif i < 2 * ncols:
+            ec, er = float(i - ncols), float(nrows - 1)
+        elif i < 2 * ncols + nrows:
+            ec, er = 0.0, float(i - 2 * ncols)
+        else:
+            ec, er = float(ncols - 1), float(i - 2 * ncols - nrows)
+        _r2_ray(z, oc, orow, zo, th, rx, ry, k, max_d2, ec, er, out)
+    oi = int(np.rint(orow))
+    oj = int(np.rint(oc))
+    if 0 <= oi < nrows and 0 <= oj < ncols:
+        out[oi, oj] = 1
+    for r in range(nrows):
+        for c in range(ncols):
+            if not np.isfinite(z[r, c]):
+                out[r, c] = 255
+
+
+def _pixel(transform: Affine, x, y):
+    """Continuous pixel coordinates with cell centres at integers (north-up transform)."""
+    col = (np.asarray(x, dtype=np.float64) - transform.c) / transform.a - 0.5
+    row = (np.asarray(y, dtype=np.float64) - transform.f) / transform.e - 0.5
+    return col, row
+
+
+def _check_transform(transform: Affine) -> tuple[float, float]:
+    if transform.b != 0 or transform.d != 0 or transform.e >= 0 or transform.a <= 0:
+        raise InputError("visibility: the DEM transform must be north-up without rotation")
+    return abs(transform.a), abs(transform.e)
+
+
+def _k(curvature: bool, curvature_coeff: float) -> float:
+    if not curvature:
+        return 0.0
+    if not np.isfinite(curvature_coeff):
+        raise InputError(f"visibility: curvature_coeff = {curvature_coeff!r}; give a number")
+    return float(curvature_coeff) / EARTH_DIAMETER_M
+
+
+def _max_d2(max_range_m: float | None) -> float:
+    if max_range_m is None:
+        return 0.0
+    if not np.isfinite(max_range_m) or max_range_m <= 0:
+        raise InputError(f"visibility: max_range_m = {max_range_m!r}; it must be > 0 metres")
+    return float(max_range_m) ** 2
+
+
+def target_ground(z: np.ndarray, transform: Affine, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Ground under targets: bilinear, the containing cell near nodata, NaN off the DEM."""
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    zb = bilinear(z, transform, x, y)
+    rows, cols = z.shape
+    col, row = _pixel(transform, x, y)
+    ci = np.floor(col + 0.5).astype(np.int64)
+    ri = np.floor(row + 0.5).astype(np.int64)
+    inside = (ci >= 0) & (ci < cols) & (ri >= 0) & (ri < rows)
+    own = np.full(x.shape, np.nan)
+    own[inside] = z[ri[inside], ci[inside]]
+    out = np.where(np.isfinite(zb), zb, own)
+    out[~inside | ~np.isfinite(own)] = np.nan
+    return out
+
+
+def observers_seeing(
+    z: np.ndarray,
+    transform: Affine,
+    observers: pd.DataFrame,
+    targets_x: np.ndarray,
+    targets_y: np.ndarray,
+    target_height_m: float = HMMWV_HEIGHT_M,
+    curvature: bool = True,
+    curvature_coeff: float = GDAL_CURVATURE_COEFF,
+    max_range_m: float | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> np.ndarray:
+    """Count, for each target, the observers that see it.
+
+    Parameters
+    ----------
+    z : ndarray of float64, shape (rows, cols)
+        Elevations (possibly a perturbed member), NaN = nodata.
+    transform : affine.Affine
+        North-up transform of ``z``.
+    observers : pandas.DataFrame
+        Columns ``x``, ``y`` (CRS of ``z``) and ``height_m`` (above ground). The ground
+        under each observer is read from this ``z`` (``z_ground`` is not used), so a
+        perturbation moves the observers too.
+    targets_x, targets_y : ndarray
+        Target positions (e.g. cell centroids).
+    target_height_m : float, default 1.83
+        Height of the target (the vehicle) above the ground.
+    curvature : bool, default True
+        Apply Earth curvature and refraction (GDAL's convention).
+    curvature_coeff : float, default 0.85714
+        GDAL's ``-cc``: elevations drop by ``cc * d**2 / D_earth``.
+    max_range_m : float, optional
+        Targets farther than this from an observer are not seen by it.
+    progress : callable, optional
+        Called as ``progress(done, total)`` after each observer.
+
+    Returns
+    -------
+    ndarray of int32, shape (n_targets,)
+
+    Raises
+    ------
+    InputError
+        No observers, an observer outside ``z`` or on nodata, bad parameters.
+    """
+    rx, ry = _check_transform(transform)
+    z = np.ascontiguousarray(z, dtype=np.float64)
+    for col in ("x", "y"):
+        if col not in observers.columns:
+            raise InputError(f"visibility: the observers table has no column {col!r}")
+    n_obs = len(observers)
+    if n_obs == 0:
+        raise InputError("visibility: zero observers; give at least one")
+    ox = observers["x"].to_numpy(np.float64)
+    oy = observers["y"].to_numpy(np.float64)
+    oh = (
+        observers["height_m"].to_numpy(np.float64)
+        if "height_m" in observers.columns
+        else np.full(n_obs, 2.0)
+    )
+    og = observer_ground(z, transform, ox, oy, label="visibility")
+    ocol, orow = _pixel(transform, ox, oy)
+    tx = np.atleast_1d(np.asarray(targets_x, dtype=np.float64))
+    ty = np.atleast_1d(np.asarray(targets_y, dtype=np.float64))
+    if tx.shape != ty.shape:
+        raise InputError("visibility: targets_x and targets_y differ in length")
+    tcol, trow = _pixel(transform, tx, ty)
+    ztop = target_ground(z, transform, tx, ty) + float(target_height_m)
+    k = _k(curvature, curvature_coeff)
+    md2 = _max_d2(max_range_m)
+    counts = np.zeros(tx.size, dtype=np.int32)
+    for j in range(n_obs):
+        _count_targets(z, ocol[j], orow[j], og[j] + oh[j], tcol, trow, ztop, rx, ry, k, md2, counts)
+        if progress is not None:
+            progress(j + 1, n_obs)
+    return counts
+
+
+def viewshed(
+    z: np.ndarray,
+    transform: Affine,
+    x: float,
+    y: float,
+    observer_height_m: float = 2.0,
+    target_height_m: float = HMMWV_HEIGHT_M,
+    curvature: bool = True,
+    curvature_coeff: float = GDAL_CURVATURE_COEFF,
+    max_range_m: float | None = None,
+    method: str = "r2",
+) -> np.ndarray:
+    """Full-raster viewshed of one observer, targets at every cell centre.
+
+    Parameters are those of :func:`observers_seeing` for one observer at ``(x, y)``, and
+
+    method : {"r2", "r3"}, default "r2"
+        ``"r3"``: the exact line of sight to every cell (as :func:`observers_seeing`).
+        ``"r2"``: rays to every border cell only (Franklin & Ray's R2), each cell decided
+        on the ray nearest to it against the ray's running horizon; ``O(n^1.5)`` → ``O(n)``
+        per observer and agrees with R3 on ≥ 99 % of cells (99.7–99.99 % measured on
+        the three shipped DEMs and a 2000² synthetic one) at 1/10–1/20 of R3's time, so
+        it is the default here (see ``docs/visibility.md``). :func:`observers_seeing`
+        always uses the exact R3.
+
+    Returns
+    -------
+    ndarray of uint8, shape of ``z``
+        1 = visible, 0 = not visible (or beyond ``max_range_m``), 255 = nodata.
+    """
+    rx, ry = _check_transform(transform)
+    z = np.ascontiguousarray(z, dtype=np.float64)
+    og = observer_ground(z, transform, np.array([x]), np.array([y]), label="viewshed")[0]
+    oc, orow = _pixel(transform, np.array([x]), np.array([y]))
+    if method not in ("r3", "r2"):
+        raise InputError(f"viewshed: unknown method {method!r}; use 'r3' or 'r2'")
+    kernel = _viewshed_raster if method == "r3" else _viewshed_r2
+    out = np.zeros(z.shape, dtype=np.uint8)
+    kernel(
+        z,
+        float(oc[0]),
+        float(orow[0]),
+        og + float(observer_height_m),
+        float(target_height_m),
+        rx,
+        ry,
+        _k(curvature, curvature_coeff),
+        _max_d2(max_range_m),
+        out,
+    )
+    return out
+
+
+def visibility_table(counts: np.ndarray) -> pd.DataFrame:
+    """The ``members/{seed}/visibility.parquet`` table: ``cell``, ``observers_seeing``."""
+    counts = np.asarray(counts, dtype=np.int32)
+    return pd.DataFrame(
+        {"cell": np.arange(counts.size, dtype=np.int64), "observers_seeing": counts}
+    )
