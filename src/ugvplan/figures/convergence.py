@@ -1,0 +1,77 @@
+"""Convergence figure: risk measures of sampled cells against the number of members."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+
+_TITLES = {
+    "R": "R = max over members (thesis)",
+    "p_mean": "p_mean = mean over members (Fisher)",
+    "p_any": "p_any = share of members seen by ≥ 1 observer",
+}
+
+
+def plot_convergence(conv: pd.DataFrame, out_png: str | Path) -> Path:
+    """Plot R, p_mean and p_any of sampled cells against the number of members N.
+
+    One panel per measure: the median over sampled cells, the 25–75 % and 5–95 % bands,
+    and a few individual cells; a fourth panel shows the share of sampled cells whose
+    value still changed when member N was added.
+
+    Parameters
+    ----------
+    conv : pandas.DataFrame
+        The table of :func:`ugvplan.risk.convergence` (``n, measure, cell, value``).
+    out_png : str or Path
+        Output PNG path.
+
+    Returns
+    -------
+    Path
+        ``out_png``.
+    """
+    out_png = Path(out_png)
+    out_png.parent.mkdir(parents=True, exist_ok=True)
+    measures = [m for m in ("R", "p_mean", "p_any") if m in set(conv["measure"])]
+    fig, axes = plt.subplots(1, len(measures) + 1, figsize=(4.2 * (len(measures) + 1), 3.8))
+    colors = {"R": "tab:red", "p_mean": "tab:blue", "p_any": "tab:green"}
+    for ax, name in zip(axes, measures, strict=False):
+        wide = conv[conv["measure"] == name].pivot(index="n", columns="cell", values="value")
+        n = wide.index.to_numpy()
+        v = wide.to_numpy()
+        q = np.nanpercentile(v, [5, 25, 50, 75, 95], axis=1)
+        for j in range(min(5, v.shape[1])):
+            ax.plot(n, v[:, j], color="0.6", lw=0.7, label="single cells" if j == 0 else None)
+        ax.fill_between(n, q[0], q[4], color=colors[name], alpha=0.15, label="5–95 %")
+        ax.fill_between(n, q[1], q[3], color=colors[name], alpha=0.3, label="25–75 %")
+        ax.plot(n, q[2], color=colors[name], lw=2, label="median")
+        ax.set_title(_TITLES[name], fontsize=10)
+        ax.set_xlabel("number of members N")
+        ax.set_ylabel(name)
+        ax.set_ylim(-0.02, 1.02)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="best")
+        # share of cells whose value changed at N
+        if v.shape[0] > 1:
+            changed = np.mean(np.abs(np.diff(v, axis=0)) > 1e-12, axis=1)
+            axes[-1].plot(n[1:], changed, color=colors[name], lw=1.5, label=name)
+    ax = axes[-1]
+    ax.set_title("cells still changing when member N is added", fontsize=10)
+    ax.set_xlabel("number of members N")
+    ax.set_ylabel("share of sampled cells")
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    n_cells = conv["cell"].nunique()
+    fig.suptitle(f"Visibility risk against the number of DEM members ({n_cells} sampled cells)")
+    fig.tight_layout()
+    fig.savefig(out_png, dpi=110)
+    plt.close(fig)
+    return out_png
