@@ -77,14 +77,15 @@ def test_case1_bell_network_with_speed_50():
     out, res, route = hyperpath_frame(df, 1, 4)
     assert route == [1, 2, 3, 4]
     assert res.status == "ok"
-    # by hand: u3 = 0.32 + 1/0.8 = 1.57; u2 = (1 + 0.2*0.64 + 0.4*1.77) / 0.6 = 3.06
-    # u1 = (1 + 0.5*3.22 + 0.3*2.05) / 0.8 = 4.006 - 0.041666.. -> 3.9645833
+    # by hand: u3 = 0.32 + 1/0.8 = 1.57; u2 = (0.2 * (0.32 + 5) + 0.4 * 1.77) / 0.6 = 2.95333;
+    # u1 = (0.3 * (2.05 + 1/0.3) + 0.5 * 3.11333) / 0.8 = 3.9645833
     assert res.origin_cost == pytest.approx(3.9645833333333336, rel=1e-12)
     np.testing.assert_allclose(
         out["P"], [0.625, 0.625 / 3, 0.375, 0.625 * 2 / 3, 0.375 + 0.625 * 2 / 3], rtol=1e-12
     )
     assert out["accepted"].all()
     assert res.links_scanned == 5
+    np.testing.assert_allclose(res.u, [3.9645833333333336, 2.9533333333333336, 1.57, 0.0])
 
 
 def test_case1_raw_lengths_collapse_to_1_2_4():
@@ -104,6 +105,14 @@ def test_case2_speed_30_prefers_1_3_4():
     assert res.origin_cost == pytest.approx(10.453113553113553, rel=1e-12)
     np.testing.assert_allclose(out["P"].iloc[[0, 2]], [3 / 7, 4 / 7], rtol=1e-12)
     assert (out["P"] > 0).sum() == 5
+
+
+@pytest.mark.parametrize("speed", [0.05, 0.5, 1.0, 1.39, 1.41, 2.0, 10.0, 30.0, 300.0])
+def test_case2_no_speed_gives_the_thesis_route(speed):
+    df = pd.read_csv(DATA / "case2_hosseinloo_network.csv")
+    df["C"] = df["C"] / speed
+    _, _, route = hyperpath_frame(df, 1, 4)
+    assert route == ([1, 2, 4] if speed < 1.4 else [1, 3, 4])
 
 
 def test_case2_raw_costs():

@@ -7,6 +7,8 @@ With no heuristic, Hyperstar is Spiess & Florian with the frequency F = (1 - R) 
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -87,3 +89,21 @@ def test_matches_edsger_on_the_whole_grid_corner_to_corner():
     np.testing.assert_allclose(res.u[settled], u_ref[settled], rtol=1e-9, atol=1e-9)
     np.testing.assert_allclose(res.P, v_ref, rtol=0, atol=1e-9)
     assert res.origin_cost == pytest.approx(u_ref[0], rel=1e-12)
+
+
+@pytest.mark.parametrize("scenario", ["A", "B", "C"])
+def test_thesis_case3_matches_edsger(scenario):
+    import pandas as pd
+
+    from ugvplan.hyperstar import hyperpath_frame
+
+    df = pd.read_csv(Path(__file__).parent / "data" / "case3_grid_5x5.csv")
+    _, res, _ = hyperpath_frame(df, 1, 20, R=f"R_{scenario}", D=f"D_{scenario}")
+    codes, labels = pd.factorize(pd.concat([df["tail"], df["head"]], ignore_index=True))
+    m, n = len(df), len(labels)
+    labels = list(labels)
+    o, d = labels.index(1), labels.index(20)
+    u_ref, v_ref = edsger_sf(codes[:m], codes[m:], df["C"].to_numpy(), res.F, n, o, d)
+    assert res.origin_cost == pytest.approx(u_ref[o], rel=1e-12)
+    np.testing.assert_allclose(res.P, v_ref, atol=1e-12)
+    assert (v_ref > 1e-15).sum() == {"A": 19, "B": 19, "C": 7}[scenario]
