@@ -402,3 +402,33 @@ def test_frame_string_labels_and_heuristic_mapping():
         hyperpath_frame(bad, "a", "d")
     with pytest.raises(InputError, match=r"link 1 \('a' -> 'c'\): R = 2.0"):
         hyperpath_frame(df.assign(R=[0, 2.0, 0, 0]), "a", "d")
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_invariants_with_special_values(seed):
+    """D = 0, C = 0, R = 1 and D = inf sprinkled on random grids: still a proper flow."""
+    rng = np.random.default_rng(500 + seed)
+    nx, ny = int(rng.integers(3, 12)), int(rng.integers(3, 12))
+    tail, head, C, R, D, _ = geometric_grid(nx, ny, seed)
+    m, n = tail.size, nx * ny
+    pick = rng.random(m)
+    D[pick < 0.1] = 0.0
+    C[(pick > 0.1) & (pick < 0.2)] = 0.0
+    R[(pick > 0.2) & (pick < 0.25)] = 1.0
+    D[(pick > 0.25) & (pick < 0.3)] = INF
+    g = HyperstarGraph(tail, head, C, R, D, n_nodes=n)
+    o, d = (int(k) for k in rng.choice(n, size=2, replace=False))
+    plain = g.run(o, d)
+    if plain.status != "ok":
+        assert plain.P.sum() == 0.0
+        return
+    assert not np.isnan(plain.u).any() and not np.isnan(plain.P).any()
+    check_invariants(tail, head, plain, o, d, n)
+    assert np.all(plain.P[g.F == 0] == 0.0)
+    exact = g.undelayed_distance(o)
+    assert exact[o] == 0.0
+    use = g.F > 0
+    assert np.all(exact[head[use]] <= exact[tail[use]] + C[use] + 1e-12)  # consistent
+    guided = g.run(o, d, heuristic="dijkstra")
+    assert guided.origin_cost == pytest.approx(plain.origin_cost, rel=1e-12)
+    np.testing.assert_allclose(guided.P, plain.P, atol=1e-12)
