@@ -136,6 +136,8 @@ def test_unreachable_is_a_result_not_an_error(tmp_path):
         ("tail,head,C,R,D\n1,2,1,0,1\n2,3,1,0,1\n", ["--origin", "x"], "unknown origin 'x'"),
         ("tail,head,C,R,D\n1,2,1,0,1\n", ["--length-unit-speed", "0"], "--length-unit-speed"),
         ("", [], "the file is empty"),
+        ("tail,head,C,R,D\n1,2,1,0,1\n", ["--w-risk", "-1"], "--w-risk -1.0 must be"),
+        ("tail,head,C,R_A,D\n1,2,1,0,1\n", [], "missing column 'R'"),
     ],
 )  # fmt: skip
 def test_bad_input_exits_2_with_one_line_and_no_output(tmp_path, content, args, message):

@@ -142,9 +142,13 @@ def run(args: argparse.Namespace) -> int:
     needed = ["tail", "head", "C", args.risk_column, args.delay_column]
     missing = [c for c in needed if c not in df.columns]
     if missing:
+        hint = "; pick others with --risk-column/--delay-column" if missing[0] in needed[3:] else ""
         raise InputError(
-            f"{args.network}: missing column {missing[0]!r} (columns are {list(df.columns)})"
+            f"{args.network}: missing column {missing[0]!r} (columns are {list(df.columns)}){hint}"
         )
+    for opt, w in (("--w-risk", args.w_risk), ("--w-delay", args.w_delay)):
+        if not math.isfinite(w) or w < 0:
+            raise InputError(f"{opt} {w!r} must be a finite number >= 0")
     work = df.copy()
     origin, destination = _node_labels(work, args.origin, args.destination)
     speed = args.length_unit_speed
