@@ -100,6 +100,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--side-km", type=float, default=10.0, help="region side (default 10 km)")
     ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--members", type=int, default=40, help="members in the aggregation test")
     args = ap.parse_args()
     side = args.side_km * 1000.0
     nq = round(side / 30.0)
@@ -133,12 +134,31 @@ def main() -> None:
     codes, counts = np.unique(times["limit_dry"].to_numpy(), return_counts=True)
     share = ", ".join(f"{LIMIT_NAMES[c]} {k / n:.1%}" for c, k in zip(codes, counts, strict=True))
     print(f"dry limits: {share}")
-    t0 = time.perf_counter()
-    agg = aggregate_costs([times, times])
-    print(
-        f"aggregate_costs (2 members, with p95): {time.perf_counter() - t0:.2f} s; "
-        f"passable_any {agg['passable_any'].mean():.1%}"
-    )
+    # aggregation: 40 members (synthetic spread of this member's times) over the first
+    # 10^6 maneuvers, i.e. 80 samples per maneuver; scales linearly with the maneuvers
+    sub = times.iloc[: min(n, 1_000_000)]
+    members = []
+    for k in range(args.members):
+        f = np.random.default_rng(100 + k).uniform(0.98, 1.05, (len(sub), 2))
+        members.append(
+            pd.DataFrame(
+                {
+                    "maneuver": sub["maneuver"].to_numpy(),
+                    "t_dry_s": sub["t_dry_s"].to_numpy() * f[:, 0],
+                    "t_wet_s": sub["t_wet_s"].to_numpy() * f[:, 1],
+                }
+            )
+        )
+    for pct in (True, False):
+        t0 = time.perf_counter()
+        agg = aggregate_costs(members, percentiles=pct)
+        dt = time.perf_counter() - t0
+        print(
+            f"aggregate_costs ({args.members} members x {len(sub):,} maneuvers, "
+            f"p95 {'on' if pct else 'off'}): {dt:.2f} s "
+            f"(-> ~{dt * n / len(sub):.0f} s for all {n:,}); "
+            f"passable_any {agg['passable_any'].mean():.1%}"
+        )
 
 
 if __name__ == "__main__":

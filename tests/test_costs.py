@@ -15,6 +15,7 @@ from ugvplan.costs import (
     aggregate_costs,
     aggregate_half_costs,
     attach_risk,
+    cell_nogo,
     member_times,
 )
 from ugvplan.errors import InputError
@@ -116,6 +117,24 @@ def test_missing_elevation_is_nogo(graph):
     assert not times.isna().any().any()
 
 
+def test_missing_soil_is_nogo_and_cell_mask(graph):
+    cells, links, maneuvers, z = graph
+    cells = cells.copy()
+    cells["soil"] = cells["soil"].astype(object)
+    cells.loc[50, "soil"] = None
+    cells.loc[60, "soil"] = "W"
+    times, _ = member_times(cells, links, maneuvers, z, HMMWV, SOILS)
+    via = maneuvers["via_cell"].to_numpy() == 50
+    assert (times.loc[via, "limit_wet"] == LIMIT_CODES["NOGO_MISSING_DATA"]).all()
+    zz = z.copy()
+    zz[70] = np.nan
+    mask = cell_nogo(cells, zz, SOILS)
+    assert mask.loc[50, "nogo_dry"] == LIMIT_CODES["NOGO_MISSING_DATA"]
+    assert mask.loc[70, "nogo_wet"] == LIMIT_CODES["NOGO_MISSING_DATA"]
+    assert mask.loc[60, "nogo_dry"] == LIMIT_CODES["NOGO_SOIL"]
+    assert (mask.drop(index=[50, 60, 70])[["nogo_dry", "nogo_wet"]] == -1).all().all()
+
+
 def test_water_cell_mask(graph):
     cells, links, maneuvers, z = graph
     cells = cells.copy()
@@ -160,6 +179,18 @@ def test_bad_member_inputs(graph):
         member_times(bad, links, maneuvers, z, HMMWV, SOILS)
     with pytest.raises(InputError, match="via_cell"):
         member_times(cells, links, maneuvers.drop(columns="via_cell"), z, HMMWV, SOILS)
+    m = maneuvers.copy()
+    m.loc[5, "in_link"] = len(links)
+    with pytest.raises(InputError, match="in_link"):
+        member_times(cells, links, m, z, HMMWV, SOILS)
+    m = maneuvers.copy()
+    m.loc[5, "via_cell"] = (m.loc[5, "via_cell"] + 1) % len(cells)
+    with pytest.raises(InputError, match="via_cell must be"):
+        member_times(cells, links, m, z, HMMWV, SOILS)
+    m = maneuvers.copy()
+    m.loc[5, "turn_deg"] = np.nan
+    with pytest.raises(InputError, match="turn_deg"):
+        member_times(cells, links, m, z, HMMWV, SOILS)
 
 
 # --- TC8 and aggregation --------------------------------------------------------------------

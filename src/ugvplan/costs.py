@@ -29,6 +29,7 @@ from ugvplan.errors import InputError
 from ugvplan.gradient import neighbour_table, plane_gradient
 from ugvplan.mobility import (
     ModelParams,
+    cell_nogo_codes,
     half_link_times,
     maneuver_times,
 )
@@ -49,6 +50,39 @@ def _check_index(df: pd.DataFrame, key: str, what: str) -> None:
     ids = _column(df, key, what)
     if ids.size and not (ids[0] == 0 and ids[-1] == ids.size - 1 and np.all(np.diff(ids) == 1)):
         raise InputError(f"{what}: column {key!r} must equal the row number 0..n-1")
+
+
+def _soil_codes(cells: pd.DataFrame, soils: SoilTable) -> np.ndarray:
+    """Class code per cell; -1 (→ ``NOGO_MISSING_DATA``) where the soil is missing."""
+    names = pd.Series(_column(cells, "soil", "cells"), dtype="object")
+    missing = names.isna().to_numpy() | (names.astype(str).str.strip() == "").to_numpy()
+    out = np.full(len(names), -1, dtype=np.int64)
+    if (~missing).any():
+        out[~missing] = soils.codes(names[~missing])
+    return out
+
+
+def cell_nogo(cells: pd.DataFrame, z: np.ndarray, soils: SoilTable) -> pd.DataFrame:
+    """Cell-level NO-GO mask per state (for maps of impassable cells).
+
+    Parameters
+    ----------
+    cells : DataFrame
+        ``cell``, ``soil``.
+    z : ndarray of float
+        Elevation per cell (NaN = missing).
+    soils : SoilTable
+
+    Returns
+    -------
+    DataFrame
+        ``cell``, ``nogo_dry``, ``nogo_wet`` (int8: ``NOGO_SOIL``, ``NOGO_MISSING_DATA`` or
+        -1 when the cell itself is passable; names in :data:`ugvplan.mobility.LIMIT_NAMES`).
+    """
+    codes = cell_nogo_codes(np.asarray(z, dtype=np.float64), _soil_codes(cells, soils), soils)
+    return pd.DataFrame(
+        {"cell": _column(cells, "cell", "cells"), "nogo_dry": codes[0], "nogo_wet": codes[1]}
+    )
 
 
 def member_times(
@@ -73,7 +107,8 @@ def member_times(
     maneuvers : DataFrame
         ``maneuver`` (== row), ``in_link``, ``out_link``, ``via_cell``, ``turn_deg``.
     z : ndarray of float, shape (n_cells,)
-        This member's elevation at the centroids (NaN → ``NOGO_MISSING_DATA``).
+        This member's elevation at the centroids (NaN → ``NOGO_MISSING_DATA``; a missing
+        soil class does the same, an unknown class raises).
     vehicle : Vehicle
     soils : SoilTable
     params : ModelParams, optional
@@ -107,7 +142,7 @@ def member_times(
         raise InputError(f"member elevations: z has shape {z.shape}, expected ({n_cells},)")
     x = _column(cells, "x", "cells").astype(np.float64)
     y = _column(cells, "y", "cells").astype(np.float64)
-    soil_code = soils.codes(_column(cells, "soil", "cells")).astype(np.int64)
+    soil_code = _soil_codes(cells, soils)
     lf = _column(links, "from_cell", "links").astype(np.int64)
     lt = _column(links, "to_cell", "links").astype(np.int64)
     ll = _column(links, "length_m", "links").astype(np.float64)

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from ugvplan.errors import InputError
 from ugvplan.soils import SoilTable
 from ugvplan.vehicle import G, Vehicle
 
@@ -496,6 +497,8 @@ def _link_geometry(l_from, l_to, l_len, x, y, z):
     l_from = np.asarray(l_from, dtype=np.int64)
     l_to = np.asarray(l_to, dtype=np.int64)
     l_len = np.asarray(l_len, dtype=np.float64)
+    _check_ids("links.from_cell", l_from, x.size, "cells")
+    _check_ids("links.to_cell", l_to, x.size, "cells")
     dx = x[l_to] - x[l_from]
     dy = y[l_to] - y[l_from]
     d = np.hypot(dx, dy)
@@ -504,6 +507,19 @@ def _link_geometry(l_from, l_to, l_len, x, y, z):
         uy = np.where(d > 0, dy / d, 0.0)
         grade = (z[l_to] - z[l_from]) / l_len
     return l_from, l_to, l_len, grade, ux, uy
+
+
+def _check_ids(name: str, ids: np.ndarray, n: int, what: str) -> None:
+    if ids.size and (ids.min() < 0 or ids.max() >= n):
+        bad = ids[(ids < 0) | (ids >= n)][0]
+        raise InputError(f"{name}: id {int(bad)} outside 0..{n - 1} of the {what}")
+
+
+def _check_links(ll: np.ndarray) -> None:
+    bad = ~(np.isfinite(ll) & (ll > 0))
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise InputError(f"links.length_m = {ll[i]!r} at link {i}; lengths must be > 0")
 
 
 def maneuver_times(
@@ -556,14 +572,29 @@ def maneuver_times(
     y = np.asarray(y, dtype=np.float64)
     z = np.asarray(z, dtype=np.float64)
     soil_code = np.asarray(soil_code, dtype=np.int64)
-    _lf, lt, ll, grade, ux, uy = _link_geometry(link_from, link_to, link_length_m, x, y, z)
+    lf, lt, ll, grade, ux, uy = _link_geometry(link_from, link_to, link_length_m, x, y, z)
+    _check_links(ll)
+    in_link = np.asarray(in_link, dtype=np.int64)
+    out_link = np.asarray(out_link, dtype=np.int64)
+    via_cell = np.asarray(via_cell, dtype=np.int64)
+    turn = np.asarray(turn_deg, dtype=np.float64)
+    _check_ids("maneuvers.in_link", in_link, lf.size, "links")
+    _check_ids("maneuvers.out_link", out_link, lf.size, "links")
+    if not (np.array_equal(lt[in_link], via_cell) and np.array_equal(lf[out_link], via_cell)):
+        raise InputError(
+            "maneuvers: via_cell must be the to_cell of in_link and the from_cell of out_link"
+        )
+    bad = ~(np.isfinite(turn) & (turn >= 0) & (turn <= 180))
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise InputError(f"maneuvers.turn_deg = {turn[i]!r} at maneuver {i}; give 0..180")
     cell_code = cell_nogo_codes(z, soil_code, soils)
     mu_tab, fr_tab = _soil_arrays(soils)
     return _maneuver_kernel(
-        np.asarray(in_link, dtype=np.int64),
-        np.asarray(out_link, dtype=np.int64),
-        np.asarray(via_cell, dtype=np.int64),
-        np.radians(np.asarray(turn_deg, dtype=np.float64)),
+        in_link,
+        out_link,
+        via_cell,
+        np.radians(turn),
         np.ascontiguousarray(np.stack([ll, grade, ux, uy], axis=1)),
         lt,
         np.asarray(gx, dtype=np.float64),
@@ -609,6 +640,7 @@ def half_link_times(
     z = np.asarray(z, dtype=np.float64)
     soil_code = np.asarray(soil_code, dtype=np.int64)
     lf, lt, ll, grade, ux, uy = _link_geometry(link_from, link_to, link_length_m, x, y, z)
+    _check_links(ll)
     cell_code = cell_nogo_codes(z, soil_code, soils)
     mu_tab, fr_tab = _soil_arrays(soils)
     return _half_link_kernel(
