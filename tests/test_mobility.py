@@ -395,3 +395,28 @@ def test_bad_soil_table_missing_column(tmp_path):
 def test_nogo_class_needs_no_coefficients(tmp_path):
     table = load_soil_table(_soil_csv(tmp_path, "W,,,,,true,true"))
     assert table.nogo["dry"][0] and table.nogo["wet"][0]
+
+
+# §2 "consequences of the defaults": km/h at uphill 0..60 % and downhill 10..60 % (0 = NO-GO)
+SPEC_TABLE = {
+    ("ML", "dry"): (
+        [49.6, 48.4, 46.9, 38.5, 29.0, 22.0, 11.3],
+        [50.0, 50.0, 50.0, 45.3, 36.0, 24.3],
+    ),
+    ("ML", "wet"): ([46.2, 40.3, 0, 0, 0, 0, 0], [49.3, 41.5, 30.8, 14.6, 0, 0]),
+    ("CL", "wet"): ([47.2, 43.4, 29.8, 0, 0, 0, 0], [49.6, 44.9, 35.2, 22.3, 0, 0]),
+    ("CH", "wet"): ([43.2, 0, 0, 0, 0, 0, 0], [48.2, 39.6, 28.3, 8.4, 0, 0]),
+    ("S", "dry"): ([47.2, 43.4, 29.8, 0, 0, 0, 0], [49.6, 44.9, 35.2, 22.3, 0, 0]),
+    ("S", "wet"): ([48.7, 46.6, 43.5, 28.8, 0, 0, 0], [50.0, 49.7, 41.0, 30.3, 14.3, 0]),
+    ("G", "dry"): ([49.7, 48.4, 46.8, 39.4, 29.0, 21.0, 0], [50.0, 50.0, 49.1, 40.4, 29.8, 14.0]),
+}
+
+
+@pytest.mark.parametrize(("cls", "state"), list(SPEC_TABLE))
+def test_spec_section2_speed_table(cls, state):
+    up, down = SPEC_TABLE[(cls, state)]
+    mu, fr = soil(cls, state)
+    v_up, _ = half_segment_speed(np.linspace(0, 0.6, 7), mu, fr, HMMWV)
+    v_dn, _ = half_segment_speed(-np.linspace(0.1, 0.6, 6), mu, fr, HMMWV)
+    np.testing.assert_allclose(v_up * 3.6, up, atol=0.051)
+    np.testing.assert_allclose(v_dn * 3.6, down, atol=0.051)
