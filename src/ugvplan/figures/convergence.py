@@ -11,6 +11,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
+CHANGE = 0.02
+
 _TITLES = {
     "R": "R = max over members (thesis)",
     "p_mean": "p_mean = mean over members (Fisher)",
@@ -23,7 +25,8 @@ def plot_convergence(conv: pd.DataFrame, out_png: str | Path) -> Path:
 
     One panel per measure: the median over sampled cells, the 25–75 % and 5–95 % bands,
     and a few individual cells; a fourth panel shows the share of sampled cells whose
-    value still changed when member N was added.
+    value at N is still more than ``CHANGE`` (0.02) from its value with all members
+    (R, a maximum, gets there only by rising; a mean gets there like 1/sqrt(N)).
 
     Parameters
     ----------
@@ -40,7 +43,10 @@ def plot_convergence(conv: pd.DataFrame, out_png: str | Path) -> Path:
     out_png = Path(out_png)
     out_png.parent.mkdir(parents=True, exist_ok=True)
     measures = [m for m in ("R", "p_mean", "p_any") if m in set(conv["measure"])]
-    fig, axes = plt.subplots(1, len(measures) + 1, figsize=(4.2 * (len(measures) + 1), 3.8))
+    fig, grid = plt.subplots(2, 2, figsize=(10.5, 8.0))
+    axes = [*grid.ravel()[: len(measures)], grid.ravel()[-1]]
+    for extra in grid.ravel()[len(measures) : -1]:
+        extra.set_visible(False)
     colors = {"R": "tab:red", "p_mean": "tab:blue", "p_any": "tab:green"}
     for ax, name in zip(axes, measures, strict=False):
         wide = conv[conv["measure"] == name].pivot(index="n", columns="cell", values="value")
@@ -58,12 +64,11 @@ def plot_convergence(conv: pd.DataFrame, out_png: str | Path) -> Path:
         ax.set_ylim(-0.02, 1.02)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="best")
-        # share of cells whose value changed at N
-        if v.shape[0] > 1:
-            changed = np.mean(np.abs(np.diff(v, axis=0)) > 1e-12, axis=1)
-            axes[-1].plot(n[1:], changed, color=colors[name], lw=1.5, label=name)
+        # share of cells still more than CHANGE away from their value at the last N
+        away = np.mean(np.abs(v - v[-1]) > CHANGE, axis=1)
+        axes[-1].plot(n, away, color=colors[name], lw=1.5, label=name)
     ax = axes[-1]
-    ax.set_title("cells still changing when member N is added", fontsize=10)
+    ax.set_title(f"cells still > {CHANGE} from their value at N = {conv['n'].max()}", fontsize=10)
     ax.set_xlabel("number of members N")
     ax.set_ylabel("share of sampled cells")
     ax.set_ylim(-0.02, 1.02)
