@@ -53,8 +53,8 @@ class Dem:
     def bounds(self) -> tuple[float, float, float, float]:
         """(xmin, ymin, xmax, ymax) of the raster extent."""
         rows, cols = self.z.shape
-        x0, y0 = self.transform * (0, 0)
-        x1, y1 = self.transform * (cols, rows)
+        x0, y0 = self.transform @ (0, 0)
+        x1, y1 = self.transform @ (cols, rows)
         return min(x0, x1), min(y0, y1), max(x0, x1), max(y0, y1)
 
 
@@ -189,7 +189,7 @@ def bilinear(z: np.ndarray, transform: Affine, x: np.ndarray, y: np.ndarray) -> 
     x = np.asarray(x, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)
     inv = ~transform
-    col, row = inv * (x, y)
+    col, row = inv @ (x, y)
     col = np.asarray(col) - 0.5
     row = np.asarray(row) - 0.5
     rows, cols = z.shape
