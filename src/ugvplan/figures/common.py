@@ -1,0 +1,151 @@
+"""Map furniture shared by every figure: hillshade, hexagon layers, scale bar, north arrow.
+
+All maps are drawn in the DEM's projected CRS (metres), north up, with matplotlib's Agg
+backend, and saved atomically.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt
+import numpy as np
+import shapely
+from matplotlib.collections import PolyCollection
+from matplotlib.colors import LightSource
+from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
+
+from ugvplan.files import atomic_path
+from ugvplan.raster import Dem
+
+
+def map_extent(cells, pad_frac: float = 0.03) -> tuple[float, float, float, float]:
+    """(xmin, xmax, ymin, ymax) of the cells with a small margin."""
+    xmin, ymin, xmax, ymax = cells.total_bounds
+    pad = pad_frac * max(xmax - xmin, ymax - ymin)
+    return xmin - pad, xmax + pad, ymin - pad, ymax + pad
+
+
+def draw_hillshade(ax, dem: Dem, extent: tuple[float, float, float, float]) -> None:
+    """Grey hillshade of the DEM (sun from the north-west), cropped to ``extent``."""
+    inv = ~dem.transform
+    c0, r0 = inv @ (extent[0], extent[3])
+    c1, r1 = inv @ (extent[1], extent[2])
+    rows, cols = dem.shape
+    r0, c0 = max(int(np.floor(r0)), 0), max(int(np.floor(c0)), 0)
+    r1, c1 = min(int(np.ceil(r1)), rows), min(int(np.ceil(c1)), cols)
+    z = dem.z[r0:r1, c0:c1]
+    if z.size == 0:
+        return
+    fill = np.where(np.isfinite(z), z, np.nanmean(z))
+    shade = LightSource(azdeg=315, altdeg=45).hillshade(
+        fill, vert_exag=1.0, dx=dem.res[0], dy=dem.res[1]
+    )
+    x0, y0 = dem.transform @ (c0, r0)
+    x1, y1 = dem.transform @ (c1, r1)
+    ax.imshow(
+        shade,
+        cmap="gray",
+        extent=(x0, x1, y1, y0),
+        origin="upper",
+        vmin=0,
+        vmax=1,
+        interpolation="bilinear",
+        zorder=0,
+    )
+
+
+def hex_collection(cells, values, cmap, norm, alpha: float = 0.75, **kw) -> PolyCollection:
+    """Hexagons of ``cells`` coloured by ``values`` (NaN → transparent)."""
+    coords = shapely.get_coordinates(cells.geometry.exterior)
+    n = len(cells)
+    verts = coords.reshape(n, -1, 2)
+    pc = PolyCollection(
+        verts,
+        array=np.ma.masked_invalid(np.asarray(values, float)),
+        cmap=cmap,
+        norm=norm,
+        alpha=alpha,
+        edgecolors="none",
+        **kw,
+    )
+    return pc
+
+
+def add_scale_bar(ax, extent) -> None:
+    """A scale bar of a round length (about a fifth of the map width), bottom left."""
+    width = extent[1] - extent[0]
+    target = width / 5
+    exp = 10 ** np.floor(np.log10(target))
+    length = max(m * exp for m in (1, 2, 5) if m * exp <= target)
+    label = f"{length / 1000:g} km" if length >= 1000 else f"{length:g} m"
+    bar = AnchoredSizeBar(
+        ax.transData,
+        length,
+        label,
+        "lower left",
+        pad=0.5,
+        sep=4,
+        frameon=True,
+        size_vertical=width / 250,
+    )
+    bar.patch.set_alpha(0.8)
+    ax.add_artist(bar)
+
+
+def add_north_arrow(ax) -> None:
+    """A north arrow in the top-right corner (maps are drawn north-up)."""
+    ax.annotate(
+        "N",
+        xy=(0.95, 0.95),
+        xytext=(0.95, 0.84),
+        xycoords="axes fraction",
+        ha="center",
+        va="center",
+        fontsize=12,
+        fontweight="bold",
+        arrowprops=dict(facecolor="black", width=4, headwidth=11, headlength=10),
+        bbox=dict(boxstyle="circle,pad=0.1", fc="white", ec="none", alpha=0.7),
+    )
+
+
+def setup_map(ax, dem: Dem, cells, title: str) -> tuple[float, float, float, float]:
+    """Draw the hillshade, axis labels, scale bar and north arrow on ``ax``; return the extent."""
+    extent = map_extent(cells)
+    draw_hillshade(ax, dem, extent)
+    ax.set_xlim(extent[0], extent[1])
+    ax.set_ylim(extent[2], extent[3])
+    ax.set_aspect("equal")
+    ax.set_title(title, fontsize=11)
+    ax.set_xlabel(f"Easting (m), {dem.crs.name}", fontsize=8)
+    ax.set_ylabel("Northing (m)", fontsize=8)
+    ax.tick_params(labelsize=7)
+    ax.ticklabel_format(useOffset=False, style="plain")
+    add_scale_bar(ax, extent)
+    add_north_arrow(ax)
+    return extent
+
+
+def new_maps(dem: Dem, cells, titles: list[str], panel_size=(7.0, 6.5)):
+    """A figure with one map panel per title, side by side."""
+    fig, axes = plt.subplots(
+        1,
+        len(titles),
+        figsize=(panel_size[0] * len(titles), panel_size[1]),
+        layout="constrained",
+        squeeze=False,
+    )
+    for ax, title in zip(axes[0], titles, strict=True):
+        setup_map(ax, dem, cells, title)
+    return fig, list(axes[0])
+
+
+def save(fig, path: str | Path, dpi: int = 130) -> None:
+    """Save a figure as PNG atomically and close it."""
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=dpi, format="png")
+    plt.close(fig)

@@ -1,0 +1,248 @@
+"""Region and mission maps (PNG): visibility risk, speed, delay, impassable cells and the
+hyperpath — the thesis' Figures 34/36 made readable.
+
+Per-cell summaries of maneuver costs (what the maps and ``layers.gpkg`` show):
+
+* ``speed_kmh`` — median over the maneuvers crossing the cell of (horizontal length / C),
+  the undelayed speed through the cell;
+* ``delay_s`` — median D over the crossing maneuvers with a finite D;
+* ``frac_inf_delay`` — fraction of crossing maneuvers with D = ∞ (impassable in some
+  Monte Carlo sample, so never used by a hyperpath);
+* ``status`` — 0 every crossing maneuver passable in every sample, 1 some maneuver
+  impassable in some sample, 2 some maneuver never passable, 3 no passable maneuver.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import geopandas as gpd
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
+from matplotlib.collections import LineCollection
+from matplotlib.colors import BoundaryNorm, ListedColormap, Normalize
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
+
+from ugvplan.figures.common import hex_collection, new_maps, save
+from ugvplan.raster import Dem
+
+STATUS_LABELS = (
+    "passable in every sample",
+    "some maneuvers impassable in some samples (D = inf)",
+    "some maneuvers never passable",
+    "impassable (no passable maneuver)",
+)
+STATUS_COLOURS = ("#ffffff00", "#fdae61", "#d7191c", "#2b0a3d")
+
+
+def cell_cost_summary(
+    n_cells: int, links: pd.DataFrame, maneuvers: pd.DataFrame, costs: pd.DataFrame
+) -> pd.DataFrame:
+    """Per-cell summaries of the maneuver costs (see the module docstring)."""
+    length = links["length_m"].to_numpy()
+    m_len = (length[maneuvers["in_link"].to_numpy()] + length[maneuvers["out_link"].to_numpy()]) / 2
+    via = maneuvers["via_cell"].to_numpy()
+    C = costs["C_s"].to_numpy()
+    D = costs["D_s"].to_numpy()
+    df = pd.DataFrame(
+        {
+            "cell": via,
+            "speed": np.where(np.isfinite(C), m_len / C * 3.6, np.nan),
+            "delay": np.where(np.isfinite(D), D, np.nan),
+            "inf_delay": np.isfinite(C) & ~np.isfinite(D),
+            "never": ~np.isfinite(C),
+        }
+    )
+    g = df.groupby("cell")
+    out = pd.DataFrame(
+        {
+            "speed_kmh": g["speed"].median(),
+            "delay_s": g["delay"].median(),
+            "frac_inf_delay": g["inf_delay"].mean(),
+            "frac_never": g["never"].mean(),
+        }
+    ).reindex(np.arange(n_cells))
+    status = np.zeros(n_cells, dtype=np.int8)
+    status[out["frac_inf_delay"].fillna(0).to_numpy() > 0] = 1
+    status[out["frac_never"].fillna(0).to_numpy() > 0] = 2
+    status[out["frac_never"].fillna(1).to_numpy() >= 1] = 3
+    out["status"] = status
+    out.index.name = "cell"
+    return out.reset_index()
+
+
+def _observers(ax, observers: pd.DataFrame | None) -> list:
+    if observers is None or observers.empty:
+        return []
+    ax.scatter(
+        observers["x"],
+        observers["y"],
+        marker="^",
+        s=60,
+        c="#1f4fff",
+        edgecolors="white",
+        linewidths=1.0,
+        zorder=6,
+    )
+    return [Line2D([], [], marker="^", ls="", color="#1f4fff", mec="white", ms=8, label="observer")]
+
+
+def risk_map(
+    dem: Dem,
+    cells: gpd.GeoDataFrame,
+    risk: pd.DataFrame,
+    observers: pd.DataFrame | None,
+    out: str | Path,
+    measure: str = "R",
+) -> None:
+    """Visibility risk per cell: the thesis' R (max over members) beside p_mean."""
+    vals = risk.set_index("cell").reindex(cells["cell"])
+    titles = [
+        "R: max over members of the fraction of observers seeing the cell",
+        "p_mean: mean over members of that fraction",
+    ]
+    fig, axes = new_maps(dem, cells, titles)
+    norm = Normalize(0, 1)
+    for ax, col in zip(axes, ("R", "p_mean"), strict=True):
+        pc = ax.add_collection(hex_collection(cells, vals[col].to_numpy(), "magma_r", norm))
+        handles = _observers(ax, observers)
+        if handles:
+            ax.legend(handles=handles, loc="upper left", fontsize=8)
+        cb = fig.colorbar(pc, ax=ax, shrink=0.8)
+        cb.set_label(col + (" (feeds the planner)" if col == measure else ""))
+    n = int(risk["n_members"].iloc[0]) if "n_members" in risk else 0
+    fig.suptitle(f"Visibility risk, {n} Monte Carlo members")
+    save(fig, out)
+
+
+def speed_map(
+    dem: Dem,
+    cells: gpd.GeoDataFrame,
+    summary: pd.DataFrame,
+    out: str | Path,
+    v_max_kmh: float | None = None,
+) -> None:
+    """Undelayed speed through each cell (median over its maneuvers of length / C)."""
+    fig, (ax,) = new_maps(dem, cells, ["Undelayed speed C through each cell"])
+    vmax = v_max_kmh or np.nanmax(summary["speed_kmh"].to_numpy(), initial=1.0)
+    pc = ax.add_collection(
+        hex_collection(cells, summary["speed_kmh"], "viridis", Normalize(0, vmax))
+    )
+    fig.colorbar(pc, ax=ax, shrink=0.8).set_label("median speed (km/h); blank = impassable")
+    save(fig, out)
+
+
+def delay_map(dem: Dem, cells: gpd.GeoDataFrame, summary: pd.DataFrame, out: str | Path) -> None:
+    """Maximum delay D per cell crossing, and where D is infinite."""
+    fig, axes = new_maps(
+        dem,
+        cells,
+        ["Maximum delay D per crossing (median, finite D)", "Share of crossings with D = inf"],
+    )
+    d = summary["delay_s"].to_numpy()
+    vmax = float(np.nanpercentile(d, 98)) if np.isfinite(d).any() else 1.0
+    pc = axes[0].add_collection(hex_collection(cells, d, "cividis", Normalize(0, max(vmax, 1e-3))))
+    fig.colorbar(pc, ax=axes[0], shrink=0.8).set_label("D (s)")
+    pc2 = axes[1].add_collection(
+        hex_collection(cells, summary["frac_inf_delay"], "Oranges", Normalize(0, 1))
+    )
+    fig.colorbar(pc2, ax=axes[1], shrink=0.8).set_label("fraction of maneuvers with D = inf")
+    save(fig, out)
+
+
+def impassable_map(
+    dem: Dem, cells: gpd.GeoDataFrame, summary: pd.DataFrame, out: str | Path
+) -> None:
+    """Cells by passability over all Monte Carlo members and both soil states."""
+    fig, (ax,) = new_maps(dem, cells, ["Impassable cells over all members, dry and wet"])
+    cmap = ListedColormap(STATUS_COLOURS)
+    norm = BoundaryNorm(np.arange(-0.5, 4.5), cmap.N)
+    ax.add_collection(hex_collection(cells, summary["status"], cmap, norm, alpha=0.85))
+    counts = np.bincount(summary["status"].to_numpy(), minlength=4)
+    handles = [
+        Patch(facecolor=c if i else "white", edgecolor="grey", label=f"{lab} ({n})")
+        for i, (c, lab, n) in enumerate(zip(STATUS_COLOURS, STATUS_LABELS, counts, strict=True))
+    ]
+    ax.legend(handles=handles, loc="upper left", fontsize=7, framealpha=0.9)
+    save(fig, out)
+
+
+def hyperpath_map(
+    dem: Dem,
+    cells: gpd.GeoDataFrame,
+    layers: dict,
+    risk: pd.DataFrame,
+    observers: pd.DataFrame | None,
+    summary: dict,
+    out: str | Path,
+    measure: str = "R",
+) -> None:
+    """Hillshade + visibility risk + the hyperpath coloured by P, route, start and goal."""
+    title = (
+        f"{summary.get('region', '')} / {summary.get('mission', '')}: hyperpath, "
+        f"expected cost {summary['expected_cost_s'] / 60:.1f} min, "
+        f"{summary['links_with_flow']} links with P > 0"
+    )
+    fig, (ax,) = new_maps(dem, cells, [title], panel_size=(9.0, 8.0))
+    vals = risk.set_index("cell").reindex(cells["cell"])[measure].to_numpy()
+    pc = ax.add_collection(hex_collection(cells, vals, "Reds", Normalize(0, 1), alpha=0.45))
+    fig.colorbar(pc, ax=ax, shrink=0.6, pad=0.01).set_label(f"visibility risk {measure}")
+    handles = []
+    for name, style in (
+        ("fastest", dict(color="#00a0ff", lw=1.6, ls="--")),
+        ("worst_case", dict(color="#ff8c00", lw=1.6, ls=":")),
+    ):
+        if name in layers and len(layers[name]):
+            for geom in layers[name].geometry:
+                xy = np.asarray(geom.coords)
+                ax.plot(xy[:, 0], xy[:, 1], zorder=4, **style)
+            label = "fastest on C" if name == "fastest" else "fastest on C + D (worst case)"
+            handles.append(Line2D([], [], label=label, **style))
+    flow = layers["hyperpath_links"].sort_values("P")
+    segs = [np.asarray(g.coords) for g in flow.geometry]
+    p = flow["P"].to_numpy()
+    lc = LineCollection(
+        segs,
+        array=p,
+        cmap="plasma",
+        norm=Normalize(0, 1),
+        linewidths=0.8 + 4.0 * p,
+        zorder=5,
+        capstyle="round",
+    )
+    ax.add_collection(lc)
+    fig.colorbar(lc, ax=ax, shrink=0.6, pad=0.01).set_label("P: proportion of link preference")
+    route = layers.get("route")
+    if route is not None and len(route):
+        xy = np.asarray(route.geometry.iloc[0].coords)
+        ax.plot(xy[:, 0], xy[:, 1], color="black", lw=1.2, zorder=6)
+        handles.append(Line2D([], [], color="black", lw=1.2, label="most-preferred route"))
+    handles.append(
+        Line2D(
+            [],
+            [],
+            color=plt.get_cmap("plasma")(0.6),
+            lw=3,
+            label="hyperpath links (width, colour = P)",
+        )
+    )
+    for name, marker, colour in (("start", "o", "#1a9641"), ("goal", "*", "#d7191c")):
+        pt = layers[name].geometry.iloc[0]
+        ax.scatter(
+            [pt.x],
+            [pt.y],
+            marker=marker,
+            s=160 if marker == "*" else 90,
+            c=colour,
+            edgecolors="white",
+            linewidths=1.2,
+            zorder=7,
+        )
+        handles.append(
+            Line2D([], [], marker=marker, ls="", color=colour, mec="white", ms=10, label=name)
+        )
+    handles += _observers(ax, observers)
+    ax.legend(handles=handles, loc="upper left", fontsize=7, framealpha=0.9)
+    save(fig, out)
