@@ -1,0 +1,41 @@
+# ugvplan workflow: DEM region -> hex graph -> Monte Carlo members (visibility, travel
+# times) -> risk and maneuver costs -> hyperpath per mission -> maps and report.
+# Run: `snakemake --cores 2` (every region of config/config.yaml) or a single target,
+# e.g. `snakemake --cores 2 results/mn_lidar/plans/sw_to_ne/map.png`.
+from pathlib import Path
+
+from snakemake.utils import min_version, validate
+
+from ugvplan.workflow import check_config
+
+min_version("9.0")
+
+
+configfile: "config/config.yaml"
+
+
+# Friendly messages first (unknown keys with suggestions, missing files, points outside
+# the region), then Snakemake's own schema validation.
+check_config(
+    config,
+    Path(workflow.basedir) / "config" / "schema.yaml",
+    fallback=workflow.basedir,
+)
+validate(config, "config/schema.yaml")
+
+
+report: "report/workflow.rst"
+
+
+include: "rules/common.smk"
+include: "rules/grid.smk"
+include: "rules/members.smk"
+include: "rules/aggregate.smk"
+include: "rules/plan.smk"
+include: "rules/maps.smk"
+
+
+rule all:
+    default_target: True
+    input:
+        all_targets(),

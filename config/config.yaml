@@ -1,0 +1,50 @@
+# ugvplan example regions: `snakemake --cores 2` (or `make run`) runs every region.
+# Every key is documented in config/schema.yaml (unknown keys are errors) and in the README.
+results: results
+root_seed: 20240501
+members_per_job: 10
+
+regions:
+  mn_lidar:
+    description: >-
+      1 m lidar bare-earth tile, hummocky glacial terrain with closed depressions
+      (Minnesota); small and fast.
+    dem: data/mn_lidar_dem_1m.tif
+    bounds: [429262, 5150495, 429642, 5150875]
+    spacing_m: 10
+    soil: {class: GF}
+    dem_error: {rmse_m: 0.30, corr_length_m: 0}
+    members: 40
+    observers: {file: data/observers/mn_lidar.csv}
+    missions:
+      sw_to_ne: {start: [429290, 5150520], goal: [429615, 5150850]}
+      w_to_e: {start: [429285, 5150690], goal: [429620, 5150660]}
+
+  bigtujunga:
+    description: >-
+      Steep hills of the San Gabriel Mountains (Big Tujunga catchment, California),
+      30 m SRTM; a 2.5 km square around a valley.
+    dem: data/bigtujunga_srtm30m_utm11.tif
+    bounds: [394200, 3797300, 396700, 3799800]
+    spacing_m: 30
+    soil: {class: GF}
+    dem_error: {rmse_m: 0.35, corr_length_m: 90}
+    members: 40
+    observers: {auto: highest, count: 8, band_m: 1500}
+    missions:
+      sw_to_ne: {start: [394726, 3797415], goal: [396648, 3799455]}
+      nw_to_se: {start: [394250, 3799760], goal: [396620, 3797350]}
+
+  inl_plain:
+    description: >-
+      Flat lava plain of the eastern Snake River Plain (Idaho National Laboratory),
+      100 m DEM; a 10 km square at 150 m spacing.
+    dem: data/inl_esrp_dem_100m.tif
+    bounds: [195000, 233600, 205000, 243600]
+    spacing_m: 150
+    soil: {class: SF}
+    dem_error: {rmse_m: 0.30, corr_length_m: 300}
+    members: 40
+    observers: {file: data/observers/inl_plain.geojson}
+    missions:
+      crossing: {start_lonlat: [-113.05, 43.612], goal_lonlat: [-112.95, 43.685]}

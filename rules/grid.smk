@@ -1,0 +1,50 @@
+# Stage 1: the hexagonal terrain graph and the observers of a region.
+
+
+rule tessellate:
+    input:
+        dem=lambda w: reg(w)["dem"],
+        soil=optional("soil", "file"),
+        soil_table=lambda w: reg(w)["soil"]["table"],
+        region_file=optional("region_file"),
+    output:
+        cells=out("grid", "cells.parquet"),
+        links=out("grid", "links.parquet"),
+        maneuvers=out("grid", "maneuvers.parquet"),
+        gpkg=out("grid", "cells.gpkg"),
+    log:
+        out("logs", "tessellate.log"),
+    benchmark:
+        out("benchmarks", "tessellate.tsv")
+    conda:
+        "../envs/ugvplan.yaml"
+    params:
+        bounds=lambda w: reg(w).get("bounds"),
+        spacing=lambda w: reg(w)["spacing_m"],
+        connectivity=lambda w: reg(w)["connectivity"],
+        max_turn=lambda w: reg(w)["max_turn_deg"],
+        soil=lambda w: reg(w)["soil"],
+        code=CODE["grid"],
+    script:
+        "../scripts/tessellate.py"
+
+
+rule observers:
+    input:
+        dem=lambda w: reg(w)["dem"],
+        file=optional("observers", "file"),
+    output:
+        table=out("observers.parquet"),
+        gpkg=out("observers.gpkg"),
+    log:
+        out("logs", "observers.log"),
+    conda:
+        "../envs/ugvplan.yaml"
+    params:
+        spec=lambda w: observer_spec(reg(w)),
+        height=lambda w: reg(w)["observers"]["height_m"],
+        crs=lambda w: reg(w)["observers"].get("crs"),
+        bounds=lambda w: reg(w).get("bounds"),
+        code=CODE["observers"],
+    script:
+        "../scripts/observers.py"

@@ -1,0 +1,49 @@
+# Region maps for the report and a GeoPackage of per-cell results for QGIS.
+
+
+rule region_maps:
+    input:
+        dem=lambda w: reg(w)["dem"],
+        cells=out("grid", "cells.parquet"),
+        links=out("grid", "links.parquet"),
+        maneuvers=out("grid", "maneuvers.parquet"),
+        risk=out("risk.parquet"),
+        costs=out("maneuver_costs.parquet"),
+        observers=out("observers.parquet"),
+    output:
+        risk=report(
+            out("maps", "risk.png"),
+            caption="../report/risk.rst",
+            category="{region}",
+            subcategory="Visibility",
+        ),
+        time=report(
+            out("maps", "time.png"),
+            caption="../report/time.rst",
+            category="{region}",
+            subcategory="Mobility",
+        ),
+        delay=report(
+            out("maps", "delay.png"),
+            caption="../report/delay.rst",
+            category="{region}",
+            subcategory="Mobility",
+        ),
+        impassable=report(
+            out("maps", "impassable.png"),
+            caption="../report/impassable.rst",
+            category="{region}",
+            subcategory="Mobility",
+        ),
+        layers=out("layers.gpkg"),
+    log:
+        out("logs", "region_maps.log"),
+    benchmark:
+        out("benchmarks", "region_maps.tsv")
+    conda:
+        "../envs/ugvplan.yaml"
+    params:
+        risk_measure=lambda w: reg(w)["visibility"]["risk_measure"],
+        code=CODE["maps"],
+    script:
+        "../scripts/region_maps.py"

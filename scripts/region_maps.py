@@ -1,0 +1,35 @@
+"""Rule region_maps: risk, speed, delay and impassable maps + layers.gpkg for QGIS."""
+
+import geopandas as gpd
+import pandas as pd
+
+from ugvplan.figures.maps import (
+    cell_cost_summary,
+    delay_map,
+    impassable_map,
+    risk_map,
+    speed_map,
+)
+from ugvplan.files import write_layers
+from ugvplan.raster import read_dem
+from ugvplan.workflow import rule_logging
+
+with rule_logging(snakemake.log[0], "ugvplan.figures") as log:
+    i, o = snakemake.input, snakemake.output
+    dem = read_dem(i.dem)
+    cells = gpd.read_parquet(i.cells)
+    risk = pd.read_parquet(i.risk)
+    observers = pd.read_parquet(i.observers)
+    summary = cell_cost_summary(
+        len(cells), pd.read_parquet(i.links), pd.read_parquet(i.maneuvers), pd.read_parquet(i.costs)
+    )
+    risk_map(dem, cells, risk, observers, o.risk, snakemake.params.risk_measure)
+    speed_map(dem, cells, summary, o.time)
+    delay_map(dem, cells, summary, o.delay)
+    impassable_map(dem, cells, summary, o.impassable)
+    # GeoPackage field names are case-insensitive: the risk R would clash with axial r.
+    layer = cells.merge(risk.rename(columns={"R": "risk_R"}), on="cell", how="left").merge(
+        summary, on="cell", how="left"
+    )
+    write_layers({"cells": layer}, o.layers)
+    log.info("maps of %d cells written", len(cells))

@@ -1,0 +1,29 @@
+"""Rule tessellate: DEM region -> cells / links / maneuvers (GeoParquet) + cells.gpkg."""
+
+from pathlib import Path
+
+from ugvplan.grid import tessellate, write_graph
+from ugvplan.soils import load_soil_table
+from ugvplan.workflow import rule_logging
+
+with rule_logging(snakemake.log[0], "ugvplan.grid") as log:
+    p, i = snakemake.params, snakemake.input
+    soil = p.soil
+    table = load_soil_table(i.soil_table)
+    region = tuple(p.bounds) if p.bounds else (i.region_file[0] if i.region_file else None)
+    graph = tessellate(
+        i.dem,
+        region=region,
+        spacing=p.spacing,
+        connectivity=p.connectivity,
+        max_turn_deg=p.max_turn,
+        soil=i.soil[0] if i.soil else soil["class"],
+        soil_field=soil.get("field"),
+        soil_table=table,
+        soil_codes={int(k): v for k, v in soil.get("codes", {}).items()} or None,
+        log=log,
+    )
+    log.info(
+        "%d cells, %d links, %d maneuvers", len(graph.cells), len(graph.links), len(graph.maneuvers)
+    )
+    write_graph(graph, Path(snakemake.output.cells).parent)

@@ -1,0 +1,373 @@
+"""Support for the Snakemake workflow: configuration checks, mission points, batches,
+code digests and rule logging.
+
+The Snakefile calls :func:`check_config` before any job runs, so a misspelled key, a
+missing file or a start outside its region stops the run with one message naming the
+region and the field.
+"""
+
+from __future__ import annotations
+
+import ast
+import contextlib
+import difflib
+import hashlib
+import logging
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import jsonschema
+import numpy as np
+import yaml
+from pyproj import CRS, Transformer
+
+from ugvplan.errors import InputError
+
+PACKAGE_DIR = Path(__file__).resolve().parent
+
+
+# --------------------------------------------------------------------------- config
+
+
+def _with_defaults(validator_class):
+    """jsonschema validator that fills ``default`` values (the jsonschema FAQ recipe)."""
+    validate_properties = validator_class.VALIDATORS["properties"]
+
+    def set_defaults(validator, properties, instance, schema):
+        if isinstance(instance, dict):
+            for prop, sub in properties.items():
+                if "default" in sub:
+                    instance.setdefault(prop, _copy(sub["default"]))
+        yield from validate_properties(validator, properties, instance, schema)
+
+    return jsonschema.validators.extend(validator_class, {"properties": set_defaults})
+
+
+def _copy(value):
+    return yaml.safe_load(yaml.safe_dump(value))
+
+
+def _where(error: jsonschema.ValidationError) -> str:
+    parts = [str(p) for p in error.absolute_path]
+    return ".".join(parts) if parts else "(top level)"
+
+
+def _schema_message(error: jsonschema.ValidationError, schema: dict) -> str:
+    where = _where(error)
+    if error.validator == "additionalProperties":
+        known = sorted(error.schema.get("properties", {}))
+        extra = sorted(set(error.instance) - set(known))
+        if known:
+            hints = []
+            for key in extra:
+                close = difflib.get_close_matches(key, known, n=1)
+                hints.append(f"{key!r}" + (f" (did you mean {close[0]!r}?)" if close else ""))
+            return f"{where}: unknown key {', '.join(hints)}; known keys: {', '.join(known)}"
+    if error.validator == "required":
+        return f"{where}: {error.message}"
+    if error.validator in ("allOf", "anyOf", "not", "oneOf") and ".missions." in where:
+        return f"{where}: give exactly one of start / start_lonlat and one of goal / goal_lonlat"
+    return f"{where}: {error.message}"
+
+
+def check_schema(config: dict, schema_path: str | Path) -> dict:
+    """Validate ``config`` against the JSON schema, filling defaults in place.
+
+    Raises
+    ------
+    InputError
+        With the path of the offending field (``regions.<name>.<key>``) and the fix.
+    """
+    schema = yaml.safe_load(Path(schema_path).read_text())
+    cls = _with_defaults(jsonschema.Draft202012Validator)
+    validator = cls(schema)
+    errors = sorted(validator.iter_errors(config), key=lambda e: list(e.absolute_path))
+    if errors:
+        best = jsonschema.exceptions.best_match(errors)
+        raise InputError(f"config: {_schema_message(best, schema)}")
+    return config
+
+
+def mission_points(
+    region: dict, crs: CRS
+) -> dict[str, tuple[tuple[float, float], tuple[float, float]]]:
+    """Start and goal of every mission of a region, in the DEM CRS.
+
+    ``start_lonlat`` / ``goal_lonlat`` are WGS 84 longitude, latitude.
+    """
+    to_dem = Transformer.from_crs("EPSG:4326", crs, always_xy=True)
+    out = {}
+    for name, m in region["missions"].items():
+        pts = []
+        for key in ("start", "goal"):
+            if key in m:
+                pts.append((float(m[key][0]), float(m[key][1])))
+            else:
+                lon, lat = m[f"{key}_lonlat"]
+                pts.append(tuple(float(v) for v in to_dem.transform(lon, lat)))
+        out[name] = (pts[0], pts[1])
+    return out
+
+
+def _resolve(base: Path, value: str) -> Path:
+    p = Path(value)
+    return p if p.is_absolute() else base / p
+
+
+def check_region(name: str, region: dict, base: Path) -> None:
+    """Semantic checks of one region: files, bounds, observers, vehicle, mission points.
+
+    Raises
+    ------
+    InputError
+        Naming ``regions.<name>.<field>`` and the fix.
+    """
+    from ugvplan.raster import bilinear, read_dem
+    from ugvplan.soils import load_soil_table
+    from ugvplan.vehicle import load_vehicle
+
+    at = f"regions.{name}"
+
+    def need_file(field: str, value: str) -> Path:
+        path = _resolve(base, value)
+        if not path.exists():
+            raise InputError(f"config: {at}.{field}: file not found: {value}")
+        return path
+
+    try:
+        dem = read_dem(need_file("dem", region["dem"]))
+    except InputError as exc:
+        raise InputError(f"config: {at}.dem: {exc}") from exc
+    xmin, ymin, xmax, ymax = dem.bounds
+    if "bounds" in region and "region_file" in region:
+        raise InputError(f"config: {at}: give bounds or region_file, not both")
+    if "bounds" in region:
+        bx0, by0, bx1, by1 = region["bounds"]
+        if not (bx0 < bx1 and by0 < by1):
+            raise InputError(
+                f"config: {at}.bounds: need [xmin, ymin, xmax, ymax] with xmin < xmax, ymin < ymax"
+            )
+        if bx1 <= xmin or bx0 >= xmax or by1 <= ymin or by0 >= ymax:
+            raise InputError(
+                f"config: {at}.bounds {region['bounds']} do not overlap the DEM "
+                f"{[round(v, 1) for v in dem.bounds]} (bounds are in the DEM CRS)"
+            )
+        box = (max(bx0, xmin), max(by0, ymin), min(bx1, xmax), min(by1, ymax))
+    else:
+        box = dem.bounds
+        if "region_file" in region:
+            import geopandas as gpd
+
+            poly = gpd.read_file(need_file("region_file", region["region_file"]))
+            if poly.crs is None:
+                raise InputError(f"config: {at}.region_file: the file has no CRS")
+            box = tuple(poly.to_crs(dem.crs).total_bounds)
+    if region["spacing_m"] < 0.5 * max(dem.res):
+        raise InputError(
+            f"config: {at}.spacing_m = {region['spacing_m']} is finer than half the DEM "
+            f"resolution ({max(dem.res)} m); use at least {0.5 * max(dem.res)}"
+        )
+    soil = region["soil"]
+    try:
+        table = load_soil_table(need_file("soil.table", soil["table"]))
+        if "file" in soil:
+            need_file("soil.file", soil["file"])
+        else:
+            table.code(soil["class"])
+    except InputError as exc:
+        raise InputError(f"config: {at}.soil: {exc}") from exc
+    obs = region["observers"]
+    if "file" in obs and "auto" in obs:
+        raise InputError(f"config: {at}.observers: give file or auto, not both")
+    if "file" in obs:
+        need_file("observers.file", obs["file"])
+    try:
+        load_vehicle(need_file("vehicle", region["vehicle"]))
+    except InputError as exc:
+        raise InputError(f"config: {at}.vehicle: {exc}") from exc
+    for mission, (start, goal) in mission_points(region, dem.crs).items():
+        for label, (x, y) in (("start", start), ("goal", goal)):
+            field = f"{at}.missions.{mission}.{label}"
+            inside = box[0] <= x <= box[2] and box[1] <= y <= box[3]
+            if not inside:
+                raise InputError(
+                    f"config: {field} ({x:.1f}, {y:.1f} in the DEM CRS) is outside the region "
+                    f"{[round(v, 1) for v in box]}; move it inside"
+                )
+            if not np.isfinite(bilinear(dem.z, dem.transform, [x], [y])[0]):
+                raise InputError(f"config: {field} ({x:.1f}, {y:.1f}) lies on DEM nodata")
+        if start == goal:
+            raise InputError(f"config: {at}.missions.{mission}: start and goal are the same point")
+
+
+_PATH_FIELDS = (
+    ("dem",),
+    ("region_file",),
+    ("vehicle",),
+    ("soil", "file"),
+    ("soil", "table"),
+    ("observers", "file"),
+)
+
+
+def resolve_paths(region: dict, base: Path, fallback: Path | None) -> None:
+    """Make a region's relative file paths usable from the working directory.
+
+    A relative path is kept when it exists under ``base`` (the working directory);
+    otherwise, when it exists under ``fallback`` (the workflow's folder, which ships the
+    default vehicle and soil tables and the example data), it is rewritten to that path.
+    """
+    if fallback is None:
+        return
+    for keys in _PATH_FIELDS:
+        holder = region
+        for key in keys[:-1]:
+            holder = holder.get(key, {})
+        value = holder.get(keys[-1])
+        if not value or Path(value).is_absolute() or (base / value).exists():
+            continue
+        if (fallback / value).exists():
+            holder[keys[-1]] = str(fallback / value)
+
+
+def check_config(
+    config: dict,
+    schema_path: str | Path,
+    base: str | Path = ".",
+    fallback: str | Path | None = None,
+) -> dict:
+    """Validate the whole configuration (schema with defaults, then every region).
+
+    Parameters
+    ----------
+    config : dict
+        The Snakemake ``config`` (modified in place: defaults are filled).
+    schema_path : str or Path
+        ``config/schema.yaml``.
+    base : str or Path
+        Folder relative paths in the config are resolved against.
+    fallback : str or Path, optional
+        Second folder for relative paths (see :func:`resolve_paths`).
+
+    Returns
+    -------
+    dict
+        The same ``config``.
+    """
+    check_schema(config, schema_path)
+    for name, region in config["regions"].items():
+        resolve_paths(region, Path(base), Path(fallback) if fallback else None)
+        check_region(name, region, Path(base))
+    return config
+
+
+def observer_spec(region: dict) -> dict | str:
+    """The observers block as :func:`ugvplan.observers.load_observers` takes it."""
+    obs = region["observers"]
+    if "file" in obs:
+        return obs["file"]
+    return {"auto": obs.get("auto", "highest"), "count": obs["count"], "band_m": obs["band_m"]}
+
+
+def member_batches(n_members: int, per_job: int) -> list[list[int]]:
+    """Members grouped per job: batch b holds members [b·per_job, (b+1)·per_job) ∩ [0, N).
+
+    With N a multiple of ``per_job``, raising N only adds batches, so only the new
+    members are computed.
+    """
+    return [list(range(s, min(s + per_job, n_members))) for s in range(0, n_members, per_job)]
+
+
+def region_seed(root_seed: int, region: str) -> int:
+    """Root seed of a region: the workflow's root seed mixed with the region name."""
+    digest = hashlib.sha256(f"{root_seed}:{region}".encode()).digest()
+    return int.from_bytes(digest[:8], "little") & (2**63 - 1)
+
+
+# --------------------------------------------------------------------------- code digest
+
+
+def _imports(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text())
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("ugvplan"):
+            names.add(node.module)
+            for alias in node.names:
+                names.add(f"{node.module}.{alias.name}")
+        elif isinstance(node, ast.Import):
+            names.update(a.name for a in node.names if a.name.startswith("ugvplan"))
+    return names
+
+
+def _module_file(name: str) -> Path | None:
+    parts = name.split(".")[1:]
+    if not parts:
+        return PACKAGE_DIR / "__init__.py"
+    rel = Path(*parts)
+    for cand in (PACKAGE_DIR / rel.with_suffix(".py"), PACKAGE_DIR / rel / "__init__.py"):
+        if cand.is_file():
+            return cand
+    return None
+
+
+def code_digest(*modules: str) -> str:
+    """SHA-256 (first 16 hex digits) of the source of ``modules`` and every ``ugvplan``
+    module they import, transitively.
+
+    Passed as a ``params:`` entry so that editing a library function re-runs exactly the
+    rules that use it (Snakemake only tracks the rule's own script).
+    """
+    todo = [m if m.startswith("ugvplan") else f"ugvplan.{m}" for m in modules]
+    seen: dict[str, Path] = {}
+    while todo:
+        name = todo.pop()
+        path = _module_file(name)
+        if path is None or name in seen:
+            continue
+        seen[name] = path
+        todo.extend(_imports(path) - set(seen))
+    h = hashlib.sha256()
+    for name in sorted(seen):
+        h.update(name.encode())
+        h.update(seen[name].read_bytes())
+    return h.hexdigest()[:16]
+
+
+# --------------------------------------------------------------------------- logging
+
+
+@contextlib.contextmanager
+def rule_logging(log_path: str | Path | None, name: str = "ugvplan") -> Iterator[logging.Logger]:
+    """Send the ``ugvplan`` loggers to the rule's log file for the duration of a job.
+
+    An exception is written to the log (with its traceback) and re-raised, so the job
+    fails and Snakemake removes its partial outputs.
+    """
+    root = logging.getLogger("ugvplan")
+    root.setLevel(logging.INFO)
+    handler: logging.Handler
+    handler = (
+        logging.FileHandler(log_path, mode="w") if log_path else logging.StreamHandler(sys.stderr)
+    )
+    handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+    root.addHandler(handler)
+    log = logging.getLogger(name)
+    start = time.perf_counter()
+    try:
+        yield log
+        log.info("done in %.2f s", time.perf_counter() - start)
+    except Exception:
+        log.exception("failed after %.2f s", time.perf_counter() - start)
+        raise
+    finally:
+        root.removeHandler(handler)
+        handler.close()
+
+
+def load_yaml(path: str | Path) -> Any:
+    """Read a YAML file (used by scripts for small side inputs)."""
+    return yaml.safe_load(Path(path).read_text())
