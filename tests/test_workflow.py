@@ -1,0 +1,233 @@
+"""End-to-end workflow run on the tiny test config, incremental re-runs, config errors."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import geopandas as gpd
+import numpy as np
+import pandas as pd
+import pyogrio
+import pytest
+import yaml
+
+REPO = Path(__file__).resolve().parents[1]
+SNAKEMAKE = Path(sys.executable).parent / "snakemake"
+TEST_CONFIG = REPO / "config" / "test" / "config.yaml"
+
+pytestmark = pytest.mark.workflow
+
+
+def snakemake(workdir: Path, *args: str, check: bool = True) -> subprocess.CompletedProcess:
+    cmd = [
+        str(SNAKEMAKE),
+        "--snakefile",
+        str(REPO / "Snakefile"),
+        "--directory",
+        str(workdir),
+        "--configfile",
+        str(workdir / "config.yaml"),
+        "--replace-workflow-config",
+        "--cores",
+        "2",
+        *args,
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=workdir)
+    if check and proc.returncode != 0:
+        raise AssertionError(f"snakemake failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-5000:]}")
+    return proc
+
+
+def planned_jobs(proc: subprocess.CompletedProcess) -> dict[str, int]:
+    """Job counts of a dry run (the 'Job stats' table)."""
+    text = proc.stdout + proc.stderr
+    if "Nothing to be done" in text:
+        return {}
+    block = text.split("Job stats:")[1]
+    counts = dict(re.findall(r"^(\w+)\s+(\d+)\s*$", block, flags=re.M))
+    counts.pop("total", None)
+    counts.pop("all", None)
+    return {k: int(v) for k, v in counts.items()}
+
+
+def write_config(workdir: Path, config: dict) -> None:
+    (workdir / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
+
+
+def base_config() -> dict:
+    config = yaml.safe_load(TEST_CONFIG.read_text())
+    region = config["regions"]["tiny"]
+    region["dem"] = str(REPO / region["dem"])
+    region["observers"]["file"] = str(REPO / region["observers"]["file"])
+    return config
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory) -> Path:
+    """A completed run of the test config (shared by the tests of this module)."""
+    workdir = tmp_path_factory.mktemp("workflow")
+    write_config(workdir, base_config())
+    snakemake(workdir)
+    return workdir
+
+
+def test_every_output_exists_and_is_well_formed(run_dir: Path) -> None:
+    res = run_dir / "results" / "tiny"
+    cells = gpd.read_parquet(res / "grid" / "cells.parquet")
+    assert cells.crs.to_epsg() == 26915
+    assert len(cells) > 100
+    risk = pd.read_parquet(res / "risk.parquet")
+    assert len(risk) == len(cells)
+    assert (risk["n_members"] == 4).all()
+    assert ((risk["p_mean"] <= risk["R"] + 1e-12) & (risk["R"] <= 1)).all()
+    costs = pd.read_parquet(res / "maneuver_costs.parquet")
+    assert not costs[["C_s", "D_s", "R"]].isna().any().any()
+    assert (costs["C_s"] > 0).all()
+    assert (costs["n_samples"] == 8).all()
+
+    plan = res / "plans" / "across"
+    hp = pd.read_parquet(plan / "hyperpath.parquet")
+    into_goal = hp[hp["kind"] == "arrive"]["P"].sum()
+    out_of_start = hp[hp["kind"] == "depart"]["P"].sum()
+    assert into_goal == pytest.approx(1.0, abs=1e-9)
+    assert out_of_start == pytest.approx(1.0, abs=1e-9)
+    assert (hp.loc[hp["P"] > 0, "accepted"]).all()
+    summary = json.loads((plan / "summary.json").read_text())
+    for key in ("expected_cost_s", "links_with_flow", "preferred_route", "baselines"):
+        assert key in summary
+    route = summary["preferred_route"]
+    fastest = summary["baselines"]["fastest_C"]
+    # The fastest path on C is a lower bound of every route's undelayed time.
+    assert fastest["time_s"] <= route["time_s"] + 1e-9
+    # The expected cost includes the (risk-inflated) waiting terms: above the fastest time.
+    assert summary["expected_cost_s"] >= fastest["time_s"]
+    assert route["length_m"] > 0 and summary["links_with_flow"] >= len(route["cells"]) - 2
+
+    layers = {name for name, _ in pyogrio.list_layers(plan / "hyperpath.gpkg")}
+    assert {"hyperpath_links", "route", "alternatives", "start", "goal"} <= layers
+    links = gpd.read_file(plan / "hyperpath.gpkg", layer="hyperpath_links")
+    assert links.crs.to_epsg() == 26915
+    assert (links["P"] > 0).all() and (links["P"] <= 1 + 1e-12).all()
+
+    for png in [
+        plan / "map.png",
+        *(
+            res / "maps" / f"{n}.png"
+            for n in ("risk", "time", "delay", "impassable", "convergence")
+        ),
+    ]:
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", png
+    assert (res / "layers.gpkg").stat().st_size > 0
+    assert (res / "benchmarks" / "visibility_b0.tsv").exists()
+    assert "observer" in (res / "logs" / "visibility_b0.log").read_text()
+
+
+def test_nothing_to_do_after_a_complete_run(run_dir: Path) -> None:
+    assert planned_jobs(snakemake(run_dir, "-n")) == {}
+
+
+def _dry_run_with(run_dir: Path, change) -> dict[str, int]:
+    config = base_config()
+    change(config["regions"]["tiny"])
+    write_config(run_dir, config)
+    try:
+        return planned_jobs(snakemake(run_dir, "-n"))
+    finally:
+        write_config(run_dir, base_config())
+
+
+def test_changing_a_mission_replans_only(run_dir: Path) -> None:
+    def change(region):
+        region["missions"]["across"]["goal"] = [429505, 5150700]
+
+    assert _dry_run_with(run_dir, change) == {"plan": 1, "plan_map": 1}
+
+
+def test_changing_observers_recomputes_visibility_not_times(run_dir: Path) -> None:
+    def change(region):
+        region["observers"]["height_m"] = 3.0  # default height (file rows carry their own)
+        region["observers"].pop("file")
+        region["observers"].update(auto="grid", count=3)
+
+    jobs = _dry_run_with(run_dir, change)
+    assert jobs.get("visibility") == 2 and jobs.get("aggregate_risk") == 1
+    assert "travel_times" not in jobs and "tessellate" not in jobs
+
+
+def test_changing_the_vehicle_recomputes_times_not_visibility(run_dir: Path, tmp_path) -> None:
+    vehicle = tmp_path / "light.yaml"
+    text = (REPO / "config" / "vehicles" / "hmmwv.yaml").read_text()
+    vehicle.write_text(text)
+
+    def change(region):
+        region["vehicle"] = str(vehicle)
+
+    jobs = _dry_run_with(run_dir, change)
+    assert jobs.get("travel_times") == 2 and jobs.get("aggregate_costs") == 1
+    assert "visibility" not in jobs and "aggregate_risk" not in jobs
+
+
+def test_more_members_compute_only_the_new_ones(run_dir: Path) -> None:
+    def change(region):
+        region["members"] = 6
+
+    jobs = _dry_run_with(run_dir, change)
+    assert jobs.get("visibility") == 1 and jobs.get("travel_times") == 1
+    assert jobs.get("aggregate_risk") == 1 and jobs.get("aggregate_costs") == 1
+    assert "tessellate" not in jobs
+
+
+def test_per_region_target(run_dir: Path) -> None:
+    target = "results/tiny/plans/across/summary.json"
+    assert planned_jobs(snakemake(run_dir, "-n", target)) == {}
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda r: r.update(spacng_m=10), "unknown key 'spacng_m' (did you mean 'spacing_m'?)"),
+        (lambda r: r.update(dem="/nonexistent/dem.tif"), "regions.tiny.dem: file not found"),
+        (
+            lambda r: r["missions"]["across"].update(start=[429000, 5150595]),
+            "regions.tiny.missions.across.start",
+        ),
+        (lambda r: r["soil"].update({"class": "XYZ"}), "unknown soil class 'XYZ'"),
+        (lambda r: r["dem_error"].update(rmse_m=-1), "regions.tiny.dem_error.rmse_m"),
+    ],
+)
+def test_config_errors_stop_before_any_job(tmp_path: Path, change, message: str) -> None:
+    config = base_config()
+    change(config["regions"]["tiny"])
+    write_config(tmp_path, config)
+    proc = snakemake(tmp_path, "-n", check=False)
+    assert proc.returncode != 0
+    assert message in proc.stdout + proc.stderr
+    assert not (tmp_path / "results").exists()
+
+
+def test_code_digest_follows_package_edits(tmp_path: Path, monkeypatch) -> None:
+    from ugvplan import workflow
+
+    pkg = tmp_path / "ugvplan"
+    shutil.copytree(workflow.PACKAGE_DIR, pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(workflow, "PACKAGE_DIR", pkg)
+    before_plan = workflow.code_digest("ugvplan.planning")
+    before_grid = workflow.code_digest("ugvplan.grid")
+    with (pkg / "hyperstar.py").open("a") as fh:
+        fh.write("\n# an edit\n")
+    assert workflow.code_digest("ugvplan.planning") != before_plan  # planning imports hyperstar
+    assert workflow.code_digest("ugvplan.grid") == before_grid
+
+
+def test_member_batches_are_stable() -> None:
+    from ugvplan.workflow import member_batches
+
+    assert member_batches(4, 2) == [[0, 1], [2, 3]]
+    assert member_batches(6, 2)[:2] == member_batches(4, 2)
+    assert sum(len(b) for b in member_batches(40, 10)) == 40
+    assert np.array_equal(np.concatenate(member_batches(7, 3)), np.arange(7))
