@@ -17,7 +17,7 @@ regions:
     members: 40
     observers: {file: data/observers/mn_lidar.csv}
     missions:
-      sw_to_ne: {start: [429290, 5150520], goal: [429615, 5150850]}
+      sw_to_ne: {start: [429290, 5150520], goal: [429610, 5150845]}
       w_to_e: {start: [429285, 5150690], goal: [429620, 5150660]}
 
   bigtujunga:

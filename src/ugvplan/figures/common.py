@@ -23,9 +23,13 @@ from ugvplan.files import atomic_path
 from ugvplan.raster import Dem
 
 
-def map_extent(cells, pad_frac: float = 0.03) -> tuple[float, float, float, float]:
-    """(xmin, xmax, ymin, ymax) of the cells with a small margin."""
+def map_extent(cells, pad_frac: float = 0.03, points=None) -> tuple[float, float, float, float]:
+    """(xmin, xmax, ymin, ymax) of the cells (and optional extra points) with a margin."""
     xmin, ymin, xmax, ymax = cells.total_bounds
+    if points is not None and len(points):
+        px, py = np.asarray(points["x"], float), np.asarray(points["y"], float)
+        xmin, xmax = min(xmin, px.min()), max(xmax, px.max())
+        ymin, ymax = min(ymin, py.min()), max(ymax, py.max())
     pad = pad_frac * max(xmax - xmin, ymax - ymin)
     return xmin - pad, xmax + pad, ymin - pad, ymax + pad
 
@@ -113,9 +117,12 @@ def add_north_arrow(ax) -> None:
     )
 
 
-def setup_map(ax, dem: Dem, cells, title: str) -> tuple[float, float, float, float]:
-    """Draw the hillshade, axis labels, scale bar and north arrow on ``ax``; return the extent."""
-    extent = map_extent(cells)
+def setup_map(ax, dem: Dem, cells, title: str, points=None) -> tuple[float, float, float, float]:
+    """Draw the hillshade, axis labels, scale bar and north arrow on ``ax``; return the extent.
+
+    The map shows the cells and, when given, the extra ``points`` (e.g. observers).
+    """
+    extent = map_extent(cells, points=points)
     draw_hillshade(ax, dem, extent)
     ax.set_xlim(extent[0], extent[1])
     ax.set_ylim(extent[2], extent[3])
@@ -130,8 +137,8 @@ def setup_map(ax, dem: Dem, cells, title: str) -> tuple[float, float, float, flo
     return extent
 
 
-def new_maps(dem: Dem, cells, titles: list[str], panel_size=(7.0, 6.5)):
-    """A figure with one map panel per title, side by side."""
+def new_maps(dem: Dem, cells, titles: list[str], panel_size=(7.0, 6.5), points=None):
+    """A figure with one map panel per title, side by side (see :func:`setup_map`)."""
     fig, axes = plt.subplots(
         1,
         len(titles),
@@ -140,7 +147,7 @@ def new_maps(dem: Dem, cells, titles: list[str], panel_size=(7.0, 6.5)):
         squeeze=False,
     )
     for ax, title in zip(axes[0], titles, strict=True):
-        setup_map(ax, dem, cells, title)
+        setup_map(ax, dem, cells, title, points)
     return fig, list(axes[0])
 
 

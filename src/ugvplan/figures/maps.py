@@ -103,15 +103,16 @@ def risk_map(
         "R: max over members of the fraction of observers seeing the cell",
         "p_mean: mean over members of that fraction",
     ]
-    fig, axes = new_maps(dem, cells, titles)
+    fig, axes = new_maps(dem, cells, titles, points=observers)
     norm = Normalize(0, 1)
+    handles = []
     for ax, col in zip(axes, ("R", "p_mean"), strict=True):
         pc = ax.add_collection(hex_collection(cells, vals[col].to_numpy(), "magma_r", norm))
         handles = _observers(ax, observers)
-        if handles:
-            ax.legend(handles=handles, loc="upper left", fontsize=8)
         cb = fig.colorbar(pc, ax=ax, shrink=0.8)
         cb.set_label(col + (" (feeds the planner)" if col == measure else ""))
+    if handles:
+        fig.legend(handles=handles, loc="outside lower center", fontsize=8)
     n = int(risk["n_members"].iloc[0]) if "n_members" in risk else 0
     fig.suptitle(f"Visibility risk, {n} Monte Carlo members")
     save(fig, out)
@@ -165,7 +166,7 @@ def impassable_map(
         Patch(facecolor=c if i else "white", edgecolor="grey", label=f"{lab} ({n})")
         for i, (c, lab, n) in enumerate(zip(STATUS_COLOURS, STATUS_LABELS, counts, strict=True))
     ]
-    ax.legend(handles=handles, loc="upper left", fontsize=7, framealpha=0.9)
+    fig.legend(handles=handles, loc="outside lower center", fontsize=8, ncols=2)
     save(fig, out)
 
 
@@ -185,7 +186,7 @@ def hyperpath_map(
         f"expected cost {summary['expected_cost_s'] / 60:.1f} min, "
         f"{summary['links_with_flow']} links with P > 0"
     )
-    fig, (ax,) = new_maps(dem, cells, [title], panel_size=(9.0, 8.0))
+    fig, (ax,) = new_maps(dem, cells, [title], panel_size=(9.0, 8.6))
     vals = risk.set_index("cell").reindex(cells["cell"])[measure].to_numpy()
     pc = ax.add_collection(hex_collection(cells, vals, "Reds", Normalize(0, 1), alpha=0.45))
     fig.colorbar(pc, ax=ax, shrink=0.6, pad=0.01).set_label(f"visibility risk {measure}")
@@ -206,7 +207,7 @@ def hyperpath_map(
     lc = LineCollection(
         segs,
         array=p,
-        cmap="plasma",
+        cmap="viridis",
         norm=Normalize(0, 1),
         linewidths=0.8 + 4.0 * p,
         zorder=5,
@@ -223,7 +224,7 @@ def hyperpath_map(
         Line2D(
             [],
             [],
-            color=plt.get_cmap("plasma")(0.6),
+            color=plt.get_cmap("viridis")(0.6),
             lw=3,
             label="hyperpath links (width, colour = P)",
         )
@@ -244,5 +245,5 @@ def hyperpath_map(
             Line2D([], [], marker=marker, ls="", color=colour, mec="white", ms=10, label=name)
         )
     handles += _observers(ax, observers)
-    ax.legend(handles=handles, loc="upper left", fontsize=7, framealpha=0.9)
+    fig.legend(handles=handles, loc="outside lower center", fontsize=8, ncols=4)
     save(fig, out)
