@@ -25,19 +25,37 @@ def stage_table(results: Path) -> pd.DataFrame:
         stage = re.sub(r"_b\d+$", "", tsv.stem)
         stage = re.sub(r"^plan_.*", "plan", stage)
         bench = pd.read_csv(tsv, sep="\t")
-        rows.append({"region": region, "stage": stage, "s": float(bench["s"].iloc[-1]),
-                     "max_rss_mb": pd.to_numeric(bench["max_rss"], errors="coerce").iloc[-1]})
+        rows.append(
+            {
+                "region": region,
+                "stage": stage,
+                "s": float(bench["s"].iloc[-1]),
+                "max_rss_mb": pd.to_numeric(bench["max_rss"], errors="coerce").iloc[-1],
+            }
+        )
     if not rows:
         raise SystemExit(f"no benchmark files under {results}; run the workflow first")
     df = pd.DataFrame(rows)
-    order = ["tessellate", "visibility", "travel_times", "aggregate_risk", "aggregate_costs",
-             "plan", "region_maps"]
-    df["stage"] = pd.Categorical(df["stage"], [s for s in order if s in set(df.stage)] +
-                                 sorted(set(df.stage) - set(order)))
+    order = [
+        "tessellate",
+        "visibility",
+        "travel_times",
+        "aggregate_risk",
+        "aggregate_costs",
+        "plan",
+        "region_maps",
+    ]
+    df["stage"] = pd.Categorical(
+        df["stage"], [s for s in order if s in set(df.stage)] + sorted(set(df.stage) - set(order))
+    )
     return (
         df.groupby(["region", "stage"], observed=True)
-        .agg(jobs=("s", "size"), total_s=("s", "sum"), max_s=("s", "max"),
-             max_rss_mb=("max_rss_mb", "max"))
+        .agg(
+            jobs=("s", "size"),
+            total_s=("s", "sum"),
+            max_s=("s", "max"),
+            max_rss_mb=("max_rss_mb", "max"),
+        )
         .round(2)
     )
 

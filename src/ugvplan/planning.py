@@ -308,9 +308,7 @@ def _why_unreachable(graph: PlanningGraph) -> str:
     below_one = np.where(graph.R < 1, graph.C, np.inf)
     blocked_by = []
     if shortest_arcs(graph, finite_d).size == 0:
-        blocked_by.append(
-            "maneuvers impassable in some Monte Carlo sample (D = inf, preference 0)"
-        )
+        blocked_by.append("maneuvers impassable in some Monte Carlo sample (D = inf, preference 0)")
     if shortest_arcs(graph, below_one).size == 0:
         blocked_by.append("cells with visibility risk R = 1 (preference 0)")
     what = " and by ".join(blocked_by) or (
