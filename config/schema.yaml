@@ -85,7 +85,7 @@ $defs:
           rmse_m: {type: number, exclusiveMinimum: 0, default: 0.30}
           corr_length_m: {type: number, minimum: 0, default: 0.0}
           model: {enum: [exponential, gaussian, spherical], default: exponential}
-      members: {type: integer, minimum: 1, default: 40}
+      members: {type: integer, minimum: 1, maximum: 10000, default: 40}
       observers:
         type: object
         additionalProperties: false
@@ -103,7 +103,7 @@ $defs:
         additionalProperties: false
         default: {}
         properties:
-          target_height_m: {type: number, minimum: 0, default: 1.83, description: "height of the vehicle seen by observers (HMMWV 1.83 m)"}
+          target_height_m: {type: [number, "null"], minimum: 0, default: null, description: "height of the vehicle seen by observers; null = the vehicle file's height_m (HMMWV 1.83 m), else 1.83"}
           curvature: {type: boolean, default: true}
           max_range_m: {type: [number, "null"], exclusiveMinimum: 0, default: null}
           risk_measure: {enum: [R, p_mean, p_any], default: R}

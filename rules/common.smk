@@ -6,7 +6,10 @@ from ugvplan.workflow import (
     member_batches,
     mission_points,
     observer_spec,
+    region_box,
     region_seed,
+    soil_classes,
+    target_height,
 )
 from ugvplan.raster import read_dem
 
@@ -61,6 +64,12 @@ def member_settings(wildcards):
     )
 
 
+def region_bounds(wildcards):
+    """The region's box in the DEM CRS (from bounds or region_file, clipped to the DEM)."""
+    r = reg(wildcards)
+    return list(region_box(r, read_dem(r["dem"])))
+
+
 _MISSIONS = {}
 
 
@@ -86,13 +95,11 @@ def optional(key, sub=None):
 
 CODE = {
     "grid": code_digest("ugvplan.grid"),
-    "observers": code_digest("ugvplan.observers"),
-    "visibility": code_digest(
-        "ugvplan.members", "ugvplan.visibility", "ugvplan.dem_error"
-    ),
-    "times": code_digest("ugvplan.members", "ugvplan.costs", "ugvplan.dem_error"),
-    "risk": code_digest("ugvplan.risk", "ugvplan.figures.convergence"),
-    "costs": code_digest("ugvplan.costs"),
+    "observers": code_digest("ugvplan.observers", "ugvplan.files"),
+    "visibility": code_digest("ugvplan.visibility", "ugvplan.files"),
+    "times": code_digest("ugvplan.costs", "ugvplan.files"),
+    "risk": code_digest("ugvplan.risk", "ugvplan.figures.convergence", "ugvplan.files"),
+    "costs": code_digest("ugvplan.costs", "ugvplan.files"),
     "plan": code_digest("ugvplan.planning", "ugvplan.plan_io"),
     "maps": code_digest("ugvplan.figures.maps"),
 }

@@ -5,7 +5,6 @@ rule tessellate:
     input:
         dem=lambda w: reg(w)["dem"],
         soil=optional("soil", "file"),
-        soil_table=lambda w: reg(w)["soil"]["table"],
         region_file=optional("region_file"),
     output:
         cells=out("grid", "cells.parquet"),
@@ -23,7 +22,10 @@ rule tessellate:
         spacing=lambda w: reg(w)["spacing_m"],
         connectivity=lambda w: reg(w)["connectivity"],
         max_turn=lambda w: reg(w)["max_turn_deg"],
-        soil=lambda w: reg(w)["soil"],
+        soil=lambda w: {k: v for k, v in reg(w)["soil"].items() if k != "table"},
+        # The classes of the soil table, not the file: editing coefficients must not
+        # re-tessellate (and so re-run the visibility).
+        soil_classes=lambda w: soil_classes(reg(w)),
         code=CODE["grid"],
     script:
         "../scripts/tessellate.py"
@@ -33,6 +35,7 @@ rule observers:
     input:
         dem=lambda w: reg(w)["dem"],
         file=optional("observers", "file"),
+        region_file=optional("region_file"),
     output:
         table=out("observers.parquet"),
         gpkg=out("observers.gpkg"),
@@ -44,7 +47,7 @@ rule observers:
         spec=lambda w: observer_spec(reg(w)),
         height=lambda w: reg(w)["observers"]["height_m"],
         crs=lambda w: reg(w)["observers"].get("crs"),
-        bounds=lambda w: reg(w).get("bounds"),
+        bounds=lambda w: region_bounds(w),
         code=CODE["observers"],
     script:
         "../scripts/observers.py"

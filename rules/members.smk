@@ -19,7 +19,7 @@ rule visibility:
     params:
         members=members_of,
         member=member_settings,
-        target_height=lambda w: reg(w)["visibility"]["target_height_m"],
+        target_height=lambda w: target_height(reg(w)),
         curvature=lambda w: reg(w)["visibility"]["curvature"],
         max_range=lambda w: reg(w)["visibility"]["max_range_m"],
         code=CODE["visibility"],

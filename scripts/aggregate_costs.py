@@ -2,9 +2,8 @@
 
 import pandas as pd
 
-from ugvplan.costs import aggregate_costs, aggregate_half_costs, attach_risk
+from ugvplan.costs import aggregate_costs, aggregate_half_costs, attach_risk, split_members
 from ugvplan.files import write_table
-from ugvplan.members import split_members
 from ugvplan.workflow import rule_logging
 
 with rule_logging(snakemake.log[0], "ugvplan.costs") as log:

@@ -9,7 +9,11 @@ from ugvplan.workflow import rule_logging
 with rule_logging(snakemake.log[0], "ugvplan.grid") as log:
     p, i = snakemake.params, snakemake.input
     soil = p.soil
-    table = load_soil_table(i.soil_table)
+    # The table's classes are a tracked parameter; its path and coefficients are not
+    # (the travel times track those), so read the file named in the config.
+    table = load_soil_table(
+        snakemake.config["regions"][snakemake.wildcards.region]["soil"]["table"]
+    )
     region = tuple(p.bounds) if p.bounds else (i.region_file[0] if i.region_file else None)
     graph = tessellate(
         i.dem,

@@ -2,8 +2,9 @@
 
 import pandas as pd
 
+from ugvplan.costs import times_batch
+from ugvplan.dem_error import MemberSettings
 from ugvplan.files import write_table
-from ugvplan.members import MemberSettings, times_batch
 from ugvplan.raster import read_dem
 from ugvplan.soils import load_soil_table
 from ugvplan.vehicle import load_vehicle

@@ -2,9 +2,10 @@
 
 import pandas as pd
 
+from ugvplan.dem_error import MemberSettings
 from ugvplan.files import write_table
-from ugvplan.members import MemberSettings, visibility_batch
 from ugvplan.raster import read_dem
+from ugvplan.visibility import visibility_batch
 from ugvplan.workflow import rule_logging
 
 with rule_logging(snakemake.log[0], "ugvplan.members"):

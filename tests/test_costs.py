@@ -78,7 +78,7 @@ def test_admissible_lower_bound(graph):
         t = times[col].to_numpy()
         ok = np.isfinite(t)
         assert (t[ok] >= dist[ok] / HMMWV.v_max_mps * (1 - 1e-12)).all()
-    for col in ("t_depart_dry_s", "t_arrive_wet_s"):
+    for col in ("t_depart_dry_s", "t_depart_wet_s", "t_arrive_dry_s", "t_arrive_wet_s"):
         t = half[col].to_numpy()
         ok = np.isfinite(t)
         assert (t[ok] >= 0.5 * ll[ok] / HMMWV.v_max_mps * (1 - 1e-12)).all()

@@ -203,3 +203,42 @@ def test_same_cell_and_impassable_start_are_errors(terrain) -> None:
         build_planning_graph(graph.cells, graph.links, graph.maneuvers, c, blocked, s, g, 13.9)
     with pytest.raises(InputError, match="heuristic"):
         PlannerOptions(heuristic="manhattan")
+
+
+def test_inconsistent_heuristic_falls_back_to_none(terrain) -> None:
+    """Under the exit-link convention arcs can be faster than midpoint distance / v_max:
+    the planner detects it and plans without the bound, so P is unchanged."""
+    from ugvplan.mobility import ModelParams
+
+    graph, vehicle, _, _ = terrain
+    soils = load_soil_table()
+    params = ModelParams(convention="exit_link")
+    t, h = member_times(
+        graph.cells,
+        graph.links,
+        graph.maneuvers,
+        graph.cells["z"].to_numpy(),
+        vehicle,
+        soils,
+        params,
+    )
+    costs = attach_risk(aggregate_costs([t]), graph.maneuvers, _risk(graph))
+    half = aggregate_half_costs([h])
+    s = locate_cell(graph, X0 + 20, Y0 + 130)
+    g = locate_cell(graph, X0 + 130, Y0 + 20)
+    args = (
+        graph.cells,
+        graph.links,
+        graph.maneuvers,
+        costs,
+        half,
+        np.zeros(len(graph.cells)),
+        s,
+        g,
+        vehicle.v_max_mps,
+    )
+    guided = plan_mission(*args)
+    plain = plan_mission(*args, PlannerOptions(heuristic="none"))
+    assert guided.summary["heuristic"] == "none"
+    assert guided.result.origin_cost == pytest.approx(plain.result.origin_cost, rel=1e-12)
+    np.testing.assert_allclose(guided.result.P, plain.result.P, atol=1e-12)

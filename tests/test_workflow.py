@@ -160,12 +160,44 @@ def test_changing_observers_recomputes_visibility_not_times(run_dir: Path) -> No
 
 
 def test_changing_the_vehicle_recomputes_times_not_visibility(run_dir: Path, tmp_path) -> None:
-    vehicle = tmp_path / "light.yaml"
+    vehicle = tmp_path / "heavier.yaml"
     text = (REPO / "config" / "vehicles" / "hmmwv.yaml").read_text()
-    vehicle.write_text(text)
+    assert "mass_kg: 2359 " in text
+    vehicle.write_text(text.replace("mass_kg: 2359 ", "mass_kg: 2600 "))
 
     def change(region):
         region["vehicle"] = str(vehicle)
+
+    jobs = _dry_run_with(run_dir, change)
+    assert jobs == {
+        "travel_times": 2,
+        "aggregate_costs": 1,
+        "plan": 1,
+        "plan_map": 1,
+        "region_maps": 1,
+    }
+
+
+def test_a_taller_vehicle_is_seen_from_farther(run_dir: Path, tmp_path) -> None:
+    vehicle = tmp_path / "taller.yaml"
+    text = (REPO / "config" / "vehicles" / "hmmwv.yaml").read_text()
+    vehicle.write_text(text.replace("height_m: 1.83 ", "height_m: 2.50 "))
+
+    def change(region):
+        region["vehicle"] = str(vehicle)
+
+    jobs = _dry_run_with(run_dir, change)
+    assert jobs.get("visibility") == 2 and jobs.get("travel_times") == 2
+
+
+def test_editing_soil_coefficients_recomputes_times_not_visibility(run_dir, tmp_path) -> None:
+    table = tmp_path / "soils.csv"
+    text = (REPO / "config" / "soils" / "uscs.csv").read_text()
+    assert "0.60,0.04,0.45,0.07" in text  # GF
+    table.write_text(text.replace("0.60,0.04,0.45,0.07", "0.60,0.04,0.40,0.08"))
+
+    def change(region):
+        region["soil"]["table"] = str(table)
 
     jobs = _dry_run_with(run_dir, change)
     assert jobs.get("travel_times") == 2 and jobs.get("aggregate_costs") == 1
@@ -182,9 +214,22 @@ def test_more_members_compute_only_the_new_ones(run_dir: Path) -> None:
     assert "tessellate" not in jobs
 
 
-def test_per_region_target(run_dir: Path) -> None:
-    target = "results/tiny/plans/across/summary.json"
-    assert planned_jobs(snakemake(run_dir, "-n", target)) == {}
+def test_per_region_target_runs_only_that_region(tmp_path: Path) -> None:
+    config = base_config()
+    config["regions"]["other"] = yaml.safe_load(yaml.safe_dump(config["regions"]["tiny"]))
+    write_config(tmp_path, config)
+    everything = planned_jobs(snakemake(tmp_path, "-n"))
+    one = planned_jobs(snakemake(tmp_path, "-n", "results/other/plans/across/summary.json"))
+    assert everything["tessellate"] == 2 and everything["plan"] == 2
+    assert one == {
+        "tessellate": 1,
+        "observers": 1,
+        "visibility": 2,
+        "travel_times": 2,
+        "aggregate_risk": 1,
+        "aggregate_costs": 1,
+        "plan": 1,
+    }
 
 
 @pytest.mark.parametrize(
@@ -198,6 +243,11 @@ def test_per_region_target(run_dir: Path) -> None:
         ),
         (lambda r: r["soil"].update({"class": "XYZ"}), "unknown soil class 'XYZ'"),
         (lambda r: r["dem_error"].update(rmse_m=-1), "regions.tiny.dem_error.rmse_m"),
+        (
+            lambda r: r["missions"]["across"].update(start=[429381, 5150581]),
+            "outside the tessellated region",
+        ),
+        (lambda r: r["soil"].update({"class": "W"}), "impassable cell"),
     ],
 )
 def test_config_errors_stop_before_any_job(tmp_path: Path, change, message: str) -> None:
@@ -222,6 +272,13 @@ def test_code_digest_follows_package_edits(tmp_path: Path, monkeypatch) -> None:
         fh.write("\n# an edit\n")
     assert workflow.code_digest("ugvplan.planning") != before_plan  # planning imports hyperstar
     assert workflow.code_digest("ugvplan.grid") == before_grid
+    # The two Monte Carlo stages depend on disjoint physics: editing the speed model
+    # re-runs the travel times but not the visibility, and the other way round.
+    vis, times = workflow.code_digest("ugvplan.visibility"), workflow.code_digest("ugvplan.costs")
+    with (pkg / "mobility.py").open("a") as fh:
+        fh.write("\n# an edit\n")
+    assert workflow.code_digest("ugvplan.costs") != times
+    assert workflow.code_digest("ugvplan.visibility") == vis
 
 
 def test_member_batches_are_stable() -> None:

@@ -20,3 +20,6 @@ side_slope_max_pct: 40        # [A]
 
 tire_radius_m: 0.30           # [F] warthog URDF wheel_radius
 tire_width_m: 0.25            # [F] warthog URDF wheel_width
+
+# Height: the default visibility target (visibility.target_height_m overrides it).
+height_m: 0.83                # [A] Warthog-class chassis height as commonly quoted; add any mast

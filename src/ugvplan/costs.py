@@ -18,6 +18,8 @@ percentile sorts the finite samples of each maneuver (``percentiles=False`` skip
 
 from __future__ import annotations
 
+import logging
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -25,6 +27,7 @@ import numba as nb
 import numpy as np
 import pandas as pd
 
+from ugvplan.dem_error import MemberSettings
 from ugvplan.errors import InputError
 from ugvplan.gradient import neighbour_table, plane_gradient
 from ugvplan.mobility import (
@@ -33,8 +36,11 @@ from ugvplan.mobility import (
     half_link_times,
     maneuver_times,
 )
+from ugvplan.raster import Dem, bilinear
 from ugvplan.soils import SoilTable
 from ugvplan.vehicle import Vehicle
+
+log = logging.getLogger(__name__)
 
 #: Rows per block in the aggregation.
 BLOCK = 200_000
@@ -447,3 +453,55 @@ def attach_risk(
     pos = list(out.columns).index("D_s") + 1 if "D_s" in out.columns else len(out.columns)
     out.insert(pos, "R", values)
     return out
+
+
+def times_batch(
+    dem: Dem,
+    cells: pd.DataFrame,
+    links: pd.DataFrame,
+    maneuvers: pd.DataFrame,
+    members: Sequence[int],
+    settings: MemberSettings,
+    vehicle: Vehicle,
+    soils: SoilTable,
+    params: ModelParams | None = None,
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Dry and wet travel times of every maneuver and half-link, for each member of a batch.
+
+    The member's elevation at a centroid is the bilinear sample of its perturbed DEM.
+
+    Returns
+    -------
+    times, half_times : DataFrame
+        :func:`ugvplan.costs.member_times` tables with a leading ``member`` column.
+    """
+    x = cells["x"].to_numpy(np.float64)
+    y = cells["y"].to_numpy(np.float64)
+    times, halves = [], []
+    for i, k in enumerate(members):
+        t0 = time.perf_counter()
+        z = bilinear(settings.perturbed(dem, k), dem.transform, x, y)
+        t, h = member_times(cells, links, maneuvers, z, vehicle, soils, params)
+        t.insert(0, "member", np.int32(k))
+        h.insert(0, "member", np.int32(k))
+        times.append(t)
+        halves.append(h)
+        n_inf = int(np.count_nonzero(~np.isfinite(t["t_dry_s"].to_numpy())))
+        log.info(
+            "member %d (%d/%d): %d maneuvers timed in %.2f s, %d impassable when dry",
+            k,
+            i + 1,
+            len(members),
+            len(t),
+            time.perf_counter() - t0,
+            n_inf,
+        )
+    return pd.concat(times, ignore_index=True), pd.concat(halves, ignore_index=True)
+
+
+def split_members(table: pd.DataFrame) -> list[pd.DataFrame]:
+    """Split a batch table back into one table per member (member order kept)."""
+    return [
+        g.drop(columns="member").reset_index(drop=True)
+        for _, g in table.groupby("member", sort=True)
+    ]

@@ -26,6 +26,7 @@ the same bits.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
@@ -225,3 +226,17 @@ def perturb_dem(
     res = 0.5 * (dem.res[0] + dem.res[1])
     e = error_field(dem.shape, res, rmse, corr_length_m, model, root_seed, member)
     return dem.z + e
+
+
+@dataclass(frozen=True)
+class MemberSettings:
+    """What defines member k besides k: the DEM error model and the region's seed."""
+
+    rmse_m: float
+    corr_length_m: float = 0.0
+    model: str = "exponential"
+    seed: int = 0
+
+    def perturbed(self, dem: Dem, member: int) -> np.ndarray:
+        """Elevations of member ``member`` (NaN where the DEM has nodata)."""
+        return perturb_dem(dem, self.rmse_m, self.corr_length_m, self.model, self.seed, member)

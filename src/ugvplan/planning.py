@@ -23,6 +23,7 @@ Policies owned here (not by the speed model):
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,6 +33,8 @@ from scipy.sparse.csgraph import dijkstra
 
 from ugvplan.errors import InputError
 from ugvplan.hyperstar import HyperpathResult, hyperstar
+
+log = logging.getLogger(__name__)
 
 KIND_MANEUVER, KIND_DEPART, KIND_ARRIVE = 0, 1, 2
 KIND_NAMES = ("maneuver", "depart", "arrive")
@@ -91,6 +94,9 @@ class PlanningGraph:
     start_cell, goal_cell : int
     heuristic : ndarray of float64
         Per planner node lower bound of the undelayed time from the start.
+    heuristic_kind : str
+        ``"euclidean"``, or ``"none"`` when it was not asked for or failed the
+        consistency check (see :func:`build_planning_graph`).
     """
 
     tail: np.ndarray
@@ -110,6 +116,7 @@ class PlanningGraph:
     start_cell: int
     goal_cell: int
     heuristic: np.ndarray
+    heuristic_kind: str = "none"
 
 
 @dataclass
@@ -218,6 +225,22 @@ def build_planning_graph(
         sx, sy = x[start_cell], y[start_cell]
         h[:n_links] = np.hypot(mx - sx, my - sy) / v_max_mps * _H_SLACK
         h[destination] = np.hypot(x[goal_cell] - sx, y[goal_cell] - sy) / v_max_mps * _H_SLACK
+    kind_h = options.heuristic
+    if kind_h == "euclidean":
+        # The bound holds when every passable half-segment takes at least its horizontal
+        # length over v_max (the cell-crossing convention with the vehicle's top speed).
+        # Check it on every arc (O(m)); another time convention or a speed override can
+        # break it, and an inconsistent bound would change P, so fall back to none.
+        bad = h[tail] + C < h[head] - 1e-9 * np.maximum(C, 1.0)
+        if bad.any():
+            log.warning(
+                "straight-line heuristic inconsistent on %d arcs (time below distance / "
+                "top speed %.3f m/s); planning without a heuristic",
+                int(bad.sum()),
+                v_max_mps,
+            )
+            h[:] = 0.0
+            kind_h = "none"
     return PlanningGraph(
         tail=tail,
         head=head,
@@ -236,6 +259,7 @@ def build_planning_graph(
         start_cell=int(start_cell),
         goal_cell=int(goal_cell),
         heuristic=h,
+        heuristic_kind=kind_h,
     )
 
 
@@ -366,7 +390,7 @@ def plan_mission(
         origin=graph.origin,
         destination=graph.destination,
         n_nodes=graph.n_nodes,
-        heuristic=graph.heuristic if options.heuristic != "none" else None,
+        heuristic=graph.heuristic if graph.heuristic_kind != "none" else None,
         w_risk=options.w_risk,
         w_delay=options.w_delay,
     )
@@ -389,7 +413,7 @@ def plan_mission(
         "arcs_accepted": int(np.count_nonzero(result.accepted)),
         "links_scanned": int(result.links_scanned),
         "n_arcs": int(graph.tail.size),
-        "heuristic": options.heuristic,
+        "heuristic": graph.heuristic_kind,
         "w_risk": options.w_risk,
         "w_delay": options.w_delay,
         "preferred_route": route_stats(graph, route, cell_risk),

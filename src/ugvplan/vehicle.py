@@ -38,6 +38,7 @@ _NUMERIC: dict[str, tuple[float, float, bool, bool, str]] = {
     "gradeability_pct": (0.0, 500.0, False, True, "maximum grade"),
     "side_slope_max_pct": (0.0, 500.0, False, True, "maximum side slope"),
     # informational (not used by the model; kept for documentation and soil-strength mode)
+    "height_m": (0.0, 20.0, False, True, "overall height (the target seen by observers)"),
     "base_width_m": (0.0, 50.0, False, True, "thesis 'base width'"),
     "ground_clearance_m": (0.0, 10.0, False, True, "ground clearance"),
     "overall_width_m": (0.0, 20.0, False, True, "overall width"),

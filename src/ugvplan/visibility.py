@@ -28,16 +28,21 @@ parallel (``prange``):
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import logging
+import time
+from collections.abc import Callable, Sequence
 
 import numba as nb
 import numpy as np
 import pandas as pd
 from affine import Affine
 
+from ugvplan.dem_error import MemberSettings
 from ugvplan.errors import InputError
 from ugvplan.observers import observer_ground
-from ugvplan.raster import bilinear
+from ugvplan.raster import Dem, bilinear
+
+log = logging.getLogger(__name__)
 
 GDAL_CURVATURE_COEFF = 1.0 - 1.0 / 7.0
 EARTH_DIAMETER_M = 2.0 * 6378137.0
@@ -433,3 +438,62 @@ def visibility_table(counts: np.ndarray) -> pd.DataFrame:
     return pd.DataFrame(
         {"cell": np.arange(counts.size, dtype=np.int64), "observers_seeing": counts}
     )
+
+
+def visibility_batch(
+    dem: Dem,
+    cells: pd.DataFrame,
+    observers: pd.DataFrame,
+    members: Sequence[int],
+    settings: MemberSettings,
+    target_height_m: float = 1.83,
+    curvature: bool = True,
+    max_range_m: float | None = None,
+) -> pd.DataFrame:
+    """Observers seeing each cell centroid, for each member of a batch.
+
+    Returns
+    -------
+    DataFrame
+        member, cell, observers_seeing (int32), ``len(members) × len(cells)`` rows.
+    """
+    x = cells["x"].to_numpy(np.float64)
+    y = cells["y"].to_numpy(np.float64)
+    frames = []
+    for i, k in enumerate(members):
+        t0 = time.perf_counter()
+        z = settings.perturbed(dem, k)
+
+        def progress(done: int, total: int, k=k) -> None:
+            log.info("member %d: observer %d/%d done", k, done, total)
+
+        counts = observers_seeing(
+            z,
+            dem.transform,
+            observers,
+            x,
+            y,
+            target_height_m,
+            curvature,
+            max_range_m=max_range_m,
+            progress=progress,
+        )
+        frames.append(
+            pd.DataFrame(
+                {
+                    "member": np.int32(k),
+                    "cell": cells["cell"].to_numpy(np.int64),
+                    "observers_seeing": counts.astype(np.int32),
+                }
+            )
+        )
+        log.info(
+            "member %d (%d/%d): visibility of %d cells in %.2f s, mean observers seeing %.2f",
+            k,
+            i + 1,
+            len(members),
+            x.size,
+            time.perf_counter() - t0,
+            counts.mean(),
+        )
+    return pd.concat(frames, ignore_index=True)

@@ -25,6 +25,10 @@ import yaml
 from pyproj import CRS, Transformer
 
 from ugvplan.errors import InputError
+from ugvplan.hexgrid import axial_to_xy, circumradius, xy_to_axial
+from ugvplan.raster import bilinear, read_dem
+from ugvplan.soils import load_soil_table
+from ugvplan.vehicle import load_vehicle
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 
@@ -117,6 +121,25 @@ def _resolve(base: Path, value: str) -> Path:
     return p if p.is_absolute() else base / p
 
 
+def _point_cell(x: float, y: float, spacing: float, box, dem) -> tuple[int, int] | None:
+    """Axial (q, r) of the hexagon containing (x, y) if the tessellation keeps it: the whole
+    hexagon inside ``box`` and the DEM valid at its centroid and vertices; else None."""
+    q, r = xy_to_axial([x], [y], spacing)
+    cx, cy = axial_to_xy(q, r, spacing)
+    ang = np.deg2rad(np.arange(0, 360, 60))
+    rad = circumradius(spacing)
+    px = np.concatenate([cx, cx[0] + rad * np.cos(ang)])
+    py = np.concatenate([cy, cy[0] + rad * np.sin(ang)])
+    eps = 1e-6 * spacing
+    if px.min() < box[0] - eps or px.max() > box[2] + eps:
+        return None
+    if py.min() < box[1] - eps or py.max() > box[3] + eps:
+        return None
+    if not np.isfinite(bilinear(dem.z, dem.transform, px, py)).all():
+        return None
+    return int(q[0]), int(r[0])
+
+
 def check_region(name: str, region: dict, base: Path) -> None:
     """Semantic checks of one region: files, bounds, observers, vehicle, mission points.
 
@@ -125,9 +148,6 @@ def check_region(name: str, region: dict, base: Path) -> None:
     InputError
         Naming ``regions.<name>.<field>`` and the fix.
     """
-    from ugvplan.raster import bilinear, read_dem
-    from ugvplan.soils import load_soil_table
-    from ugvplan.vehicle import load_vehicle
 
     at = f"regions.{name}"
 
@@ -155,16 +175,12 @@ def check_region(name: str, region: dict, base: Path) -> None:
                 f"config: {at}.bounds {region['bounds']} do not overlap the DEM "
                 f"{[round(v, 1) for v in dem.bounds]} (bounds are in the DEM CRS)"
             )
-        box = (max(bx0, xmin), max(by0, ymin), min(bx1, xmax), min(by1, ymax))
-    else:
-        box = dem.bounds
-        if "region_file" in region:
-            import geopandas as gpd
-
-            poly = gpd.read_file(need_file("region_file", region["region_file"]))
-            if poly.crs is None:
-                raise InputError(f"config: {at}.region_file: the file has no CRS")
-            box = tuple(poly.to_crs(dem.crs).total_bounds)
+    if "region_file" in region:
+        need_file("region_file", region["region_file"])
+    try:
+        box = region_box(region, dem)
+    except InputError as exc:
+        raise InputError(f"config: {at}.region_file: {exc}") from exc
     if region["spacing_m"] < 0.5 * max(dem.res):
         raise InputError(
             f"config: {at}.spacing_m = {region['spacing_m']} is finer than half the DEM "
@@ -188,19 +204,31 @@ def check_region(name: str, region: dict, base: Path) -> None:
         load_vehicle(need_file("vehicle", region["vehicle"]))
     except InputError as exc:
         raise InputError(f"config: {at}.vehicle: {exc}") from exc
+    nogo_class = "file" not in soil and all(
+        table.nogo[state][table.code(soil["class"])] for state in table.nogo
+    )
     for mission, (start, goal) in mission_points(region, dem.crs).items():
+        cells = []
         for label, (x, y) in (("start", start), ("goal", goal)):
             field = f"{at}.missions.{mission}.{label}"
-            inside = box[0] <= x <= box[2] and box[1] <= y <= box[3]
-            if not inside:
+            cell = _point_cell(x, y, region["spacing_m"], box, dem)
+            if cell is None:
                 raise InputError(
-                    f"config: {field} ({x:.1f}, {y:.1f} in the DEM CRS) is outside the region "
-                    f"{[round(v, 1) for v in box]}; move it inside"
+                    f"config: {field} ({x:.1f}, {y:.1f} in the DEM CRS) is outside the "
+                    f"tessellated region (the whole hexagon around it must lie inside "
+                    f"{[round(v, 1) for v in box]} and off DEM nodata); move it inside"
                 )
-            if not np.isfinite(bilinear(dem.z, dem.transform, [x], [y])[0]):
-                raise InputError(f"config: {field} ({x:.1f}, {y:.1f}) lies on DEM nodata")
-        if start == goal:
-            raise InputError(f"config: {at}.missions.{mission}: start and goal are the same point")
+            if nogo_class:
+                raise InputError(
+                    f"config: {field} is on an impassable cell: soil class "
+                    f"{soil['class']!r} is NO-GO in every state; change {at}.soil"
+                )
+            cells.append(cell)
+        if cells[0] == cells[1]:
+            raise InputError(
+                f"config: {at}.missions.{mission}: start and goal are in the same "
+                f"{region['spacing_m']} m cell; move them apart"
+            )
 
 
 _PATH_FIELDS = (
@@ -262,6 +290,51 @@ def check_config(
         resolve_paths(region, Path(base), Path(fallback) if fallback else None)
         check_region(name, region, Path(base))
     return config
+
+
+DEFAULT_TARGET_HEIGHT_M = 1.83
+
+
+def target_height(region: dict) -> float:
+    """Height of the vehicle as observers see it: ``visibility.target_height_m``, else the
+    vehicle file's ``height_m``, else 1.83 m (HMMWV).
+
+    Read at parse time, so editing the vehicle re-runs the visibility only when its height
+    changes.
+    """
+
+    value = region["visibility"].get("target_height_m")
+    if value is not None:
+        return float(value)
+    return float(
+        dict(load_vehicle(region["vehicle"]).extra).get("height_m", DEFAULT_TARGET_HEIGHT_M)
+    )
+
+
+def region_box(region: dict, dem) -> tuple[float, float, float, float]:
+    """(xmin, ymin, xmax, ymax) of a region in the DEM CRS: its bounds or its polygon's,
+    clipped to the DEM."""
+    xmin, ymin, xmax, ymax = dem.bounds
+    if "bounds" in region:
+        bx0, by0, bx1, by1 = region["bounds"]
+    elif "region_file" in region:
+        import geopandas as gpd
+
+        poly = gpd.read_file(region["region_file"])
+        if poly.crs is None:
+            raise InputError(f"{region['region_file']}: the polygon file has no CRS")
+        bx0, by0, bx1, by1 = poly.to_crs(dem.crs).total_bounds
+    else:
+        return dem.bounds
+    return (max(bx0, xmin), max(by0, ymin), min(bx1, xmax), min(by1, ymax))
+
+
+def soil_classes(region: dict) -> list[str]:
+    """Classes and USCS aliases of a region's soil table (what the tessellation needs of
+    it), so editing coefficients does not re-tessellate."""
+
+    table = load_soil_table(region["soil"]["table"])
+    return [*table.classes, *sorted(f"{k}={v}" for k, v in table.aliases.items())]
 
 
 def observer_spec(region: dict) -> dict | str:

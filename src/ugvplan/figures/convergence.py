@@ -4,12 +4,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
+
+from ugvplan.figures.common import save
 
 CHANGE = 0.02
 
@@ -77,6 +76,5 @@ def plot_convergence(conv: pd.DataFrame, out_png: str | Path) -> Path:
     n_cells = conv["cell"].nunique()
     fig.suptitle(f"Visibility risk against the number of DEM members ({n_cells} sampled cells)")
     fig.tight_layout()
-    fig.savefig(out_png, dpi=110)
-    plt.close(fig)
+    save(fig, out_png, dpi=110)
     return out_png
