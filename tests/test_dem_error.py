@@ -100,3 +100,23 @@ def test_bad_parameters_name_the_value(kwargs, text):
 def test_bad_seed_is_rejected():
     with pytest.raises(InputError, match="member = -1"):
         member_rng(0, -1)
+
+
+def test_member_at_points_keeps_the_full_error_std() -> None:
+    """Per-pixel noise (L = 0) sampled between pixel centres keeps std = RMSE."""
+    from affine import Affine
+    from pyproj import CRS
+
+    from ugvplan.dem_error import MemberSettings
+    from ugvplan.raster import Dem
+
+    z = np.zeros((200, 200))
+    dem = Dem(z=z, transform=Affine(1, 0, 0, 0, -1, 200), crs=CRS.from_epsg(32611), path="mem")
+    rng = np.random.default_rng(1)
+    x = rng.uniform(1, 199, 5000)
+    y = rng.uniform(1, 199, 5000)
+    values = MemberSettings(rmse_m=0.3, seed=4).at_points(dem, 3, x, y)
+    assert np.std(values) == pytest.approx(0.3, rel=0.05)
+    # and it is the same field as the full raster member at those pixels
+    full = MemberSettings(rmse_m=0.3, seed=4).perturbed(dem, 3)
+    assert values[0] == full[int(200 - y[0]), int(x[0])]

@@ -36,7 +36,7 @@ from ugvplan.mobility import (
     half_link_times,
     maneuver_times,
 )
-from ugvplan.raster import Dem, bilinear
+from ugvplan.raster import Dem
 from ugvplan.soils import SoilTable
 from ugvplan.vehicle import Vehicle
 
@@ -468,7 +468,8 @@ def times_batch(
 ) -> tuple[pd.DataFrame, pd.DataFrame]:
     """Dry and wet travel times of every maneuver and half-link, for each member of a batch.
 
-    The member's elevation at a centroid is the bilinear sample of its perturbed DEM.
+    The member's elevation at a centroid is the bilinear DEM plus the error of the
+    containing pixel (:meth:`ugvplan.dem_error.MemberSettings.at_points`).
 
     Returns
     -------
@@ -480,7 +481,7 @@ def times_batch(
     times, halves = [], []
     for i, k in enumerate(members):
         t0 = time.perf_counter()
-        z = bilinear(settings.perturbed(dem, k), dem.transform, x, y)
+        z = settings.at_points(dem, k, x, y)
         t, h = member_times(cells, links, maneuvers, z, vehicle, soils, params)
         t.insert(0, "member", np.int32(k))
         h.insert(0, "member", np.int32(k))

@@ -33,7 +33,7 @@ import numpy as np
 from scipy import fft as sfft
 
 from ugvplan.errors import InputError
-from ugvplan.raster import Dem
+from ugvplan.raster import Dem, bilinear
 
 MODELS = ("exponential", "gaussian", "spherical")
 
@@ -240,3 +240,22 @@ class MemberSettings:
     def perturbed(self, dem: Dem, member: int) -> np.ndarray:
         """Elevations of member ``member`` (NaN where the DEM has nodata)."""
         return perturb_dem(dem, self.rmse_m, self.corr_length_m, self.model, self.seed, member)
+
+    def at_points(self, dem: Dem, member: int, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Elevations of member ``member`` at points: the bilinear DEM plus the error of the
+        pixel containing each point.
+
+        Interpolating the error field too would shrink independent per-pixel noise
+        (L = 0) to as little as half its std between pixel centres; taking the pixel's
+        error keeps std = RMSE at every point, and the base elevation equals the
+        tessellation's bilinear z exactly.
+        """
+        res = 0.5 * (dem.res[0] + dem.res[1])
+        e = error_field(
+            dem.shape, res, self.rmse_m, self.corr_length_m, self.model, self.seed, member
+        )
+        col, row = ~dem.transform @ (np.asarray(x, float), np.asarray(y, float))
+        rows, cols = dem.shape
+        r = np.clip(np.floor(np.asarray(row)).astype(np.int64), 0, rows - 1)
+        c = np.clip(np.floor(np.asarray(col)).astype(np.int64), 0, cols - 1)
+        return bilinear(dem.z, dem.transform, x, y) + e[r, c]
