@@ -98,6 +98,7 @@ def add_scale_bar(ax, extent) -> None:
         size_vertical=width / 250,
     )
     bar.patch.set_alpha(0.8)
+    bar.set_zorder(10)
     ax.add_artist(bar)
 
 
@@ -114,6 +115,7 @@ def add_north_arrow(ax) -> None:
         fontweight="bold",
         arrowprops=dict(facecolor="black", width=4, headwidth=11, headlength=10),
         bbox=dict(boxstyle="circle,pad=0.1", fc="white", ec="none", alpha=0.7),
+        zorder=10,
     )
 
 
