@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 
@@ -10,10 +11,12 @@ import pytest
 
 from ugvplan.errors import InputError
 from ugvplan.mobility import (
+    CONVENTIONS,
     FIRST_NOGO,
     LIMIT_CODES,
     LIMIT_NAMES,
     ModelParams,
+    half_link_times,
     half_segment_speed,
     maneuver_times,
 )
@@ -25,15 +28,41 @@ SOILS = load_soil_table()
 HMMWV = load_vehicle()
 
 
+# parameter overrides that expose one limit of §1.4 at a time
+NO_STOP = {"d_stop_m": 1e9}
+NO_TOP = {"v_max_mps": 1e9}
+
+
 def soil(cls: str, state: str) -> tuple[float, float]:
     i = SOILS.code(cls)
     return float(SOILS.mu[state][i]), float(SOILS.fr[state][i])
 
 
-def half(grade, cls, state, **kw):
+def half(grade, cls, state, vehicle=HMMWV, params=None, **kw):
     mu, fr = soil(cls, state)
-    v, c = half_segment_speed(grade, mu, fr, HMMWV, **kw)
+    v, c = half_segment_speed(grade, mu, fr, vehicle, params, **kw)
     return float(v), LIMIT_NAMES[int(c)]
+
+
+def slip(grade, cls, state):
+    """s from v_trac = min(v_max, v_P)·(1 − s) with the stopping limit switched off."""
+    v, lim = half(grade, cls, state, params=ModelParams(**NO_STOP))
+    assert lim in ("TOP_SPEED", "POWER")
+    return 1.0 - v / min(HMMWV.v_max_mps, v_power(grade, cls, state))
+
+
+def v_power(grade, cls, state):
+    """v_P alone: no slip, no top speed, no stopping limit."""
+    v, lim = half(grade, cls, state, params=ModelParams(slip_model="none", **NO_STOP, **NO_TOP))
+    assert lim == "POWER"
+    return v
+
+
+def v_stop(grade, cls, state):
+    """v_stop alone (top speed and slip off; v_P must be larger)."""
+    v, lim = half(grade, cls, state, params=ModelParams(slip_model="none", **NO_TOP))
+    assert lim == "BRAKING"
+    return v
 
 
 def one_maneuver(g_in, g_out, beta_deg, cls, grad=(0.0, 0.0), params=None, length=30.0):
@@ -68,9 +97,26 @@ def test_second_profile_loads():
     assert ugv.v_max_mps == pytest.approx(5.0)
     v, c = half_segment_speed(0.0, 0.65, 0.04, ugv)
     assert 0 < float(v) <= ugv.v_max_mps
-    # skid steer: no kinematic turn limit even at 180°
+    # skid steer: no kinematic turn limit short of 180°
+    v, c = half_segment_speed(0.0, 0.65, 0.04, ugv, beta_deg=179.0)
+    assert LIMIT_NAMES[int(c)] == "TURN_SLIDE" and float(v) > 0
+
+
+def test_zero_radius_turn_is_nogo_even_without_r_min():
+    """β = 180° gives R = 0, hence v_turn = 0: that is NO-GO, never a passable speed of 0."""
+    ugv = load_vehicle("small_ugv")
+    assert ugv.r_min_m == 0.0
     v, c = half_segment_speed(0.0, 0.65, 0.04, ugv, beta_deg=180.0)
-    assert LIMIT_NAMES[int(c)] != "NOGO_TURN_KINEMATIC"
+    assert float(v) == 0.0 and LIMIT_NAMES[int(c)] == "NOGO_TURN_KINEMATIC"
+    v, c = half_segment_speed(0.0, 0.65, 0.04, ugv, beta_deg=60.0, tangent_m=0.0)
+    assert float(v) == 0.0 and LIMIT_NAMES[int(c)] == "NOGO_TURN_KINEMATIC"
+    # through the maneuver kernel: inf time must carry a NO-GO code
+    x = np.array([-30.0, 0.0, -30.0])
+    t, c = maneuver_times(
+        [0], [1], [1], [180.0], [0, 1], [1, 2], [30.0, 30.0], x, np.zeros(3), np.zeros(3),
+        np.zeros(3), np.zeros(3), np.full(3, SOILS.code("ML")), SOILS, ugv,
+    )  # fmt: skip
+    assert np.isinf(t).all() and (c == LIMIT_CODES["NOGO_TURN_KINEMATIC"]).all()
 
 
 def test_limit_names():
@@ -119,6 +165,22 @@ def test_tc3_nogo(grade, cls, state, reason):
 def test_tc3_passable_counterparts():
     v, _ = half(0.20, "CL", "wet")
     assert v == pytest.approx(8.2897, rel=REL)
+    assert slip(0.20, "CL", "wet") == pytest.approx(0.327565, rel=REL)
+    assert v_power(0.20, "CL", "wet") == pytest.approx(12.328, rel=REL)
+
+
+@pytest.mark.parametrize("grade", [0.0, -0.1, -0.3, -0.5, -0.6, -0.7])
+@pytest.mark.parametrize("cls", ["O", "PT"])
+def test_tc3e_soil_nogo_on_every_descent(cls, grade):
+    assert half(grade, cls, "wet") == (0.0, "NOGO_SOIL")
+
+
+def test_nogo_precedence_slip_before_side_slide():
+    """Slip ≥ 1 (NOGO_TRACTION) outranks NOGO_SIDE_SLIDE when both hold (§1.5 order)."""
+    mu, fr, g = 0.5, 0.04, 0.4598  # D/μ = 0.9996 → s = 1.04; μ_lat = 0.0141 < Σ = 0.02
+    assert -math.log(1 - (g + fr) / mu) / 7.5 > 1
+    v, c = half_segment_speed(g, mu, fr, HMMWV, side=0.02)
+    assert float(v) == 0.0 and LIMIT_NAMES[int(c)] == "NOGO_TRACTION"
 
 
 def test_tc3f_side_slope_from_cell_gradient():
@@ -170,6 +232,154 @@ def test_tc7_composed_and_exit_link():
     assert t[0] == pytest.approx(2.35171, rel=REL) and c[0] == "TURN_SLIDE"
     t, _ = one_maneuver(0.0, 0.10, 60.0, "ML", params=ModelParams(convention="exit_link"))
     assert t[0] == pytest.approx(2.37040, rel=REL)
+
+
+def test_tc_intermediate_values():
+    """The remaining numbers of TC1–TC7 (slip, v_P, v_stop, a_b, radii, half times)."""
+    # TC1
+    assert slip(0.0, "ML", "dry") == pytest.approx(0.008468, rel=REL)
+    assert v_power(0.0, "ML", "dry") == pytest.approx(96.71, rel=REL)
+    vs = v_stop(0.0, "ML", "dry")
+    assert vs == pytest.approx(20.153, rel=REL)
+    assert vs**2 / (2 * 30.0) == pytest.approx(6.7689, rel=REL)  # a_b
+    # TC2
+    assert slip(0.20, "ML", "dry") == pytest.approx(0.061442, rel=REL)
+    assert v_power(0.20, "ML", "dry") == pytest.approx(16.437, rel=REL)
+    t, _ = one_maneuver(0.0, 0.20, 0.0, "ML")
+    assert t[0] - 15 / 13.7713 == pytest.approx(1.17349, rel=REL)
+    assert v_power(0.50, "G", "dry") == pytest.approx(8.1602, rel=REL)
+    assert slip(0.50, "G", "dry") == pytest.approx(0.286458, rel=REL)
+    # TC4: μ_lat, a_slide/g, a_roll/g and R from v² = a·g·R
+    r120 = 15 / math.tan(math.radians(60))
+    assert r120 == pytest.approx(8.66025, rel=REL)
+    v, _ = half(0.0, "ML", "dry", beta_deg=120.0)
+    assert v**2 / (9.81 * r120) == pytest.approx(0.648768, rel=REL)
+    v, _ = half(0.0, "ML", "dry", beta_deg=120.0, side=0.282843)
+    assert v**2 / (9.81 * r120) == pytest.approx(0.309189, rel=REL)
+    v, lim = half(0.0, "ML", "dry", beta_deg=120.0, side=0.282843,
+                  params=ModelParams(k_lat=100.0))  # fmt: skip
+    assert lim == "TURN_ROLLOVER" and v**2 / (9.81 * r120) == pytest.approx(0.692352, rel=REL)
+    # TC5: straight CH wet, radii from a capped lateral acceleration
+    assert slip(0.0, "CH", "wet") == pytest.approx(0.136220, rel=REL)
+    assert half(0.0, "CH", "wet")[0] == pytest.approx(11.9969, rel=REL)
+    cap = ModelParams(a_cap_g=0.05)
+    pivot = dataclasses.replace(HMMWV, r_min_m=0.0)
+    for beta, radius in ((60.0, 25.98076), (140.0, 5.45955), (145.0, 4.72948), (146.0, 4.58596)):
+        v, lim = half(0.0, "CH", "wet", vehicle=pivot, params=cap, beta_deg=beta)
+        assert lim == "TURN_CAP" and v**2 / (0.05 * 9.81) == pytest.approx(radius, rel=REL)
+    assert 4.58596 < HMMWV.r_min_m < 4.72948
+    # TC6: a_b and half times through the maneuver kernel
+    assert v_stop(-0.40, "CL", "wet") ** 2 / 60 == pytest.approx(0.637585, rel=REL)
+    assert v_stop(-0.40, "ML", "dry") ** 2 / 60 == pytest.approx(2.641423, rel=REL)
+    t, c = one_maneuver(-0.40, -0.40, 0.0, "CL")
+    assert t[1] == pytest.approx(2 * 2.61201, rel=REL) and c[1] == "BRAKING"
+    t, c = one_maneuver(-0.40, -0.40, 0.0, "ML")
+    assert t[0] == pytest.approx(2 * 1.28329, rel=REL) and c[0] == "BRAKING"
+    # TC7 halves
+    v_in, lim_in = half(0.0, "ML", "dry", beta_deg=60.0)
+    assert v_in == pytest.approx(12.8589, rel=REL) and lim_in == "TURN_SLIDE"
+    assert 15 / v_in == pytest.approx(1.16650, rel=REL)
+    assert slip(0.10, "ML", "dry") == pytest.approx(0.032342, rel=REL)
+    assert half(0.10, "ML", "dry")[0] == pytest.approx(13.4397, rel=REL)
+    v_out, _ = half(0.10, "ML", "dry", beta_deg=60.0)
+    assert v_out == pytest.approx(12.7192, rel=REL)
+    assert v_out**2 / (9.81 * 25.98076) == pytest.approx(0.634744, rel=REL)
+    assert 15 * math.sqrt(1.01) / v_out == pytest.approx(1.18520, rel=REL)
+
+
+def test_ring2_half_lengths_and_tangent_from_shorter_link():
+    """Ring-2 halves are √3·30/2 = 25.98 m; T_t = τ·min(ℓ_in, ℓ_out)/2 = 15 m (TC5 speed)."""
+    l2 = 30.0 * math.sqrt(3.0)
+    b = math.radians(60.0)
+    x = np.array([-l2, 0.0, 30.0 * math.cos(b)])
+    y = np.array([0.0, 0.0, 30.0 * math.sin(b)])
+    args = ([0, 1], [1, 2], [l2, 30.0], x, y, np.zeros(3), np.zeros(3), np.zeros(3))
+    code = np.full(3, SOILS.code("CH"))
+    t, c = maneuver_times([0], [1], [1], [60.0], *args, code, SOILS, HMMWV)
+    assert t[1, 0] == pytest.approx((l2 / 2 + 15.0) / 6.9971, rel=REL)
+    assert c[1, 0] == LIMIT_CODES["TURN_SLIDE"]
+    dep, arr, _, _ = half_link_times(*args, np.full(3, SOILS.code("ML")), SOILS, HMMWV)
+    assert dep[0, 0] == pytest.approx(25.98076 / 13.7713, rel=REL)
+    assert arr[0, 1] == pytest.approx(15.0 / 13.7713, rel=REL)
+
+
+def test_side_slope_is_rotation_invariant():
+    """Σ = |g_x u_y − g_y u_x|: rotating links and gradient together changes nothing."""
+    b = math.radians(30.0)
+    base = np.array([[-30.0, 0.0], [0.0, 0.0], [30 * math.cos(b), 30 * math.sin(b)]])
+    grad = np.array([0.05, 0.25])
+    z = np.array([-30 * 0.02, 0.0, 30 * 0.08])
+    want = None
+    for phi in np.radians([0.0, 37.0, 90.0, 200.0, 311.0]):
+        rot = np.array([[math.cos(phi), -math.sin(phi)], [math.sin(phi), math.cos(phi)]])
+        xy = base @ rot.T
+        g = rot @ grad
+        t, _c = maneuver_times(
+            [0], [1], [1], [30.0], [0, 1], [1, 2], [30.0, 30.0], xy[:, 0], xy[:, 1], z,
+            np.full(3, g[0]), np.full(3, g[1]), np.full(3, SOILS.code("ML")), SOILS, HMMWV,
+        )  # fmt: skip
+        want = t if want is None else want
+        np.testing.assert_allclose(t, want, rtol=1e-12)
+    # and the value: in-half along +x sees Σ = |g_y| = 0.25, out-half at 30° sees
+    # |0.05 sin 30° − 0.25 cos 30°|
+    s_out = abs(0.05 * math.sin(b) - 0.25 * math.cos(b))
+    v_in, _ = half(0.02, "ML", "dry", side=0.25, beta_deg=30.0)
+    v_out, _ = half(0.08, "ML", "dry", side=s_out, beta_deg=30.0)
+    expect = 15 * math.sqrt(1 + 0.02**2) / v_in + 15 * math.sqrt(1 + 0.08**2) / v_out
+    assert want[0] == pytest.approx(expect, rel=1e-12)
+
+
+@pytest.mark.parametrize("vehicle", ["hmmwv", "small_ugv"])
+@pytest.mark.parametrize("convention", CONVENTIONS)
+def test_kernels_contract_fuzz(vehicle, convention):
+    """Random geometry, soils, NaN/inf z, β up to 180°: inf ⇔ NO-GO code, no NaN, t > 0."""
+    veh = load_vehicle(vehicle)
+    params = ModelParams(convention=convention)
+    rng = np.random.default_rng(21)
+    n = 3000
+    x = np.zeros(3 * n)
+    y = np.zeros(3 * n)
+    z = rng.normal(0, 8, 3 * n)
+    z[rng.random(3 * n) < 0.03] = np.nan
+    z[rng.random(3 * n) < 0.01] = np.inf
+    beta = rng.choice([0.0, 30.0, 60.0, 90.0, 120.0, 150.0, 170.0, 179.9, 180.0], n)
+    ring = rng.choice([1.0, math.sqrt(3.0)], (n, 2)) * 30.0
+    for m in range(n):
+        h = rng.uniform(0, 2 * math.pi)
+        x[3 * m] = -ring[m, 0] * math.cos(h)
+        y[3 * m] = -ring[m, 0] * math.sin(h)
+        b = h + math.radians(beta[m]) * rng.choice([-1, 1])
+        x[3 * m + 2] = ring[m, 1] * math.cos(b)
+        y[3 * m + 2] = ring[m, 1] * math.sin(b)
+    j = 3 * np.arange(n) + 1
+    lf = np.stack([j - 1, j], 1).ravel()
+    lt = np.stack([j, j + 1], 1).ravel()
+    ll = ring.ravel()
+    soil_code = rng.integers(-1, len(SOILS.classes), 3 * n)
+    gx = rng.normal(0, 0.2, 3 * n)
+    gy = rng.normal(0, 0.2, 3 * n)
+    t, c = maneuver_times(
+        2 * np.arange(n), 2 * np.arange(n) + 1, j, beta, lf, lt, ll, x, y, z, gx, gy,
+        soil_code, SOILS, veh, params,
+    )  # fmt: skip
+    dep, arr, dep_c, arr_c = half_link_times(
+        lf, lt, ll, x, y, z, gx, gy, soil_code, SOILS, veh, params
+    )
+    for tt, cc in ((t, c), (dep, dep_c), (arr, arr_c)):
+        assert not np.isnan(tt).any()
+        assert (np.isinf(tt) == (cc >= FIRST_NOGO)).all()
+        assert (tt[np.isfinite(tt)] >= 0).all()
+    assert np.isfinite(t).mean() > 0.05 and np.isinf(t).mean() > 0.05
+    # non-finite z at the crossed cell or a link end → NOGO_MISSING_DATA
+    # (exit_link does not use the entry link's grade)
+    bad = ~np.isfinite(z)
+    hit = bad[j] | bad[j + 1] | (bad[j - 1] & (convention == "cell_crossing"))
+    assert hit.any() and (c[:, hit] == LIMIT_CODES["NOGO_MISSING_DATA"]).all()
+    hit = bad[lf] | bad[lt]
+    missing = LIMIT_CODES["NOGO_MISSING_DATA"]
+    assert (dep_c[:, hit] == missing).all()
+    if convention == "cell_crossing":
+        assert (arr_c[:, hit] == missing).all()
 
 
 def test_conventions_agree_straight_uniform():

@@ -190,7 +190,8 @@ def pack_params(vehicle: Vehicle, params: ModelParams | None = None) -> np.ndarr
 @nb.njit(cache=True, nogil=True)
 def _half(gr, side, beta, t_t, mu, fr, soil_nogo, p):
     """One half-segment: (speed m/s, limiting code); speed 0 when NO-GO."""
-    if not (gr == gr) or not (side == side):
+    # a non-finite grade or side slope comes from a missing (NaN) or unusable elevation
+    if not (math.isfinite(gr) and math.isfinite(side)):
         return 0.0, NOGO_MISSING_DATA
     if soil_nogo or not (mu == mu) or not (fr == fr) or fr >= mu:
         return 0.0, NOGO_SOIL
@@ -203,17 +204,19 @@ def _half(gr, side, beta, t_t, mu, fr, soil_nogo, p):
         return 0.0, NOGO_TRACTION
     if d <= -mu:
         return 0.0, NOGO_HOLD
+    # slip before the static side checks: slip >= 1 is NOGO_TRACTION, which precedes
+    # NOGO_SIDE_SLIDE and NOGO_ROLLOVER_STATIC in the order of §1.5
+    s = 0.0
+    if d > 0.0 and p[_P_SLIP] > 0.0:
+        s = -math.log(1.0 - d / mu) / p[_P_KS]
+        if s >= 1.0:
+            return 0.0, NOGO_TRACTION
     mu_lat = p[_P_KLAT] * math.sqrt(max(0.0, mu * mu - d * d))
     if side >= mu_lat:
         return 0.0, NOGO_SIDE_SLIDE
     big_k = p[_P_K]
     if side >= big_k:
         return 0.0, NOGO_ROLLOVER_STATIC
-    s = 0.0
-    if d > 0.0 and p[_P_SLIP] > 0.0:
-        s = -math.log(1.0 - d / mu) / p[_P_KS]
-        if s >= 1.0:
-            return 0.0, NOGO_TRACTION
     c = 1.0 / math.sqrt(1.0 + gr * gr)
     sn = gr * c
     bracket = sn + fr * c
@@ -238,7 +241,9 @@ def _half(gr, side, beta, t_t, mu, fr, soil_nogo, p):
     if beta > 0.0:
         tb = math.tan(0.5 * beta)
         radius = t_t / tb if tb < 1e15 else 0.0
-        if radius < p[_P_RMIN]:
+        # a zero-radius arc (β = 180°, or no tangent length) is a pivot turn: v_turn = 0,
+        # not a steady-state speed, so NO-GO even when R_min = 0 (skid steer)
+        if radius < p[_P_RMIN] or not radius > 0.0:
             return 0.0, NOGO_TURN_KINEMATIC
         a_lat = (mu_lat - side) / (1.0 + mu_lat * side)
         tcode = TURN_SLIDE
@@ -397,11 +402,13 @@ def _maneuver_kernel(
         len_out = 0.5 * l_out * math.sqrt(1.0 + g_out * g_out)
         cls = soil[j]
         k = l_to[b]
+        # a missing elevation at a link end outranks a NO-GO soil of the crossed cell
+        miss = not math.isfinite(g_out) or (not exit_link and not math.isfinite(g_in))
         for s in range(2):
             cc = cell_code[s, j]
             if cc >= 0:
                 t[s, m] = np.inf
-                code[s, m] = cc
+                code[s, m] = NOGO_MISSING_DATA if miss else cc
                 continue
             mu = mu_tab[s, cls]
             fr = fr_tab[s, cls]
@@ -458,6 +465,9 @@ def _half_link_kernel(
             c1 = l_to[m]
             cs0 = cell_code[s, c0]
             cs1 = cell_code[s, c1]
+            if not math.isfinite(g):  # missing elevation outranks a NO-GO soil
+                cs0 = NOGO_MISSING_DATA
+                cs1 = NOGO_MISSING_DATA
             v0 = 0.0
             v1 = 0.0
             if cs0 < 0:
