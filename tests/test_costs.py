@@ -19,7 +19,13 @@ from ugvplan.costs import (
     member_times,
 )
 from ugvplan.errors import InputError
-from ugvplan.mobility import FIRST_NOGO, LIMIT_CODES, ModelParams, maneuver_times
+from ugvplan.mobility import (
+    FIRST_NOGO,
+    LIMIT_CODES,
+    ModelParams,
+    half_segment_speed,
+    maneuver_times,
+)
 from ugvplan.soils import load_soil_table
 from ugvplan.vehicle import load_vehicle
 
@@ -239,6 +245,52 @@ def test_tc8_aggregation(tmp_path):
         assert not df.isna().any().any()
 
 
+def test_tc8_intermediate_samples(tmp_path):
+    """Every sample of TC8: CL-wet speeds, maneuver B's r2 samples, A's r2-wet reason."""
+    table = _tc8_table(tmp_path)
+    b = _straight(0.20, table)
+    assert b["t_dry_s"][0] == pytest.approx(2.26271, rel=REL)
+    assert b["t_wet_s"][0] == pytest.approx(2.98935, rel=REL)
+    a = _straight(0.30, table)
+    assert np.isposinf(a["t_wet_s"][0]) and a["limit_wet"][0] == LIMIT_CODES["NOGO_TRACTION"]
+    assert a["t_dry_s"][0] - 15 / 13.7713 == pytest.approx(15.66046 / 10.70575, rel=REL)
+    i = table.code("X")
+    wet = (float(table.mu["wet"][i]), float(table.fr["wet"][i]))
+    dry = (float(table.mu["dry"][i]), float(table.fr["dry"][i]))
+    for grade, mu_fr, want in ((0.0, wet, 13.11138), (0.30, dry, 10.70575), (0.20, wet, 8.28973)):
+        v, _ = half_segment_speed(grade, *mu_fr, HMMWV)
+        assert float(v) == pytest.approx(want, rel=REL)
+    assert 15 * math.sqrt(1 + 0.3**2) == pytest.approx(15.66046, rel=REL)
+
+
+def test_counters_hold_the_workflow_member_cap():
+    """10,000 members (the schema's maximum) = 20,000 samples: int16 counters must not wrap."""
+    n_members = 10_000
+    base = pd.DataFrame({"maneuver": [0, 1], "t_dry_s": [np.inf, 2.0], "t_wet_s": [np.inf, 3.0]})
+    last = pd.DataFrame({"maneuver": [0, 1], "t_dry_s": [np.inf, 1.0], "t_wet_s": [np.inf, 9.0]})
+    agg = aggregate_costs([base] * (n_members - 1) + [last])
+    assert agg["n_samples"][0] == 2 * n_members
+    assert agg["n_inf"][0] == 2 * n_members and not agg["passable_any"][0]
+    assert agg["n_inf"][1] == 0 and agg["passable_any"][1]
+    assert agg["argmin_sample"][1] == 2 * n_members - 2  # last member, dry
+    assert agg["argmax_sample"][1] == 2 * n_members - 1  # last member, wet
+    assert (agg["C_s"][1], agg["D_s"][1]) == (1.0, 8.0)
+    hc = aggregate_half_costs(
+        [
+            pd.DataFrame({"link": [0], "t_depart_dry_s": [np.inf], "t_depart_wet_s": [np.inf],
+                          "t_arrive_dry_s": [1.0], "t_arrive_wet_s": [np.inf]})
+        ] * n_members
+    )  # fmt: skip
+    assert hc["n_inf_depart"][0] == 2 * n_members and hc["n_inf_arrive"][0] == n_members
+    assert not hc["passable_any_depart"][0] and hc["passable_any_arrive"][0]
+
+
+def test_too_many_members_raise_instead_of_wrapping():
+    base = pd.DataFrame({"maneuver": [0], "t_dry_s": [1.0], "t_wet_s": [2.0]})
+    with pytest.raises(InputError, match="int16"):
+        aggregate_costs([base] * 16_384)
+
+
 def _frames(values):
     """values: array (members, 2, n) → list of times frames."""
     m, _, n = values.shape
@@ -364,4 +416,9 @@ def test_attach_risk(graph):
         attach_risk(costs, maneuvers, bad)
     with pytest.raises(InputError, match="no 'R' for crossed cell"):
         attach_risk(costs, maneuvers, risk.iloc[10:])
+    # a negative id must not silently fill the last cell's risk
+    neg = risk.copy()
+    neg.loc[len(cells) - 1, "cell"] = -1
+    with pytest.raises(InputError, match="cell id -1"):
+        attach_risk(costs, maneuvers, neg)
     assert math.isclose(out["R"].max(), risk["R"].max()) or out["R"].max() <= 1

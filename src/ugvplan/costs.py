@@ -44,6 +44,9 @@ log = logging.getLogger(__name__)
 
 #: Rows per block in the aggregation.
 BLOCK = 200_000
+#: Most samples per maneuver the int16 counters (``n_inf``, ``n_samples``, ``argmin_sample``,
+#: ``argmax_sample``) can hold: 16,383 members. The workflow caps members at 10,000.
+MAX_SAMPLES = int(np.iinfo(np.int16).max)
 
 
 def _column(df: pd.DataFrame, name: str, what: str) -> np.ndarray:
@@ -299,6 +302,12 @@ def _aggregate(
                 f"member times #{i}: column {key!r} differs from member #0; all members must "
                 "list the same rows in the same order"
             )
+    if len(frames) * len(cols) > MAX_SAMPLES:
+        raise InputError(
+            f"aggregation: {len(frames)} members give {len(frames) * len(cols)} samples per "
+            f"row; at most {MAX_SAMPLES} fit the int16 counters ({MAX_SAMPLES // len(cols)} "
+            "members)"
+        )
     arrays = [
         np.asarray(_column(f, c, f"member times #{i}"), dtype=np.float64)
         for i, f in enumerate(frames)
@@ -433,6 +442,10 @@ def attach_risk(
     _check_index(maneuvers, "maneuver", "maneuvers")
     cell = _column(risk, "cell", "risk").astype(np.int64)
     r = _column(risk, column, "risk").astype(np.float64)
+    # a negative id would silently index the lookup table from its end
+    for ids, what in ((cell, "risk: cell"), (via, "maneuvers: via_cell")):
+        if ids.size and ids.min() < 0:
+            raise InputError(f"{what} id {int(ids.min())} is negative; ids are 0..n-1")
     bad = ~(np.isfinite(r) & (r >= 0) & (r <= 1))
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
