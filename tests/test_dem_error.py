@@ -120,3 +120,27 @@ def test_member_at_points_keeps_the_full_error_std() -> None:
     # and it is the same field as the full raster member at those pixels
     full = MemberSettings(rmse_m=0.3, seed=4).perturbed(dem, 3)
     assert values[0] == full[int(200 - y[0]), int(x[0])]
+
+
+@pytest.mark.parametrize(
+    ("shape", "res", "L", "model"),
+    [((50, 50), 1.0, 1000.0, "spherical"), ((50, 50), 1.0, 1000.0, "gaussian")],
+)
+def test_clipped_spectrum_keeps_unit_variance(shape, res, L, model):
+    """With L much larger than the grid the torus covariance has negative eigenvalues;
+    clipping them must not inflate the variance (it did by 3-5 % before rescaling)."""
+    from scipy import fft as sfft
+
+    from ugvplan.dem_error import _sqrt_spectrum
+
+    sq = _sqrt_spectrum(shape, res, L, model)
+    n_r = sq.shape[0]
+    n_c = sfft.next_fast_len(shape[1] + int(np.ceil(_pad(model) * L / res)), real=True)
+    var = sfft.irfft2(sq**2, s=(n_r, n_c))[0, 0]
+    assert var == pytest.approx(1.0, abs=1e-9)
+
+
+def _pad(model: str) -> float:
+    from ugvplan.dem_error import _PAD_L
+
+    return _PAD_L[model]

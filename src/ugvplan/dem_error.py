@@ -13,7 +13,8 @@ pixel (the thesis' reading of the DEM's RMSE).
 Correlated fields are simulated by the spectral (circulant embedding) method: the grid is
 padded (by ``6 L`` for the exponential model, ``3 L`` for the Gaussian one and ``L`` for the
 spherical one), the covariance is laid on the torus of the padded grid, the square root of
-its real FFT (negative eigenvalues clipped to 0) is computed once per grid and model, and a
+its real FFT (negative eigenvalues clipped to 0, then rescaled so the variance stays 1) is
+computed once per grid and model, and a
 field is ``irfft2(rfft2(white noise) * sqrt(eigenvalues))`` cropped to the DEM. This is
 ``O(n log n)`` per member.
 
@@ -136,7 +137,12 @@ def _sqrt_spectrum(
     h = np.hypot(dr[:, None], dc[None, :])
     cov = correlation(h, corr_length_m, model)
     lam = sfft.rfft2(cov).real
-    np.clip(lam, 0.0, None, out=lam)
+    if (lam < 0).any():
+        # Clipping the negative eigenvalues adds their mass to the variance (up to a few
+        # per cent when L is large against the grid): rescale so that the field's variance,
+        # the lag-0 covariance of the clipped spectrum, is exactly 1 again (std = RMSE).
+        np.clip(lam, 0.0, None, out=lam)
+        lam /= sfft.irfft2(lam, s=(n_r, n_c))[0, 0]
     out = np.sqrt(lam)
     out.flags.writeable = False
     return out
