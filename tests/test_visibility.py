@@ -157,6 +157,19 @@ def test_r2_agrees_with_exact_r3():
         assert (r2 == r3).mean() >= 0.995
 
 
+@pytest.mark.parametrize("rc", [(70, 325), (259, 365), (388, 291)])
+def test_r2_agrees_with_r3_for_ground_targets_on_lidar(rc):
+    """A 0 m target on noisy 1 m lidar: R2 without the re-check of the cells its rays
+    disagree on matched R3 on only 98.0 % of cells."""
+    dem = read_dem(LIDAR)
+    x, y = _centre(dem, *rc)
+    r3 = viewshed(dem.z, dem.transform, x, y, 2.0, 0.0, method="r3")
+    r2 = viewshed(dem.z, dem.transform, x, y, 2.0, 0.0, method="r2")
+    assert (r2 == r3).mean() >= 0.99
+    # deterministic whatever the thread schedule
+    assert np.array_equal(r2, viewshed(dem.z, dem.transform, x, y, 2.0, 0.0, method="r2"))
+
+
 def test_bad_observers_are_named():
     dem = read_dem(LIDAR)
     x0, y0, x1, _ = dem.bounds
@@ -192,14 +205,16 @@ def _gdal(path: Path, x: float, y: float, out: Path, cc: float, oz=2.0, tz=1.83)
         (LIDAR, (200, 200), True),
         (INL, (571, 572), True),
         (INL, (571, 572), False),
+        (LIDAR, (70, 325), True),
     ],
 )
-def test_agrees_with_gdal_viewshed(tmp_path, path, rc, curv):
+@pytest.mark.parametrize("tz", [1.83, 0.0])
+def test_agrees_with_gdal_viewshed(tmp_path, path, rc, curv, tz):
     dem = read_dem(path)
     x, y = _centre(dem, *rc)
-    ref = _gdal(path, x, y, tmp_path / "g.tif", cc=0.85714 if curv else 0.0)
+    ref = _gdal(path, x, y, tmp_path / "g.tif", cc=0.85714 if curv else 0.0, tz=tz)
     for method in ("r3", "r2"):
-        ours = viewshed(dem.z, dem.transform, x, y, 2.0, 1.83, curvature=curv, method=method)
+        ours = viewshed(dem.z, dem.transform, x, y, 2.0, tz, curvature=curv, method=method)
         agree = float((ours == ref).mean())
         assert agree >= 0.99, (path.name, method, agree)
         assert abs(float(ours.mean()) - float(ref.mean())) < 0.01

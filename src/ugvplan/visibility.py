@@ -15,9 +15,11 @@ parallel (``prange``):
   ``cc = 1 - 1/7 = 0.85714`` and ``D_earth = 2 * 6378137 m`` (the WGS 84 diameter);
   ``curvature=False`` turns it off. A target beyond ``max_range_m`` is not visible.
 * :func:`viewshed` (the full raster, for checking against GIS tools) uses Franklin &
-  Ray's R2 by default (rays to the border cells only, same stepping and interpolation),
-  which agrees with R3 on ≥ 99.7 % of cells at a tenth of the cost; ``method="r3"``
-  gives the exact answer for every cell.
+  Ray's R2 by default (rays to the border cells only, same stepping and interpolation;
+  a cell on which the rays passing it disagree, or lies within 0.1 m of a ray's horizon,
+  is re-decided by the exact R3), which
+  agrees with R3 on ≥ 99 % of cells at a fraction of the cost; ``method="r3"`` gives
+  the exact answer for every cell.
 * **Nodata on the path is ignored**: a NaN terrain value (or an interpolation touching
   one) never blocks; the sight line passes over holes. Targets on nodata are not visible.
 * **Ground elevations** of observers and targets are bilinear in ``z`` at their exact
@@ -47,6 +49,9 @@ log = logging.getLogger(__name__)
 GDAL_CURVATURE_COEFF = 1.0 - 1.0 / 7.0
 EARTH_DIAMETER_M = 2.0 * 6378137.0
 HMMWV_HEIGHT_M = 1.83
+
+#: R2 cells whose top is within this many metres of a ray's horizon are re-decided by R3.
+_R2_MARGIN_M = 0.1
 
 
 @nb.njit(cache=True, inline="always")
@@ -158,12 +163,14 @@ def _viewshed_raster(z, oc, orow, zo, th, rx, ry, k, max_d2, out):
 
 
 @nb.njit(cache=True, inline="always")
-def _r2_ray(z, oc, orow, zo, th, rx, ry, k, max_d2, ec, er, out):
-    """Walk one ray from the observer to the border cell (er, ec), marking seen cells.
+def _r2_ray(z, oc, orow, zo, th, rx, ry, k, max_d2, ec, er, out, hid):
+    """Walk one ray from the observer to the border cell (er, ec), marking cells.
 
     Along the ray (stepped like :func:`_los`) the running maximum of the terrain's
-    elevation tangent is kept; the cell nearest to each ray point is marked visible if its
-    own top (cell value + th, at its own centre distance) rises above that maximum.
+    elevation tangent is kept; the cell nearest to each ray point is marked in ``out``
+    if its own top (cell value + th, at its own centre distance) rises above that
+    maximum, else in ``hid``. Rays only ever store the constant 1 (no read-modify-write),
+    so cells shared by rays running in parallel get the same bytes in any order.
     """
     nrows, ncols = z.shape
     dx = ec - oc
@@ -221,8 +228,15 @@ def _r2_ray(z, oc, orow, zo, th, rx, ry, k, max_d2, ec, er, out):
         ddy = (r - orow) * ry
         dc2 = ddx * ddx + ddy * ddy
         if dc2 > 0 and (max_d2 <= 0 or dc2 <= max_d2):
-            if (z[r, c] + th - k * dc2 - zo) / np.sqrt(dc2) >= hmax:
+            dc = np.sqrt(dc2)
+            margin = z[r, c] + th - k * dc2 - zo - hmax * dc  # metres above the horizon
+            if margin >= 0:
                 out[r, c] = 1
+            else:
+                hid[r, c] = 1
+            if abs(margin) < _R2_MARGIN_M:  # too close to call on an offset ray
+                out[r, c] = 1
+                hid[r, c] = 1
         tan_t = (zt - k * d2 - zo) / np.sqrt(d2)
         if tan_t > hmax:
             hmax = tan_t
@@ -234,6 +248,7 @@ def _r2_ray(z, oc, orow, zo, th, rx, ry, k, max_d2, ec, er, out):
 def _viewshed_r2(z, oc, orow, zo, th, rx, ry, k, max_d2, out):
     nrows, ncols = z.shape
     n_ray = 2 * (nrows + ncols)
+    hid = np.zeros((nrows, ncols), dtype=np.uint8)
     for i in nb.prange(n_ray):
         if i < ncols:
             ec, er = float(i), 0.0
@@ -243,7 +258,18 @@ def _viewshed_r2(z, oc, orow, zo, th, rx, ry, k, max_d2, out):
             ec, er = 0.0, float(i - 2 * ncols)
         else:
             ec, er = float(ncols - 1), float(i - 2 * ncols - nrows)
-        _r2_ray(z, oc, orow, zo, th, rx, ry, k, max_d2, ec, er, out)
+        _r2_ray(z, oc, orow, zo, th, rx, ry, k, max_d2, ec, er, out, hid)
+    # Cells on which the rays passing them disagree (one sees the top, another not), or
+    # whose top is within _R2_MARGIN_M of a ray's horizon, are decided by the exact R3
+    # line of sight: they hold most of R2's errors (on 1 m lidar with a ground-level
+    # target R2 alone agreed with R3 on only 98 % of cells; with the re-check 99.9 %).
+    for r in nb.prange(nrows):
+        for c in range(ncols):
+            if out[r, c] == 1 and hid[r, c] == 1:
+                if _los(z, oc, orow, zo, float(c), float(r), z[r, c] + th, rx, ry, k):
+                    out[r, c] = 1
+                else:
+                    out[r, c] = 0
     oi = int(np.rint(orow))
     oj = int(np.rint(oc))
     if 0 <= oi < nrows and 0 <= oj < ncols:
@@ -397,10 +423,13 @@ def viewshed(
 
     method : {"r2", "r3"}, default "r2"
         ``"r3"``: the exact line of sight to every cell (as :func:`observers_seeing`).
-        ``"r2"``: rays to every border cell only (Franklin & Ray's R2), each cell decided
-        on the ray nearest to it against the ray's running horizon; ``O(n^1.5)`` → ``O(n)``
-        per observer and agrees with R3 on ≥ 99 % of cells (99.7–99.99 % measured on
-        the three shipped DEMs and a 2000² synthetic one) at 1/10–1/20 of R3's time, so
+        ``"r2"``: rays to every border cell only (Franklin & Ray's R2), each cell judged
+        against the running horizon of every ray passing it; where those rays disagree
+        or the top is within 0.1 m of a horizon, the exact R3 decides. ``O(n^1.5)`` →
+        ``O(n)`` per observer;
+        agrees with R3 on ≥ 99 % of cells (99.88–99.99 % measured on the three shipped
+        DEMs with 0 m and 1.83 m targets; R2 alone fell to 98 % on the 1 m lidar with a
+        ground-level target) at a small fraction of R3's time, so
         it is the default here (see ``docs/visibility.md``). :func:`observers_seeing`
         always uses the exact R3.
 
