@@ -288,3 +288,40 @@ def test_member_batches_are_stable() -> None:
     assert member_batches(6, 2)[:2] == member_batches(4, 2)
     assert sum(len(b) for b in member_batches(40, 10)) == 40
     assert np.array_equal(np.concatenate(member_batches(7, 3)), np.arange(7))
+
+
+def test_plan_command_reproduces_the_workflow_plan(run_dir: Path, tmp_path: Path) -> None:
+    """`ugvplan plan` on the computed region gives the workflow's hyperpath."""
+    ugvplan = Path(sys.executable).parent / "ugvplan"
+    mission = base_config()["regions"]["tiny"]["missions"]["across"]
+    out = tmp_path / "adhoc"
+    cmd = [
+        str(ugvplan),
+        "plan",
+        str(run_dir / "results" / "tiny"),
+        "--start",
+        *map(str, mission["start"]),
+        "--goal",
+        *map(str, mission["goal"]),
+        "--out",
+        str(out),
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    printed = json.loads(proc.stdout)
+    workflow_summary = json.loads(
+        (run_dir / "results" / "tiny" / "plans" / "across" / "summary.json").read_text()
+    )
+    assert printed["expected_cost_s"] == pytest.approx(
+        workflow_summary["expected_cost_s"], rel=1e-12
+    )
+    a = pd.read_parquet(out / "hyperpath.parquet")
+    b = pd.read_parquet(run_dir / "results" / "tiny" / "plans" / "across" / "hyperpath.parquet")
+    np.testing.assert_allclose(a["P"].to_numpy(), b["P"].to_numpy(), atol=1e-12)
+
+    bad = subprocess.run(
+        [*cmd[:4], "0", "0", *cmd[6:-1], str(tmp_path / "bad")], capture_output=True, text=True
+    )
+    assert bad.returncode == 2
+    assert "start" in bad.stderr and "outside the tessellated region" in bad.stderr
+    assert not (tmp_path / "bad").exists()
