@@ -126,7 +126,9 @@ def speed_map(
     v_max_kmh: float | None = None,
 ) -> None:
     """Undelayed speed through each cell (median over its maneuvers of length / C)."""
-    fig, (ax,) = new_maps(dem, cells, ["Undelayed speed C through each cell"])
+    fig, (ax,) = new_maps(
+        dem, cells, ["Undelayed speed through each cell (median of length / C; blank: impassable)"]
+    )
     vmax = v_max_kmh or np.nanmax(summary["speed_kmh"].to_numpy(), initial=1.0)
     pc = ax.add_collection(
         hex_collection(cells, summary["speed_kmh"], "viridis", Normalize(0, vmax))
@@ -140,7 +142,10 @@ def delay_map(dem: Dem, cells: gpd.GeoDataFrame, summary: pd.DataFrame, out: str
     fig, axes = new_maps(
         dem,
         cells,
-        ["Maximum delay D per crossing (median, finite D)", "Share of crossings with D = inf"],
+        [
+            "Maximum delay D per crossing (median of finite D; blank: none finite)",
+            "Share of crossings with D = inf (impassable in some samples only)",
+        ],
     )
     d = summary["delay_s"].to_numpy()
     vmax = float(np.nanpercentile(d, 98)) if np.isfinite(d).any() else 1.0
