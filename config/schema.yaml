@@ -117,6 +117,10 @@ $defs:
           w_delay: {type: number, minimum: 0, default: 1.0}
           heuristic: {enum: [euclidean, none], default: euclidean}
           delay_floor_s: {type: number, minimum: 0, default: 0.0}
+          sometimes_impassable:
+            enum: [forbid, finite_delay]
+            default: forbid
+            description: "a maneuver impassable in some samples has D = inf: forbid it (F = 0), or take D over the samples where it is passable"
       missions:
         type: object
         minProperties: 1

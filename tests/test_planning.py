@@ -242,3 +242,39 @@ def test_inconsistent_heuristic_falls_back_to_none(terrain) -> None:
     assert guided.summary["heuristic"] == "none"
     assert guided.result.origin_cost == pytest.approx(plain.result.origin_cost, rel=1e-12)
     np.testing.assert_allclose(guided.result.P, plain.result.P, atol=1e-12)
+
+
+def test_sometimes_impassable_policy(terrain) -> None:
+    """A band of maneuvers that fail in some samples (D = inf) cuts the mission under the
+    default policy; 'finite_delay' plans through it and reports it on the route."""
+    graph, vehicle, costs, half = terrain
+    x = graph.cells["x"].to_numpy()
+    band = np.abs(x - (X0 + 75)) < 12
+    via = graph.maneuvers["via_cell"].to_numpy()
+    flaky = costs.copy()
+    hit = band[via]
+    flaky.loc[hit, "D_finite_s"] = flaky.loc[hit, "D_s"] + 5.0
+    flaky.loc[hit, "D_s"] = np.inf
+    c = attach_risk(flaky, graph.maneuvers, _risk(graph))
+    s = locate_cell(graph, X0 + 25, Y0 + 75)
+    g = locate_cell(graph, X0 + 125, Y0 + 75)
+    args = (
+        graph.cells,
+        graph.links,
+        graph.maneuvers,
+        c,
+        half,
+        np.zeros(len(graph.cells)),
+        s,
+        g,
+        vehicle.v_max_mps,
+    )
+    with pytest.raises(InputError, match=r"D = inf.*finite_delay"):
+        plan_mission(*args)
+    plan = plan_mission(*args, PlannerOptions(sometimes_impassable="finite_delay"))
+    route = plan.summary["preferred_route"]
+    assert route["arcs_impassable_in_some_sample"] >= 1
+    assert plan.summary["sometimes_impassable"] == "finite_delay"
+    # The finite delay (+5 s on each flaky crossing) enters the expected cost.
+    unflaky = plan_mission(*args[:3], attach_risk(costs, graph.maneuvers, _risk(graph)), *args[4:])
+    assert plan.result.origin_cost > unflaky.result.origin_cost

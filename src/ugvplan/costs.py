@@ -224,6 +224,7 @@ def _stats_kernel(stack, percentiles):
     n_s, n = stack.shape
     c = np.empty(n)
     d = np.empty(n)
+    d_fin = np.empty(n)
     mean = np.empty(n)
     p95 = np.empty(n)
     n_inf = np.empty(n, dtype=np.int16)
@@ -236,6 +237,7 @@ def _stats_kernel(stack, percentiles):
         for j in range(ch * chunk, min(n, (ch + 1) * chunk)):
             lo_v = np.inf
             hi_v = -np.inf
+            hi_fin = -np.inf
             i_lo = 0
             i_hi = 0
             k = 0
@@ -255,11 +257,14 @@ def _stats_kernel(stack, percentiles):
                     buf[k] = v
                     k += 1
                     total += v
+                    if v > hi_fin:
+                        hi_fin = v
             c[j] = lo_v
             n_inf[j] = n_s - k
             amin[j] = i_lo
             amax[j] = i_hi
             d[j] = hi_v - lo_v if k == n_s else np.inf
+            d_fin[j] = hi_fin - lo_v if k > 0 else np.inf
             if k == 0:
                 mean[j] = np.inf
                 p95[j] = np.inf
@@ -276,15 +281,23 @@ def _stats_kernel(stack, percentiles):
                 p95[j] = b - (b - a) * (1.0 - t) if t >= 0.5 else a + (b - a) * t
             else:
                 p95[j] = np.inf
-    return c, d, n_inf, mean, p95, amin, amax, bad
+    return c, d, d_fin, n_inf, mean, p95, amin, amax, bad
 
 
 def _stats(stack: np.ndarray, percentiles: bool) -> dict[str, np.ndarray]:
     """Statistics over axis 0 of a (samples, rows) block; inf = impassable, never NaN."""
-    c, d, n_inf, mean, p95, amin, amax, bad = _stats_kernel(stack, percentiles)
+    c, d, d_fin, n_inf, mean, p95, amin, amax, bad = _stats_kernel(stack, percentiles)
     if bad.any():
         raise InputError("aggregation: times contain NaN or -inf; impassable must be +inf")
-    out = {"C": c, "D": d, "n_inf": n_inf, "mean": mean, "argmin": amin, "argmax": amax}
+    out = {
+        "C": c,
+        "D": d,
+        "D_finite": d_fin,
+        "n_inf": n_inf,
+        "mean": mean,
+        "argmin": amin,
+        "argmax": amax,
+    }
     if percentiles:
         out["p95"] = p95
     return out
@@ -348,7 +361,9 @@ def aggregate_costs(
     Returns
     -------
     DataFrame
-        ``maneuver``, ``C_s``, ``D_s``, ``n_inf``, ``n_samples``, ``passable_any``,
+        ``maneuver``, ``C_s``, ``D_s``, ``D_finite_s`` (max − min over the finite samples
+        only: the delay if the samples where the maneuver is impassable are left out;
+        ``inf`` if none is finite), ``n_inf``, ``n_samples``, ``passable_any``,
         ``mean_s``, ``p95_s`` (of the finite samples; ``inf`` if none), ``argmin_sample``,
         ``argmax_sample`` (sample index = 2 × member + state, state 0 dry / 1 wet).
     """
@@ -360,6 +375,7 @@ def aggregate_costs(
         "maneuver": ids,
         "C_s": r["C"],
         "D_s": r["D"],
+        "D_finite_s": r["D_finite"],
         "n_inf": r["n_inf"],
         "n_samples": np.full(ids.size, n_samples, dtype=np.int16),
         "passable_any": r["n_inf"] < n_samples,
@@ -388,7 +404,8 @@ def aggregate_half_costs(
     -------
     DataFrame
         ``link``, ``C_depart_s``, ``D_depart_s``, ``C_arrive_s``, ``D_arrive_s``,
-        ``n_inf_depart``, ``n_inf_arrive``, ``passable_any_depart``, ``passable_any_arrive``
+        ``D_finite_depart_s``, ``D_finite_arrive_s``, ``n_inf_depart``, ``n_inf_arrive``,
+        ``passable_any_depart``, ``passable_any_arrive``
         — same rules as :func:`aggregate_costs`.
     """
     dep_cols = ["t_depart_dry_s", "t_depart_wet_s"]
@@ -404,6 +421,8 @@ def aggregate_half_costs(
             "D_depart_s": dep["D"],
             "C_arrive_s": arr["C"],
             "D_arrive_s": arr["D"],
+            "D_finite_depart_s": dep["D_finite"],
+            "D_finite_arrive_s": arr["D_finite"],
             "n_inf_depart": dep["n_inf"],
             "n_inf_arrive": arr["n_inf"],
             "passable_any_depart": dep["n_inf"] < n_samples,

@@ -55,16 +55,27 @@ class PlannerOptions:
         A* guidance: straight-line distance / top speed, or none (plain Spiess–Florian).
     delay_floor_s : float
         Every finite D below this is raised to it (0 = exact D, D = 0 allowed).
+    sometimes_impassable : {"forbid", "finite_delay"}
+        A maneuver impassable in some but not all samples has D = inf. ``"forbid"`` (the
+        design's policy) gives it F = 0: a strategy never relies on it. ``"finite_delay"``
+        uses D over the samples in which it is passable (``D_finite_s``), so the strategy
+        may use it; the summary then counts such maneuvers on the route.
     """
 
     w_risk: float = 1.0
     w_delay: float = 1.0
     heuristic: str = "euclidean"
     delay_floor_s: float = 0.0
+    sometimes_impassable: str = "forbid"
 
     def __post_init__(self) -> None:
         if self.heuristic not in ("euclidean", "none"):
             raise InputError(f"planner.heuristic = {self.heuristic!r}; use 'euclidean' or 'none'")
+        if self.sometimes_impassable not in ("forbid", "finite_delay"):
+            raise InputError(
+                f"planner.sometimes_impassable = {self.sometimes_impassable!r}; use 'forbid' "
+                "or 'finite_delay'"
+            )
         for name in ("w_risk", "w_delay", "delay_floor_s"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value >= 0):
@@ -97,6 +108,8 @@ class PlanningGraph:
     heuristic_kind : str
         ``"euclidean"``, or ``"none"`` when it was not asked for or failed the
         consistency check (see :func:`build_planning_graph`).
+    sometimes_nogo : ndarray of bool
+        Per arc: impassable in some (not all) Monte Carlo samples (its D was infinite).
     """
 
     tail: np.ndarray
@@ -117,6 +130,7 @@ class PlanningGraph:
     goal_cell: int
     heuristic: np.ndarray
     heuristic_kind: str = "none"
+    sometimes_nogo: np.ndarray | None = None
 
 
 @dataclass
@@ -203,6 +217,24 @@ def build_planning_graph(
     C = np.concatenate([mc[mid], c_dep[dep], c_arr[arr]])
     D = np.concatenate([md[mid], d_dep[dep], d_arr[arr]])
     R = np.concatenate([mr[mid], np.zeros(n_d), np.zeros(n_a)])
+    sometimes = np.isfinite(C) & ~np.isfinite(D)
+    if options.sometimes_impassable == "finite_delay":
+        need = [c for c in ("D_finite_s",) if c not in costs] + [
+            c for c in ("D_finite_depart_s", "D_finite_arrive_s") if c not in half_costs
+        ]
+        if need:
+            raise InputError(
+                f"planner.sometimes_impassable = 'finite_delay' needs the cost columns "
+                f"{', '.join(need)}; re-run the cost aggregation"
+            )
+        d_fin = np.concatenate(
+            [
+                costs["D_finite_s"].to_numpy(np.float64)[mid],
+                half_costs["D_finite_depart_s"].to_numpy(np.float64)[dep],
+                half_costs["D_finite_arrive_s"].to_numpy(np.float64)[arr],
+            ]
+        )
+        D = np.where(sometimes, d_fin, D)
     if options.delay_floor_s > 0:
         D = np.where(np.isfinite(D), np.maximum(D, options.delay_floor_s), D)
     kind = np.concatenate(
@@ -260,6 +292,7 @@ def build_planning_graph(
         goal_cell=int(goal_cell),
         heuristic=h,
         heuristic_kind=kind_h,
+        sometimes_nogo=sometimes,
     )
 
 
@@ -301,7 +334,9 @@ def route_stats(graph: PlanningGraph, arcs: np.ndarray, cell_risk: np.ndarray) -
     dict
         ``cells`` (ids start..goal), ``length_m``, ``time_s`` (sum of C), ``worst_time_s``
         (sum of C + D; ``None`` when some D is infinite), ``risk_sum`` and ``risk_max``
-        over the cells visited (start and goal included), ``exposed_time_s`` (time spent
+        over the cells visited (start and goal included), ``arcs_impassable_in_some_sample``
+        (maneuvers the route relies on that fail in some sample; 0 unless
+        ``sometimes_impassable = 'finite_delay'``), ``exposed_time_s`` (time spent
         in a cell weighted by its risk).
     """
     arcs = np.asarray(arcs, dtype=np.int64)
@@ -321,6 +356,11 @@ def route_stats(graph: PlanningGraph, arcs: np.ndarray, cell_risk: np.ndarray) -
         "risk_sum": float(visited.sum()),
         "risk_max": float(visited.max()),
         "exposed_time_s": float(np.sum(graph.C[arcs] * cell_risk[graph.via_cell[arcs]])),
+        "arcs_impassable_in_some_sample": (
+            int(np.count_nonzero(graph.sometimes_nogo[arcs]))
+            if graph.sometimes_nogo is not None
+            else 0
+        ),
     }
 
 
@@ -339,8 +379,9 @@ def _why_unreachable(graph: PlanningGraph) -> str:
         "the combination of cells with R = 1 and maneuvers with D = inf"
     )
     return (
-        f"every path is cut by {what}; move the start or the goal, or change the "
-        "observers or the risk measure (visibility.risk_measure: p_mean)"
+        f"every path is cut by {what}; move the start or the goal, change the observers "
+        "or the risk measure (visibility.risk_measure: p_mean), or accept maneuvers that "
+        "fail in some samples (planner.sometimes_impassable: finite_delay)"
     )
 
 
@@ -416,6 +457,7 @@ def plan_mission(
         "heuristic": graph.heuristic_kind,
         "w_risk": options.w_risk,
         "w_delay": options.w_delay,
+        "sometimes_impassable": options.sometimes_impassable,
         "preferred_route": route_stats(graph, route, cell_risk),
         "baselines": {
             "fastest_C": route_stats(graph, fastest, cell_risk),

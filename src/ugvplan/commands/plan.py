@@ -57,6 +57,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--w-delay", type=float, default=1.0, help="exponent of D in F (1)")
     p.add_argument("--heuristic", choices=("euclidean", "none"), default="euclidean")
     p.add_argument("--delay-floor", type=float, default=0.0, help="floor on D in seconds (0)")
+    p.add_argument(
+        "--sometimes-impassable",
+        choices=("forbid", "finite_delay"),
+        default="forbid",
+        help="maneuvers impassable in some samples: forbid (F = 0) or use D over the "
+        "samples where they are passable (forbid)",
+    )
     p.add_argument("--dem", help="the region's DEM, to draw map.png")
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(func=run)
@@ -95,6 +102,7 @@ def run(args: argparse.Namespace) -> int:
         w_delay=args.w_delay,
         heuristic=args.heuristic,
         delay_floor_s=args.delay_floor,
+        sometimes_impassable=args.sometimes_impassable,
     )
     plan = plan_region_mission(res, start, goal, vehicle.v_max_mps, options, args.risk_measure)
     out = Path(args.out)
