@@ -25,8 +25,9 @@ lint: $(BIN)/ugvplan
 	$(BIN)/snakemake --lint
 	$(BIN)/snakefmt --check Snakefile rules
 
+# The stand-alone benchmarks; bench/workflow_stages.py summarises a finished `make run`.
 bench: $(BIN)/ugvplan
-	for f in bench/*.py; do $(BIN)/python $$f || exit 1; done
+	for f in hyperstar tessellate mobility visibility; do $(BIN)/python bench/$$f.py || exit 1; done
 
 clean-venv:
 	rm -rf $(VENV)
