@@ -1,4 +1,5 @@
 # Helpers shared by the rules: paths, per-region settings, member batches, code digests.
+import functools
 import os
 
 from ugvplan.workflow import (
@@ -64,21 +65,22 @@ def member_settings(wildcards):
     )
 
 
+@functools.cache
+def region_frame(region):
+    """(box, missions) of a region in the DEM CRS, from one read of its DEM."""
+    r = REGIONS[region]
+    dem = read_dem(r["dem"])
+    return list(region_box(r, dem)), mission_points(r, dem.crs)
+
+
 def region_bounds(wildcards):
     """The region's box in the DEM CRS (from bounds or region_file, clipped to the DEM)."""
-    r = reg(wildcards)
-    return list(region_box(r, read_dem(r["dem"])))
-
-
-_MISSIONS = {}
+    return region_frame(wildcards.region)[0]
 
 
 def mission_xy(wildcards):
     """Start and goal of a mission in the DEM CRS."""
-    if wildcards.region not in _MISSIONS:
-        r = REGIONS[wildcards.region]
-        _MISSIONS[wildcards.region] = mission_points(r, read_dem(r["dem"]).crs)
-    start, goal = _MISSIONS[wildcards.region][wildcards.mission]
+    start, goal = region_frame(wildcards.region)[1][wildcards.mission]
     return {"start": list(start), "goal": list(goal)}
 
 

@@ -532,6 +532,30 @@ def _check_links(ll: np.ndarray) -> None:
         raise InputError(f"links.length_m = {ll[i]!r} at link {i}; lengths must be > 0")
 
 
+def _prepare(link_from, link_to, link_length_m, x, y, z, gx, gy, soil_code, soils):
+    """Validated link geometry and the per-cell kernel inputs shared by both kernels.
+
+    Returns ``(lf, lt, ll, grade, ux, uy, cells)`` with ``cells = (gx, gy, soil index,
+    cell NO-GO codes, mu table, f_r table)`` in the kernels' argument order.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    z = np.asarray(z, dtype=np.float64)
+    soil_code = np.asarray(soil_code, dtype=np.int64)
+    lf, lt, ll, grade, ux, uy = _link_geometry(link_from, link_to, link_length_m, x, y, z)
+    _check_links(ll)
+    mu_tab, fr_tab = _soil_arrays(soils)
+    cells = (
+        np.asarray(gx, dtype=np.float64),
+        np.asarray(gy, dtype=np.float64),
+        np.where(soil_code < 0, 0, soil_code),
+        cell_nogo_codes(z, soil_code, soils),
+        mu_tab,
+        fr_tab,
+    )
+    return lf, lt, ll, grade, ux, uy, cells
+
+
 def maneuver_times(
     in_link: np.ndarray,
     out_link: np.ndarray,
@@ -578,12 +602,9 @@ def maneuver_times(
         Limiting code (index into :data:`LIMIT_NAMES`).
     """
     params = params or ModelParams()
-    x = np.asarray(x, dtype=np.float64)
-    y = np.asarray(y, dtype=np.float64)
-    z = np.asarray(z, dtype=np.float64)
-    soil_code = np.asarray(soil_code, dtype=np.int64)
-    lf, lt, ll, grade, ux, uy = _link_geometry(link_from, link_to, link_length_m, x, y, z)
-    _check_links(ll)
+    lf, lt, ll, grade, ux, uy, cells = _prepare(
+        link_from, link_to, link_length_m, x, y, z, gx, gy, soil_code, soils
+    )
     in_link = np.asarray(in_link, dtype=np.int64)
     out_link = np.asarray(out_link, dtype=np.int64)
     via_cell = np.asarray(via_cell, dtype=np.int64)
@@ -598,8 +619,6 @@ def maneuver_times(
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
         raise InputError(f"maneuvers.turn_deg = {turn[i]!r} at maneuver {i}; give 0..180")
-    cell_code = cell_nogo_codes(z, soil_code, soils)
-    mu_tab, fr_tab = _soil_arrays(soils)
     return _maneuver_kernel(
         in_link,
         out_link,
@@ -607,12 +626,7 @@ def maneuver_times(
         np.radians(turn),
         np.ascontiguousarray(np.stack([ll, grade, ux, uy], axis=1)),
         lt,
-        np.asarray(gx, dtype=np.float64),
-        np.asarray(gy, dtype=np.float64),
-        np.where(soil_code < 0, 0, soil_code),
-        cell_code,
-        mu_tab,
-        fr_tab,
+        *cells,
         pack_params(vehicle, params),
         params.convention == "exit_link",
     )
@@ -645,14 +659,9 @@ def half_link_times(
     depart_code, arrive_code : ndarray of int8, shape (2, n_links)
     """
     params = params or ModelParams()
-    x = np.asarray(x, dtype=np.float64)
-    y = np.asarray(y, dtype=np.float64)
-    z = np.asarray(z, dtype=np.float64)
-    soil_code = np.asarray(soil_code, dtype=np.int64)
-    lf, lt, ll, grade, ux, uy = _link_geometry(link_from, link_to, link_length_m, x, y, z)
-    _check_links(ll)
-    cell_code = cell_nogo_codes(z, soil_code, soils)
-    mu_tab, fr_tab = _soil_arrays(soils)
+    lf, lt, ll, grade, ux, uy, cells = _prepare(
+        link_from, link_to, link_length_m, x, y, z, gx, gy, soil_code, soils
+    )
     return _half_link_kernel(
         lf,
         lt,
@@ -660,12 +669,7 @@ def half_link_times(
         grade,
         ux,
         uy,
-        np.asarray(gx, dtype=np.float64),
-        np.asarray(gy, dtype=np.float64),
-        np.where(soil_code < 0, 0, soil_code),
-        cell_code,
-        mu_tab,
-        fr_tab,
+        *cells,
         pack_params(vehicle, params),
         params.convention == "exit_link",
     )

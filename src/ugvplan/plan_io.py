@@ -148,8 +148,16 @@ def write_plan(
     gpkg_path: str | Path,
     summary_path: str | Path,
     extra: dict | None = None,
-) -> None:
-    """Write ``hyperpath.parquet``, ``hyperpath.gpkg`` and ``summary.json`` of a plan."""
+) -> dict:
+    """Write ``hyperpath.parquet``, ``hyperpath.gpkg`` and ``summary.json`` of a plan.
+
+    Returns
+    -------
+    dict
+        The GeoPackage layers (:func:`plan_layers`), e.g. for drawing the map.
+    """
+    layers = plan_layers(plan, cells, links)
     write_table(hyperpath_table(plan), hyperpath_path)
-    write_layers(plan_layers(plan, cells, links), gpkg_path)
+    write_layers(layers, gpkg_path)
     write_json({**(extra or {}), **plan.summary}, summary_path)
+    return layers

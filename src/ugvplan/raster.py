@@ -16,6 +16,7 @@ from affine import Affine
 from pyproj import CRS
 
 from ugvplan.errors import InputError
+from ugvplan.files import atomic_path
 
 
 @dataclass(frozen=True)
@@ -145,9 +146,6 @@ def write_like(
     nodata: float | None = None,
 ) -> None:
     """Write ``array`` as a GeoTIFF on the grid of ``dem`` (atomically: temp file + rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".part")
     profile = dict(
         driver="GTiff",
         height=array.shape[0],
@@ -163,9 +161,8 @@ def write_like(
     )
     if nodata is not None:
         profile["nodata"] = nodata
-    with rasterio.open(tmp, "w", **profile) as dst:
+    with atomic_path(path) as tmp, rasterio.open(tmp, "w", **profile) as dst:
         dst.write(array.astype(dtype), 1)
-    tmp.replace(path)
 
 
 def bilinear(z: np.ndarray, transform: Affine, x: np.ndarray, y: np.ndarray) -> np.ndarray:

@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from ugvplan.errors import InputError
+from ugvplan.files import atomic_path
 
 HEURISTICS = ("none", "dijkstra")
 
@@ -180,12 +180,10 @@ def run(args: argparse.Namespace) -> int:
         result = df.copy()
         result["accepted"] = out["accepted"].to_numpy()
         result["P"] = out["P"].to_numpy()
-        tmp = args.out.with_name(args.out.name + ".tmp")
         try:
-            result.to_csv(tmp, index=False)
-            os.replace(tmp, args.out)
+            with atomic_path(args.out) as tmp:
+                result.to_csv(tmp, index=False)
         except OSError as exc:
-            tmp.unlink(missing_ok=True)
             raise InputError(f"{args.out}: cannot write ({exc.strerror})") from None
     summary = {
         "status": res.status,

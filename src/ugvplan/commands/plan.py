@@ -76,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
 
     from ugvplan.costs import attach_risk
     from ugvplan.figures.maps import hyperpath_map
-    from ugvplan.plan_io import RegionResults, plan_layers, plan_region_mission, write_plan
+    from ugvplan.plan_io import RegionResults, plan_region_mission, write_plan
     from ugvplan.planning import PlannerOptions
     from ugvplan.raster import read_dem
     from ugvplan.vehicle import load_vehicle
@@ -106,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
     )
     plan = plan_region_mission(res, start, goal, vehicle.v_max_mps, options, args.risk_measure)
     out = Path(args.out)
-    write_plan(
+    layers = write_plan(
         plan,
         res.cells,
         res.links,
@@ -116,7 +116,6 @@ def run(args: argparse.Namespace) -> int:
         extra={"region_dir": str(base), "vehicle": vehicle.name},
     )
     if args.dem:
-        layers = plan_layers(plan, res.cells, res.links)
         observers = base / "observers.parquet"
         obs = pd.read_parquet(observers) if observers.exists() else None
         hyperpath_map(
