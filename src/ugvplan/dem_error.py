@@ -71,6 +71,45 @@ def correlation(h: np.ndarray | float, corr_length_m: float, model: str = "expon
     return np.where(u < 1.0, 1.0 - 1.5 * u + 0.5 * u**3, 0.0)
 
 
+#: Sub-stream of a planning member that draws its observers (``(member, STREAM_OBSERVERS)``).
+STREAM_OBSERVERS = 1
+#: First key of the held-out evaluation realizations (``(HELD_OUT, r, ...)``): no planning
+#: member's key starts with it, so realizations never coincide with planning members.
+HELD_OUT = 0x4556414C
+
+
+def stream_rng(root_seed: int, key: tuple[int, ...]) -> np.random.Generator:
+    """The random generator of one stream, a function of ``(root_seed, key)`` only.
+
+    Streams with different keys are independent (``numpy.random.SeedSequence`` with
+    ``spawn_key=key``). The workflow's keys: ``(k,)`` for the DEM error of planning member
+    ``k``, ``(k, STREAM_OBSERVERS)`` for its observer draw, ``(HELD_OUT, r, ...)`` for the
+    held-out evaluation realization ``r``.
+
+    Parameters
+    ----------
+    root_seed : int
+        The region's root seed (>= 0).
+    key : tuple of int
+        The stream's key (each >= 0).
+
+    Returns
+    -------
+    numpy.random.Generator
+        A PCG64 generator.
+
+    Raises
+    ------
+    InputError
+        A negative or non-integer seed or key entry.
+    """
+    for name, value in (("root_seed", root_seed), *((f"key[{i}]", v) for i, v in enumerate(key))):
+        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
+            raise InputError(f"dem_error: {name} = {value!r}; it must be an integer >= 0")
+    seq = np.random.SeedSequence(int(root_seed), spawn_key=tuple(int(k) for k in key))
+    return np.random.Generator(np.random.PCG64(seq))
+
+
 def member_rng(root_seed: int, member: int) -> np.random.Generator:
     """The random generator of one member, a function of ``(root_seed, member)`` only.
 
@@ -94,11 +133,9 @@ def member_rng(root_seed: int, member: int) -> np.random.Generator:
     InputError
         A negative or non-integer seed or member.
     """
-    for name, value in (("root_seed", root_seed), ("member", member)):
-        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
-            raise InputError(f"dem_error: {name} = {value!r}; it must be an integer >= 0")
-    seq = np.random.SeedSequence(int(root_seed), spawn_key=(int(member),))
-    return np.random.Generator(np.random.PCG64(seq))
+    if isinstance(member, bool) or not isinstance(member, int | np.integer) or member < 0:
+        raise InputError(f"dem_error: member = {member!r}; it must be an integer >= 0")
+    return stream_rng(root_seed, (int(member),))
 
 
 def _check_model(model: str) -> None:
@@ -156,6 +193,7 @@ def error_field(
     model: str = "exponential",
     root_seed: int = 0,
     member: int = 0,
+    key: tuple[int, ...] | None = None,
 ) -> np.ndarray:
     """Draw the error field of one member.
 
@@ -172,6 +210,9 @@ def error_field(
     model : {"exponential", "gaussian", "spherical"}, default "exponential"
     root_seed, member : int
         The field depends only on these two (see :func:`member_rng`).
+    key : tuple of int, optional
+        Another stream instead of member ``member``'s (see :func:`stream_rng`), e.g. a
+        held-out realization's.
 
     Returns
     -------
@@ -188,7 +229,7 @@ def error_field(
         raise InputError(f"dem_error: shape = {shape!r}; both sizes must be >= 1")
     if not math.isfinite(res_m) or res_m <= 0:
         raise InputError(f"dem_error: res_m = {res_m!r}; the pixel size must be > 0 metres")
-    rng = member_rng(root_seed, member)
+    rng = member_rng(root_seed, member) if key is None else stream_rng(root_seed, key)
     if corr_length_m == 0:
         return rng.standard_normal((rows, cols)) * float(rmse)
     sq = _sqrt_spectrum((rows, cols), float(res_m), float(corr_length_m), model)
@@ -243,23 +284,36 @@ class MemberSettings:
     model: str = "exponential"
     seed: int = 0
 
-    def perturbed(self, dem: Dem, member: int) -> np.ndarray:
-        """Elevations of member ``member`` (NaN where the DEM has nodata)."""
-        return perturb_dem(dem, self.rmse_m, self.corr_length_m, self.model, self.seed, member)
+    def field(self, dem: Dem, member: int | tuple[int, ...]) -> np.ndarray:
+        """The error field of member ``member`` (an index, or a stream key as in
+        :func:`stream_rng`, e.g. a held-out realization's)."""
+        key = (int(member),) if isinstance(member, int | np.integer) else tuple(member)
+        res = 0.5 * (dem.res[0] + dem.res[1])
+        return error_field(
+            dem.shape, res, self.rmse_m, self.corr_length_m, self.model, self.seed, key=key
+        )
 
-    def at_points(self, dem: Dem, member: int, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    def perturbed(self, dem: Dem, member: int | tuple[int, ...]) -> np.ndarray:
+        """Elevations of member ``member`` (NaN where the DEM has nodata)."""
+        return dem.z + self.field(dem, member)
+
+    def at_points(
+        self,
+        dem: Dem,
+        member: int | tuple[int, ...],
+        x: np.ndarray,
+        y: np.ndarray,
+        field: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Elevations of member ``member`` at points: the bilinear DEM plus the error of the
-        pixel containing each point.
+        pixel containing each point (``field``: that member's error field, if already drawn).
 
         Interpolating the error field too would shrink independent per-pixel noise
         (L = 0) to as little as half its std between pixel centres; taking the pixel's
         error keeps std = RMSE at every point, and the base elevation equals the
         tessellation's bilinear z exactly.
         """
-        res = 0.5 * (dem.res[0] + dem.res[1])
-        e = error_field(
-            dem.shape, res, self.rmse_m, self.corr_length_m, self.model, self.seed, member
-        )
+        e = self.field(dem, member) if field is None else field
         col, row = ~dem.transform @ (np.asarray(x, float), np.asarray(y, float))
         rows, cols = dem.shape
         r = np.clip(np.floor(np.asarray(row)).astype(np.int64), 0, rows - 1)
