@@ -20,6 +20,7 @@ check_config(
     config,
     Path(workflow.basedir) / "config" / "schema.yaml",
     fallback=workflow.basedir,
+    memory_mb=getattr(workflow.global_resources.get("mem_mb"), "value", None),
 )
 validate(config, "config/schema.yaml")
 

@@ -13,7 +13,7 @@ regions:
     bounds: [429262, 5150495, 429642, 5150875]
     spacing_m: 10
     soil: {class: GF}
-    dem_error: {rmse_m: 0.30, corr_length_m: 0}
+    dem_error: {rmse_m: 0.30}
     members: 40
     observers: {file: data/observers/mn_lidar.csv}
     missions:

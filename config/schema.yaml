@@ -20,6 +20,10 @@ properties:
     minimum: 1
     default: 10
     description: Monte Carlo members computed by one job (Snakemake spends ~0.3 s per job and Python start-up ~2 s)
+  keep_member_times:
+    type: boolean
+    default: false
+    description: also write the raw dry/wet time of every maneuver on every member (members/b{batch}/times.parquet; 8 bytes per maneuver and member)
   regions:
     type: object
     minProperties: 1
@@ -83,7 +87,11 @@ $defs:
         default: {}
         properties:
           rmse_m: {type: number, exclusiveMinimum: 0, default: 0.30}
-          corr_length_m: {type: number, minimum: 0, default: 0.0}
+          corr_length_m:
+            type: [number, "null"]
+            minimum: 0
+            default: null
+            description: "correlation length of the error field; null = max(3 DEM pixels, spacing_m); 0 = independent per pixel (lowers visibility along grazing sight lines)"
           model: {enum: [exponential, gaussian, spherical], default: exponential}
       members: {type: integer, minimum: 1, maximum: 10000, default: 40}
       observers:
@@ -106,21 +114,56 @@ $defs:
           target_height_m: {type: [number, "null"], minimum: 0, default: null, description: "height of the vehicle seen by observers; null = the vehicle file's height_m (HMMWV 1.83 m), else 1.83"}
           curvature: {type: boolean, default: true}
           max_range_m: {type: [number, "null"], exclusiveMinimum: 0, default: null}
-          risk_measure: {enum: [R, p_mean, p_any], default: R}
       vehicle: {type: string, default: config/vehicles/hmmwv.yaml}
+      speed_model:
+        type: object
+        additionalProperties: false
+        default: {}
+        description: "constants of the speed model (defaults in ugvplan.mobility.ModelParams and docs/models/speed.md)"
+        properties:
+          k_s: {type: number, exclusiveMinimum: 0}
+          slip_model: {enum: [brixius_exp, none]}
+          k_lat: {type: number, exclusiveMinimum: 0}
+          k_roll: {type: number, exclusiveMinimum: 0}
+          a_cap_g: {type: [number, "null"], exclusiveMinimum: 0}
+          d_stop_m: {type: number, exclusiveMinimum: 0}
+          t_r_s: {type: number, minimum: 0}
+          tau: {type: number, exclusiveMinimum: 0, maximum: 1}
+          beta_adjacency_max: {type: number, minimum: 0, maximum: 180}
+          grade_max: {type: [number, "null"], exclusiveMinimum: 0}
+          side_slope_max: {type: [number, "null"], exclusiveMinimum: 0}
+          v_max_mps: {type: [number, "null"], exclusiveMinimum: 0}
+          grade_limit_downhill: {type: boolean}
+          bank_mode: {enum: [worst]}
+          convention: {enum: [cell_crossing, exit_link]}
       planner:
         type: object
         additionalProperties: false
         default: {}
+        description: "how the plan is made (defaults in ugvplan.planning.PlannerOptions and docs/models/planner.md)"
         properties:
-          w_risk: {type: number, minimum: 0, default: 1.0}
-          w_delay: {type: number, minimum: 0, default: 1.0}
-          heuristic: {enum: [euclidean, none], default: euclidean}
-          delay_floor_s: {type: number, minimum: 0, default: 0.0}
-          sometimes_impassable:
-            enum: [forbid, finite_delay]
-            default: forbid
-            description: "a maneuver impassable in some samples has D = inf: forbid it (F = 0), or take D over the samples where it is passable"
+          risk_model: {enum: [exposure, thesis], description: "exposure: cost C (1 + exposure_weight p); thesis: F = (1 - R)^w_risk / D^w_delay"}
+          risk_measure: {enum: [R, p_mean, p_any], description: "the per-cell risk that feeds the planner (default p_any)"}
+          exposure_weight: {type: number, description: "seconds of travel accepted to avoid one second in view (>= 0)"}
+          tradeoff_weights: {type: array, items: {type: number}, description: "the exposure weights of the trade-off sweep (with 0, no repeats)"}
+          sometimes_impassable: {enum: [block_probability, forbid], description: "plan through maneuvers impassable in some samples with a preference falling with p_block, or forbid them"}
+          max_block_probability: {type: number, description: "maneuvers impassable in a larger share of the samples are forbidden, in (0, 1]"}
+          delay_floor_s: {type: number, minimum: 0, description: "floor on D in the waiting term (> 0 under block_probability)"}
+          delay_ref_s: {type: number, exclusiveMinimum: 0, description: "reference delay of the waiting term when w_delay != 1"}
+          w_risk: {type: number, minimum: 0}
+          w_delay: {type: number, minimum: 0}
+          heuristic: {enum: [euclidean, none]}
+      evaluation:
+        type: object
+        additionalProperties: false
+        default: {}
+        description: "held-out evaluation of every mission's strategies (defaults in ugvplan.evaluate.EvaluationSettings)"
+        properties:
+          realizations: {type: integer, description: "held-out terrains per mission (0 = off)"}
+          wet_probability: {type: number, description: "probability of wet soil (uniform) or wet share of the area (patchy), in [0, 1]"}
+          wetness: {enum: [uniform, patchy]}
+          wet_corr_length_m: {type: number, exclusiveMinimum: 0}
+          max_time_factor: {type: number, exclusiveMinimum: 1}
       missions:
         type: object
         minProperties: 1

@@ -1,4 +1,6 @@
-# Stage 3: aggregation over the members: visibility risk per cell, C / D / R per maneuver.
+# Stage 3: aggregation over the members: visibility risk per cell; C, D and the blocking
+# probability per maneuver (risk is joined at the plan step, so a change of observers
+# does not re-aggregate the travel times).
 
 
 rule aggregate_risk:
@@ -18,6 +20,9 @@ rule aggregate_risk:
         out("logs", "aggregate_risk.log"),
     benchmark:
         out("benchmarks", "aggregate_risk.tsv")
+    threads: 1
+    resources:
+        mem_mb=mem_mb("aggregate_risk"),
     conda:
         "../envs/ugvplan.yaml"
     params:
@@ -28,10 +33,8 @@ rule aggregate_risk:
 
 rule aggregate_costs:
     input:
-        times=batch_files("times.parquet"),
-        half_times=batch_files("half_times.parquet"),
-        maneuvers=out("grid", "maneuvers.parquet"),
-        risk=out("risk.parquet"),
+        partials=batch_files("partial.parquet"),
+        half_partials=batch_files("half_partial.parquet"),
     output:
         costs=out("maneuver_costs.parquet"),
         half_costs=out("half_costs.parquet"),
@@ -39,10 +42,12 @@ rule aggregate_costs:
         out("logs", "aggregate_costs.log"),
     benchmark:
         out("benchmarks", "aggregate_costs.tsv")
+    threads: 1
+    resources:
+        mem_mb=mem_mb("aggregate_costs"),
     conda:
         "../envs/ugvplan.yaml"
     params:
-        risk_measure=lambda w: reg(w)["visibility"]["risk_measure"],
         code=CODE["costs"],
     script:
         "../scripts/aggregate_costs.py"

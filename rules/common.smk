@@ -1,17 +1,22 @@
-# Helpers shared by the rules: paths, per-region settings, member batches, code digests.
+# Helpers shared by the rules: paths, per-region settings, member batches, code digests,
+# resources.
 import functools
 import os
 
 from ugvplan.workflow import (
     code_digest,
+    corr_length,
+    job_memory_mb,
     member_batches,
     mission_points,
     observer_spec,
     region_box,
     region_seed,
+    region_size,
     soil_classes,
     target_height,
 )
+from ugvplan.planning import PlannerOptions
 from ugvplan.raster import read_dem
 
 RESULTS = config["results"]
@@ -54,23 +59,28 @@ def members_of(wildcards):
     return batches(wildcards.region)[int(wildcards.batch)]
 
 
+def planner_options(region):
+    """The planner options of a region's config block (defaults filled)."""
+    return PlannerOptions.from_config(region["planner"])
+
+
+@functools.cache
+def region_frame(region):
+    """(box, missions, DEM resolution) of a region in the DEM CRS, from one read of its DEM."""
+    r = REGIONS[region]
+    dem = read_dem(r["dem"])
+    return list(region_box(r, dem)), mission_points(r, dem.crs), max(dem.res)
+
+
 def member_settings(wildcards):
     """What a Monte Carlo member depends on: the DEM error model and the seed."""
     r = reg(wildcards)
     return dict(
         rmse_m=r["dem_error"]["rmse_m"],
-        corr_length_m=r["dem_error"]["corr_length_m"],
+        corr_length_m=corr_length(r, region_frame(wildcards.region)[2]),
         model=r["dem_error"]["model"],
         seed=region_seed(config["root_seed"], wildcards.region),
     )
-
-
-@functools.cache
-def region_frame(region):
-    """(box, missions) of a region in the DEM CRS, from one read of its DEM."""
-    r = REGIONS[region]
-    dem = read_dem(r["dem"])
-    return list(region_box(r, dem)), mission_points(r, dem.crs)
 
 
 def region_bounds(wildcards):
@@ -95,14 +105,56 @@ def optional(key, sub=None):
     return files
 
 
+def grid_files(wildcards=None):
+    """The terrain graph's tables (as named inputs cells / links / maneuvers)."""
+    return {
+        "cells": out("grid", "cells.parquet"),
+        "links": out("grid", "links.parquet"),
+        "maneuvers": out("grid", "maneuvers.parquet"),
+    }
+
+
+def region_files():
+    """What planning reads of a region (the keys of ugvplan.plan_io.REGION_FILES)."""
+    return {
+        **grid_files(),
+        "costs": out("maneuver_costs.parquet"),
+        "half_costs": out("half_costs.parquet"),
+        "risk": out("risk.parquet"),
+    }
+
+
+def _size(wildcards, input):
+    """(cells, maneuvers) of a region: from the graph once tessellated, else estimated."""
+    import pyarrow.parquet as pq
+
+    if hasattr(input, "maneuvers") and os.path.exists(input.maneuvers):
+        return (
+            pq.read_metadata(input.cells).num_rows,
+            pq.read_metadata(input.maneuvers).num_rows,
+        )
+    return region_size(reg(wildcards), region_frame(wildcards.region)[0])
+
+
+def mem_mb(rule):
+    """Resource function: the estimated peak memory of a job of ``rule`` (MB)."""
+
+    def estimate(wildcards, input):
+        cells, maneuvers = _size(wildcards, input)
+        return job_memory_mb(rule, maneuvers, cells)
+
+    return estimate
+
+
 CODE = {
     "grid": code_digest("ugvplan.grid"),
     "observers": code_digest("ugvplan.observers", "ugvplan.files"),
     "visibility": code_digest("ugvplan.visibility", "ugvplan.files"),
-    "times": code_digest("ugvplan.costs", "ugvplan.files"),
+    "times": code_digest("ugvplan.travel_times"),
     "risk": code_digest("ugvplan.risk", "ugvplan.figures.convergence", "ugvplan.files"),
-    "costs": code_digest("ugvplan.costs", "ugvplan.files"),
-    "plan": code_digest("ugvplan.planning", "ugvplan.plan_io"),
+    "costs": code_digest("ugvplan.costs"),
+    "plan": code_digest("ugvplan.plan_io", "ugvplan.figures.tradeoff"),
+    "evaluate": code_digest("ugvplan.evaluate", "ugvplan.plan_io"),
     "maps": code_digest("ugvplan.figures.maps"),
 }
 
@@ -119,7 +171,18 @@ def all_targets():
             f"{base}/maps/convergence.png",
             f"{base}/layers.gpkg",
         ]
+        if config["keep_member_times"]:
+            n = len(batches(region))
+            targets += [f"{base}/members/b{b}/times.parquet" for b in range(n)]
+        evaluate = r["evaluation"].get("realizations", 1) != 0
         for mission in r["missions"]:
             p = f"{base}/plans/{mission}"
-            targets += [f"{p}/hyperpath.gpkg", f"{p}/summary.json", f"{p}/map.png"]
+            targets += [
+                f"{p}/hyperpath.gpkg",
+                f"{p}/summary.json",
+                f"{p}/map.png",
+                f"{p}/tradeoff.png",
+            ]
+            if evaluate:
+                targets += [f"{p}/evaluation.json", f"{p}/evaluation.png"]
     return targets

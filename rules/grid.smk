@@ -15,6 +15,9 @@ rule tessellate:
         out("logs", "tessellate.log"),
     benchmark:
         out("benchmarks", "tessellate.tsv")
+    threads: 1
+    resources:
+        mem_mb=mem_mb("tessellate"),
     conda:
         "../envs/ugvplan.yaml"
     params:
@@ -41,6 +44,9 @@ rule observers:
         gpkg=out("observers.gpkg"),
     log:
         out("logs", "observers.log"),
+    threads: 1
+    resources:
+        mem_mb=500,
     conda:
         "../envs/ugvplan.yaml"
     params:

@@ -3,10 +3,8 @@
 
 rule region_maps:
     input:
+        unpack(grid_files),
         dem=lambda w: reg(w)["dem"],
-        cells=out("grid", "cells.parquet"),
-        links=out("grid", "links.parquet"),
-        maneuvers=out("grid", "maneuvers.parquet"),
         risk=out("risk.parquet"),
         costs=out("maneuver_costs.parquet"),
         observers=out("observers.parquet"),
@@ -40,10 +38,13 @@ rule region_maps:
         out("logs", "region_maps.log"),
     benchmark:
         out("benchmarks", "region_maps.tsv")
+    threads: 1
+    resources:
+        mem_mb=mem_mb("region_maps"),
     conda:
         "../envs/ugvplan.yaml"
     params:
-        risk_measure=lambda w: reg(w)["visibility"]["risk_measure"],
+        risk_measure=lambda w: planner_options(reg(w)).risk_measure,
         code=CODE["maps"],
     script:
         "../scripts/region_maps.py"

@@ -1,6 +1,8 @@
 # Stage 2: Monte Carlo members, in batches of `members_per_job`. Each member's perturbed
 # DEM is regenerated bit-identically from (seed, member) by every job that needs it, so
-# the visibility and the travel times see the same terrain without a shared file.
+# the visibility and the travel times see the same terrain without a shared file. A
+# batch's travel times are reduced to partial aggregates (min, max, count of impassable
+# samples per maneuver): the raw times are kept only with `keep_member_times: true`.
 
 
 rule visibility:
@@ -14,6 +16,11 @@ rule visibility:
         out("logs", "visibility_b{batch}.log"),
     benchmark:
         out("benchmarks", "visibility_b{batch}.tsv")
+    threads: 1
+    resources:
+        mem_mb=mem_mb("visibility"),
+    group:
+        "members"
     conda:
         "../envs/ugvplan.yaml"
     params:
@@ -29,24 +36,52 @@ rule visibility:
 
 rule travel_times:
     input:
+        unpack(grid_files),
         dem=lambda w: reg(w)["dem"],
-        cells=out("grid", "cells.parquet"),
-        links=out("grid", "links.parquet"),
-        maneuvers=out("grid", "maneuvers.parquet"),
         vehicle=lambda w: reg(w)["vehicle"],
         soil_table=lambda w: reg(w)["soil"]["table"],
     output:
-        times=out("members", "b{batch}", "times.parquet"),
-        half_times=out("members", "b{batch}", "half_times.parquet"),
+        partial=out("members", "b{batch}", "partial.parquet"),
+        half_partial=out("members", "b{batch}", "half_partial.parquet"),
     log:
         out("logs", "travel_times_b{batch}.log"),
     benchmark:
         out("benchmarks", "travel_times_b{batch}.tsv")
+    threads: 1
+    resources:
+        mem_mb=mem_mb("travel_times"),
+    group:
+        "members"
     conda:
         "../envs/ugvplan.yaml"
     params:
         members=members_of,
         member=member_settings,
+        speed_model=lambda w: reg(w)["speed_model"],
         code=CODE["times"],
     script:
         "../scripts/travel_times.py"
+
+
+rule member_times:
+    input:
+        unpack(grid_files),
+        dem=lambda w: reg(w)["dem"],
+        vehicle=lambda w: reg(w)["vehicle"],
+        soil_table=lambda w: reg(w)["soil"]["table"],
+    output:
+        out("members", "b{batch}", "times.parquet"),
+    log:
+        out("logs", "member_times_b{batch}.log"),
+    threads: 1
+    resources:
+        mem_mb=mem_mb("member_times"),
+    conda:
+        "../envs/ugvplan.yaml"
+    params:
+        members=members_of,
+        member=member_settings,
+        speed_model=lambda w: reg(w)["speed_model"],
+        code=CODE["times"],
+    script:
+        "../scripts/member_times.py"

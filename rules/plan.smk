@@ -1,29 +1,36 @@
-# Stage 4: one hyperpath per mission, and its map.
+# Stage 4: one hyperpath per mission with its time-exposure trade-off, its map, and the
+# held-out evaluation of its strategies.
 
 
 rule plan:
     input:
-        cells=out("grid", "cells.parquet"),
-        links=out("grid", "links.parquet"),
-        maneuvers=out("grid", "maneuvers.parquet"),
-        costs=out("maneuver_costs.parquet"),
-        half_costs=out("half_costs.parquet"),
-        risk=out("risk.parquet"),
+        **region_files(),
         vehicle=lambda w: reg(w)["vehicle"],
     output:
         hyperpath=out("plans", "{mission}", "hyperpath.parquet"),
         gpkg=out("plans", "{mission}", "hyperpath.gpkg"),
         summary=out("plans", "{mission}", "summary.json"),
+        tradeoff=report(
+            out("plans", "{mission}", "tradeoff.png"),
+            caption="../report/tradeoff.rst",
+            category="{region}",
+            subcategory="Missions",
+            labels={"mission": "{mission}", "figure": "trade-off"},
+        ),
     log:
         out("logs", "plan_{mission}.log"),
     benchmark:
         out("benchmarks", "plan_{mission}.tsv")
+    threads: 1
+    resources:
+        mem_mb=mem_mb("plan"),
+    group:
+        "mission"
     conda:
         "../envs/ugvplan.yaml"
     params:
         points=mission_xy,
         planner=lambda w: reg(w)["planner"],
-        risk_measure=lambda w: reg(w)["visibility"]["risk_measure"],
         code=CODE["plan"],
     script:
         "../scripts/plan.py"
@@ -33,7 +40,6 @@ rule plan_map:
     input:
         dem=lambda w: reg(w)["dem"],
         cells=out("grid", "cells.parquet"),
-        links=out("grid", "links.parquet"),
         hyperpath=out("plans", "{mission}", "hyperpath.gpkg"),
         summary=out("plans", "{mission}", "summary.json"),
         risk=out("risk.parquet"),
@@ -44,14 +50,60 @@ rule plan_map:
             caption="../report/hyperpath.rst",
             category="{region}",
             subcategory="Missions",
-            labels={"mission": "{mission}"},
+            labels={"mission": "{mission}", "figure": "map"},
         ),
     log:
         out("logs", "plan_map_{mission}.log"),
+    threads: 1
+    resources:
+        mem_mb=mem_mb("region_maps"),
+    group:
+        "mission"
     conda:
         "../envs/ugvplan.yaml"
     params:
-        risk_measure=lambda w: reg(w)["visibility"]["risk_measure"],
         code=CODE["maps"],
     script:
         "../scripts/plan_map.py"
+
+
+rule evaluate:
+    input:
+        **region_files(),
+        dem=lambda w: reg(w)["dem"],
+        observers=out("observers.parquet"),
+        vehicle=lambda w: reg(w)["vehicle"],
+        soil_table=lambda w: reg(w)["soil"]["table"],
+        summary=out("plans", "{mission}", "summary.json"),
+        hyperpath=out("plans", "{mission}", "hyperpath.parquet"),
+    output:
+        json=out("plans", "{mission}", "evaluation.json"),
+        table=out("plans", "{mission}", "evaluation.parquet"),
+        figure=report(
+            out("plans", "{mission}", "evaluation.png"),
+            caption="../report/evaluation.rst",
+            category="{region}",
+            subcategory="Missions",
+            labels={"mission": "{mission}", "figure": "evaluation"},
+        ),
+    log:
+        out("logs", "evaluate_{mission}.log"),
+    benchmark:
+        out("benchmarks", "evaluate_{mission}.tsv")
+    threads: workflow.cores
+    resources:
+        mem_mb=mem_mb("evaluate"),
+    group:
+        "mission"
+    conda:
+        "../envs/ugvplan.yaml"
+    params:
+        member=member_settings,
+        speed_model=lambda w: reg(w)["speed_model"],
+        evaluation=lambda w: reg(w)["evaluation"],
+        target_height=lambda w: target_height(reg(w)),
+        curvature=lambda w: reg(w)["visibility"]["curvature"],
+        max_range=lambda w: reg(w)["visibility"]["max_range_m"],
+        code=CODE["evaluate"],
+    script:
+        "../scripts/evaluate.py"

@@ -1,50 +1,39 @@
-"""Rule plan: the hyperpath of one mission, with its route and baselines."""
+"""Rule plan: the hyperpath of one mission, its trade-off sweep, route and baselines."""
 
 import time
+from pathlib import Path
 
-from ugvplan.errors import InputError
-from ugvplan.plan_io import RegionResults, plan_region_mission, write_plan
+from ugvplan.figures.tradeoff import tradeoff_figure
+from ugvplan.plan_io import REGION_FILES, plan_region_mission, read_region, write_plan
 from ugvplan.planning import PlannerOptions
 from ugvplan.vehicle import load_vehicle
-from ugvplan.workflow import rule_logging
+from ugvplan.workflow import mission_error, rule_logging
 
 w = snakemake.wildcards
-with rule_logging(snakemake.log[0], "ugvplan.planning") as log:
-    i, p = snakemake.input, snakemake.params
-    res = RegionResults.read(i.cells, i.links, i.maneuvers, i.costs, i.half_costs, i.risk)
+with rule_logging(snakemake.log[0], "ugvplan.planning", threads=snakemake.threads) as log:
+    i, p, o = snakemake.input, snakemake.params, snakemake.output
+    data = read_region({k: i[k] for k in REGION_FILES})
     vehicle = load_vehicle(i.vehicle)
     t0 = time.perf_counter()
-    try:
+    with mission_error(w.region, w.mission):
         plan = plan_region_mission(
-            res,
+            data,
             tuple(p.points["start"]),
             tuple(p.points["goal"]),
             vehicle.v_max_mps,
-            PlannerOptions(**p.planner),
-            risk_measure=p.risk_measure,
+            PlannerOptions.from_config(p.planner),
         )
-    except ValueError as exc:
-        raise InputError(f"region {w.region}, mission {w.mission}: {exc}") from exc
     elapsed = time.perf_counter() - t0
     s = plan.summary
     log.info(
-        "expected cost %.1f s, %d links with flow, %d links scanned, planned in %.3f s",
-        s["expected_cost_s"],
-        s["links_with_flow"],
-        s["links_scanned"],
+        "expected time %.1f s, exposure %.1f s, %d links with flow, planned with its "
+        "trade-off sweep in %.2f s",
+        s["strategy"]["expected_time_s"],
+        s["strategy"]["expected_exposure_s"],
+        s["strategy"]["links_with_flow"],
         elapsed,
     )
-    write_plan(
-        plan,
-        res.cells,
-        res.links,
-        snakemake.output.hyperpath,
-        snakemake.output.gpkg,
-        snakemake.output.summary,
-        extra={
-            "region": w.region,
-            "mission": w.mission,
-            "vehicle": vehicle.name,
-            "planning_time_s": elapsed,
-        },
-    )
+    extra = {"region": w.region, "mission": w.mission, "vehicle": vehicle.name}
+    s["work"]["planning_time_s"] = elapsed
+    write_plan(plan, data, Path(o.summary).parent, extra=extra)
+    tradeoff_figure({**extra, **s}, o.tradeoff)

@@ -15,13 +15,13 @@ with rule_logging(snakemake.log[0], "ugvplan.figures"):
     layers = {
         name: gpd.read_file(i.hyperpath, layer=name) for name, _ in pyogrio.list_layers(i.hyperpath)
     }
+    summary = json.loads(open(i.summary).read())
     hyperpath_map(
         read_dem(i.dem),
         gpd.read_parquet(i.cells),
         layers,
         pd.read_parquet(i.risk),
         pd.read_parquet(i.observers),
-        json.loads(open(i.summary).read()),
+        summary,
         snakemake.output[0],
-        snakemake.params.risk_measure,
     )

@@ -21,7 +21,10 @@ with rule_logging(snakemake.log[0], "ugvplan.figures") as log:
     risk = pd.read_parquet(i.risk)
     observers = pd.read_parquet(i.observers)
     summary = cell_cost_summary(
-        len(cells), pd.read_parquet(i.links), pd.read_parquet(i.maneuvers), pd.read_parquet(i.costs)
+        len(cells),
+        pd.read_parquet(i.links, columns=["length_m"]),
+        pd.read_parquet(i.maneuvers, columns=["in_link", "out_link", "via_cell"]),
+        pd.read_parquet(i.costs, columns=["C_s", "D_s", "p_block"]),
     )
     risk_map(dem, cells, risk, observers, o.risk, snakemake.params.risk_measure)
     speed_map(dem, cells, summary, o.time)

@@ -1,26 +1,25 @@
-"""Rule travel_times: dry/wet time of every maneuver, for one batch of members."""
+"""Rule travel_times: partial aggregates of the dry/wet maneuver times of a member batch."""
 
-import pandas as pd
+from pathlib import Path
 
-from ugvplan.costs import times_batch
 from ugvplan.dem_error import MemberSettings
-from ugvplan.files import write_table
+from ugvplan.grid import read_graph
+from ugvplan.mobility import ModelParams
 from ugvplan.raster import read_dem
 from ugvplan.soils import load_soil_table
+from ugvplan.travel_times import batch_partials, write_batch
 from ugvplan.vehicle import load_vehicle
 from ugvplan.workflow import rule_logging
 
-with rule_logging(snakemake.log[0], "ugvplan.members"):
-    p, i = snakemake.params, snakemake.input
-    times, half_times = times_batch(
+with rule_logging(snakemake.log[0], "ugvplan.travel_times", threads=snakemake.threads):
+    p, i, o = snakemake.params, snakemake.input, snakemake.output
+    partials = batch_partials(
         read_dem(i.dem),
-        pd.read_parquet(i.cells, columns=["cell", "x", "y", "soil"]),
-        pd.read_parquet(i.links),
-        pd.read_parquet(i.maneuvers),
+        read_graph(Path(i.cells).parent, geometry=False),
         p.members,
         MemberSettings(**p.member),
         load_vehicle(i.vehicle),
         load_soil_table(i.soil_table),
+        ModelParams.from_config(p.speed_model),
     )
-    write_table(times, snakemake.output.times)
-    write_table(half_times, snakemake.output.half_times)
+    write_batch(partials, o.partial, o.half_partial)

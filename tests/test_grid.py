@@ -319,8 +319,10 @@ def test_mn_lidar_counts_and_crs_round_trip(tmp_path):
         count += int(((y - 2.5 >= bottom) & (y + 2.5 <= top)).sum())
     assert count == 7189
     assert len(g.cells) == count  # the DEM has no nodata
-    assert len(g.links) == 84418
-    assert len(g.maneuvers) == 579574
+    # 84,418 neighbour pairs less the 178 ring-2 links on the edge whose two flanking
+    # cells are not both in the region (a ring-2 link needs both)
+    assert len(g.links) == 84240
+    assert len(g.maneuvers) == 578340
     assert g.crs.to_epsg() == 26915
     assert g.cells["soil"].eq("ML").all()
     assert g.cells["roughness_m"].notna().all() and g.cells["n_pixels"].between(19, 24).all()

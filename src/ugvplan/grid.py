@@ -56,12 +56,14 @@ class TerrainGraph:
         slope_deg, gx, gy, gradient_ok, roughness_m, n_pixels, soil, soil_code,
         geometry``.
     links : pandas.DataFrame
-        Directed links, row i has ``link == i``. Columns ``link, from_cell, to_cell,
-        length_m, bearing_deg, ring``; sorted by ``from_cell`` then bearing.
+        Directed links, row i has ``link == i``. Columns ``link, from_cell, to_cell``
+        (int32), ``length_m``, ``bearing_deg``, ``ring`` (1 or 2), ``flank_a, flank_b``
+        (int32: the two cells a ring-2 link passes between, -1 for ring 1); sorted by
+        ``from_cell`` then bearing.
     maneuvers : pandas.DataFrame
-        Row i has ``maneuver == i``. Columns ``maneuver, in_link, out_link, via_cell,
-        turn_deg, turn_signed_deg``; sorted by ``in_link`` then ``turn_signed_deg``
-        descending (leftmost first).
+        Row i has ``maneuver == i``. Columns ``maneuver, in_link, out_link, via_cell``
+        (int32), ``turn_deg, turn_signed_deg`` (float32); sorted by ``in_link`` then
+        ``turn_signed_deg`` descending (leftmost first).
     crs : pyproj.CRS
         The DEM's projected CRS.
     spacing : float
@@ -238,17 +240,29 @@ def _roughness(
 
 
 def _links(q, r, connectivity: int, spacing: float):
-    """Directed links to the ring-1 (and ring-2) neighbours, plus the cell lookup."""
+    """Directed links to the ring-1 (and ring-2) neighbours, plus the cell lookup.
+
+    A ring-2 link passes between the two ring-1 neighbours it is the sum of (its flanking
+    cells, directions k ± 1), along their shared edge: it exists only when both are kept
+    cells, so that a one-cell-wide band of left-out cells is a barrier.
+    """
     n = q.size
     qmin, rmin = int(q.min()) - 2, int(r.min()) - 2
     lut = np.full((int(q.max()) - qmin + 3, int(r.max()) - rmin + 3), -1, dtype=np.int64)
     lut[q - qmin, r - rmin] = np.arange(n)
     dirs = np.arange(12) if connectivity == 12 else np.arange(0, 12, 2)
-    dq = hexgrid.DIRECTIONS[dirs, 0]
-    dr = hexgrid.DIRECTIONS[dirs, 1]
-    to = lut[(q - qmin)[:, None] + dq[None, :], (r - rmin)[:, None] + dr[None, :]]
+
+    def neighbour(d):
+        dq = hexgrid.DIRECTIONS[d, 0]
+        dr = hexgrid.DIRECTIONS[d, 1]
+        return lut[(q - qmin)[:, None] + dq[None, :], (r - rmin)[:, None] + dr[None, :]]
+
+    to = neighbour(dirs)
+    ring2 = dirs % 2 == 1
+    flank_a = np.where(ring2[None, :], neighbour((dirs - 1) % 12), -1)
+    flank_b = np.where(ring2[None, :], neighbour((dirs + 1) % 12), -1)
+    has = (to >= 0) & (~ring2[None, :] | ((flank_a >= 0) & (flank_b >= 0)))
     out_table = np.full((n, 12), -1, dtype=np.int64)
-    has = to >= 0
     from_cell = np.broadcast_to(np.arange(n)[:, None], to.shape)[has]
     to_cell = to[has]
     direction = np.broadcast_to(dirs[None, :], to.shape)[has]
@@ -258,12 +272,14 @@ def _links(q, r, connectivity: int, spacing: float):
     length = np.where(ring == 1, spacing, hexgrid.SQRT3 * spacing)
     links = pd.DataFrame(
         {
-            "link": link_ids,
-            "from_cell": from_cell.astype(np.int64),
-            "to_cell": to_cell.astype(np.int64),
+            "link": link_ids.astype(np.int32),
+            "from_cell": from_cell.astype(np.int32),
+            "to_cell": to_cell.astype(np.int32),
             "length_m": length.astype(np.float64),
-            "bearing_deg": hexgrid.BEARINGS[direction],
+            "bearing_deg": hexgrid.BEARINGS[direction].astype(np.float32),
             "ring": ring.astype(np.int8),
+            "flank_a": flank_a[has].astype(np.int32),
+            "flank_b": flank_b[has].astype(np.int32),
         }
     )
     index = {"lut": lut, "qmin": qmin, "rmin": rmin}
@@ -287,12 +303,12 @@ def _maneuvers(links: pd.DataFrame, direction, out_table, connectivity: int, max
     turn = np.broadcast_to(offsets[None, :], out_link.shape)[has]
     return pd.DataFrame(
         {
-            "maneuver": np.arange(in_link.size, dtype=np.int64),
-            "in_link": in_link.astype(np.int64),
-            "out_link": out_link[has].astype(np.int64),
-            "via_cell": via.astype(np.int64),
-            "turn_deg": np.abs(30.0 * turn),
-            "turn_signed_deg": -30.0 * turn + 0.0,
+            "maneuver": np.arange(in_link.size, dtype=np.int32),
+            "in_link": in_link.astype(np.int32),
+            "out_link": out_link[has].astype(np.int32),
+            "via_cell": via.astype(np.int32),
+            "turn_deg": np.abs(30.0 * turn).astype(np.float32),
+            "turn_signed_deg": (-30.0 * turn + 0.0).astype(np.float32),
         }
     )
 
@@ -516,8 +532,11 @@ def write_graph(graph: TerrainGraph, outdir: str | Path) -> None:
                 p.unlink()
 
 
-def read_graph(outdir: str | Path) -> TerrainGraph:
+def read_graph(outdir: str | Path, geometry: bool = True) -> TerrainGraph:
     """Read a graph written by :func:`write_graph`.
+
+    ``geometry=False`` reads the cells as a plain table without their hexagons (what the
+    speed kernel needs; much less memory on large regions).
 
     Raises
     ------
@@ -529,7 +548,13 @@ def read_graph(outdir: str | Path) -> TerrainGraph:
         if not (outdir / name).exists():
             raise InputError(f"{outdir / name}: not found; run `ugvplan tessellate` first")
     try:
-        cells = gpd.read_parquet(outdir / "cells.parquet")
+        if geometry:
+            cells = gpd.read_parquet(outdir / "cells.parquet")
+            crs = cells.crs
+        else:
+            table = pq.read_table(outdir / "cells.parquet")
+            cells = table.drop(["geometry"]).to_pandas()
+            crs = _geoparquet_crs(table.schema.metadata or {})
         links_table = pq.read_table(outdir / "links.parquet")
         maneuvers = pd.read_parquet(outdir / "maneuvers.parquet")
     except (OSError, ValueError, pa.ArrowException) as exc:
@@ -545,29 +570,55 @@ def read_graph(outdir: str | Path) -> TerrainGraph:
             "connectivity": 12 if (links["ring"] == 2).any() else 6,
             "max_turn_deg": float(maneuvers["turn_deg"].max()),
         }
-    if cells.crs is None:
+    if crs is None:
         raise InputError(f"{outdir / 'cells.parquet'}: the GeoParquet has no CRS")
     return TerrainGraph(
         cells=cells,
         links=links,
         maneuvers=maneuvers,
-        crs=CRS.from_user_input(cells.crs),
+        crs=CRS.from_user_input(crs),
         spacing=float(meta["spacing"]),
         connectivity=int(meta["connectivity"]),
         max_turn_deg=float(meta["max_turn_deg"]),
     )
 
 
+def lattice_spacing(cells: pd.DataFrame) -> float:
+    """The centroid spacing of a cells table, from its axial coordinates and centroids."""
+    q = cells["q"].to_numpy(np.float64)
+    r = cells["r"].to_numpy(np.float64)
+    y = cells["y"].to_numpy(np.float64)
+    k = r + q / 2.0
+    i = int(np.argmax(np.abs(k)))
+    if k[i] == 0:
+        raise InputError("cells: cannot infer the spacing from a single lattice row")
+    return float(y[i] / k[i])
+
+
+def _geoparquet_crs(meta: dict):
+    """The CRS (PROJJSON) of a GeoParquet's primary geometry from its schema metadata."""
+    if b"geo" not in meta:
+        return None
+    geo = json.loads(meta[b"geo"])
+    return geo["columns"][geo["primary_column"]].get("crs")
+
+
+def geoparquet_crs(path: str | Path) -> CRS | None:
+    """The CRS of a GeoParquet file's primary geometry, read from its metadata alone."""
+    crs = _geoparquet_crs(pq.read_schema(path).metadata or {})
+    return CRS.from_user_input(crs) if crs is not None else None
+
+
 def locate_cell(graph_or_cells, x: float, y: float) -> int:
     """Id of the cell whose hexagon contains the point (x, y) in the DEM CRS.
 
-    The nearest centroid is the containing hexagon on a regular lattice; the point must
-    also lie inside that hexagon (boundary included), else it is outside the region.
+    The lattice gives the hexagon containing the point (axial rounding); the point is
+    inside the region when the tessellation kept that hexagon.
 
     Parameters
     ----------
-    graph_or_cells : TerrainGraph or GeoDataFrame
-        The graph or its cells table.
+    graph_or_cells : TerrainGraph or DataFrame
+        The graph or its cells table (columns ``cell, q, r, y``).
     x, y : float
         Map coordinates.
 
@@ -576,16 +627,17 @@ def locate_cell(graph_or_cells, x: float, y: float) -> int:
     InputError
         The point is outside the tessellated cells.
     """
-    cells = graph_or_cells.cells if isinstance(graph_or_cells, TerrainGraph) else graph_or_cells
-    cx = cells["x"].to_numpy()
-    cy = cells["y"].to_numpy()
-    i = int(np.argmin((cx - x) ** 2 + (cy - y) ** 2))
-    hexagon = cells.geometry.iloc[i]
-    if not shapely.intersects_xy(hexagon, float(x), float(y)):
-        xmin, ymin, xmax, ymax = cells.total_bounds
+    if isinstance(graph_or_cells, TerrainGraph):
+        cells, spacing = graph_or_cells.cells, graph_or_cells.spacing
+    else:
+        cells, spacing = graph_or_cells, lattice_spacing(graph_or_cells)
+    q, r = hexgrid.xy_to_axial([float(x)], [float(y)], spacing)
+    hit = np.flatnonzero((cells["q"].to_numpy() == q[0]) & (cells["r"].to_numpy() == r[0]))
+    if hit.size == 0:
+        cx, cy = cells["x"].to_numpy(), cells["y"].to_numpy()
         raise InputError(
             f"point ({x:.1f}, {y:.1f}) is outside the tessellated region (cells cover "
-            f"x {xmin:.1f}..{xmax:.1f}, y {ymin:.1f}..{ymax:.1f}, or it falls in a left-out "
-            f"cell); pick a point inside"
+            f"x {cx.min():.1f}..{cx.max():.1f}, y {cy.min():.1f}..{cy.max():.1f}, or it falls "
+            "in a left-out cell); pick a point inside"
         )
-    return int(cells["cell"].iloc[i])
+    return int(cells["cell"].to_numpy()[hit[0]])

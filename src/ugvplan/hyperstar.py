@@ -120,8 +120,16 @@ def _check_weight(name: str, w: float) -> float:
     return w
 
 
-def link_preference(R, D, w_risk: float = 1.0, w_delay: float = 1.0) -> np.ndarray:
-    """Return the link preference ``F = (1 - R)^w_risk / D^w_delay``.
+def link_preference(
+    R, D, w_risk: float = 1.0, w_delay: float = 1.0, delay_ref: float = 1.0
+) -> np.ndarray:
+    """Return the link preference ``F = (1 - R)^w_risk / (D_ref · (D / D_ref)^w_delay)``.
+
+    ``1 / F`` is the link's "waiting" term of the Spiess–Florian objective, which is added
+    to costs: it must be a time. With ``w_delay = 1`` it is ``D / (1 - R)^w_risk`` whatever
+    ``delay_ref``; with another exponent the reference delay ``D_ref`` (in the costs' unit)
+    keeps it a time, so that expressing every C, D and ``D_ref`` in another unit gives the
+    same hyperpath and scales every label by the same factor.
 
     Parameters
     ----------
@@ -131,6 +139,9 @@ def link_preference(R, D, w_risk: float = 1.0, w_delay: float = 1.0) -> np.ndarr
         Maximum delay per link, ``>= 0``; ``inf`` marks an impassable link.
     w_risk, w_delay : float, optional
         Finite weights ``>= 0`` (1 and 1 give the thesis' ``(1 - R) / D``).
+    delay_ref : float, optional
+        Reference delay ``D_ref > 0`` in the unit of ``D`` (1: one second when costs are in
+        seconds). No effect when ``w_delay = 1``.
 
     Returns
     -------
@@ -146,11 +157,16 @@ def link_preference(R, D, w_risk: float = 1.0, w_delay: float = 1.0) -> np.ndarr
     """
     w_risk = _check_weight("w_risk", w_risk)
     w_delay = _check_weight("w_delay", w_delay)
+    delay_ref = float(delay_ref)
+    if not (np.isfinite(delay_ref) and delay_ref > 0):
+        raise InputError(f"delay_ref = {delay_ref!r} must be a finite number > 0")
     R = np.asarray(R, dtype=np.float64)
     D = np.asarray(D, dtype=np.float64)
     with np.errstate(divide="ignore", over="ignore", invalid="ignore", under="ignore"):
         num = np.power(1.0 - R, w_risk)
-        den = np.power(D, w_delay)
+        den = (
+            np.power(D, w_delay) if w_delay == 1.0 else delay_ref * np.power(D / delay_ref, w_delay)
+        )
         F = num / den
     F = np.asarray(F, dtype=np.float64)
     if F.ndim == 0:
@@ -315,6 +331,8 @@ def _hyperstar_kernel(
     head,
     C,
     F,
+    blocked,
+    use_blocked,
     u,
     y,
     P,
@@ -387,6 +405,8 @@ def _hyperstar_kernel(
                 hk[0] = hk[size]
                 _sift_down(hn, hk, pos, 0, size)
         scanned += 1
+        if use_blocked and blocked[a]:
+            continue
 
         i = tail[a]
         t = u[j] + C[a]
@@ -498,8 +518,8 @@ class HyperstarGraph:
         Maximum delay per link, ``>= 0``; ``inf`` allowed (the link is never used).
     n_nodes : int, optional
         Number of nodes; default ``max(tail, head) + 1``.
-    w_risk, w_delay : float, optional
-        Weights of the link preference, see :func:`link_preference`.
+    w_risk, w_delay, delay_ref : float, optional
+        Weights and reference delay of the link preference, see :func:`link_preference`.
     node_labels : sequence, optional
         Labels used in error messages instead of node indices.
 
@@ -512,8 +532,9 @@ class HyperstarGraph:
     Notes
     -----
     Links with ``F = 0`` (``R = 1`` or ``D = inf``) are left out of the search structure.
-    The instance keeps a workspace that each :meth:`run` restores for the nodes it touched:
-    it is not safe to share one instance between threads.
+    :meth:`from_preference` builds the graph from a link preference computed elsewhere
+    (the terrain planner's). The instance keeps a workspace that each :meth:`run` restores
+    for the nodes it touched: it is not safe to share one instance between threads.
     """
 
     def __init__(
@@ -527,25 +548,76 @@ class HyperstarGraph:
         w_risk: float = 1.0,
         w_delay: float = 1.0,
         node_labels=None,
+        delay_ref: float = 1.0,
     ) -> None:
         t, hd, c, r, d, n = _validate_links(tail, head, C, R, D, n_nodes, node_labels)
+        self.R: np.ndarray | None = r
+        self.D: np.ndarray | None = d
+        self.w_risk = _check_weight("w_risk", w_risk)
+        self.w_delay = _check_weight("w_delay", w_delay)
+        F = link_preference(r, d, self.w_risk, self.w_delay, delay_ref)
+        self._setup(t, hd, c, F, n, node_labels)
+
+    @classmethod
+    def from_preference(cls, tail, head, C, F, n_nodes: int) -> HyperstarGraph:
+        """A graph from costs and a link preference given directly.
+
+        Parameters
+        ----------
+        tail, head : ndarray of int
+            Node indices (int32 is kept as is: no copy for large graphs).
+        C : ndarray of float
+            Cost per link, finite and ``>= 0``.
+        F : ndarray of float
+            Link preference per link, ``>= 0``; ``0`` = never used, ``inf`` = no waiting.
+        n_nodes : int
+
+        Raises
+        ------
+        ugvplan.errors.InputError
+            Naming the first offending link.
+        """
+        tail = np.ascontiguousarray(tail)
+        head = np.ascontiguousarray(head)
+        m = tail.shape[0]
+        if tail.ndim != 1 or head.shape != tail.shape or tail.dtype.kind not in "iu":
+            raise InputError("tail and head must be 1-D integer arrays of the same length")
+        for name, a in (("tail", tail), ("head", head)):
+            if m and (a.min() < 0 or a.max() >= n_nodes):
+                k = _first_bad((a < 0) | (a >= n_nodes))
+                raise InputError(f"link {k}: {name} = {a[k]} is not a node in 0..{n_nodes - 1}")
+        c = np.ascontiguousarray(C, dtype=np.float64)
+        f = np.ascontiguousarray(F, dtype=np.float64)
+        for name, a, bad in (
+            ("C", c, ~np.isfinite(c) | (c < 0)),
+            ("F", f, np.isnan(f) | (f < 0)),
+        ):
+            if a.shape != (m,):
+                raise InputError(f"{name} must have one value per link ({m})")
+            if bad.any():
+                k = _first_bad(bad)
+                raise InputError(f"{_link_name(k, tail, head, None)}: {name} = {a[k]!r} is invalid")
+        g = cls.__new__(cls)
+        g.R = None
+        g.D = None
+        g.w_risk = g.w_delay = float("nan")
+        g._setup(tail, head, c, f, int(n_nodes), None)
+        return g
+
+    def _setup(self, t, hd, c, F, n: int, node_labels) -> None:
         self.n_nodes: int = n
         self.n_links: int = int(t.shape[0])
         self.tail: np.ndarray = t
         self.head: np.ndarray = hd
         self.C: np.ndarray = c
-        self.R: np.ndarray = r
-        self.D: np.ndarray = d
-        self.w_risk = _check_weight("w_risk", w_risk)
-        self.w_delay = _check_weight("w_delay", w_delay)
-        F = link_preference(r, d, self.w_risk, self.w_delay)
         F = np.ascontiguousarray(F, dtype=np.float64)
         F.setflags(write=False)
         self.F: np.ndarray = F
         usable = np.flatnonzero(F > 0)
         # CSC over the usable links: in-links of each node, by increasing link index
         order = np.argsort(hd[usable], kind="stable")
-        self._in_idx = usable[order].astype(np.int64)
+        idx = np.int32 if self.n_links < 2**31 else np.int64
+        self._in_idx = usable[order].astype(idx)
         counts = np.bincount(hd[usable], minlength=n)
         self._in_ptr = np.zeros(n + 1, dtype=np.int64)
         np.cumsum(counts, out=self._in_ptr[1:])
@@ -559,12 +631,13 @@ class HyperstarGraph:
         self._hn = np.zeros(n, dtype=np.int64)
         self._hk = np.zeros(n, dtype=np.float64)
         self._pos = np.full(n, -1, dtype=np.int64)
-        self._hlist = np.zeros(max(mu, 1), dtype=np.int64)
+        self._hlist = np.zeros(max(mu, 1), dtype=idx)
         self._touched = np.zeros(n, dtype=np.int64)
         self._best = np.full(n, -1, dtype=np.int64)
         self._route_nodes = np.zeros(n + 1, dtype=np.int64)
         self._route_links = np.zeros(n + 1, dtype=np.int64)
         self._zero_h = np.zeros(n, dtype=np.float64)
+        self._no_block = np.zeros(1, dtype=np.bool_)
         self._labels = node_labels
 
     def _node(self, name: str, v) -> int:
@@ -635,7 +708,14 @@ class HyperstarGraph:
             )
         return h
 
-    def run(self, origin: int, destination: int, heuristic=None) -> HyperpathResult:
+    def run(
+        self,
+        origin: int,
+        destination: int,
+        heuristic=None,
+        costs: np.ndarray | None = None,
+        blocked: np.ndarray | None = None,
+    ) -> HyperpathResult:
         """Compute the hyperpath from ``origin`` to ``destination``.
 
         Parameters
@@ -650,6 +730,11 @@ class HyperstarGraph:
             with :meth:`undelayed_distance` (costs one Dijkstra, so it pays only when the
             graph is reused for many queries from one origin or the search is large). The
             heuristic changes no result, only the work.
+        costs : ndarray of float, optional
+            Costs per link for this query instead of the graph's ``C`` (finite, ``>= 0``;
+            the heuristic must bound these costs), e.g. one value of a trade-off sweep.
+        blocked : ndarray of bool, optional
+            Links to leave out of this query (e.g. maneuvers found blocked).
 
         Returns
         -------
@@ -659,6 +744,21 @@ class HyperstarGraph:
         d = self._node("destination", destination)
         h = self._heuristic(heuristic, o)
         n, m = self.n_nodes, self.n_links
+        C = self.C
+        if costs is not None:
+            C = np.ascontiguousarray(costs, dtype=np.float64)
+            if C.shape != (m,):
+                raise InputError(f"costs must have one value per link ({m})")
+            bad = ~np.isfinite(C) | (C < 0)
+            if bad.any():
+                k = _first_bad(bad)
+                raise InputError(f"costs[{k}] = {C[k]!r} must be finite and >= 0")
+        use_blocked = blocked is not None
+        blk = self._no_block
+        if use_blocked:
+            blk = np.ascontiguousarray(blocked, dtype=np.bool_)
+            if blk.shape != (m,):
+                raise InputError(f"blocked must have one value per link ({m})")
         u = np.full(n, _INF)
         y = np.zeros(n)
         P = np.zeros(m)
@@ -671,8 +771,10 @@ class HyperstarGraph:
             self._in_idx,
             self.tail,
             self.head,
-            self.C,
+            C,
             self.F,
+            blk,
+            use_blocked,
             u,
             y,
             P,
@@ -721,6 +823,7 @@ def hyperstar(
     heuristic: np.ndarray | None = None,
     w_risk: float = 1.0,
     w_delay: float = 1.0,
+    delay_ref: float = 1.0,
 ) -> HyperpathResult:
     """Compute the risk-averse hyperpath from ``origin`` to ``destination`` (one query).
 
@@ -744,6 +847,8 @@ def hyperstar(
         origin); ``None`` = 0. See :meth:`HyperstarGraph.run`.
     w_risk, w_delay : float, optional
         Weights of ``F = (1 - R)^w_risk / D^w_delay``; 1 and 1 by default.
+    delay_ref : float, optional
+        Reference delay in the unit of C and D (see :func:`link_preference`).
 
     Returns
     -------
@@ -760,7 +865,9 @@ def hyperstar(
     >>> r.status, round(r.origin_cost, 4)
     ('ok', 3.5)
     """
-    g = HyperstarGraph(tail, head, C, R, D, n_nodes=n_nodes, w_risk=w_risk, w_delay=w_delay)
+    g = HyperstarGraph(
+        tail, head, C, R, D, n_nodes=n_nodes, w_risk=w_risk, w_delay=w_delay, delay_ref=delay_ref
+    )
     return g.run(origin, destination, heuristic=heuristic)
 
 
@@ -792,6 +899,7 @@ def hyperpath_frame(
     heuristic: Mapping | pd.Series | str | None = None,
     w_risk: float = 1.0,
     w_delay: float = 1.0,
+    delay_ref: float = 1.0,
 ) -> tuple[pd.DataFrame, HyperpathResult, list]:
     """Run :func:`hyperstar` on a table of links whose node ids are any hashable labels.
 
@@ -807,8 +915,8 @@ def hyperpath_frame(
         Node label -> consistent lower bound of the undelayed cost from the origin. Every
         node must be present. ``None`` or ``"none"`` = 0; ``"dijkstra"`` = the exact
         undelayed cost from the origin (see :meth:`HyperstarGraph.undelayed_distance`).
-    w_risk, w_delay : float, optional
-        Weights of the link preference.
+    w_risk, w_delay, delay_ref : float, optional
+        Weights and reference delay of the link preference (:func:`link_preference`).
 
     Returns
     -------
@@ -868,6 +976,7 @@ def hyperpath_frame(
         w_risk=w_risk,
         w_delay=w_delay,
         node_labels=labels,
+        delay_ref=delay_ref,
     )
     res = g.run(o, d, heuristic=h)
     out = df.copy()

@@ -129,24 +129,45 @@ class ModelParams:
 
     def __post_init__(self) -> None:
         checks = {
-            "k_s": self.k_s > 0,
-            "k_lat": self.k_lat > 0,
-            "k_roll": self.k_roll > 0,
-            "d_stop_m": self.d_stop_m > 0,
-            "t_r_s": self.t_r_s >= 0,
-            "tau": 0 < self.tau <= 1,
-            "beta_adjacency_max": 0 <= self.beta_adjacency_max <= 180,
-            "a_cap_g": self.a_cap_g is None or self.a_cap_g > 0,
-            "grade_max": self.grade_max is None or self.grade_max > 0,
-            "side_slope_max": self.side_slope_max is None or self.side_slope_max > 0,
-            "v_max_mps": self.v_max_mps is None or self.v_max_mps > 0,
-            "slip_model": self.slip_model in ("brixius_exp", "none"),
-            "bank_mode": self.bank_mode == "worst",
-            "convention": self.convention in CONVENTIONS,
+            "k_s": (self.k_s > 0, "> 0"),
+            "k_lat": (self.k_lat > 0, "> 0"),
+            "k_roll": (self.k_roll > 0, "> 0"),
+            "d_stop_m": (self.d_stop_m > 0, "> 0 metres"),
+            "t_r_s": (self.t_r_s >= 0, ">= 0 seconds"),
+            "tau": (0 < self.tau <= 1, "in (0, 1]"),
+            "beta_adjacency_max": (0 <= self.beta_adjacency_max <= 180, "in [0, 180] degrees"),
+            "a_cap_g": (self.a_cap_g is None or self.a_cap_g > 0, "null or > 0 g"),
+            "grade_max": (self.grade_max is None or self.grade_max > 0, "null or > 0"),
+            "side_slope_max": (
+                self.side_slope_max is None or self.side_slope_max > 0,
+                "null or > 0",
+            ),
+            "v_max_mps": (self.v_max_mps is None or self.v_max_mps > 0, "null or > 0 m/s"),
+            "slip_model": (self.slip_model in ("brixius_exp", "none"), "'brixius_exp' or 'none'"),
+            "bank_mode": (self.bank_mode == "worst", "'worst' (the only mode implemented)"),
+            "convention": (self.convention in CONVENTIONS, " or ".join(CONVENTIONS)),
         }
-        for key, ok in checks.items():
+        for key, (ok, allowed) in checks.items():
             if not ok:
-                raise ValueError(f"ModelParams.{key} = {getattr(self, key)!r} is not allowed")
+                raise InputError(
+                    f"speed_model.{key} = {getattr(self, key)!r} is not allowed; give {allowed}"
+                )
+
+    @classmethod
+    def from_config(cls, block: dict | None) -> ModelParams:
+        """Parameters from a region's ``speed_model`` block (missing keys default).
+
+        Raises
+        ------
+        InputError
+            An unknown key (with the known ones) or a value out of range.
+        """
+        block = dict(block or {})
+        known = sorted(cls.__dataclass_fields__)
+        unknown = sorted(set(block) - set(known))
+        if unknown:
+            raise InputError(f"speed_model: unknown key {unknown[0]!r}; known keys: {known}")
+        return cls(**block)
 
 
 # Layout of the packed parameter vector handed to the kernels.
@@ -364,14 +385,100 @@ def _soil_arrays(soils: SoilTable) -> tuple[np.ndarray, np.ndarray]:
     return mu, fr
 
 
+#: Share of a ring-2 half-link that runs along the shared edge of its two flanking cells:
+#: a ring-2 link (length √3·s) is inside its end cells for its first and last thirds and on
+#: the flanking cells' shared edge for its middle third, so a third of each half.
+FLANK_SHARE = 1.0 / 3.0
+
+
+@nb.njit(cache=True, inline="always")
+def _worse(c1, c2):
+    """The NO-GO code of two pieces combined: the earlier one in the precedence order.
+
+    A passable piece's code (below ``FIRST_NOGO``, or ``PASSABLE``) never wins over a
+    NO-GO code; of two passable codes the second is returned (callers that combine
+    passable pieces pick the code of the slower one themselves).
+    """
+    if c1 >= FIRST_NOGO and c2 >= FIRST_NOGO:
+        return min(c1, c2)
+    if c1 >= FIRST_NOGO:
+        return c1
+    return c2
+
+
+@nb.njit(cache=True, inline="always")
+def _cell_piece(c, s, g, side_x, side_y, beta, t_t, gx, gy, soil, cell_code, mu_tab, fr_tab, p):
+    """Speed and code of a piece of travel inside cell ``c`` in soil state ``s``."""
+    cc = cell_code[s, c]
+    if not math.isfinite(g):  # a missing elevation outranks a NO-GO soil
+        return 0.0, NOGO_MISSING_DATA
+    if cc >= 0:
+        return 0.0, cc
+    side = abs(gx[c] * side_y - gy[c] * side_x)
+    return _half(g, side, beta, t_t, mu_tab[s, soil[c]], fr_tab[s, soil[c]], False, p)
+
+
+@nb.njit(cache=True, parallel=True)
+def _flank_kernel(flanks, l_grade, l_ux, l_uy, gx, gy, soil, cell_code, mu_tab, fr_tab, p, states):
+    """Straight speed along the middle third of each ring-2 link, over its two flanking
+    cells (the slower of the two; NO-GO when either is). Ring-1 links: ``inf``, PASSABLE."""
+    n = flanks.shape[0]
+    n_rows = states.shape[0]
+    v = np.full((n_rows, n), np.inf)
+    code = np.full((n_rows, n), PASSABLE, dtype=np.int8)
+    for m in nb.prange(n):
+        fa = flanks[m, 0]
+        if fa < 0:
+            continue
+        fb = flanks[m, 1]
+        g = l_grade[m]
+        for r in range(n_rows):
+            va, ca = _cell_piece(
+                fa, states[r, fa], g, l_ux[m], l_uy[m], 0.0, 1.0,
+                gx, gy, soil, cell_code, mu_tab, fr_tab, p,
+            )  # fmt: skip
+            vb, cb = _cell_piece(
+                fb, states[r, fb], g, l_ux[m], l_uy[m], 0.0, 1.0,
+                gx, gy, soil, cell_code, mu_tab, fr_tab, p,
+            )  # fmt: skip
+            if ca >= FIRST_NOGO or cb >= FIRST_NOGO:
+                v[r, m] = 0.0
+                code[r, m] = _worse(ca, cb)
+            elif va <= vb:
+                v[r, m] = va
+                code[r, m] = ca
+            else:
+                v[r, m] = vb
+                code[r, m] = cb
+    return v, code
+
+
+@nb.njit(cache=True, inline="always")
+def _half_time(length, v_cell, c_cell, v_flank, c_flank, flank):
+    """Time and code of a half-link: in its cell, and on the flanking edge when ring-2.
+
+    The flank piece (a third of a ring-2 half) goes no faster than the cell piece (the
+    turn limit of the cell holds along the whole half) nor than straight travel on the
+    flanking cells. Returns ``(inf, NO-GO code)`` when a piece is NO-GO.
+    """
+    if c_cell >= FIRST_NOGO or (flank and c_flank >= FIRST_NOGO):
+        return np.inf, _worse(c_cell, c_flank) if flank else c_cell
+    if not flank or v_flank >= v_cell:
+        return length / v_cell, c_cell
+    return length * (1.0 - FLANK_SHARE) / v_cell + length * FLANK_SHARE / v_flank, c_flank
+
+
 @nb.njit(cache=True, parallel=True)
 def _maneuver_kernel(
     in_link,
     out_link,
     via,
-    beta,
+    turn_deg,
     geo,
     l_to,
+    flanks,
+    v_flank,
+    c_flank,
     gx,
     gy,
     soil,
@@ -380,132 +487,146 @@ def _maneuver_kernel(
     fr_tab,
     p,
     exit_link,
+    states,
 ):
     n = in_link.size
-    t = np.empty((2, n), dtype=np.float64)
-    code = np.empty((2, n), dtype=np.int8)
+    n_rows = states.shape[0]
+    t = np.empty((n_rows, n), dtype=np.float64)
+    code = np.empty((n_rows, n), dtype=np.int8)
     tau = p[_P_TAU]
     for m in nb.prange(n):
         a = in_link[m]
         b = out_link[m]
         j = via[m]
+        beta = math.radians(turn_deg[m])
         l_in = geo[a, 0]
         g_in = geo[a, 1]
         l_out = geo[b, 0]
         g_out = geo[b, 1]
-        ux_b = geo[b, 2]
-        uy_b = geo[b, 3]
-        s_in = abs(gx[j] * geo[a, 3] - gy[j] * geo[a, 2])
-        s_out = abs(gx[j] * uy_b - gy[j] * ux_b)
         t_t = tau * 0.5 * min(l_in, l_out)
         len_in = 0.5 * l_in * math.sqrt(1.0 + g_in * g_in)
         len_out = 0.5 * l_out * math.sqrt(1.0 + g_out * g_out)
-        cls = soil[j]
+        fl_in = flanks[a, 0] >= 0
+        fl_out = flanks[b, 0] >= 0
         k = l_to[b]
         # a missing elevation at a link end outranks a NO-GO soil of the crossed cell
         miss = not math.isfinite(g_out) or (not exit_link and not math.isfinite(g_in))
-        for s in range(2):
+        for r in range(n_rows):
+            s = states[r, j]
             cc = cell_code[s, j]
-            if cc >= 0:
-                t[s, m] = np.inf
-                code[s, m] = NOGO_MISSING_DATA if miss else cc
+            if cc >= 0 or miss:
+                t[r, m] = np.inf
+                code[r, m] = NOGO_MISSING_DATA if miss else cc
                 continue
-            mu = mu_tab[s, cls]
-            fr = fr_tab[s, cls]
-            v_out, c_out = _half(g_out, s_out, beta[m], t_t, mu, fr, False, p)
+            v_out, c_out = _cell_piece(
+                j, s, g_out, geo[b, 2], geo[b, 3], beta, t_t,
+                gx, gy, soil, cell_code, mu_tab, fr_tab, p,
+            )  # fmt: skip
             if exit_link:
-                ck = cell_code[s, k]
-                if ck >= 0:
-                    v_k, c_k = 0.0, ck
-                else:
-                    s_k = abs(gx[k] * uy_b - gy[k] * ux_b)
-                    v_k, c_k = _half(
-                        g_out, s_k, 0.0, t_t, mu_tab[s, soil[k]], fr_tab[s, soil[k]], False, p
-                    )
+                # the whole exit link, slowest of its two cells (and its flanking edge)
+                v_k, c_k = _cell_piece(
+                    k, states[r, k], g_out, geo[b, 2], geo[b, 3], 0.0, t_t,
+                    gx, gy, soil, cell_code, mu_tab, fr_tab, p,
+                )  # fmt: skip
                 if c_out >= FIRST_NOGO or c_k >= FIRST_NOGO:
-                    t[s, m] = np.inf
-                    if c_out >= FIRST_NOGO and c_k >= FIRST_NOGO:
-                        code[s, m] = min(c_out, c_k)
-                    else:
-                        code[s, m] = c_out if c_out >= FIRST_NOGO else c_k
-                else:
-                    if v_k < v_out:
-                        v_out = v_k
-                        c_out = c_k
-                    t[s, m] = 2.0 * len_out / v_out
-                    code[s, m] = c_out
+                    t[r, m] = np.inf
+                    code[r, m] = _worse(c_out, c_k)
+                    continue
+                if v_k < v_out:
+                    v_out = v_k
+                    c_out = c_k
+                tt, cx = _half_time(
+                    2.0 * len_out, v_out, c_out, v_flank[r, b], c_flank[r, b], fl_out
+                )
+                t[r, m] = tt
+                code[r, m] = cx
                 continue
-            v_in, c_in = _half(g_in, s_in, beta[m], t_t, mu, fr, False, p)
-            if c_in >= FIRST_NOGO or c_out >= FIRST_NOGO:
-                t[s, m] = np.inf
-                if c_in >= FIRST_NOGO and c_out >= FIRST_NOGO:
-                    code[s, m] = min(c_in, c_out)
-                else:
-                    code[s, m] = c_in if c_in >= FIRST_NOGO else c_out
+            v_in, c_in = _cell_piece(
+                j, s, g_in, geo[a, 2], geo[a, 3], beta, t_t,
+                gx, gy, soil, cell_code, mu_tab, fr_tab, p,
+            )  # fmt: skip
+            t1, k1 = _half_time(len_in, v_in, c_in, v_flank[r, a], c_flank[r, a], fl_in)
+            t2, k2 = _half_time(len_out, v_out, c_out, v_flank[r, b], c_flank[r, b], fl_out)
+            if k1 >= FIRST_NOGO or k2 >= FIRST_NOGO:
+                t[r, m] = np.inf
+                code[r, m] = _worse(k1, k2)
             else:
-                t[s, m] = len_in / v_in + len_out / v_out
-                code[s, m] = c_in if v_in <= v_out else c_out
+                t[r, m] = t1 + t2
+                # the limit of the slower half (by its cell piece, as without flanks)
+                code[r, m] = k1 if len_in / t1 <= len_out / t2 else k2
     return t, code
 
 
 @nb.njit(cache=True, parallel=True)
 def _half_link_kernel(
-    l_from, l_to, l_len, l_grade, l_ux, l_uy, gx, gy, soil, cell_code, mu_tab, fr_tab, p, exit_link
+    l_from,
+    l_to,
+    l_len,
+    l_grade,
+    l_ux,
+    l_uy,
+    flanks,
+    v_flank,
+    c_flank,
+    gx,
+    gy,
+    soil,
+    cell_code,
+    mu_tab,
+    fr_tab,
+    p,
+    exit_link,
+    states,
 ):
     n = l_from.size
-    dep = np.empty((2, n), dtype=np.float64)
-    arr = np.empty((2, n), dtype=np.float64)
-    dep_c = np.empty((2, n), dtype=np.int8)
-    arr_c = np.empty((2, n), dtype=np.int8)
+    n_rows = states.shape[0]
+    dep = np.empty((n_rows, n), dtype=np.float64)
+    arr = np.empty((n_rows, n), dtype=np.float64)
+    dep_c = np.empty((n_rows, n), dtype=np.int8)
+    arr_c = np.empty((n_rows, n), dtype=np.int8)
     for m in nb.prange(n):
         g = l_grade[m]
         half_len = 0.5 * l_len[m] * math.sqrt(1.0 + g * g)
-        for s in range(2):
-            c0 = l_from[m]
-            c1 = l_to[m]
-            cs0 = cell_code[s, c0]
-            cs1 = cell_code[s, c1]
-            if not math.isfinite(g):  # missing elevation outranks a NO-GO soil
-                cs0 = NOGO_MISSING_DATA
-                cs1 = NOGO_MISSING_DATA
-            v0 = 0.0
-            v1 = 0.0
-            if cs0 < 0:
-                side0 = abs(gx[c0] * l_uy[m] - gy[c0] * l_ux[m])
-                v0, cs0 = _half(
-                    g, side0, 0.0, 1.0, mu_tab[s, soil[c0]], fr_tab[s, soil[c0]], False, p
-                )
-            if cs1 < 0:
-                side1 = abs(gx[c1] * l_uy[m] - gy[c1] * l_ux[m])
-                v1, cs1 = _half(
-                    g, side1, 0.0, 1.0, mu_tab[s, soil[c1]], fr_tab[s, soil[c1]], False, p
-                )
+        c0 = l_from[m]
+        c1 = l_to[m]
+        fl = flanks[m, 0] >= 0
+        for r in range(n_rows):
+            v0, cs0 = _cell_piece(
+                c0, states[r, c0], g, l_ux[m], l_uy[m], 0.0, 1.0,
+                gx, gy, soil, cell_code, mu_tab, fr_tab, p,
+            )  # fmt: skip
+            v1, cs1 = _cell_piece(
+                c1, states[r, c1], g, l_ux[m], l_uy[m], 0.0, 1.0,
+                gx, gy, soil, cell_code, mu_tab, fr_tab, p,
+            )  # fmt: skip
             if exit_link:
                 # the whole start link, slowest of its two cells; nothing after the last
                 # maneuver (its exit link already ends in the goal cell)
                 if cs0 >= FIRST_NOGO or cs1 >= FIRST_NOGO:
-                    dep[s, m] = np.inf
-                    dep_c[s, m] = cs0 if cs0 >= FIRST_NOGO else cs1
+                    dep[r, m] = np.inf
+                    dep_c[r, m] = _worse(cs0, cs1)
                 else:
-                    if v0 <= v1:
-                        dep[s, m] = 2.0 * half_len / v0
-                        dep_c[s, m] = cs0
-                    else:
-                        dep[s, m] = 2.0 * half_len / v1
-                        dep_c[s, m] = cs1
-                arr[s, m] = 0.0
-                arr_c[s, m] = TOP_SPEED
+                    if v1 < v0:
+                        v0 = v1
+                        cs0 = cs1
+                    td, cd = _half_time(2.0 * half_len, v0, cs0, v_flank[r, m], c_flank[r, m], fl)
+                    dep[r, m] = td
+                    dep_c[r, m] = cd
+                arr[r, m] = 0.0
+                arr_c[r, m] = TOP_SPEED
             else:
-                dep[s, m] = half_len / v0 if cs0 < FIRST_NOGO else np.inf
-                dep_c[s, m] = cs0
-                arr[s, m] = half_len / v1 if cs1 < FIRST_NOGO else np.inf
-                arr_c[s, m] = cs1
+                td, cd = _half_time(half_len, v0, cs0, v_flank[r, m], c_flank[r, m], fl)
+                ta, ca = _half_time(half_len, v1, cs1, v_flank[r, m], c_flank[r, m], fl)
+                dep[r, m] = td
+                dep_c[r, m] = cd
+                arr[r, m] = ta
+                arr_c[r, m] = ca
     return dep, arr, dep_c, arr_c
 
 
 def _link_geometry(l_from, l_to, l_len, x, y, z):
-    l_from = np.asarray(l_from, dtype=np.int64)
-    l_to = np.asarray(l_to, dtype=np.int64)
+    l_from = np.asarray(l_from)
+    l_to = np.asarray(l_to)
     l_len = np.asarray(l_len, dtype=np.float64)
     _check_ids("links.from_cell", l_from, x.size, "cells")
     _check_ids("links.to_cell", l_to, x.size, "cells")
@@ -532,18 +653,118 @@ def _check_links(ll: np.ndarray) -> None:
         raise InputError(f"links.length_m = {ll[i]!r} at link {i}; lengths must be > 0")
 
 
-def _prepare(link_from, link_to, link_length_m, x, y, z, gx, gy, soil_code, soils):
-    """Validated link geometry and the per-cell kernel inputs shared by both kernels.
+def uniform_states(n_cells: int) -> np.ndarray:
+    """The planning samples' soil states: row 0 every cell dry, row 1 every cell wet."""
+    return np.repeat(np.arange(len(STATES), dtype=np.int8)[:, None], n_cells, axis=1)
 
-    Returns ``(lf, lt, ll, grade, ux, uy, cells)`` with ``cells = (gx, gy, soil index,
-    cell NO-GO codes, mu table, f_r table)`` in the kernels' argument order.
+
+@dataclass(frozen=True)
+class TerrainState:
+    """What the kernels need of one DEM member on the terrain graph, prepared once.
+
+    Built by :func:`terrain_state` from a member's elevations at the centroids; both
+    :func:`maneuver_times` and :func:`half_link_times` (and any number of chunks of
+    maneuvers) reuse it.
+
+    Attributes
+    ----------
+    geo : ndarray of float64, shape (n_links, 4)
+        Per link: horizontal length, grade (rise / length), unit vector x, y.
+    l_from, l_to : ndarray of int
+        Link end cells.
+    flanks : ndarray of int, shape (n_links, 2)
+        Flanking cells of ring-2 links, -1 for ring-1 links.
+    states : ndarray of int8, shape (n_rows, n_cells)
+        Soil state (index into :data:`STATES`) of every cell in each output row.
+    v_flank, c_flank : ndarray, shape (n_rows, n_links)
+        Straight speed and code along each ring-2 link's flanking edge (``inf`` for ring 1).
+    cells : tuple
+        ``(gx, gy, soil index, cell NO-GO codes, mu table, f_r table)``.
+    params : ndarray of float64
+        The packed vehicle and model parameters.
+    exit_link : bool
     """
+
+    geo: np.ndarray
+    l_from: np.ndarray
+    l_to: np.ndarray
+    flanks: np.ndarray
+    states: np.ndarray
+    v_flank: np.ndarray
+    c_flank: np.ndarray
+    cells: tuple
+    params: np.ndarray
+    exit_link: bool
+
+
+def terrain_state(
+    link_from: np.ndarray,
+    link_to: np.ndarray,
+    link_length_m: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    z: np.ndarray,
+    gx: np.ndarray,
+    gy: np.ndarray,
+    soil_code: np.ndarray,
+    soils: SoilTable,
+    vehicle: Vehicle,
+    params: ModelParams | None = None,
+    *,
+    link_flanks: np.ndarray | None = None,
+    cell_state: np.ndarray | None = None,
+) -> TerrainState:
+    """Validate one member's terrain and prepare the kernels' inputs.
+
+    Parameters
+    ----------
+    link_from, link_to, link_length_m : ndarray
+        Link table (horizontal length in m).
+    x, y, z : ndarray of float
+        Cell centroids and this member's elevations (NaN = missing).
+    gx, gy : ndarray of float
+        Cell gradient (plane through the cell and its ring-1 neighbours).
+    soil_code : ndarray of int
+        Soil class code per cell (see :meth:`SoilTable.codes`; negative = missing).
+    soils : SoilTable
+    vehicle : Vehicle
+    params : ModelParams, optional
+    link_flanks : ndarray of int, shape (n_links, 2), optional
+        The two cells a ring-2 link passes between (-1 for ring-1 links). A ring-2 half
+        runs for a third of its length along their shared edge: that piece goes no faster
+        than straight travel on the slower flank, and is NO-GO when either flank is.
+        ``None``: no flanks (every link treated as ring 1).
+    cell_state : ndarray of int, shape (n_rows, n_cells), optional
+        Soil state per cell (0 dry, 1 wet) for each output row; default the two uniform
+        rows of :func:`uniform_states` (every cell dry, every cell wet).
+
+    Returns
+    -------
+    TerrainState
+    """
+    params = params or ModelParams()
     x = np.asarray(x, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)
     z = np.asarray(z, dtype=np.float64)
     soil_code = np.asarray(soil_code, dtype=np.int64)
     lf, lt, ll, grade, ux, uy = _link_geometry(link_from, link_to, link_length_m, x, y, z)
     _check_links(ll)
+    n_cells = x.size
+    if link_flanks is None:
+        flanks = np.full((lf.size, 2), -1, dtype=np.int32)
+    else:
+        flanks = np.ascontiguousarray(link_flanks)
+        if flanks.shape != (lf.size, 2):
+            raise InputError(f"links: flanks have shape {flanks.shape}, expected ({lf.size}, 2)")
+        _check_ids("links.flank", flanks[flanks >= 0], n_cells, "cells")
+    if cell_state is None:
+        states = uniform_states(n_cells)
+    else:
+        states = np.ascontiguousarray(np.atleast_2d(cell_state), dtype=np.int8)
+        if states.shape[1] != n_cells or (states.size and not np.isin(states, (0, 1)).all()):
+            raise InputError(
+                f"cell_state: need shape (rows, {n_cells}) of 0 (dry) / 1 (wet), got {states.shape}"
+            )
     mu_tab, fr_tab = _soil_arrays(soils)
     cells = (
         np.asarray(gx, dtype=np.float64),
@@ -553,7 +774,86 @@ def _prepare(link_from, link_to, link_length_m, x, y, z, gx, gy, soil_code, soil
         mu_tab,
         fr_tab,
     )
-    return lf, lt, ll, grade, ux, uy, cells
+    packed = pack_params(vehicle, params)
+    v_flank, c_flank = _flank_kernel(flanks, grade, ux, uy, *cells, packed, states)
+    return TerrainState(
+        geo=np.ascontiguousarray(np.stack([ll, grade, ux, uy], axis=1)),
+        l_from=lf,
+        l_to=lt,
+        flanks=flanks,
+        states=states,
+        v_flank=v_flank,
+        c_flank=c_flank,
+        cells=cells,
+        params=packed,
+        exit_link=params.convention == "exit_link",
+    )
+
+
+def maneuver_times_on(
+    terrain: TerrainState,
+    in_link: np.ndarray,
+    out_link: np.ndarray,
+    via_cell: np.ndarray,
+    turn_deg: np.ndarray,
+    check: bool = True,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Travel time of maneuvers on a prepared terrain (see :func:`maneuver_times`).
+
+    ``check=False`` skips the id and angle validation (for chunks of a table already
+    validated once).
+    """
+    in_link = np.asarray(in_link)
+    out_link = np.asarray(out_link)
+    via_cell = np.asarray(via_cell)
+    turn = np.asarray(turn_deg)
+    if check:
+        lf, lt = terrain.l_from, terrain.l_to
+        _check_ids("maneuvers.in_link", in_link, lf.size, "links")
+        _check_ids("maneuvers.out_link", out_link, lf.size, "links")
+        if not (np.array_equal(lt[in_link], via_cell) and np.array_equal(lf[out_link], via_cell)):
+            raise InputError(
+                "maneuvers: via_cell must be the to_cell of in_link and the from_cell of out_link"
+            )
+        bad = ~(np.isfinite(turn) & (turn >= 0) & (turn <= 180))
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise InputError(f"maneuvers.turn_deg = {turn[i]!r} at maneuver {i}; give 0..180")
+    return _maneuver_kernel(
+        in_link,
+        out_link,
+        via_cell,
+        turn,
+        terrain.geo,
+        terrain.l_to,
+        terrain.flanks,
+        terrain.v_flank,
+        terrain.c_flank,
+        *terrain.cells,
+        terrain.params,
+        terrain.exit_link,
+        terrain.states,
+    )
+
+
+def half_link_times_on(terrain: TerrainState) -> tuple[np.ndarray, ...]:
+    """Terminal half-link times on a prepared terrain (see :func:`half_link_times`)."""
+    g = terrain.geo
+    return _half_link_kernel(
+        terrain.l_from,
+        terrain.l_to,
+        g[:, 0],
+        g[:, 1],
+        g[:, 2],
+        g[:, 3],
+        terrain.flanks,
+        terrain.v_flank,
+        terrain.c_flank,
+        *terrain.cells,
+        terrain.params,
+        terrain.exit_link,
+        terrain.states,
+    )
 
 
 def maneuver_times(
@@ -573,8 +873,11 @@ def maneuver_times(
     soils: SoilTable,
     vehicle: Vehicle,
     params: ModelParams | None = None,
+    *,
+    link_flanks: np.ndarray | None = None,
+    cell_state: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Travel time of every maneuver in both soil states (array interface).
+    """Travel time of every maneuver in each soil-state row (array interface).
 
     Parameters
     ----------
@@ -582,54 +885,22 @@ def maneuver_times(
         Maneuver i→j→k: entry link, exit link and the crossed cell j.
     turn_deg : ndarray of float
         Absolute heading change β, degrees.
-    link_from, link_to, link_length_m : ndarray
-        Link table (horizontal length in m).
-    x, y, z : ndarray of float
-        Cell centroids and this member's elevations (NaN = missing).
-    gx, gy : ndarray of float
-        Cell gradient (plane through the cell and its ring-1 neighbours).
-    soil_code : ndarray of int
-        Soil class code per cell (see :meth:`SoilTable.codes`).
-    soils : SoilTable
-    vehicle : Vehicle
-    params : ModelParams, optional
+    link_from, link_to, link_length_m, x, y, z, gx, gy, soil_code, soils, vehicle, params,
+    link_flanks, cell_state
+        See :func:`terrain_state`.
 
     Returns
     -------
-    t : ndarray of float64, shape (2, n)
-        Seconds, row 0 dry, row 1 wet, ``inf`` = impassable.
-    code : ndarray of int8, shape (2, n)
+    t : ndarray of float64, shape (n_rows, n)
+        Seconds, ``inf`` = impassable; by default row 0 dry, row 1 wet.
+    code : ndarray of int8, shape (n_rows, n)
         Limiting code (index into :data:`LIMIT_NAMES`).
     """
-    params = params or ModelParams()
-    lf, lt, ll, grade, ux, uy, cells = _prepare(
-        link_from, link_to, link_length_m, x, y, z, gx, gy, soil_code, soils
-    )
-    in_link = np.asarray(in_link, dtype=np.int64)
-    out_link = np.asarray(out_link, dtype=np.int64)
-    via_cell = np.asarray(via_cell, dtype=np.int64)
-    turn = np.asarray(turn_deg, dtype=np.float64)
-    _check_ids("maneuvers.in_link", in_link, lf.size, "links")
-    _check_ids("maneuvers.out_link", out_link, lf.size, "links")
-    if not (np.array_equal(lt[in_link], via_cell) and np.array_equal(lf[out_link], via_cell)):
-        raise InputError(
-            "maneuvers: via_cell must be the to_cell of in_link and the from_cell of out_link"
-        )
-    bad = ~(np.isfinite(turn) & (turn >= 0) & (turn <= 180))
-    if bad.any():
-        i = int(np.flatnonzero(bad)[0])
-        raise InputError(f"maneuvers.turn_deg = {turn[i]!r} at maneuver {i}; give 0..180")
-    return _maneuver_kernel(
-        in_link,
-        out_link,
-        via_cell,
-        np.radians(turn),
-        np.ascontiguousarray(np.stack([ll, grade, ux, uy], axis=1)),
-        lt,
-        *cells,
-        pack_params(vehicle, params),
-        params.convention == "exit_link",
-    )
+    terrain = terrain_state(
+        link_from, link_to, link_length_m, x, y, z, gx, gy, soil_code, soils, vehicle, params,
+        link_flanks=link_flanks, cell_state=cell_state,
+    )  # fmt: skip
+    return maneuver_times_on(terrain, in_link, out_link, via_cell, turn_deg)
 
 
 def half_link_times(
@@ -645,31 +916,25 @@ def half_link_times(
     soils: SoilTable,
     vehicle: Vehicle,
     params: ModelParams | None = None,
+    *,
+    link_flanks: np.ndarray | None = None,
+    cell_state: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Terminal half-link times (straight, β = 0), both soil states.
+    """Terminal half-link times (straight, β = 0), in each soil-state row.
 
     The *depart* half is the first half of the link, inside its ``from`` cell (used when the
     link leaves the start cell); the *arrive* half is the second half, inside its ``to`` cell
-    (used when it enters the goal cell). Under ``exit_link`` the depart value is the time of
-    the whole link (slowest of its two cells) and the arrive value is 0.
+    (used when it enters the goal cell); ring-2 halves include their flanking piece. Under
+    ``exit_link`` the depart value is the time of the whole link (slowest of its two cells)
+    and the arrive value is 0. Parameters as :func:`terrain_state`.
 
     Returns
     -------
-    depart, arrive : ndarray of float64, shape (2, n_links)
-    depart_code, arrive_code : ndarray of int8, shape (2, n_links)
+    depart, arrive : ndarray of float64, shape (n_rows, n_links)
+    depart_code, arrive_code : ndarray of int8, shape (n_rows, n_links)
     """
-    params = params or ModelParams()
-    lf, lt, ll, grade, ux, uy, cells = _prepare(
-        link_from, link_to, link_length_m, x, y, z, gx, gy, soil_code, soils
-    )
-    return _half_link_kernel(
-        lf,
-        lt,
-        ll,
-        grade,
-        ux,
-        uy,
-        *cells,
-        pack_params(vehicle, params),
-        params.convention == "exit_link",
-    )
+    terrain = terrain_state(
+        link_from, link_to, link_length_m, x, y, z, gx, gy, soil_code, soils, vehicle, params,
+        link_flanks=link_flanks, cell_state=cell_state,
+    )  # fmt: skip
+    return half_link_times_on(terrain)

@@ -2,18 +2,19 @@
 
 A plan's folder holds:
 
-* ``hyperpath.parquet`` — the accepted arcs with P, C, D, R, F (see
-  :func:`ugvplan.planning.hyperpath_table`);
+* ``hyperpath.parquet`` — the accepted planner arcs with P, C, D, p_block, p, cost, F and
+  the label of their head (see :func:`ugvplan.planning.hyperpath_table`);
 * ``hyperpath.gpkg`` — layers ``hyperpath_links`` (hex links with flow P > 0, as lines,
-  with P and the P-weighted C, D, R of the step into them), ``route`` (the most-preferred
-  route), ``alternatives`` (links with flow off that route), ``fastest`` and
-  ``worst_case`` (the baselines), ``start`` and ``goal``;
-* ``summary.json`` — expected cost, route length/time/exposure, counts and baselines.
+  with P and the P-weighted C, D, p_block, p of the step into them), ``most_likely_route``,
+  ``alternatives`` (links with flow off that route), the baselines ``fastest_C``,
+  ``fastest_C_plus_D`` and ``fastest_C_unrestricted``, ``start`` and ``goal``;
+* ``summary.json`` — the strategy's expected time, delay and exposure, the Spiess–Florian
+  objective, the most-likely route and its probability, the baselines and the time–
+  exposure trade-off.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import geopandas as gpd
@@ -23,47 +24,80 @@ import shapely
 
 from ugvplan.errors import InputError
 from ugvplan.files import write_json, write_layers, write_table
-from ugvplan.grid import locate_cell
-from ugvplan.planning import Plan, PlannerOptions, hyperpath_table, link_flow, plan_mission
+from ugvplan.grid import geoparquet_crs, locate_cell
+from ugvplan.planning import (
+    Plan,
+    PlannerOptions,
+    RegionData,
+    hyperpath_table,
+    link_flow,
+    plan_mission,
+)
+
+#: The files of a region's results folder that planning reads, and their columns.
+REGION_FILES = {
+    "cells": ("grid/cells.parquet", ["cell", "q", "r", "x", "y"]),
+    "links": (
+        "grid/links.parquet",
+        ["link", "from_cell", "to_cell", "length_m", "flank_a", "flank_b"],
+    ),
+    "maneuvers": ("grid/maneuvers.parquet", ["in_link", "out_link", "via_cell"]),
+    "costs": ("maneuver_costs.parquet", ["C_s", "D_s", "p_block"]),
+    "half_costs": (
+        "half_costs.parquet",
+        [
+            "C_depart_s",
+            "D_depart_s",
+            "p_block_depart",
+            "C_arrive_s",
+            "D_arrive_s",
+            "p_block_arrive",
+        ],
+    ),
+    "risk": ("risk.parquet", None),
+}
 
 
-@dataclass
-class RegionResults:
-    """What planning needs from a region's results folder."""
+def read_region(paths: dict[str, str | Path] | str | Path) -> RegionData:
+    """Read what planning needs, only the columns it needs.
 
-    cells: gpd.GeoDataFrame
-    links: pd.DataFrame
-    maneuvers: pd.DataFrame
-    costs: pd.DataFrame
-    half_costs: pd.DataFrame
-    risk: pd.DataFrame
+    Parameters
+    ----------
+    paths : dict or path
+        Either a results folder (``results/<region>``) or a mapping of the keys of
+        :data:`REGION_FILES` to files.
 
-    @classmethod
-    def read(cls, cells, links, maneuvers, costs, half_costs, risk) -> RegionResults:
-        """Read the Parquet files of a region (paths as produced by the workflow)."""
-        return cls(
-            cells=gpd.read_parquet(cells),
-            links=pd.read_parquet(links),
-            maneuvers=pd.read_parquet(maneuvers),
-            costs=pd.read_parquet(costs),
-            half_costs=pd.read_parquet(half_costs),
-            risk=pd.read_parquet(risk),
+    Raises
+    ------
+    InputError
+        A file is missing (naming it and the fix) or lacks a column.
+    """
+    if not isinstance(paths, dict):
+        base = Path(paths)
+        paths = {k: base / rel for k, (rel, _) in REGION_FILES.items()}
+    missing = [str(p) for p in paths.values() if not Path(p).exists()]
+    if missing:
+        raise InputError(
+            f"not a computed region (missing {', '.join(missing)}); run the workflow for the "
+            "region first"
         )
-
-    def cell_risk(self, measure: str = "R") -> np.ndarray:
-        """Risk per cell id (the measure the planner used)."""
-        out = np.zeros(len(self.cells))
-        out[self.risk["cell"].to_numpy()] = self.risk[measure].to_numpy()
-        return out
+    frames = {}
+    for key, (_rel, cols) in REGION_FILES.items():
+        path = paths[key]
+        try:
+            frames[key] = pd.read_parquet(path, columns=cols)
+        except (KeyError, ValueError, OSError) as exc:
+            raise InputError(f"{path}: cannot read the columns {cols} ({exc})") from exc
+    return RegionData(crs=geoparquet_crs(paths["cells"]), **frames)
 
 
 def plan_region_mission(
-    res: RegionResults,
+    data: RegionData,
     start_xy: tuple[float, float],
     goal_xy: tuple[float, float],
     v_max_mps: float,
     options: PlannerOptions | None = None,
-    risk_measure: str = "R",
+    sweep: bool = True,
 ) -> Plan:
     """Locate the start and goal cells and plan the mission.
 
@@ -76,24 +110,12 @@ def plan_region_mission(
     cells = {}
     for label, (x, y) in (("start", start_xy), ("goal", goal_xy)):
         try:
-            cells[label] = locate_cell(res.cells, x, y)
+            cells[label] = locate_cell(data.cells, x, y)
         except InputError as exc:
             raise InputError(f"{label}: {exc}") from exc
-    plan = plan_mission(
-        res.cells,
-        res.links,
-        res.maneuvers,
-        res.costs,
-        res.half_costs,
-        res.cell_risk(risk_measure),
-        cells["start"],
-        cells["goal"],
-        v_max_mps,
-        options,
-    )
-    plan.summary["start_xy"] = list(start_xy)
-    plan.summary["goal_xy"] = list(goal_xy)
-    plan.summary["risk_measure"] = risk_measure
+    plan = plan_mission(data, cells["start"], cells["goal"], v_max_mps, options, sweep=sweep)
+    plan.summary["start_xy"] = [float(v) for v in start_xy]
+    plan.summary["goal_xy"] = [float(v) for v in goal_xy]
     return plan
 
 
@@ -101,11 +123,15 @@ def _cell_line(cells_xy: np.ndarray, ids) -> shapely.LineString:
     return shapely.linestrings(cells_xy[np.asarray(ids, dtype=np.int64)])
 
 
-def plan_layers(plan: Plan, cells: gpd.GeoDataFrame, links: pd.DataFrame) -> dict:
+ROUTE_LAYERS = ("most_likely_route", "fastest_C", "fastest_C_plus_D", "fastest_C_unrestricted")
+_ROUTE_FIELDS = ("length_m", "time_s", "worst_time_s", "exposure_s", "risk_max", "p_blocked")
+
+
+def plan_layers(plan: Plan, data: RegionData) -> dict:
     """The GeoPackage layers of a plan (see the module docstring)."""
-    crs = cells.crs
-    xy = np.column_stack([cells["x"].to_numpy(), cells["y"].to_numpy()])
-    flow = link_flow(plan, links)
+    crs = data.crs
+    xy = np.column_stack([data.cells["x"].to_numpy(), data.cells["y"].to_numpy()])
+    flow = link_flow(plan, data.links)
     lines = shapely.linestrings(
         np.stack([xy[flow["from_cell"].to_numpy()], xy[flow["to_cell"].to_numpy()]], axis=1)
     )
@@ -115,49 +141,30 @@ def plan_layers(plan: Plan, cells: gpd.GeoDataFrame, links: pd.DataFrame) -> dic
         "alternatives": flow_gdf[~flow_gdf["on_route"]].reset_index(drop=True),
     }
     s = plan.summary
-    for name, stats in (
-        ("route", s["preferred_route"]),
-        ("fastest", s["baselines"]["fastest_C"]),
-        ("worst_case", s["baselines"]["worst_case_C_plus_D"]),
-    ):
+    routes = {"most_likely_route": s["most_likely_route"], **s["baselines"]}
+    for name in ROUTE_LAYERS:
+        stats = routes.get(name)
         if not stats:
             continue
-        attrs = {
-            k: [stats[k]]
-            for k in (
-                "length_m",
-                "time_s",
-                "worst_time_s",
-                "risk_sum",
-                "risk_max",
-                "exposed_time_s",
-            )
-        }
+        attrs = {k: [stats[k]] for k in _ROUTE_FIELDS}
         layers[name] = gpd.GeoDataFrame(attrs, geometry=[_cell_line(xy, stats["cells"])], crs=crs)
     for name, cell in (("start", plan.graph.start_cell), ("goal", plan.graph.goal_cell)):
-        pt = s[f"{name}_xy"] if f"{name}_xy" in s else xy[cell]
+        pt = s.get(f"{name}_xy", xy[cell])
         layers[name] = gpd.GeoDataFrame({"cell": [cell]}, geometry=[shapely.points(pt)], crs=crs)
     return layers
 
 
-def write_plan(
-    plan: Plan,
-    cells: gpd.GeoDataFrame,
-    links: pd.DataFrame,
-    hyperpath_path: str | Path,
-    gpkg_path: str | Path,
-    summary_path: str | Path,
-    extra: dict | None = None,
-) -> dict:
-    """Write ``hyperpath.parquet``, ``hyperpath.gpkg`` and ``summary.json`` of a plan.
+def write_plan(plan: Plan, data: RegionData, out_dir: str | Path, extra: dict | None = None):
+    """Write ``hyperpath.parquet``, ``hyperpath.gpkg`` and ``summary.json`` into ``out_dir``.
 
     Returns
     -------
     dict
         The GeoPackage layers (:func:`plan_layers`), e.g. for drawing the map.
     """
-    layers = plan_layers(plan, cells, links)
-    write_table(hyperpath_table(plan), hyperpath_path)
-    write_layers(layers, gpkg_path)
-    write_json({**(extra or {}), **plan.summary}, summary_path)
+    out = Path(out_dir)
+    layers = plan_layers(plan, data)
+    write_table(hyperpath_table(plan), out / "hyperpath.parquet")
+    write_layers(layers, out / "hyperpath.gpkg")
+    write_json({**(extra or {}), **plan.summary}, out / "summary.json")
     return layers

@@ -13,11 +13,12 @@ import contextlib
 import difflib
 import hashlib
 import logging
+import math
+import os
 import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
 
 import jsonschema
 import numpy as np
@@ -140,7 +141,9 @@ def _point_cell(x: float, y: float, spacing: float, box, dem) -> tuple[int, int]
     return int(q[0]), int(r[0])
 
 
-def check_region(name: str, region: dict, base: Path) -> None:
+def check_region(
+    name: str, region: dict, base: Path, memory_mb: float = float("inf")
+) -> None:
     """Semantic checks of one region: files, bounds, observers, vehicle, mission points.
 
     Raises
@@ -186,6 +189,10 @@ def check_region(name: str, region: dict, base: Path) -> None:
             f"config: {at}.spacing_m = {region['spacing_m']} is finer than half the DEM "
             f"resolution ({max(dem.res)} m); use at least {0.5 * max(dem.res)}"
         )
+    check_memory(name, region, box, memory_mb)
+    warning = short_correlation_warning(name, region, max(dem.res))
+    if warning:
+        print(f"warning: {warning}", file=sys.stderr)
     soil = region["soil"]
     try:
         table = load_soil_table(need_file("soil.table", soil["table"]))
@@ -204,6 +211,7 @@ def check_region(name: str, region: dict, base: Path) -> None:
         load_vehicle(need_file("vehicle", region["vehicle"]))
     except InputError as exc:
         raise InputError(f"config: {at}.vehicle: {exc}") from exc
+    check_blocks(name, region)
     nogo_class = "file" not in soil and all(
         table.nogo[state][table.code(soil["class"])] for state in table.nogo
     )
@@ -229,6 +237,125 @@ def check_region(name: str, region: dict, base: Path) -> None:
                 f"config: {at}.missions.{mission}: start and goal are in the same "
                 f"{region['spacing_m']} m cell; move them apart"
             )
+
+
+def check_blocks(name: str, region: dict) -> None:
+    """Build the region's planner, evaluation and speed-model settings once, so that a bad
+    value stops the run before any job with ``regions.<name>.<block>.<key>`` and the fix."""
+    from ugvplan.evaluate import EvaluationSettings
+    from ugvplan.mobility import ModelParams
+    from ugvplan.planning import PlannerOptions
+
+    at = f"config: regions.{name}"
+    try:
+        PlannerOptions.from_config(region.get("planner"))
+        ModelParams.from_config(region.get("speed_model"))
+    except InputError as exc:
+        raise InputError(f"{at}.{exc}") from exc
+    try:
+        EvaluationSettings(**region.get("evaluation", {}))
+    except TypeError as exc:
+        raise InputError(f"{at}.evaluation: {exc}") from exc
+    except InputError as exc:
+        raise InputError(f"{at}.{exc}") from exc
+
+
+#: Pixels below which a correlation length is "short": independent (or nearly) noise
+#: spikes block grazing sight lines and lower visibility on average.
+SHORT_CORRELATION_PIXELS = 3
+
+
+def corr_length(region: dict, dem_res: float) -> float:
+    """The region's DEM error correlation length in metres.
+
+    ``dem_error.corr_length_m`` when given, else ``max(3 DEM pixels, spacing_m)``.
+    Measured on the 1 m lidar with 0.3 m RMSE: independent noise (L = 0) lowers the mean
+    share of observers seeing a cell by 11 %, L = 10 m by 5 %, L = 30 m by 3 %; on the 30 m
+    SRTM the effect is below 1 % at any L.
+    """
+    value = region["dem_error"].get("corr_length_m")
+    if value is None:
+        return float(max(SHORT_CORRELATION_PIXELS * dem_res, region["spacing_m"]))
+    return float(value)
+
+
+def short_correlation_warning(name: str, region: dict, dem_res: float) -> str | None:
+    """A warning when the correlation length is below a few DEM pixels, else None."""
+    value = region["dem_error"].get("corr_length_m")
+    if value is None or value >= SHORT_CORRELATION_PIXELS * dem_res:
+        return None
+    return (
+        f"regions.{name}.dem_error.corr_length_m = {value:g} m is below "
+        f"{SHORT_CORRELATION_PIXELS} DEM pixels ({SHORT_CORRELATION_PIXELS * dem_res:g} m): "
+        "nearly independent noise spikes block grazing sight lines, so visibility comes out "
+        "lower than the DEM's on average (11 % lower on the 1 m lidar at L = 0); remove the "
+        "key for the default max(3 pixels, spacing_m)"
+    )
+
+
+# --------------------------------------------------------------------------- memory
+
+#: Peak memory of a job: (MB fixed, bytes per maneuver, bytes per cell), measured with
+#: bench/scale.py (peak RSS of each rule on 0.6 M to 75 M maneuvers) and rounded up.
+JOB_MEMORY = {
+    "tessellate": (400, 110, 4000),
+    "visibility": (350, 0, 600),
+    "travel_times": (350, 36, 600),
+    "member_times": (350, 140, 600),
+    "aggregate_risk": (350, 0, 1500),
+    "aggregate_costs": (300, 4, 0),
+    "plan": (400, 170, 600),
+    "evaluate": (450, 200, 1500),
+    "region_maps": (400, 40, 3000),
+}
+
+
+def job_memory_mb(rule: str, n_maneuvers: int, n_cells: int) -> int:
+    """Estimated peak memory of a job of ``rule`` on a region of that size, in MB."""
+    base, per_m, per_c = JOB_MEMORY.get(rule, (400, 0, 0))
+    return math.ceil(base + (per_m * n_maneuvers + per_c * n_cells) / 1e6)
+
+
+def region_size(region: dict, box: tuple[float, float, float, float]) -> tuple[int, int]:
+    """Estimated (cells, maneuvers) of a region before tessellation: the box's hexagons and
+    about 12 links × 7 maneuvers per cell (fewer at the edges)."""
+    from ugvplan.hexgrid import hex_area
+
+    area = max(box[2] - box[0], 0.0) * max(box[3] - box[1], 0.0)
+    cells = int(area / hex_area(region["spacing_m"]))
+    per_cell = 12 * 7 if region.get("connectivity", 12) == 12 else 6 * 3
+    return cells, cells * per_cell
+
+
+def check_memory(name: str, region: dict, box, limit_mb: float) -> None:
+    """Refuse a region whose heaviest job would need more memory than ``limit_mb``.
+
+    Raises
+    ------
+    InputError
+        With the estimate and the fixes.
+    """
+    cells, maneuvers = region_size(region, box)
+    need = {rule: job_memory_mb(rule, maneuvers, cells) for rule in JOB_MEMORY}
+    rule = max(need, key=need.get)
+    if need[rule] > limit_mb:
+        raise InputError(
+            f"config: regions.{name}: about {cells:,} cells and {maneuvers:,} maneuvers need "
+            f"~{need[rule] / 1000:.1f} GB in the {rule} job, more than the {limit_mb / 1000:.1f} "
+            "GB available; use a coarser spacing_m, a smaller region (bounds), fewer members "
+            "per job, or a cluster with more memory per job (--resources mem_mb=...)"
+        )
+
+
+def memory_limit_mb(global_mem_mb: float | None = None) -> float:
+    """Memory a job may use: ``--resources mem_mb`` when given, else the machine's RAM."""
+    try:
+        phys = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 1e6
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - non-POSIX
+        phys = float("inf")
+    if global_mem_mb is None:
+        return phys
+    return min(phys, float(global_mem_mb))
 
 
 _PATH_FIELDS = (
@@ -266,6 +393,7 @@ def check_config(
     schema_path: str | Path,
     base: str | Path = ".",
     fallback: str | Path | None = None,
+    memory_mb: float | None = None,
 ) -> dict:
     """Validate the whole configuration (schema with defaults, then every region).
 
@@ -279,6 +407,8 @@ def check_config(
         Folder relative paths in the config are resolved against.
     fallback : str or Path, optional
         Second folder for relative paths (see :func:`resolve_paths`).
+    memory_mb : float, optional
+        Memory a job may use (default the machine's RAM; see :func:`memory_limit_mb`).
 
     Returns
     -------
@@ -286,9 +416,10 @@ def check_config(
         The same ``config``.
     """
     check_schema(config, schema_path)
+    limit = memory_limit_mb(memory_mb)
     for name, region in config["regions"].items():
         resolve_paths(region, Path(base), Path(fallback) if fallback else None)
-        check_region(name, region, Path(base))
+        check_region(name, region, Path(base), limit)
     return config
 
 
@@ -414,12 +545,29 @@ def code_digest(*modules: str) -> str:
 
 
 @contextlib.contextmanager
-def rule_logging(log_path: str | Path | None, name: str = "ugvplan") -> Iterator[logging.Logger]:
+def mission_error(region: str, mission: str) -> Iterator[None]:
+    """Prefix a user error (:class:`InputError`, nothing else) with the region and mission."""
+    try:
+        yield
+    except InputError as exc:
+        raise InputError(f"region {region}, mission {mission}: {exc}") from exc
+
+
+@contextlib.contextmanager
+def rule_logging(
+    log_path: str | Path | None, name: str = "ugvplan", threads: int | None = None
+) -> Iterator[logging.Logger]:
     """Send the ``ugvplan`` loggers to the rule's log file for the duration of a job.
 
-    An exception is written to the log (with its traceback) and re-raised, so the job
-    fails and Snakemake removes its partial outputs.
+    ``threads`` (the job's ``threads``) caps numba's thread pool, so that jobs running side
+    by side do not each start a thread per core. An exception is written to the log (with
+    its traceback) and re-raised, so the job fails and Snakemake removes its partial
+    outputs.
     """
+    if threads is not None:
+        import numba
+
+        numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
     root = logging.getLogger("ugvplan")
     root.setLevel(logging.INFO)
     handler: logging.Handler
@@ -439,8 +587,3 @@ def rule_logging(log_path: str | Path | None, name: str = "ugvplan") -> Iterator
     finally:
         root.removeHandler(handler)
         handler.close()
-
-
-def load_yaml(path: str | Path) -> Any:
-    """Read a YAML file (used by scripts for small side inputs)."""
-    return yaml.safe_load(Path(path).read_text())

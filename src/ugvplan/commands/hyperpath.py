@@ -67,6 +67,13 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     )
     p.add_argument("--w-risk", type=float, default=1.0, help="weight of (1 - R) (default 1)")
     p.add_argument("--w-delay", type=float, default=1.0, help="weight of D (default 1)")
+    p.add_argument(
+        "--delay-ref",
+        type=float,
+        default=1.0,
+        help="reference delay in the unit of C and D, so that with --w-delay other than 1 "
+        "the waiting term stays a time (default 1: one second for costs in seconds)",
+    )
     p.add_argument("--risk-column", default="R", help="column holding R (default R)")
     p.add_argument("--delay-column", default="D", help="column holding D (default D)")
     p.add_argument("--out", type=Path, default=None, metavar="OUT.csv", help="output CSV")
@@ -149,6 +156,8 @@ def run(args: argparse.Namespace) -> int:
     for opt, w in (("--w-risk", args.w_risk), ("--w-delay", args.w_delay)):
         if not math.isfinite(w) or w < 0:
             raise InputError(f"{opt} {w!r} must be a finite number >= 0")
+    if not math.isfinite(args.delay_ref) or args.delay_ref <= 0:
+        raise InputError(f"--delay-ref {args.delay_ref!r} must be a finite number > 0")
     work = df.copy()
     origin, destination = _node_labels(work, args.origin, args.destination)
     speed = args.length_unit_speed
@@ -173,6 +182,7 @@ def run(args: argparse.Namespace) -> int:
             heuristic=args.heuristic,
             w_risk=args.w_risk,
             w_delay=args.w_delay,
+            delay_ref=args.delay_ref,
         )
     except InputError as exc:
         raise InputError(f"{args.network}: {exc}") from None

@@ -5,9 +5,10 @@ Per-cell summaries of maneuver costs (what the maps and ``layers.gpkg`` show):
 
 * ``speed_kmh`` — median over the maneuvers crossing the cell of (horizontal length / C),
   the undelayed speed through the cell;
-* ``delay_s`` — median D over the crossing maneuvers with a finite D;
-* ``frac_inf_delay`` — fraction of crossing maneuvers with D = ∞ (impassable in some
-  Monte Carlo sample, so never used by a hyperpath);
+* ``delay_s`` — median D (the delay over the samples in which the maneuver passes) over
+  the crossing maneuvers that pass in some sample;
+* ``p_block`` — mean blocking probability of the crossing maneuvers that pass in some
+  sample, and ``frac_sometimes`` the share of crossings impassable in some samples only;
 * ``status`` — 0 every crossing maneuver passable in every sample, 1 some maneuver
   impassable in some sample, 2 some maneuver never passable, 3 no passable maneuver.
 """
@@ -30,7 +31,7 @@ from ugvplan.raster import Dem
 
 STATUS_LABELS = (
     "passable in every sample",
-    "some maneuvers impassable in some samples (D = inf)",
+    "some maneuvers impassable in some samples",
     "some maneuvers never passable",
     "impassable (no passable maneuver)",
 )
@@ -44,15 +45,18 @@ def cell_cost_summary(
     length = links["length_m"].to_numpy()
     m_len = (length[maneuvers["in_link"].to_numpy()] + length[maneuvers["out_link"].to_numpy()]) / 2
     via = maneuvers["via_cell"].to_numpy()
-    C = costs["C_s"].to_numpy()
-    D = costs["D_s"].to_numpy()
+    C = costs["C_s"].to_numpy(np.float64)
+    D = costs["D_s"].to_numpy(np.float64)
+    pb = costs["p_block"].to_numpy(np.float64)
+    passes = np.isfinite(C)
     df = pd.DataFrame(
         {
             "cell": via,
-            "speed": np.where(np.isfinite(C), m_len / C * 3.6, np.nan),
-            "delay": np.where(np.isfinite(D), D, np.nan),
-            "inf_delay": np.isfinite(C) & ~np.isfinite(D),
-            "never": ~np.isfinite(C),
+            "speed": np.where(passes, m_len / np.where(passes, C, 1.0) * 3.6, np.nan),
+            "delay": np.where(passes, D, np.nan),
+            "p_block": np.where(passes, pb, np.nan),
+            "sometimes": passes & (pb > 0),
+            "never": ~passes,
         }
     )
     g = df.groupby("cell")
@@ -60,12 +64,13 @@ def cell_cost_summary(
         {
             "speed_kmh": g["speed"].median(),
             "delay_s": g["delay"].median(),
-            "frac_inf_delay": g["inf_delay"].mean(),
+            "p_block": g["p_block"].mean(),
+            "frac_sometimes": g["sometimes"].mean(),
             "frac_never": g["never"].mean(),
         }
     ).reindex(np.arange(n_cells))
     status = np.zeros(n_cells, dtype=np.int8)
-    status[out["frac_inf_delay"].fillna(0).to_numpy() > 0] = 1
+    status[out["frac_sometimes"].fillna(0).to_numpy() > 0] = 1
     status[out["frac_never"].fillna(0).to_numpy() > 0] = 2
     status[out["frac_never"].fillna(1).to_numpy() >= 1] = 3
     out["status"] = status
@@ -89,25 +94,31 @@ def _observers(ax, observers: pd.DataFrame | None) -> list:
     return [Line2D([], [], marker="^", ls="", color="#1f4fff", mec="white", ms=8, label="observer")]
 
 
+MEASURE_TITLES = {
+    "R": "R: max over members of the fraction of observers seeing the cell",
+    "p_mean": "p_mean: mean over members of that fraction",
+    "p_any": "p_any: probability that at least one observer sees the cell",
+}
+
+
 def risk_map(
     dem: Dem,
     cells: gpd.GeoDataFrame,
     risk: pd.DataFrame,
     observers: pd.DataFrame | None,
     out: str | Path,
-    measure: str = "R",
+    measure: str = "p_any",
 ) -> None:
-    """Visibility risk per cell: the thesis' R (max over members) beside p_mean."""
+    """Visibility risk per cell: the planner's measure beside the thesis' R (or p_any)."""
     vals = risk.set_index("cell").reindex(cells["cell"])
-    titles = [
-        "R: max over members of the fraction of observers seeing the cell",
-        "p_mean: mean over members of that fraction",
-    ]
+    cols = [measure, "R" if measure != "R" else "p_any"]
+    titles = [MEASURE_TITLES.get(c, c) for c in cols]
     fig, axes = new_maps(dem, cells, titles, points=observers)
-    norm = Normalize(0, 1)
     handles = []
-    for ax, col in zip(axes, ("R", "p_mean"), strict=True):
-        pc = ax.add_collection(hex_collection(cells, vals[col].to_numpy(), "magma_r", norm))
+    for ax, col in zip(axes, cols, strict=True):
+        v = vals[col].to_numpy(np.float64)
+        norm = Normalize(0, max(1.0, float(np.nanmax(v, initial=1.0))))
+        pc = ax.add_collection(hex_collection(cells, v, "magma_r", norm))
         handles = _observers(ax, observers)
         cb = fig.colorbar(pc, ax=ax, shrink=0.8)
         cb.set_label(col + (" (feeds the planner)" if col == measure else ""))
@@ -138,13 +149,13 @@ def speed_map(
 
 
 def delay_map(dem: Dem, cells: gpd.GeoDataFrame, summary: pd.DataFrame, out: str | Path) -> None:
-    """Maximum delay D per cell crossing, and where D is infinite."""
+    """Maximum delay D per cell crossing, and the blocking probability of the crossings."""
     fig, axes = new_maps(
         dem,
         cells,
         [
-            "Maximum delay D per crossing (median of finite D; blank: none finite)",
-            "Share of crossings with D = inf (impassable in some samples only)",
+            "Maximum delay D when the crossing passes (median; blank: never passes)",
+            "Blocking probability: share of samples in which a crossing is impassable",
         ],
     )
     d = summary["delay_s"].to_numpy()
@@ -152,9 +163,11 @@ def delay_map(dem: Dem, cells: gpd.GeoDataFrame, summary: pd.DataFrame, out: str
     pc = axes[0].add_collection(hex_collection(cells, d, "cividis", Normalize(0, max(vmax, 1e-3))))
     fig.colorbar(pc, ax=axes[0], shrink=0.8).set_label("D (s)")
     pc2 = axes[1].add_collection(
-        hex_collection(cells, summary["frac_inf_delay"], "Oranges", Normalize(0, 1))
+        hex_collection(cells, summary["p_block"], "Oranges", Normalize(0, 1))
     )
-    fig.colorbar(pc2, ax=axes[1], shrink=0.8).set_label("fraction of maneuvers with D = inf")
+    fig.colorbar(pc2, ax=axes[1], shrink=0.8).set_label(
+        "mean p_block of the crossings (0 = always passable)"
+    )
     save(fig, out)
 
 
@@ -183,28 +196,31 @@ def hyperpath_map(
     observers: pd.DataFrame | None,
     summary: dict,
     out: str | Path,
-    measure: str = "R",
 ) -> None:
-    """Hillshade + visibility risk + the hyperpath coloured by P, route, start and goal."""
+    """Hillshade + risk + the hyperpath coloured by P, the most-likely route, baselines."""
+    st = summary["strategy"]
+    measure = summary["planner"]["risk_measure"]
     title = (
-        f"{summary.get('region', '')} / {summary.get('mission', '')}: hyperpath, "
-        f"expected cost {summary['expected_cost_s'] / 60:.1f} min, "
-        f"{summary['links_with_flow']} links with P > 0"
+        f"{summary.get('region', '')} / {summary.get('mission', '')}: hyperpath, expected "
+        f"time {st['expected_time_s'] / 60:.1f} min, exposure {st['expected_exposure_s']:.0f} s, "
+        f"{st['links_with_flow']} links with P > 0"
     )
     fig, (ax,) = new_maps(dem, cells, [title], panel_size=(9.0, 8.6))
     vals = risk.set_index("cell").reindex(cells["cell"])[measure].to_numpy()
-    pc = ax.add_collection(hex_collection(cells, vals, "Reds", Normalize(0, 1), alpha=0.45))
+    vmax = max(1.0, float(np.nanmax(vals, initial=1.0)))
+    pc = ax.add_collection(hex_collection(cells, vals, "Reds", Normalize(0, vmax), alpha=0.45))
     fig.colorbar(pc, ax=ax, shrink=0.6, pad=0.01).set_label(f"visibility risk {measure}")
     handles = []
-    for name, style in (
-        ("fastest", dict(color="#00a0ff", lw=1.6, ls="--")),
-        ("worst_case", dict(color="#ff8c00", lw=1.6, ls=":")),
-    ):
+    baselines = (
+        ("fastest_C_unrestricted", "fastest on C (every arc)", "#00a0ff", "--"),
+        ("fastest_C_plus_D", "fastest on C + D (allowed arcs)", "#ff8c00", ":"),
+    )
+    for name, label, colour, ls in baselines:
+        style = dict(color=colour, lw=1.6, ls=ls)
         if name in layers and len(layers[name]):
             for geom in layers[name].geometry:
                 xy = np.asarray(geom.coords)
                 ax.plot(xy[:, 0], xy[:, 1], zorder=4, **style)
-            label = "fastest on C" if name == "fastest" else "fastest on C + D (worst case)"
             handles.append(Line2D([], [], label=label, **style))
     flow = layers["hyperpath_links"].sort_values("P")
     segs = [np.asarray(g.coords) for g in flow.geometry]
@@ -219,12 +235,14 @@ def hyperpath_map(
         capstyle="round",
     )
     ax.add_collection(lc)
-    fig.colorbar(lc, ax=ax, shrink=0.6, pad=0.01).set_label("P: proportion of link preference")
-    route = layers.get("route")
+    fig.colorbar(lc, ax=ax, shrink=0.6, pad=0.01).set_label("P: probability the link is driven")
+    route = layers.get("most_likely_route")
     if route is not None and len(route):
         xy = np.asarray(route.geometry.iloc[0].coords)
         ax.plot(xy[:, 0], xy[:, 1], color="black", lw=1.2, zorder=6)
-        handles.append(Line2D([], [], color="black", lw=1.2, label="most-preferred route"))
+        prob = summary.get("most_likely_route", {}).get("probability")
+        label = "most-likely route" + (f" (driven with P = {prob:.2g})" if prob else "")
+        handles.append(Line2D([], [], color="black", lw=1.2, label=label))
     handles.append(
         Line2D(
             [],

@@ -1,0 +1,26 @@
+"""Rule member_times (opt-in ``keep_member_times``): raw dry/wet times of a member batch."""
+
+from pathlib import Path
+
+from ugvplan.dem_error import MemberSettings
+from ugvplan.files import write_table
+from ugvplan.grid import read_graph
+from ugvplan.mobility import ModelParams
+from ugvplan.raster import read_dem
+from ugvplan.soils import load_soil_table
+from ugvplan.travel_times import times_table
+from ugvplan.vehicle import load_vehicle
+from ugvplan.workflow import rule_logging
+
+with rule_logging(snakemake.log[0], "ugvplan.travel_times", threads=snakemake.threads):
+    p, i = snakemake.params, snakemake.input
+    table = times_table(
+        read_dem(i.dem),
+        read_graph(Path(i.cells).parent, geometry=False),
+        p.members,
+        MemberSettings(**p.member),
+        load_vehicle(i.vehicle),
+        load_soil_table(i.soil_table),
+        ModelParams.from_config(p.speed_model),
+    )
+    write_table(table, snakemake.output[0])

@@ -1,0 +1,685 @@
+"""Held-out evaluation: drive each strategy through terrain realizations the planner never saw.
+
+A plan is judged by what a vehicle following it experiences, not by its own objective.
+Each **realization** ``r`` is a terrain drawn from the same error model as the planning
+members but from separate random streams (:data:`ugvplan.dem_error.HELD_OUT`): adding
+planning members never changes it, and it is never one of them.
+
+* Its DEM is the DEM plus the error field of stream ``(HELD_OUT, r)``.
+* Its soil is dry or wet: with ``wetness: uniform`` the whole region is wet with
+  probability ``wet_probability``; with ``wetness: patchy`` a spatially correlated Gaussian
+  field (stream ``(HELD_OUT, r, 2)``, correlation length ``wet_corr_length_m``) is wet where
+  it exceeds the quantile that leaves a share ``wet_probability`` of the area wet. Patchy
+  soil is a stress test beyond the planning model's two uniform states.
+* Every planner arc has a realized travel time (the speed kernel on that terrain and soil;
+  ``inf`` where it is impassable) and every cell a realized visibility (the observers that
+  see it on that terrain, the vehicle's height as target).
+
+**Information model.** The vehicle carries the plan (the hyperpath's attractive arcs, their
+labels ``u`` and the planning costs). At a node it senses the realized times of the arcs
+leaving that node, including whether they are passable; it never senses being seen. A
+blocked arc is discovered at its start.
+
+**Strategies** (:data:`STRATEGIES`), each simulated from start to goal:
+
+* ``hyperpath_adaptive`` — among the attractive arcs at the node that are passable now,
+  take the one minimising the realized cost of the arc plus the label of its head
+  (realized time · (1 + λ·p) + u under the exposure model, realized time + u under the
+  thesis model);
+* ``hyperpath_by_P`` — draw the next arc with probability ∝ P among the passable
+  attractive arcs (the Spiess–Florian reading of a hyperpath);
+* ``most_likely_route`` — the route of largest P, followed blindly;
+* ``fastest_C`` — the fastest route on C over every arc (what a planner ignoring the
+  uncertainty drives);
+* ``fastest_C_plus_D`` — the fastest route on C + D over the arcs the planner allows;
+* ``oracle`` — the fastest route on the realized times, with full knowledge: a lower bound
+  of every strategy's time in every realization.
+
+A strategy whose next arc is blocked (or, for the hyperpaths, whose attractive arcs are
+all blocked) **re-plans** from where it stands, with the planner's own costs and every arc
+it has found blocked removed; re-plans are counted. A run that cannot arrive (no route
+left) or would take more than ``max_time_factor`` times the oracle's time counts as
+failed, not as an infinite time.
+
+**Metrics** per strategy (:func:`summarise`), each with its standard error:
+``arrived_fraction``; over the arrived runs ``time_mean_s``, ``time_p95_s``,
+``time_cvar90_s`` (mean of the worst 10 %), ``exposure_mean_s`` (seconds in cells seen by
+at least one observer), ``observer_seconds_mean`` (seconds × observers seeing),
+``p_seen`` (share of runs seen at all), ``regret_mean_s`` (time minus the oracle's); over
+all runs ``replans_mean``. Means have the standard error s/√n, fractions √(p(1−p)/n), the
+95th percentile and the CVaR a bootstrap one.
+
+Time and exposure of an arc are split over its pieces as in the planner: the crossed cell,
+and for a ring-2 half its flanking edge (seen when either flanking cell is seen).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+import pandas as pd
+from scipy.stats import norm
+
+from ugvplan.dem_error import HELD_OUT, MemberSettings, error_field, stream_rng
+from ugvplan.errors import InputError
+from ugvplan.hyperstar import HyperpathResult
+from ugvplan.mobility import FLANK_SHARE, ModelParams, half_link_times_on
+from ugvplan.planning import (
+    KIND_ARRIVE,
+    KIND_DEPART,
+    KIND_MANEUVER,
+    Plan,
+    arc_costs,
+)
+from ugvplan.raster import Dem
+from ugvplan.soils import SoilTable
+from ugvplan.travel_times import GraphArrays, iter_maneuver_times, member_terrain
+from ugvplan.vehicle import Vehicle
+from ugvplan.visibility import observers_seeing
+
+log = logging.getLogger(__name__)
+
+STRATEGIES = (
+    "hyperpath_adaptive",
+    "hyperpath_by_P",
+    "most_likely_route",
+    "fastest_C",
+    "fastest_C_plus_D",
+    "oracle",
+)
+WETNESS = ("uniform", "patchy")
+#: Stream sub-keys of a realization: (HELD_OUT, r) DEM error, (HELD_OUT, r, k) others.
+_SOIL, _CHOICE = 2, 3
+#: Bootstrap resamples for the standard errors of quantile metrics.
+BOOTSTRAP = 200
+
+
+@dataclass(frozen=True)
+class EvaluationSettings:
+    """The ``evaluation`` block of a region's configuration.
+
+    Attributes
+    ----------
+    realizations : int
+        Held-out terrains per mission (0 = no evaluation).
+    wet_probability : float
+        Probability that the soil is wet (uniform), or the wet share of the area (patchy).
+    wetness : {"uniform", "patchy"}
+    wet_corr_length_m : float
+        Correlation length of the patchy wet field.
+    max_time_factor : float
+        A run slower than this many times the oracle's time has failed.
+    seed : int
+        Root of the realizations' streams (the region's seed).
+    """
+
+    realizations: int = 100
+    wet_probability: float = 0.5
+    wetness: str = "uniform"
+    wet_corr_length_m: float = 500.0
+    max_time_factor: float = 5.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        def bad(key: str, why: str) -> InputError:
+            return InputError(f"evaluation.{key} = {getattr(self, key)!r}: {why}")
+
+        r = self.realizations
+        if isinstance(r, bool) or not isinstance(r, int | np.integer) or r < 0:
+            raise bad("realizations", "give an integer >= 0 (0 turns the evaluation off)")
+        if not (0.0 <= self.wet_probability <= 1.0):
+            raise bad("wet_probability", "give a probability in [0, 1]")
+        if self.wetness not in WETNESS:
+            raise bad("wetness", "use 'uniform' or 'patchy'")
+        if not (math.isfinite(self.wet_corr_length_m) and self.wet_corr_length_m > 0):
+            raise bad("wet_corr_length_m", "give a correlation length in metres > 0")
+        if not (math.isfinite(self.max_time_factor) and self.max_time_factor > 1):
+            raise bad("max_time_factor", "give a factor > 1 of the oracle's time")
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class World:
+    """What :class:`Evaluator` needs to build realizations: the terrain and the models."""
+
+    dem: Dem
+    arrays: GraphArrays
+    member: MemberSettings
+    vehicle: Vehicle
+    soils: SoilTable
+    observers: pd.DataFrame
+    params: ModelParams | None = None
+    target_height_m: float = 1.83
+    curvature: bool = True
+    max_range_m: float | None = None
+
+
+@dataclass
+class Realization:
+    """One held-out terrain: realized arc times and the means to see who sees the vehicle."""
+
+    index: int
+    t_arc: np.ndarray
+    wet_share: float
+    field: np.ndarray
+
+
+@dataclass
+class Run:
+    """One strategy driven through one realization."""
+
+    arcs: list[int] = field(default_factory=list)
+    replans: int = 0
+    backtracks: int = 0
+    arrived: bool = False
+    time_s: float = 0.0
+
+
+class Evaluator:
+    """Drive the strategies of one plan through held-out realizations.
+
+    Parameters
+    ----------
+    plan : Plan
+        A planned mission (:func:`ugvplan.planning.plan_mission`).
+    world : World
+    settings : EvaluationSettings
+    """
+
+    def __init__(self, plan: Plan, world: World, settings: EvaluationSettings) -> None:
+        self.plan = plan
+        self.world = world
+        self.settings = settings
+        g = plan.graph
+        self.graph = g
+        self.planner = plan.planner
+        self.paths = plan.planner.paths
+        self.lam = plan.options.exposure_weight if plan.options.risk_model == "exposure" else 0.0
+        # realized-cost multiplier per arc, consistent with the planner's costs
+        self.cost_factor = arc_costs(g, plan.options) / np.where(g.C > 0, g.C, 1.0)
+        self.cost_factor[g.C <= 0] = 1.0
+        self.to_goal = g.bound_from(g.destination) if g.h_scale > 0 else None
+        self._fixed_routes = {
+            "fastest_C": plan.baselines["fastest_C_unrestricted"],
+            "fastest_C_plus_D": plan.baselines["fastest_C_plus_D"],
+        }
+        self._pieces = _ArcPieces(g, world.arrays)
+
+    # ------------------------------------------------------------------ realizations
+
+    def realization(self, r: int) -> Realization:
+        """Realized arc times of realization ``r`` (reproducible from the seed)."""
+        w, g = self.world, self.graph
+        fld = w.member.field(w.dem, (HELD_OUT, int(r)))
+        a = w.arrays
+        z = w.member.at_points(w.dem, (HELD_OUT, int(r)), a.x, a.y, field=fld)
+        state = self._soil_state(r)
+        terrain = member_terrain(a, z, w.vehicle, w.soils, w.params, cell_state=state[None, :])
+        t_man = np.empty(a.n_maneuvers)
+        for i0, i1, t, _code in iter_maneuver_times(terrain, a):
+            t_man[i0:i1] = t[0]
+        dep, arr, _, _ = half_link_times_on(terrain)
+        t_arc = np.empty(g.n_arcs)
+        for kind, source in ((KIND_MANEUVER, t_man), (KIND_DEPART, dep[0]), (KIND_ARRIVE, arr[0])):
+            sel = g.kind == kind
+            t_arc[sel] = source[g.ref[sel]]
+        return Realization(index=int(r), t_arc=t_arc, wet_share=float(state.mean()), field=fld)
+
+    def _soil_state(self, r: int) -> np.ndarray:
+        s, a, w = self.settings, self.world.arrays, self.world
+        n = a.x.size
+        rng = stream_rng(s.seed, (HELD_OUT, int(r), _SOIL))
+        if s.wetness == "uniform" or s.wet_probability in (0.0, 1.0):
+            wet = rng.random() < s.wet_probability
+            return np.full(n, 1 if wet else 0, dtype=np.int8)
+        res = 0.5 * (w.dem.res[0] + w.dem.res[1])
+        f = error_field(
+            w.dem.shape, res, 1.0, s.wet_corr_length_m, "gaussian", s.seed,
+            key=(HELD_OUT, int(r), _SOIL),
+        )  # fmt: skip
+        col, row = ~w.dem.transform @ (a.x, a.y)
+        rr = np.clip(np.floor(row).astype(np.int64), 0, w.dem.shape[0] - 1)
+        cc = np.clip(np.floor(col).astype(np.int64), 0, w.dem.shape[1] - 1)
+        return (f[rr, cc] > norm.ppf(1.0 - s.wet_probability)).astype(np.int8)
+
+    # ------------------------------------------------------------------ strategies
+
+    def drive(self, name: str, real: Realization, oracle_time: float) -> Run:
+        """Simulate one strategy (a name of :data:`STRATEGIES`) through a realization.
+
+        At every node the vehicle senses the arcs leaving it (blocked ones are remembered);
+        when the strategy has no passable arc to take it re-plans from the node without
+        the arcs it knows are blocked; when no route is left from the node (a dead end:
+        every way on is blocked, and maneuvers never turn back) it backs out along the
+        arc it came by, in the same realized time, avoids that arc from then on and
+        re-plans from there. The run fails when no route is left from the start or the
+        time exceeds ``max_time_factor`` × the oracle's.
+        """
+        if name == "oracle":
+            return self._oracle(real)
+        g, t = self.graph, real.t_arc
+        budget = self.settings.max_time_factor * oracle_time
+        policy: _Policy
+        if name in ("hyperpath_adaptive", "hyperpath_by_P"):
+            rng = stream_rng(self.settings.seed, (HELD_OUT, real.index, _CHOICE))
+            policy = _HyperpathPolicy(self, by_p=name == "hyperpath_by_P", rng=rng)
+        else:
+            policy = _RoutePolicy(self, name)
+        run = Run()
+        blocked = np.zeros(g.n_arcs, dtype=bool)
+        trail: list[int] = []
+        node = g.origin
+        while node != g.destination:
+            out = self.paths.out_arcs(node)
+            blocked[out[~np.isfinite(t[out])]] = True
+            a = policy.next(node, t)
+            if a is None:
+                run.replans += 1
+                if policy.replan(node, blocked):
+                    continue
+                if not trail:
+                    return run  # no route left from the start
+                back = trail.pop()
+                blocked[back] = True
+                run.backtracks += 1
+                run.arcs.append(back)
+                run.time_s += float(t[back])
+                node = int(g.tail[back])
+                policy.invalidate()
+            else:
+                run.arcs.append(a)
+                trail.append(a)
+                run.time_s += float(t[a])
+                node = int(g.head[a])
+            if run.time_s > budget:
+                return run
+        run.arrived = True
+        return run
+
+    def _oracle(self, real: Realization) -> Run:
+        g = self.graph
+        cost, arcs, _ = self.paths.search(
+            real.t_arc, g.origin, g.destination, heuristic=self.to_goal
+        )
+        if not np.isfinite(cost):
+            return Run()
+        return Run(arcs=[int(a) for a in arcs], arrived=True, time_s=float(cost))
+
+    # ------------------------------------------------------------------ evaluation
+
+    def evaluate(self, progress=None) -> tuple[pd.DataFrame, dict]:
+        """Every strategy in every realization.
+
+        Returns
+        -------
+        runs : DataFrame
+            One row per realization × strategy: ``realization, strategy, arrived,
+            time_s, regret_s, exposure_s, observer_seconds, seen, replans, steps,
+            wet_share`` (NaN times for failed runs).
+        metrics : dict
+            :func:`summarise` of the runs.
+        """
+        rows = []
+        n = self.settings.realizations
+        for r in range(n):
+            t0 = time.perf_counter()
+            real = self.realization(r)
+            oracle = self._oracle(real)
+            runs = {"oracle": oracle}
+            if oracle.arrived:
+                for name in STRATEGIES[:-1]:
+                    runs[name] = self.drive(name, real, oracle.time_s)
+            else:
+                runs.update({name: Run() for name in STRATEGIES[:-1]})
+            exposure = self._exposure(real, runs)
+            for name in STRATEGIES:
+                run = runs[name]
+                ex, obs_s = exposure[name]
+                rows.append(
+                    {
+                        "realization": r,
+                        "strategy": name,
+                        "arrived": run.arrived,
+                        "time_s": run.time_s if run.arrived else np.nan,
+                        "regret_s": run.time_s - oracle.time_s if run.arrived else np.nan,
+                        "exposure_s": ex if run.arrived else np.nan,
+                        "observer_seconds": obs_s if run.arrived else np.nan,
+                        "seen": bool(ex > 0) if run.arrived else False,
+                        "replans": run.replans,
+                        "backtracks": run.backtracks,
+                        "steps": len(run.arcs),
+                        "wet_share": real.wet_share,
+                    }
+                )
+            if progress is not None:
+                progress(r + 1, n, time.perf_counter() - t0)
+        table = pd.DataFrame(rows)
+        if len(table):
+            table["strategy"] = pd.Categorical(table["strategy"], categories=STRATEGIES)
+        return table, summarise(table, self.settings.seed)
+
+    def _exposure(self, real: Realization, runs: dict[str, Run]) -> dict[str, tuple]:
+        """Seconds in view and observer-seconds of each run (visibility only where driven)."""
+        arcs = np.unique(
+            np.concatenate([np.asarray(r.arcs, dtype=np.int64) for r in runs.values()])
+        )
+        out = {name: (0.0, 0.0) for name in runs}
+        if arcs.size == 0:
+            return out
+        cells, weights = self._pieces.of(arcs)
+        uniq, inv = np.unique(cells[cells >= 0], return_inverse=True)
+        w = self.world
+        x = w.arrays.x[uniq]
+        y = w.arrays.y[uniq]
+        z = w.dem.z + real.field
+        seeing = observers_seeing(
+            z, w.dem.transform, w.observers, x, y, w.target_height_m, w.curvature,
+            max_range_m=w.max_range_m,
+        ).astype(np.float64)  # fmt: skip
+        n_seen = np.zeros(cells.shape)
+        n_seen[cells >= 0] = seeing[inv]
+        # pieces: 0 main cell, (1, 2) flanks of the entry half, (3, 4) of the exit half
+        main_seen = (n_seen[:, 0] > 0) * weights[:, 0]
+        f_in = np.maximum(n_seen[:, 1], n_seen[:, 2])
+        f_out = np.maximum(n_seen[:, 3], n_seen[:, 4])
+        seen_share = main_seen + (f_in > 0) * weights[:, 1] + (f_out > 0) * weights[:, 2]
+        obs_share = n_seen[:, 0] * weights[:, 0] + f_in * weights[:, 1] + f_out * weights[:, 2]
+        pos = {int(a): i for i, a in enumerate(arcs)}
+        for name, run in runs.items():
+            if not run.arcs:
+                continue
+            idx = np.fromiter((pos[a] for a in run.arcs), dtype=np.int64, count=len(run.arcs))
+            t = real.t_arc[np.asarray(run.arcs, dtype=np.int64)]
+            out[name] = (float(np.sum(t * seen_share[idx])), float(np.sum(t * obs_share[idx])))
+        return out
+
+
+class _Policy:
+    """How a strategy picks its next arc and re-plans (see :meth:`Evaluator.drive`)."""
+
+    def next(self, node: int, t: np.ndarray) -> int | None:
+        """The arc to take from ``node`` (passable now), or None to re-plan."""
+        raise NotImplementedError
+
+    def replan(self, node: int, blocked: np.ndarray) -> bool:
+        """Plan again from ``node`` without ``blocked`` arcs; False if no route is left."""
+        raise NotImplementedError
+
+    def invalidate(self) -> None:
+        """Forget the current plan (the vehicle backed out of a dead end)."""
+        raise NotImplementedError
+
+
+class _HyperpathPolicy(_Policy):
+    """``hyperpath_adaptive`` (best realized cost + label) or ``hyperpath_by_P``."""
+
+    def __init__(self, ev: Evaluator, by_p: bool, rng: np.random.Generator) -> None:
+        self.ev = ev
+        self.by_p = by_p
+        self.rng = rng
+        self.res: HyperpathResult | None = ev.plan.result
+        self.acc = _AcceptedArcs(ev.graph, self.res)
+
+    def next(self, node: int, t: np.ndarray) -> int | None:
+        if self.res is None:
+            return None
+        cand = self.acc.out(node)
+        if self.by_p:
+            cand = cand[self.res.P[cand] > 0]
+        ok = cand[np.isfinite(t[cand])]
+        if ok.size == 0:
+            return None
+        if self.by_p:
+            w = self.res.P[ok]
+            return int(ok[self.rng.choice(ok.size, p=w / w.sum())])
+        g = self.ev.graph
+        score = t[ok] * self.ev.cost_factor[ok] + self.res.u[g.head[ok]]
+        return int(ok[np.argmin(score)])
+
+    def replan(self, node: int, blocked: np.ndarray) -> bool:
+        res = self.ev.planner.hyperpath(origin=node, blocked=blocked)
+        if res.status != "ok":
+            self.res = None
+            return False
+        self.res = res
+        self.acc = _AcceptedArcs(self.ev.graph, res)
+        return True
+
+    def invalidate(self) -> None:
+        self.res = None
+
+
+class _RoutePolicy(_Policy):
+    """A route followed blindly: ``most_likely_route``, ``fastest_C``, ``fastest_C_plus_D``."""
+
+    def __init__(self, ev: Evaluator, name: str) -> None:
+        self.ev = ev
+        self.name = name
+        g = ev.graph
+        if name == "most_likely_route":
+            self.route = np.asarray(ev.plan.route_arcs, dtype=np.int64)
+        else:
+            self.route = ev._fixed_routes[name]
+        self.weight = g.C if name == "fastest_C" else np.where(g.allowed, g.C + g.D, np.inf)
+        self.k = 0
+
+    def next(self, node: int, t: np.ndarray) -> int | None:
+        if self.k >= self.route.size:
+            return None
+        a = int(self.route[self.k])
+        if self.ev.graph.tail[a] != node or not np.isfinite(t[a]):
+            return None
+        self.k += 1
+        return a
+
+    def replan(self, node: int, blocked: np.ndarray) -> bool:
+        ev = self.ev
+        if self.name == "most_likely_route":
+            res = ev.planner.hyperpath(origin=node, blocked=blocked)
+            route = res.route_links if res.status == "ok" else np.empty(0, np.int64)
+        else:
+            route = ev.planner.shortest(self.weight, origin=node, blocked=blocked)
+        self.route = np.asarray(route, dtype=np.int64)
+        self.k = 0
+        return self.route.size > 0
+
+    def invalidate(self) -> None:
+        self.route = np.empty(0, np.int64)
+        self.k = 0
+
+
+class _AcceptedArcs:
+    """The attractive (accepted) arcs of a hyperpath, grouped by tail node."""
+
+    def __init__(self, graph, result) -> None:
+        acc = np.flatnonzero(result.accepted)
+        order = np.argsort(graph.tail[acc], kind="stable")
+        self.arcs = acc[order]
+        self.tails = graph.tail[self.arcs]
+
+    def out(self, node: int) -> np.ndarray:
+        a = np.searchsorted(self.tails, node, side="left")
+        b = np.searchsorted(self.tails, node, side="right")
+        return self.arcs[a:b]
+
+
+class _ArcPieces:
+    """Per planner arc, the cells of its pieces and their shares of its length.
+
+    Columns of ``cells``: the main cell (the crossed cell of a maneuver, the start or goal
+    cell of a terminal half-link), the two flanking cells of the entry half and of the
+    exit half (-1 where the half is ring 1 or absent). ``weights``: the length shares of
+    the main cell, the entry flank edge and the exit flank edge.
+    """
+
+    def __init__(self, graph, arrays: GraphArrays) -> None:
+        self.g = graph
+        self.fa = arrays.flanks[:, 0]
+        self.fb = arrays.flanks[:, 1]
+        self.length = arrays.length_m
+        self.n_links = arrays.n_links
+
+    def of(self, arcs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        g = self.g
+        n = arcs.size
+        cells = np.full((n, 5), -1, dtype=np.int64)
+        weights = np.zeros((n, 3))
+        tail, head = g.tail[arcs], g.head[arcs]
+        in_link = np.where(tail < self.n_links, tail, -1)
+        out_link = np.where(head < self.n_links, head, -1)
+        cells[:, 0] = np.where(g.kind[arcs] == KIND_MANEUVER, g.via_cell[arcs], -1)
+        depart = g.kind[arcs] == KIND_DEPART
+        arrive = g.kind[arcs] == KIND_ARRIVE
+        cells[depart, 0] = g.start_cell
+        cells[arrive, 0] = g.goal_cell
+        # the half of each link the arc covers: entry half = second half of its in-link
+        # (maneuvers and arrivals), exit half = first half of its out-link (maneuvers,
+        # departures)
+        l_in = np.where(in_link >= 0, 0.5 * self.length[np.maximum(in_link, 0)], 0.0)
+        l_out = np.where(out_link >= 0, 0.5 * self.length[np.maximum(out_link, 0)], 0.0)
+        total = l_in + l_out
+        for col, link, length in ((1, in_link, l_in), (3, out_link, l_out)):
+            ok = link >= 0
+            fa = np.where(ok, self.fa[np.maximum(link, 0)], -1)
+            fb = np.where(ok, self.fb[np.maximum(link, 0)], -1)
+            ring2 = fa >= 0
+            cells[:, col] = np.where(ring2, fa, -1)
+            cells[:, col + 1] = np.where(ring2, fb, -1)
+            weights[:, 1 if col == 1 else 2] = np.where(ring2, FLANK_SHARE * length / total, 0.0)
+        weights[:, 0] = 1.0 - weights[:, 1] - weights[:, 2]
+        return cells, weights
+
+
+# --------------------------------------------------------------------------- metrics
+
+
+def _se_mean(v: np.ndarray) -> float:
+    return float(v.std(ddof=1) / math.sqrt(v.size)) if v.size > 1 else float("nan")
+
+
+def _cvar(v: np.ndarray, q: float = 0.9) -> float:
+    """Mean of the worst (largest) 1 − q share of the values (at least one value)."""
+    s = np.sort(v)
+    k = max(1, math.ceil((1 - q) * s.size))
+    return float(s[-k:].mean())
+
+
+def _bootstrap_se(v: np.ndarray, stat, rng: np.random.Generator) -> float:
+    if v.size < 2:
+        return float("nan")
+    idx = rng.integers(0, v.size, size=(BOOTSTRAP, v.size))
+    return float(np.std([stat(v[i]) for i in idx], ddof=1))
+
+
+def summarise(runs: pd.DataFrame, seed: int = 0) -> dict:
+    """The metrics of every strategy (module docstring), each with ``<name>_se``.
+
+    Time, exposure, observer-seconds, ``p_seen`` and regret are over the arrived runs;
+    ``arrived_fraction`` and ``replans_mean`` over all runs. A metric without arrived runs
+    is ``None``.
+    """
+    out = {}
+    rng = np.random.default_rng(seed)
+    for name in STRATEGIES:
+        r = runs[runs["strategy"] == name] if len(runs) else runs
+        n = len(r)
+        ok = r[r["arrived"]] if n else r
+        m: dict = {"runs": n}
+        p = float(ok.shape[0] / n) if n else float("nan")
+        m["arrived_fraction"] = p
+        m["arrived_fraction_se"] = math.sqrt(p * (1 - p) / n) if n else float("nan")
+        t = ok["time_s"].to_numpy(np.float64) if n else np.zeros(0)
+        for key, col in (
+            ("time_mean_s", "time_s"),
+            ("exposure_mean_s", "exposure_s"),
+            ("observer_seconds_mean", "observer_seconds"),
+            ("regret_mean_s", "regret_s"),
+        ):
+            v = ok[col].to_numpy(np.float64) if n else np.zeros(0)
+            m[key] = float(v.mean()) if v.size else None
+            m[f"{key}_se"] = _se_mean(v) if v.size else None
+        m["time_p95_s"] = float(np.percentile(t, 95)) if t.size else None
+        m["time_p95_s_se"] = (
+            _bootstrap_se(t, lambda v: np.percentile(v, 95), rng) if t.size else None
+        )
+        m["time_cvar90_s"] = _cvar(t) if t.size else None
+        m["time_cvar90_s_se"] = _bootstrap_se(t, _cvar, rng) if t.size else None
+        seen = ok["seen"].to_numpy(bool) if n else np.zeros(0, bool)
+        ps = float(seen.mean()) if seen.size else None
+        m["p_seen"] = ps
+        m["p_seen_se"] = math.sqrt(ps * (1 - ps) / seen.size) if seen.size else None
+        rp = r["replans"].to_numpy(np.float64) if n else np.zeros(0)
+        m["replans_mean"] = float(rp.mean()) if rp.size else None
+        m["replans_mean_se"] = _se_mean(rp) if rp.size else None
+        out[name] = m
+    return out
+
+
+# --------------------------------------------------------------------------- files
+
+
+def replan_from_summary(data, summary_path, v_max_mps: float) -> Plan:
+    """Rebuild the plan that a ``summary.json`` describes, on the region's results.
+
+    The planner is deterministic, so the same results and options give the same
+    hyperpath; the Spiess–Florian objective is compared with the stored one to make sure.
+
+    Raises
+    ------
+    InputError
+        The plan folder lacks its files, or the region's results changed since the plan.
+    """
+    import json
+    from pathlib import Path
+
+    from ugvplan.plan_io import plan_region_mission
+    from ugvplan.planning import PlannerOptions
+
+    summary_path = Path(summary_path)
+    folder = summary_path.parent
+    for name in ("hyperpath.parquet", "summary.json"):
+        if not (folder / name).exists():
+            raise InputError(
+                f"{folder}: no {name}; --plan must be a folder written by `ugvplan plan` or "
+                "the workflow's plans/<mission>"
+            )
+    s = json.loads(summary_path.read_text())
+    options = PlannerOptions.from_config(s["planner"])
+    plan = plan_region_mission(
+        data, tuple(s["start_xy"]), tuple(s["goal_xy"]), v_max_mps, options, sweep=False
+    )
+    if not math.isclose(plan.result.origin_cost, s["sf_cost"], rel_tol=1e-9, abs_tol=1e-9):
+        raise InputError(
+            f"{folder}: the region's results changed since this plan was made (objective "
+            f"{plan.result.origin_cost:.6g} s, the plan says {s['sf_cost']:.6g} s); re-run the plan"
+        )
+    return plan
+
+
+def write_evaluation(
+    runs: pd.DataFrame, metrics: dict, settings: EvaluationSettings, out_dir, title: str
+) -> None:
+    """Write ``evaluation.json``, ``evaluation.parquet`` and ``evaluation.png`` atomically."""
+    from pathlib import Path
+
+    from ugvplan.figures.evaluation import evaluation_figure
+    from ugvplan.files import write_json, write_table
+
+    out = Path(out_dir)
+    write_table(runs, out / "evaluation.parquet")
+    write_json(
+        {
+            "realizations": settings.realizations,
+            "seed": settings.seed,
+            "settings": settings.as_dict(),
+            "strategies": metrics,
+        },
+        out / "evaluation.json",
+    )
+    evaluation_figure(runs, metrics, title, out / "evaluation.png")

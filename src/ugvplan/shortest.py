@@ -1,0 +1,225 @@
+"""Shortest paths on a fixed arc set with per-query weights: Dijkstra / A* in numba.
+
+The planner's baselines (fastest on C, on C + D) and the evaluation (the oracle on the
+realized times, the blind strategies' re-plans) all search the same arcs with different
+weights, often many times. :class:`ShortestPaths` builds the forward adjacency (CSR by
+tail) once; each query takes a weight per arc (``inf`` = unusable), an optional mask of
+blocked arcs and an optional heuristic, and costs one heap-based search with an early
+stop at the destination.
+
+With a heuristic ``h`` (a lower bound of the cost from each node to the destination that
+is consistent, ``h[tail] <= w + h[head]`` on every usable arc) the search is A*; the path
+and its cost are the same, only fewer nodes are settled.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+from ugvplan.errors import InputError
+
+
+@nb.njit(cache=True, nogil=True)
+def _sift_up(hn, hk, pos, p):
+    node = hn[p]
+    key = hk[p]
+    while p > 0:
+        parent = (p - 1) >> 1
+        if hk[parent] <= key:
+            break
+        hn[p] = hn[parent]
+        hk[p] = hk[parent]
+        pos[hn[p]] = p
+        p = parent
+    hn[p] = node
+    hk[p] = key
+    pos[node] = p
+
+
+@nb.njit(cache=True, nogil=True)
+def _sift_down(hn, hk, pos, p, size):
+    node = hn[p]
+    key = hk[p]
+    while True:
+        c = 2 * p + 1
+        if c >= size:
+            break
+        if c + 1 < size and hk[c + 1] < hk[c]:
+            c += 1
+        if hk[c] >= key:
+            break
+        hn[p] = hn[c]
+        hk[p] = hk[c]
+        pos[hn[p]] = p
+        p = c
+    hn[p] = node
+    hk[p] = key
+    pos[node] = p
+
+
+@nb.njit(cache=True, nogil=True)
+def _search(
+    ptr, arcs, head, weight, blocked, use_blocked, h, origin, dest, dist, pred, pos, hn, hk
+):
+    """A* from ``origin`` to ``dest``; fills ``dist``/``pred`` for settled nodes.
+
+    ``dist`` must be ``inf``, ``pred`` -1 and ``pos`` -1 everywhere on entry (the caller
+    allocates fresh arrays). Returns the number of settled nodes.
+    """
+    dist[origin] = 0.0
+    hn[0] = origin
+    hk[0] = h[origin]
+    pos[origin] = 0
+    size = 1
+    settled = 0
+    while size > 0:
+        i = hn[0]
+        pos[i] = -2  # settled
+        size -= 1
+        if size > 0:
+            hn[0] = hn[size]
+            hk[0] = hk[size]
+            pos[hn[0]] = 0
+            _sift_down(hn, hk, pos, 0, size)
+        settled += 1
+        if i == dest:
+            break
+        di = dist[i]
+        for k in range(ptr[i], ptr[i + 1]):
+            a = arcs[k]
+            w = weight[a]
+            if not (w < np.inf):
+                continue
+            if use_blocked and blocked[a]:
+                continue
+            j = head[a]
+            if pos[j] == -2:
+                continue
+            nd = di + w
+            if nd < dist[j]:
+                dist[j] = nd
+                pred[j] = a
+                key = nd + h[j]
+                if pos[j] == -1:
+                    hn[size] = j
+                    hk[size] = key
+                    pos[j] = size
+                    size += 1
+                    _sift_up(hn, hk, pos, size - 1)
+                else:
+                    p = pos[j]
+                    hk[p] = key
+                    _sift_up(hn, hk, pos, p)
+    return settled
+
+
+@nb.njit(cache=True, nogil=True)
+def _trace(pred, tail, origin, dest, out):
+    n = 0
+    node = dest
+    while node != origin:
+        a = pred[node]
+        out[n] = a
+        n += 1
+        node = tail[a]
+    # reverse in place
+    for k in range(n // 2):
+        tmp = out[k]
+        out[k] = out[n - 1 - k]
+        out[n - 1 - k] = tmp
+    return n
+
+
+class ShortestPaths:
+    """Forward adjacency of a directed arc set, for many shortest-path queries.
+
+    Parameters
+    ----------
+    tail, head : array_like of int
+        Node indices ``0 .. n_nodes - 1`` of each arc.
+    n_nodes : int
+        Number of nodes.
+
+    Raises
+    ------
+    InputError
+        Lengths differ or a node index is out of range.
+    """
+
+    def __init__(self, tail, head, n_nodes: int) -> None:
+        tail = np.asarray(tail)
+        head = np.asarray(head)
+        if tail.shape != head.shape or tail.ndim != 1:
+            raise InputError("shortest paths: tail and head must be 1-D of the same length")
+        for name, a in (("tail", tail), ("head", head)):
+            if a.size and (a.min() < 0 or a.max() >= n_nodes):
+                raise InputError(f"shortest paths: {name} holds a node outside 0..{n_nodes - 1}")
+        self.n_nodes = int(n_nodes)
+        self.n_arcs = int(tail.size)
+        self.tail = tail
+        self.head = head
+        order = np.argsort(tail, kind="stable")
+        idx = np.int32 if tail.size < 2**31 else np.int64
+        self._arcs = order.astype(idx)
+        counts = np.bincount(tail, minlength=self.n_nodes)
+        self._ptr = np.zeros(self.n_nodes + 1, dtype=np.int64)
+        np.cumsum(counts, out=self._ptr[1:])
+        self._zero_h = np.zeros(self.n_nodes)
+        self._no_block = np.zeros(1, dtype=np.bool_)
+
+    def out_arcs(self, node: int) -> np.ndarray:
+        """Arc ids leaving ``node``, by increasing arc id."""
+        return self._arcs[self._ptr[node] : self._ptr[node + 1]]
+
+    def search(
+        self,
+        weight: np.ndarray,
+        origin: int,
+        destination: int,
+        heuristic: np.ndarray | None = None,
+        blocked: np.ndarray | None = None,
+    ) -> tuple[float, np.ndarray, int]:
+        """Cheapest path from ``origin`` to ``destination``.
+
+        Parameters
+        ----------
+        weight : ndarray of float, shape (n_arcs,)
+            Cost of each arc, ``>= 0``; ``inf`` (or NaN) = not usable.
+        origin, destination : int
+        heuristic : ndarray of float, shape (n_nodes,), optional
+            Consistent lower bound of the cost to ``destination`` (A*); default 0.
+        blocked : ndarray of bool, shape (n_arcs,), optional
+            Arcs to leave out.
+
+        Returns
+        -------
+        cost : float
+            ``inf`` when the destination cannot be reached.
+        arcs : ndarray of int64
+            Arc ids of the path in order (empty when unreachable or origin == destination).
+        settled : int
+            Nodes settled (the work measure).
+        """
+        weight = np.ascontiguousarray(weight, dtype=np.float64)
+        if weight.shape != (self.n_arcs,):
+            raise InputError(f"shortest paths: need one weight per arc ({self.n_arcs})")
+        h = self._zero_h if heuristic is None else np.ascontiguousarray(heuristic, np.float64)
+        use_blocked = blocked is not None
+        blk = np.ascontiguousarray(blocked, dtype=np.bool_) if use_blocked else self._no_block
+        n = self.n_nodes
+        dist = np.full(n, np.inf)
+        pred = np.full(n, -1, dtype=np.int64)
+        pos = np.full(n, -1, dtype=np.int64)
+        hn = np.empty(n, dtype=np.int64)
+        hk = np.empty(n, dtype=np.float64)
+        settled = _search(
+            self._ptr, self._arcs, self.head, weight, blk, use_blocked, h,
+            int(origin), int(destination), dist, pred, pos, hn, hk,
+        )  # fmt: skip
+        cost = float(dist[destination])
+        if not np.isfinite(cost):
+            return np.inf, np.empty(0, dtype=np.int64), int(settled)
+        out = np.empty(n, dtype=np.int64)
+        k = _trace(pred, self.tail, int(origin), int(destination), out)
+        return cost, out[:k].copy(), int(settled)
