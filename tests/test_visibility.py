@@ -266,8 +266,13 @@ def test_observers_from_csv_geojson_and_gpkg_are_reprojected(tmp_path):
     # CSV in the DEM's CRS, one height given
     pd.DataFrame({"x": xs, "y": ys, "height_m": [10.0, np.nan]}).to_csv(tmp_path / "o.csv")
     a = load_observers(tmp_path / "o.csv", dem)
-    assert list(a.columns) == ["observer", "x", "y", "height_m", "z_ground"]
+    assert list(a.columns) == [
+        "observer", "x", "y", "height_m", "z_ground", "max_range_m", "azimuth_deg", "fov_deg"
+    ]  # fmt: skip
     assert a["height_m"].tolist() == [10.0, 2.0]
+    # no geometry columns: unlimited range, all round
+    assert (a["max_range_m"] == np.inf).all() and (a["fov_deg"] == 360.0).all()
+    assert (a["azimuth_deg"] == 0.0).all()
     assert np.allclose(a["z_ground"], [dem.z[100, 100], dem.z[500, 900]])
     # CSV in lon/lat with crs=...
     lon, lat = Transformer.from_crs(dem.crs, 4326, always_xy=True).transform(xs, ys)

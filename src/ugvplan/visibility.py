@@ -13,7 +13,17 @@ parallel (``prange``):
 * Earth curvature and refraction follow GDAL's convention: every elevation at horizontal
   distance ``d`` from the observer is lowered by ``cc * d**2 / D_earth`` with
   ``cc = 1 - 1/7 = 0.85714`` and ``D_earth = 2 * 6378137 m`` (the WGS 84 diameter);
-  ``curvature=False`` turns it off. A target beyond ``max_range_m`` is not visible.
+  ``curvature=False`` turns it off.
+* **Range and sector per observer**: a target farther than the observer's
+  ``max_range_m`` (capped by the global ``max_range_m``; ``inf`` = unlimited), or whose
+  bearing from the observer (clockwise from grid north, +y) lies outside
+  ``azimuth_deg ± fov_deg / 2`` (boundaries included; ``fov_deg = 360`` = all round), is
+  not seen by it. Both are tested before the line of sight, so a narrow sector is cheap.
+* **Detection** (:func:`exposure`): an observer with a line of sight detects the target
+  with probability ``d_o`` from :class:`ugvplan.detection.Detection` (1 by default, or
+  falling with distance), independently of the others; per target the kernel returns
+  the number seeing, ``1 - prod (1 - d_o)`` (at least one detects) and ``sum d_o`` (the
+  expected number detecting).
 * :func:`viewshed` (the full raster, for checking against GIS tools) uses Franklin &
   Ray's R2 by default (rays to the border cells only, same stepping and interpolation;
   a cell on which the rays passing it disagree, or lies within 0.1 m of a ray's horizon,
@@ -39,9 +49,10 @@ import numpy as np
 import pandas as pd
 from affine import Affine
 
-from ugvplan.dem_error import MemberSettings
+from ugvplan.dem_error import STREAM_OBSERVERS, MemberSettings
+from ugvplan.detection import Detection
 from ugvplan.errors import InputError
-from ugvplan.observers import observer_ground
+from ugvplan.observers import Candidates, member_observers, observer_ground, with_geometry
 from ugvplan.raster import Dem, bilinear
 
 log = logging.getLogger(__name__)
@@ -128,18 +139,43 @@ def _los(z, oc, orow, zo, tc, tr, ztop, rx, ry, k):
 
 
 @nb.njit(cache=True, parallel=True)
-def _count_targets(z, oc, orow, zo, tcol, trow, ztop, rx, ry, k, max_d2, counts):
-    """Add 1 to counts[i] for every target i seen from one observer."""
+def _expose_targets(
+    z, oc, orow, zo, tcol, trow, ztop, rx, ry, k, max_d2, ux, uy, cos_half, det, d50, slope,
+    counts, log_miss, n_det,
+):  # fmt: skip
+    """Add one observer's line of sight and detection to every target.
+
+    For each target ``i`` within ``max_d2`` (squared metres; ``inf`` = unlimited) and
+    inside the sector (unit vector ``(ux, uy)`` = (east, north) of the azimuth, half
+    width with cosine ``cos_half``; ``-1`` = all round) and seen: ``counts[i] += 1``,
+    ``log_miss[i] += log(1 - p)`` and ``n_det[i] += p``, with ``p`` the detection
+    probability at the target's distance (``det`` 0: 1; 1: logistic ``d50``, ``slope``).
+    Range and sector are tested before the (costly) line of sight.
+    """
     n = tcol.size
+    sector = cos_half > -1.0
     for i in nb.prange(n):
         if not np.isfinite(ztop[i]):
             continue
         dx = (tcol[i] - oc) * rx
         dy = (trow[i] - orow) * ry
-        if max_d2 > 0 and dx * dx + dy * dy > max_d2:
+        d2 = dx * dx + dy * dy
+        if d2 > max_d2:
             continue
+        if sector:
+            dist = np.sqrt(d2)
+            # rows grow southward: north = -dy; boundaries included (1e-9 relative slack)
+            if dx * ux - dy * uy < (cos_half - 1e-9) * dist:
+                continue
         if _los(z, oc, orow, zo, tcol[i], trow[i], ztop[i], rx, ry, k):
             counts[i] += 1
+            if det == 0:
+                log_miss[i] = -np.inf
+                n_det[i] += 1.0
+            else:
+                p = 1.0 / (1.0 + (np.sqrt(d2) / d50) ** slope)
+                log_miss[i] += np.log1p(-p)
+                n_det[i] += p
 
 
 @nb.njit(cache=True, parallel=True)
@@ -153,7 +189,7 @@ def _viewshed_raster(z, oc, orow, zo, th, rx, ry, k, max_d2, out):
                 continue
             dx = (c - oc) * rx
             dy = (r - orow) * ry
-            if max_d2 > 0 and dx * dx + dy * dy > max_d2:
+            if dx * dx + dy * dy > max_d2:
                 out[r, c] = 0
                 continue
             if _los(z, oc, orow, zo, float(c), float(r), zc + th, rx, ry, k):
@@ -222,12 +258,12 @@ def _r2_ray(z, oc, orow, zo, th, rx, ry, k, max_d2, ec, er, out, hid):
         elif c > ncols - 1:
             c = ncols - 1
         d2 = (u * sx * rx) ** 2 + (u * sy * ry) ** 2
-        if max_d2 > 0 and d2 > max_d2:
+        if d2 > max_d2:
             return
         ddx = (c - oc) * rx
         ddy = (r - orow) * ry
         dc2 = ddx * ddx + ddy * ddy
-        if dc2 > 0 and (max_d2 <= 0 or dc2 <= max_d2):
+        if dc2 > 0 and dc2 <= max_d2:
             dc = np.sqrt(dc2)
             margin = z[r, c] + th - k * dc2 - zo - hmax * dc  # metres above the horizon
             if margin >= 0:
@@ -302,10 +338,13 @@ def _k(curvature: bool, curvature_coeff: float) -> float:
 
 
 def _max_d2(max_range_m: float | None) -> float:
+    """Squared range in m², ``inf`` for unlimited (``None`` or ``inf``)."""
     if max_range_m is None:
-        return 0.0
-    if not np.isfinite(max_range_m) or max_range_m <= 0:
-        raise InputError(f"visibility: max_range_m = {max_range_m!r}; it must be > 0 metres")
+        return np.inf
+    if isinstance(max_range_m, bool) or np.isnan(max_range_m) or max_range_m <= 0:
+        raise InputError(
+            f"visibility: max_range_m = {max_range_m!r}; it must be > 0 metres (None = unlimited)"
+        )
     return float(max_range_m) ** 2
 
 
@@ -326,6 +365,123 @@ def target_ground(z: np.ndarray, transform: Affine, x: np.ndarray, y: np.ndarray
     return out
 
 
+def _observer_arrays(observers: pd.DataFrame, max_range_m: float | None) -> dict:
+    """Per-observer kernel inputs: position, eye height, squared range, sector."""
+    if len(observers) == 0:
+        raise InputError("visibility: zero observers; give at least one")
+    obs = with_geometry(observers)
+    cap = _max_d2(max_range_m)
+    r = obs["max_range_m"].to_numpy(np.float64)
+    fov = obs["fov_deg"].to_numpy(np.float64)
+    az = np.radians(obs["azimuth_deg"].to_numpy(np.float64))
+    half = np.radians(0.5 * fov)
+    return {
+        "x": obs["x"].to_numpy(np.float64),
+        "y": obs["y"].to_numpy(np.float64),
+        "h": obs["height_m"].to_numpy(np.float64),
+        "max_d2": np.minimum(r * r, cap),
+        "ux": np.sin(az),
+        "uy": np.cos(az),
+        "cos_half": np.where(fov >= 360.0, -1.0, np.cos(half)),
+    }
+
+
+def exposure(
+    z: np.ndarray,
+    transform: Affine,
+    observers: pd.DataFrame,
+    targets_x: np.ndarray,
+    targets_y: np.ndarray,
+    target_height_m: float = HMMWV_HEIGHT_M,
+    curvature: bool = True,
+    curvature_coeff: float = GDAL_CURVATURE_COEFF,
+    max_range_m: float | None = None,
+    detection: Detection | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Observers seeing each target, and the chance and expected number detecting it.
+
+    An observer ``o`` sees a target if the target lies within its range (the smaller of
+    its ``max_range_m`` and the global ``max_range_m``; the range itself included) and
+    inside its sector (bearing, clockwise from grid north, within ``azimuth_deg ±
+    fov_deg / 2``, boundaries included; ``fov_deg = 360`` = all round), tested first, and
+    the exact R3 line of sight is clear. It then detects the target with probability
+    ``d_o = detection.probability(distance)``, independently of the other observers.
+
+    Parameters
+    ----------
+    z : ndarray of float64, shape (rows, cols)
+        Elevations (possibly a perturbed member), NaN = nodata.
+    transform : affine.Affine
+        North-up transform of ``z``.
+    observers : pandas.DataFrame
+        Columns ``x``, ``y`` (CRS of ``z``) and optionally ``height_m`` (above ground,
+        default 2 m), ``max_range_m`` (default ``inf``), ``azimuth_deg`` (default 0),
+        ``fov_deg`` (default 360), as :func:`ugvplan.observers.load_observers` gives. The
+        ground under each observer is read from this ``z`` (``z_ground`` is not used), so
+        a perturbation moves the observers too.
+    targets_x, targets_y : ndarray
+        Target positions (e.g. cell centroids).
+    target_height_m : float, default 1.83
+        Height of the target (the vehicle) above the ground.
+    curvature : bool, default True
+        Apply Earth curvature and refraction (GDAL's convention).
+    curvature_coeff : float, default 0.85714
+        GDAL's ``-cc``: elevations drop by ``cc * d**2 / D_earth``.
+    max_range_m : float, optional
+        A range cap for every observer (``None`` = none beyond their own).
+    detection : Detection, optional
+        Detection probability by distance (default: ``Detection()``, always 1).
+    progress : callable, optional
+        Called as ``progress(done, total)`` after each observer.
+
+    Returns
+    -------
+    n_seeing : ndarray of int32, shape (n_targets,)
+        Observers with a line of sight (within range and sector).
+    p_detect : ndarray of float64
+        ``1 - prod_o (1 - d_o)`` over those observers: the probability that at least one
+        detects the target. With no detection model, ``n_seeing > 0`` as 0.0 / 1.0.
+    n_detect : ndarray of float64
+        ``sum_o d_o``: the expected number of observers detecting it. With no detection
+        model, exactly ``n_seeing``.
+
+    Raises
+    ------
+    InputError
+        No observers, an observer outside ``z`` or on nodata, a bad geometry value
+        (named by row), bad parameters.
+    """
+    rx, ry = _check_transform(transform)
+    z = np.ascontiguousarray(z, dtype=np.float64)
+    det = Detection() if detection is None else detection
+    code, d50, slope = det.kernel_args()
+    o = _observer_arrays(observers, max_range_m)
+    n_obs = o["x"].size
+    og = observer_ground(z, transform, o["x"], o["y"], label="visibility")
+    ocol, orow = _pixel(transform, o["x"], o["y"])
+    tx = np.atleast_1d(np.asarray(targets_x, dtype=np.float64))
+    ty = np.atleast_1d(np.asarray(targets_y, dtype=np.float64))
+    if tx.shape != ty.shape:
+        raise InputError("visibility: targets_x and targets_y differ in length")
+    tcol, trow = _pixel(transform, tx, ty)
+    ztop = target_ground(z, transform, tx, ty) + float(target_height_m)
+    k = _k(curvature, curvature_coeff)
+    counts = np.zeros(tx.size, dtype=np.int32)
+    log_miss = np.zeros(tx.size, dtype=np.float64)
+    n_det = np.zeros(tx.size, dtype=np.float64)
+    for j in range(n_obs):
+        _expose_targets(
+            z, ocol[j], orow[j], og[j] + o["h"][j], tcol, trow, ztop, rx, ry, k,
+            o["max_d2"][j], o["ux"][j], o["uy"][j], o["cos_half"][j], code, d50, slope,
+            counts, log_miss, n_det,
+        )  # fmt: skip
+        if progress is not None:
+            progress(j + 1, n_obs)
+    p_detect = 0.0 - np.expm1(log_miss)  # 0.0 - 0.0 keeps +0.0 where unseen
+    return counts, p_detect, n_det
+
+
 def observers_seeing(
     z: np.ndarray,
     transform: Affine,
@@ -338,30 +494,10 @@ def observers_seeing(
     max_range_m: float | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> np.ndarray:
-    """Count, for each target, the observers that see it.
+    """Count, for each target, the observers that see it (``n_seeing`` of :func:`exposure`).
 
-    Parameters
-    ----------
-    z : ndarray of float64, shape (rows, cols)
-        Elevations (possibly a perturbed member), NaN = nodata.
-    transform : affine.Affine
-        North-up transform of ``z``.
-    observers : pandas.DataFrame
-        Columns ``x``, ``y`` (CRS of ``z``) and ``height_m`` (above ground). The ground
-        under each observer is read from this ``z`` (``z_ground`` is not used), so a
-        perturbation moves the observers too.
-    targets_x, targets_y : ndarray
-        Target positions (e.g. cell centroids).
-    target_height_m : float, default 1.83
-        Height of the target (the vehicle) above the ground.
-    curvature : bool, default True
-        Apply Earth curvature and refraction (GDAL's convention).
-    curvature_coeff : float, default 0.85714
-        GDAL's ``-cc``: elevations drop by ``cc * d**2 / D_earth``.
-    max_range_m : float, optional
-        Targets farther than this from an observer are not seen by it.
-    progress : callable, optional
-        Called as ``progress(done, total)`` after each observer.
+    Parameters are those of :func:`exposure` (without detection): each observer's range
+    and sector apply, ``max_range_m`` caps every range.
 
     Returns
     -------
@@ -372,36 +508,18 @@ def observers_seeing(
     InputError
         No observers, an observer outside ``z`` or on nodata, bad parameters.
     """
-    rx, ry = _check_transform(transform)
-    z = np.ascontiguousarray(z, dtype=np.float64)
-    for col in ("x", "y"):
-        if col not in observers.columns:
-            raise InputError(f"visibility: the observers table has no column {col!r}")
-    n_obs = len(observers)
-    if n_obs == 0:
-        raise InputError("visibility: zero observers; give at least one")
-    ox = observers["x"].to_numpy(np.float64)
-    oy = observers["y"].to_numpy(np.float64)
-    oh = (
-        observers["height_m"].to_numpy(np.float64)
-        if "height_m" in observers.columns
-        else np.full(n_obs, 2.0)
+    counts, _, _ = exposure(
+        z,
+        transform,
+        observers,
+        targets_x,
+        targets_y,
+        target_height_m,
+        curvature,
+        curvature_coeff,
+        max_range_m=max_range_m,
+        progress=progress,
     )
-    og = observer_ground(z, transform, ox, oy, label="visibility")
-    ocol, orow = _pixel(transform, ox, oy)
-    tx = np.atleast_1d(np.asarray(targets_x, dtype=np.float64))
-    ty = np.atleast_1d(np.asarray(targets_y, dtype=np.float64))
-    if tx.shape != ty.shape:
-        raise InputError("visibility: targets_x and targets_y differ in length")
-    tcol, trow = _pixel(transform, tx, ty)
-    ztop = target_ground(z, transform, tx, ty) + float(target_height_m)
-    k = _k(curvature, curvature_coeff)
-    md2 = _max_d2(max_range_m)
-    counts = np.zeros(tx.size, dtype=np.int32)
-    for j in range(n_obs):
-        _count_targets(z, ocol[j], orow[j], og[j] + oh[j], tcol, trow, ztop, rx, ry, k, md2, counts)
-        if progress is not None:
-            progress(j + 1, n_obs)
     return counts
 
 
@@ -469,42 +587,88 @@ def visibility_table(counts: np.ndarray) -> pd.DataFrame:
     )
 
 
+#: Columns of the per-member observers table returned by :func:`visibility_batch`.
+DRAW_COLUMNS = [
+    "member", "observer", "x", "y", "height_m", "max_range_m", "azimuth_deg", "fov_deg",
+    "source",
+]  # fmt: skip
+
+
 def visibility_batch(
     dem: Dem,
     cells: pd.DataFrame,
-    observers: pd.DataFrame,
+    observers: pd.DataFrame | None,
     members: Sequence[int],
     settings: MemberSettings,
     target_height_m: float = 1.83,
     curvature: bool = True,
     max_range_m: float | None = None,
-) -> pd.DataFrame:
-    """Observers seeing each cell centroid, for each member of a batch.
+    candidates: Candidates | None = None,
+    detection: Detection | None = None,
+    root_seed: int | None = None,
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Line of sight and detection of each cell centroid, for each member of a batch.
+
+    Member ``k`` uses the DEM ``settings.perturbed(dem, k)`` and the observers
+    ``member_observers(observers, candidates, seed, (k, STREAM_OBSERVERS))`` (the fixed
+    observers followed by ``candidates.count`` drawn ones; ``seed`` = ``root_seed``, by
+    default ``settings.seed``), so a member's observers, like its DEM, depend only on the
+    seed and ``k``.
+
+    Parameters
+    ----------
+    dem : Dem
+        The unperturbed DEM.
+    cells : pandas.DataFrame
+        Columns ``cell``, ``x``, ``y`` (the targets).
+    observers : pandas.DataFrame, optional
+        Fixed observers (:func:`ugvplan.observers.load_observers`); ``None`` with
+        candidates only.
+    members : sequence of int
+        Member indices.
+    settings : MemberSettings
+        DEM error model and seed.
+    target_height_m, curvature, max_range_m, detection
+        As in :func:`exposure`.
+    candidates : Candidates, optional
+        Candidate posts or areas drawn per member.
+    root_seed : int, optional
+        Seed of the observer draws (default ``settings.seed``).
 
     Returns
     -------
-    DataFrame
-        member, cell, observers_seeing (int32), ``len(members) × len(cells)`` rows.
+    table : pandas.DataFrame
+        ``member`` (int32), ``cell`` (int64), ``observers_seeing`` (int32), ``p_detect``
+        and ``n_detect`` (float32), ``len(members) × len(cells)`` rows.
+    draws : pandas.DataFrame
+        :data:`DRAW_COLUMNS`: the observers each member used (``source`` ``"fixed"`` or
+        ``"candidate"``), fixed observers repeated for every member.
     """
     x = cells["x"].to_numpy(np.float64)
     y = cells["y"].to_numpy(np.float64)
-    frames = []
+    seed = settings.seed if root_seed is None else root_seed
+    fixed_only = member_observers(observers, None, seed, ()) if candidates is None else None
+    frames, draws = [], []
     for i, k in enumerate(members):
         t0 = time.perf_counter()
         z = settings.perturbed(dem, k)
+        obs = fixed_only
+        if obs is None:
+            obs = member_observers(observers, candidates, seed, (int(k), STREAM_OBSERVERS))
 
         def progress(done: int, total: int, k=k) -> None:
             log.info("member %d: observer %d/%d done", k, done, total)
 
-        counts = observers_seeing(
+        counts, p_det, n_det = exposure(
             z,
             dem.transform,
-            observers,
+            obs,
             x,
             y,
             target_height_m,
             curvature,
             max_range_m=max_range_m,
+            detection=detection,
             progress=progress,
         )
         frames.append(
@@ -513,16 +677,31 @@ def visibility_batch(
                     "member": np.int32(k),
                     "cell": cells["cell"].to_numpy(np.int64),
                     "observers_seeing": counts.astype(np.int32),
+                    "p_detect": p_det.astype(np.float32),
+                    "n_detect": n_det.astype(np.float32),
                 }
             )
         )
+        d = obs.assign(member=np.int32(k))
+        draws.append(d[DRAW_COLUMNS])
         log.info(
-            "member %d (%d/%d): visibility of %d cells in %.2f s, mean observers seeing %.2f",
+            "member %d (%d/%d): visibility of %d cells from %d observers in %.2f s, "
+            "mean observers seeing %.2f, mean p_detect %.3f",
             k,
             i + 1,
             len(members),
             x.size,
+            len(obs),
             time.perf_counter() - t0,
             counts.mean(),
+            p_det.mean(),
         )
-    return pd.concat(frames, ignore_index=True)
+    if not frames:
+        empty = pd.DataFrame({"member": np.zeros(0, np.int32), "cell": np.zeros(0, np.int64)})
+        empty = empty.assign(
+            observers_seeing=np.zeros(0, np.int32),
+            p_detect=np.zeros(0, np.float32),
+            n_detect=np.zeros(0, np.float32),
+        )
+        return empty, pd.DataFrame(columns=DRAW_COLUMNS)
+    return pd.concat(frames, ignore_index=True), pd.concat(draws, ignore_index=True)
