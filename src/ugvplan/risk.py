@@ -1,14 +1,31 @@
 """Visibility risk over Monte Carlo members, and how it converges with their number.
 
-For a cell seen by ``c_m`` of ``n`` observers in member ``m`` (of ``N``):
+In member ``m`` (of ``N``) of a region with ``n`` observers, each observer ``o`` that
+has a line of sight to a cell detects the vehicle there with probability ``d_o`` (1
+without a detection model, see :mod:`ugvplan.detection`). Per member and cell the
+visibility stage gives ``n_detect_m = sum_o d_o`` (the expected number of observers
+detecting; the number seeing, ``c_m``, without a detection model) and ``p_detect_m = 1 -
+prod_o (1 - d_o)`` (the probability that at least one detects; ``[c_m > 0]`` without a
+model). The measures (:data:`MEASURES`) are:
 
-* ``R = max_m c_m / n`` — the thesis' incident probability (a maximum: it can only grow
-  as members are added, and on flat terrain it keeps growing long after N = 40);
-* ``p_mean = mean_m c_m / n`` — Fisher's probable viewshed (a mean: it settles, with a
-  standard error of at most ``0.5 / sqrt(N)``);
-* ``p_any = mean_m [c_m > 0]`` — the fraction of members in which some observer sees it.
+* ``R = max_m n_detect_m / n`` — the thesis' incident probability (a maximum: it can only
+  grow as members are added, and on flat terrain it keeps growing long after N = 40);
+* ``p_mean = mean_m n_detect_m / n`` — Fisher's probable viewshed, the expected share of
+  observers detecting (a mean: it settles, with a standard error of at most
+  ``0.5 / sqrt(N)``);
+* ``p_any = mean_m p_detect_m`` — the probability that some observer detects the vehicle
+  (without a detection model, the fraction of members in which some observer sees it);
+* ``n_mean = mean_m n_detect_m`` — the expected number of observers detecting it (not a
+  probability: in ``[0, n]``; ``n_mean = n · p_mean``).
 
-Always ``0 <= p_mean <= R <= 1`` and ``p_mean <= p_any``.
+The first three are probabilities in [0, 1] (:data:`PROBABILITY_MEASURES`). Always
+``0 <= p_mean <= R <= 1`` and ``p_mean <= p_any <= 1`` (a member's chance that one of ``n``
+observers detects is at least their mean chance ``n_detect_m / n``). ``R`` and ``p_any``
+are not ordered.
+
+:func:`aggregate_risk` (all members) and :func:`convergence` (members ``0..k-1`` for each
+``k``) compute the measures with the same function, :func:`_measures`, from running
+reductions over members.
 """
 
 from __future__ import annotations
@@ -18,107 +35,193 @@ import pandas as pd
 
 from ugvplan.errors import InputError
 
-MEASURES = ("R", "p_mean", "p_any")
+#: Every risk measure, in table order.
+MEASURES = ("R", "p_mean", "p_any", "n_mean")
+#: The measures that are probabilities in [0, 1] (a planner's risk input).
+PROBABILITY_MEASURES = ("R", "p_mean", "p_any")
+
+# float32 storage of n_detect and p_detect may overshoot its bound by a rounding step.
+_TOL = 1e-6
 
 
-def _check(counts: np.ndarray, n_observers: int) -> np.ndarray:
-    counts = np.asarray(counts)
-    if counts.ndim == 1:
-        counts = counts[None, :]
-    if counts.ndim != 2 or counts.shape[0] == 0:
-        raise InputError(
-            f"risk: counts must have shape (n_members, n_cells) with n_members >= 1, "
-            f"got {counts.shape}"
-        )
-    if isinstance(n_observers, bool) or int(n_observers) != n_observers or n_observers < 1:
-        raise InputError(f"risk: n_observers = {n_observers!r}; it must be an integer >= 1")
-    if counts.size and (counts.min() < 0 or counts.max() > n_observers):
-        raise InputError(
-            f"risk: observers_seeing ranges {counts.min()}..{counts.max()}, outside "
-            f"0..{n_observers} (n_observers)"
-        )
-    return counts
-
-
-def aggregate_risk(counts: np.ndarray, n_observers: int) -> pd.DataFrame:
-    """Aggregate ``observers_seeing`` over members into risk per cell.
+def _measures(
+    frac_max: np.ndarray,
+    frac_sum: np.ndarray,
+    p_sum: np.ndarray,
+    n: np.ndarray | int,
+    n_observers: int,
+) -> dict[str, np.ndarray]:
+    """Every measure from reductions over ``n`` members (the one place for the formulas).
 
     Parameters
     ----------
-    counts : ndarray of int, shape (n_members, n_cells)
-        ``observers_seeing`` of each cell in each member.
+    frac_max, frac_sum : ndarray
+        Maximum and sum over the members of ``n_detect / n_observers``.
+    p_sum : ndarray
+        Sum over the members of ``p_detect``.
+    n : int or ndarray
+        Number of members reduced (broadcast against the sums).
     n_observers : int
-        Total number of observers.
+
+    Returns
+    -------
+    dict of ndarray
+        One array per name of :data:`MEASURES`.
+    """
+    p_mean = frac_sum / n
+    return {
+        "R": frac_max,
+        "p_mean": p_mean,
+        "p_any": p_sum / n,
+        "n_mean": p_mean * float(n_observers),
+    }
+
+
+def _check(
+    n_detect: np.ndarray, n_observers: int, p_detect: np.ndarray | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(n_detect / n_observers, p_detect)`` as float64 (members, cells), validated."""
+    nd = np.asarray(n_detect)
+    if nd.ndim == 1:
+        nd = nd[None, :]
+    if nd.ndim != 2 or nd.shape[0] == 0:
+        raise InputError(
+            f"risk: n_detect must have shape (n_members, n_cells) with n_members >= 1, "
+            f"got {nd.shape}"
+        )
+    if np.ndim(n_observers) != 0:
+        raise InputError(
+            f"risk: n_observers = an array of shape {np.shape(n_observers)}; it must be an "
+            f"integer >= 1 (pass p_detect by keyword)"
+        )
+    if isinstance(n_observers, bool) or int(n_observers) != n_observers or n_observers < 1:
+        raise InputError(
+            f"risk: n_observers = {n_observers!r}; it must be an integer >= 1 "
+            f"(pass p_detect by keyword)"
+        )
+    n_obs = int(n_observers)
+    if nd.size and not np.isfinite(nd).all():
+        raise InputError("risk: n_detect holds NaN or inf; every value must be in 0..n_observers")
+    if nd.size and (nd.min() < 0 or nd.max() > n_obs * (1 + _TOL)):
+        raise InputError(
+            f"risk: observers_seeing / n_detect ranges {nd.min()}..{nd.max()}, outside "
+            f"0..{n_obs} (n_observers)"
+        )
+    if p_detect is None:
+        if nd.size and not np.issubdtype(nd.dtype, np.integer):
+            raise InputError(
+                "risk: n_detect is not an integer count; pass p_detect too (the probability "
+                "that at least one observer detects)"
+            )
+        p = (nd > 0).astype(np.float64)
+    else:
+        p = np.asarray(p_detect, dtype=np.float64)
+        if p.ndim == 1:
+            p = p[None, :]
+        if p.shape != nd.shape:
+            raise InputError(f"risk: p_detect has shape {p.shape}, n_detect {nd.shape}")
+        if p.size and not (np.isfinite(p).all() and p.min() >= 0 and p.max() <= 1 + _TOL):
+            raise InputError(
+                f"risk: p_detect ranges {np.nanmin(p)}..{np.nanmax(p)}; it must be in [0, 1]"
+            )
+    return nd.astype(np.float64) / float(n_obs), p
+
+
+def aggregate_risk(
+    n_detect: np.ndarray, n_observers: int, *, p_detect: np.ndarray | None = None
+) -> pd.DataFrame:
+    """Aggregate per-member detection over members into risk per cell.
+
+    Parameters
+    ----------
+    n_detect : ndarray, shape (n_members, n_cells)
+        ``n_detect`` of each cell in each member (the expected number of observers
+        detecting), or the integer ``observers_seeing`` counts without a detection model.
+    n_observers : int
+        Number of observers per member.
+    p_detect : ndarray, shape (n_members, n_cells), optional
+        Keyword only. Probability that at least one observer detects the cell in each
+        member. Omitted:
+        ``n_detect`` must be integer counts and ``p_detect = [counts > 0]``, which gives
+        exactly the measures of the plain line-of-sight count.
 
     Returns
     -------
     pandas.DataFrame
-        Columns ``cell``, ``R``, ``p_mean``, ``p_any`` (float64), ``n_members`` (int).
+        Columns ``cell``, ``R``, ``p_mean``, ``p_any``, ``n_mean`` (float64, see the module
+        doc), ``n_members`` (int).
 
     Raises
     ------
     InputError
-        Bad shape, ``n_observers < 1``, counts outside ``0..n_observers``.
+        Bad shapes, ``n_observers < 1``, ``n_detect`` outside ``0..n_observers``,
+        ``p_detect`` outside [0, 1], non-integer ``n_detect`` without ``p_detect``.
     """
-    counts = _check(counts, n_observers)
-    m, n_cells = counts.shape
-    frac = counts.astype(np.float64) / float(n_observers)
+    frac, p = _check(n_detect, n_observers, p_detect)
+    m, n_cells = frac.shape
+    values = _measures(frac.max(axis=0), frac.sum(axis=0), p.sum(axis=0), m, n_observers)
     return pd.DataFrame(
         {
             "cell": np.arange(n_cells, dtype=np.int64),
-            "R": frac.max(axis=0),
-            "p_mean": frac.mean(axis=0),
-            "p_any": (counts > 0).mean(axis=0),
+            **{name: values[name] for name in MEASURES},
             "n_members": np.full(n_cells, m, dtype=np.int64),
         }
     )
 
 
 def convergence(
-    counts: np.ndarray, n_observers: int, n_sample: int = 200, seed: int = 0
+    n_detect: np.ndarray,
+    n_observers: int,
+    n_sample: int = 200,
+    seed: int = 0,
+    *,
+    p_detect: np.ndarray | None = None,
 ) -> pd.DataFrame:
     """Each risk measure of sampled cells against the number of members used.
 
     The value at ``n`` uses members ``0..n-1`` (members are added in order, as the
-    workflow adds them).
+    workflow adds them); at ``n = N`` it equals :func:`aggregate_risk`.
 
     Parameters
     ----------
-    counts : ndarray of int, shape (n_members, n_cells)
+    n_detect : ndarray, shape (n_members, n_cells)
     n_observers : int
     n_sample : int, default 200
         Cells sampled (without replacement; all cells if fewer).
     seed : int, default 0
         Seed of the sample.
+    p_detect : ndarray, optional
+        As in :func:`aggregate_risk` (keyword only).
 
     Returns
     -------
     pandas.DataFrame
-        Long table with columns ``n`` (1..N), ``measure`` (``R``, ``p_mean``, ``p_any``),
+        Long table with columns ``n`` (1..N), ``measure`` (each of :data:`MEASURES`),
         ``cell``, ``value``.
     """
-    counts = _check(counts, n_observers)
-    m, n_cells = counts.shape
+    frac, p = _check(n_detect, n_observers, p_detect)
+    m, n_cells = frac.shape
     rng = np.random.default_rng(seed)
     k = min(int(n_sample), n_cells)
     cells = np.sort(rng.choice(n_cells, size=k, replace=False)) if k < n_cells else np.arange(k)
-    sub = counts[:, cells].astype(np.float64) / float(n_observers)
+    sub = frac[:, cells]
     n = np.arange(1, m + 1, dtype=np.float64)[:, None]
-    values = {
-        "R": np.maximum.accumulate(sub, axis=0),
-        "p_mean": np.cumsum(sub, axis=0) / n,
-        "p_any": np.cumsum(sub > 0, axis=0) / n,
-    }
+    values = _measures(
+        np.maximum.accumulate(sub, axis=0),
+        np.cumsum(sub, axis=0),
+        np.cumsum(p[:, cells], axis=0),
+        n,
+        n_observers,
+    )
     frames = []
     for name in MEASURES:
-        v = values[name]
         frames.append(
             pd.DataFrame(
                 {
                     "n": np.repeat(np.arange(1, m + 1, dtype=np.int64), k),
                     "measure": name,
                     "cell": np.tile(cells.astype(np.int64), m),
-                    "value": v.ravel(),
+                    "value": values[name].ravel(),
                 }
             )
         )
