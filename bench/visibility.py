@@ -12,7 +12,11 @@ tiled by mirroring) and an observer at the centre it times, median of 3 runs:
   compute, write) — goal within 10x;
 
 and the agreement of each full raster with gdal_viewshed. It then times one Monte Carlo
-member with 20 observers (perturb the DEM + 10^5 targets) and the error-field draw.
+member with 20 observers (perturb the DEM + 10^5 targets) and the error-field draw, and
+the same member as a planner knows its observers: with distance-fading detection
+(logistic, d50 = 3 km), the draw of 20 observers from candidate areas (one box near each
+corner) alone, and a member with those 20 drawn observers, each a 120° sector facing the
+DEM's centre, with detection.
 """
 
 from __future__ import annotations
@@ -30,10 +34,11 @@ import rasterio
 from affine import Affine
 from pyproj import CRS
 
-from ugvplan.dem_error import _sqrt_spectrum, error_field, perturb_dem
-from ugvplan.observers import load_observers
+from ugvplan.dem_error import STREAM_OBSERVERS, _sqrt_spectrum, error_field, perturb_dem
+from ugvplan.detection import Detection
+from ugvplan.observers import load_candidates, load_observers, member_observers
 from ugvplan.raster import Dem, read_dem, write_like
-from ugvplan.visibility import observers_seeing, viewshed
+from ugvplan.visibility import exposure, observers_seeing, viewshed
 
 ROOT = Path(__file__).resolve().parents[1]
 N = 2000
@@ -130,6 +135,29 @@ def _bench_dem(name: str, path: Path, tmp: Path, tr_: np.ndarray, tc_: np.ndarra
     }
 
 
+def _corner_areas(dem: Dem, tmp: Path) -> Path:
+    """Four 2 km boxes, one near each corner, each with a 120° sector facing the centre."""
+    import geopandas as gpd
+    from shapely.geometry import box
+
+    x0, y0, x1, y1 = dem.bounds
+    m, s = 1000.0, 2000.0
+    boxes = [
+        box(x0 + m, y1 - m - s, x0 + m + s, y1 - m),  # north-west, faces south-east
+        box(x1 - m - s, y1 - m - s, x1 - m, y1 - m),  # north-east, faces south-west
+        box(x1 - m - s, y0 + m, x1 - m, y0 + m + s),  # south-east, faces north-west
+        box(x0 + m, y0 + m, x0 + m + s, y0 + m + s),  # south-west, faces north-east
+    ]
+    g = gpd.GeoDataFrame(
+        {"azimuth_deg": [135.0, 225.0, 315.0, 45.0], "fov_deg": 120.0, "height_m": 2.0},
+        geometry=boxes,
+        crs=dem.crs,
+    )
+    path = tmp / "candidate_areas.gpkg"
+    g.to_file(path)
+    return path
+
+
 def main() -> None:
     if shutil.which("gdal_viewshed") is None:
         sys.exit("gdal_viewshed not found (apt-get install gdal-bin)")
@@ -155,8 +183,34 @@ def main() -> None:
             z = perturb_dem(dem, 0.3, 30.0, root_seed=0, member=1)
             return observers_seeing(z, t, obs, tx, ty)
 
-        member()
-        t_member, counts = _median_time(member, repeat=1)
+        detection = Detection("logistic", d50_m=3000.0)
+        cand = load_candidates(_corner_areas(dem, tmp), dem, count=20)
+
+        def member_detect():
+            z = perturb_dem(dem, 0.3, 30.0, root_seed=0, member=1)
+            return exposure(z, t, obs, tx, ty, detection=detection)
+
+        def member_sectors():
+            z = perturb_dem(dem, 0.3, 30.0, root_seed=0, member=1)
+            obs_k = member_observers(None, cand, 0, (1, STREAM_OBSERVERS))
+            return exposure(z, t, obs_k, tx, ty, detection=detection)
+
+        # interleaved, median of 3: the shared machine's load drifts between runs
+        variants = {"plain": member, "detect": member_detect, "sectors": member_sectors}
+        runs: dict[str, list[float]] = {k: [] for k in variants}
+        results = {k: f() for k, f in variants.items()}  # warm up
+        for _ in range(3):
+            for k, f in variants.items():
+                t0 = time.perf_counter()
+                f()
+                runs[k].append(time.perf_counter() - t0)
+        t_member, t_detect, t_sectors = (float(np.median(runs[k])) for k in variants)
+        counts = results["plain"]
+        _, p_det, _ = results["detect"]
+        n_sec, p_sec, _ = results["sectors"]
+        t_draw_obs, drawn = _median_time(
+            lambda: member_observers(None, cand, 0, (1, STREAM_OBSERVERS)), repeat=3
+        )
         _sqrt_spectrum.cache_clear()
         t0 = time.perf_counter()
         error_field((N, N), 10.0, 0.3, 30.0, root_seed=0, member=0)
@@ -169,6 +223,17 @@ def main() -> None:
         print(
             f"one member, 20 observers (grid), 1e5 targets, gentle DEM: {t_member:.2f} s "
             f"(mean observers seeing {counts.mean():.2f})"
+        )
+        print(
+            f"  the same with logistic detection (d50 3 km): {t_detect:.2f} s "
+            f"({100 * (t_detect / t_member - 1):+.0f} %) "
+            f"(mean p_detect {p_det.mean():.3f}); drawing 20 observers from candidate areas: "
+            f"{1000 * t_draw_obs:.1f} ms"
+        )
+        print(
+            f"  20 drawn observers, 120° sectors facing the centre, detection: {t_sectors:.2f} s "
+            f"(mean observers seeing {n_sec.mean():.2f}, mean p_detect {p_sec.mean():.3f}; "
+            f"{len(drawn)} observers)"
         )
         print(
             f"error field 2000x2000, exponential L = 30 m: first {t_first:.2f} s "
