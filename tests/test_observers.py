@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 import rasterio
 from affine import Affine
-from pyproj import CRS
+from pyproj import CRS, Transformer
 from shapely.geometry import LineString, MultiPolygon, Point, box
 
 from ugvplan.dem_error import HELD_OUT, STREAM_OBSERVERS, MemberSettings, stream_rng
@@ -333,6 +333,12 @@ def test_candidate_area_draws_differ_per_member_repeat_and_extend(tmp_path):
         again.drop(columns="z_ground").assign(member=np.int32(3))[DRAW_COLUMNS],
         d20[d20.member == 3].reset_index(drop=True),
     )
+    # candidates only: no fixed table, or an empty one (as a parquet file would hold)
+    alone = member_observers(None, cand, 11, (3, STREAM_OBSERVERS))
+    empty = member_observers(pd.DataFrame(columns=COLUMNS), cand, 11, (3, STREAM_OBSERVERS))
+    pd.testing.assert_frame_equal(alone, empty)
+    assert len(alone) == 3 and alone.observer.tolist() == [0, 1, 2]
+    assert np.array_equal(alone.x.to_numpy(), again.x.to_numpy()[6:])
     other_seed = member_observers(fixed, cand, 12, (3, STREAM_OBSERVERS))
     assert not np.allclose(other_seed.x.to_numpy()[6:], again.x.to_numpy()[6:])
     # held-out realizations draw from their own streams
@@ -412,6 +418,12 @@ def test_candidate_points_by_weight(tmp_path):
     # no weight field: equally likely
     flat = load_candidates(tmp_path / "posts.csv", dem, count=5)
     assert sorted(flat.draw(np.random.default_rng(3)).x.round(6)) == sorted(np.round(x, 6))
+    # a CSV in lon/lat with crs=...
+    lon, lat = Transformer.from_crs(dem.crs, 4326, always_xy=True).transform(x, y)
+    pd.DataFrame({"X": lon, "Y": lat}).to_csv(tmp_path / "ll.csv", index=False)
+    ll = load_candidates(tmp_path / "ll.csv", dem, count=5, crs="EPSG:4326")
+    drawn = ll.draw(np.random.default_rng(3)).sort_values("x")
+    assert np.allclose(drawn.x, np.sort(x), atol=1e-3) and (drawn.fov_deg == 360.0).all()
 
 
 def test_member_observers_without_candidates_is_the_fixed_set():
@@ -451,6 +463,15 @@ def test_bad_geometry_columns_are_named(tmp_path, column, value, match):
     # candidates report the feature, the same rule
     with pytest.raises(InputError, match=rf"bad\.csv: row 1 \(feature 1\), column {column}"):
         load_candidates(tmp_path / "bad.csv", dem, count=1)
+
+
+def test_a_bad_observers_table_is_named_by_row():
+    dem = _flat()
+    obs = pd.DataFrame({"x": [10.5, 20.5], "y": [10.5, 20.5], "fov_deg": [90.0, 720.0]})
+    with pytest.raises(InputError, match=r"observers table: row 1 \(observer 1\), column fov"):
+        exposure(dem.z, dem.transform, obs, [30.5], [30.5])
+    with pytest.raises(InputError, match=r"max_range_m = 0; it must be > 0 metres"):
+        exposure(dem.z, dem.transform, obs.iloc[:1], [30.5], [30.5], max_range_m=0)
 
 
 def test_bad_default_range():

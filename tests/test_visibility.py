@@ -118,6 +118,8 @@ def test_max_range_and_nodata_rules():
     dem = _flat()
     assert _seen(dem, (50, 10), (50, 90), max_range_m=79.0) == 0
     assert _seen(dem, (50, 10), (50, 90), max_range_m=81.0) == 1
+    assert _seen(dem, (50, 10), (50, 90), max_range_m=80.0) == 1  # the range is included
+    assert _seen(dem, (50, 10), (50, 90), max_range_m=np.inf) == 1  # inf = unlimited
     # nodata on the path is ignored; a target on nodata is not visible
     dem.z[:, 50] = np.nan
     assert _seen(dem, (50, 10), (50, 90)) == 1

@@ -790,7 +790,8 @@ def member_observers(
     ----------
     fixed : pandas.DataFrame, optional
         Observers from :func:`load_observers` (missing geometry columns take their
-        defaults, see :func:`with_geometry`).
+        defaults, see :func:`with_geometry`); ``None`` or an empty table with candidates
+        only.
     candidates : Candidates, optional
         Where the member's other ``candidates.count`` observers are drawn.
     root_seed : int
@@ -811,7 +812,7 @@ def member_observers(
         Neither fixed observers nor candidates, a bad key or seed, a failed draw.
     """
     frames = []
-    if fixed is not None:
+    if fixed is not None and (len(fixed) or candidates is None):
         f = with_geometry(fixed).reindex(columns=COLUMNS)
         f["source"] = "fixed"
         frames.append(f)
