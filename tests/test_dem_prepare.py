@@ -31,8 +31,17 @@ def surface(lon, lat):
     return 1200.0 + 60.0 * np.sin(u / 900.0) * np.cos(v / 1300.0) + 0.01 * u - 0.02 * v
 
 
-def write_geo(path, lon0=LON0, lat0=LAT0, cols=NPIX, rows=NPIX, res=SEC, nodata=-9999.0,
-              crs="EPSG:4326", holes=()):  # fmt: skip
+def write_geo(
+    path,
+    lon0=LON0,
+    lat0=LAT0,
+    cols=NPIX,
+    rows=NPIX,
+    res=SEC,
+    nodata=-9999.0,
+    crs="EPSG:4326",
+    holes=(),
+):
     """Write a float32 lon/lat tile whose upper-left pixel centre is (lon0, lat0)."""
     transform = from_origin(lon0 - res / 2, lat0 + res / 2, res, res)
     c, r = np.meshgrid(np.arange(cols), np.arange(rows))

@@ -134,8 +134,9 @@ def test_load_roads_reprojects_and_assigns_speeds(tmp_path):
         shapely.LineString([(395_000, 3_798_000), (395_500, 3_798_000)]),
         shapely.MultiLineString([[(395_000, 3_798_100), (395_200, 3_798_300)]]),
     ]
-    gpd.GeoDataFrame({"highway": ["track", " trail"], "ref": ["A", "B"]}, geometry=lines,
-                     crs=CRS).to_crs(4326).to_file(tmp_path / "r.gpkg")  # fmt: skip
+    gpd.GeoDataFrame(
+        {"highway": ["track", " trail"], "ref": ["A", "B"]}, geometry=lines, crs=CRS
+    ).to_crs(4326).to_file(tmp_path / "r.gpkg")
     roads = load_roads(tmp_path / "r.gpkg", "highway", CLASSES, CRS)
     assert list(roads.columns) == ["road_class", "speed_mps", "geometry"]
     assert list(roads["road_class"].astype(str)) == ["track", "trail"]
