@@ -332,3 +332,19 @@ def test_bounds_from_lonlat():
         dp.bounds_from_lonlat([394_000, 3_797_000, 396_000, 3_799_000], "EPSG:32611")
     with pytest.raises(InputError, match="four numbers"):
         dp.bounds_from_lonlat([1, 2, 3], "EPSG:32611")
+
+
+def test_a_dem_in_feet_is_reprojected_to_metres(tmp_path):
+    # NAD83 / California zone 5 (US survey feet), 100 ft pixels, around Big Tujunga.
+    feet = write_utm(
+        tmp_path / "feet.tif", x0=6_500_000.0, y0=1_900_000.0, res=100.0, crs="EPSG:2229"
+    )
+    assert dp.needs_preparation([feet]) is True
+    assert dp.target_crs([feet]).to_epsg() == 32611
+    assert dp.ground_spacing([feet]) == pytest.approx(30.48, abs=0.01)
+    info = dp.prepare_dem([feet], tmp_path / "dem.tif")
+    assert info["resolution_m"] == 30.0 and info["target_crs"] == "EPSG:32611"
+    assert read_dem(tmp_path / "dem.tif").crs.to_epsg() == 32611
+    geo = write_geo(tmp_path / "geo.tif")
+    m_lon, m_lat = dp.metres_per_degree(34.0)
+    assert dp.ground_spacing([geo], lat=34.0) == pytest.approx((m_lon + m_lat) / 2 / 3600)

@@ -315,16 +315,22 @@ def round_resolution(res_m: float) -> float:
     return float(f"{res_m:.2g}")
 
 
-def ground_spacing(heads_or_paths, lat: float | None = None) -> float:
-    """Mean of the x and y ground spacings of the source pixels in metres (unrounded).
+def ground_spacing(paths: list[Path], lat: float | None = None) -> float:
+    """Mean of the x and y ground spacings of the tiles' pixels in metres (unrounded).
 
     Geographic tiles: pixel size in degrees times :func:`metres_per_degree` at ``lat``
-    (default: the mosaic's centre latitude). Projected tiles: pixel size times the unit's
-    length in metres.
+    (default: the mosaic's centre latitude). Projected tiles: pixel size times the length
+    of the CRS unit in metres. :func:`prepare_dem` rounds it with :func:`round_resolution`.
+
+    Raises
+    ------
+    InputError
+        As :func:`prepare_dem` for tiles that cannot be mosaicked.
     """
-    heads = heads_or_paths
-    if heads and not isinstance(heads[0], dict):
-        heads = _headers([Path(p) for p in heads_or_paths])
+    return _ground_spacing(_headers([Path(p) for p in paths]), lat)
+
+
+def _ground_spacing(heads: list[dict[str, Any]], lat: float | None = None) -> float:
     t = heads[0]["transform"]
     rx, ry = abs(t.a), abs(t.e)
     crs = heads[0]["crs"]
@@ -344,7 +350,7 @@ def _dst_grid(heads, src_transform, src_shape, dst: CRS) -> tuple[Affine, int, i
     if _same_crs(src_crs, dst) and math.isclose(rx, ry, rel_tol=RES_RTOL):
         # Already in the target CRS on a square grid: keep the grid (an exact copy).
         return src_transform, src_shape[1], src_shape[0], rx
-    res = round_resolution(ground_spacing(heads))
+    res = round_resolution(_ground_spacing(heads))
     rows, cols = src_shape
     left, top = src_transform @ (0, 0)
     right, bottom = src_transform @ (cols, rows)
