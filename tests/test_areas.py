@@ -184,3 +184,8 @@ def test_load_errors(tmp_path):
     gpd.GeoDataFrame(geometry=[shapely.Point(0, 0)], crs=CRS).to_file(good, layer="posts")
     with pytest.raises(InputError, match=r"g\.gpkg \(layer 'posts'\): .*found Point"):
         load_no_go([good], CRS)
+
+
+def test_a_single_path_is_a_list_of_one():
+    one = load_no_go(DATA / "no_go" / "bigtujunga_no_go.geojson", "EPSG:32611")
+    assert len(one.geoms) == 2

@@ -73,7 +73,8 @@ def load_no_go(files: Sequence[str | Path], crs: str | CRS, buffer_m: float = 0.
     Parameters
     ----------
     files : sequence of str or Path
-        Vector files (GeoPackage, GeoJSON, Shapefile or any OGR format), any CRS.
+        Vector files (GeoPackage, GeoJSON, Shapefile or any OGR format), any CRS; a single
+        path is taken as a list of one.
     crs : CRS-like
         The DEM's (projected, metric) CRS.
     buffer_m : float
@@ -100,6 +101,8 @@ def load_no_go(files: Sequence[str | Path], crs: str | CRS, buffer_m: float = 0.
             f"no_go.buffer_m: {buffer_m} must be ≥ 0 metres (0 keeps the polygons as drawn)"
         )
     crs = CRS.from_user_input(crs)
+    if isinstance(files, str | Path):
+        files = [files]
     parts = []
     for file in files:
         path = Path(file)
