@@ -98,14 +98,33 @@ $defs:
         type: object
         additionalProperties: false
         default: {}
-        description: "either file (points) or auto placement"
+        description: "fixed observers (file or auto placement) and/or candidate posts drawn per member"
         properties:
-          file: {type: string}
+          file: {type: string, description: "points (CSV x, y or GPKG/GeoJSON); optional columns height_m, max_range_m, azimuth_deg, fov_deg"}
           crs: {type: string, description: "CRS of x, y in a CSV file (default: the DEM CRS)"}
           auto: {enum: [highest, grid]}
           count: {type: integer, minimum: 1, default: 10}
           band_m: {type: number, minimum: 0, default: 500.0}
           height_m: {type: number, minimum: 0, default: 2.0}
+          candidates:
+            type: object
+            additionalProperties: false
+            required: [file, count]
+            description: "where observers may be: each member draws count of them (points by weight without replacement, polygons uniformly over area)"
+            properties:
+              file: {type: string}
+              count: {type: integer, minimum: 1}
+              weight_field: {type: string}
+              crs: {type: string, description: "CRS of x, y in a CSV file"}
+          detection:
+            type: object
+            additionalProperties: false
+            default: {}
+            description: "probability of detection in line of sight at distance d: none (1) or logistic 1 / (1 + (d / d50_m)^slope)"
+            properties:
+              model: {enum: [none, logistic], default: none}
+              d50_m: {type: [number, "null"]}
+              slope: {type: number, default: 2.0}
       visibility:
         type: object
         additionalProperties: false
@@ -113,7 +132,7 @@ $defs:
         properties:
           target_height_m: {type: [number, "null"], minimum: 0, default: null, description: "height of the vehicle seen by observers; null = the vehicle file's height_m (HMMWV 1.83 m), else 1.83"}
           curvature: {type: boolean, default: true}
-          max_range_m: {type: [number, "null"], exclusiveMinimum: 0, default: null}
+          max_range_m: {type: [number, "null"], exclusiveMinimum: 0, default: null, description: "range of the observers without their own max_range_m column (null = unlimited)"}
       vehicle: {type: string, default: config/vehicles/hmmwv.yaml}
       speed_model:
         type: object

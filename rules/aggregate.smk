@@ -6,7 +6,7 @@
 rule aggregate_risk:
     input:
         visibility=batch_files("visibility.parquet"),
-        observers=out("observers.parquet"),
+        draws=batch_files("observers.parquet"),
     output:
         risk=out("risk.parquet"),
         convergence=out("convergence.parquet"),

@@ -105,6 +105,12 @@ def optional(key, sub=None):
     return files
 
 
+def optional_candidates(wildcards):
+    """The candidate observers file of a region, if any."""
+    c = reg(wildcards)["observers"].get("candidates")
+    return [c["file"]] if c else []
+
+
 def grid_files(wildcards=None):
     """The terrain graph's tables (as named inputs cells / links / maneuvers)."""
     return {
@@ -149,7 +155,7 @@ def mem_mb(rule):
 CODE = {
     "grid": code_digest("ugvplan.grid"),
     "observers": code_digest("ugvplan.observers", "ugvplan.files"),
-    "visibility": code_digest("ugvplan.visibility", "ugvplan.files"),
+    "visibility": code_digest("ugvplan.visibility", "ugvplan.files", "ugvplan.detection"),
     "times": code_digest("ugvplan.travel_times"),
     "risk": code_digest("ugvplan.risk", "ugvplan.figures.convergence", "ugvplan.files"),
     "costs": code_digest("ugvplan.costs"),

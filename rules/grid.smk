@@ -53,6 +53,7 @@ rule observers:
         spec=lambda w: observer_spec(reg(w)),
         height=lambda w: reg(w)["observers"]["height_m"],
         crs=lambda w: reg(w)["observers"].get("crs"),
+        max_range=lambda w: reg(w)["visibility"]["max_range_m"],
         bounds=lambda w: region_bounds(w),
         code=CODE["observers"],
     script:

@@ -10,8 +10,10 @@ rule visibility:
         dem=lambda w: reg(w)["dem"],
         cells=out("grid", "cells.parquet"),
         observers=out("observers.parquet"),
+        candidates=optional_candidates,
     output:
-        out("members", "b{batch}", "visibility.parquet"),
+        table=out("members", "b{batch}", "visibility.parquet"),
+        draws=out("members", "b{batch}", "observers.parquet"),
     log:
         out("logs", "visibility_b{batch}.log"),
     benchmark:
@@ -29,6 +31,9 @@ rule visibility:
         target_height=lambda w: target_height(reg(w)),
         curvature=lambda w: reg(w)["visibility"]["curvature"],
         max_range=lambda w: reg(w)["visibility"]["max_range_m"],
+        height=lambda w: reg(w)["observers"]["height_m"],
+        candidates=lambda w: reg(w)["observers"].get("candidates"),
+        detection=lambda w: reg(w)["observers"]["detection"],
         code=CODE["visibility"],
     script:
         "../scripts/visibility.py"

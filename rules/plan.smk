@@ -76,6 +76,7 @@ rule evaluate:
         soil_table=lambda w: reg(w)["soil"]["table"],
         summary=out("plans", "{mission}", "summary.json"),
         hyperpath=out("plans", "{mission}", "hyperpath.parquet"),
+        candidates=optional_candidates,
     output:
         json=out("plans", "{mission}", "evaluation.json"),
         table=out("plans", "{mission}", "evaluation.parquet"),
@@ -104,6 +105,9 @@ rule evaluate:
         target_height=lambda w: target_height(reg(w)),
         curvature=lambda w: reg(w)["visibility"]["curvature"],
         max_range=lambda w: reg(w)["visibility"]["max_range_m"],
+        height=lambda w: reg(w)["observers"]["height_m"],
+        candidates=lambda w: reg(w)["observers"].get("candidates"),
+        detection=lambda w: reg(w)["observers"]["detection"],
         code=CODE["evaluate"],
     script:
         "../scripts/evaluate.py"

@@ -1,4 +1,4 @@
-"""Rule aggregate_risk: R, p_mean, p_any per cell; convergence data and figure."""
+"""Rule aggregate_risk: R, p_mean, p_any, n_mean per cell; convergence data and figure."""
 
 import pandas as pd
 
@@ -8,19 +8,27 @@ from ugvplan.risk import aggregate_risk, convergence
 from ugvplan.workflow import rule_logging
 
 with rule_logging(snakemake.log[0], "ugvplan.risk") as log:
-    vis = pd.concat([pd.read_parquet(f) for f in snakemake.input.visibility])
-    counts = vis.pivot(index="member", columns="cell", values="observers_seeing").sort_index()
-    n_obs = len(pd.read_parquet(snakemake.input.observers))
-    risk = aggregate_risk(counts.to_numpy(), n_obs)
-    risk["cell"] = counts.columns.to_numpy()
+    i = snakemake.input
+    vis = pd.concat([pd.read_parquet(f) for f in i.visibility], ignore_index=True)
+    draws = pd.concat([pd.read_parquet(f) for f in i.draws], ignore_index=True)
+    per_member = draws.groupby("member").size()
+    if per_member.nunique() != 1:
+        raise ValueError(f"members used different numbers of observers: {per_member.to_dict()}")
+    n_obs = int(per_member.iloc[0])
+    n_detect = vis.pivot(index="member", columns="cell", values="n_detect").sort_index()
+    p_detect = vis.pivot(index="member", columns="cell", values="p_detect").sort_index()
+    risk = aggregate_risk(n_detect.to_numpy(), n_obs, p_detect=p_detect.to_numpy())
+    risk["cell"] = n_detect.columns.to_numpy()
     log.info(
-        "%d members, %d cells, mean R %.3f, mean p_mean %.3f",
-        counts.shape[0],
-        counts.shape[1],
+        "%d members, %d cells, %d observers per member; mean R %.3f, p_mean %.3f, p_any %.3f",
+        n_detect.shape[0],
+        n_detect.shape[1],
+        n_obs,
         risk.R.mean(),
         risk.p_mean.mean(),
+        risk.p_any.mean(),
     )
-    conv = convergence(counts.to_numpy(), n_obs)
+    conv = convergence(n_detect.to_numpy(), n_obs, p_detect=p_detect.to_numpy())
     write_table(risk, snakemake.output.risk)
     write_table(conv, snakemake.output.convergence)
     plot_convergence(conv, snakemake.output.figure)

@@ -5,6 +5,7 @@ from pathlib import Path
 import pandas as pd
 
 from ugvplan.dem_error import MemberSettings
+from ugvplan.detection import Detection
 from ugvplan.evaluate import (
     EvaluationSettings,
     Evaluator,
@@ -14,6 +15,7 @@ from ugvplan.evaluate import (
 )
 from ugvplan.grid import read_graph
 from ugvplan.mobility import ModelParams
+from ugvplan.observers import load_candidates
 from ugvplan.plan_io import REGION_FILES, read_region
 from ugvplan.raster import read_dem
 from ugvplan.soils import load_soil_table
@@ -30,8 +32,21 @@ with rule_logging(snakemake.log[0], "ugvplan.evaluate", threads=snakemake.thread
     with mission_error(w.region, w.mission):
         plan = replan_from_summary(data, i.summary, vehicle.v_max_mps)
     del data
+    dem = read_dem(i.dem)
+    c = p.candidates
+    candidates = None
+    if c:
+        candidates = load_candidates(
+            i.candidates[0],
+            dem,
+            c["count"],
+            c.get("weight_field"),
+            c.get("crs"),
+            default_height_m=p.height,
+            default_max_range_m=p.max_range,
+        )
     world = World(
-        dem=read_dem(i.dem),
+        dem=dem,
         arrays=GraphArrays.from_graph(read_graph(Path(i.cells).parent, geometry=False), soils),
         member=MemberSettings(**p.member),
         vehicle=vehicle,
@@ -40,7 +55,8 @@ with rule_logging(snakemake.log[0], "ugvplan.evaluate", threads=snakemake.thread
         params=ModelParams.from_config(p.speed_model),
         target_height_m=p.target_height,
         curvature=p.curvature,
-        max_range_m=p.max_range,
+        candidates=candidates,
+        detection=Detection.from_config(p.detection),
     )
     settings = EvaluationSettings(**p.evaluation, seed=p.member["seed"])
 

@@ -12,8 +12,10 @@ planning members never changes it, and it is never one of them.
   it exceeds the quantile that leaves a share ``wet_probability`` of the area wet. Patchy
   soil is a stress test beyond the planning model's two uniform states.
 * Every planner arc has a realized travel time (the speed kernel on that terrain and soil;
-  ``inf`` where it is impassable) and every cell a realized visibility (the observers that
-  see it on that terrain, the vehicle's height as target).
+  ``inf`` where it is impassable) and every cell a realized visibility: the fixed
+  observers and the realization's own draw of candidate observers (stream ``(HELD_OUT, r,
+  STREAM_OBSERVERS)``) that see it on that terrain, the vehicle's height as target, each
+  detecting with the detection model's probability at its distance.
 
 **Information model.** The vehicle carries the plan (the hyperpath's attractive arcs, their
 labels ``u`` and the planning costs). At a node it senses the realized times of the arcs
@@ -44,10 +46,12 @@ failed, not as an infinite time.
 **Metrics** per strategy (:func:`summarise`), each with its standard error:
 ``arrived_fraction``; over the arrived runs ``time_mean_s``, ``time_p95_s``,
 ``time_cvar90_s`` (mean of the worst 10 %), ``exposure_mean_s`` (seconds in cells seen by
-at least one observer), ``observer_seconds_mean`` (seconds × observers seeing),
-``p_seen`` (share of runs seen at all), ``regret_mean_s`` (time minus the oracle's); over
-all runs ``replans_mean``. Means have the standard error s/√n, fractions √(p(1−p)/n), the
-95th percentile and the CVaR a bootstrap one.
+at least one observer, weighted by the probability of detection), ``observer_seconds_mean``
+(seconds × expected observers detecting), ``p_seen`` (the probability of being detected at
+least once, each arc an independent chance; with certain detection the share of runs seen
+at all), ``regret_mean_s`` (time minus the oracle's); over all runs ``replans_mean``.
+Means have the standard error s/√n, fractions √(p(1−p)/n), the 95th percentile and the
+CVaR a bootstrap one.
 
 Time and exposure of an arc are split over its pieces as in the planner: the crossed cell,
 and for a ring-2 half its flanking edge (seen when either flanking cell is seen).
@@ -64,10 +68,18 @@ import numpy as np
 import pandas as pd
 from scipy.stats import norm
 
-from ugvplan.dem_error import HELD_OUT, MemberSettings, error_field, stream_rng
+from ugvplan.dem_error import (
+    HELD_OUT,
+    STREAM_OBSERVERS,
+    MemberSettings,
+    error_field,
+    stream_rng,
+)
+from ugvplan.detection import Detection
 from ugvplan.errors import InputError
 from ugvplan.hyperstar import HyperpathResult
 from ugvplan.mobility import FLANK_SHARE, ModelParams, half_link_times_on
+from ugvplan.observers import Candidates, member_observers
 from ugvplan.planning import (
     KIND_ARRIVE,
     KIND_DEPART,
@@ -79,7 +91,7 @@ from ugvplan.raster import Dem
 from ugvplan.soils import SoilTable
 from ugvplan.travel_times import GraphArrays, iter_maneuver_times, member_terrain
 from ugvplan.vehicle import Vehicle
-from ugvplan.visibility import observers_seeing
+from ugvplan.visibility import exposure
 
 log = logging.getLogger(__name__)
 
@@ -153,11 +165,12 @@ class World:
     member: MemberSettings
     vehicle: Vehicle
     soils: SoilTable
-    observers: pd.DataFrame
+    observers: pd.DataFrame | None
     params: ModelParams | None = None
     target_height_m: float = 1.83
     curvature: bool = True
-    max_range_m: float | None = None
+    candidates: Candidates | None = None
+    detection: Detection | None = None
 
 
 @dataclass
@@ -320,8 +333,8 @@ class Evaluator:
         -------
         runs : DataFrame
             One row per realization × strategy: ``realization, strategy, arrived,
-            time_s, regret_s, exposure_s, observer_seconds, seen, replans, steps,
-            wet_share`` (NaN times for failed runs).
+            time_s, regret_s, exposure_s, observer_seconds, p_detected, replans,
+            backtracks, steps, wet_share`` (NaN for failed runs).
         metrics : dict
             :func:`summarise` of the runs.
         """
@@ -340,7 +353,7 @@ class Evaluator:
             exposure = self._exposure(real, runs)
             for name in STRATEGIES:
                 run = runs[name]
-                ex, obs_s = exposure[name]
+                ex, obs_s, p_det = exposure[name]
                 rows.append(
                     {
                         "realization": r,
@@ -350,7 +363,7 @@ class Evaluator:
                         "regret_s": run.time_s - oracle.time_s if run.arrived else np.nan,
                         "exposure_s": ex if run.arrived else np.nan,
                         "observer_seconds": obs_s if run.arrived else np.nan,
-                        "seen": bool(ex > 0) if run.arrived else False,
+                        "p_detected": p_det if run.arrived else np.nan,
                         "replans": run.replans,
                         "backtracks": run.backtracks,
                         "steps": len(run.arcs),
@@ -365,38 +378,54 @@ class Evaluator:
         return table, summarise(table, self.settings.seed)
 
     def _exposure(self, real: Realization, runs: dict[str, Run]) -> dict[str, tuple]:
-        """Seconds in view and observer-seconds of each run (visibility only where driven)."""
+        """Per run: seconds in view (weighted by detection), observer-seconds and the
+        probability of being detected at least once. The realization's observers are the
+        fixed ones plus its own draw of candidates (stream ``(HELD_OUT, r,
+        STREAM_OBSERVERS)``); visibility is computed only for the cells driven through."""
         arcs = np.unique(
             np.concatenate([np.asarray(r.arcs, dtype=np.int64) for r in runs.values()])
         )
-        out = {name: (0.0, 0.0) for name in runs}
+        out = {name: (0.0, 0.0, 0.0) for name in runs}
         if arcs.size == 0:
             return out
         cells, weights = self._pieces.of(arcs)
         uniq, inv = np.unique(cells[cells >= 0], return_inverse=True)
         w = self.world
-        x = w.arrays.x[uniq]
-        y = w.arrays.y[uniq]
-        z = w.dem.z + real.field
-        seeing = observers_seeing(
-            z, w.dem.transform, w.observers, x, y, w.target_height_m, w.curvature,
-            max_range_m=w.max_range_m,
-        ).astype(np.float64)  # fmt: skip
-        n_seen = np.zeros(cells.shape)
-        n_seen[cells >= 0] = seeing[inv]
-        # pieces: 0 main cell, (1, 2) flanks of the entry half, (3, 4) of the exit half
-        main_seen = (n_seen[:, 0] > 0) * weights[:, 0]
-        f_in = np.maximum(n_seen[:, 1], n_seen[:, 2])
-        f_out = np.maximum(n_seen[:, 3], n_seen[:, 4])
-        seen_share = main_seen + (f_in > 0) * weights[:, 1] + (f_out > 0) * weights[:, 2]
-        obs_share = n_seen[:, 0] * weights[:, 0] + f_in * weights[:, 1] + f_out * weights[:, 2]
+        observers = member_observers(
+            w.observers, w.candidates, self.settings.seed,
+            (HELD_OUT, real.index, STREAM_OBSERVERS),
+        )  # fmt: skip
+        _, p_det, n_det = exposure(
+            w.dem.z + real.field, w.dem.transform, observers, w.arrays.x[uniq],
+            w.arrays.y[uniq], w.target_height_m, w.curvature, detection=w.detection,
+        )  # fmt: skip
+        pd_cell = np.zeros(cells.shape)
+        nd_cell = np.zeros(cells.shape)
+        pd_cell[cells >= 0] = p_det[inv]
+        nd_cell[cells >= 0] = n_det[inv]
+        # pieces: 0 the main cell, (1, 2) flanks of the entry half, (3, 4) of the exit half;
+        # a flanking edge is in view as much as the more visible of its two cells
+        p_in = np.maximum(pd_cell[:, 1], pd_cell[:, 2])
+        p_out = np.maximum(pd_cell[:, 3], pd_cell[:, 4])
+        seen_share = pd_cell[:, 0] * weights[:, 0] + p_in * weights[:, 1] + p_out * weights[:, 2]
+        n_in = np.maximum(nd_cell[:, 1], nd_cell[:, 2])
+        n_out = np.maximum(nd_cell[:, 3], nd_cell[:, 4])
+        obs_share = nd_cell[:, 0] * weights[:, 0] + n_in * weights[:, 1] + n_out * weights[:, 2]
+        p_arc = np.maximum(pd_cell[:, 0] * (weights[:, 0] > 0), np.maximum(p_in, p_out))
+        with np.errstate(divide="ignore"):
+            log_miss = np.log1p(-np.minimum(p_arc, 1.0))
         pos = {int(a): i for i, a in enumerate(arcs)}
         for name, run in runs.items():
             if not run.arcs:
                 continue
             idx = np.fromiter((pos[a] for a in run.arcs), dtype=np.int64, count=len(run.arcs))
             t = real.t_arc[np.asarray(run.arcs, dtype=np.int64)]
-            out[name] = (float(np.sum(t * seen_share[idx])), float(np.sum(t * obs_share[idx])))
+            moving = t > 0
+            out[name] = (
+                float(np.sum(t * seen_share[idx])),
+                float(np.sum(t * obs_share[idx])),
+                float(1.0 - np.exp(np.sum(log_miss[idx][moving]))),
+            )
         return out
 
 
@@ -610,10 +639,9 @@ def summarise(runs: pd.DataFrame, seed: int = 0) -> dict:
         )
         m["time_cvar90_s"] = _cvar(t) if t.size else None
         m["time_cvar90_s_se"] = _bootstrap_se(t, _cvar, rng) if t.size else None
-        seen = ok["seen"].to_numpy(bool) if n else np.zeros(0, bool)
-        ps = float(seen.mean()) if seen.size else None
-        m["p_seen"] = ps
-        m["p_seen_se"] = math.sqrt(ps * (1 - ps) / seen.size) if seen.size else None
+        seen = ok["p_detected"].to_numpy(np.float64) if n else np.zeros(0)
+        m["p_seen"] = float(seen.mean()) if seen.size else None
+        m["p_seen_se"] = _se_mean(seen) if seen.size else None
         rp = r["replans"].to_numpy(np.float64) if n else np.zeros(0)
         m["replans_mean"] = float(rp.mean()) if rp.size else None
         m["replans_mean_se"] = _se_mean(rp) if rp.size else None

@@ -141,9 +141,7 @@ def _point_cell(x: float, y: float, spacing: float, box, dem) -> tuple[int, int]
     return int(q[0]), int(r[0])
 
 
-def check_region(
-    name: str, region: dict, base: Path, memory_mb: float = float("inf")
-) -> None:
+def check_region(name: str, region: dict, base: Path, memory_mb: float = float("inf")) -> None:
     """Semantic checks of one region: files, bounds, observers, vehicle, mission points.
 
     Raises
@@ -207,6 +205,9 @@ def check_region(
         raise InputError(f"config: {at}.observers: give file or auto, not both")
     if "file" in obs:
         need_file("observers.file", obs["file"])
+    if "candidates" in obs:
+        need_file("observers.candidates.file", obs["candidates"]["file"])
+    check_observers(name, region, dem)
     try:
         load_vehicle(need_file("vehicle", region["vehicle"]))
     except InputError as exc:
@@ -239,9 +240,34 @@ def check_region(
             )
 
 
+def check_observers(name: str, region: dict, dem) -> None:
+    """Read the observers file and the candidates once, so that a bad column, weight or
+    count stops the run before any job."""
+    from ugvplan.observers import load_candidates, load_observers
+
+    obs = region["observers"]
+    at = f"config: regions.{name}.observers"
+    default_range = region["visibility"].get("max_range_m")
+    try:
+        if "file" in obs:
+            load_observers(
+                obs["file"], dem, default_height_m=obs["height_m"], crs=obs.get("crs"),
+                default_max_range_m=default_range,
+            )  # fmt: skip
+        if "candidates" in obs:
+            c = obs["candidates"]
+            load_candidates(
+                c["file"], dem, c["count"], c.get("weight_field"), c.get("crs"),
+                default_height_m=obs["height_m"], default_max_range_m=default_range,
+            )  # fmt: skip
+    except InputError as exc:
+        raise InputError(f"{at}: {exc}") from exc
+
+
 def check_blocks(name: str, region: dict) -> None:
     """Build the region's planner, evaluation and speed-model settings once, so that a bad
     value stops the run before any job with ``regions.<name>.<block>.<key>`` and the fix."""
+    from ugvplan.detection import Detection
     from ugvplan.evaluate import EvaluationSettings
     from ugvplan.mobility import ModelParams
     from ugvplan.planning import PlannerOptions
@@ -250,6 +276,7 @@ def check_blocks(name: str, region: dict) -> None:
     try:
         PlannerOptions.from_config(region.get("planner"))
         ModelParams.from_config(region.get("speed_model"))
+        Detection.from_config(region["observers"].get("detection"))
     except InputError as exc:
         raise InputError(f"{at}.{exc}") from exc
     try:
@@ -365,6 +392,7 @@ _PATH_FIELDS = (
     ("soil", "file"),
     ("soil", "table"),
     ("observers", "file"),
+    ("observers", "candidates", "file"),
 )
 
 
@@ -468,11 +496,14 @@ def soil_classes(region: dict) -> list[str]:
     return [*table.classes, *sorted(f"{k}={v}" for k, v in table.aliases.items())]
 
 
-def observer_spec(region: dict) -> dict | str:
-    """The observers block as :func:`ugvplan.observers.load_observers` takes it."""
+def observer_spec(region: dict) -> dict | str | None:
+    """The fixed observers as :func:`ugvplan.observers.load_observers` takes them: a file,
+    an automatic placement (the default), or None when only candidates are given."""
     obs = region["observers"]
     if "file" in obs:
         return obs["file"]
+    if "auto" not in obs and "candidates" in obs:
+        return None
     return {"auto": obs.get("auto", "highest"), "count": obs["count"], "band_m": obs["band_m"]}
 
 
