@@ -12,6 +12,7 @@ from ugvplan.workflow import (
     observer_spec,
     region_box,
     region_seed,
+    region_settings,
     region_size,
     soil_classes,
     target_height,

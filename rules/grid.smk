@@ -58,3 +58,17 @@ rule observers:
         code=CODE["observers"],
     script:
         "../scripts/observers.py"
+
+
+rule region_settings:
+    output:
+        out("region.json"),
+    log:
+        out("logs", "region_settings.log"),
+    localrule: True
+    conda:
+        "../envs/ugvplan.yaml"
+    params:
+        settings=lambda w: region_settings(reg(w), member_settings(w)),
+    script:
+        "../scripts/region_settings.py"

@@ -70,13 +70,14 @@ rule plan_map:
 rule evaluate:
     input:
         **region_files(),
+        settings=out("region.json"),
         dem=lambda w: reg(w)["dem"],
         observers=out("observers.parquet"),
         vehicle=lambda w: reg(w)["vehicle"],
         soil_table=lambda w: reg(w)["soil"]["table"],
+        candidates=optional_candidates,
         summary=out("plans", "{mission}", "summary.json"),
         hyperpath=out("plans", "{mission}", "hyperpath.parquet"),
-        candidates=optional_candidates,
     output:
         json=out("plans", "{mission}", "evaluation.json"),
         table=out("plans", "{mission}", "evaluation.parquet"),
@@ -99,15 +100,6 @@ rule evaluate:
     conda:
         "../envs/ugvplan.yaml"
     params:
-        member=member_settings,
-        speed_model=lambda w: reg(w)["speed_model"],
-        evaluation=lambda w: reg(w)["evaluation"],
-        target_height=lambda w: target_height(reg(w)),
-        curvature=lambda w: reg(w)["visibility"]["curvature"],
-        max_range=lambda w: reg(w)["visibility"]["max_range_m"],
-        height=lambda w: reg(w)["observers"]["height_m"],
-        candidates=lambda w: reg(w)["observers"].get("candidates"),
-        detection=lambda w: reg(w)["observers"]["detection"],
         code=CODE["evaluate"],
     script:
         "../scripts/evaluate.py"

@@ -143,6 +143,25 @@ def test_case3_grid(scenario, n_flow, u1, route):
     check_invariants(codes[:m], codes[m:], res, labels.index(1), labels.index(20), len(labels))
 
 
+@pytest.mark.parametrize("w_delay", [0.5, 1.0, 2.0])
+@pytest.mark.parametrize("w_risk", [0.5, 1.0, 2.0])
+def test_case3_is_unit_invariant(w_delay, w_risk):
+    """Seconds or minutes: the same P, and every label scaled by 1/60, whatever the weights
+    (the reference delay is expressed in the same unit: 1 s = 1/60 min)."""
+    df = pd.read_csv(DATA / "case3_grid_5x5.csv")
+    kw = dict(R="R_A", D="D_A", w_risk=w_risk, w_delay=w_delay)
+    sec, res_s, route_s = hyperpath_frame(df, 1, 20, delay_ref=1.0, **kw)
+    mins = df.assign(C=df["C"] / 60.0, D_A=df["D_A"] / 60.0)
+    out_m, res_m, route_m = hyperpath_frame(mins, 1, 20, delay_ref=1.0 / 60.0, **kw)
+    np.testing.assert_allclose(out_m["P"], sec["P"], atol=1e-12)
+    assert route_m == route_s
+    assert res_m.origin_cost == pytest.approx(res_s.origin_cost / 60.0, rel=1e-12)
+    if w_delay != 1.0:
+        # without the reference (1 in each unit), the plan changes with the unit
+        _, naive, _ = hyperpath_frame(mins, 1, 20, **kw)
+        assert naive.origin_cost != pytest.approx(res_s.origin_cost / 60.0, rel=1e-6)
+
+
 # ------------------------------------------------------------------------------------------
 # Invariants on random networks
 # ------------------------------------------------------------------------------------------

@@ -7,89 +7,62 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
-import rasterio
-from rasterio.transform import from_origin
+from conftest import region_costs, write_dem
 
-from ugvplan.costs import aggregate_costs, aggregate_half_costs, attach_risk, member_times
 from ugvplan.errors import InputError
 from ugvplan.grid import locate_cell, tessellate
 from ugvplan.planning import (
     KIND_ARRIVE,
     KIND_DEPART,
     PlannerOptions,
+    RegionData,
     build_planning_graph,
     hyperpath_table,
     link_flow,
+    plan_graph,
     plan_mission,
 )
-from ugvplan.soils import load_soil_table
-from ugvplan.vehicle import load_vehicle
 
 SPACING = 10.0
 X0, Y0 = 500000.0, 4000000.0
 
 
-def _dem(path, z):
-    with rasterio.open(
-        path,
-        "w",
-        driver="GTiff",
-        height=z.shape[0],
-        width=z.shape[1],
-        count=1,
-        dtype="float32",
-        crs="EPSG:32611",
-        transform=from_origin(X0, Y0 + z.shape[0], 1, 1),
-    ) as dst:
-        dst.write(z.astype("float32"), 1)
-
-
 @pytest.fixture(scope="module")
-def terrain(tmp_path_factory):
+def terrain(tmp_path_factory, hmmwv, soils):
     """A flat 150 m square at 10 m spacing, soil GF, two members of real travel times."""
     tmp = tmp_path_factory.mktemp("plan")
-    z = np.full((150, 150), 100.0)
-    _dem(tmp / "flat.tif", z)
+    write_dem(tmp / "flat.tif", np.full((150, 150), 100.0), x0=X0, y_top=Y0 + 150)
     graph = tessellate(tmp / "flat.tif", spacing=SPACING, soil="GF")
-    vehicle = load_vehicle("hmmwv")
-    soils = load_soil_table()
     rng = np.random.default_rng(3)
-    times, halves = [], []
-    for _ in range(2):
-        zc = graph.cells["z"].to_numpy() + rng.normal(0, 0.05, len(graph.cells))
-        t, h = member_times(graph.cells, graph.links, graph.maneuvers, zc, vehicle, soils)
-        times.append(t)
-        halves.append(h)
-    costs = aggregate_costs(times)
-    half = aggregate_half_costs(halves)
-    return graph, vehicle, costs, half
+    zs = [graph.cells["z"].to_numpy() + rng.normal(0, 0.05, len(graph.cells)) for _ in range(2)]
+    costs, half = region_costs(graph, zs, hmmwv, soils)
+    return graph, hmmwv, costs, half
 
 
-def _risk(graph, values=None):
+def _risk(graph, values=None) -> pd.DataFrame:
     n = len(graph.cells)
     r = np.zeros(n) if values is None else values
-    return pd.DataFrame({"cell": np.arange(n), "R": r, "p_mean": r, "p_any": r})
+    return pd.DataFrame({"cell": np.arange(n), "R": r, "p_mean": r, "p_any": r, "n_mean": 3 * r})
 
 
-def _plan(terrain, start_xy, goal_xy, risk=None, options=None):
-    graph, vehicle, costs, half = terrain
-    risk = _risk(graph) if risk is None else risk
-    c = attach_risk(costs, graph.maneuvers, risk)
+def _data(terrain, risk=None, costs=None) -> RegionData:
+    graph, _, c, half = terrain
+    return RegionData(
+        cells=graph.cells,
+        links=graph.links,
+        maneuvers=graph.maneuvers,
+        costs=c if costs is None else costs,
+        half_costs=half,
+        risk=_risk(graph) if risk is None else risk,
+        crs=graph.crs,
+    )
+
+
+def _plan(terrain, start_xy, goal_xy, risk=None, options=None, costs=None):
+    graph, vehicle, _, _ = terrain
     s = locate_cell(graph, *start_xy)
     g = locate_cell(graph, *goal_xy)
-    plan = plan_mission(
-        graph.cells,
-        graph.links,
-        graph.maneuvers,
-        c,
-        half,
-        risk["R"].to_numpy(),
-        s,
-        g,
-        vehicle.v_max_mps,
-        options,
-    )
-    return plan, s, g
+    return plan_mission(_data(terrain, risk, costs), s, g, vehicle.v_max_mps, options)
 
 
 def test_flat_straight_mission_matches_hand_computed_time(terrain) -> None:
@@ -97,21 +70,22 @@ def test_flat_straight_mission_matches_hand_computed_time(terrain) -> None:
     cells = graph.cells
     # Two cells on the same column of the lattice (ring-1 neighbours are due north).
     start = cells.iloc[int(np.argmin((cells.x - (X0 + 40)) ** 2 + (cells.y - (Y0 + 30)) ** 2))]
-    goal_y = start.y + 8 * SPACING
-    plan, s, g = _plan(terrain, (start.x, start.y), (start.x, goal_y))
-    assert g != s
-    # GF dry (mu 0.60, f_r 0.04): v = v_max (1 - s), s = -ln(1 - f/mu) / 7.5 (spec TC1 form).
+    plan = _plan(terrain, (start.x, start.y), (start.x, start.y + 8 * SPACING))
+    # GF dry (mu 0.60, f_r 0.04): v = v_max (1 - s), s = -ln(1 - f/mu) / 7.5 (TC1's form).
     slip = -math.log(1 - 0.04 / 0.60) / 7.5
     v = vehicle.v_max_mps * (1 - slip)
     fastest = plan.summary["baselines"]["fastest_C"]
     assert fastest["length_m"] == pytest.approx(8 * SPACING, rel=1e-9)
-    # Noise of 5 cm on 10 m links changes the time by well under 0.5 %.
     assert fastest["time_s"] == pytest.approx(8 * SPACING / v, rel=5e-3)
-    assert plan.summary["preferred_route"]["length_m"] == pytest.approx(8 * SPACING, rel=1e-9)
+    assert plan.summary["most_likely_route"]["length_m"] == pytest.approx(8 * SPACING, rel=1e-9)
+    # no visibility: the expected time of the strategy is the fastest time
+    st = plan.summary["strategy"]
+    assert st["expected_time_s"] == pytest.approx(fastest["time_s"], rel=1e-6)
+    assert st["expected_exposure_s"] == 0 and st["p_uses_sometimes_impassable"] == 0
 
 
 def test_flow_sums_and_is_conserved(terrain) -> None:
-    plan, _s, _g = _plan(terrain, (X0 + 25, Y0 + 25), (X0 + 125, Y0 + 120))
+    plan = _plan(terrain, (X0 + 25, Y0 + 25), (X0 + 125, Y0 + 120))
     P, gr = plan.result.P, plan.graph
     assert P[gr.kind == KIND_DEPART].sum() == pytest.approx(1.0, abs=1e-12)
     assert P[gr.kind == KIND_ARRIVE].sum() == pytest.approx(1.0, abs=1e-12)
@@ -124,157 +98,297 @@ def test_flow_sums_and_is_conserved(terrain) -> None:
     assert set(table["kind"].astype(str)) <= {"maneuver", "depart", "arrive"}
     assert table.loc[table["kind"] == "maneuver", "maneuver"].notna().all()
     assert table.loc[table["kind"] != "maneuver", "maneuver"].isna().all()
-    flow = link_flow(plan, terrain[0].links)
-    assert (flow["P"] > 0).all() and flow["P"].max() <= 1 + 1e-12
+    # the label of an arc's head is below the label of its tail (an acyclic strategy)
+    flow = table[table["P"] > 0]
+    assert (flow["u_head_s"] < plan.result.origin_cost + 1e-9).all()
+    lf = link_flow(plan, terrain[0].links)
+    assert (lf["P"] > 0).all() and lf["P"].max() <= 1 + 1e-12
+    prob = plan.summary["most_likely_route"]["probability"]
+    assert 0 < prob <= 1
 
 
 def test_heuristic_is_consistent_and_changes_nothing(terrain) -> None:
-    graph, vehicle, costs, half = terrain
+    graph, vehicle, _, _ = terrain
     risk = _risk(graph, np.random.default_rng(0).uniform(0, 0.9, len(graph.cells)))
-    c = attach_risk(costs, graph.maneuvers, risk)
     s = locate_cell(graph, X0 + 20, Y0 + 130)
     g = locate_cell(graph, X0 + 130, Y0 + 20)
-    pg = build_planning_graph(
-        graph.cells, graph.links, graph.maneuvers, c, half, s, g, vehicle.v_max_mps
-    )
-    # Consistency h(head) <= h(tail) + C on every arc (h is a bound from the start).
+    data = _data(terrain, risk)
+    pg = build_planning_graph(data, data.cell_risk("p_any"), s, g, vehicle.v_max_mps)
     assert np.all(pg.heuristic[pg.head] <= pg.heuristic[pg.tail] + pg.C + 1e-9)
     assert pg.heuristic[pg.origin] == 0.0
-    with_h, _, _ = _plan(terrain, (X0 + 20, Y0 + 130), (X0 + 130, Y0 + 20), risk)
-    without, _, _ = _plan(
-        terrain, (X0 + 20, Y0 + 130), (X0 + 130, Y0 + 20), risk, PlannerOptions(heuristic="none")
-    )
+    opts = PlannerOptions(tradeoff_weights=())
+    with_h = _plan(terrain, (X0 + 20, Y0 + 130), (X0 + 130, Y0 + 20), risk, opts)
+    plain = PlannerOptions(heuristic="none", tradeoff_weights=())
+    without = _plan(terrain, (X0 + 20, Y0 + 130), (X0 + 130, Y0 + 20), risk, plain)
     assert with_h.result.origin_cost == pytest.approx(without.result.origin_cost, rel=1e-12)
     np.testing.assert_allclose(with_h.result.P, without.result.P, atol=1e-9)
     assert with_h.result.links_scanned <= without.result.links_scanned
 
 
-def test_expected_cost_bounds(terrain) -> None:
-    plan, _, _ = _plan(terrain, (X0 + 25, Y0 + 25), (X0 + 125, Y0 + 120))
+def test_strategy_bounds(terrain) -> None:
+    plan = _plan(terrain, (X0 + 25, Y0 + 25), (X0 + 125, Y0 + 120))
     s = plan.summary
     fastest = s["baselines"]["fastest_C"]["time_s"]
-    worst = s["baselines"]["worst_case_C_plus_D"]["worst_time_s"]
-    # With R = 0 the hyperpath's expected cost lies between the best undelayed time and
-    # the best guaranteed (worst-case) time.
-    assert fastest <= s["expected_cost_s"] <= worst + 1e-9
+    # the strategy's undelayed time is at least the fastest route's, and its objective
+    # adds the waiting terms on top of it
+    assert fastest <= s["strategy"]["expected_time_s"] + 1e-9
+    assert s["strategy"]["expected_time_s"] <= s["sf_cost"] + 1e-9
+    for name in ("fastest_C", "fastest_C_plus_D", "fastest_C_unrestricted"):
+        assert s["baselines"][name]["time_s"] >= s["baselines"]["fastest_C_unrestricted"]["time_s"]
 
 
-def test_a_wall_of_fully_visible_cells_cuts_the_mission(terrain) -> None:
+def _wall(graph, gap=False):
+    """One column of water cells across the square (soil W, NO-GO in both states)."""
+    cells = graph.cells.copy()
+    x, y = cells["x"].to_numpy(), cells["y"].to_numpy()
+    col = np.abs(x - (X0 + 75)) < SPACING * 0.5
+    if gap:
+        col &= ~(np.abs(y - (Y0 + 130)) < SPACING * 0.7)
+    cells.loc[col, "soil"] = "W"
+    return cells, col
+
+
+def test_a_one_cell_nogo_wall_stops_every_route_and_a_gap_is_used(terrain, hmmwv, soils) -> None:
+    """12-connected: no ring-2 maneuver may leak between two wall cells (both flanks of a
+    link across the wall are water), so the wall is a barrier; a gap in it is used."""
     graph = terrain[0]
-    x = graph.cells["x"].to_numpy()
-    wall = np.where(np.abs(x - (X0 + 75)) < 12, 1.0, 0.0)
-    with pytest.raises(InputError, match="R = 1"):
-        _plan(terrain, (X0 + 25, Y0 + 75), (X0 + 125, Y0 + 75), _risk(graph, wall))
-    # A gap in the wall lets it through, and the route uses the gap.
+    z = [graph.cells["z"].to_numpy()]
+    cells, col = _wall(graph)
+    walled = type(graph)(cells, graph.links, graph.maneuvers, graph.crs, graph.spacing)
+    costs, half = region_costs(walled, z, hmmwv, soils)
+    data = RegionData(cells, graph.links, graph.maneuvers, costs, half, _risk(graph))
+    s = locate_cell(graph, X0 + 25, Y0 + 75)
+    g = locate_cell(graph, X0 + 125, Y0 + 75)
+    with pytest.raises(InputError, match="no passable path"):
+        plan_mission(data, s, g, hmmwv.v_max_mps, PlannerOptions(tradeoff_weights=()))
+    cells, col = _wall(graph, gap=True)
+    gapped = type(graph)(cells, graph.links, graph.maneuvers, graph.crs, graph.spacing)
+    costs, half = region_costs(gapped, z, hmmwv, soils)
+    data = RegionData(cells, graph.links, graph.maneuvers, costs, half, _risk(graph))
+    plan = plan_mission(data, s, g, hmmwv.v_max_mps, PlannerOptions(tradeoff_weights=()))
+    route = np.asarray(plan.summary["most_likely_route"]["cells"])
+    assert not col[route].any()
+    assert graph.cells["y"].to_numpy()[route].max() > Y0 + 115
+    # every arc with flow: none crosses the wall column between two wall cells
+    gr = plan.graph
+    flow = plan.result.P > 0
+    assert not col[gr.via_cell[flow]].any()
+
+
+def test_thesis_model_r1_wall_cuts_and_gap_passes(terrain) -> None:
+    graph = terrain[0]
+    x, y = graph.cells["x"].to_numpy(), graph.cells["y"].to_numpy()
+    wall = np.where(np.abs(x - (X0 + 75)) < SPACING * 0.5, 1.0, 0.0)
+    thesis = PlannerOptions(risk_model="thesis", risk_measure="R", tradeoff_weights=())
+    with pytest.raises(InputError, match="cells with risk 1"):
+        _plan(terrain, (X0 + 25, Y0 + 75), (X0 + 125, Y0 + 75), _risk(graph, wall), thesis)
     gap = wall.copy()
-    y = graph.cells["y"].to_numpy()
-    gap[np.abs(y - (Y0 + 130)) < 12] = 0.0
-    plan, _, _ = _plan(terrain, (X0 + 25, Y0 + 75), (X0 + 125, Y0 + 75), _risk(graph, gap))
-    route_cells = np.asarray(plan.summary["preferred_route"]["cells"])
-    assert gap[route_cells].max() == 0.0
-    assert y[route_cells].max() > Y0 + 110
+    gap[np.abs(y - (Y0 + 130)) < SPACING * 0.7] = 0.0
+    plan = _plan(terrain, (X0 + 25, Y0 + 75), (X0 + 125, Y0 + 75), _risk(graph, gap), thesis)
+    route = np.asarray(plan.summary["most_likely_route"]["cells"])
+    assert gap[route].max() == 0.0 and y[route].max() > Y0 + 115
+    # a ring-2 arc passing between two R = 1 cells carries R_max = 1 (never used)
+    assert (plan.graph.R_max[plan.result.P > 0] < 1).all()
+    with pytest.raises(InputError, match="measure in \\[0, 1\\]"):
+        _plan(terrain, (X0 + 25, Y0 + 75), (X0 + 125, Y0 + 75), _risk(graph, gap),
+              PlannerOptions(risk_model="thesis", risk_measure="n_mean"))  # fmt: skip
 
 
-def test_risk_moves_flow_away_from_exposed_cells(terrain) -> None:
+def test_exposure_price_moves_flow_away_from_exposed_cells(terrain) -> None:
     graph = terrain[0]
     y = graph.cells["y"].to_numpy()
     start, goal = (X0 + 25, Y0 + 75), (X0 + 125, Y0 + 75)
-    base, _, _ = _plan(terrain, start, goal)
-    exposed = np.where(y < Y0 + 75, 0.9, 0.0)  # the southern half is exposed
-    risky, _, _ = _plan(terrain, start, goal, _risk(graph, exposed))
+    exposed = np.abs(y - (Y0 + 75)) < 2.5 * SPACING  # a band along the straight line
+    risk = _risk(graph, np.where(exposed, 0.9, 0.0))
+    plans = {
+        lam: _plan(terrain, start, goal, risk, PlannerOptions(exposure_weight=lam))
+        for lam in (0.0, 4.0)
+    }
 
-    def southern_share(plan):
+    def exposed_share(plan):
         flow = link_flow(plan, graph.links)
-        return float((flow["P"] * (y[flow["to_cell"]] < Y0 + 75)).sum() / flow["P"].sum())
+        return float((flow["P"] * exposed[flow["to_cell"]]).sum() / flow["P"].sum())
 
-    assert southern_share(risky) < southern_share(base)
+    assert exposed_share(plans[4.0]) < 0.5 * exposed_share(plans[0.0])
+    e0 = plans[0.0].summary["strategy"]["expected_exposure_s"]
+    e4 = plans[4.0].summary["strategy"]["expected_exposure_s"]
+    t0 = plans[0.0].summary["strategy"]["expected_time_s"]
+    t4 = plans[4.0].summary["strategy"]["expected_time_s"]
+    assert e4 < e0 and t4 > t0
+
+
+def test_tradeoff_is_monotone_and_lambda_zero_is_fastest(terrain) -> None:
+    graph = terrain[0]
+    rng = np.random.default_rng(4)
+    risk = _risk(graph, rng.uniform(0, 1, len(graph.cells)) ** 3)
+    sweep = (0.0, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 64.0)
+    plan = _plan(
+        terrain, (X0 + 20, Y0 + 20), (X0 + 130, Y0 + 130), risk,
+        PlannerOptions(tradeoff_weights=sweep),
+    )  # fmt: skip
+    trade = plan.summary["tradeoff"]
+    assert [e["exposure_weight"] for e in trade] == list(sweep)
+    exposure = np.array([e["expected_exposure_s"] for e in trade])
+    assert np.all(np.diff(exposure) <= 1e-9 * exposure[0])
+    assert exposure[-1] < exposure[0]
+    # λ = 0: the strategy's expected time lies between the fastest route and the slowest
+    # route the hyperpath uses
+    lam0 = plan.planner.hyperpath(0.0)
+    g = plan.graph
+    fastest = plan.summary["baselines"]["fastest_C"]["time_s"]
+    slowest = _slowest_route(g, lam0)
+    assert fastest - 1e-9 <= trade[0]["expected_time_s"] <= slowest + 1e-9
+    assert trade[0]["expected_time_s"] <= fastest * 1.02
+
+
+def _slowest_route(g, res) -> float:
+    """Longest time (Σ C) of a route through the arcs with flow (they form a DAG)."""
+    ids = np.flatnonzero(res.P > 0)
+    order = ids[np.argsort(-res.u[g.tail[ids]], kind="stable")]
+    best = np.full(g.n_nodes, -np.inf)
+    best[g.origin] = 0.0
+    for a in order:
+        best[g.head[a]] = max(best[g.head[a]], best[g.tail[a]] + g.C[a])
+    return float(best[g.destination])
+
+
+def test_raising_p_block_never_raises_the_arcs_P(terrain) -> None:
+    graph, vehicle, costs, _ = terrain
+    s = locate_cell(graph, X0 + 25, Y0 + 25)
+    g = locate_cell(graph, X0 + 125, Y0 + 120)
+    opts = PlannerOptions(tradeoff_weights=())
+    base = plan_mission(_data(terrain), s, g, vehicle.v_max_mps, opts)
+    flow = np.flatnonzero((base.result.P > 0) & (base.graph.kind == 0))
+    rng = np.random.default_rng(1)
+    for a in rng.choice(flow, 8, replace=False):
+        m = int(base.graph.ref[a])
+        p_prev = base.result.P[a]
+        for pb in (0.1, 0.3, 0.5):
+            c = costs.copy()
+            c.loc[m, "p_block"] = pb
+            plan = plan_mission(_data(terrain, costs=c), s, g, vehicle.v_max_mps, opts)
+            assert plan.result.P[a] <= p_prev + 1e-12
+            p_prev = plan.result.P[a]
+
+
+def test_default_plans_through_sometimes_impassable_ground(terrain) -> None:
+    """A band crossing the square where every maneuver fails in some samples: the default
+    plans through it (and reports it); forbid names what cuts the mission."""
+    graph, _, costs, _ = terrain
+    x = graph.cells["x"].to_numpy()
+    band = np.abs(x - (X0 + 75)) < 12
+    flaky = costs.copy()
+    hit = band[graph.maneuvers["via_cell"].to_numpy()]
+    flaky.loc[hit, "p_block"] = 0.25
+    flaky.loc[hit, "D_s"] = flaky.loc[hit, "D_s"] + 2.0
+    start, goal = (X0 + 25, Y0 + 75), (X0 + 125, Y0 + 75)
+    plan = _plan(terrain, start, goal, costs=flaky)
+    assert plan.summary["strategy"]["p_uses_sometimes_impassable"] == pytest.approx(1.0)
+    route = plan.summary["most_likely_route"]
+    assert route["arcs_sometimes_impassable"] >= 1 and route["p_blocked"] > 0
+    with pytest.raises(InputError, match="sometimes_impassable: forbid"):
+        _plan(terrain, start, goal, costs=flaky,
+              options=PlannerOptions(sometimes_impassable="forbid"))  # fmt: skip
+    cut = flaky.copy()
+    cut.loc[hit, "p_block"] = 0.75
+    with pytest.raises(InputError, match="max_block_probability"):
+        _plan(terrain, start, goal, costs=cut)
+    # a maneuver passable in a single sample (D = 0) never gets an infinite preference
+    one = flaky.copy()
+    one.loc[hit, "D_s"] = 0.0
+    plan = _plan(terrain, start, goal, costs=one)
+    assert np.isfinite(plan.F).all()
+
+
+def test_planning_graph_by_hand_and_unreachable_message() -> None:
+    """plan_graph on a hand-made graph: the two-route choice of the module docstring."""
+    from ugvplan.planning import PlanningGraph
+
+    # origin 3 -> node 0 -> {1 fast, blocked half the time; 2 slow} -> destination 4
+    tail = np.array([3, 0, 0, 1, 2], dtype=np.int32)
+    head = np.array([0, 1, 2, 4, 4], dtype=np.int32)
+    C = np.array([1.0, 5.0, 8.0, 1.0, 1.0])
+    D = np.array([0.1, 2.0, 0.5, 0.1, 0.1])
+    pb = np.array([0.0, 0.5, 0.0, 0.0, 0.0])
+    z = np.zeros(5)
+    g = PlanningGraph(
+        tail=tail, head=head, C=C, D=D, p_block=pb, p=z, R_max=z,
+        kind=np.zeros(5, np.int8), ref=np.arange(5), length_m=C * 10,
+        from_cell=np.zeros(5, np.int32), via_cell=np.zeros(5, np.int32),
+        to_cell=np.zeros(5, np.int32), allowed=np.ones(5, bool), origin=3, destination=4,
+        n_nodes=5, start_cell=0, goal_cell=1, heuristic=np.zeros(5),
+        link_xy=np.zeros((5, 2)),
+    )  # fmt: skip
+    plan = plan_graph(g, PlannerOptions(tradeoff_weights=()))
+    P = plan.result.P
+    # both branches are attractive; the blocked one is preferred less than its delay alone
+    # would give it: F = (1 - 0.5) / 2 = 0.25 against 1 / 0.5 = 2
+    assert P[1] > 0 and P[2] > 0
+    assert P[1] / P[2] == pytest.approx(0.25 / 2.0)
+    assert plan.summary["strategy"]["p_uses_sometimes_impassable"] == pytest.approx(P[1])
+    cut = PlanningGraph(**{**g.__dict__, "allowed": np.array([True, False, False, True, True])})
+    with pytest.raises(InputError, match="unreachable"):
+        plan_graph(cut, PlannerOptions(tradeoff_weights=()))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        (dict(exposure_weight=-1.0), "exposure_weight"),
+        (dict(tradeoff_weights=(0.5, 1.0)), "must contain 0"),
+        (dict(tradeoff_weights=(0.0, 1.0, 1.0)), "repeats"),
+        (dict(tradeoff_weights=(0.0, -1.0)), "tradeoff_weights"),
+        (dict(max_block_probability=0.0), r"\(0, 1\]"),
+        (dict(max_block_probability=1.5), r"\(0, 1\]"),
+        (dict(delay_floor_s=0.0), "floor"),
+        (dict(delay_ref_s=0.0), "delay_ref_s"),
+        (dict(risk_model="cheap"), "risk_model"),
+        (dict(heuristic="manhattan"), "heuristic"),
+        (dict(sometimes_impassable="finite_delay"), "sometimes_impassable"),
+    ],
+)
+def test_bad_planner_options_name_the_key(kwargs, match) -> None:
+    with pytest.raises(InputError, match=match) as err:
+        PlannerOptions(**kwargs)
+    assert str(err.value).startswith("planner.")
+
+
+def test_unknown_planner_key_is_named() -> None:
+    with pytest.raises(InputError, match="exposure_wieght"):
+        PlannerOptions.from_config({"exposure_wieght": 2})
 
 
 def test_same_cell_and_impassable_start_are_errors(terrain) -> None:
-    graph, _vehicle, costs, half = terrain
-    c = attach_risk(costs, graph.maneuvers, _risk(graph))
+    graph, _vehicle, _costs, half = terrain
+    data = _data(terrain)
     s = locate_cell(graph, X0 + 50, Y0 + 50)
+    r = data.cell_risk("p_any")
     with pytest.raises(InputError, match="same cell"):
-        build_planning_graph(graph.cells, graph.links, graph.maneuvers, c, half, s, s, 13.9)
+        build_planning_graph(data, r, s, s, 13.9)
     blocked = half.copy()
     blocked.loc[graph.links["from_cell"].to_numpy() == s, "C_depart_s"] = np.inf
+    data.half_costs = blocked
     g = locate_cell(graph, X0 + 100, Y0 + 100)
     with pytest.raises(InputError, match="start cell is impassable"):
-        build_planning_graph(graph.cells, graph.links, graph.maneuvers, c, blocked, s, g, 13.9)
-    with pytest.raises(InputError, match="heuristic"):
-        PlannerOptions(heuristic="manhattan")
+        build_planning_graph(data, r, s, g, 13.9)
 
 
-def test_inconsistent_heuristic_falls_back_to_none(terrain) -> None:
+def test_inconsistent_heuristic_falls_back_to_none(terrain, hmmwv, soils) -> None:
     """Under the exit-link convention arcs can be faster than midpoint distance / v_max:
     the planner detects it and plans without the bound, so P is unchanged."""
     from ugvplan.mobility import ModelParams
 
-    graph, vehicle, _, _ = terrain
-    soils = load_soil_table()
-    params = ModelParams(convention="exit_link")
-    t, h = member_times(
-        graph.cells,
-        graph.links,
-        graph.maneuvers,
-        graph.cells["z"].to_numpy(),
-        vehicle,
-        soils,
-        params,
+    graph = terrain[0]
+    costs, half = region_costs(
+        graph, [graph.cells["z"].to_numpy()], hmmwv, soils, ModelParams(convention="exit_link")
     )
-    costs = attach_risk(aggregate_costs([t]), graph.maneuvers, _risk(graph))
-    half = aggregate_half_costs([h])
+    data = RegionData(graph.cells, graph.links, graph.maneuvers, costs, half, _risk(graph))
     s = locate_cell(graph, X0 + 20, Y0 + 130)
     g = locate_cell(graph, X0 + 130, Y0 + 20)
-    args = (
-        graph.cells,
-        graph.links,
-        graph.maneuvers,
-        costs,
-        half,
-        np.zeros(len(graph.cells)),
-        s,
-        g,
-        vehicle.v_max_mps,
-    )
-    guided = plan_mission(*args)
-    plain = plan_mission(*args, PlannerOptions(heuristic="none"))
-    assert guided.summary["heuristic"] == "none"
+    opts = PlannerOptions(tradeoff_weights=())
+    guided = plan_mission(data, s, g, hmmwv.v_max_mps, opts)
+    plain_opts = PlannerOptions(heuristic="none", tradeoff_weights=())
+    plain = plan_mission(data, s, g, hmmwv.v_max_mps, plain_opts)
+    assert guided.summary["work"]["heuristic"] == "none"
     assert guided.result.origin_cost == pytest.approx(plain.result.origin_cost, rel=1e-12)
     np.testing.assert_allclose(guided.result.P, plain.result.P, atol=1e-12)
-
-
-def test_sometimes_impassable_policy(terrain) -> None:
-    """A band of maneuvers that fail in some samples (D = inf) cuts the mission under the
-    default policy; 'finite_delay' plans through it and reports it on the route."""
-    graph, vehicle, costs, half = terrain
-    x = graph.cells["x"].to_numpy()
-    band = np.abs(x - (X0 + 75)) < 12
-    via = graph.maneuvers["via_cell"].to_numpy()
-    flaky = costs.copy()
-    hit = band[via]
-    flaky.loc[hit, "D_finite_s"] = flaky.loc[hit, "D_s"] + 5.0
-    flaky.loc[hit, "D_s"] = np.inf
-    c = attach_risk(flaky, graph.maneuvers, _risk(graph))
-    s = locate_cell(graph, X0 + 25, Y0 + 75)
-    g = locate_cell(graph, X0 + 125, Y0 + 75)
-    args = (
-        graph.cells,
-        graph.links,
-        graph.maneuvers,
-        c,
-        half,
-        np.zeros(len(graph.cells)),
-        s,
-        g,
-        vehicle.v_max_mps,
-    )
-    with pytest.raises(InputError, match=r"D = inf.*finite_delay"):
-        plan_mission(*args)
-    plan = plan_mission(*args, PlannerOptions(sometimes_impassable="finite_delay"))
-    route = plan.summary["preferred_route"]
-    assert route["arcs_impassable_in_some_sample"] >= 1
-    assert plan.summary["sometimes_impassable"] == "finite_delay"
-    # The finite delay (+5 s on each flaky crossing) enters the expected cost.
-    unflaky = plan_mission(*args[:3], attach_risk(costs, graph.maneuvers, _risk(graph)), *args[4:])
-    assert plan.result.origin_cost > unflaky.result.origin_cost

@@ -16,6 +16,8 @@ import pyogrio
 import pytest
 import yaml
 
+from ugvplan.evaluate import STRATEGIES
+
 REPO = Path(__file__).resolve().parents[1]
 SNAKEMAKE = Path(sys.executable).parent / "snakemake"
 TEST_CONFIG = REPO / "config" / "test" / "config.yaml"
@@ -86,9 +88,12 @@ def test_every_output_exists_and_is_well_formed(run_dir: Path) -> None:
     assert (risk["n_members"] == 4).all()
     assert ((risk["p_mean"] <= risk["R"] + 1e-12) & (risk["R"] <= 1)).all()
     costs = pd.read_parquet(res / "maneuver_costs.parquet")
-    assert not costs[["C_s", "D_s", "R"]].isna().any().any()
-    assert (costs["C_s"] > 0).all()
-    assert (costs["n_samples"] == 8).all()
+    assert list(costs.columns) == ["maneuver", "C_s", "D_s", "p_block", "n_inf", "limit", "nogo"]
+    assert not costs[["C_s", "D_s", "p_block"]].isna().any().any()
+    assert (costs["C_s"] > 0).all() and costs["p_block"].between(0, 1).all()
+    assert costs["C_s"].dtype == np.float32  # compact columns
+    partials = sorted((res / "members").glob("b*/partial.parquet"))
+    assert len(partials) == 2 and not list((res / "members").glob("b*/times.parquet"))
 
     plan = res / "plans" / "across"
     hp = pd.read_parquet(plan / "hyperpath.parquet")
@@ -98,24 +103,34 @@ def test_every_output_exists_and_is_well_formed(run_dir: Path) -> None:
     assert out_of_start == pytest.approx(1.0, abs=1e-9)
     assert (hp.loc[hp["P"] > 0, "accepted"]).all()
     summary = json.loads((plan / "summary.json").read_text())
-    for key in ("expected_cost_s", "links_with_flow", "preferred_route", "baselines"):
+    for key in ("sf_cost", "strategy", "most_likely_route", "baselines", "tradeoff", "planner"):
         assert key in summary
-    route = summary["preferred_route"]
-    fastest = summary["baselines"]["fastest_C"]
-    # The fastest path on C is a lower bound of every route's undelayed time.
-    assert fastest["time_s"] <= route["time_s"] + 1e-9
-    # The expected cost includes the (risk-inflated) waiting terms: above the fastest time.
-    assert summary["expected_cost_s"] >= fastest["time_s"]
-    assert route["length_m"] > 0 and summary["links_with_flow"] >= len(route["cells"]) - 2
+    st = summary["strategy"]
+    fastest = summary["baselines"]["fastest_C_unrestricted"]
+    # The fastest path on C is a lower bound of the strategy's undelayed time, and the
+    # objective adds the waits and the price of exposure to it.
+    assert fastest["time_s"] <= st["expected_time_s"] + 1e-9 <= summary["sf_cost"] + 1e-9
+    assert 0 < summary["most_likely_route"]["probability"] <= 1
+    assert summary["tradeoff"][0]["exposure_weight"] == 0.0
+    assert summary["planner"]["risk_model"] == "exposure"
 
     layers = {name for name, _ in pyogrio.list_layers(plan / "hyperpath.gpkg")}
-    assert {"hyperpath_links", "route", "alternatives", "start", "goal"} <= layers
+    assert {"hyperpath_links", "most_likely_route", "alternatives", "start", "goal"} <= layers
+    assert {"fastest_C", "fastest_C_plus_D", "fastest_C_unrestricted"} <= layers
     links = gpd.read_file(plan / "hyperpath.gpkg", layer="hyperpath_links")
     assert links.crs.to_epsg() == 26915
     assert (links["P"] > 0).all() and (links["P"] <= 1 + 1e-12).all()
 
+    evaluation = json.loads((plan / "evaluation.json").read_text())
+    assert set(evaluation) == {"realizations", "seed", "settings", "strategies"}
+    assert set(evaluation["strategies"]) == set(STRATEGIES)
+    runs = pd.read_parquet(plan / "evaluation.parquet")
+    assert len(runs) == evaluation["realizations"] * len(STRATEGIES)
+
     for png in [
         plan / "map.png",
+        plan / "tradeoff.png",
+        plan / "evaluation.png",
         *(
             res / "maps" / f"{n}.png"
             for n in ("risk", "time", "delay", "impassable", "convergence")
@@ -145,7 +160,7 @@ def test_changing_a_mission_replans_only(run_dir: Path) -> None:
     def change(region):
         region["missions"]["across"]["goal"] = [429505, 5150700]
 
-    assert _dry_run_with(run_dir, change) == {"plan": 1, "plan_map": 1}
+    assert _dry_run_with(run_dir, change) == {"plan": 1, "plan_map": 1, "evaluate": 1}
 
 
 def test_changing_observers_recomputes_visibility_not_times(run_dir: Path) -> None:
@@ -156,7 +171,10 @@ def test_changing_observers_recomputes_visibility_not_times(run_dir: Path) -> No
 
     jobs = _dry_run_with(run_dir, change)
     assert jobs.get("visibility") == 2 and jobs.get("aggregate_risk") == 1
-    assert "travel_times" not in jobs and "tessellate" not in jobs
+    assert jobs.get("plan") == 1 and jobs.get("evaluate") == 1
+    # risk is joined at the plan step: the travel times and C / D are not touched
+    assert "travel_times" not in jobs and "aggregate_costs" not in jobs
+    assert "tessellate" not in jobs
 
 
 def test_changing_the_vehicle_recomputes_times_not_visibility(run_dir: Path, tmp_path) -> None:
@@ -175,6 +193,8 @@ def test_changing_the_vehicle_recomputes_times_not_visibility(run_dir: Path, tmp
         "plan": 1,
         "plan_map": 1,
         "region_maps": 1,
+        "region_settings": 1,
+        "evaluate": 1,
     }
 
 
@@ -221,6 +241,7 @@ def test_per_region_target_runs_only_that_region(tmp_path: Path) -> None:
     everything = planned_jobs(snakemake(tmp_path, "-n"))
     one = planned_jobs(snakemake(tmp_path, "-n", "results/other/plans/across/summary.json"))
     assert everything["tessellate"] == 2 and everything["plan"] == 2
+    assert everything["evaluate"] == 2
     assert one == {
         "tessellate": 1,
         "observers": 1,
@@ -248,6 +269,16 @@ def test_per_region_target_runs_only_that_region(tmp_path: Path) -> None:
             "outside the tessellated region",
         ),
         (lambda r: r["soil"].update({"class": "W"}), "impassable cell"),
+        (lambda r: r.update(planner={"exposure_weight": -1}), "planner.exposure_weight"),
+        (lambda r: r.update(planner={"tradeoff_weights": [1, 2]}), "must contain 0"),
+        (lambda r: r.update(planner={"max_block_probability": 0}), "max_block_probability"),
+        (lambda r: r.update(evaluation={"realizations": -1}), "evaluation.realizations"),
+        (lambda r: r.update(evaluation={"wet_probability": 2}), "evaluation.wet_probability"),
+        (lambda r: r.update(speed_model={"tau": 2}), "speed_model.tau"),
+        (
+            lambda r: r["observers"].update(detection={"model": "logistic", "d50_m": 0}),
+            "observers.detection.d50_m",
+        ),
     ],
 )
 def test_config_errors_stop_before_any_job(tmp_path: Path, change, message: str) -> None:
@@ -274,11 +305,19 @@ def test_code_digest_follows_package_edits(tmp_path: Path, monkeypatch) -> None:
     assert workflow.code_digest("ugvplan.grid") == before_grid
     # The two Monte Carlo stages depend on disjoint physics: editing the speed model
     # re-runs the travel times but not the visibility, and the other way round.
-    vis, times = workflow.code_digest("ugvplan.visibility"), workflow.code_digest("ugvplan.costs")
+    vis = workflow.code_digest("ugvplan.visibility")
+    times = workflow.code_digest("ugvplan.travel_times")
+    costs = workflow.code_digest("ugvplan.costs")
     with (pkg / "mobility.py").open("a") as fh:
         fh.write("\n# an edit\n")
-    assert workflow.code_digest("ugvplan.costs") != times
+    assert workflow.code_digest("ugvplan.travel_times") != times
     assert workflow.code_digest("ugvplan.visibility") == vis
+    # editing the aggregation does not touch the travel times
+    times = workflow.code_digest("ugvplan.travel_times")
+    with (pkg / "costs.py").open("a") as fh:
+        fh.write("\n# an edit\n")
+    assert workflow.code_digest("ugvplan.costs") != costs
+    assert workflow.code_digest("ugvplan.travel_times") == times
 
 
 def test_member_batches_are_stable() -> None:
@@ -312,9 +351,7 @@ def test_plan_command_reproduces_the_workflow_plan(run_dir: Path, tmp_path: Path
     workflow_summary = json.loads(
         (run_dir / "results" / "tiny" / "plans" / "across" / "summary.json").read_text()
     )
-    assert printed["expected_cost_s"] == pytest.approx(
-        workflow_summary["expected_cost_s"], rel=1e-12
-    )
+    assert printed["sf_cost"] == pytest.approx(workflow_summary["sf_cost"], rel=1e-12)
     a = pd.read_parquet(out / "hyperpath.parquet")
     b = pd.read_parquet(run_dir / "results" / "tiny" / "plans" / "across" / "hyperpath.parquet")
     np.testing.assert_allclose(a["P"].to_numpy(), b["P"].to_numpy(), atol=1e-12)
@@ -325,3 +362,44 @@ def test_plan_command_reproduces_the_workflow_plan(run_dir: Path, tmp_path: Path
     assert bad.returncode == 2
     assert "start" in bad.stderr and "outside the tessellated region" in bad.stderr
     assert not (tmp_path / "bad").exists()
+
+
+def test_evaluate_command_reproduces_the_workflow_evaluation(run_dir: Path, tmp_path: Path) -> None:
+    ugvplan = Path(sys.executable).parent / "ugvplan"
+    region = run_dir / "results" / "tiny"
+    out = tmp_path / "ev"
+    proc = subprocess.run(
+        [str(ugvplan), "evaluate", str(region), "--mission", "across", "--out", str(out)],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 0, proc.stderr
+    mine = json.loads((out / "evaluation.json").read_text())
+    theirs = json.loads((region / "plans" / "across" / "evaluation.json").read_text())
+    assert mine == theirs
+    for args, message in (
+        (["--mission", "nowhere"], "known missions: across"),
+        (["--mission", "across", "--realizations", "-2"], "--realizations"),
+        (["--mission", "across", "--wet-probability", "1.5"], "--wet-probability"),
+        (["--plan", str(tmp_path)], "no hyperpath.parquet"),
+    ):
+        bad = tmp_path / "bad"
+        proc = subprocess.run(
+            [str(ugvplan), "evaluate", str(region), *args, "--out", str(bad)],
+            capture_output=True,
+            text=True,
+        )
+        assert proc.returncode == 2 and message in proc.stderr, proc.stderr
+        assert len(proc.stderr.strip().splitlines()) == 1
+        assert not bad.exists()
+
+
+def test_keep_member_times_is_opt_in(run_dir: Path) -> None:
+    config = base_config()
+    config["keep_member_times"] = True
+    write_config(run_dir, config)
+    try:
+        jobs = planned_jobs(snakemake(run_dir, "-n"))
+    finally:
+        write_config(run_dir, base_config())
+    assert jobs == {"member_times": 2}

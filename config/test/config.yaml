@@ -17,3 +17,4 @@ regions:
     observers: {file: tests/data/tiny_observers.csv}
     missions:
       across: {start: [429395, 5150595], goal: [429515, 5150715]}
+    evaluation: {realizations: 30}

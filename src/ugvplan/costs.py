@@ -29,6 +29,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
@@ -65,6 +66,31 @@ def cost_columns(acc: TimeAccumulator, n_samples: int, end: str = "") -> dict:
         f"limit{tag}": acc.limit,
         f"nogo{tag}": acc.nogo,
     }
+
+
+def costs_from_samples(t: np.ndarray, code: np.ndarray | None = None) -> pd.DataFrame:
+    """The cost table of samples held in memory (a few maneuvers, tests, notebooks).
+
+    Parameters
+    ----------
+    t : ndarray of float, shape (samples, n)
+        Times in sample order (``inf`` = impassable).
+    code : ndarray of int8, shape (samples, n), optional
+        Limiting codes (default 0, ``TOP_SPEED``).
+
+    Returns
+    -------
+    DataFrame
+        ``maneuver`` and the columns of :func:`cost_columns`, as in
+        ``maneuver_costs.parquet``.
+    """
+    t = np.atleast_2d(np.asarray(t, dtype=np.float64))
+    code = np.zeros(t.shape, np.int8) if code is None else np.atleast_2d(code).astype(np.int8)
+    acc = TimeAccumulator.empty(t.shape[1])
+    acc.add(t, code)
+    cols = {"maneuver": np.arange(t.shape[1], dtype=np.int32)}
+    cols.update(cost_columns(acc, acc.n_samples))
+    return pd.DataFrame(cols)
 
 
 def all_sample_delay(D: np.ndarray, p_block: np.ndarray) -> np.ndarray:

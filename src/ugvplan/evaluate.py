@@ -59,10 +59,12 @@ and for a ring-2 half its flanking edge (seen when either flanking cell is seen)
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 import time
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -157,8 +159,23 @@ class EvaluationSettings:
 
 
 @dataclass
-class World:
-    """What :class:`Evaluator` needs to build realizations: the terrain and the models."""
+class Realization:
+    """One held-out terrain: realized arc times, and what :meth:`TerrainWorld.detect`
+    needs to tell who sees the vehicle."""
+
+    index: int
+    t_arc: np.ndarray
+    wet_share: float
+    field: np.ndarray | None = None
+
+
+@dataclass
+class TerrainWorld:
+    """Held-out realizations of a region's terrain: the DEM, the graph and the models.
+
+    Any object with the same :meth:`realize`, :meth:`detect`, ``link_flanks`` and
+    ``link_length_m`` can stand in for it (the tests drive hand-made networks so).
+    """
 
     dem: Dem
     arrays: GraphArrays
@@ -172,15 +189,67 @@ class World:
     candidates: Candidates | None = None
     detection: Detection | None = None
 
+    @property
+    def link_flanks(self) -> np.ndarray:
+        return self.arrays.flanks
 
-@dataclass
-class Realization:
-    """One held-out terrain: realized arc times and the means to see who sees the vehicle."""
+    @property
+    def link_length_m(self) -> np.ndarray:
+        return self.arrays.length_m
 
-    index: int
-    t_arc: np.ndarray
-    wet_share: float
-    field: np.ndarray
+    def realize(self, graph, r: int, settings: EvaluationSettings) -> Realization:
+        """Realized time of every planner arc in realization ``r`` (from its seeds)."""
+        key = (HELD_OUT, int(r))
+        fld = self.member.field(self.dem, key)
+        a = self.arrays
+        z = self.member.at_points(self.dem, key, a.x, a.y, field=fld)
+        state = self._soil_state(r, settings)
+        terrain = member_terrain(
+            a, z, self.vehicle, self.soils, self.params, cell_state=state[None, :]
+        )
+        t_man = np.empty(a.n_maneuvers)
+        for i0, i1, t, _code in iter_maneuver_times(terrain, a):
+            t_man[i0:i1] = t[0]
+        dep, arr, _, _ = half_link_times_on(terrain)
+        t_arc = np.empty(graph.n_arcs)
+        for kind, source in ((KIND_MANEUVER, t_man), (KIND_DEPART, dep[0]), (KIND_ARRIVE, arr[0])):
+            sel = graph.kind == kind
+            t_arc[sel] = source[graph.ref[sel]]
+        return Realization(index=int(r), t_arc=t_arc, wet_share=float(state.mean()), field=fld)
+
+    def _soil_state(self, r: int, s: EvaluationSettings) -> np.ndarray:
+        a = self.arrays
+        n = a.x.size
+        rng = stream_rng(s.seed, (HELD_OUT, int(r), _SOIL))
+        if s.wetness == "uniform" or s.wet_probability in (0.0, 1.0):
+            wet = rng.random() < s.wet_probability
+            return np.full(n, 1 if wet else 0, dtype=np.int8)
+        res = 0.5 * (self.dem.res[0] + self.dem.res[1])
+        f = error_field(
+            self.dem.shape, res, 1.0, s.wet_corr_length_m, "gaussian", s.seed,
+            key=(HELD_OUT, int(r), _SOIL),
+        )  # fmt: skip
+        col, row = ~self.dem.transform @ (a.x, a.y)
+        rr = np.clip(np.floor(row).astype(np.int64), 0, self.dem.shape[0] - 1)
+        cc = np.clip(np.floor(col).astype(np.int64), 0, self.dem.shape[1] - 1)
+        return (f[rr, cc] > norm.ppf(1.0 - s.wet_probability)).astype(np.int8)
+
+    def detect(
+        self, real: Realization, cells: np.ndarray, settings: EvaluationSettings
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Per cell, the probability that some observer detects the vehicle and the
+        expected number of observers detecting it, on realization ``real``: the fixed
+        observers and the realization's own draw of candidates."""
+        observers = member_observers(
+            self.observers, self.candidates, settings.seed,
+            (HELD_OUT, real.index, STREAM_OBSERVERS),
+        )  # fmt: skip
+        assert real.field is not None
+        _, p_det, n_det = exposure(
+            self.dem.z + real.field, self.dem.transform, observers, self.arrays.x[cells],
+            self.arrays.y[cells], self.target_height_m, self.curvature, detection=self.detection,
+        )  # fmt: skip
+        return p_det, n_det
 
 
 @dataclass
@@ -201,11 +270,12 @@ class Evaluator:
     ----------
     plan : Plan
         A planned mission (:func:`ugvplan.planning.plan_mission`).
-    world : World
+    world : TerrainWorld
+        Where the realizations come from.
     settings : EvaluationSettings
     """
 
-    def __init__(self, plan: Plan, world: World, settings: EvaluationSettings) -> None:
+    def __init__(self, plan: Plan, world: TerrainWorld, settings: EvaluationSettings) -> None:
         self.plan = plan
         self.world = world
         self.settings = settings
@@ -222,44 +292,13 @@ class Evaluator:
             "fastest_C": plan.baselines["fastest_C_unrestricted"],
             "fastest_C_plus_D": plan.baselines["fastest_C_plus_D"],
         }
-        self._pieces = _ArcPieces(g, world.arrays)
+        self._pieces = _ArcPieces(g, world.link_flanks, world.link_length_m)
 
     # ------------------------------------------------------------------ realizations
 
     def realization(self, r: int) -> Realization:
         """Realized arc times of realization ``r`` (reproducible from the seed)."""
-        w, g = self.world, self.graph
-        fld = w.member.field(w.dem, (HELD_OUT, int(r)))
-        a = w.arrays
-        z = w.member.at_points(w.dem, (HELD_OUT, int(r)), a.x, a.y, field=fld)
-        state = self._soil_state(r)
-        terrain = member_terrain(a, z, w.vehicle, w.soils, w.params, cell_state=state[None, :])
-        t_man = np.empty(a.n_maneuvers)
-        for i0, i1, t, _code in iter_maneuver_times(terrain, a):
-            t_man[i0:i1] = t[0]
-        dep, arr, _, _ = half_link_times_on(terrain)
-        t_arc = np.empty(g.n_arcs)
-        for kind, source in ((KIND_MANEUVER, t_man), (KIND_DEPART, dep[0]), (KIND_ARRIVE, arr[0])):
-            sel = g.kind == kind
-            t_arc[sel] = source[g.ref[sel]]
-        return Realization(index=int(r), t_arc=t_arc, wet_share=float(state.mean()), field=fld)
-
-    def _soil_state(self, r: int) -> np.ndarray:
-        s, a, w = self.settings, self.world.arrays, self.world
-        n = a.x.size
-        rng = stream_rng(s.seed, (HELD_OUT, int(r), _SOIL))
-        if s.wetness == "uniform" or s.wet_probability in (0.0, 1.0):
-            wet = rng.random() < s.wet_probability
-            return np.full(n, 1 if wet else 0, dtype=np.int8)
-        res = 0.5 * (w.dem.res[0] + w.dem.res[1])
-        f = error_field(
-            w.dem.shape, res, 1.0, s.wet_corr_length_m, "gaussian", s.seed,
-            key=(HELD_OUT, int(r), _SOIL),
-        )  # fmt: skip
-        col, row = ~w.dem.transform @ (a.x, a.y)
-        rr = np.clip(np.floor(row).astype(np.int64), 0, w.dem.shape[0] - 1)
-        cc = np.clip(np.floor(col).astype(np.int64), 0, w.dem.shape[1] - 1)
-        return (f[rr, cc] > norm.ppf(1.0 - s.wet_probability)).astype(np.int8)
+        return self.world.realize(self.graph, r, self.settings)
 
     # ------------------------------------------------------------------ strategies
 
@@ -379,9 +418,8 @@ class Evaluator:
 
     def _exposure(self, real: Realization, runs: dict[str, Run]) -> dict[str, tuple]:
         """Per run: seconds in view (weighted by detection), observer-seconds and the
-        probability of being detected at least once. The realization's observers are the
-        fixed ones plus its own draw of candidates (stream ``(HELD_OUT, r,
-        STREAM_OBSERVERS)``); visibility is computed only for the cells driven through."""
+        probability of being detected at least once. Visibility is computed only for the
+        cells driven through (:meth:`TerrainWorld.detect`)."""
         arcs = np.unique(
             np.concatenate([np.asarray(r.arcs, dtype=np.int64) for r in runs.values()])
         )
@@ -390,15 +428,7 @@ class Evaluator:
             return out
         cells, weights = self._pieces.of(arcs)
         uniq, inv = np.unique(cells[cells >= 0], return_inverse=True)
-        w = self.world
-        observers = member_observers(
-            w.observers, w.candidates, self.settings.seed,
-            (HELD_OUT, real.index, STREAM_OBSERVERS),
-        )  # fmt: skip
-        _, p_det, n_det = exposure(
-            w.dem.z + real.field, w.dem.transform, observers, w.arrays.x[uniq],
-            w.arrays.y[uniq], w.target_height_m, w.curvature, detection=w.detection,
-        )  # fmt: skip
+        p_det, n_det = self.world.detect(real, uniq, self.settings)
         pd_cell = np.zeros(cells.shape)
         nd_cell = np.zeros(cells.shape)
         pd_cell[cells >= 0] = p_det[inv]
@@ -547,12 +577,12 @@ class _ArcPieces:
     the main cell, the entry flank edge and the exit flank edge.
     """
 
-    def __init__(self, graph, arrays: GraphArrays) -> None:
+    def __init__(self, graph, flanks: np.ndarray, length_m: np.ndarray) -> None:
         self.g = graph
-        self.fa = arrays.flanks[:, 0]
-        self.fb = arrays.flanks[:, 1]
-        self.length = arrays.length_m
-        self.n_links = arrays.n_links
+        self.fa = flanks[:, 0]
+        self.fb = flanks[:, 1]
+        self.length = np.asarray(length_m, dtype=np.float64)
+        self.n_links = int(self.length.size)
 
     def of(self, arcs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         g = self.g
@@ -663,9 +693,6 @@ def replan_from_summary(data, summary_path, v_max_mps: float) -> Plan:
     InputError
         The plan folder lacks its files, or the region's results changed since the plan.
     """
-    import json
-    from pathlib import Path
-
     from ugvplan.plan_io import plan_region_mission
     from ugvplan.planning import PlannerOptions
 
@@ -674,8 +701,8 @@ def replan_from_summary(data, summary_path, v_max_mps: float) -> Plan:
     for name in ("hyperpath.parquet", "summary.json"):
         if not (folder / name).exists():
             raise InputError(
-                f"{folder}: no {name}; --plan must be a folder written by `ugvplan plan` or "
-                "the workflow's plans/<mission>"
+                f"{folder}: no {name}; give a plan folder written by `ugvplan plan` or the "
+                "workflow (results/<region>/plans/<mission>)"
             )
     s = json.loads(summary_path.read_text())
     options = PlannerOptions.from_config(s["planner"])
@@ -685,17 +712,109 @@ def replan_from_summary(data, summary_path, v_max_mps: float) -> Plan:
     if not math.isclose(plan.result.origin_cost, s["sf_cost"], rel_tol=1e-9, abs_tol=1e-9):
         raise InputError(
             f"{folder}: the region's results changed since this plan was made (objective "
-            f"{plan.result.origin_cost:.6g} s, the plan says {s['sf_cost']:.6g} s); re-run the plan"
+            f"{plan.result.origin_cost:.6g} s, the plan says {s['sf_cost']:.6g} s); plan again"
         )
     return plan
+
+
+def load_world(region_dir: str | Path, settings: dict) -> TerrainWorld:
+    """The terrain world of a computed region from its ``region.json`` settings."""
+    from ugvplan.grid import read_graph
+    from ugvplan.observers import load_candidates
+    from ugvplan.raster import read_dem
+    from ugvplan.soils import load_soil_table
+    from ugvplan.vehicle import load_vehicle
+
+    region_dir = Path(region_dir)
+    dem = read_dem(settings["dem"])
+    soils = load_soil_table(settings["soil_table"])
+    obs = settings["observers"]
+    vis = settings["visibility"]
+    cand = obs.get("candidates")
+    candidates = None
+    if cand:
+        candidates = load_candidates(
+            cand["file"],
+            dem,
+            cand["count"],
+            cand.get("weight_field"),
+            cand.get("crs"),
+            default_height_m=obs["height_m"],
+            default_max_range_m=vis["max_range_m"],
+        )
+    return TerrainWorld(
+        dem=dem,
+        arrays=GraphArrays.from_graph(read_graph(region_dir / "grid", geometry=False), soils),
+        member=MemberSettings(**settings["member"]),
+        vehicle=load_vehicle(settings["vehicle"]),
+        soils=soils,
+        observers=pd.read_parquet(region_dir / "observers.parquet"),
+        params=ModelParams.from_config(settings["speed_model"]),
+        target_height_m=vis["target_height_m"],
+        curvature=vis["curvature"],
+        candidates=candidates,
+        detection=Detection.from_config(obs.get("detection")),
+    )
+
+
+def evaluate_plan(
+    region_dir: str | Path,
+    plan_dir: str | Path,
+    out_dir: str | Path,
+    overrides: dict | None = None,
+    progress=None,
+) -> dict:
+    """Evaluate a plan folder of a computed region and write its three outputs.
+
+    Parameters
+    ----------
+    region_dir : path
+        ``results/<region>`` (with ``region.json``).
+    plan_dir : path
+        A plan folder (``plans/<mission>`` or one written by ``ugvplan plan``).
+    out_dir : path
+        Where ``evaluation.json``, ``evaluation.parquet``, ``evaluation.png`` go.
+    overrides : dict, optional
+        Keys of :class:`EvaluationSettings` replacing the region's (e.g. ``realizations``).
+    progress : callable, optional
+        ``progress(done, total, seconds)`` after each realization.
+
+    Returns
+    -------
+    dict
+        The metrics per strategy.
+
+    Raises
+    ------
+    InputError
+        A missing folder or file (named, with the fix), a bad setting.
+    """
+    from ugvplan.plan_io import read_region
+    from ugvplan.vehicle import load_vehicle
+
+    region_dir, plan_dir = Path(region_dir), Path(plan_dir)
+    path = region_dir / "region.json"
+    if not path.exists():
+        raise InputError(f"{region_dir}: no region.json; run the workflow for the region first")
+    region = json.loads(path.read_text())
+    ev = {**region["evaluation"], "seed": region["member"]["seed"], **(overrides or {})}
+    settings = EvaluationSettings(**ev)
+    data = read_region(region_dir)
+    plan = replan_from_summary(
+        data, plan_dir / "summary.json", load_vehicle(region["vehicle"]).v_max_mps
+    )
+    del data
+    world = load_world(region_dir, region)
+    runs, metrics = Evaluator(plan, world, settings).evaluate(progress)
+    title = f"{region_dir.name} / {plan_dir.name}"
+    write_evaluation(runs, metrics, settings, out_dir, title)
+    return metrics
 
 
 def write_evaluation(
     runs: pd.DataFrame, metrics: dict, settings: EvaluationSettings, out_dir, title: str
 ) -> None:
     """Write ``evaluation.json``, ``evaluation.parquet`` and ``evaluation.png`` atomically."""
-    from pathlib import Path
-
     from ugvplan.figures.evaluation import evaluation_figure
     from ugvplan.files import write_json, write_table
 

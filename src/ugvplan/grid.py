@@ -492,6 +492,63 @@ def tessellate(
     )
 
 
+def lattice_graph(
+    q: np.ndarray,
+    r: np.ndarray,
+    spacing: float = 30.0,
+    connectivity: int = 12,
+    max_turn_deg: float = 90.0,
+    soil: str | np.ndarray = "ML",
+    crs=None,
+) -> TerrainGraph:
+    """The terrain graph of given lattice cells, without a DEM (synthetic terrains, tests).
+
+    The links and maneuvers are built exactly as by :func:`tessellate`; the cells get
+    ``cell, q, r, x, y, soil`` only (elevations come from the caller's members).
+
+    Parameters
+    ----------
+    q, r : ndarray of int
+        Axial coordinates of the cells (unique).
+    spacing, connectivity, max_turn_deg
+        As in :func:`tessellate`.
+    soil : str or ndarray of str
+        One class for every cell, or one per cell.
+    crs : optional
+        CRS to record (default none).
+    """
+    q = np.asarray(q, dtype=np.int64)
+    r = np.asarray(r, dtype=np.int64)
+    x, y = hexgrid.axial_to_xy(q, r, spacing)
+    links, direction, out_table, _ = _links(q, r, connectivity, spacing)
+    maneuvers = _maneuvers(links, direction, out_table, connectivity, max_turn_deg)
+    cells = pd.DataFrame(
+        {
+            "cell": np.arange(q.size, dtype=np.int64),
+            "q": q,
+            "r": r,
+            "x": x,
+            "y": y,
+            "soil": np.broadcast_to(np.asarray(soil, dtype=object), q.shape).copy(),
+        }
+    )
+    return TerrainGraph(
+        cells=cells,
+        links=links,
+        maneuvers=maneuvers,
+        crs=CRS.from_user_input(crs) if crs is not None else None,
+        spacing=float(spacing),
+        connectivity=connectivity,
+        max_turn_deg=max_turn_deg,
+    )
+
+
+def square_lattice(side_m: float, spacing: float = 30.0) -> tuple[np.ndarray, np.ndarray]:
+    """Axial coordinates of the cells whose hexagons fit in a ``side_m`` square at the
+    origin (for :func:`lattice_graph`)."""
+    return hexgrid.candidates_in_bbox(0.0, 0.0, side_m, side_m, spacing)
+
+
 # --------------------------------------------------------------------------- I/O
 
 

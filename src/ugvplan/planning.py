@@ -752,6 +752,17 @@ def plan_mission(
     options = options or PlannerOptions()
     cell_risk = data.cell_risk(options.risk_measure)
     graph = build_planning_graph(data, cell_risk, start_cell, goal_cell, v_max_mps, options)
+    return plan_graph(graph, options, sweep)
+
+
+def plan_graph(graph: PlanningGraph, options: PlannerOptions, sweep: bool = True) -> Plan:
+    """Plan on an assembled planning graph (see :func:`plan_mission`).
+
+    Raises
+    ------
+    InputError
+        The goal is unreachable from the start (naming what cuts them).
+    """
     planner = Planner(graph, options)
     result = planner.hyperpath()
     if result.status != "ok":
@@ -763,7 +774,7 @@ def plan_mission(
         "fastest_C_plus_D": planner.shortest(allowed_C + graph.D),
         "fastest_C_unrestricted": planner.shortest(graph.C),
     }
-    n_links = len(data.links)
+    n_links = graph.n_nodes - 2
     tradeoff = tradeoff_sweep(planner, n_links) if sweep else []
     plan = Plan(
         graph=graph,
@@ -778,8 +789,8 @@ def plan_mission(
     most_likely["probability"] = route_probability(graph, result, route)
     plan.summary = {
         "status": result.status,
-        "start_cell": int(start_cell),
-        "goal_cell": int(goal_cell),
+        "start_cell": int(graph.start_cell),
+        "goal_cell": int(graph.goal_cell),
         "planner": options.as_dict(),
         "sf_cost": float(result.origin_cost),
         "strategy": strategy_stats(graph, result, n_links),

@@ -507,6 +507,39 @@ def observer_spec(region: dict) -> dict | str | None:
     return {"auto": obs.get("auto", "highest"), "count": obs["count"], "band_m": obs["band_m"]}
 
 
+def region_settings(region: dict, member: dict) -> dict:
+    """The settings a region's evaluation reads from ``region.json`` (absolute paths).
+
+    Parameters
+    ----------
+    region : dict
+        The region's (validated) configuration.
+    member : dict
+        Its :class:`ugvplan.dem_error.MemberSettings` fields (resolved correlation length
+        and seed).
+    """
+    obs = region["observers"]
+    cand = obs.get("candidates")
+    return {
+        "dem": str(Path(region["dem"]).resolve()),
+        "member": member,
+        "vehicle": str(Path(region["vehicle"]).resolve()),
+        "soil_table": str(Path(region["soil"]["table"]).resolve()),
+        "speed_model": region["speed_model"],
+        "observers": {
+            "height_m": obs["height_m"],
+            "detection": obs["detection"],
+            "candidates": ({**cand, "file": str(Path(cand["file"]).resolve())} if cand else None),
+        },
+        "visibility": {
+            "target_height_m": target_height(region),
+            "curvature": region["visibility"]["curvature"],
+            "max_range_m": region["visibility"]["max_range_m"],
+        },
+        "evaluation": region["evaluation"],
+    }
+
+
 def member_batches(n_members: int, per_job: int) -> list[list[int]]:
     """Members grouped per job: batch b holds members [b·per_job, (b+1)·per_job) ∩ [0, N).
 

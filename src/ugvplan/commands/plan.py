@@ -4,6 +4,10 @@ The workflow plans the missions of the config; this command plans any other (sta
 on the same results without touching the config, e.g. while exploring in QGIS::
 
     ugvplan plan results/mn_lidar --start 429300 5150530 --goal 429600 5150840 --out plan1
+
+Every planner option defaults to the value of :class:`ugvplan.planning.PlannerOptions`
+(the workflow's defaults); ``ugvplan evaluate results/mn_lidar --plan plan1`` then drives
+the plan's strategies through held-out terrain.
 """
 
 from __future__ import annotations
@@ -12,16 +16,21 @@ import argparse
 import json
 from pathlib import Path
 
-from ugvplan.errors import InputError
+from ugvplan.planning import POLICIES, RISK_MODELS
 
-_FILES = (
-    "grid/cells.parquet",
-    "grid/links.parquet",
-    "grid/maneuvers.parquet",
-    "maneuver_costs.parquet",
-    "half_costs.parquet",
-    "risk.parquet",
-)
+#: Command-line flag → PlannerOptions field, with its type.
+_OPTIONS = {
+    "risk_model": str,
+    "risk_measure": str,
+    "exposure_weight": float,
+    "sometimes_impassable": str,
+    "max_block_probability": float,
+    "delay_floor_s": float,
+    "delay_ref_s": float,
+    "w_risk": float,
+    "w_delay": float,
+    "heuristic": str,
+}
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -31,8 +40,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="plan a mission (hyperpath) on a region computed by the workflow",
         description=(
             "Reads a region's results folder (results/<region>: grid/, maneuver_costs, "
-            "half_costs, risk) and writes hyperpath.parquet, hyperpath.gpkg, summary.json "
-            "and, with --dem, map.png into --out. Prints the summary as JSON."
+            "half_costs, risk) and writes hyperpath.parquet, hyperpath.gpkg, summary.json, "
+            "tradeoff.png and, with --dem, map.png into --out. Prints the summary's "
+            "strategy block as JSON. Options left out take the workflow's defaults."
         ),
     )
     p.add_argument("region_dir", help="the region's results folder, e.g. results/mn_lidar")
@@ -43,27 +53,23 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument(
         "--vehicle",
-        default="hmmwv",
-        help="vehicle profile (name or YAML file) for the top speed of the "
-        "heuristic; use the one the region's costs were computed with (hmmwv)",
+        default=None,
+        help="vehicle profile (name or YAML file) for the top speed of the heuristic; default "
+        "the region's (from region.json), else hmmwv",
     )
+    p.add_argument("--risk-model", choices=RISK_MODELS)
+    p.add_argument("--risk-measure", help="R, p_mean, p_any (default) or n_mean")
+    p.add_argument("--exposure-weight", type=float, help="seconds accepted per second in view")
     p.add_argument(
-        "--risk-measure",
-        choices=("R", "p_mean", "p_any"),
-        default="R",
-        help="which visibility risk feeds the planner (R)",
+        "--tradeoff", type=float, nargs="*", metavar="LAMBDA", help="the trade-off sweep"
     )
-    p.add_argument("--w-risk", type=float, default=1.0, help="exponent of (1 - R) in F (1)")
-    p.add_argument("--w-delay", type=float, default=1.0, help="exponent of D in F (1)")
-    p.add_argument("--heuristic", choices=("euclidean", "none"), default="euclidean")
-    p.add_argument("--delay-floor", type=float, default=0.0, help="floor on D in seconds (0)")
-    p.add_argument(
-        "--sometimes-impassable",
-        choices=("forbid", "finite_delay"),
-        default="forbid",
-        help="maneuvers impassable in some samples: forbid (F = 0) or use D over the "
-        "samples where they are passable (forbid)",
-    )
+    p.add_argument("--sometimes-impassable", choices=POLICIES)
+    p.add_argument("--max-block-probability", type=float)
+    p.add_argument("--delay-floor", dest="delay_floor_s", type=float)
+    p.add_argument("--delay-ref", dest="delay_ref_s", type=float)
+    p.add_argument("--w-risk", type=float, help="exponent of (1 - R), thesis model")
+    p.add_argument("--w-delay", type=float, help="exponent of the delay")
+    p.add_argument("--heuristic", choices=("euclidean", "none"))
     p.add_argument("--dem", help="the region's DEM, to draw map.png")
     p.add_argument("--out", required=True, help="output folder")
     p.set_defaults(func=run)
@@ -74,62 +80,55 @@ def run(args: argparse.Namespace) -> int:
     import pandas as pd
     from pyproj import Transformer
 
-    from ugvplan.costs import attach_risk
     from ugvplan.figures.maps import hyperpath_map
-    from ugvplan.plan_io import RegionResults, plan_region_mission, write_plan
+    from ugvplan.figures.tradeoff import tradeoff_figure
+    from ugvplan.plan_io import plan_region_mission, read_region, write_plan
     from ugvplan.planning import PlannerOptions
     from ugvplan.raster import read_dem
     from ugvplan.vehicle import load_vehicle
 
     base = Path(args.region_dir)
-    missing = [f for f in _FILES if not (base / f).exists()]
-    if missing:
-        raise InputError(
-            f"{base}: not a computed region folder (missing {', '.join(missing)}); run the "
-            f"workflow for the region first"
-        )
-    res = RegionResults.read(*(base / f for f in _FILES))
-    res.costs = attach_risk(
-        res.costs.drop(columns="R"), res.maneuvers, res.risk, column=args.risk_measure
-    )
+    data = read_region(base)
     start, goal = tuple(args.start), tuple(args.goal)
     if args.lonlat:
-        to_crs = Transformer.from_crs("EPSG:4326", res.cells.crs, always_xy=True)
+        to_crs = Transformer.from_crs("EPSG:4326", data.crs, always_xy=True)
         start, goal = to_crs.transform(*start), to_crs.transform(*goal)
-    vehicle = load_vehicle(args.vehicle)
-    options = PlannerOptions(
-        w_risk=args.w_risk,
-        w_delay=args.w_delay,
-        heuristic=args.heuristic,
-        delay_floor_s=args.delay_floor,
-        sometimes_impassable=args.sometimes_impassable,
-    )
-    plan = plan_region_mission(res, start, goal, vehicle.v_max_mps, options, args.risk_measure)
+    vehicle_name = args.vehicle
+    settings = base / "region.json"
+    if vehicle_name is None and settings.exists():
+        vehicle_name = json.loads(settings.read_text())["vehicle"]
+    vehicle = load_vehicle(vehicle_name or "hmmwv")
+    block = {k: getattr(args, k) for k in _OPTIONS if getattr(args, k) is not None}
+    if args.tradeoff is not None:
+        block["tradeoff_weights"] = tuple(args.tradeoff)
+    options = PlannerOptions.from_config(block)
+    plan = plan_region_mission(data, start, goal, vehicle.v_max_mps, options)
     out = Path(args.out)
-    layers = write_plan(
-        plan,
-        res.cells,
-        res.links,
-        out / "hyperpath.parquet",
-        out / "hyperpath.gpkg",
-        out / "summary.json",
-        extra={"region_dir": str(base), "vehicle": vehicle.name},
-    )
+    extra = {"region_dir": str(base.resolve()), "mission": out.name, "vehicle": vehicle.name}
+    layers = write_plan(plan, data, out, extra=extra)
+    summary = {**extra, "region": base.name, **plan.summary}
+    tradeoff_figure(summary, out / "tradeoff.png")
     if args.dem:
         observers = base / "observers.parquet"
         obs = pd.read_parquet(observers) if observers.exists() else None
+        import geopandas as gpd
+
         hyperpath_map(
             read_dem(args.dem),
-            res.cells,
+            gpd.read_parquet(base / "grid" / "cells.parquet"),
             layers,
-            res.risk,
+            data.risk,
             obs,
-            {"region": base.name, "mission": out.name, **plan.summary},
+            summary,
             out / "map.png",
-            args.risk_measure,
         )
-    summary = {k: v for k, v in plan.summary.items() if k not in ("preferred_route", "baselines")}
-    summary["route_time_s"] = plan.summary["preferred_route"]["time_s"]
-    summary["route_length_m"] = plan.summary["preferred_route"]["length_m"]
-    print(json.dumps(summary, indent=2))
+    printed = {
+        "status": plan.summary["status"],
+        "sf_cost": plan.summary["sf_cost"],
+        "strategy": plan.summary["strategy"],
+        "most_likely_route": {
+            k: v for k, v in plan.summary["most_likely_route"].items() if k != "cells"
+        },
+    }
+    print(json.dumps(printed, indent=2))
     return 0

@@ -1,0 +1,83 @@
+"""``ugvplan evaluate``: drive a plan's strategies through held-out terrain realizations.
+
+Evaluates a mission the workflow planned, or an ad-hoc plan of ``ugvplan plan``, on a
+region the workflow has computed::
+
+    ugvplan evaluate results/bigtujunga --mission nw_to_se --realizations 200 --out ev1
+    ugvplan evaluate results/mn_lidar --plan plan1
+
+Writes ``evaluation.json``, ``evaluation.parquet`` and ``evaluation.png`` into ``--out``
+(default: the plan's folder) and prints the metrics per strategy as JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from ugvplan.errors import InputError
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``evaluate`` sub-command to ``subparsers`` and set its ``func``."""
+    p = subparsers.add_parser(
+        "evaluate",
+        help="evaluate a plan's strategies on held-out terrain realizations",
+        description=(
+            "Drives the hyperpath strategies and the baselines of a plan through terrain "
+            "realizations that the planner never saw and reports arrival, time, exposure "
+            "and re-plans per strategy (see docs/models/evaluation.md)."
+        ),
+    )
+    p.add_argument("region_dir", help="the region's results folder, e.g. results/bigtujunga")
+    which = p.add_mutually_exclusive_group(required=True)
+    which.add_argument("--mission", help="a mission the workflow planned (plans/<mission>)")
+    which.add_argument("--plan", help="a plan folder written by `ugvplan plan`")
+    p.add_argument("--realizations", type=int, help="held-out terrains (default the region's)")
+    p.add_argument("--seed", type=int, help="root seed of the realizations (default the region's)")
+    p.add_argument("--wet-probability", type=float, help="probability of wet soil")
+    p.add_argument("--wetness", choices=("uniform", "patchy"))
+    p.add_argument("--out", help="output folder (default: the plan's folder)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the command; return the exit code."""
+    from ugvplan.evaluate import evaluate_plan
+
+    region = Path(args.region_dir)
+    if not region.is_dir():
+        raise InputError(f"{region}: no such results folder; give results/<region>")
+    if args.mission is not None:
+        plan_dir = region / "plans" / args.mission
+        if not plan_dir.is_dir():
+            known = sorted(p.name for p in (region / "plans").glob("*") if p.is_dir())
+            raise InputError(
+                f"--mission {args.mission!r}: no plan in {region / 'plans'}; known missions: "
+                f"{', '.join(known) or 'none (run the workflow first)'}"
+            )
+    else:
+        plan_dir = Path(args.plan)
+        if not plan_dir.is_dir():
+            raise InputError(f"--plan {plan_dir}: no such folder; give a folder of `ugvplan plan`")
+    overrides = {
+        k: v
+        for k, v in (
+            ("realizations", args.realizations),
+            ("seed", args.seed),
+            ("wet_probability", args.wet_probability),
+            ("wetness", args.wetness),
+        )
+        if v is not None
+    }
+    try:
+        metrics = evaluate_plan(region, plan_dir, Path(args.out or plan_dir), overrides)
+    except InputError as exc:
+        msg = str(exc)
+        for key in overrides:
+            flag = "--" + key.replace("_", "-")
+            msg = msg.replace(f"evaluation.{key}", flag)
+        raise InputError(msg) from exc
+    print(json.dumps(metrics, indent=2))
+    return 0

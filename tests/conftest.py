@@ -1,0 +1,80 @@
+"""Shared fixtures: writing small GeoTIFF DEMs, the speed model's tables."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import rasterio
+from rasterio.transform import from_origin
+
+from ugvplan.soils import load_soil_table
+from ugvplan.vehicle import load_vehicle
+
+REPO = Path(__file__).resolve().parents[1]
+DATA = REPO / "data"
+
+
+def write_dem(
+    path: Path,
+    z: np.ndarray,
+    x0: float = 500000.0,
+    y_top: float | None = None,
+    res: float = 1.0,
+    crs: str | None = "EPSG:32611",
+    nodata: float | None = None,
+) -> Path:
+    """Write ``z`` (rows north to south) as a float32 GeoTIFF with its top-left corner at
+    ``(x0, y_top)`` (default: the bottom edge at y = 4,000,000)."""
+    rows, cols = z.shape
+    top = 4000000.0 + rows * res if y_top is None else y_top
+    profile = dict(
+        driver="GTiff", height=rows, width=cols, count=1, dtype="float32",
+        transform=from_origin(x0, top, res, res), nodata=nodata,
+    )  # fmt: skip
+    if crs is not None:
+        profile["crs"] = crs
+    with rasterio.open(path, "w", **profile) as dst:
+        dst.write(np.asarray(z, dtype="float32"), 1)
+    return path
+
+
+@pytest.fixture(scope="session")
+def soils():
+    """The shipped soil table."""
+    return load_soil_table()
+
+
+@pytest.fixture(scope="session")
+def hmmwv():
+    """The default vehicle."""
+    return load_vehicle()
+
+
+def region_costs(graph, members_z, vehicle, soils, params=None):
+    """``maneuver_costs`` and ``half_costs`` tables of a graph from the given member
+    elevations, through the workflow's own accumulators (as one batch)."""
+    import pandas as pd
+
+    from ugvplan.costs import cost_columns
+    from ugvplan.travel_times import TimeAccumulator, member_times
+
+    man = TimeAccumulator.empty(len(graph.maneuvers))
+    dep = TimeAccumulator.empty(len(graph.links))
+    arr = TimeAccumulator.empty(len(graph.links))
+    for z in members_z:
+        t, h = member_times(graph, z, vehicle, soils, params)
+        man.add(t[["t_dry_s", "t_wet_s"]].to_numpy().T, t[["limit_dry", "limit_wet"]].to_numpy().T)
+        dep.add(
+            h[["t_depart_dry_s", "t_depart_wet_s"]].to_numpy().T,
+            h[["limit_depart_dry", "limit_depart_wet"]].to_numpy().T,
+        )
+        arr.add(
+            h[["t_arrive_dry_s", "t_arrive_wet_s"]].to_numpy().T,
+            h[["limit_arrive_dry", "limit_arrive_wet"]].to_numpy().T,
+        )
+    costs = pd.DataFrame(cost_columns(man, man.n_samples))
+    half = pd.DataFrame({**cost_columns(dep, dep.n_samples, "depart"),
+                         **cost_columns(arr, arr.n_samples, "arrive")})  # fmt: skip
+    return costs, half
