@@ -20,11 +20,11 @@ rule aggregate_risk:
         out("logs", "aggregate_risk.log"),
     benchmark:
         out("benchmarks", "aggregate_risk.tsv")
+    conda:
+        "../envs/ugvplan.yaml"
     threads: 1
     resources:
         mem_mb=mem_mb("aggregate_risk"),
-    conda:
-        "../envs/ugvplan.yaml"
     params:
         code=CODE["risk"],
     script:
@@ -42,11 +42,11 @@ rule aggregate_costs:
         out("logs", "aggregate_costs.log"),
     benchmark:
         out("benchmarks", "aggregate_costs.tsv")
+    conda:
+        "../envs/ugvplan.yaml"
     threads: 1
     resources:
         mem_mb=mem_mb("aggregate_costs"),
-    conda:
-        "../envs/ugvplan.yaml"
     params:
         code=CODE["costs"],
     script:

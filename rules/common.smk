@@ -156,7 +156,9 @@ def mem_mb(rule):
 CODE = {
     "grid": code_digest("ugvplan.grid"),
     "observers": code_digest("ugvplan.observers", "ugvplan.files"),
-    "visibility": code_digest("ugvplan.visibility", "ugvplan.files", "ugvplan.detection"),
+    "visibility": code_digest(
+        "ugvplan.visibility", "ugvplan.files", "ugvplan.detection"
+    ),
     "times": code_digest("ugvplan.travel_times"),
     "risk": code_digest("ugvplan.risk", "ugvplan.figures.convergence", "ugvplan.files"),
     "costs": code_digest("ugvplan.costs"),

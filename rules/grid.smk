@@ -15,11 +15,11 @@ rule tessellate:
         out("logs", "tessellate.log"),
     benchmark:
         out("benchmarks", "tessellate.tsv")
+    conda:
+        "../envs/ugvplan.yaml"
     threads: 1
     resources:
         mem_mb=mem_mb("tessellate"),
-    conda:
-        "../envs/ugvplan.yaml"
     params:
         bounds=lambda w: reg(w).get("bounds"),
         spacing=lambda w: reg(w)["spacing_m"],
@@ -44,11 +44,11 @@ rule observers:
         gpkg=out("observers.gpkg"),
     log:
         out("logs", "observers.log"),
+    conda:
+        "../envs/ugvplan.yaml"
     threads: 1
     resources:
         mem_mb=500,
-    conda:
-        "../envs/ugvplan.yaml"
     params:
         spec=lambda w: observer_spec(reg(w)),
         height=lambda w: reg(w)["observers"]["height_m"],

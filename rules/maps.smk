@@ -38,11 +38,11 @@ rule region_maps:
         out("logs", "region_maps.log"),
     benchmark:
         out("benchmarks", "region_maps.tsv")
+    conda:
+        "../envs/ugvplan.yaml"
     threads: 1
     resources:
         mem_mb=mem_mb("region_maps"),
-    conda:
-        "../envs/ugvplan.yaml"
     params:
         risk_measure=lambda w: planner_options(reg(w)).risk_measure,
         code=CODE["maps"],

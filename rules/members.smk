@@ -18,13 +18,13 @@ rule visibility:
         out("logs", "visibility_b{batch}.log"),
     benchmark:
         out("benchmarks", "visibility_b{batch}.tsv")
-    threads: 1
-    resources:
-        mem_mb=mem_mb("visibility"),
     group:
         "members"
     conda:
         "../envs/ugvplan.yaml"
+    threads: 1
+    resources:
+        mem_mb=mem_mb("visibility"),
     params:
         members=members_of,
         member=member_settings,
@@ -52,13 +52,13 @@ rule travel_times:
         out("logs", "travel_times_b{batch}.log"),
     benchmark:
         out("benchmarks", "travel_times_b{batch}.tsv")
-    threads: 1
-    resources:
-        mem_mb=mem_mb("travel_times"),
     group:
         "members"
     conda:
         "../envs/ugvplan.yaml"
+    threads: 1
+    resources:
+        mem_mb=mem_mb("travel_times"),
     params:
         members=members_of,
         member=member_settings,
@@ -78,11 +78,11 @@ rule member_times:
         out("members", "b{batch}", "times.parquet"),
     log:
         out("logs", "member_times_b{batch}.log"),
+    conda:
+        "../envs/ugvplan.yaml"
     threads: 1
     resources:
         mem_mb=mem_mb("member_times"),
-    conda:
-        "../envs/ugvplan.yaml"
     params:
         members=members_of,
         member=member_settings,

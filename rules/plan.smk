@@ -21,13 +21,13 @@ rule plan:
         out("logs", "plan_{mission}.log"),
     benchmark:
         out("benchmarks", "plan_{mission}.tsv")
-    threads: 1
-    resources:
-        mem_mb=mem_mb("plan"),
     group:
         "mission"
     conda:
         "../envs/ugvplan.yaml"
+    threads: 1
+    resources:
+        mem_mb=mem_mb("plan"),
     params:
         points=mission_xy,
         planner=lambda w: reg(w)["planner"],
@@ -54,13 +54,13 @@ rule plan_map:
         ),
     log:
         out("logs", "plan_map_{mission}.log"),
-    threads: 1
-    resources:
-        mem_mb=mem_mb("region_maps"),
     group:
         "mission"
     conda:
         "../envs/ugvplan.yaml"
+    threads: 1
+    resources:
+        mem_mb=mem_mb("region_maps"),
     params:
         code=CODE["maps"],
     script:
@@ -92,13 +92,13 @@ rule evaluate:
         out("logs", "evaluate_{mission}.log"),
     benchmark:
         out("benchmarks", "evaluate_{mission}.tsv")
-    threads: workflow.cores
-    resources:
-        mem_mb=mem_mb("evaluate"),
     group:
         "mission"
     conda:
         "../envs/ugvplan.yaml"
+    threads: workflow.cores
+    resources:
+        mem_mb=mem_mb("evaluate"),
     params:
         code=CODE["evaluate"],
     script:
