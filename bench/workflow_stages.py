@@ -23,7 +23,7 @@ def stage_table(results: Path) -> pd.DataFrame:
     for tsv in sorted(results.glob("*/benchmarks/*.tsv")):
         region = tsv.parent.parent.name
         stage = re.sub(r"_b\d+$", "", tsv.stem)
-        stage = re.sub(r"^plan_.*", "plan", stage)
+        stage = re.sub(r"^(plan|evaluate)_.*", r"\1", stage)
         bench = pd.read_csv(tsv, sep="\t")
         rows.append(
             {
@@ -43,6 +43,7 @@ def stage_table(results: Path) -> pd.DataFrame:
         "aggregate_risk",
         "aggregate_costs",
         "plan",
+        "evaluate",
         "region_maps",
     ]
     df["stage"] = pd.Categorical(

@@ -2,7 +2,7 @@
 # Every key is documented in config/schema.yaml (unknown keys are errors) and in the README.
 results: results
 root_seed: 20240501
-members_per_job: 10
+members_per_job: 20
 
 regions:
   mn_lidar:

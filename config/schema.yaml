@@ -18,7 +18,7 @@ properties:
   members_per_job:
     type: integer
     minimum: 1
-    default: 10
+    default: 20
     description: Monte Carlo members computed by one job (Snakemake spends ~0.3 s per job and Python start-up ~2 s)
   keep_member_times:
     type: boolean

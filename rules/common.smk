@@ -17,6 +17,7 @@ from ugvplan.workflow import (
     soil_classes,
     target_height,
 )
+from ugvplan.files import write_json
 from ugvplan.planning import PlannerOptions
 from ugvplan.raster import read_dem
 
@@ -162,7 +163,9 @@ CODE = {
     "times": code_digest("ugvplan.travel_times"),
     "risk": code_digest("ugvplan.risk", "ugvplan.figures.convergence", "ugvplan.files"),
     "costs": code_digest("ugvplan.costs"),
-    "plan": code_digest("ugvplan.plan_io", "ugvplan.figures.tradeoff"),
+    "plan": code_digest(
+        "ugvplan.plan_io", "ugvplan.figures.tradeoff", "ugvplan.figures.maps"
+    ),
     "evaluate": code_digest("ugvplan.evaluate", "ugvplan.plan_io"),
     "maps": code_digest("ugvplan.figures.maps"),
 }

@@ -66,9 +66,8 @@ rule region_settings:
     log:
         out("logs", "region_settings.log"),
     localrule: True
-    conda:
-        "../envs/ugvplan.yaml"
     params:
         settings=lambda w: region_settings(reg(w), member_settings(w)),
-    script:
-        "../scripts/region_settings.py"
+    run:
+        write_json(params.settings, output[0])
+        shell("echo 'wrote {output}' > {log}")

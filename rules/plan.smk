@@ -6,10 +6,19 @@ rule plan:
     input:
         **region_files(),
         vehicle=lambda w: reg(w)["vehicle"],
+        dem=lambda w: reg(w)["dem"],
+        observers=out("observers.parquet"),
     output:
         hyperpath=out("plans", "{mission}", "hyperpath.parquet"),
         gpkg=out("plans", "{mission}", "hyperpath.gpkg"),
         summary=out("plans", "{mission}", "summary.json"),
+        map=report(
+            out("plans", "{mission}", "map.png"),
+            caption="../report/hyperpath.rst",
+            category="{region}",
+            subcategory="Missions",
+            labels={"mission": "{mission}", "figure": "map"},
+        ),
         tradeoff=report(
             out("plans", "{mission}", "tradeoff.png"),
             caption="../report/tradeoff.rst",
@@ -34,37 +43,6 @@ rule plan:
         code=CODE["plan"],
     script:
         "../scripts/plan.py"
-
-
-rule plan_map:
-    input:
-        dem=lambda w: reg(w)["dem"],
-        cells=out("grid", "cells.parquet"),
-        hyperpath=out("plans", "{mission}", "hyperpath.gpkg"),
-        summary=out("plans", "{mission}", "summary.json"),
-        risk=out("risk.parquet"),
-        observers=out("observers.parquet"),
-    output:
-        report(
-            out("plans", "{mission}", "map.png"),
-            caption="../report/hyperpath.rst",
-            category="{region}",
-            subcategory="Missions",
-            labels={"mission": "{mission}", "figure": "map"},
-        ),
-    log:
-        out("logs", "plan_map_{mission}.log"),
-    group:
-        "mission"
-    conda:
-        "../envs/ugvplan.yaml"
-    threads: 1
-    resources:
-        mem_mb=mem_mb("region_maps"),
-    params:
-        code=CODE["maps"],
-    script:
-        "../scripts/plan_map.py"
 
 
 rule evaluate:

@@ -1,11 +1,16 @@
-"""Rule plan: the hyperpath of one mission, its trade-off sweep, route and baselines."""
+"""Rule plan: the hyperpath of one mission, its trade-off sweep, route, baselines, map."""
 
 import time
 from pathlib import Path
 
+import geopandas as gpd
+import pandas as pd
+
+from ugvplan.figures.maps import hyperpath_map
 from ugvplan.figures.tradeoff import tradeoff_figure
 from ugvplan.plan_io import REGION_FILES, plan_region_mission, read_region, write_plan
 from ugvplan.planning import PlannerOptions
+from ugvplan.raster import read_dem
 from ugvplan.vehicle import load_vehicle
 from ugvplan.workflow import mission_error, rule_logging
 
@@ -35,5 +40,15 @@ with rule_logging(snakemake.log[0], "ugvplan.planning", threads=snakemake.thread
     )
     extra = {"region": w.region, "mission": w.mission, "vehicle": vehicle.name}
     s["work"]["planning_time_s"] = elapsed
-    write_plan(plan, data, Path(o.summary).parent, extra=extra)
-    tradeoff_figure({**extra, **s}, o.tradeoff)
+    layers = write_plan(plan, data, Path(o.summary).parent, extra=extra)
+    summary = {**extra, **s}
+    tradeoff_figure(summary, o.tradeoff)
+    hyperpath_map(
+        read_dem(i.dem),
+        gpd.read_parquet(i.cells, columns=["cell", "geometry"]),
+        layers,
+        data.risk,
+        pd.read_parquet(i.observers),
+        summary,
+        o.map,
+    )

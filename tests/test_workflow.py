@@ -160,7 +160,7 @@ def test_changing_a_mission_replans_only(run_dir: Path) -> None:
     def change(region):
         region["missions"]["across"]["goal"] = [429505, 5150700]
 
-    assert _dry_run_with(run_dir, change) == {"plan": 1, "plan_map": 1, "evaluate": 1}
+    assert _dry_run_with(run_dir, change) == {"plan": 1, "evaluate": 1}
 
 
 def test_changing_observers_recomputes_visibility_not_times(run_dir: Path) -> None:
@@ -191,7 +191,6 @@ def test_changing_the_vehicle_recomputes_times_not_visibility(run_dir: Path, tmp
         "travel_times": 2,
         "aggregate_costs": 1,
         "plan": 1,
-        "plan_map": 1,
         "region_maps": 1,
         "region_settings": 1,
         "evaluate": 1,

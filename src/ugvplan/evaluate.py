@@ -59,15 +59,20 @@ and for a ring-2 half its flanking edge (seen when either flanking cell is seen)
 
 from __future__ import annotations
 
+import copy
 import json
 import logging
 import math
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
+import numba
 import numpy as np
 import pandas as pd
+import shapely
 from scipy.stats import norm
 
 from ugvplan.dem_error import (
@@ -91,7 +96,7 @@ from ugvplan.planning import (
 )
 from ugvplan.raster import Dem
 from ugvplan.soils import SoilTable
-from ugvplan.travel_times import GraphArrays, iter_maneuver_times, member_terrain
+from ugvplan.travel_times import GraphArrays, maneuver_times_of, member_terrain
 from ugvplan.vehicle import Vehicle
 from ugvplan.visibility import exposure
 
@@ -189,6 +194,22 @@ class TerrainWorld:
     candidates: Candidates | None = None
     detection: Detection | None = None
 
+    def __post_init__(self) -> None:
+        # Realizations are drawn on the part of the DEM that matters: the cells, the
+        # observers and the candidate areas (every sight line lies in their bounding box).
+        # The field's statistics do not depend on the window, and a small region of a
+        # large DEM draws much less.
+        xs = [self.arrays.x, np.asarray(self.observers["x"]) if self.observers is not None else []]
+        ys = [self.arrays.y, np.asarray(self.observers["y"]) if self.observers is not None else []]
+        if self.candidates is not None:
+            b = shapely.total_bounds(self.candidates.geoms)
+            xs.append(b[[0, 2]])
+            ys.append(b[[1, 3]])
+        x = np.concatenate([np.asarray(v, float) for v in xs])
+        y = np.concatenate([np.asarray(v, float) for v in ys])
+        pad = 2 * max(self.dem.res)
+        self.dem = self.dem.window((x.min() - pad, y.min() - pad, x.max() + pad, y.max() + pad))
+
     @property
     def link_flanks(self) -> np.ndarray:
         return self.arrays.flanks
@@ -207,14 +228,14 @@ class TerrainWorld:
         terrain = member_terrain(
             a, z, self.vehicle, self.soils, self.params, cell_state=state[None, :]
         )
-        t_man = np.empty(a.n_maneuvers)
-        for i0, i1, t, _code in iter_maneuver_times(terrain, a):
-            t_man[i0:i1] = t[0]
-        dep, arr, _, _ = half_link_times_on(terrain)
+        arcs = graph.arcs_by_kind
         t_arc = np.empty(graph.n_arcs)
-        for kind, source in ((KIND_MANEUVER, t_man), (KIND_DEPART, dep[0]), (KIND_ARRIVE, arr[0])):
-            sel = graph.kind == kind
-            t_arc[sel] = source[graph.ref[sel]]
+        # only the planner's maneuvers (not those never passable in planning, nor through
+        # the goal), straight into arc order
+        t_arc[arcs[KIND_MANEUVER]] = maneuver_times_of(terrain, a, graph.ref[arcs[KIND_MANEUVER]])
+        dep, arr, _, _ = half_link_times_on(terrain)
+        t_arc[arcs[KIND_DEPART]] = dep[0][graph.ref[arcs[KIND_DEPART]]]
+        t_arc[arcs[KIND_ARRIVE]] = arr[0][graph.ref[arcs[KIND_ARRIVE]]]
         return Realization(index=int(r), t_arc=t_arc, wet_share=float(state.mean()), field=fld)
 
     def _soil_state(self, r: int, s: EvaluationSettings) -> np.ndarray:
@@ -365,8 +386,17 @@ class Evaluator:
 
     # ------------------------------------------------------------------ evaluation
 
-    def evaluate(self, progress=None) -> tuple[pd.DataFrame, dict]:
+    def evaluate(self, progress=None, workers: int | None = None) -> tuple[pd.DataFrame, dict]:
         """Every strategy in every realization.
+
+        Parameters
+        ----------
+        progress : callable, optional
+            ``progress(done, total, seconds)`` after each realization.
+        workers : int, optional
+            Realizations evaluated at once, in threads (default: numba's thread count,
+            i.e. the job's threads); each thread's kernels then run on one core. The
+            result does not depend on it: a realization depends only on its index.
 
         Returns
         -------
@@ -377,44 +407,74 @@ class Evaluator:
         metrics : dict
             :func:`summarise` of the runs.
         """
-        rows = []
         n = self.settings.realizations
-        for r in range(n):
-            t0 = time.perf_counter()
-            real = self.realization(r)
-            oracle = self._oracle(real)
-            runs = {"oracle": oracle}
-            if oracle.arrived:
-                for name in STRATEGIES[:-1]:
-                    runs[name] = self.drive(name, real, oracle.time_s)
-            else:
-                runs.update({name: Run() for name in STRATEGIES[:-1]})
-            exposure = self._exposure(real, runs)
-            for name in STRATEGIES:
-                run = runs[name]
-                ex, obs_s, p_det = exposure[name]
-                rows.append(
-                    {
-                        "realization": r,
-                        "strategy": name,
-                        "arrived": run.arrived,
-                        "time_s": run.time_s if run.arrived else np.nan,
-                        "regret_s": run.time_s - oracle.time_s if run.arrived else np.nan,
-                        "exposure_s": ex if run.arrived else np.nan,
-                        "observer_seconds": obs_s if run.arrived else np.nan,
-                        "p_detected": p_det if run.arrived else np.nan,
-                        "replans": run.replans,
-                        "backtracks": run.backtracks,
-                        "steps": len(run.arcs),
-                        "wet_share": real.wet_share,
-                    }
-                )
-            if progress is not None:
-                progress(r + 1, n, time.perf_counter() - t0)
-        table = pd.DataFrame(rows)
+        workers = numba.get_num_threads() if workers is None else max(1, int(workers))
+        results: list[list[dict]] = [[] for _ in range(n)]
+        if workers <= 1 or n <= 1:
+            for r in range(n):
+                t0 = time.perf_counter()
+                results[r] = self._one(r)
+                if progress is not None:
+                    progress(r + 1, n, time.perf_counter() - t0)
+        else:
+            local = threading.local()
+
+            def job(r: int) -> tuple[int, list[dict], float]:
+                if not hasattr(local, "ev"):
+                    numba.set_num_threads(1)  # thread-local: one core per worker
+                    local.ev = self._clone()
+                t0 = time.perf_counter()
+                return r, local.ev._one(r), time.perf_counter() - t0
+
+            with ThreadPoolExecutor(max_workers=workers) as pool:
+                for done, fut in enumerate(as_completed([pool.submit(job, r) for r in range(n)])):
+                    r, rows, seconds = fut.result()
+                    results[r] = rows
+                    if progress is not None:
+                        progress(done + 1, n, seconds)
+        table = pd.DataFrame([row for rows in results for row in rows])
         if len(table):
             table["strategy"] = pd.Categorical(table["strategy"], categories=STRATEGIES)
         return table, summarise(table, self.settings.seed)
+
+    def _clone(self) -> Evaluator:
+        """An evaluator sharing everything read-only, with a planner workspace of its own."""
+        other = copy.copy(self)
+        other.planner = self.planner.clone()
+        return other
+
+    def _one(self, r: int) -> list[dict]:
+        """The rows of realization ``r``: one per strategy."""
+        real = self.realization(r)
+        oracle = self._oracle(real)
+        runs = {"oracle": oracle}
+        if oracle.arrived:
+            for name in STRATEGIES[:-1]:
+                runs[name] = self.drive(name, real, oracle.time_s)
+        else:
+            runs.update({name: Run() for name in STRATEGIES[:-1]})
+        exposure = self._exposure(real, runs)
+        rows = []
+        for name in STRATEGIES:
+            run = runs[name]
+            ex, obs_s, p_det = exposure[name]
+            rows.append(
+                {
+                    "realization": r,
+                    "strategy": name,
+                    "arrived": run.arrived,
+                    "time_s": run.time_s if run.arrived else np.nan,
+                    "regret_s": run.time_s - oracle.time_s if run.arrived else np.nan,
+                    "exposure_s": ex if run.arrived else np.nan,
+                    "observer_seconds": obs_s if run.arrived else np.nan,
+                    "p_detected": p_det if run.arrived else np.nan,
+                    "replans": run.replans,
+                    "backtracks": run.backtracks,
+                    "steps": len(run.arcs),
+                    "wet_share": real.wet_share,
+                }
+            )
+        return rows
 
     def _exposure(self, real: Realization, runs: dict[str, Run]) -> dict[str, tuple]:
         """Per run: seconds in view (weighted by detection), observer-seconds and the

@@ -6,6 +6,9 @@ perturbed member), so both see the same definition.
 
 from __future__ import annotations
 
+import math
+
+import numba as nb
 import numpy as np
 
 
@@ -43,6 +46,57 @@ def neighbour_table(
     return table
 
 
+@nb.njit(cache=True, parallel=True, nogil=True)
+def _plane_kernel(x, y, z, nb_ids, gx, gy, valid):
+    n, k = nb_ids.shape
+    for i in nb.prange(n):
+        s1 = 0.0
+        sx = 0.0
+        sy = 0.0
+        sxx = 0.0
+        syy = 0.0
+        sxy = 0.0
+        sz = 0.0
+        sxz = 0.0
+        syz = 0.0
+        for q in range(k + 1):
+            j = np.int64(i)
+            if q > 0:
+                j = nb_ids[i, q - 1]
+            if j < 0 or not math.isfinite(z[j]):
+                continue
+            dx = x[j] - x[i]
+            dy = y[j] - y[i]
+            zz = z[j]
+            s1 += 1.0
+            sx += dx
+            sy += dy
+            sxx += dx * dx
+            syy += dy * dy
+            sxy += dx * dy
+            sz += zz
+            sxz += dx * zz
+            syz += dy * zz
+        # normal equations of z = a + gx dx + gy dy: [[s1 sx sy] [sx sxx sxy] [sy sxy syy]]
+        det = s1 * (sxx * syy - sxy * sxy) - sx * (sx * syy - sxy * sy) + sy * (sx * sxy - sxx * sy)
+        scale = max(sxx + syy, 1e-300)
+        ok = s1 >= 3 and abs(det / max(s1, 1.0) / (scale * scale)) > 1e-9
+        valid[i] = ok
+        if not ok:
+            gx[i] = 0.0
+            gy[i] = 0.0
+            continue
+        # Cramer's rule for the two slope unknowns
+        d_gx = (
+            s1 * (sxz * syy - sxy * syz) - sz * (sx * syy - sxy * sy) + sy * (sx * syz - sxz * sy)
+        )
+        d_gy = (
+            s1 * (sxx * syz - sxz * sxy) - sx * (sx * syz - sxz * sy) + sz * (sx * sxy - sxx * sy)
+        )
+        gx[i] = d_gx / det
+        gy[i] = d_gy / det
+
+
 def plane_gradient(
     x: np.ndarray, y: np.ndarray, z: np.ndarray, neighbours: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -62,39 +116,13 @@ def plane_gradient(
     valid : ndarray of bool
         True where at least 3 non-collinear points with finite z were available.
     """
-    x = np.asarray(x, dtype=np.float64)
-    y = np.asarray(y, dtype=np.float64)
-    z = np.asarray(z, dtype=np.float64)
-    nb = np.asarray(neighbours, dtype=np.int64)
-    idx = np.concatenate([np.arange(x.size)[:, None], nb], axis=1)
-    present = idx >= 0
-    safe = np.where(present, idx, 0)
-    dx = x[safe] - x[:, None]
-    dy = y[safe] - y[:, None]
-    zz = z[safe]
-    w = (present & np.isfinite(zz)).astype(np.float64)
-    zz = np.where(w > 0, zz, 0.0)
-    # Normal equations of z = a + gx*dx + gy*dy, weighted by presence.
-    s1 = w.sum(1)
-    sx = (w * dx).sum(1)
-    sy = (w * dy).sum(1)
-    sxx = (w * dx * dx).sum(1)
-    syy = (w * dy * dy).sum(1)
-    sxy = (w * dx * dy).sum(1)
-    sz = (w * zz).sum(1)
-    sxz = (w * dx * zz).sum(1)
-    syz = (w * dy * zz).sum(1)
-    a = np.stack(
-        [np.stack([s1, sx, sy], -1), np.stack([sx, sxx, sxy], -1), np.stack([sy, sxy, syy], -1)],
-        axis=1,
-    )
-    b = np.stack([sz, sxz, syz], -1)
-    scale = np.maximum(sxx + syy, 1e-300)
-    det = np.linalg.det(a) / np.maximum(s1, 1.0) / scale**2
-    valid = (s1 >= 3) & (np.abs(det) > 1e-9)
-    a_safe = np.where(valid[:, None, None], a, np.eye(3))
-    b_safe = np.where(valid[:, None], b, 0.0)
-    sol = np.linalg.solve(a_safe, b_safe[..., None])[..., 0]
-    gx = np.where(valid, sol[:, 1], 0.0)
-    gy = np.where(valid, sol[:, 2], 0.0)
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    y = np.ascontiguousarray(y, dtype=np.float64)
+    z = np.ascontiguousarray(z, dtype=np.float64)
+    nb_ids = np.ascontiguousarray(neighbours, dtype=np.int64)
+    n = x.size
+    gx = np.empty(n)
+    gy = np.empty(n)
+    valid = np.empty(n, dtype=np.bool_)
+    _plane_kernel(x, y, z, nb_ids, gx, gy, valid)
     return gx, gy, valid

@@ -35,6 +35,7 @@ Decisions (see ``docs/hyperstar.md``):
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Hashable, Mapping
 from dataclasses import dataclass
 
@@ -621,8 +622,14 @@ class HyperstarGraph:
         counts = np.bincount(hd[usable], minlength=n)
         self._in_ptr = np.zeros(n + 1, dtype=np.int64)
         np.cumsum(counts, out=self._in_ptr[1:])
+        self._labels = node_labels
+        self._new_workspace()
+
+    def _new_workspace(self) -> None:
+        """The arrays each query works in (reset per touched node by the kernel)."""
+        n = self.n_nodes
+        idx = self._in_idx.dtype
         mu = self._in_idx.shape[0]
-        # persistent workspace (reset per touched node by the kernel)
         self._order = self._in_idx.copy()
         self._sk = np.zeros(mu, dtype=np.float64)
         self._f = np.zeros(n, dtype=np.float64)
@@ -638,7 +645,13 @@ class HyperstarGraph:
         self._route_links = np.zeros(n + 1, dtype=np.int64)
         self._zero_h = np.zeros(n, dtype=np.float64)
         self._no_block = np.zeros(1, dtype=np.bool_)
-        self._labels = node_labels
+
+    def clone(self) -> HyperstarGraph:
+        """A graph sharing this one's (read-only) links and search structure with a
+        workspace of its own, for queries in another thread."""
+        g = copy.copy(self)
+        g._new_workspace()
+        return g
 
     def _node(self, name: str, v) -> int:
         try:

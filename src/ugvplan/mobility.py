@@ -209,35 +209,40 @@ def pack_params(vehicle: Vehicle, params: ModelParams | None = None) -> np.ndarr
 
 
 @nb.njit(cache=True, nogil=True)
-def _half(gr, side, beta, t_t, mu, fr, soil_nogo, p):
-    """One half-segment: (speed m/s, limiting code); speed 0 when NO-GO."""
+def _straight(gr, side, mu, fr, soil_nogo, p):
+    """The limits of a half-segment that do not depend on a turn.
+
+    Returns ``(v, code, a_lat, tcode)``: the speed without the turn limit (0 when NO-GO),
+    its limiting (or NO-GO) code, and the lateral acceleration available for a turn (in
+    g, the smallest of sliding, rollover and the driver's cap) with its code.
+    """
     # a non-finite grade or side slope comes from a missing (NaN) or unusable elevation
     if not (math.isfinite(gr) and math.isfinite(side)):
-        return 0.0, NOGO_MISSING_DATA
+        return 0.0, NOGO_MISSING_DATA, 0.0, NOGO_MISSING_DATA
     if soil_nogo or not (mu == mu) or not (fr == fr) or fr >= mu:
-        return 0.0, NOGO_SOIL
+        return 0.0, NOGO_SOIL, 0.0, NOGO_SOIL
     if gr > p[_P_GMAX] or (p[_P_DOWN] > 0.0 and -gr > p[_P_GMAX]):
-        return 0.0, NOGO_GRADE
+        return 0.0, NOGO_GRADE, 0.0, NOGO_GRADE
     if side > p[_P_SMAX]:
-        return 0.0, NOGO_SIDE_SLOPE
+        return 0.0, NOGO_SIDE_SLOPE, 0.0, NOGO_SIDE_SLOPE
     d = gr + fr
     if d >= mu:
-        return 0.0, NOGO_TRACTION
+        return 0.0, NOGO_TRACTION, 0.0, NOGO_TRACTION
     if d <= -mu:
-        return 0.0, NOGO_HOLD
+        return 0.0, NOGO_HOLD, 0.0, NOGO_HOLD
     # slip before the static side checks: slip >= 1 is NOGO_TRACTION, which precedes
-    # NOGO_SIDE_SLIDE and NOGO_ROLLOVER_STATIC in the order of §1.5
+    # NOGO_SIDE_SLIDE and NOGO_ROLLOVER_STATIC in the NO-GO precedence
     s = 0.0
     if d > 0.0 and p[_P_SLIP] > 0.0:
         s = -math.log(1.0 - d / mu) / p[_P_KS]
         if s >= 1.0:
-            return 0.0, NOGO_TRACTION
+            return 0.0, NOGO_TRACTION, 0.0, NOGO_TRACTION
     mu_lat = p[_P_KLAT] * math.sqrt(max(0.0, mu * mu - d * d))
     if side >= mu_lat:
-        return 0.0, NOGO_SIDE_SLIDE
+        return 0.0, NOGO_SIDE_SLIDE, 0.0, NOGO_SIDE_SLIDE
     big_k = p[_P_K]
     if side >= big_k:
-        return 0.0, NOGO_ROLLOVER_STATIC
+        return 0.0, NOGO_ROLLOVER_STATIC, 0.0, NOGO_ROLLOVER_STATIC
     c = 1.0 / math.sqrt(1.0 + gr * gr)
     sn = gr * c
     bracket = sn + fr * c
@@ -250,7 +255,7 @@ def _half(gr, side, beta, t_t, mu, fr, soil_nogo, p):
         code = POWER
     a_b = G * ((mu + fr) * c + sn)
     if a_b <= 0.0:
-        return 0.0, NOGO_HOLD
+        return 0.0, NOGO_HOLD, 0.0, NOGO_HOLD
     t_r = p[_P_TR]
     if t_r > 0.0:
         v_stop = a_b * (-t_r + math.sqrt(t_r * t_r + 2.0 * p[_P_DSTOP] / a_b))
@@ -259,29 +264,43 @@ def _half(gr, side, beta, t_t, mu, fr, soil_nogo, p):
     if v_stop < v:
         v = v_stop
         code = BRAKING
-    if beta > 0.0:
-        tb = math.tan(0.5 * beta)
-        radius = t_t / tb if tb < 1e15 else 0.0
-        # a zero-radius arc (β = 180°, or no tangent length) is a pivot turn: v_turn = 0,
-        # not a steady-state speed, so NO-GO even when R_min = 0 (skid steer)
-        if radius < p[_P_RMIN] or not radius > 0.0:
-            return 0.0, NOGO_TURN_KINEMATIC
-        a_lat = (mu_lat - side) / (1.0 + mu_lat * side)
-        tcode = TURN_SLIDE
-        a_roll = (big_k - side) / (1.0 + big_k * side)
-        if a_roll < a_lat:
-            a_lat = a_roll
-            tcode = TURN_ROLLOVER
-        if p[_P_ACAP] < a_lat:
-            a_lat = p[_P_ACAP]
-            tcode = TURN_CAP
-        if a_lat <= 0.0:
-            return 0.0, NOGO_TURN_DYNAMIC
-        v_turn = math.sqrt(a_lat * G * radius)
-        if v_turn < v:
-            v = v_turn
-            code = tcode
+    a_lat = (mu_lat - side) / (1.0 + mu_lat * side)
+    tcode = TURN_SLIDE
+    a_roll = (big_k - side) / (1.0 + big_k * side)
+    if a_roll < a_lat:
+        a_lat = a_roll
+        tcode = TURN_ROLLOVER
+    if p[_P_ACAP] < a_lat:
+        a_lat = p[_P_ACAP]
+        tcode = TURN_CAP
+    return v, code, a_lat, tcode
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _turn(v, code, a_lat, tcode, beta, t_t, p):
+    """Apply the turn of heading change ``beta`` (radians) on tangent length ``t_t`` to a
+    half-segment's straight limits (see :func:`_straight`): (speed, code)."""
+    if code >= FIRST_NOGO or beta <= 0.0:
+        return v, code
+    tb = math.tan(0.5 * beta)
+    radius = t_t / tb if tb < 1e15 else 0.0
+    # a zero-radius arc (β = 180°, or no tangent length) is a pivot turn: v_turn = 0,
+    # not a steady-state speed, so NO-GO even when R_min = 0 (skid steer)
+    if radius < p[_P_RMIN] or not radius > 0.0:
+        return 0.0, NOGO_TURN_KINEMATIC
+    if a_lat <= 0.0:
+        return 0.0, NOGO_TURN_DYNAMIC
+    v_turn = math.sqrt(a_lat * G * radius)
+    if v_turn < v:
+        return v_turn, tcode
     return v, code
+
+
+@nb.njit(cache=True, nogil=True)
+def _half(gr, side, beta, t_t, mu, fr, soil_nogo, p):
+    """One half-segment: (speed m/s, limiting code); speed 0 when NO-GO."""
+    v, code, a_lat, tcode = _straight(gr, side, mu, fr, soil_nogo, p)
+    return _turn(v, code, a_lat, tcode, beta, t_t, p)
 
 
 @nb.njit(cache=True, parallel=True)
@@ -407,50 +426,72 @@ def _worse(c1, c2):
 
 
 @nb.njit(cache=True, inline="always")
-def _cell_piece(c, s, g, side_x, side_y, beta, t_t, gx, gy, soil, cell_code, mu_tab, fr_tab, p):
-    """Speed and code of a piece of travel inside cell ``c`` in soil state ``s``."""
-    cc = cell_code[s, c]
+def _piece(c, s, g, ux, uy, gx, gy, soil, cell_code, mu_tab, fr_tab, p):
+    """Straight limits (:func:`_straight`) of travel in cell ``c``, soil state ``s``, along
+    a link of grade ``g`` and direction ``(ux, uy)``."""
     if not math.isfinite(g):  # a missing elevation outranks a NO-GO soil
-        return 0.0, NOGO_MISSING_DATA
+        return 0.0, NOGO_MISSING_DATA, 0.0, NOGO_MISSING_DATA
+    cc = cell_code[s, c]
     if cc >= 0:
-        return 0.0, cc
-    side = abs(gx[c] * side_y - gy[c] * side_x)
-    return _half(g, side, beta, t_t, mu_tab[s, soil[c]], fr_tab[s, soil[c]], False, p)
+        return 0.0, cc, 0.0, cc
+    side = abs(gx[c] * uy - gy[c] * ux)
+    return _straight(g, side, mu_tab[s, soil[c]], fr_tab[s, soil[c]], False, p)
 
 
-@nb.njit(cache=True, parallel=True)
-def _flank_kernel(flanks, l_grade, l_ux, l_uy, gx, gy, soil, cell_code, mu_tab, fr_tab, p, states):
-    """Straight speed along the middle third of each ring-2 link, over its two flanking
-    cells (the slower of the two; NO-GO when either is). Ring-1 links: ``inf``, PASSABLE."""
-    n = flanks.shape[0]
+@nb.njit(cache=True, parallel=True, nogil=True)
+def _link_kernel(
+    l_from, l_to, grade, ux, uy, flanks, gx, gy, soil, cell_code, mu_tab, fr_tab, p, states
+):
+    """Per link and state row, the straight limits of its two halves and of its flank piece.
+
+    ``half[k, r, m]`` for k = 0 the first half of link m (in its from-cell) and k = 1 the
+    second (in its to-cell): speed ``v``, code ``c``, lateral acceleration ``a`` and its
+    code ``t``. ``flank_v, flank_c``: straight travel along a ring-2 link's middle third
+    on the slower of its two flanking cells (NO-GO when either is; ``inf`` for ring 1).
+    Every maneuver through a cell reuses these; only its turn is its own.
+    """
+    n = l_from.size
     n_rows = states.shape[0]
-    v = np.full((n_rows, n), np.inf)
-    code = np.full((n_rows, n), PASSABLE, dtype=np.int8)
+    v = np.empty((2, n_rows, n))
+    c = np.empty((2, n_rows, n), dtype=np.int8)
+    a_lat = np.empty((2, n_rows, n))
+    t = np.empty((2, n_rows, n), dtype=np.int8)
+    flank_v = np.full((n_rows, n), np.inf)
+    flank_c = np.full((n_rows, n), PASSABLE, dtype=np.int8)
     for m in nb.prange(n):
+        g = grade[m]
+        for k in range(2):
+            cell = l_from[m] if k == 0 else l_to[m]
+            for r in range(n_rows):
+                vv, cc, aa, tt = _piece(
+                    cell, states[r, cell], g, ux[m], uy[m], gx, gy, soil, cell_code,
+                    mu_tab, fr_tab, p,
+                )  # fmt: skip
+                v[k, r, m] = vv
+                c[k, r, m] = cc
+                a_lat[k, r, m] = aa
+                t[k, r, m] = tt
         fa = flanks[m, 0]
         if fa < 0:
             continue
         fb = flanks[m, 1]
-        g = l_grade[m]
         for r in range(n_rows):
-            va, ca = _cell_piece(
-                fa, states[r, fa], g, l_ux[m], l_uy[m], 0.0, 1.0,
-                gx, gy, soil, cell_code, mu_tab, fr_tab, p,
-            )  # fmt: skip
-            vb, cb = _cell_piece(
-                fb, states[r, fb], g, l_ux[m], l_uy[m], 0.0, 1.0,
-                gx, gy, soil, cell_code, mu_tab, fr_tab, p,
-            )  # fmt: skip
+            va, ca, _, _ = _piece(
+                fa, states[r, fa], g, ux[m], uy[m], gx, gy, soil, cell_code, mu_tab, fr_tab, p
+            )
+            vb, cb, _, _ = _piece(
+                fb, states[r, fb], g, ux[m], uy[m], gx, gy, soil, cell_code, mu_tab, fr_tab, p
+            )
             if ca >= FIRST_NOGO or cb >= FIRST_NOGO:
-                v[r, m] = 0.0
-                code[r, m] = _worse(ca, cb)
+                flank_v[r, m] = 0.0
+                flank_c[r, m] = _worse(ca, cb)
             elif va <= vb:
-                v[r, m] = va
-                code[r, m] = ca
+                flank_v[r, m] = va
+                flank_c[r, m] = ca
             else:
-                v[r, m] = vb
-                code[r, m] = cb
-    return v, code
+                flank_v[r, m] = vb
+                flank_c[r, m] = cb
+    return v, c, a_lat, t, flank_v, flank_c
 
 
 @nb.njit(cache=True, inline="always")
@@ -468,36 +509,33 @@ def _half_time(length, v_cell, c_cell, v_flank, c_flank, flank):
     return length * (1.0 - FLANK_SHARE) / v_cell + length * FLANK_SHARE / v_flank, c_flank
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True, parallel=True, nogil=True)
 def _maneuver_kernel(
     in_link,
     out_link,
-    via,
     turn_deg,
     geo,
-    l_to,
     flanks,
+    hv,
+    hc,
+    ha,
+    ht,
     v_flank,
     c_flank,
-    gx,
-    gy,
-    soil,
-    cell_code,
-    mu_tab,
-    fr_tab,
     p,
     exit_link,
-    states,
+    n_rows,
 ):
+    """Time and code of each maneuver i→j→k: the second half of its entry link and the
+    first half of its exit link, both in cell j, with the turn; ``exit_link``: the whole
+    exit link at the slower of j (with the turn) and k."""
     n = in_link.size
-    n_rows = states.shape[0]
     t = np.empty((n_rows, n), dtype=np.float64)
     code = np.empty((n_rows, n), dtype=np.int8)
     tau = p[_P_TAU]
     for m in nb.prange(n):
         a = in_link[m]
         b = out_link[m]
-        j = via[m]
         beta = math.radians(turn_deg[m])
         l_in = geo[a, 0]
         g_in = geo[a, 1]
@@ -508,26 +546,13 @@ def _maneuver_kernel(
         len_out = 0.5 * l_out * math.sqrt(1.0 + g_out * g_out)
         fl_in = flanks[a, 0] >= 0
         fl_out = flanks[b, 0] >= 0
-        k = l_to[b]
-        # a missing elevation at a link end outranks a NO-GO soil of the crossed cell
-        miss = not math.isfinite(g_out) or (not exit_link and not math.isfinite(g_in))
         for r in range(n_rows):
-            s = states[r, j]
-            cc = cell_code[s, j]
-            if cc >= 0 or miss:
-                t[r, m] = np.inf
-                code[r, m] = NOGO_MISSING_DATA if miss else cc
-                continue
-            v_out, c_out = _cell_piece(
-                j, s, g_out, geo[b, 2], geo[b, 3], beta, t_t,
-                gx, gy, soil, cell_code, mu_tab, fr_tab, p,
-            )  # fmt: skip
+            # the exit link's first half (in j, from-cell of b), with the turn
+            v_out, c_out = _turn(hv[0, r, b], hc[0, r, b], ha[0, r, b], ht[0, r, b], beta, t_t, p)
             if exit_link:
-                # the whole exit link, slowest of its two cells (and its flanking edge)
-                v_k, c_k = _cell_piece(
-                    k, states[r, k], g_out, geo[b, 2], geo[b, 3], 0.0, t_t,
-                    gx, gy, soil, cell_code, mu_tab, fr_tab, p,
-                )  # fmt: skip
+                # ... and its second half in k, straight
+                v_k = hv[1, r, b]
+                c_k = hc[1, r, b]
                 if c_out >= FIRST_NOGO or c_k >= FIRST_NOGO:
                     t[r, m] = np.inf
                     code[r, m] = _worse(c_out, c_k)
@@ -541,10 +566,8 @@ def _maneuver_kernel(
                 t[r, m] = tt
                 code[r, m] = cx
                 continue
-            v_in, c_in = _cell_piece(
-                j, s, g_in, geo[a, 2], geo[a, 3], beta, t_t,
-                gx, gy, soil, cell_code, mu_tab, fr_tab, p,
-            )  # fmt: skip
+            # the entry link's second half (in j, to-cell of a), with the turn
+            v_in, c_in = _turn(hv[1, r, a], hc[1, r, a], ha[1, r, a], ht[1, r, a], beta, t_t, p)
             t1, k1 = _half_time(len_in, v_in, c_in, v_flank[r, a], c_flank[r, a], fl_in)
             t2, k2 = _half_time(len_out, v_out, c_out, v_flank[r, b], c_flank[r, b], fl_out)
             if k1 >= FIRST_NOGO or k2 >= FIRST_NOGO:
@@ -552,56 +575,31 @@ def _maneuver_kernel(
                 code[r, m] = _worse(k1, k2)
             else:
                 t[r, m] = t1 + t2
-                # the limit of the slower half (by its cell piece, as without flanks)
+                # the limit of the slower half
                 code[r, m] = k1 if len_in / t1 <= len_out / t2 else k2
     return t, code
 
 
-@nb.njit(cache=True, parallel=True)
-def _half_link_kernel(
-    l_from,
-    l_to,
-    l_len,
-    l_grade,
-    l_ux,
-    l_uy,
-    flanks,
-    v_flank,
-    c_flank,
-    gx,
-    gy,
-    soil,
-    cell_code,
-    mu_tab,
-    fr_tab,
-    p,
-    exit_link,
-    states,
-):
-    n = l_from.size
-    n_rows = states.shape[0]
+@nb.njit(cache=True, parallel=True, nogil=True)
+def _half_link_kernel(geo, flanks, hv, hc, v_flank, c_flank, exit_link, n_rows):
+    """Terminal half-links, straight: the first half of a link (departing the start cell)
+    and the second half (arriving in the goal cell); ``exit_link``: the whole link at the
+    slower of its two cells, and nothing after the last maneuver."""
+    n = geo.shape[0]
     dep = np.empty((n_rows, n), dtype=np.float64)
     arr = np.empty((n_rows, n), dtype=np.float64)
     dep_c = np.empty((n_rows, n), dtype=np.int8)
     arr_c = np.empty((n_rows, n), dtype=np.int8)
     for m in nb.prange(n):
-        g = l_grade[m]
-        half_len = 0.5 * l_len[m] * math.sqrt(1.0 + g * g)
-        c0 = l_from[m]
-        c1 = l_to[m]
+        g = geo[m, 1]
+        half_len = 0.5 * geo[m, 0] * math.sqrt(1.0 + g * g)
         fl = flanks[m, 0] >= 0
         for r in range(n_rows):
-            v0, cs0 = _cell_piece(
-                c0, states[r, c0], g, l_ux[m], l_uy[m], 0.0, 1.0,
-                gx, gy, soil, cell_code, mu_tab, fr_tab, p,
-            )  # fmt: skip
-            v1, cs1 = _cell_piece(
-                c1, states[r, c1], g, l_ux[m], l_uy[m], 0.0, 1.0,
-                gx, gy, soil, cell_code, mu_tab, fr_tab, p,
-            )  # fmt: skip
+            v0 = hv[0, r, m]
+            cs0 = hc[0, r, m]
+            v1 = hv[1, r, m]
+            cs1 = hc[1, r, m]
             if exit_link:
-                # the whole start link, slowest of its two cells; nothing after the last
-                # maneuver (its exit link already ends in the goal cell)
                 if cs0 >= FIRST_NOGO or cs1 >= FIRST_NOGO:
                     dep[r, m] = np.inf
                     dep_c[r, m] = _worse(cs0, cs1)
@@ -624,20 +622,69 @@ def _half_link_kernel(
     return dep, arr, dep_c, arr_c
 
 
-def _link_geometry(l_from, l_to, l_len, x, y, z):
-    l_from = np.asarray(l_from)
-    l_to = np.asarray(l_to)
-    l_len = np.asarray(l_len, dtype=np.float64)
-    _check_ids("links.from_cell", l_from, x.size, "cells")
-    _check_ids("links.to_cell", l_to, x.size, "cells")
-    dx = x[l_to] - x[l_from]
-    dy = y[l_to] - y[l_from]
+@dataclass(frozen=True)
+class LinkGeometry:
+    """The member-independent geometry of the links, validated once (:func:`link_geometry`).
+
+    Attributes
+    ----------
+    l_from, l_to : ndarray of int
+        Link end cells.
+    length_m : ndarray of float64
+        Horizontal length.
+    ux, uy : ndarray of float64
+        Unit vector of the link.
+    flanks : ndarray of int, shape (n_links, 2)
+        Flanking cells of ring-2 links, -1 for ring-1 links.
+    n_cells : int
+    """
+
+    l_from: np.ndarray
+    l_to: np.ndarray
+    length_m: np.ndarray
+    ux: np.ndarray
+    uy: np.ndarray
+    flanks: np.ndarray
+    n_cells: int
+
+    def grade(self, z: np.ndarray) -> np.ndarray:
+        """Grade (rise over horizontal length) of every link for elevations ``z``."""
+        with np.errstate(invalid="ignore"):
+            return (z[self.l_to] - z[self.l_from]) / self.length_m
+
+
+def link_geometry(
+    link_from, link_to, link_length_m, x, y, link_flanks: np.ndarray | None = None
+) -> LinkGeometry:
+    """Validate the link table and compute its geometry (see :class:`LinkGeometry`).
+
+    Raises
+    ------
+    InputError
+        A cell id out of range, a non-positive length, flanks of the wrong shape.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    lf = np.asarray(link_from)
+    lt = np.asarray(link_to)
+    ll = np.asarray(link_length_m, dtype=np.float64)
+    _check_ids("links.from_cell", lf, x.size, "cells")
+    _check_ids("links.to_cell", lt, x.size, "cells")
+    _check_links(ll)
+    dx = x[lt] - x[lf]
+    dy = y[lt] - y[lf]
     d = np.hypot(dx, dy)
     with np.errstate(invalid="ignore", divide="ignore"):
         ux = np.where(d > 0, dx / d, 0.0)
         uy = np.where(d > 0, dy / d, 0.0)
-        grade = (z[l_to] - z[l_from]) / l_len
-    return l_from, l_to, l_len, grade, ux, uy
+    if link_flanks is None:
+        flanks = np.full((lf.size, 2), -1, dtype=np.int32)
+    else:
+        flanks = np.ascontiguousarray(link_flanks)
+        if flanks.shape != (lf.size, 2):
+            raise InputError(f"links: flanks have shape {flanks.shape}, expected ({lf.size}, 2)")
+        _check_ids("links.flank", flanks[flanks >= 0], x.size, "cells")
+    return LinkGeometry(lf, lt, ll, ux, uy, flanks, int(x.size))
 
 
 def _check_ids(name: str, ids: np.ndarray, n: int, what: str) -> None:
@@ -674,12 +721,13 @@ class TerrainState:
         Link end cells.
     flanks : ndarray of int, shape (n_links, 2)
         Flanking cells of ring-2 links, -1 for ring-1 links.
-    states : ndarray of int8, shape (n_rows, n_cells)
-        Soil state (index into :data:`STATES`) of every cell in each output row.
+    n_rows : int
+        Soil-state rows (2 for the planning samples: all dry, all wet).
+    halves : tuple of ndarray, shape (2, n_rows, n_links)
+        ``(v, code, a_lat, turn code)`` of the straight limits of each link's first half
+        (in its from-cell) and second half (in its to-cell), per row.
     v_flank, c_flank : ndarray, shape (n_rows, n_links)
         Straight speed and code along each ring-2 link's flanking edge (``inf`` for ring 1).
-    cells : tuple
-        ``(gx, gy, soil index, cell NO-GO codes, mu table, f_r table)``.
     params : ndarray of float64
         The packed vehicle and model parameters.
     exit_link : bool
@@ -689,20 +737,16 @@ class TerrainState:
     l_from: np.ndarray
     l_to: np.ndarray
     flanks: np.ndarray
-    states: np.ndarray
+    n_rows: int
+    halves: tuple
     v_flank: np.ndarray
     c_flank: np.ndarray
-    cells: tuple
     params: np.ndarray
     exit_link: bool
 
 
 def terrain_state(
-    link_from: np.ndarray,
-    link_to: np.ndarray,
-    link_length_m: np.ndarray,
-    x: np.ndarray,
-    y: np.ndarray,
+    links: LinkGeometry,
     z: np.ndarray,
     gx: np.ndarray,
     gy: np.ndarray,
@@ -711,17 +755,18 @@ def terrain_state(
     vehicle: Vehicle,
     params: ModelParams | None = None,
     *,
-    link_flanks: np.ndarray | None = None,
     cell_state: np.ndarray | None = None,
 ) -> TerrainState:
-    """Validate one member's terrain and prepare the kernels' inputs.
+    """Prepare the kernels' inputs for one DEM member.
 
     Parameters
     ----------
-    link_from, link_to, link_length_m : ndarray
-        Link table (horizontal length in m).
-    x, y, z : ndarray of float
-        Cell centroids and this member's elevations (NaN = missing).
+    links : LinkGeometry
+        The links (:func:`link_geometry`). A ring-2 half runs for a third of its length
+        along the shared edge of its two flanking cells: that piece goes no faster than
+        straight travel on the slower flank, and is NO-GO when either flank is.
+    z : ndarray of float
+        This member's elevations at the centroids (NaN = missing).
     gx, gy : ndarray of float
         Cell gradient (plane through the cell and its ring-1 neighbours).
     soil_code : ndarray of int
@@ -729,11 +774,6 @@ def terrain_state(
     soils : SoilTable
     vehicle : Vehicle
     params : ModelParams, optional
-    link_flanks : ndarray of int, shape (n_links, 2), optional
-        The two cells a ring-2 link passes between (-1 for ring-1 links). A ring-2 half
-        runs for a third of its length along their shared edge: that piece goes no faster
-        than straight travel on the slower flank, and is NO-GO when either flank is.
-        ``None``: no flanks (every link treated as ring 1).
     cell_state : ndarray of int, shape (n_rows, n_cells), optional
         Soil state per cell (0 dry, 1 wet) for each output row; default the two uniform
         rows of :func:`uniform_states` (every cell dry, every cell wet).
@@ -743,20 +783,12 @@ def terrain_state(
     TerrainState
     """
     params = params or ModelParams()
-    x = np.asarray(x, dtype=np.float64)
-    y = np.asarray(y, dtype=np.float64)
     z = np.asarray(z, dtype=np.float64)
     soil_code = np.asarray(soil_code, dtype=np.int64)
-    lf, lt, ll, grade, ux, uy = _link_geometry(link_from, link_to, link_length_m, x, y, z)
-    _check_links(ll)
-    n_cells = x.size
-    if link_flanks is None:
-        flanks = np.full((lf.size, 2), -1, dtype=np.int32)
-    else:
-        flanks = np.ascontiguousarray(link_flanks)
-        if flanks.shape != (lf.size, 2):
-            raise InputError(f"links: flanks have shape {flanks.shape}, expected ({lf.size}, 2)")
-        _check_ids("links.flank", flanks[flanks >= 0], n_cells, "cells")
+    n_cells = links.n_cells
+    if z.shape != (n_cells,):
+        raise InputError(f"member elevations: z has shape {z.shape}, expected ({n_cells},)")
+    grade = links.grade(z)
     if cell_state is None:
         states = uniform_states(n_cells)
     else:
@@ -775,16 +807,23 @@ def terrain_state(
         fr_tab,
     )
     packed = pack_params(vehicle, params)
-    v_flank, c_flank = _flank_kernel(flanks, grade, ux, uy, *cells, packed, states)
+    hv, hc, ha, ht, v_flank, c_flank = _link_kernel(
+        links.l_from, links.l_to, grade, links.ux, links.uy, links.flanks, *cells, packed, states
+    )
+    geo = np.empty((grade.size, 4))
+    geo[:, 0] = links.length_m
+    geo[:, 1] = grade
+    geo[:, 2] = links.ux
+    geo[:, 3] = links.uy
     return TerrainState(
-        geo=np.ascontiguousarray(np.stack([ll, grade, ux, uy], axis=1)),
-        l_from=lf,
-        l_to=lt,
-        flanks=flanks,
-        states=states,
+        geo=geo,
+        l_from=links.l_from,
+        l_to=links.l_to,
+        flanks=links.flanks,
+        n_rows=int(states.shape[0]),
+        halves=(hv, hc, ha, ht),
         v_flank=v_flank,
         c_flank=c_flank,
-        cells=cells,
         params=packed,
         exit_link=params.convention == "exit_link",
     )
@@ -822,37 +861,30 @@ def maneuver_times_on(
     return _maneuver_kernel(
         in_link,
         out_link,
-        via_cell,
         turn,
         terrain.geo,
-        terrain.l_to,
         terrain.flanks,
+        *terrain.halves,
         terrain.v_flank,
         terrain.c_flank,
-        *terrain.cells,
         terrain.params,
         terrain.exit_link,
-        terrain.states,
+        terrain.n_rows,
     )
 
 
 def half_link_times_on(terrain: TerrainState) -> tuple[np.ndarray, ...]:
     """Terminal half-link times on a prepared terrain (see :func:`half_link_times`)."""
-    g = terrain.geo
+    hv, hc, _, _ = terrain.halves
     return _half_link_kernel(
-        terrain.l_from,
-        terrain.l_to,
-        g[:, 0],
-        g[:, 1],
-        g[:, 2],
-        g[:, 3],
+        terrain.geo,
         terrain.flanks,
+        hv,
+        hc,
         terrain.v_flank,
         terrain.c_flank,
-        *terrain.cells,
-        terrain.params,
         terrain.exit_link,
-        terrain.states,
+        terrain.n_rows,
     )
 
 
@@ -885,8 +917,9 @@ def maneuver_times(
         Maneuver i→j→k: entry link, exit link and the crossed cell j.
     turn_deg : ndarray of float
         Absolute heading change β, degrees.
-    link_from, link_to, link_length_m, x, y, z, gx, gy, soil_code, soils, vehicle, params,
-    link_flanks, cell_state
+    link_from, link_to, link_length_m, x, y, link_flanks
+        The links and cells (:func:`link_geometry`).
+    z, gx, gy, soil_code, soils, vehicle, params, cell_state
         See :func:`terrain_state`.
 
     Returns
@@ -896,10 +929,10 @@ def maneuver_times(
     code : ndarray of int8, shape (n_rows, n)
         Limiting code (index into :data:`LIMIT_NAMES`).
     """
+    links = link_geometry(link_from, link_to, link_length_m, x, y, link_flanks)
     terrain = terrain_state(
-        link_from, link_to, link_length_m, x, y, z, gx, gy, soil_code, soils, vehicle, params,
-        link_flanks=link_flanks, cell_state=cell_state,
-    )  # fmt: skip
+        links, z, gx, gy, soil_code, soils, vehicle, params, cell_state=cell_state
+    )
     return maneuver_times_on(terrain, in_link, out_link, via_cell, turn_deg)
 
 
@@ -926,15 +959,15 @@ def half_link_times(
     link leaves the start cell); the *arrive* half is the second half, inside its ``to`` cell
     (used when it enters the goal cell); ring-2 halves include their flanking piece. Under
     ``exit_link`` the depart value is the time of the whole link (slowest of its two cells)
-    and the arrive value is 0. Parameters as :func:`terrain_state`.
+    and the arrive value is 0. Parameters as :func:`maneuver_times`.
 
     Returns
     -------
     depart, arrive : ndarray of float64, shape (n_rows, n_links)
     depart_code, arrive_code : ndarray of int8, shape (n_rows, n_links)
     """
+    links = link_geometry(link_from, link_to, link_length_m, x, y, link_flanks)
     terrain = terrain_state(
-        link_from, link_to, link_length_m, x, y, z, gx, gy, soil_code, soils, vehicle, params,
-        link_flanks=link_flanks, cell_state=cell_state,
-    )  # fmt: skip
+        links, z, gx, gy, soil_code, soils, vehicle, params, cell_state=cell_state
+    )
     return half_link_times_on(terrain)

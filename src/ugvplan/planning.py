@@ -43,6 +43,8 @@ every arc cost, hence admissible and consistent.
 
 from __future__ import annotations
 
+import copy
+import functools
 import logging
 import math
 from dataclasses import asdict, dataclass, field
@@ -285,6 +287,13 @@ class PlanningGraph:
     @property
     def n_arcs(self) -> int:
         return int(self.tail.size)
+
+    @functools.cached_property
+    def arcs_by_kind(self) -> dict[int, np.ndarray]:
+        """Arc positions of each kind (:data:`KIND_MANEUVER`, …)."""
+        return {
+            k: np.flatnonzero(self.kind == k) for k in (KIND_MANEUVER, KIND_DEPART, KIND_ARRIVE)
+        }
 
     def bound_from(self, node: int) -> np.ndarray:
         """Straight-line lower bound of the time from ``node`` to every node."""
@@ -612,6 +621,13 @@ class Planner:
         )
         self._paths: ShortestPaths | None = None
 
+    def clone(self) -> Planner:
+        """A planner sharing this one's graph and search structures, with a workspace of
+        its own (for another thread)."""
+        other = copy.copy(self)
+        other.hyperstar = self.hyperstar.clone()
+        return other
+
     @property
     def paths(self) -> ShortestPaths:
         """Forward adjacency of every arc (built on first use)."""
@@ -694,18 +710,22 @@ class Plan:
         return self.planner.F
 
 
-def tradeoff_sweep(planner: Planner, n_links: int) -> list[dict]:
+def tradeoff_sweep(
+    planner: Planner, n_links: int, known: dict[float, HyperpathResult] | None = None
+) -> list[dict]:
     """Plan once per λ of the sweep: expected time and exposure of each strategy.
 
-    Empty under the thesis model (λ does not enter it). Along the sweep the expected
-    exposure never increases (the optimal value is a minimum of lines in λ, hence
-    concave, and its slope is the optimal strategy's exposure).
+    Empty under the thesis model (λ does not enter it). ``known`` holds results already
+    computed (the plan's own λ). Along the sweep the expected exposure never increases
+    (the optimal value is a minimum of lines in λ, hence concave, and its slope is the
+    optimal strategy's exposure).
     """
     if planner.options.risk_model != "exposure":
         return []
     out = []
+    known = known or {}
     for lam in sorted(planner.options.tradeoff_weights):
-        res = planner.hyperpath(lam)
+        res = known[lam] if lam in known else planner.hyperpath(lam)
         if res.status != "ok":
             continue
         s = strategy_stats(planner.graph, res, n_links)
@@ -775,7 +795,8 @@ def plan_graph(graph: PlanningGraph, options: PlannerOptions, sweep: bool = True
         "fastest_C_unrestricted": planner.shortest(graph.C),
     }
     n_links = graph.n_nodes - 2
-    tradeoff = tradeoff_sweep(planner, n_links) if sweep else []
+    chosen = {options.exposure_weight: result} if options.risk_model == "exposure" else {}
+    tradeoff = tradeoff_sweep(planner, n_links, chosen) if sweep else []
     plan = Plan(
         graph=graph,
         options=options,

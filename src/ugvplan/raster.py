@@ -58,6 +58,23 @@ class Dem:
         x1, y1 = self.transform @ (cols, rows)
         return min(x0, x1), min(y0, y1), max(x0, x1), max(y0, y1)
 
+    def window(self, bounds: tuple[float, float, float, float], pad: int = 2) -> Dem:
+        """The part of the DEM covering ``bounds`` (map units) plus ``pad`` pixels.
+
+        The pixels are the same (a view of ``z``, not a resampling); the transform is
+        shifted so that every map coordinate keeps its value.
+        """
+        rows, cols = self.z.shape
+        inv = ~self.transform
+        ca, ra = inv @ (bounds[0], bounds[3])
+        cb, rb = inv @ (bounds[2], bounds[1])
+        c0 = max(int(np.floor(min(ca, cb))) - pad, 0)
+        r0 = max(int(np.floor(min(ra, rb))) - pad, 0)
+        c1 = min(int(np.ceil(max(ca, cb))) + pad + 1, cols)
+        r1 = min(int(np.ceil(max(ra, rb))) + pad + 1, rows)
+        transform = self.transform @ Affine.translation(c0, r0)
+        return Dem(z=self.z[r0:r1, c0:c1], transform=transform, crs=self.crs, path=self.path)
+
 
 def utm_epsg_for(lon: float, lat: float) -> int:
     """EPSG code of the WGS 84 UTM zone containing (lon, lat)."""

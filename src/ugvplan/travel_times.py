@@ -43,9 +43,11 @@ from ugvplan.files import atomic_path
 from ugvplan.gradient import neighbour_table, plane_gradient
 from ugvplan.grid import TerrainGraph
 from ugvplan.mobility import (
+    LinkGeometry,
     ModelParams,
     TerrainState,
     half_link_times_on,
+    link_geometry,
     maneuver_times_on,
     terrain_state,
 )
@@ -99,10 +101,7 @@ class GraphArrays:
     x: np.ndarray
     y: np.ndarray
     soil: np.ndarray
-    link_from: np.ndarray
-    link_to: np.ndarray
-    length_m: np.ndarray
-    flanks: np.ndarray
+    links: LinkGeometry
     ring1: np.ndarray
     in_link: np.ndarray
     out_link: np.ndarray
@@ -136,14 +135,13 @@ class GraphArrays:
         else:
             flanks = np.full((ll.size, 2), -1, dtype=np.int32)
         n_cells = len(cells)
+        x = _column(cells, "x", "cells").astype(np.float64)
+        y = _column(cells, "y", "cells").astype(np.float64)
         return cls(
-            x=_column(cells, "x", "cells").astype(np.float64),
-            y=_column(cells, "y", "cells").astype(np.float64),
+            x=x,
+            y=y,
             soil=soil_codes(cells, soils),
-            link_from=lf,
-            link_to=lt,
-            length_m=ll,
-            flanks=flanks,
+            links=link_geometry(lf, lt, ll, x, y, flanks),
             ring1=ring1,
             in_link=_column(man, "in_link", "maneuvers"),
             out_link=_column(man, "out_link", "maneuvers"),
@@ -158,7 +156,15 @@ class GraphArrays:
 
     @property
     def n_links(self) -> int:
-        return int(self.link_from.size)
+        return int(self.links.l_from.size)
+
+    @property
+    def flanks(self) -> np.ndarray:
+        return self.links.flanks
+
+    @property
+    def length_m(self) -> np.ndarray:
+        return self.links.length_m
 
 
 def _column(df: pd.DataFrame, name: str, what: str) -> np.ndarray:
@@ -192,9 +198,8 @@ def member_terrain(
         raise InputError(f"member elevations: z has shape {z.shape}, expected {arrays.x.shape}")
     gx, gy, _ = plane_gradient(arrays.x, arrays.y, z, arrays.neighbours)
     return terrain_state(
-        arrays.link_from, arrays.link_to, arrays.length_m, arrays.x, arrays.y, z, gx, gy,
-        arrays.soil, soils, vehicle, params, link_flanks=arrays.flanks, cell_state=cell_state,
-    )  # fmt: skip
+        arrays.links, z, gx, gy, arrays.soil, soils, vehicle, params, cell_state=cell_state
+    )
 
 
 def maneuver_times_chunked(
@@ -208,7 +213,7 @@ def maneuver_times_chunked(
     code : ndarray of int8, shape (rows, n_maneuvers)
     """
     n = arrays.n_maneuvers
-    rows = terrain.states.shape[0]
+    rows = terrain.n_rows
     t = np.empty((rows, n), dtype=np.float32)
     code = np.empty((rows, n), dtype=np.int8)
     for a, b, tt, cc in iter_maneuver_times(terrain, arrays, chunk):
@@ -217,8 +222,14 @@ def maneuver_times_chunked(
     return t, code
 
 
-def iter_maneuver_times(terrain: TerrainState, arrays: GraphArrays, chunk: int = CHUNK):
-    """Yield ``(start, stop, t, code)`` per chunk of maneuvers (float64 times)."""
+def iter_maneuver_times(
+    terrain: TerrainState, arrays: GraphArrays, chunk: int = CHUNK, check: bool = True
+):
+    """Yield ``(start, stop, t, code)`` per chunk of maneuvers (float64 times).
+
+    ``check`` validates the maneuver table when it fits one chunk (a table already used
+    once need not be checked again).
+    """
     n = arrays.n_maneuvers
     for a in range(0, n, chunk):
         b = min(n, a + chunk)
@@ -228,9 +239,31 @@ def iter_maneuver_times(terrain: TerrainState, arrays: GraphArrays, chunk: int =
             arrays.out_link[a:b],
             arrays.via_cell[a:b],
             arrays.turn_deg[a:b],
-            check=a == 0 and b == n,
+            check=check and a == 0 and b == n,
         )
         yield a, b, t, code
+
+
+def maneuver_times_of(
+    terrain: TerrainState, arrays: GraphArrays, ids: np.ndarray, chunk: int = CHUNK
+) -> np.ndarray:
+    """Times of the maneuvers ``ids`` in the first soil-state row (float64, in ids' order).
+
+    For a realization that needs only some maneuvers (e.g. a planner's arcs).
+    """
+    out = np.empty(ids.size)
+    for a in range(0, ids.size, chunk):
+        sel = ids[a : a + chunk]
+        t, _ = maneuver_times_on(
+            terrain,
+            arrays.in_link[sel],
+            arrays.out_link[sel],
+            arrays.via_cell[sel],
+            arrays.turn_deg[sel],
+            check=False,
+        )
+        out[a : a + sel.size] = t[0]
+    return out
 
 
 def member_times(
@@ -477,7 +510,7 @@ def batch_partials(
             man.add(t, code, offset=a, samples=t.shape[0] if a == 0 else 0)
             n_inf_dry += int(np.count_nonzero(np.isinf(t[0])))
         if arrays.n_maneuvers == 0:
-            man.n_samples += terrain.states.shape[0]
+            man.n_samples += terrain.n_rows
         d, r, d_c, r_c = half_link_times_on(terrain)
         dep.add(d, d_c)
         arr.add(r, r_c)

@@ -138,7 +138,7 @@ def _los(z, oc, orow, zo, tc, tr, ztop, rx, ry, k):
     return True
 
 
-@nb.njit(cache=True, parallel=True)
+@nb.njit(cache=True, parallel=True, nogil=True)
 def _expose_targets(
     z, oc, orow, zo, tcol, trow, ztop, rx, ry, k, max_d2, ux, uy, cos_half, det, d50, slope,
     counts, log_miss, n_det,
