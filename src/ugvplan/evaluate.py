@@ -309,9 +309,10 @@ class Evaluator:
         self.cost_factor = arc_costs(g, plan.options) / np.where(g.C > 0, g.C, 1.0)
         self.cost_factor[g.C <= 0] = 1.0
         self.to_goal = g.bound_from(g.destination) if g.h_scale > 0 else None
-        self._fixed_routes = {
-            "fastest_C": plan.baselines["fastest_C_unrestricted"],
-            "fastest_C_plus_D": plan.baselines["fastest_C_plus_D"],
+        # the blind baselines re-plan on trees of cheapest routes to the goal
+        self._trees = {
+            "fastest_C": plan.planner.route_to_goal(g.C),
+            "fastest_C_plus_D": plan.planner.route_to_goal(np.where(g.allowed, g.C + g.D, np.inf)),
         }
         self._pieces = _ArcPieces(g, world.link_flanks, world.link_length_m)
 
@@ -580,12 +581,11 @@ class _RoutePolicy(_Policy):
     def __init__(self, ev: Evaluator, name: str) -> None:
         self.ev = ev
         self.name = name
-        g = ev.graph
-        if name == "most_likely_route":
+        self.tree = ev._trees.get(name)
+        if self.tree is None:
             self.route = np.asarray(ev.plan.route_arcs, dtype=np.int64)
         else:
-            self.route = ev._fixed_routes[name]
-        self.weight = g.C if name == "fastest_C" else np.where(g.allowed, g.C + g.D, np.inf)
+            self.route = self.tree.route(ev.graph.origin)
         self.k = 0
 
     def next(self, node: int, t: np.ndarray) -> int | None:
@@ -598,12 +598,11 @@ class _RoutePolicy(_Policy):
         return a
 
     def replan(self, node: int, blocked: np.ndarray) -> bool:
-        ev = self.ev
-        if self.name == "most_likely_route":
-            res = ev.planner.hyperpath(origin=node, blocked=blocked)
+        if self.tree is None:
+            res = self.ev.planner.hyperpath(origin=node, blocked=blocked)
             route = res.route_links if res.status == "ok" else np.empty(0, np.int64)
         else:
-            route = ev.planner.shortest(self.weight, origin=node, blocked=blocked)
+            route = self.tree.route(node, blocked)
         self.route = np.asarray(route, dtype=np.int64)
         self.k = 0
         return self.route.size > 0

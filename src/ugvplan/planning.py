@@ -654,6 +654,11 @@ class Planner:
             costs = arc_costs(g, self.options, weight)
         return self.hyperstar.run(o, g.destination, heuristic=h, costs=costs, blocked=blocked)
 
+    def route_to_goal(self, weight: np.ndarray) -> RoutesToGoal:
+        """Cheapest routes from every node to the goal for ``weight`` (computed once), for
+        re-planning many times with arcs found blocked (:meth:`RoutesToGoal.route`)."""
+        return RoutesToGoal(self, weight)
+
     def shortest(
         self, weight: np.ndarray, origin: int | None = None, blocked: np.ndarray | None = None
     ) -> np.ndarray:
@@ -667,6 +672,49 @@ class Planner:
         h = g.bound_from(g.destination) if g.heuristic_kind != "none" else None
         cost, arcs, _ = self.paths.search(weight, o, g.destination, heuristic=h, blocked=blocked)
         return arcs if np.isfinite(cost) else np.empty(0, dtype=np.int64)
+
+
+class RoutesToGoal:
+    """The tree of cheapest routes to the goal for one weight, and re-plans that use it.
+
+    A route from a node follows the tree while none of its arcs is blocked (it is then
+    still the cheapest); otherwise an A* search runs with the tree's costs to the goal as
+    its bound, which is exact without the blocked arcs and a lower bound with them, so the
+    search settles few nodes.
+    """
+
+    def __init__(self, planner: Planner, weight: np.ndarray) -> None:
+        g = planner.graph
+        self.graph = g
+        self.weight = np.asarray(weight, dtype=np.float64)
+        self.paths = planner.paths
+        backward = ShortestPaths(g.head, g.tail, g.n_nodes)
+        self.to_goal, self.next_arc = backward.tree(self.weight, g.destination)
+        self.to_goal_h = np.where(np.isfinite(self.to_goal), self.to_goal, 0.0)
+
+    def route(self, node: int, blocked: np.ndarray | None = None) -> np.ndarray:
+        """Arcs of the cheapest route from ``node`` to the goal without ``blocked`` arcs
+        (empty when none is left)."""
+        g = self.graph
+        arcs = []
+        i = int(node)
+        clean = True
+        while i != g.destination:
+            a = int(self.next_arc[i])
+            if a < 0:
+                return np.empty(0, dtype=np.int64)
+            if blocked is not None and blocked[a]:
+                clean = False
+                break
+            arcs.append(a)
+            i = int(g.head[a])
+        if clean:
+            return np.asarray(arcs, dtype=np.int64)
+        # unreachable nodes keep a zero bound: any value is a bound where no path exists
+        cost, found, _ = self.paths.search(
+            self.weight, int(node), g.destination, heuristic=self.to_goal_h, blocked=blocked
+        )
+        return found if np.isfinite(cost) else np.empty(0, dtype=np.int64)
 
 
 def _why_unreachable(planner: Planner) -> str:

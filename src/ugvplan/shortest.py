@@ -83,7 +83,7 @@ def _search(
             pos[hn[0]] = 0
             _sift_down(hn, hk, pos, 0, size)
         settled += 1
-        if i == dest:
+        if i == dest:  # dest = -1: no early stop, the whole tree
             break
         di = dist[i]
         for k in range(ptr[i], ptr[i + 1]):
@@ -223,3 +223,21 @@ class ShortestPaths:
         out = np.empty(n, dtype=np.int64)
         k = _trace(pred, self.tail, int(origin), int(destination), out)
         return cost, out[:k].copy(), int(settled)
+
+    def tree(self, weight: np.ndarray, origin: int) -> tuple[np.ndarray, np.ndarray]:
+        """Cheapest cost from ``origin`` to every node, and the arc reaching each node on
+        a cheapest path (-1 for the origin and unreachable nodes)."""
+        weight = np.ascontiguousarray(weight, dtype=np.float64)
+        if weight.shape != (self.n_arcs,):
+            raise InputError(f"shortest paths: need one weight per arc ({self.n_arcs})")
+        n = self.n_nodes
+        dist = np.full(n, np.inf)
+        pred = np.full(n, -1, dtype=np.int64)
+        pos = np.full(n, -1, dtype=np.int64)
+        hn = np.empty(n, dtype=np.int64)
+        hk = np.empty(n, dtype=np.float64)
+        _search(
+            self._ptr, self._arcs, self.head, weight, self._no_block, False, self._zero_h,
+            int(origin), -1, dist, pred, pos, hn, hk,
+        )  # fmt: skip
+        return dist, pred
