@@ -8,7 +8,7 @@ from ugvplan.grid import read_graph
 from ugvplan.mobility import ModelParams
 from ugvplan.raster import read_dem
 from ugvplan.soils import load_soil_table
-from ugvplan.travel_times import times_table
+from ugvplan.travel_times import GRAPH_COLUMNS, times_table
 from ugvplan.vehicle import load_vehicle
 from ugvplan.workflow import rule_logging
 
@@ -16,7 +16,7 @@ with rule_logging(snakemake.log[0], "ugvplan.travel_times", threads=snakemake.th
     p, i = snakemake.params, snakemake.input
     table = times_table(
         read_dem(i.dem),
-        read_graph(Path(i.cells).parent, geometry=False),
+        read_graph(Path(i.cells).parent, geometry=False, columns=GRAPH_COLUMNS),
         p.members,
         MemberSettings(**p.member),
         load_vehicle(i.vehicle),

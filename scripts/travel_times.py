@@ -7,7 +7,7 @@ from ugvplan.grid import read_graph
 from ugvplan.mobility import ModelParams
 from ugvplan.raster import read_dem
 from ugvplan.soils import load_soil_table
-from ugvplan.travel_times import batch_partials, write_batch
+from ugvplan.travel_times import GRAPH_COLUMNS, batch_partials, write_batch
 from ugvplan.vehicle import load_vehicle
 from ugvplan.workflow import rule_logging
 
@@ -15,7 +15,7 @@ with rule_logging(snakemake.log[0], "ugvplan.travel_times", threads=snakemake.th
     p, i, o = snakemake.params, snakemake.input, snakemake.output
     partials = batch_partials(
         read_dem(i.dem),
-        read_graph(Path(i.cells).parent, geometry=False),
+        read_graph(Path(i.cells).parent, geometry=False, columns=GRAPH_COLUMNS),
         p.members,
         MemberSettings(**p.member),
         load_vehicle(i.vehicle),

@@ -96,7 +96,12 @@ from ugvplan.planning import (
 )
 from ugvplan.raster import Dem
 from ugvplan.soils import SoilTable
-from ugvplan.travel_times import GraphArrays, maneuver_times_of, member_terrain
+from ugvplan.travel_times import (
+    GRAPH_COLUMNS,
+    GraphArrays,
+    maneuver_times_of,
+    member_terrain,
+)
 from ugvplan.vehicle import Vehicle
 from ugvplan.visibility import exposure
 
@@ -306,7 +311,9 @@ class Evaluator:
         self.paths = plan.planner.paths
         self.lam = plan.options.exposure_weight if plan.options.risk_model == "exposure" else 0.0
         # realized-cost multiplier per arc, consistent with the planner's costs
-        self.cost_factor = arc_costs(g, plan.options) / np.where(g.C > 0, g.C, 1.0)
+        self.cost_factor = (arc_costs(g, plan.options) / np.where(g.C > 0, g.C, 1)).astype(
+            np.float32
+        )
         self.cost_factor[g.C <= 0] = 1.0
         self.to_goal = g.bound_from(g.destination) if g.h_scale > 0 else None
         # the blind baselines re-plan on trees of cheapest routes to the goal
@@ -803,7 +810,9 @@ def load_world(region_dir: str | Path, settings: dict) -> TerrainWorld:
         )
     return TerrainWorld(
         dem=dem,
-        arrays=GraphArrays.from_graph(read_graph(region_dir / "grid", geometry=False), soils),
+        arrays=GraphArrays.from_graph(
+            read_graph(region_dir / "grid", geometry=False, columns=GRAPH_COLUMNS), soils
+        ),
         member=MemberSettings(**settings["member"]),
         vehicle=load_vehicle(settings["vehicle"]),
         soils=soils,

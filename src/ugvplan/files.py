@@ -14,6 +14,8 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
 
 
 @contextlib.contextmanager
@@ -30,6 +32,20 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     finally:
         if tmp.exists():
             tmp.unlink()
+
+
+def read_table(path: str | Path, columns: list[str] | None = None) -> pd.DataFrame:
+    """Read (some columns of) a Parquet table with the least memory.
+
+    Arrow's buffers are released column by column as pandas takes them over, and the
+    memory pool hands the freed memory back, so a job reading a 10⁷-row table peaks at
+    about the size of the columns it asked for.
+    """
+    table = pq.read_table(path, columns=columns)
+    df = table.to_pandas(self_destruct=True, split_blocks=True)
+    del table
+    pa.default_memory_pool().release_unused()
+    return df
 
 
 def write_table(df: pd.DataFrame, path: str | Path) -> None:

@@ -29,6 +29,7 @@ from scipy import ndimage
 
 from ugvplan import hexgrid
 from ugvplan.errors import InputError
+from ugvplan.files import read_table
 from ugvplan.gradient import neighbour_table, plane_gradient
 from ugvplan.raster import Dem, bilinear, read_dem
 from ugvplan.soilmap import assign_soil, is_path_like
@@ -589,11 +590,16 @@ def write_graph(graph: TerrainGraph, outdir: str | Path) -> None:
                 p.unlink()
 
 
-def read_graph(outdir: str | Path, geometry: bool = True) -> TerrainGraph:
+def read_graph(
+    outdir: str | Path,
+    geometry: bool = True,
+    columns: dict[str, list[str]] | None = None,
+) -> TerrainGraph:
     """Read a graph written by :func:`write_graph`.
 
     ``geometry=False`` reads the cells as a plain table without their hexagons (what the
-    speed kernel needs; much less memory on large regions).
+    speed kernel needs; much less memory on large regions). ``columns`` maps ``cells``,
+    ``links`` or ``maneuvers`` to the columns to read (default all).
 
     Raises
     ------
@@ -604,20 +610,24 @@ def read_graph(outdir: str | Path, geometry: bool = True) -> TerrainGraph:
     for name in CELL_FILES[:3]:
         if not (outdir / name).exists():
             raise InputError(f"{outdir / name}: not found; run `ugvplan tessellate` first")
+    columns = columns or {}
     try:
         if geometry:
-            cells = gpd.read_parquet(outdir / "cells.parquet")
+            cells = gpd.read_parquet(outdir / "cells.parquet", columns=columns.get("cells"))
             crs = cells.crs
         else:
-            table = pq.read_table(outdir / "cells.parquet")
-            cells = table.drop(["geometry"]).to_pandas()
-            crs = _geoparquet_crs(table.schema.metadata or {})
-        links_table = pq.read_table(outdir / "links.parquet")
-        maneuvers = pd.read_parquet(outdir / "maneuvers.parquet")
+            cols = columns.get("cells")
+            if cols is None:
+                cols = [
+                    c for c in pq.read_schema(outdir / "cells.parquet").names if c != "geometry"
+                ]
+            cells = read_table(outdir / "cells.parquet", cols)
+            crs = _geoparquet_crs(pq.read_schema(outdir / "cells.parquet").metadata or {})
+        links = read_table(outdir / "links.parquet", columns.get("links"))
+        maneuvers = read_table(outdir / "maneuvers.parquet", columns.get("maneuvers"))
+        raw = (pq.read_schema(outdir / "links.parquet").metadata or {}).get(META_KEY)
     except (OSError, ValueError, pa.ArrowException) as exc:
         raise InputError(f"{outdir}: cannot read the graph ({exc})") from exc
-    links = links_table.to_pandas()
-    raw = (links_table.schema.metadata or {}).get(META_KEY)
     if raw is not None:
         meta = json.loads(raw)
     else:

@@ -19,11 +19,10 @@ from pathlib import Path
 
 import geopandas as gpd
 import numpy as np
-import pandas as pd
 import shapely
 
 from ugvplan.errors import InputError
-from ugvplan.files import write_json, write_layers, write_table
+from ugvplan.files import read_table, write_json, write_layers, write_table
 from ugvplan.grid import geoparquet_crs, locate_cell
 from ugvplan.planning import (
     Plan,
@@ -85,7 +84,7 @@ def read_region(paths: dict[str, str | Path] | str | Path) -> RegionData:
     for key, (_rel, cols) in REGION_FILES.items():
         path = paths[key]
         try:
-            frames[key] = pd.read_parquet(path, columns=cols)
+            frames[key] = read_table(path, cols)
         except (KeyError, ValueError, OSError) as exc:
             raise InputError(f"{path}: cannot read the columns {cols} ({exc})") from exc
     return RegionData(crs=geoparquet_crs(paths["cells"]), **frames)

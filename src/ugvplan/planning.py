@@ -232,16 +232,16 @@ class PlanningGraph:
     ----------
     tail, head : ndarray of int32
         Planner nodes: hex link ids, ``origin`` = n_links, ``destination`` = n_links + 1.
-    C, D, p_block : ndarray of float64
+    C, D, p_block : ndarray of float32
         Undelayed time [s], delay over the passable samples [s], blocking probability.
-    p, R_max : ndarray of float64
+    p, R_max : ndarray of float32
         Length-weighted and largest risk of the cells the arc crosses (0 for the start and
         goal cells themselves).
     kind : ndarray of int8
         :data:`KIND_MANEUVER`, :data:`KIND_DEPART` or :data:`KIND_ARRIVE`.
-    ref : ndarray of int64
+    ref : ndarray of int32
         Maneuver id for maneuver arcs, hex link id for terminal arcs.
-    length_m : ndarray of float64
+    length_m : ndarray of float32
         Horizontal length of the arc (half of each link it spans).
     from_cell, via_cell, to_cell : ndarray of int32
         Cells of the arc (for a departure: start, start, next; for an arrival:
@@ -379,7 +379,7 @@ def build_planning_graph(
         )
     n_m, n_d, n_a = mid.size, dep.size, arr.size
 
-    def cat(a, b, c, dtype=np.float64):
+    def cat(a, b, c, dtype=np.float32):
         return np.concatenate([np.asarray(a, dtype), np.asarray(b, dtype), np.asarray(c, dtype)])
 
     tail = cat(m_in[mid], np.full(n_d, origin), arr, np.int32)
@@ -408,7 +408,7 @@ def build_planning_graph(
 
     kind = cat(np.full(n_m, KIND_MANEUVER), np.full(n_d, KIND_DEPART),
                np.full(n_a, KIND_ARRIVE), np.int8)  # fmt: skip
-    ref = cat(mid, dep, arr, np.int64)
+    ref = cat(mid, dep, arr, np.int32 if max(n_links, mid.size) < 2**31 else np.int64)
     length = cat(l_in + l_out, 0.5 * llen[dep], 0.5 * llen[arr])
     from_cell = cat(lf[a_in], np.full(n_d, start_cell), lf[arr], np.int32)
     via_cell = cat(m_via[mid], np.full(n_d, start_cell), np.full(n_a, goal_cell), np.int32)
@@ -620,6 +620,7 @@ class Planner:
             graph.tail, graph.head, arc_costs(graph, options), self.F, graph.n_nodes
         )
         self._paths: ShortestPaths | None = None
+        self._backward: ShortestPaths | None = None
 
     def clone(self) -> Planner:
         """A planner sharing this one's graph and search structures, with a workspace of
@@ -659,6 +660,13 @@ class Planner:
         re-planning many times with arcs found blocked (:meth:`RoutesToGoal.route`)."""
         return RoutesToGoal(self, weight)
 
+    @property
+    def backward_paths(self) -> ShortestPaths:
+        """Adjacency of the reversed arcs (built on first use)."""
+        if self._backward is None:
+            self._backward = ShortestPaths(self.graph.head, self.graph.tail, self.graph.n_nodes)
+        return self._backward
+
     def shortest(
         self, weight: np.ndarray, origin: int | None = None, blocked: np.ndarray | None = None
     ) -> np.ndarray:
@@ -688,8 +696,7 @@ class RoutesToGoal:
         self.graph = g
         self.weight = np.asarray(weight, dtype=np.float64)
         self.paths = planner.paths
-        backward = ShortestPaths(g.head, g.tail, g.n_nodes)
-        self.to_goal, self.next_arc = backward.tree(self.weight, g.destination)
+        self.to_goal, self.next_arc = planner.backward_paths.tree(self.weight, g.destination)
         self.to_goal_h = np.where(np.isfinite(self.to_goal), self.to_goal, 0.0)
 
     def route(self, node: int, blocked: np.ndarray | None = None) -> np.ndarray:

@@ -60,6 +60,12 @@ log = logging.getLogger(__name__)
 #: Maneuvers timed per kernel call: bounds the working memory to ~16 bytes × 2 states ×
 #: CHUNK (64 MB) whatever the region's size.
 CHUNK = 2_000_000
+#: The graph columns the speed kernel reads (for :func:`ugvplan.grid.read_graph`).
+GRAPH_COLUMNS = {
+    "cells": ["cell", "x", "y", "soil"],
+    "links": ["link", "from_cell", "to_cell", "length_m", "ring", "flank_a", "flank_b"],
+    "maneuvers": ["maneuver", "in_link", "out_link", "via_cell", "turn_deg"],
+}
 #: Rows per Parquet row group of the partial aggregates and the cost tables.
 ROW_GROUP = 1 << 20
 #: Key of the sample count in the Parquet schema metadata of a partial aggregate.
