@@ -16,7 +16,7 @@ configfile: "config/config.yaml"
 
 # Friendly messages first (unknown keys with suggestions, missing files, points outside
 # the region), then Snakemake's own schema validation.
-check_config(
+REGION_INFO = check_config(
     config,
     Path(workflow.basedir) / "config" / "schema.yaml",
     fallback=workflow.basedir,

@@ -22,18 +22,23 @@ regions:
 
   bigtujunga:
     description: >-
-      Steep hills of the San Gabriel Mountains (Big Tujunga catchment, California),
-      30 m SRTM; a 2.5 km square around a valley.
-    dem: data/bigtujunga_srtm30m_utm11.tif
-    bounds: [394200, 3797300, 396700, 3799800]
+      Steep hills of the San Gabriel Mountains (Big Tujunga catchment, California): SRTM
+      1 arc-second tiles as downloaded (EPSG:4326, mosaicked and reprojected to UTM by the
+      workflow), a 2.5 km square around a valley with a track and a trail, two no-go areas
+      and a batch of four missions from a CSV.
+    dem: data/geographic/tiles/*.tif
+    bounds_lonlat: [-118.1499, 34.3115, -118.1230, 34.3343]
     spacing_m: 30
     soil: {class: GF}
     dem_error: {rmse_m: 0.35, corr_length_m: 90}
     members: 40
     observers: {auto: highest, count: 8, band_m: 1500}
-    missions:
-      sw_to_ne: {start: [394726, 3797415], goal: [396648, 3799455]}
-      nw_to_se: {start: [394250, 3799760], goal: [396620, 3797350]}
+    no_go: {files: [data/no_go/bigtujunga_no_go.geojson], buffer_m: 10}
+    roads:
+      file: data/roads/bigtujunga_roads.geojson
+      class_field: class
+      classes: {track: {speed_kmh: 40}, trail: {speed_kmh: 15}}
+    missions_file: data/missions/bigtujunga.csv
 
   inl_plain:
     description: >-

@@ -54,16 +54,28 @@ $defs:
   region:
     type: object
     additionalProperties: false
-    required: [dem, missions]
+    required: [dem]
+    anyOf: [{required: [missions]}, {required: [missions_file]}]
     properties:
       description: {type: string, default: ""}
-      dem: {type: string, description: "GeoTIFF DEM in a projected CRS (metres)"}
+      dem:
+        description: "a GeoTIFF DEM, a list of tiles or glob patterns; any CRS (geographic tiles are mosaicked and reprojected to their UTM zone, or to dem_crs)"
+        oneOf:
+          - {type: string}
+          - {type: array, items: {type: string}, minItems: 1}
+      dem_crs: {type: string, description: "CRS of the prepared DEM (projected, metres), e.g. EPSG:32611; default the UTM zone"}
       bounds:
         type: array
         items: {type: number}
         minItems: 4
         maxItems: 4
         description: "[xmin, ymin, xmax, ymax] in the DEM CRS; omit for the whole DEM"
+      bounds_lonlat:
+        type: array
+        items: {type: number}
+        minItems: 4
+        maxItems: 4
+        description: "[west, south, east, north] in WGS 84 degrees, instead of bounds"
       region_file: {type: string, description: "polygon file (GPKG/GeoJSON) instead of bounds"}
       spacing_m: {type: number, exclusiveMinimum: 0, default: 30.0}
       connectivity: {enum: [6, 12], default: 12}
@@ -167,6 +179,7 @@ $defs:
           tradeoff_weights: {type: array, items: {type: number}, description: "the exposure weights of the trade-off sweep (with 0, no repeats)"}
           sometimes_impassable: {enum: [block_probability, forbid], description: "plan through maneuvers impassable in some samples with a preference falling with p_block, or forbid them"}
           max_block_probability: {type: number, description: "maneuvers impassable in a larger share of the samples are forbidden, in (0, 1]"}
+          block_price: {type: number, description: "a maneuver costs beta p_block C more (>= 0)"}
           delay_floor_s: {type: number, minimum: 0, description: "floor on D in the waiting term (> 0 under block_probability)"}
           delay_ref_s: {type: number, exclusiveMinimum: 0, description: "reference delay of the waiting term when w_delay != 1"}
           w_risk: {type: number, minimum: 0}
@@ -183,8 +196,36 @@ $defs:
           wetness: {enum: [uniform, patchy]}
           wet_corr_length_m: {type: number, exclusiveMinimum: 0}
           max_time_factor: {type: number, exclusiveMinimum: 1}
+      no_go:
+        type: object
+        additionalProperties: false
+        required: [files]
+        description: "polygon layers (any CRS) of areas the vehicle must not enter"
+        properties:
+          files: {type: array, items: {type: string}, minItems: 1}
+          buffer_m: {type: number, minimum: 0, default: 0.0}
+      roads:
+        type: object
+        additionalProperties: false
+        required: [file, class_field, classes]
+        description: "a line layer (any CRS) of roads and trails; links that follow one get its class speed"
+        properties:
+          file: {type: string}
+          class_field: {type: string}
+          classes:
+            type: object
+            minProperties: 1
+            additionalProperties:
+              type: object
+              additionalProperties: false
+              properties:
+                speed_kmh: {type: number}
+          tolerance_m: {type: [number, "null"], exclusiveMinimum: 0, default: null, description: "null = half the spacing"}
+          surface: {type: string, default: G, description: "soil class whose traction road links use"}
       missions:
         type: object
         minProperties: 1
         propertyNames: {pattern: "^[A-Za-z0-9_-]+$"}
         additionalProperties: {$ref: "#/$defs/mission"}
+      missions_file: {type: string, description: "CSV/GPKG/GeoJSON of start/goal pairs, planned together in one job"}
+      missions_crs: {type: string, description: "CRS of the x/y columns of a missions CSV (default the DEM CRS)"}

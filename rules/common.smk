@@ -8,9 +8,7 @@ from ugvplan.workflow import (
     corr_length,
     job_memory_mb,
     member_batches,
-    mission_points,
     observer_spec,
-    region_box,
     region_seed,
     region_settings,
     region_size,
@@ -19,7 +17,6 @@ from ugvplan.workflow import (
 )
 from ugvplan.files import write_json
 from ugvplan.planning import PlannerOptions
-from ugvplan.raster import read_dem
 
 RESULTS = config["results"]
 REGIONS = config["regions"]
@@ -66,12 +63,17 @@ def planner_options(region):
     return PlannerOptions.from_config(region["planner"])
 
 
-@functools.cache
-def region_frame(region):
-    """(box, missions, DEM resolution) of a region in the DEM CRS, from one read of its DEM."""
-    r = REGIONS[region]
-    dem = read_dem(r["dem"])
-    return list(region_box(r, dem)), mission_points(r, dem.crs), max(dem.res)
+def info(wildcards):
+    """What the config check learnt of the region (ugvplan.workflow.RegionInfo)."""
+    return REGION_INFO[wildcards.region]
+
+
+def dem_file(wildcards):
+    """The DEM that all jobs read (the prepared one for tiles or lon/lat, else the source)."""
+    i = info(wildcards)
+    return (
+        out("dem.tif").format(region=wildcards.region) if i.prepared else i.sources[0]
+    )
 
 
 def member_settings(wildcards):
@@ -79,7 +81,7 @@ def member_settings(wildcards):
     r = reg(wildcards)
     return dict(
         rmse_m=r["dem_error"]["rmse_m"],
-        corr_length_m=corr_length(r, region_frame(wildcards.region)[2]),
+        corr_length_m=corr_length(r, info(wildcards).res),
         model=r["dem_error"]["model"],
         seed=region_seed(config["root_seed"], wildcards.region),
     )
@@ -87,13 +89,21 @@ def member_settings(wildcards):
 
 def region_bounds(wildcards):
     """The region's box in the DEM CRS (from bounds or region_file, clipped to the DEM)."""
-    return region_frame(wildcards.region)[0]
+    return list(info(wildcards).box)
 
 
 def mission_xy(wildcards):
     """Start and goal of a mission in the DEM CRS."""
-    start, goal = region_frame(wildcards.region)[1][wildcards.mission]
+    start, goal = info(wildcards).missions[wildcards.mission]
     return {"start": list(start), "goal": list(goal)}
+
+
+def batch_xy(wildcards):
+    """Start and goal of every mission of the region's missions file, in the DEM CRS."""
+    return {
+        k: {"start": list(s), "goal": list(g)}
+        for k, (s, g) in info(wildcards).batch.items()
+    }
 
 
 def optional(key, sub=None):
@@ -105,6 +115,11 @@ def optional(key, sub=None):
         return [value] if value else []
 
     return files
+
+
+def no_go_files(wildcards):
+    """The no-go layers of a region, if any."""
+    return list(reg(wildcards).get("no_go", {}).get("files", []))
 
 
 def optional_candidates(wildcards):
@@ -141,7 +156,7 @@ def _size(wildcards, input):
             pq.read_metadata(input.cells).num_rows,
             pq.read_metadata(input.maneuvers).num_rows,
         )
-    return region_size(reg(wildcards), region_frame(wildcards.region)[0])
+    return region_size(reg(wildcards), info(wildcards).box)
 
 
 def mem_mb(rule):
@@ -155,7 +170,7 @@ def mem_mb(rule):
 
 
 CODE = {
-    "grid": code_digest("ugvplan.grid"),
+    "grid": code_digest("ugvplan.grid", "ugvplan.areas", "ugvplan.roads"),
     "observers": code_digest("ugvplan.observers", "ugvplan.files"),
     "visibility": code_digest(
         "ugvplan.visibility", "ugvplan.files", "ugvplan.detection"
@@ -163,6 +178,7 @@ CODE = {
     "times": code_digest("ugvplan.travel_times"),
     "risk": code_digest("ugvplan.risk", "ugvplan.figures.convergence", "ugvplan.files"),
     "costs": code_digest("ugvplan.costs"),
+    "prepare": code_digest("ugvplan.dem_prepare"),
     "plan": code_digest(
         "ugvplan.plan_io", "ugvplan.figures.tradeoff", "ugvplan.figures.maps"
     ),
@@ -182,19 +198,33 @@ def all_targets():
             f"{base}/maps/impassable.png",
             f"{base}/maps/convergence.png",
             f"{base}/layers.gpkg",
+            f"{base}/missions.csv",
         ]
         if config["keep_member_times"]:
             n = len(batches(region))
             targets += [f"{base}/members/b{b}/times.parquet" for b in range(n)]
-        evaluate = r["evaluation"].get("realizations", 1) != 0
-        for mission in r["missions"]:
-            p = f"{base}/plans/{mission}"
-            targets += [
-                f"{p}/hyperpath.gpkg",
-                f"{p}/summary.json",
-                f"{p}/map.png",
-                f"{p}/tradeoff.png",
-            ]
-            if evaluate:
-                targets += [f"{p}/evaluation.json", f"{p}/evaluation.png"]
     return targets
+
+
+def evaluated(region):
+    """Whether the region's missions are evaluated (``evaluation.realizations`` > 0)."""
+    return REGIONS[region]["evaluation"].get("realizations", 1) != 0
+
+
+def mission_outputs(wildcards):
+    """Every output of every mission of a region (for missions.csv)."""
+    region = wildcards.region
+    base = f"{RESULTS}/{region}"
+    files = []
+    for mission in REGION_INFO[region].missions:
+        files += [
+            f"{base}/plans/{mission}/summary.json",
+            f"{base}/plans/{mission}/map.png",
+        ]
+        if evaluated(region):
+            files.append(f"{base}/plans/{mission}/evaluation.json")
+    if REGION_INFO[region].batch:
+        files.append(f"{base}/batch/plans.json")
+        if evaluated(region):
+            files.append(f"{base}/batch/evaluation.json")
+    return files

@@ -1,11 +1,35 @@
-# Stage 1: the hexagonal terrain graph and the observers of a region.
+# Stage 1: the region's DEM (prepared when it comes as tiles or in lon/lat), the
+# hexagonal terrain graph and the observers.
+
+
+rule prepare_dem:
+    input:
+        lambda w: info(w).sources,
+    output:
+        out("dem.tif"),
+    log:
+        out("logs", "prepare_dem.log"),
+    benchmark:
+        out("benchmarks", "prepare_dem.tsv")
+    conda:
+        "../envs/ugvplan.yaml"
+    threads: 1
+    resources:
+        mem_mb=2000,
+    params:
+        dem_crs=lambda w: reg(w).get("dem_crs"),
+        code=CODE["prepare"],
+    script:
+        "../scripts/prepare_dem.py"
 
 
 rule tessellate:
     input:
-        dem=lambda w: reg(w)["dem"],
+        dem=dem_file,
         soil=optional("soil", "file"),
         region_file=optional("region_file"),
+        no_go=no_go_files,
+        roads=optional("roads", "file"),
     output:
         cells=out("grid", "cells.parquet"),
         links=out("grid", "links.parquet"),
@@ -29,6 +53,10 @@ rule tessellate:
         # The classes of the soil table, not the file: editing coefficients must not
         # re-tessellate (and so re-run the visibility).
         soil_classes=lambda w: soil_classes(reg(w)),
+        no_go_buffer=lambda w: reg(w).get("no_go", {}).get("buffer_m", 0.0),
+        roads=lambda w: {
+            k: v for k, v in reg(w).get("roads", {}).items() if k != "file"
+        },
         code=CODE["grid"],
     script:
         "../scripts/tessellate.py"
@@ -36,7 +64,7 @@ rule tessellate:
 
 rule observers:
     input:
-        dem=lambda w: reg(w)["dem"],
+        dem=dem_file,
         file=optional("observers", "file"),
         region_file=optional("region_file"),
     output:
@@ -67,7 +95,7 @@ rule region_settings:
         out("logs", "region_settings.log"),
     localrule: True
     params:
-        settings=lambda w: region_settings(reg(w), member_settings(w)),
+        settings=lambda w: region_settings(reg(w), member_settings(w), dem_file(w)),
     run:
         write_json(params.settings, output[0])
         shell("echo 'wrote {output}' > {log}")

@@ -4,8 +4,9 @@
 rule region_maps:
     input:
         unpack(grid_files),
-        dem=lambda w: reg(w)["dem"],
+        dem=dem_file,
         risk=out("risk.parquet"),
+        candidates=optional_candidates,
         costs=out("maneuver_costs.parquet"),
         observers=out("observers.parquet"),
     output:
@@ -45,6 +46,7 @@ rule region_maps:
         mem_mb=mem_mb("region_maps"),
     params:
         risk_measure=lambda w: planner_options(reg(w)).risk_measure,
+        candidates=lambda w: reg(w)["observers"].get("candidates"),
         code=CODE["maps"],
     script:
         "../scripts/region_maps.py"

@@ -7,7 +7,7 @@
 
 rule visibility:
     input:
-        dem=lambda w: reg(w)["dem"],
+        dem=dem_file,
         cells=out("grid", "cells.parquet"),
         observers=out("observers.parquet"),
         candidates=optional_candidates,
@@ -42,7 +42,7 @@ rule visibility:
 rule travel_times:
     input:
         unpack(grid_files),
-        dem=lambda w: reg(w)["dem"],
+        dem=dem_file,
         vehicle=lambda w: reg(w)["vehicle"],
         soil_table=lambda w: reg(w)["soil"]["table"],
     output:
@@ -71,7 +71,7 @@ rule travel_times:
 rule member_times:
     input:
         unpack(grid_files),
-        dem=lambda w: reg(w)["dem"],
+        dem=dem_file,
         vehicle=lambda w: reg(w)["vehicle"],
         soil_table=lambda w: reg(w)["soil"]["table"],
     output:

@@ -6,7 +6,7 @@ rule plan:
     input:
         **region_files(),
         vehicle=lambda w: reg(w)["vehicle"],
-        dem=lambda w: reg(w)["dem"],
+        dem=dem_file,
         observers=out("observers.parquet"),
     output:
         hyperpath=out("plans", "{mission}", "hyperpath.parquet"),
@@ -26,6 +26,9 @@ rule plan:
             subcategory="Missions",
             labels={"mission": "{mission}", "figure": "trade-off"},
         ),
+        gpx=out("plans", "{mission}", "routes.gpx"),
+        kml=out("plans", "{mission}", "routes.kml"),
+        waypoints=out("plans", "{mission}", "waypoints.csv"),
     log:
         out("logs", "plan_{mission}.log"),
     benchmark:
@@ -49,7 +52,7 @@ rule evaluate:
     input:
         **region_files(),
         settings=out("region.json"),
-        dem=lambda w: reg(w)["dem"],
+        dem=dem_file,
         observers=out("observers.parquet"),
         vehicle=lambda w: reg(w)["vehicle"],
         soil_table=lambda w: reg(w)["soil"]["table"],
@@ -81,3 +84,78 @@ rule evaluate:
         code=CODE["evaluate"],
     script:
         "../scripts/evaluate.py"
+
+
+rule plan_batch:
+    input:
+        **region_files(),
+        vehicle=lambda w: reg(w)["vehicle"],
+        dem=dem_file,
+        observers=out("observers.parquet"),
+        missions=lambda w: reg(w)["missions_file"],
+    output:
+        index=out("batch", "plans.json"),
+    log:
+        out("logs", "plan_batch.log"),
+    benchmark:
+        out("benchmarks", "plan_batch.tsv")
+    conda:
+        "../envs/ugvplan.yaml"
+    threads: 1
+    resources:
+        mem_mb=mem_mb("plan"),
+    params:
+        points=batch_xy,
+        planner=lambda w: reg(w)["planner"],
+        code=CODE["plan"],
+    script:
+        "../scripts/plan_batch.py"
+
+
+rule evaluate_batch:
+    input:
+        **region_files(),
+        settings=out("region.json"),
+        dem=dem_file,
+        observers=out("observers.parquet"),
+        vehicle=lambda w: reg(w)["vehicle"],
+        soil_table=lambda w: reg(w)["soil"]["table"],
+        candidates=optional_candidates,
+        index=out("batch", "plans.json"),
+    output:
+        index=out("batch", "evaluation.json"),
+    log:
+        out("logs", "evaluate_batch.log"),
+    benchmark:
+        out("benchmarks", "evaluate_batch.tsv")
+    conda:
+        "../envs/ugvplan.yaml"
+    threads: workflow.cores
+    resources:
+        mem_mb=mem_mb("evaluate"),
+    params:
+        code=CODE["evaluate"],
+    script:
+        "../scripts/evaluate_batch.py"
+
+
+rule missions_table:
+    input:
+        mission_outputs,
+    output:
+        out("missions.csv"),
+    log:
+        out("logs", "missions_table.log"),
+    conda:
+        "../envs/ugvplan.yaml"
+    threads: 1
+    resources:
+        mem_mb=500,
+    params:
+        missions=lambda w: {
+            **{m: "config" for m in info(w).missions},
+            **{m: "missions_file" for m in info(w).batch},
+        },
+        code=CODE["plan"],
+    script:
+        "../scripts/missions_table.py"

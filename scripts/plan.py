@@ -6,7 +6,7 @@ from pathlib import Path
 import geopandas as gpd
 import pandas as pd
 
-from ugvplan.figures.maps import hyperpath_map
+from ugvplan.figures.maps import hyperpath_map, road_segments
 from ugvplan.figures.tradeoff import tradeoff_figure
 from ugvplan.plan_io import REGION_FILES, plan_region_mission, read_region, write_plan
 from ugvplan.planning import PlannerOptions
@@ -45,10 +45,11 @@ with rule_logging(snakemake.log[0], "ugvplan.planning", threads=snakemake.thread
     tradeoff_figure(summary, o.tradeoff)
     hyperpath_map(
         read_dem(i.dem),
-        gpd.read_parquet(i.cells, columns=["cell", "geometry"]),
+        gpd.read_parquet(i.cells, columns=["cell", "no_go", "geometry"]),
         layers,
         data.risk,
         pd.read_parquet(i.observers),
         summary,
         o.map,
+        roads=road_segments(data.cells, data.links),
     )

@@ -25,8 +25,17 @@ with rule_logging(snakemake.log[0], "ugvplan.figures") as log:
         pd.read_parquet(i.links, columns=["length_m"]),
         pd.read_parquet(i.maneuvers, columns=["in_link", "out_link", "via_cell"]),
         pd.read_parquet(i.costs, columns=["C_s", "D_s", "p_block"]),
+        cells["no_go"].to_numpy() if "no_go" in cells.columns else None,
     )
-    risk_map(dem, cells, risk, observers, o.risk, snakemake.params.risk_measure)
+    c = snakemake.params.candidates
+    candidates = None
+    if c:
+        from ugvplan.observers import load_candidates
+
+        candidates = load_candidates(
+            i.candidates[0], dem, c["count"], c.get("weight_field"), c.get("crs")
+        )
+    risk_map(dem, cells, risk, observers, o.risk, snakemake.params.risk_measure, candidates)
     speed_map(dem, cells, summary, o.time)
     delay_map(dem, cells, summary, o.delay)
     impassable_map(dem, cells, summary, o.impassable)

@@ -1,8 +1,10 @@
-"""Rule tessellate: DEM region -> cells / links / maneuvers (GeoParquet) + cells.gpkg."""
+"""Rule tessellate: DEM region -> cells / links / maneuvers (GeoParquet) + cells.gpkg, with
+no-go areas and roads marked."""
 
 from pathlib import Path
 
 from ugvplan.grid import tessellate, write_graph
+from ugvplan.raster import read_dem
 from ugvplan.soils import load_soil_table
 from ugvplan.workflow import rule_logging
 
@@ -14,6 +16,16 @@ with rule_logging(snakemake.log[0], "ugvplan.grid") as log:
     table = load_soil_table(
         snakemake.config["regions"][snakemake.wildcards.region]["soil"]["table"]
     )
+    crs = read_dem(i.dem).crs
+    no_go = roads = None
+    if i.no_go:
+        from ugvplan.areas import load_no_go
+
+        no_go = load_no_go(list(i.no_go), crs, p.no_go_buffer)
+    if i.roads:
+        from ugvplan.roads import load_roads
+
+        roads = load_roads(i.roads[0], p.roads["class_field"], p.roads["classes"], crs)
     region = tuple(p.bounds) if p.bounds else (i.region_file[0] if i.region_file else None)
     graph = tessellate(
         i.dem,
@@ -25,6 +37,10 @@ with rule_logging(snakemake.log[0], "ugvplan.grid") as log:
         soil_field=soil.get("field"),
         soil_table=table,
         soil_codes={int(k): v for k, v in soil.get("codes", {}).items()} or None,
+        no_go=no_go,
+        roads=roads,
+        road_tolerance_m=p.roads.get("tolerance_m"),
+        road_surface=p.roads.get("surface", "G"),
         log=log,
     )
     log.info(

@@ -402,3 +402,63 @@ def test_keep_member_times_is_opt_in(run_dir: Path) -> None:
     finally:
         write_config(run_dir, base_config())
     assert jobs == {"member_times": 2}
+
+
+def test_real_world_inputs_and_a_batch_of_missions(tmp_path: Path) -> None:
+    """Geographic SRTM tiles, lon/lat bounds, a no-go layer, roads and a missions file of
+    20 pairs: one prepare_dem job, one plan job for the 20 missions, missions.csv with 20
+    rows, and the exports of every plan."""
+    import geopandas as gpd
+    from pyproj import Transformer
+
+    data = REPO / "data"
+    to_lonlat = Transformer.from_crs("EPSG:32611", "EPSG:4326", always_xy=True)
+    rng = np.random.default_rng(5)
+    rows = []
+    for k in range(20):
+        sx, sy = rng.uniform(394950, 395250), rng.uniform(3797800, 3798100)
+        gx, gy = rng.uniform(395400, 395750), rng.uniform(3797950, 3798180)  # off the no-go
+        (slon, glon), (slat, glat) = to_lonlat.transform([sx, gx], [sy, gy])
+        rows.append(dict(name=f"m{k:02d}", start_lon=slon, start_lat=slat,
+                         goal_lon=glon, goal_lat=glat))  # fmt: skip
+    pd.DataFrame(rows).to_csv(tmp_path / "missions.csv", index=False)
+    (w, e), (s, n) = to_lonlat.transform([394900, 395850], [3797650, 3798550])
+    region = {
+        "dem": str(data / "geographic" / "tiles" / "*.tif"),
+        "bounds_lonlat": [w, s, e, n],
+        "spacing_m": 30,
+        "soil": {"class": "GF"},
+        "dem_error": {"rmse_m": 0.35, "corr_length_m": 90},
+        "members": 4,
+        "observers": {"auto": "highest", "count": 3, "band_m": 500},
+        "no_go": {"files": [str(data / "no_go" / "bigtujunga_no_go.geojson")]},
+        "roads": {
+            "file": str(data / "roads" / "bigtujunga_roads.geojson"),
+            "class_field": "class",
+            "classes": {"track": {"speed_kmh": 40}, "trail": {"speed_kmh": 15}},
+        },
+        "missions_file": str(tmp_path / "missions.csv"),
+        "planner": {"tradeoff_weights": []},
+        "evaluation": {"realizations": 5},
+    }
+    write_config(tmp_path, {"results": "results", "members_per_job": 4, "regions": {"geo": region}})
+    dry = planned_jobs(snakemake(tmp_path, "-n"))
+    assert dry["prepare_dem"] == 1 and dry["plan_batch"] == 1 and dry["evaluate_batch"] == 1
+    assert "plan" not in dry and "evaluate" not in dry
+    snakemake(tmp_path)
+    res = tmp_path / "results" / "geo"
+    table = pd.read_csv(res / "missions.csv")
+    assert len(table) == 20 and set(table["source"]) == {"missions_file"}
+    planned = table[table["status"] == "ok"]
+    assert len(planned) >= 15, table[["mission", "status", "error"]]
+    for name in planned["mission"]:
+        plan = res / "plans" / name
+        for f in ("hyperpath.gpkg", "summary.json", "routes.gpx", "routes.kml", "waypoints.csv",
+                  "map.png", "evaluation.json"):  # fmt: skip
+            assert (plan / f).exists(), (name, f)
+    cells = gpd.read_parquet(res / "grid" / "cells.parquet")
+    assert cells.crs.to_epsg() == 32611 and cells["no_go"].any()
+    links = pd.read_parquet(res / "grid" / "links.parquet")
+    assert np.isfinite(links["road_speed_mps"]).any()
+    way = pd.read_csv(res / "plans" / planned["mission"].iloc[0] / "waypoints.csv")
+    assert list(way.columns) == ["x", "y", "heading_deg", "speed_mps", "time_s"]

@@ -243,6 +243,33 @@ class TerrainWorld:
         t_arc[arcs[KIND_ARRIVE]] = arr[0][graph.ref[arcs[KIND_ARRIVE]]]
         return Realization(index=int(r), t_arc=t_arc, wet_share=float(state.mean()), field=fld)
 
+    def realize_many(self, graphs: list, r: int, settings: EvaluationSettings) -> list[Realization]:
+        """Realization ``r`` for several planning graphs of the region, the terrain and the
+        speed of every maneuver any of them uses computed once."""
+        key = (HELD_OUT, int(r))
+        fld = self.member.field(self.dem, key)
+        a = self.arrays
+        z = self.member.at_points(self.dem, key, a.x, a.y, field=fld)
+        state = self._soil_state(r, settings)
+        terrain = member_terrain(
+            a, z, self.vehicle, self.soils, self.params, cell_state=state[None, :]
+        )
+        refs = [g.ref[g.arcs_by_kind[KIND_MANEUVER]] for g in graphs]
+        union = np.unique(np.concatenate(refs))
+        t_union = maneuver_times_of(terrain, a, union)
+        dep, arr, _, _ = half_link_times_on(terrain)
+        out = []
+        for g, ref in zip(graphs, refs, strict=True):
+            arcs = g.arcs_by_kind
+            t_arc = np.empty(g.n_arcs)
+            t_arc[arcs[KIND_MANEUVER]] = t_union[np.searchsorted(union, ref)]
+            t_arc[arcs[KIND_DEPART]] = dep[0][g.ref[arcs[KIND_DEPART]]]
+            t_arc[arcs[KIND_ARRIVE]] = arr[0][g.ref[arcs[KIND_ARRIVE]]]
+            out.append(
+                Realization(index=int(r), t_arc=t_arc, wet_share=float(state.mean()), field=fld)
+            )
+        return out
+
     def _soil_state(self, r: int, s: EvaluationSettings) -> np.ndarray:
         a = self.arrays
         n = a.x.size
@@ -415,35 +442,7 @@ class Evaluator:
         metrics : dict
             :func:`summarise` of the runs.
         """
-        n = self.settings.realizations
-        workers = numba.get_num_threads() if workers is None else max(1, int(workers))
-        results: list[list[dict]] = [[] for _ in range(n)]
-        if workers <= 1 or n <= 1:
-            for r in range(n):
-                t0 = time.perf_counter()
-                results[r] = self._one(r)
-                if progress is not None:
-                    progress(r + 1, n, time.perf_counter() - t0)
-        else:
-            local = threading.local()
-
-            def job(r: int) -> tuple[int, list[dict], float]:
-                if not hasattr(local, "ev"):
-                    numba.set_num_threads(1)  # thread-local: one core per worker
-                    local.ev = self._clone()
-                t0 = time.perf_counter()
-                return r, local.ev._one(r), time.perf_counter() - t0
-
-            with ThreadPoolExecutor(max_workers=workers) as pool:
-                for done, fut in enumerate(as_completed([pool.submit(job, r) for r in range(n)])):
-                    r, rows, seconds = fut.result()
-                    results[r] = rows
-                    if progress is not None:
-                        progress(done + 1, n, seconds)
-        table = pd.DataFrame([row for rows in results for row in rows])
-        if len(table):
-            table["strategy"] = pd.Categorical(table["strategy"], categories=STRATEGIES)
-        return table, summarise(table, self.settings.seed)
+        return evaluate_together([self], progress, workers)[0]
 
     def _clone(self) -> Evaluator:
         """An evaluator sharing everything read-only, with a planner workspace of its own."""
@@ -451,9 +450,9 @@ class Evaluator:
         other.planner = self.planner.clone()
         return other
 
-    def _one(self, r: int) -> list[dict]:
+    def _one(self, r: int, real: Realization | None = None) -> list[dict]:
         """The rows of realization ``r``: one per strategy."""
-        real = self.realization(r)
+        real = self.realization(r) if real is None else real
         oracle = self._oracle(real)
         runs = {"oracle": oracle}
         if oracle.arrived:
@@ -525,6 +524,67 @@ class Evaluator:
                 float(1.0 - np.exp(np.sum(log_miss[idx][moving]))),
             )
         return out
+
+
+def evaluate_together(
+    evaluators: list[Evaluator], progress=None, workers: int | None = None
+) -> list[tuple[pd.DataFrame, dict]]:
+    """Evaluate several plans of one region on the same realizations.
+
+    Each realization's terrain (its DEM, soil, the speed of every maneuver any of the plans
+    uses) is computed once and shared by the plans (:meth:`TerrainWorld.realize_many`);
+    realizations run ``workers`` at a time in threads (see :meth:`Evaluator.evaluate`).
+    The evaluators must share their world and settings.
+
+    Returns
+    -------
+    list of (runs, metrics)
+        One per evaluator, as :meth:`Evaluator.evaluate` returns.
+    """
+    if not evaluators:
+        return []
+    world, settings = evaluators[0].world, evaluators[0].settings
+    n = settings.realizations
+    workers = numba.get_num_threads() if workers is None else max(1, int(workers))
+    results: list[list[list[dict]]] = [[[] for _ in range(n)] for _ in evaluators]
+
+    def one(evs: list[Evaluator], r: int) -> list[list[dict]]:
+        if len(evs) == 1:
+            return [evs[0]._one(r)]
+        reals = world.realize_many([ev.graph for ev in evs], r, settings)
+        return [ev._one(r, real) for ev, real in zip(evs, reals, strict=True)]
+
+    if workers <= 1 or n <= 1:
+        for r in range(n):
+            t0 = time.perf_counter()
+            for k, rows in enumerate(one(evaluators, r)):
+                results[k][r] = rows
+            if progress is not None:
+                progress(r + 1, n, time.perf_counter() - t0)
+    else:
+        local = threading.local()
+
+        def job(r: int) -> tuple[int, list[list[dict]], float]:
+            if not hasattr(local, "evs"):
+                numba.set_num_threads(1)  # thread-local: one core per worker
+                local.evs = [ev._clone() for ev in evaluators]
+            t0 = time.perf_counter()
+            return r, one(local.evs, r), time.perf_counter() - t0
+
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            for done, fut in enumerate(as_completed([pool.submit(job, r) for r in range(n)])):
+                r, rows, seconds = fut.result()
+                for k, part in enumerate(rows):
+                    results[k][r] = part
+                if progress is not None:
+                    progress(done + 1, n, seconds)
+    out = []
+    for per_r in results:
+        table = pd.DataFrame([row for rows in per_r for row in rows])
+        if len(table):
+            table["strategy"] = pd.Categorical(table["strategy"], categories=STRATEGIES)
+        out.append((table, summarise(table, settings.seed)))
+    return out
 
 
 class _Policy:
@@ -825,23 +885,24 @@ def load_world(region_dir: str | Path, settings: dict) -> TerrainWorld:
     )
 
 
-def evaluate_plan(
+def evaluate_plans(
     region_dir: str | Path,
-    plan_dir: str | Path,
-    out_dir: str | Path,
+    plan_dirs: dict[str, str | Path],
+    out_dirs: dict[str, str | Path] | None = None,
     overrides: dict | None = None,
     progress=None,
-) -> dict:
-    """Evaluate a plan folder of a computed region and write its three outputs.
+) -> dict[str, dict]:
+    """Evaluate plan folders of one computed region on shared realizations, and write each
+    plan's ``evaluation.json``, ``evaluation.parquet`` and ``evaluation.png``.
 
     Parameters
     ----------
     region_dir : path
         ``results/<region>`` (with ``region.json``).
-    plan_dir : path
-        A plan folder (``plans/<mission>`` or one written by ``ugvplan plan``).
-    out_dir : path
-        Where ``evaluation.json``, ``evaluation.parquet``, ``evaluation.png`` go.
+    plan_dirs : dict
+        Name → plan folder (``plans/<mission>`` or one written by ``ugvplan plan``).
+    out_dirs : dict, optional
+        Name → where its outputs go (default its plan folder).
     overrides : dict, optional
         Keys of :class:`EvaluationSettings` replacing the region's (e.g. ``realizations``).
     progress : callable, optional
@@ -850,7 +911,7 @@ def evaluate_plan(
     Returns
     -------
     dict
-        The metrics per strategy.
+        Name → the metrics per strategy.
 
     Raises
     ------
@@ -860,7 +921,7 @@ def evaluate_plan(
     from ugvplan.plan_io import read_region
     from ugvplan.vehicle import load_vehicle
 
-    region_dir, plan_dir = Path(region_dir), Path(plan_dir)
+    region_dir = Path(region_dir)
     path = region_dir / "region.json"
     if not path.exists():
         raise InputError(f"{region_dir}: no region.json; run the workflow for the region first")
@@ -868,15 +929,33 @@ def evaluate_plan(
     ev = {**region["evaluation"], "seed": region["member"]["seed"], **(overrides or {})}
     settings = EvaluationSettings(**ev)
     data = read_region(region_dir)
-    plan = replan_from_summary(
-        data, plan_dir / "summary.json", load_vehicle(region["vehicle"]).v_max_mps
-    )
+    v_max = load_vehicle(region["vehicle"]).v_max_mps
+    plans = {
+        name: replan_from_summary(data, Path(d) / "summary.json", v_max)
+        for name, d in plan_dirs.items()
+    }
     del data
     world = load_world(region_dir, region)
-    runs, metrics = Evaluator(plan, world, settings).evaluate(progress)
-    title = f"{region_dir.name} / {plan_dir.name}"
-    write_evaluation(runs, metrics, settings, out_dir, title)
+    evaluators = [Evaluator(plan, world, settings) for plan in plans.values()]
+    results = evaluate_together(evaluators, progress)
+    out_dirs = out_dirs or plan_dirs
+    metrics = {}
+    for name, (runs, m) in zip(plans, results, strict=True):
+        write_evaluation(runs, m, settings, out_dirs[name], f"{region_dir.name} / {name}")
+        metrics[name] = m
     return metrics
+
+
+def evaluate_plan(
+    region_dir: str | Path,
+    plan_dir: str | Path,
+    out_dir: str | Path,
+    overrides: dict | None = None,
+    progress=None,
+) -> dict:
+    """Evaluate one plan folder (see :func:`evaluate_plans`); returns its metrics."""
+    name = Path(plan_dir).name
+    return evaluate_plans(region_dir, {name: plan_dir}, {name: out_dir}, overrides, progress)[name]
 
 
 def write_evaluation(

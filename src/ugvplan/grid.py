@@ -10,6 +10,7 @@ over cells, links or maneuvers); :func:`write_graph` / :func:`read_graph` store 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import os
@@ -73,6 +74,10 @@ class TerrainGraph:
         6 or 12.
     max_turn_deg : float
         Largest heading change of a maneuver.
+    road_classes : list of str
+        Names of the road classes (``links.road_class`` indexes them).
+    road_surface : str
+        Soil class whose traction road links use.
     """
 
     cells: gpd.GeoDataFrame
@@ -82,6 +87,8 @@ class TerrainGraph:
     spacing: float
     connectivity: int = 12
     max_turn_deg: float = 90.0
+    road_classes: list = dataclasses.field(default_factory=list)
+    road_surface: str = "G"
 
 
 # --------------------------------------------------------------------------- region
@@ -324,6 +331,10 @@ def tessellate(
     soil_field: str | None = None,
     soil_table: SoilTable | None = None,
     soil_codes: dict | None = None,
+    no_go=None,
+    roads=None,
+    road_tolerance_m: float | None = None,
+    road_surface: str = "G",
     log: logging.Logger | None = None,
 ) -> TerrainGraph:
     """Tessellate a DEM region into a hexagonal terrain graph.
@@ -353,6 +364,18 @@ def tessellate(
         Valid classes; default :func:`ugvplan.soils.load_soil_table` ().
     soil_codes : dict of int to str, optional
         Raster code → class. Default: code i is ``soil_table.classes[i]``.
+    no_go : shapely geometry, optional
+        No-go areas in the DEM CRS (:func:`ugvplan.areas.load_no_go`): a cell whose
+        hexagon's interior meets them and a link whose segment crosses them are
+        impassable (columns ``no_go`` of the cells and the links).
+    roads : geopandas.GeoDataFrame, optional
+        Roads and trails (:func:`ugvplan.roads.load_roads`): a link that follows one gets
+        its class speed (``road_speed_mps``, NaN off-road) and class (``road_class``, -1).
+    road_tolerance_m : float, optional
+        How far from a road a link may run and still follow it (default half the
+        spacing).
+    road_surface : str
+        Soil class whose traction road links use (recorded with the graph).
     log : logging.Logger, optional
         Where the counts (kept and left-out cells, links, maneuvers) are logged.
 
@@ -449,6 +472,9 @@ def tessellate(
     rough, npix = _roughness(d, index, x, y, z, spacing)
     codes = assign_soil(x, y, d.crs, table, soil, soil_field, soil_codes)
     maneuvers = _maneuvers(links, direction, out_table, connectivity, max_turn_deg)
+    cell_no_go, road_classes = _areas_and_roads(
+        links, x, y, geom, no_go, roads, road_tolerance_m or spacing / 2, table, road_surface, log
+    )
 
     cells = gpd.GeoDataFrame(
         {
@@ -466,6 +492,7 @@ def tessellate(
             "n_pixels": npix,
             "soil": np.asarray(table.classes, dtype=object)[codes],
             "soil_code": codes.astype(np.int16),
+            "no_go": cell_no_go,
         },
         geometry=geom,
         crs=d.crs,
@@ -490,7 +517,44 @@ def tessellate(
         spacing=spacing,
         connectivity=connectivity,
         max_turn_deg=max_turn_deg,
+        road_classes=road_classes,
+        road_surface=road_surface,
     )
+
+
+def _areas_and_roads(links, x, y, hexagons, no_go, roads, tolerance, table, surface, log):
+    """Mark the cells and links of no-go areas and the links that follow roads (in place
+    on ``links``: columns ``no_go``, ``road_speed_mps``, ``road_class``); returns the
+    cells' no-go mask and the road class names."""
+    from ugvplan.areas import cells_in_areas, links_crossing
+    from ugvplan.roads import road_class_names, road_links
+
+    lf = links["from_cell"].to_numpy()
+    lt = links["to_cell"].to_numpy()
+    cell_no_go = np.zeros(x.size, dtype=bool)
+    link_no_go = np.zeros(lf.size, dtype=bool)
+    if no_go is not None and not no_go.is_empty:
+        cell_no_go = cells_in_areas(hexagons, no_go)
+        link_no_go = links_crossing(x[lf], y[lf], x[lt], y[lt], no_go)
+        link_no_go |= cell_no_go[lf] | cell_no_go[lt]
+        log.info(
+            "no-go areas: %d cells and %d links impassable", cell_no_go.sum(), link_no_go.sum()
+        )
+    speed = np.full(lf.size, np.nan, dtype=np.float32)
+    cls = np.full(lf.size, -1, dtype=np.int16)
+    names: list[str] = []
+    if roads is not None and len(roads):
+        table.code(surface)  # an unknown road surface class fails here, named
+        v, c = road_links(x, y, lf, lt, roads, tolerance)
+        speed, cls = v.astype(np.float32), c.astype(np.int16)
+        names = road_class_names(roads)
+        log.info(
+            "roads: %d links follow a road (tolerance %g m)", np.isfinite(speed).sum(), tolerance
+        )
+    links["no_go"] = link_no_go
+    links["road_speed_mps"] = speed
+    links["road_class"] = cls
+    return cell_no_go, names
 
 
 def lattice_graph(
@@ -570,6 +634,8 @@ def write_graph(graph: TerrainGraph, outdir: str | Path) -> None:
         "spacing": graph.spacing,
         "connectivity": graph.connectivity,
         "max_turn_deg": graph.max_turn_deg,
+        "road_classes": list(graph.road_classes),
+        "road_surface": graph.road_surface,
     }
     try:
         graph.cells.to_parquet(tmp["cells.parquet"], index=False)
@@ -623,8 +689,13 @@ def read_graph(
                 ]
             cells = read_table(outdir / "cells.parquet", cols)
             crs = _geoparquet_crs(pq.read_schema(outdir / "cells.parquet").metadata or {})
-        links = read_table(outdir / "links.parquet", columns.get("links"))
-        maneuvers = read_table(outdir / "maneuvers.parquet", columns.get("maneuvers"))
+        links = read_table(
+            outdir / "links.parquet", _present(outdir / "links.parquet", columns.get("links"))
+        )
+        maneuvers = read_table(
+            outdir / "maneuvers.parquet",
+            _present(outdir / "maneuvers.parquet", columns.get("maneuvers")),
+        )
         raw = (pq.read_schema(outdir / "links.parquet").metadata or {}).get(META_KEY)
     except (OSError, ValueError, pa.ArrowException) as exc:
         raise InputError(f"{outdir}: cannot read the graph ({exc})") from exc
@@ -647,6 +718,8 @@ def read_graph(
         spacing=float(meta["spacing"]),
         connectivity=int(meta["connectivity"]),
         max_turn_deg=float(meta["max_turn_deg"]),
+        road_classes=list(meta.get("road_classes", [])),
+        road_surface=str(meta.get("road_surface", "G")),
     )
 
 
@@ -660,6 +733,14 @@ def lattice_spacing(cells: pd.DataFrame) -> float:
     if k[i] == 0:
         raise InputError("cells: cannot infer the spacing from a single lattice row")
     return float(y[i] / k[i])
+
+
+def _present(path: Path, columns: list[str] | None) -> list[str] | None:
+    """The requested columns that the file has (optional ones may be absent)."""
+    if columns is None:
+        return None
+    names = set(pq.read_schema(path).names)
+    return [c for c in columns if c in names]
 
 
 def _geoparquet_crs(meta: dict):

@@ -36,6 +36,7 @@ LIMIT_NAMES: tuple[str, ...] = (
     "TURN_SLIDE",
     "TURN_ROLLOVER",
     "TURN_CAP",
+    "NOGO_AREA",
     "NOGO_MISSING_DATA",
     "NOGO_SOIL",
     "NOGO_GRADE",
@@ -52,6 +53,7 @@ LIMIT_CODES: dict[str, int] = {name: i for i, name in enumerate(LIMIT_NAMES)}
 
 TOP_SPEED, POWER, BRAKING, TURN_SLIDE, TURN_ROLLOVER, TURN_CAP = range(6)
 (
+    NOGO_AREA,
     NOGO_MISSING_DATA,
     NOGO_SOIL,
     NOGO_GRADE,
@@ -62,9 +64,9 @@ TOP_SPEED, POWER, BRAKING, TURN_SLIDE, TURN_ROLLOVER, TURN_CAP = range(6)
     NOGO_ROLLOVER_STATIC,
     NOGO_TURN_KINEMATIC,
     NOGO_TURN_DYNAMIC,
-) = range(6, 16)
+) = range(6, 17)
 #: Codes ``>= FIRST_NOGO`` mean impassable.
-FIRST_NOGO = NOGO_MISSING_DATA
+FIRST_NOGO = NOGO_AREA
 #: Sentinel "no NO-GO" code used in the per-cell mask.
 PASSABLE = -1
 
@@ -209,12 +211,13 @@ def pack_params(vehicle: Vehicle, params: ModelParams | None = None) -> np.ndarr
 
 
 @nb.njit(cache=True, nogil=True)
-def _straight(gr, side, mu, fr, soil_nogo, p):
+def _straight(gr, side, mu, fr, soil_nogo, p, vmax):
     """The limits of a half-segment that do not depend on a turn.
 
     Returns ``(v, code, a_lat, tcode)``: the speed without the turn limit (0 when NO-GO),
     its limiting (or NO-GO) code, and the lateral acceleration available for a turn (in
-    g, the smallest of sliding, rollover and the driver's cap) with its code.
+    g, the smallest of sliding, rollover and the driver's cap) with its code. ``vmax`` is
+    the top speed (the vehicle's, or a road's when lower).
     """
     # a non-finite grade or side slope comes from a missing (NaN) or unusable elevation
     if not (math.isfinite(gr) and math.isfinite(side)):
@@ -247,8 +250,8 @@ def _straight(gr, side, mu, fr, soil_nogo, p):
     sn = gr * c
     bracket = sn + fr * c
     v_p = p[_P_PWR] / (p[_P_W] * bracket) if bracket > 0.0 else np.inf
-    if p[_P_VMAX] < v_p:
-        v = p[_P_VMAX] * (1.0 - s)
+    if vmax < v_p:
+        v = vmax * (1.0 - s)
         code = TOP_SPEED
     else:
         v = v_p * (1.0 - s)
@@ -299,7 +302,7 @@ def _turn(v, code, a_lat, tcode, beta, t_t, p):
 @nb.njit(cache=True, nogil=True)
 def _half(gr, side, beta, t_t, mu, fr, soil_nogo, p):
     """One half-segment: (speed m/s, limiting code); speed 0 when NO-GO."""
-    v, code, a_lat, tcode = _straight(gr, side, mu, fr, soil_nogo, p)
+    v, code, a_lat, tcode = _straight(gr, side, mu, fr, soil_nogo, p, p[_P_VMAX])
     return _turn(v, code, a_lat, tcode, beta, t_t, p)
 
 
@@ -368,8 +371,10 @@ def half_segment_speed(
     return v.reshape(shape), code.reshape(shape)
 
 
-def cell_nogo_codes(z: np.ndarray, soil_code: np.ndarray, soils: SoilTable) -> np.ndarray:
-    """Per-state cell-level NO-GO mask (§1.5).
+def cell_nogo_codes(
+    z: np.ndarray, soil_code: np.ndarray, soils: SoilTable, no_go: np.ndarray | None = None
+) -> np.ndarray:
+    """Per-state cell-level NO-GO mask.
 
     Parameters
     ----------
@@ -378,11 +383,14 @@ def cell_nogo_codes(z: np.ndarray, soil_code: np.ndarray, soils: SoilTable) -> n
     soil_code : ndarray of int, shape (n_cells,)
         Soil class code per cell (negative = missing).
     soils : SoilTable
+    no_go : ndarray of bool, shape (n_cells,), optional
+        Cells inside a no-go area (``NOGO_AREA``, before every other reason).
 
     Returns
     -------
     ndarray of int8, shape (2, n_cells)
-        Row 0 dry, row 1 wet: ``NOGO_MISSING_DATA``, ``NOGO_SOIL`` or :data:`PASSABLE` (-1).
+        Row 0 dry, row 1 wet: ``NOGO_AREA``, ``NOGO_MISSING_DATA``, ``NOGO_SOIL`` or
+        :data:`PASSABLE` (-1).
     """
     z = np.asarray(z, dtype=np.float64)
     soil_code = np.asarray(soil_code, dtype=np.int64)
@@ -395,6 +403,8 @@ def cell_nogo_codes(z: np.ndarray, soil_code: np.ndarray, soils: SoilTable) -> n
         bad = soils.nogo[state][safe] | ~(np.isfinite(mu) & np.isfinite(fr)) | (fr >= mu)
         out[s, bad] = NOGO_SOIL
         out[s, missing] = NOGO_MISSING_DATA
+        if no_go is not None:
+            out[s, np.asarray(no_go, dtype=bool)] = NOGO_AREA
     return out
 
 
@@ -426,29 +436,38 @@ def _worse(c1, c2):
 
 
 @nb.njit(cache=True, inline="always")
-def _piece(c, s, g, ux, uy, gx, gy, soil, cell_code, mu_tab, fr_tab, p):
+def _piece(c, s, g, ux, uy, gx, gy, soil, cell_code, mu_tab, fr_tab, p, road_v, road_mu, road_fr):
     """Straight limits (:func:`_straight`) of travel in cell ``c``, soil state ``s``, along
-    a link of grade ``g`` and direction ``(ux, uy)``."""
+    a link of grade ``g`` and direction ``(ux, uy)``. On a road link (``road_v > 0``) the
+    road's surface replaces the cell's soil and its speed caps the top speed; a no-go area
+    still blocks it."""
     if not math.isfinite(g):  # a missing elevation outranks a NO-GO soil
         return 0.0, NOGO_MISSING_DATA, 0.0, NOGO_MISSING_DATA
     cc = cell_code[s, c]
+    side = abs(gx[c] * uy - gy[c] * ux)
+    if road_v > 0.0:
+        if cc == NOGO_AREA:
+            return 0.0, NOGO_AREA, 0.0, NOGO_AREA
+        return _straight(g, side, road_mu[s], road_fr[s], False, p, min(road_v, p[_P_VMAX]))
     if cc >= 0:
         return 0.0, cc, 0.0, cc
-    side = abs(gx[c] * uy - gy[c] * ux)
-    return _straight(g, side, mu_tab[s, soil[c]], fr_tab[s, soil[c]], False, p)
+    return _straight(g, side, mu_tab[s, soil[c]], fr_tab[s, soil[c]], False, p, p[_P_VMAX])
 
 
 @nb.njit(cache=True, parallel=True, nogil=True)
 def _link_kernel(
-    l_from, l_to, grade, ux, uy, flanks, gx, gy, soil, cell_code, mu_tab, fr_tab, p, states
-):
+    l_from, l_to, grade, ux, uy, flanks, no_go, road_v, road_mu, road_fr,
+    gx, gy, soil, cell_code, mu_tab, fr_tab, p, states,
+):  # fmt: skip
     """Per link and state row, the straight limits of its two halves and of its flank piece.
 
     ``half[k, r, m]`` for k = 0 the first half of link m (in its from-cell) and k = 1 the
     second (in its to-cell): speed ``v``, code ``c``, lateral acceleration ``a`` and its
     code ``t``. ``flank_v, flank_c``: straight travel along a ring-2 link's middle third
-    on the slower of its two flanking cells (NO-GO when either is; ``inf`` for ring 1).
-    Every maneuver through a cell reuses these; only its turn is its own.
+    on the slower of its two flanking cells (NO-GO when either is; ``inf`` for ring 1 and
+    for road links, which carry their own surface). A link crossing a no-go area is
+    ``NOGO_AREA`` throughout. Every maneuver through a cell reuses these; only its turn
+    is its own.
     """
     n = l_from.size
     n_rows = states.shape[0]
@@ -460,28 +479,39 @@ def _link_kernel(
     flank_c = np.full((n_rows, n), PASSABLE, dtype=np.int8)
     for m in nb.prange(n):
         g = grade[m]
+        if no_go[m]:
+            for k in range(2):
+                for r in range(n_rows):
+                    v[k, r, m] = 0.0
+                    c[k, r, m] = NOGO_AREA
+                    a_lat[k, r, m] = 0.0
+                    t[k, r, m] = NOGO_AREA
+            continue
+        rv = road_v[m]
         for k in range(2):
             cell = l_from[m] if k == 0 else l_to[m]
             for r in range(n_rows):
                 vv, cc, aa, tt = _piece(
                     cell, states[r, cell], g, ux[m], uy[m], gx, gy, soil, cell_code,
-                    mu_tab, fr_tab, p,
+                    mu_tab, fr_tab, p, rv, road_mu, road_fr,
                 )  # fmt: skip
                 v[k, r, m] = vv
                 c[k, r, m] = cc
                 a_lat[k, r, m] = aa
                 t[k, r, m] = tt
         fa = flanks[m, 0]
-        if fa < 0:
+        if fa < 0 or rv > 0.0:
             continue
         fb = flanks[m, 1]
         for r in range(n_rows):
             va, ca, _, _ = _piece(
-                fa, states[r, fa], g, ux[m], uy[m], gx, gy, soil, cell_code, mu_tab, fr_tab, p
-            )
+                fa, states[r, fa], g, ux[m], uy[m], gx, gy, soil, cell_code, mu_tab, fr_tab,
+                p, 0.0, road_mu, road_fr,
+            )  # fmt: skip
             vb, cb, _, _ = _piece(
-                fb, states[r, fb], g, ux[m], uy[m], gx, gy, soil, cell_code, mu_tab, fr_tab, p
-            )
+                fb, states[r, fb], g, ux[m], uy[m], gx, gy, soil, cell_code, mu_tab, fr_tab,
+                p, 0.0, road_mu, road_fr,
+            )  # fmt: skip
             if ca >= FIRST_NOGO or cb >= FIRST_NOGO:
                 flank_v[r, m] = 0.0
                 flank_c[r, m] = _worse(ca, cb)
@@ -637,6 +667,10 @@ class LinkGeometry:
     flanks : ndarray of int, shape (n_links, 2)
         Flanking cells of ring-2 links, -1 for ring-1 links.
     n_cells : int
+    no_go : ndarray of bool
+        Links crossing a no-go area (impassable, ``NOGO_AREA``).
+    road_speed_mps : ndarray of float64
+        Speed of the road a link follows (0 off-road; capped by the top speed in use).
     """
 
     l_from: np.ndarray
@@ -646,6 +680,8 @@ class LinkGeometry:
     uy: np.ndarray
     flanks: np.ndarray
     n_cells: int
+    no_go: np.ndarray
+    road_speed_mps: np.ndarray
 
     def grade(self, z: np.ndarray) -> np.ndarray:
         """Grade (rise over horizontal length) of every link for elevations ``z``."""
@@ -654,9 +690,18 @@ class LinkGeometry:
 
 
 def link_geometry(
-    link_from, link_to, link_length_m, x, y, link_flanks: np.ndarray | None = None
+    link_from,
+    link_to,
+    link_length_m,
+    x,
+    y,
+    link_flanks: np.ndarray | None = None,
+    no_go: np.ndarray | None = None,
+    road_speed_mps: np.ndarray | None = None,
 ) -> LinkGeometry:
     """Validate the link table and compute its geometry (see :class:`LinkGeometry`).
+
+    ``no_go`` and ``road_speed_mps`` (NaN or 0 off-road) default to no areas and no roads.
 
     Raises
     ------
@@ -684,7 +729,12 @@ def link_geometry(
         if flanks.shape != (lf.size, 2):
             raise InputError(f"links: flanks have shape {flanks.shape}, expected ({lf.size}, 2)")
         _check_ids("links.flank", flanks[flanks >= 0], x.size, "cells")
-    return LinkGeometry(lf, lt, ll, ux, uy, flanks, int(x.size))
+    blocked = np.zeros(lf.size, bool) if no_go is None else np.asarray(no_go, dtype=bool)
+    road = np.zeros(lf.size) if road_speed_mps is None else np.asarray(road_speed_mps, float)
+    road = np.where(np.isfinite(road) & (road > 0), road, 0.0)
+    if blocked.shape != lf.shape or road.shape != lf.shape:
+        raise InputError("links: no_go and road_speed_mps need one value per link")
+    return LinkGeometry(lf, lt, ll, ux, uy, flanks, int(x.size), blocked, road)
 
 
 def _check_ids(name: str, ids: np.ndarray, n: int, what: str) -> None:
@@ -756,6 +806,8 @@ def terrain_state(
     params: ModelParams | None = None,
     *,
     cell_state: np.ndarray | None = None,
+    cell_no_go: np.ndarray | None = None,
+    road_surface: str = "G",
 ) -> TerrainState:
     """Prepare the kernels' inputs for one DEM member.
 
@@ -777,6 +829,10 @@ def terrain_state(
     cell_state : ndarray of int, shape (n_rows, n_cells), optional
         Soil state per cell (0 dry, 1 wet) for each output row; default the two uniform
         rows of :func:`uniform_states` (every cell dry, every cell wet).
+    cell_no_go : ndarray of bool, shape (n_cells,), optional
+        Cells inside a no-go area.
+    road_surface : str
+        Soil class whose traction and motion resistance road links use (gravel ``G``).
 
     Returns
     -------
@@ -802,14 +858,21 @@ def terrain_state(
         np.asarray(gx, dtype=np.float64),
         np.asarray(gy, dtype=np.float64),
         np.where(soil_code < 0, 0, soil_code),
-        cell_nogo_codes(z, soil_code, soils),
+        cell_nogo_codes(z, soil_code, soils, cell_no_go),
         mu_tab,
         fr_tab,
     )
+    road_mu = np.zeros(2)
+    road_fr = np.zeros(2)
+    if links.road_speed_mps.any():  # the surface class matters only where there are roads
+        surface = soils.code(road_surface)
+        road_mu = np.ascontiguousarray(mu_tab[:, surface])
+        road_fr = np.ascontiguousarray(fr_tab[:, surface])
     packed = pack_params(vehicle, params)
     hv, hc, ha, ht, v_flank, c_flank = _link_kernel(
-        links.l_from, links.l_to, grade, links.ux, links.uy, links.flanks, *cells, packed, states
-    )
+        links.l_from, links.l_to, grade, links.ux, links.uy, links.flanks, links.no_go,
+        links.road_speed_mps, road_mu, road_fr, *cells, packed, states,
+    )  # fmt: skip
     geo = np.empty((grade.size, 4))
     geo[:, 0] = links.length_m
     geo[:, 1] = grade

@@ -10,7 +10,10 @@ A plan's folder holds:
   ``fastest_C_plus_D`` and ``fastest_C_unrestricted``, ``start`` and ``goal``;
 * ``summary.json`` — the strategy's expected time, delay and exposure, the Spiess–Florian
   objective, the most-likely route and its probability, the baselines and the time–
-  exposure trade-off.
+  exposure trade-off;
+* ``routes.gpx``, ``routes.kml`` — the most-likely route and the two next likeliest, for
+  GPS units and mission planners; ``waypoints.csv`` — the most-likely route as waypoints
+  (x, y in the DEM CRS, heading, planned speed, cumulative time) for a navigation stack.
 """
 
 from __future__ import annotations
@@ -19,6 +22,8 @@ from pathlib import Path
 
 import geopandas as gpd
 import numpy as np
+import pandas as pd
+import pyarrow.parquet as pq
 import shapely
 
 from ugvplan.errors import InputError
@@ -38,7 +43,7 @@ REGION_FILES = {
     "cells": ("grid/cells.parquet", ["cell", "q", "r", "x", "y"]),
     "links": (
         "grid/links.parquet",
-        ["link", "from_cell", "to_cell", "length_m", "flank_a", "flank_b"],
+        ["link", "from_cell", "to_cell", "length_m", "flank_a", "flank_b", "road_speed_mps"],
     ),
     "maneuvers": ("grid/maneuvers.parquet", ["in_link", "out_link", "via_cell"]),
     "costs": ("maneuver_costs.parquet", ["C_s", "D_s", "p_block"]),
@@ -83,6 +88,8 @@ def read_region(paths: dict[str, str | Path] | str | Path) -> RegionData:
     frames = {}
     for key, (_rel, cols) in REGION_FILES.items():
         path = paths[key]
+        if cols is not None and "road_speed_mps" in cols:  # optional (graphs without roads)
+            cols = [c for c in cols if c != "road_speed_mps" or c in pq.read_schema(path).names]
         try:
             frames[key] = read_table(path, cols)
         except (KeyError, ValueError, OSError) as exc:
@@ -120,6 +127,54 @@ def plan_region_mission(
 
 def _cell_line(cells_xy: np.ndarray, ids) -> shapely.LineString:
     return shapely.linestrings(cells_xy[np.asarray(ids, dtype=np.int64)])
+
+
+#: Routes exported for the vehicle: the most-likely route and the next likeliest.
+EXPORT_ROUTES = 3
+
+
+def export_routes(plan: Plan, data: RegionData, k: int = EXPORT_ROUTES) -> list:
+    """The ``k`` likeliest routes of a plan as :class:`ugvplan.route_export.ExportRoute`.
+
+    A route's vertices are the start, the centres of the cells it crosses and the goal;
+    the cumulative planned (undelayed) time at a cell centre splits each maneuver's C in
+    proportion to the length before and after the centre.
+    """
+    from ugvplan.planning import likely_routes
+    from ugvplan.route_export import ExportRoute
+
+    g = plan.graph
+    x, y = data.cells["x"].to_numpy(), data.cells["y"].to_numpy()
+    llen = data.links["length_m"].to_numpy(np.float64)
+    n_links = len(data.links)
+    routes = []
+    for rank, (prob, arcs) in enumerate(likely_routes(g, plan.result, k)):
+        t_in = np.where(
+            g.tail[arcs] < n_links, 0.5 * llen[np.minimum(g.tail[arcs], n_links - 1)], 0
+        )
+        t_out = np.where(
+            g.head[arcs] < n_links, 0.5 * llen[np.minimum(g.head[arcs], n_links - 1)], 0
+        )
+        c = g.C[arcs].astype(np.float64)
+        before = np.where(t_in + t_out > 0, c * t_in / np.maximum(t_in + t_out, 1e-12), 0.0)
+        # the vertex of arc i (its main cell) is reached after `before` of it
+        cells = [int(g.start_cell)] + [int(v) for v in g.via_cell[arcs[1:-1]]] + [int(g.goal_cell)]
+        times = [0.0]
+        elapsed = 0.0
+        for i in range(1, arcs.size):
+            elapsed += (c[i - 1] - before[i - 1]) + before[i]
+            times.append(elapsed)
+        times[-1] = float(c.sum())
+        name = "most_likely_route" if rank == 0 else f"alternative_{rank}"
+        routes.append(
+            ExportRoute(
+                name=name,
+                xy=np.column_stack([x[cells], y[cells]]),
+                time_s=np.asarray(times),
+                description=f"driven with probability {prob:.3g} under the strategy",
+            )
+        )
+    return routes
 
 
 ROUTE_LAYERS = ("most_likely_route", "fastest_C", "fastest_C_plus_D", "fastest_C_unrestricted")
@@ -161,9 +216,68 @@ def write_plan(plan: Plan, data: RegionData, out_dir: str | Path, extra: dict | 
     dict
         The GeoPackage layers (:func:`plan_layers`), e.g. for drawing the map.
     """
+    from ugvplan.route_export import write_gpx, write_kml, write_waypoints_csv
+
     out = Path(out_dir)
     layers = plan_layers(plan, data)
     write_table(hyperpath_table(plan), out / "hyperpath.parquet")
     write_layers(layers, out / "hyperpath.gpkg")
+    routes = export_routes(plan, data)
+    write_gpx(routes, data.crs, out / "routes.gpx")
+    write_kml(routes, data.crs, out / "routes.kml")
+    write_waypoints_csv(routes[0], out / "waypoints.csv")
     write_json({**(extra or {}), **plan.summary}, out / "summary.json")
     return layers
+
+
+def missions_table(plans_dir: str | Path, missions: dict[str, str]) -> pd.DataFrame:
+    """One row per mission: source, status, the strategy's figures and the evaluation's.
+
+    Parameters
+    ----------
+    plans_dir : path
+        ``results/<region>/plans``.
+    missions : dict
+        Mission name → its source (``"config"`` or ``"missions_file"``).
+
+    Returns
+    -------
+    DataFrame
+        ``mission, source, status, expected_time_s, expected_exposure_s,
+        p_uses_sometimes_impassable, most_likely_probability, road_share, sf_cost``, and
+        when evaluated ``arrived_fraction``, ``time_mean_s``, ``exposure_mean_s`` of
+        ``hyperpath_adaptive`` and of ``fastest_C``; ``error`` for failed ones.
+    """
+    import json
+
+    rows = []
+    for name, source in missions.items():
+        folder = Path(plans_dir) / name
+        row = {"mission": name, "source": source}
+        summary = folder / "summary.json"
+        if not summary.exists():
+            rows.append({**row, "status": "missing"})
+            continue
+        s = json.loads(summary.read_text())
+        row["status"] = s.get("status")
+        if s.get("status") != "ok":
+            row["error"] = s.get("error")
+            rows.append(row)
+            continue
+        st, ml = s["strategy"], s["most_likely_route"]
+        row.update(
+            expected_time_s=st["expected_time_s"],
+            expected_exposure_s=st["expected_exposure_s"],
+            p_uses_sometimes_impassable=st["p_uses_sometimes_impassable"],
+            most_likely_probability=ml.get("probability"),
+            road_share=ml.get("road_share", 0.0),
+            sf_cost=s["sf_cost"],
+        )
+        ev = folder / "evaluation.json"
+        if ev.exists():
+            m = json.loads(ev.read_text())["strategies"]
+            for strategy in ("hyperpath_adaptive", "fastest_C"):
+                for key in ("arrived_fraction", "time_mean_s", "exposure_mean_s"):
+                    row[f"{strategy}_{key}"] = m[strategy][key]
+        rows.append(row)
+    return pd.DataFrame(rows)

@@ -93,6 +93,11 @@ class PlannerOptions:
         How maneuvers impassable in some samples are planned.
     max_block_probability : float
         Maneuvers with a larger ``p_block`` are forbidden (in (0, 1]).
+    block_price : float
+        β ≥ 0: a maneuver's cost grows by ``β · p_block · C``, the expected extra time of
+        a maneuver that has to be made good when it turns out blocked, counted as β of
+        its own time (blocking is correlated: the soil is wet everywhere at once, so a
+        strategy that leans on sometimes-impassable maneuvers meets many at once).
     delay_floor_s : float
         Every D below this is raised to it in the waiting term (> 0 under
         ``block_probability``: a maneuver passable in a single sample has D = 0).
@@ -110,6 +115,7 @@ class PlannerOptions:
     tradeoff_weights: tuple[float, ...] = DEFAULT_SWEEP
     sometimes_impassable: str = "block_probability"
     max_block_probability: float = 0.5
+    block_price: float = 0.0
     delay_floor_s: float = 0.05
     delay_ref_s: float = 1.0
     w_risk: float = 1.0
@@ -126,7 +132,7 @@ class PlannerOptions:
             raise bad("heuristic", "use 'euclidean' or 'none'")
         if self.sometimes_impassable not in POLICIES:
             raise bad("sometimes_impassable", "use 'block_probability' or 'forbid'")
-        for key in ("exposure_weight", "w_risk", "w_delay", "delay_floor_s"):
+        for key in ("exposure_weight", "block_price", "w_risk", "w_delay", "delay_floor_s"):
             v = getattr(self, key)
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
                 raise bad(key, "give a finite number >= 0")
@@ -479,11 +485,13 @@ def build_planning_graph(
 
 
 def arc_costs(graph: PlanningGraph, options: PlannerOptions, weight: float | None = None):
-    """Planner cost per arc: ``C · (1 + λ · p)`` (exposure model) or ``C`` (thesis)."""
+    """Planner cost per arc: ``C · (1 + λ · p + β · p_block)`` (exposure model; λ the
+    exposure weight, β the block price) or ``C · (1 + β · p_block)`` (thesis)."""
+    beta = options.block_price
     if options.risk_model == "thesis":
-        return graph.C
+        return graph.C * (1.0 + beta * graph.p_block) if beta else graph.C
     lam = options.exposure_weight if weight is None else float(weight)
-    return graph.C * (1.0 + lam * graph.p)
+    return graph.C * (1.0 + lam * graph.p + beta * graph.p_block)
 
 
 def waiting_time(D: np.ndarray, options: PlannerOptions) -> np.ndarray:
@@ -796,6 +804,48 @@ def tradeoff_sweep(
     return out
 
 
+def road_share(graph: PlanningGraph, links: pd.DataFrame, arcs: np.ndarray) -> float:
+    """Share of a route's length on links that follow a road (0 without roads)."""
+    arcs = np.asarray(arcs, dtype=np.int64)
+    if arcs.size == 0 or "road_speed_mps" not in links.columns:
+        return 0.0
+    road = np.append(np.isfinite(links["road_speed_mps"].to_numpy()) &
+                     (links["road_speed_mps"].to_numpy() > 0), [False, False])  # fmt: skip
+    llen = np.append(links["length_m"].to_numpy(np.float64), [0.0, 0.0])
+    n_links = len(links)
+    t, h = graph.tail[arcs], graph.head[arcs]
+    # each arc covers the second half of its entry link and the first half of its exit link
+    on = 0.5 * (llen[t] * road[t] * (t < n_links) + llen[h] * road[h] * (h < n_links))
+    total = float(np.sum(graph.length_m[arcs]))
+    return float(on.sum() / total) if total > 0 else 0.0
+
+
+def likely_routes(graph: PlanningGraph, result: HyperpathResult, k: int = 3) -> list[tuple]:
+    """The ``k`` routes a vehicle following the strategy is most likely to drive.
+
+    Returns
+    -------
+    list of (probability, arcs)
+        Most likely first; the first is the most-likely route. Computed exactly over the
+        hyperpath (a DAG ordered by the labels): each node keeps its ``k`` most probable
+        routes from the origin.
+    """
+    P, y = result.P, result.y
+    flow = np.flatnonzero(P > 0)
+    order = flow[np.argsort(-result.u[graph.tail[flow]], kind="stable")]
+    best: dict[int, list[tuple[float, tuple]]] = {graph.origin: [(1.0, ())]}
+    for a in order:
+        i, j = int(graph.tail[a]), int(graph.head[a])
+        if i not in best or y[i] <= 0:
+            continue
+        share = P[a] / y[i]
+        cand = best.setdefault(j, [])
+        cand.extend((p * share, (*arcs, int(a))) for p, arcs in best[i])
+        cand.sort(key=lambda e: -e[0])
+        del cand[k:]
+    return [(p, np.asarray(arcs, dtype=np.int64)) for p, arcs in best.get(graph.destination, [])]
+
+
 def plan_mission(
     data: RegionData,
     start_cell: int,
@@ -827,7 +877,13 @@ def plan_mission(
     options = options or PlannerOptions()
     cell_risk = data.cell_risk(options.risk_measure)
     graph = build_planning_graph(data, cell_risk, start_cell, goal_cell, v_max_mps, options)
-    return plan_graph(graph, options, sweep)
+    plan = plan_graph(graph, options, sweep)
+    s = plan.summary
+    s["most_likely_route"]["road_share"] = road_share(graph, data.links, plan.route_arcs)
+    for name, arcs in plan.baselines.items():
+        if s["baselines"][name]:
+            s["baselines"][name]["road_share"] = road_share(graph, data.links, arcs)
+    return plan
 
 
 def plan_graph(graph: PlanningGraph, options: PlannerOptions, sweep: bool = True) -> Plan:

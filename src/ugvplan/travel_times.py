@@ -62,8 +62,18 @@ log = logging.getLogger(__name__)
 CHUNK = 2_000_000
 #: The graph columns the speed kernel reads (for :func:`ugvplan.grid.read_graph`).
 GRAPH_COLUMNS = {
-    "cells": ["cell", "x", "y", "soil"],
-    "links": ["link", "from_cell", "to_cell", "length_m", "ring", "flank_a", "flank_b"],
+    "cells": ["cell", "x", "y", "soil", "no_go"],
+    "links": [
+        "link",
+        "from_cell",
+        "to_cell",
+        "length_m",
+        "ring",
+        "flank_a",
+        "flank_b",
+        "no_go",
+        "road_speed_mps",
+    ],
     "maneuvers": ["maneuver", "in_link", "out_link", "via_cell", "turn_deg"],
 }
 #: Rows per Parquet row group of the partial aggregates and the cost tables.
@@ -109,6 +119,8 @@ class GraphArrays:
     soil: np.ndarray
     links: LinkGeometry
     ring1: np.ndarray
+    cell_no_go: np.ndarray
+    road_surface: str
     in_link: np.ndarray
     out_link: np.ndarray
     via_cell: np.ndarray
@@ -143,12 +155,20 @@ class GraphArrays:
         n_cells = len(cells)
         x = _column(cells, "x", "cells").astype(np.float64)
         y = _column(cells, "y", "cells").astype(np.float64)
+        link_no_go = links["no_go"].to_numpy(bool) if "no_go" in links.columns else None
+        road = links["road_speed_mps"].to_numpy() if "road_speed_mps" in links.columns else None
         return cls(
             x=x,
             y=y,
             soil=soil_codes(cells, soils),
-            links=link_geometry(lf, lt, ll, x, y, flanks),
+            links=link_geometry(lf, lt, ll, x, y, flanks, link_no_go, road),
             ring1=ring1,
+            cell_no_go=(
+                cells["no_go"].to_numpy(bool)
+                if "no_go" in cells.columns
+                else np.zeros(x.size, bool)
+            ),
+            road_surface=getattr(graph, "road_surface", "G"),
             in_link=_column(man, "in_link", "maneuvers"),
             out_link=_column(man, "out_link", "maneuvers"),
             via_cell=_column(man, "via_cell", "maneuvers"),
@@ -204,8 +224,9 @@ def member_terrain(
         raise InputError(f"member elevations: z has shape {z.shape}, expected {arrays.x.shape}")
     gx, gy, _ = plane_gradient(arrays.x, arrays.y, z, arrays.neighbours)
     return terrain_state(
-        arrays.links, z, gx, gy, arrays.soil, soils, vehicle, params, cell_state=cell_state
-    )
+        arrays.links, z, gx, gy, arrays.soil, soils, vehicle, params, cell_state=cell_state,
+        cell_no_go=arrays.cell_no_go, road_surface=arrays.road_surface,
+    )  # fmt: skip
 
 
 def maneuver_times_chunked(

@@ -18,6 +18,7 @@ import os
 import sys
 import time
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import jsonschema
@@ -105,7 +106,7 @@ def mission_points(
     """
     to_dem = Transformer.from_crs("EPSG:4326", crs, always_xy=True)
     out = {}
-    for name, m in region["missions"].items():
+    for name, m in region.get("missions", {}).items():
         pts = []
         for key in ("start", "goal"):
             if key in m:
@@ -141,8 +142,19 @@ def _point_cell(x: float, y: float, spacing: float, box, dem) -> tuple[int, int]
     return int(q[0]), int(r[0])
 
 
-def check_region(name: str, region: dict, base: Path, memory_mb: float = float("inf")) -> None:
+def check_region(
+    name: str,
+    region: dict,
+    base: Path,
+    memory_mb: float = float("inf"),
+    results: str | Path = "results",
+) -> RegionInfo:
     """Semantic checks of one region: files, bounds, observers, vehicle, mission points.
+
+    Returns
+    -------
+    RegionInfo
+        What the rules need of the region before any job (see :class:`RegionInfo`).
 
     Raises
     ------
@@ -159,12 +171,21 @@ def check_region(name: str, region: dict, base: Path, memory_mb: float = float("
         return path
 
     try:
-        dem = read_dem(need_file("dem", region["dem"]))
+        sources = dem_sources(region, base)
+        dem, prepared = region_dem(name, region, sources, results)
     except InputError as exc:
         raise InputError(f"config: {at}.dem: {exc}") from exc
     xmin, ymin, xmax, ymax = dem.bounds
-    if "bounds" in region and "region_file" in region:
-        raise InputError(f"config: {at}: give bounds or region_file, not both")
+    given = [k for k in ("bounds", "bounds_lonlat", "region_file") if k in region]
+    if len(given) > 1:
+        raise InputError(f"config: {at}: give one of bounds, bounds_lonlat, region_file")
+    if "bounds_lonlat" in region:
+        from ugvplan.dem_prepare import bounds_from_lonlat
+
+        try:
+            region["bounds"] = list(bounds_from_lonlat(region.pop("bounds_lonlat"), dem.crs))
+        except InputError as exc:
+            raise InputError(f"config: {at}.bounds_lonlat: {exc}") from exc
     if "bounds" in region:
         bx0, by0, bx1, by1 = region["bounds"]
         if not (bx0 < bx1 and by0 < by1):
@@ -213,19 +234,37 @@ def check_region(name: str, region: dict, base: Path, memory_mb: float = float("
     except InputError as exc:
         raise InputError(f"config: {at}.vehicle: {exc}") from exc
     check_blocks(name, region)
+    no_go = check_areas(name, region, dem)
     nogo_class = "file" not in soil and all(
         table.nogo[state][table.code(soil["class"])] for state in table.nogo
     )
-    for mission, (start, goal) in mission_points(region, dem.crs).items():
+    missions = mission_points(region, dem.crs)
+    batch = file_missions(name, region, dem.crs, base)
+    both = sorted(set(missions) & set(batch))
+    if both:
+        raise InputError(
+            f"config: {at}: missions {both} are both in missions and in missions_file "
+            f"{region['missions_file']}; rename them in one of the two"
+        )
+    for mission, (start, goal) in {**missions, **batch}.items():
         cells = []
         for label, (x, y) in (("start", start), ("goal", goal)):
-            field = f"{at}.missions.{mission}.{label}"
+            field = (
+                f"{at}.missions.{mission}.{label}"
+                if mission in missions
+                else f"{at}.missions_file {region['missions_file']}: mission {mission!r}, {label}"
+            )
             cell = _point_cell(x, y, region["spacing_m"], box, dem)
             if cell is None:
                 raise InputError(
                     f"config: {field} ({x:.1f}, {y:.1f} in the DEM CRS) is outside the "
                     f"tessellated region (the whole hexagon around it must lie inside "
                     f"{[round(v, 1) for v in box]} and off DEM nodata); move it inside"
+                )
+            if no_go is not None and _in_area(x, y, region["spacing_m"], no_go):
+                raise InputError(
+                    f"config: {field} ({x:.1f}, {y:.1f}) is in a no-go area of "
+                    f"{at}.no_go; move it out"
                 )
             if nogo_class:
                 raise InputError(
@@ -238,6 +277,130 @@ def check_region(name: str, region: dict, base: Path, memory_mb: float = float("
                 f"config: {at}.missions.{mission}: start and goal are in the same "
                 f"{region['spacing_m']} m cell; move them apart"
             )
+    return RegionInfo(
+        box=tuple(box),
+        crs=dem.crs,
+        res=float(max(dem.res)),
+        sources=[str(p) for p in sources],
+        prepared=prepared,
+        missions=missions,
+        batch=batch,
+    )
+
+
+@dataclass
+class RegionInfo:
+    """What the rules need of a region before any job runs (from :func:`check_region`).
+
+    Attributes
+    ----------
+    box : tuple of float
+        The region's box in the DEM CRS.
+    crs : pyproj.CRS
+        The (prepared) DEM's CRS.
+    res : float
+        Its pixel size in metres.
+    sources : list of str
+        The DEM files as configured (tiles, expanded globs).
+    prepared : bool
+        Whether the sources go through the ``prepare_dem`` rule (into
+        ``results/<region>/dem.tif``) or are used as they are.
+    missions : dict
+        The ``missions`` of the config: name → (start, goal) in the DEM CRS.
+    batch : dict
+        The missions of ``missions_file``, planned together in one job.
+    """
+
+    box: tuple
+    crs: CRS
+    res: float
+    sources: list
+    prepared: bool
+    missions: dict
+    batch: dict
+
+
+def dem_sources(region: dict, base: Path) -> list[Path]:
+    """The DEM files of a region (``dem``: one raster, a list of tiles, globs)."""
+    from ugvplan.dem_prepare import resolve_sources
+
+    return resolve_sources(region["dem"], base)
+
+
+_PREPARED: dict[tuple, object] = {}
+
+
+def region_dem(name: str, region: dict, sources: list[Path], results: str | Path):
+    """The region's DEM as every rule sees it, and whether it is prepared.
+
+    A single raster projected in metres is read as it is. Otherwise (tiles, a geographic
+    CRS, ``dem_crs``) the rule ``prepare_dem`` writes ``results/<region>/dem.tif``; until
+    it has run (or when a source is newer), the checks read a copy prepared the same way
+    in a temporary folder (kept for the rest of this process).
+    """
+    from ugvplan.dem_prepare import needs_preparation, prepare_dem
+
+    dst = region.get("dem_crs")
+    if not needs_preparation(sources, dst):
+        return read_dem(sources[0]), False
+    out = Path(results) / name / "dem.tif"
+    newest = max(p.stat().st_mtime for p in sources)
+    if out.exists() and out.stat().st_mtime >= newest:
+        return read_dem(out), True
+    key = (tuple(str(p) for p in sources), dst, newest)
+    if key not in _PREPARED:
+        import tempfile
+
+        tmp = Path(tempfile.mkdtemp(prefix="ugvplan-dem-")) / "dem.tif"
+        prepare_dem(sources, tmp, dst)
+        _PREPARED[key] = read_dem(tmp)
+    return _PREPARED[key], True
+
+
+def file_missions(name: str, region: dict, crs: CRS, base: Path) -> dict:
+    """The missions of ``missions_file`` (in the DEM CRS), or {} without one."""
+    if "missions_file" not in region:
+        return {}
+    from ugvplan.missions_file import read_missions
+
+    path = _resolve(base, region["missions_file"])
+    try:
+        return read_missions(path, crs, region.get("missions_crs"))
+    except InputError as exc:
+        raise InputError(f"config: regions.{name}.missions_file: {exc}") from exc
+
+
+def check_areas(name: str, region: dict, dem):
+    """Read the no-go areas and the roads once, so that a bad layer or class stops the run
+    before any job; returns the no-go geometry (or None)."""
+    at = f"config: regions.{name}"
+    area = None
+    if "no_go" in region:
+        from ugvplan.areas import load_no_go
+
+        try:
+            area = load_no_go(region["no_go"]["files"], dem.crs, region["no_go"]["buffer_m"])
+        except InputError as exc:
+            raise InputError(f"{at}.no_go: {exc}") from exc
+    if "roads" in region:
+        from ugvplan.roads import load_roads
+
+        r = region["roads"]
+        try:
+            load_roads(r["file"], r["class_field"], r["classes"], dem.crs)
+        except InputError as exc:
+            raise InputError(f"{at}.roads: {exc}") from exc
+    return area
+
+
+def _in_area(x: float, y: float, spacing: float, area) -> bool:
+    """Whether the hexagon holding (x, y) is blocked by a no-go area."""
+    from ugvplan.areas import cells_in_areas
+    from ugvplan.hexgrid import axial_to_xy, hexagons
+
+    q, r = xy_to_axial([x], [y], spacing)
+    cx, cy = axial_to_xy(q, r, spacing)
+    return bool(cells_in_areas(hexagons(cx, cy, spacing), area)[0])
 
 
 def check_observers(name: str, region: dict, dem) -> None:
@@ -386,8 +549,9 @@ def memory_limit_mb(global_mem_mb: float | None = None) -> float:
 
 
 _PATH_FIELDS = (
-    ("dem",),
     ("region_file",),
+    ("missions_file",),
+    ("roads", "file"),
     ("vehicle",),
     ("soil", "file"),
     ("soil", "table"),
@@ -405,15 +569,36 @@ def resolve_paths(region: dict, base: Path, fallback: Path | None) -> None:
     """
     if fallback is None:
         return
+
+    def resolved(value: str) -> str:
+        if Path(value).is_absolute() or _exists(base, value) or not _exists(fallback, value):
+            return value
+        return str(fallback / value)
+
     for keys in _PATH_FIELDS:
         holder = region
         for key in keys[:-1]:
             holder = holder.get(key, {})
         value = holder.get(keys[-1])
-        if not value or Path(value).is_absolute() or (base / value).exists():
-            continue
-        if (fallback / value).exists():
-            holder[keys[-1]] = str(fallback / value)
+        if value:
+            holder[keys[-1]] = resolved(value)
+    dem = region.get("dem")
+    if isinstance(dem, list):
+        region["dem"] = [resolved(v) for v in dem]
+    elif dem:
+        region["dem"] = resolved(dem)
+    no_go = region.get("no_go")
+    if no_go and isinstance(no_go.get("files"), list):
+        no_go["files"] = [resolved(v) for v in no_go["files"]]
+
+
+def _exists(base: Path, value: str) -> bool:
+    """A relative file, or a glob matching some file, under ``base``."""
+    import glob
+
+    if set("*?[") & set(value):
+        return bool(glob.glob(str(base / value), recursive=True))
+    return (base / value).exists()
 
 
 def check_config(
@@ -441,14 +626,16 @@ def check_config(
     Returns
     -------
     dict
-        The same ``config``.
+        :class:`RegionInfo` per region name (the ``config`` itself is completed in place:
+        defaults, resolved paths, ``bounds`` from ``bounds_lonlat``).
     """
     check_schema(config, schema_path)
     limit = memory_limit_mb(memory_mb)
+    infos = {}
     for name, region in config["regions"].items():
         resolve_paths(region, Path(base), Path(fallback) if fallback else None)
-        check_region(name, region, Path(base), limit)
-    return config
+        infos[name] = check_region(name, region, Path(base), limit, config["results"])
+    return infos
 
 
 DEFAULT_TARGET_HEIGHT_M = 1.83
@@ -507,7 +694,7 @@ def observer_spec(region: dict) -> dict | str | None:
     return {"auto": obs.get("auto", "highest"), "count": obs["count"], "band_m": obs["band_m"]}
 
 
-def region_settings(region: dict, member: dict) -> dict:
+def region_settings(region: dict, member: dict, dem: str) -> dict:
     """The settings a region's evaluation reads from ``region.json`` (absolute paths).
 
     Parameters
@@ -517,11 +704,13 @@ def region_settings(region: dict, member: dict) -> dict:
     member : dict
         Its :class:`ugvplan.dem_error.MemberSettings` fields (resolved correlation length
         and seed).
+    dem : str
+        The DEM every rule reads (the prepared one when the sources need preparing).
     """
     obs = region["observers"]
     cand = obs.get("candidates")
     return {
-        "dem": str(Path(region["dem"]).resolve()),
+        "dem": str(Path(dem).resolve()),
         "member": member,
         "vehicle": str(Path(region["vehicle"]).resolve()),
         "soil_table": str(Path(region["soil"]["table"]).resolve()),

@@ -10,7 +10,8 @@ Per-cell summaries of maneuver costs (what the maps and ``layers.gpkg`` show):
 * ``p_block`` — mean blocking probability of the crossing maneuvers that pass in some
   sample, and ``frac_sometimes`` the share of crossings impassable in some samples only;
 * ``status`` — 0 every crossing maneuver passable in every sample, 1 some maneuver
-  impassable in some sample, 2 some maneuver never passable, 3 no passable maneuver.
+  impassable in some sample, 2 some maneuver never passable, 3 no passable maneuver,
+  4 inside a no-go area.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from ugvplan.figures.common import hex_collection, new_maps, save
+from ugvplan.figures.observers import draw_observers
 from ugvplan.raster import Dem
 
 STATUS_LABELS = (
@@ -34,14 +36,58 @@ STATUS_LABELS = (
     "some maneuvers impassable in some samples",
     "some maneuvers never passable",
     "impassable (no passable maneuver)",
+    "no-go area",
 )
-STATUS_COLOURS = ("#ffffff00", "#fdae61", "#d7191c", "#2b0a3d")
+STATUS_COLOURS = ("#ffffff00", "#fdae61", "#d7191c", "#2b0a3d", "#4d4d4d")
+
+
+NO_GO_COLOUR = "#4d4d4d"
+ROAD_STYLE = dict(color="#8c510a", lw=2.2, alpha=0.9)
+
+
+def _roads_and_areas(ax, cells: gpd.GeoDataFrame, roads: np.ndarray | None) -> list:
+    """Draw no-go cells and road links on a map; return their legend handles."""
+    handles = []
+    if "no_go" in cells.columns and cells["no_go"].any():
+        blocked = cells[cells["no_go"].to_numpy(bool)]
+        ax.add_collection(
+            hex_collection(
+                blocked,
+                np.ones(len(blocked)),
+                ListedColormap([NO_GO_COLOUR]),
+                Normalize(0, 1),
+                alpha=0.8,
+                zorder=2,
+            )
+        )
+        handles.append(Patch(facecolor=NO_GO_COLOUR, label="no-go area"))
+    if roads is not None and len(roads):
+        ax.add_collection(LineCollection(list(roads), zorder=3, **ROAD_STYLE))
+        handles.append(Line2D([], [], label="road / trail", **ROAD_STYLE))
+    return handles
+
+
+def road_segments(cells: pd.DataFrame, links: pd.DataFrame) -> np.ndarray:
+    """(n, 2, 2) segments of the links that follow a road (one per pair of directions)."""
+    if "road_speed_mps" not in links.columns:
+        return np.zeros((0, 2, 2))
+    v = links["road_speed_mps"].to_numpy()
+    lf, lt = links["from_cell"].to_numpy(), links["to_cell"].to_numpy()
+    on = np.isfinite(v) & (v > 0) & (lf < lt)
+    x, y = cells["x"].to_numpy(), cells["y"].to_numpy()
+    a, b = lf[on], lt[on]
+    return np.stack([np.column_stack([x[a], y[a]]), np.column_stack([x[b], y[b]])], axis=1)
 
 
 def cell_cost_summary(
-    n_cells: int, links: pd.DataFrame, maneuvers: pd.DataFrame, costs: pd.DataFrame
+    n_cells: int,
+    links: pd.DataFrame,
+    maneuvers: pd.DataFrame,
+    costs: pd.DataFrame,
+    no_go: np.ndarray | None = None,
 ) -> pd.DataFrame:
-    """Per-cell summaries of the maneuver costs (see the module docstring)."""
+    """Per-cell summaries of the maneuver costs (see the module docstring); cells of a
+    no-go area (``no_go``) get status 4."""
     length = links["length_m"].to_numpy()
     m_len = (length[maneuvers["in_link"].to_numpy()] + length[maneuvers["out_link"].to_numpy()]) / 2
     via = maneuvers["via_cell"].to_numpy()
@@ -73,25 +119,11 @@ def cell_cost_summary(
     status[out["frac_sometimes"].fillna(0).to_numpy() > 0] = 1
     status[out["frac_never"].fillna(0).to_numpy() > 0] = 2
     status[out["frac_never"].fillna(1).to_numpy() >= 1] = 3
+    if no_go is not None:
+        status[np.asarray(no_go, dtype=bool)] = 4
     out["status"] = status
     out.index.name = "cell"
     return out.reset_index()
-
-
-def _observers(ax, observers: pd.DataFrame | None) -> list:
-    if observers is None or observers.empty:
-        return []
-    ax.scatter(
-        observers["x"],
-        observers["y"],
-        marker="^",
-        s=60,
-        c="#1f4fff",
-        edgecolors="white",
-        linewidths=1.0,
-        zorder=6,
-    )
-    return [Line2D([], [], marker="^", ls="", color="#1f4fff", mec="white", ms=8, label="observer")]
 
 
 MEASURE_TITLES = {
@@ -108,6 +140,7 @@ def risk_map(
     observers: pd.DataFrame | None,
     out: str | Path,
     measure: str = "p_any",
+    candidates=None,
 ) -> None:
     """Visibility risk per cell: the planner's measure beside the thesis' R (or p_any)."""
     vals = risk.set_index("cell").reindex(cells["cell"])
@@ -119,7 +152,7 @@ def risk_map(
         v = vals[col].to_numpy(np.float64)
         norm = Normalize(0, max(1.0, float(np.nanmax(v, initial=1.0))))
         pc = ax.add_collection(hex_collection(cells, v, "magma_r", norm))
-        handles = _observers(ax, observers)
+        handles = draw_observers(ax, observers, candidates)
         cb = fig.colorbar(pc, ax=ax, shrink=0.8)
         cb.set_label(col + (" (feeds the planner)" if col == measure else ""))
     if handles:
@@ -177,9 +210,9 @@ def impassable_map(
     """Cells by passability over all Monte Carlo members and both soil states."""
     fig, (ax,) = new_maps(dem, cells, ["Impassable cells over all members, dry and wet"])
     cmap = ListedColormap(STATUS_COLOURS)
-    norm = BoundaryNorm(np.arange(-0.5, 4.5), cmap.N)
+    norm = BoundaryNorm(np.arange(-0.5, len(STATUS_COLOURS) + 0.5), cmap.N)
     ax.add_collection(hex_collection(cells, summary["status"], cmap, norm, alpha=0.85))
-    counts = np.bincount(summary["status"].to_numpy(), minlength=4)
+    counts = np.bincount(summary["status"].to_numpy(), minlength=len(STATUS_COLOURS))
     handles = [
         Patch(facecolor=c if i else "white", edgecolor="grey", label=f"{lab} ({n})")
         for i, (c, lab, n) in enumerate(zip(STATUS_COLOURS, STATUS_LABELS, counts, strict=True))
@@ -196,8 +229,13 @@ def hyperpath_map(
     observers: pd.DataFrame | None,
     summary: dict,
     out: str | Path,
+    roads: np.ndarray | None = None,
+    candidates=None,
 ) -> None:
-    """Hillshade + risk + the hyperpath coloured by P, the most-likely route, baselines."""
+    """Hillshade + risk + the hyperpath coloured by P, the most-likely route, baselines.
+
+    ``roads``: segments (n, 2, 2) of the links that follow a road, drawn as a road layer;
+    cells in no-go areas (a ``no_go`` column of ``cells``) are drawn dark."""
     st = summary["strategy"]
     measure = summary["planner"]["risk_measure"]
     title = (
@@ -210,7 +248,7 @@ def hyperpath_map(
     vmax = max(1.0, float(np.nanmax(vals, initial=1.0)))
     pc = ax.add_collection(hex_collection(cells, vals, "Reds", Normalize(0, vmax), alpha=0.45))
     fig.colorbar(pc, ax=ax, shrink=0.6, pad=0.01).set_label(f"visibility risk {measure}")
-    handles = []
+    handles = _roads_and_areas(ax, cells, roads)
     baselines = (
         ("fastest_C_unrestricted", "fastest on C (every arc)", "#00a0ff", "--"),
         ("fastest_C_plus_D", "fastest on C + D (allowed arcs)", "#ff8c00", ":"),
@@ -267,6 +305,6 @@ def hyperpath_map(
         handles.append(
             Line2D([], [], marker=marker, ls="", color=colour, mec="white", ms=10, label=name)
         )
-    handles += _observers(ax, observers)
+    handles += draw_observers(ax, observers, candidates)
     fig.legend(handles=handles, loc="outside lower center", fontsize=8, ncols=4)
     save(fig, out)

@@ -1,0 +1,20 @@
+"""Rule evaluate_batch: the planned missions of a missions file, on shared realizations."""
+
+import json
+from pathlib import Path
+
+from ugvplan.evaluate import evaluate_plans
+from ugvplan.files import write_json
+from ugvplan.workflow import rule_logging
+
+with rule_logging(snakemake.log[0], "ugvplan.evaluate", threads=snakemake.threads) as log:
+    i, o = snakemake.input, snakemake.output
+    index = json.loads(Path(i.index).read_text())["missions"]
+    plans = Path(i.index).parent.parent / "plans"
+    planned = {name: plans / name for name, v in index.items() if v["status"] == "ok"}
+
+    def progress(done: int, total: int, seconds: float) -> None:
+        log.info("realization %d/%d in %.2f s (%d missions)", done, total, seconds, len(planned))
+
+    metrics = evaluate_plans(Path(i.settings).parent, planned, progress=progress) if planned else {}
+    write_json({"missions": {name: {"evaluated": name in metrics} for name in index}}, o.index)

@@ -1,0 +1,14 @@
+"""Rule missions_table: one row per mission of the region (config and missions file)."""
+
+from pathlib import Path
+
+from ugvplan.files import atomic_path
+from ugvplan.plan_io import missions_table
+from ugvplan.workflow import rule_logging
+
+with rule_logging(snakemake.log[0], "ugvplan.plan_io") as log:
+    plans = Path(snakemake.output[0]).parent / "plans"
+    table = missions_table(plans, snakemake.params.missions)
+    with atomic_path(snakemake.output[0]) as tmp:
+        table.to_csv(tmp, index=False)
+    log.info("%d missions", len(table))

@@ -1,0 +1,11 @@
+"""Rule prepare_dem: mosaic the DEM tiles and reproject them to a metric CRS."""
+
+from pathlib import Path
+
+from ugvplan.dem_prepare import prepare_dem
+from ugvplan.workflow import rule_logging
+
+with rule_logging(snakemake.log[0], "ugvplan.dem_prepare") as log:
+    prepare_dem(
+        [Path(p) for p in snakemake.input], snakemake.output[0], snakemake.params.dem_crs, log=log
+    )
