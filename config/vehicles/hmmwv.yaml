@@ -1,4 +1,4 @@
-# HMMWV (M998) — defaults of the speed-model specification §3 (design/speed-model.md).
+# HMMWV (M998) — the default vehicle of the speed model (docs/models/speed.md, Vehicle profile).
 # Status tags: [F] fact from a cited source, [C] computed, [A] assumption to calibrate.
 # Units are in the key names; ugvplan.vehicle converts everything to SI.
 name: HMMWV
@@ -10,7 +10,7 @@ engine_power_kw: 111.9        # [F] 150 hp @ 3,600 rpm, 6.2 L diesel (tripod M99
 driveline_efficiency: 0.80    # [A] eta*P = 89.5 kW at the ground; matters only on climbs steeper than ~25 %
 top_speed_kmh: 50             # [F] thesis planning top speed (on-road maximum 105-112 km/h)
 track_m: 1.819                # [F] thesis; = Chrono HMMWV 2 x 35.815 in spindle offset
-wheelbase_m: 3.378            # [F] Chrono HMMWV axles at x = +-1.688965 m (spec sheets quote ~3.30 m)
+wheelbase_m: 3.378            # [F] Chrono HMMWV axles at x = +-1.688965 m (published data sheets quote ~3.30 m)
 max_wheel_angle_deg: 36       # [F] thesis (Chrono steering model uses 30 deg) -> R_min = 4.649 m [C]
 cg_height_m: 0.75             # [A] ~0.66-0.70 m from Chrono geometry, 0.75 m allows crew/payload -> SSF 1.213 [C]
 gradeability_pct: 60          # [F] thesis; military-today.com

@@ -1,7 +1,8 @@
 """Cell gradients: the least-squares plane through a cell and its ring-1 neighbours.
 
 Used by the tessellation (slope of the base DEM) and by the travel times (slope of each
-perturbed member), so both see the same definition.
+perturbed member), so both see the same definition. The speed model takes the side slope
+of a link from it (``docs/models/speed.md``, Cell gradient and side slope).
 """
 
 from __future__ import annotations

@@ -1,19 +1,20 @@
 """The speed maneuver function: maximum safe speed and travel time per maneuver.
 
-Implements the speed-model specification (``design/speed-model.md``): per half-segment the
-speed is the minimum of the limits of §1.4 (top speed, power, wheel slip, stopping distance,
-turn by friction and rollover with adverse side slope) and the half-segment is impassable
-(``inf``) when a NO-GO rule of §1.5 fires. A maneuver i→j→k under the default
-``cell_crossing`` convention is the crossing of cell j from the midpoint of link i→j to the
-midpoint of link j→k; both halves use the soil of cell j and the side slope from the
-least-squares plane of cell j.
+Implements the speed model documented in ``docs/models/speed.md`` (the sections named
+below are that page's): per half-segment the speed is the minimum of the limits of "Speed
+limits" (top speed, power, wheel slip, stopping distance, turn by friction and rollover with
+adverse side slope) and the half-segment is impassable (``inf``) when a rule of "NO-GO
+rules" fires. A maneuver i→j→k under the default ``cell_crossing`` convention is the
+crossing of cell j from the midpoint of link i→j to the midpoint of link j→k; both halves
+use the soil of cell j and the side slope from the least-squares plane of cell j ("Time
+conventions"); a ring-2 half also runs along its flanking cells ("Ring-2 flank piece").
 
 The physics is a scalar kernel compiled with numba; the public functions apply it to whole
 arrays (every maneuver of a member, both soil states) in one compiled loop, no Python loop.
 
 Limiting codes are small integers, indices into :data:`LIMIT_NAMES`. Codes below
 :data:`FIRST_NOGO` are speed limits of a passable maneuver; codes from :data:`FIRST_NOGO` on
-are NO-GO reasons, numbered in the precedence order of §1.5.
+are NO-GO reasons, numbered in their precedence order ("Limiting codes", "NO-GO rules").
 """
 
 from __future__ import annotations
@@ -76,7 +77,10 @@ STATES = ("dry", "wet")
 
 @dataclass(frozen=True)
 class ModelParams:
-    """Model parameters of the speed-model specification §1.7 (defaults in brackets).
+    """Model parameters of the speed model (defaults in brackets).
+
+    Documented in ``docs/models/speed.md``, Model parameters; a region sets them in its
+    ``speed_model`` block.
 
     Attributes
     ----------
@@ -97,8 +101,9 @@ class ModelParams:
     tau : float
         Fraction of the half-link usable by the turning arc [1.0].
     beta_adjacency_max : float
-        Largest heading change of an admissible maneuver, degrees [90]. Used by the
-        tessellation; maneuvers above it are not maneuvers (not impassable).
+        Largest heading change of an admissible maneuver, degrees [90]. Validated but not
+        read: the tessellation builds the maneuvers from the region's ``max_turn_deg``;
+        pairs above it are not maneuvers (not impassable).
     grade_max : float or None
         Gradeability as a tangent; ``None`` = the vehicle's value (0.60 for the HMMWV).
     side_slope_max : float or None
@@ -110,7 +115,8 @@ class ModelParams:
     bank_mode : str
         ``"worst"``: the side slope always falls toward the outside of the turn [worst].
     convention : str
-        ``"cell_crossing"`` (default) or ``"exit_link"`` (§1.2).
+        ``"cell_crossing"`` (default) or ``"exit_link"`` (``docs/models/speed.md``, Time
+        conventions).
     """
 
     k_s: float = 7.5

@@ -1,8 +1,9 @@
 """Soil class per cell: one class, a polygon layer with a class column, or a code raster.
 
 Every class is validated against the speed model's soil table
-(:func:`ugvplan.soils.load_soil_table`); USCS groups such as ``SM`` are accepted and
-mapped to the table's class id (``SF``). A cell takes the class at its centroid.
+(:func:`ugvplan.soils.load_soil_table`; ``docs/models/speed.md``, Soil table); USCS groups
+such as ``SM`` are accepted and mapped to the table's class id (``SF``). A cell takes the
+class at its centroid.
 """
 
 from __future__ import annotations

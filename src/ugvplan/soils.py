@@ -1,11 +1,11 @@
 """The soil table: traction coefficient and motion resistance per soil class and state.
 
-The default table (``config/soils/uscs.csv``) is the speed model's §2 table keyed by a
-short class id (``G``, ``GF``, ``S``, ``SF``, ``ML``, ``CL``, ``CH``, ``O``, ``PT``,
-``R``, ``W``); its ``uscs`` column lists the Unified Soil Classification groups each id
-covers, so a SSURGO unified class (``SM``, ``CL-ML`` …) maps onto it. A user may replace
-the file: every class needs ``mu_dry, fr_dry, mu_wet, fr_wet`` unless it is flagged NO-GO
-for that state.
+The default table (``config/soils/uscs.csv``) is the speed model's soil table
+(``docs/models/speed.md``, Soil table), keyed by a short class id (``G``, ``GF``, ``S``,
+``SF``, ``ML``, ``CL``, ``CH``, ``O``, ``PT``, ``R``, ``W``); its ``uscs`` column lists
+the Unified Soil Classification groups each id covers, so a SSURGO unified class (``SM``,
+``CL-ML`` …) maps onto it. A user may replace the file: every class needs ``mu_dry, fr_dry,
+mu_wet, fr_wet`` unless it is flagged NO-GO for that state.
 """
 
 from __future__ import annotations

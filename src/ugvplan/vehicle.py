@@ -1,11 +1,12 @@
 """Vehicle profiles: the vehicle parameters of the speed model, read from a YAML file.
 
-A profile lives in ``config/vehicles/<name>.yaml`` (the HMMWV of the speed-model
-specification §3 is the default). The file uses the units people quote (km/h, kW, degrees,
-percent) and says so in every key name; :class:`Vehicle` holds everything in SI (m, s, kg,
-W, rad, tangent for slopes). Every parameter is validated: a missing key, an unknown key, a
-value that is not a number, or a non-physical value raises :class:`~ugvplan.errors.InputError`
-naming the file, the key and the value.
+A profile lives in ``config/vehicles/<name>.yaml`` (the HMMWV, ``hmmwv.yaml``, is the
+default; fields, units and values: ``docs/models/speed.md``, Vehicle profile). The file
+uses the units people quote (km/h, kW, degrees, percent) and says so in every key name;
+:class:`Vehicle` holds everything in SI (m, s, kg, W, rad, tangent for slopes). Every
+parameter is validated: a missing key, an unknown key, a value that is not a number, or a
+non-physical value raises :class:`~ugvplan.errors.InputError` naming the file, the key and
+the value.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from ugvplan.errors import InputError
 
 #: Directory of the shipped vehicle profiles.
 VEHICLE_DIR = Path(__file__).resolve().parents[2] / "config" / "vehicles"
-#: The default profile (speed-model spec §3).
+#: The default profile (``docs/models/speed.md``, Vehicle profile).
 DEFAULT_VEHICLE = VEHICLE_DIR / "hmmwv.yaml"
 
 # key -> (lower bound, upper bound, lower inclusive, upper inclusive, what it is)
@@ -62,12 +63,12 @@ _REQUIRED = (
 _TEXT = ("name", "description", "steering")
 _ALLOWED = frozenset(_NUMERIC) | frozenset(_TEXT)
 
-G = 9.81  #: gravity, m/s² (the specification's value)
+G = 9.81  #: gravity, m/s² (``docs/models/speed.md``, Units and constants)
 
 
 @dataclass(frozen=True)
 class Vehicle:
-    """Vehicle parameters in SI units (speed-model spec §3).
+    """Vehicle parameters in SI units (``docs/models/speed.md``, Vehicle profile).
 
     Attributes
     ----------
