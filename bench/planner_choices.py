@@ -37,6 +37,11 @@ VARIANTS = {
     "exposure λ=2, β=4": dict(block_price=4.0),
     "exposure λ=0.5, β=1": dict(exposure_weight=0.5, block_price=1.0),
     "exposure λ=8, β=1": dict(exposure_weight=8.0, block_price=1.0),
+    "exposure λ=0.25, β=1": dict(exposure_weight=0.25, block_price=1.0),
+    "exposure λ=0.5, β=0": dict(exposure_weight=0.5),
+    "exposure λ=0.5, β=4": dict(exposure_weight=0.5, block_price=4.0),
+    "exposure λ=1, β=1": dict(exposure_weight=1.0, block_price=1.0),
+    "exposure λ=1, β=4": dict(exposure_weight=1.0, block_price=4.0),
 }  # fmt: skip
 
 

@@ -59,7 +59,7 @@ def hand_plan() -> object:
         origin=ORIGIN, destination=GOAL, n_nodes=4, start_cell=0, goal_cell=1,
         heuristic=np.zeros(4), link_xy=np.zeros((4, 2)),
     )  # fmt: skip
-    return plan_graph(g, PlannerOptions(tradeoff_weights=()))
+    return plan_graph(g, PlannerOptions(tradeoff_weights=(), block_price=0.0))
 
 
 class HandWorld:

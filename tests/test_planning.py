@@ -319,7 +319,7 @@ def test_planning_graph_by_hand_and_unreachable_message() -> None:
         n_nodes=5, start_cell=0, goal_cell=1, heuristic=np.zeros(5),
         link_xy=np.zeros((5, 2)),
     )  # fmt: skip
-    plan = plan_graph(g, PlannerOptions(tradeoff_weights=()))
+    plan = plan_graph(g, PlannerOptions(tradeoff_weights=(), block_price=0.0))
     P = plan.result.P
     # both branches are attractive; the blocked one is preferred less than its delay alone
     # would give it: F = (1 - 0.5) / 2 = 0.25 against 1 / 0.5 = 2
@@ -328,7 +328,7 @@ def test_planning_graph_by_hand_and_unreachable_message() -> None:
     assert plan.summary["strategy"]["p_uses_sometimes_impassable"] == pytest.approx(P[1])
     cut = PlanningGraph(**{**g.__dict__, "allowed": np.array([True, False, False, True, True])})
     with pytest.raises(InputError, match="unreachable"):
-        plan_graph(cut, PlannerOptions(tradeoff_weights=()))
+        plan_graph(cut, PlannerOptions(tradeoff_weights=(), block_price=0.0))
 
 
 @pytest.mark.parametrize(
@@ -385,7 +385,7 @@ def test_inconsistent_heuristic_falls_back_to_none(terrain, hmmwv, soils) -> Non
     data = RegionData(graph.cells, graph.links, graph.maneuvers, costs, half, _risk(graph))
     s = locate_cell(graph, X0 + 20, Y0 + 130)
     g = locate_cell(graph, X0 + 130, Y0 + 20)
-    opts = PlannerOptions(tradeoff_weights=())
+    opts = PlannerOptions(tradeoff_weights=(), block_price=0.0)
     guided = plan_mission(data, s, g, hmmwv.v_max_mps, opts)
     plain_opts = PlannerOptions(heuristic="none", tradeoff_weights=())
     plain = plan_mission(data, s, g, hmmwv.v_max_mps, plain_opts)

@@ -111,11 +111,11 @@ class PlannerOptions:
 
     risk_model: str = "exposure"
     risk_measure: str = "p_any"
-    exposure_weight: float = 2.0
+    exposure_weight: float = 1.0
     tradeoff_weights: tuple[float, ...] = DEFAULT_SWEEP
     sometimes_impassable: str = "block_probability"
     max_block_probability: float = 0.5
-    block_price: float = 0.0
+    block_price: float = 4.0
     delay_floor_s: float = 0.05
     delay_ref_s: float = 1.0
     w_risk: float = 1.0
