@@ -160,7 +160,7 @@ def test_changing_a_mission_replans_only(run_dir: Path) -> None:
     def change(region):
         region["missions"]["across"]["goal"] = [429505, 5150700]
 
-    assert _dry_run_with(run_dir, change) == {"plan": 1, "evaluate": 1}
+    assert _dry_run_with(run_dir, change) == {"plan": 1, "evaluate": 1, "missions_table": 1}
 
 
 def test_changing_observers_recomputes_visibility_not_times(run_dir: Path) -> None:
@@ -194,6 +194,7 @@ def test_changing_the_vehicle_recomputes_times_not_visibility(run_dir: Path, tmp
         "region_maps": 1,
         "region_settings": 1,
         "evaluate": 1,
+        "missions_table": 1,
     }
 
 
@@ -256,7 +257,10 @@ def test_per_region_target_runs_only_that_region(tmp_path: Path) -> None:
     ("change", "message"),
     [
         (lambda r: r.update(spacng_m=10), "unknown key 'spacng_m' (did you mean 'spacing_m'?)"),
-        (lambda r: r.update(dem="/nonexistent/dem.tif"), "regions.tiny.dem: file not found"),
+        (
+            lambda r: r.update(dem="/nonexistent/dem.tif"),
+            "regions.tiny.dem: /nonexistent/dem.tif: DEM file not found",
+        ),
         (
             lambda r: r["missions"]["across"].update(start=[429000, 5150595]),
             "regions.tiny.missions.across.start",
