@@ -20,6 +20,9 @@ from ugvplan.planning import PlannerOptions
 
 RESULTS = config["results"]
 REGIONS = config["regions"]
+# The evaluation drives its realizations in threads. A local run caps a rule's threads at
+# --cores; on a cluster this is the number of CPUs the evaluation job asks for.
+EVALUATE_THREADS = 2
 
 
 wildcard_constraints:

@@ -77,7 +77,7 @@ rule evaluate:
         "mission"
     conda:
         "../envs/ugvplan.yaml"
-    threads: workflow.cores
+    threads: EVALUATE_THREADS
     resources:
         mem_mb=mem_mb("evaluate"),
     params:
@@ -130,7 +130,7 @@ rule evaluate_batch:
         out("benchmarks", "evaluate_batch.tsv")
     conda:
         "../envs/ugvplan.yaml"
-    threads: workflow.cores
+    threads: EVALUATE_THREADS
     resources:
         mem_mb=mem_mb("evaluate"),
     params:

@@ -12,17 +12,21 @@ latency-wait: 60
 retries: 1
 rerun-incomplete: true
 printshellcmds: true
-# No rule declares threads or resources, so every job gets these defaults; they become
-# sbatch -t (minutes), --mem (MB) and --cpus-per-task. The largest job of `make run`
-# (the three regions of config/config.yaml) peaks at 1.4 GB RSS (aggregate_costs, see
-# results/*/benchmarks/); raise mem_mb for bigger regions or more members per job.
-# Add slurm_partition=NAME and/or slurm_account=NAME here, or on the command line
-# (--default-resources runtime=60 mem_mb=4000 cpus_per_task=1 slurm_partition=NAME),
-# if the cluster has no default partition or account.
+# Every heavy rule declares its threads and its mem_mb, the latter estimated from the
+# region's size (ugvplan.workflow.job_memory_mb: cells and maneuvers, members per job);
+# the executor turns them into --cpus-per-task and --mem. These defaults fill in the rest
+# (sbatch -t in minutes). Do not add cpus_per_task here: it would override the rules'
+# threads. Add slurm_partition=NAME and/or slurm_account=NAME here, or on the command
+# line (--default-resources runtime=60 slurm_partition=NAME), if the cluster has no
+# default partition or account.
 default-resources:
   runtime: 60
-  mem_mb: 4000
-  cpus_per_task: 1
+# Small jobs travel together so that a cluster is not flooded: the member batches of a
+# region (visibility and travel times, 20 members each by default) go four to a SLURM job,
+# and the missions (plan + evaluation) four to a job as well.
+group-components:
+  - members=4
+  - mission=4
 # Site-specific settings (uncomment as needed):
 # slurm-status-command: squeue   # clusters without slurmdbd, where `sacct` fails
 # slurm-logdir: /scratch/USER/ugvplan-slurm-logs
