@@ -1,4 +1,5 @@
-"""Speed maneuver function: the spec's test cases TC1–TC7, the §1.6 properties, bad input."""
+"""Speed maneuver function: hand-checked cases TC1–TC7, the properties of
+docs/models/speed.md (Properties), bad input."""
 
 from __future__ import annotations
 
@@ -28,7 +29,7 @@ SOILS = load_soil_table()
 HMMWV = load_vehicle()
 
 
-# parameter overrides that expose one limit of §1.4 at a time
+# parameter overrides that expose one limit of docs/models/speed.md, Speed limits, at a time
 NO_STOP = {"d_stop_m": 1e9}
 NO_TOP = {"v_max_mps": 1e9}
 
@@ -176,7 +177,8 @@ def test_tc3e_soil_nogo_on_every_descent(cls, grade):
 
 
 def test_nogo_precedence_slip_before_side_slide():
-    """Slip ≥ 1 (NOGO_TRACTION) outranks NOGO_SIDE_SLIDE when both hold (§1.5 order)."""
+    """Slip ≥ 1 (NOGO_TRACTION) outranks NOGO_SIDE_SLIDE when both hold (precedence:
+    docs/models/speed.md, NO-GO rules)."""
     mu, fr, g = 0.5, 0.04, 0.4598  # D/μ = 0.9996 → s = 1.04; μ_lat = 0.0141 < Σ = 0.02
     assert -math.log(1 - (g + fr) / mu) / 7.5 > 1
     v, c = half_segment_speed(g, mu, fr, HMMWV, side=0.02)
@@ -388,7 +390,7 @@ def test_conventions_agree_straight_uniform():
     np.testing.assert_allclose(a, b, rtol=1e-12)
 
 
-# --- §1.6 properties ------------------------------------------------------------------------
+# --- docs/models/speed.md, Properties -------------------------------------------------------
 
 
 def test_speed_never_above_top_speed_and_no_nan():
@@ -607,7 +609,7 @@ def test_nogo_class_needs_no_coefficients(tmp_path):
     assert table.nogo["dry"][0] and table.nogo["wet"][0]
 
 
-# §2 "consequences of the defaults": km/h at uphill 0..60 % and downhill 10..60 % (0 = NO-GO)
+# docs/models/speed.md, Soil table: km/h at uphill 0..60 % and downhill 10..60 % (0 = NO-GO)
 SPEC_TABLE = {
     ("ML", "dry"): (
         [49.6, 48.4, 46.9, 38.5, 29.0, 22.0, 11.3],

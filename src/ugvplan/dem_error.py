@@ -22,6 +22,9 @@ Member streams depend only on ``(root_seed, member)``: :func:`member_rng` builds
 generator of ``numpy.random.SeedSequence(root_seed).spawn(k + 1)[k]`` directly, so member
 ``k`` has the same field whatever the number of members drawn, and the same seed gives
 the same bits.
+
+Reference of the model, the default correlation length and the random streams:
+``docs/models/dem-error.md``.
 """
 
 from __future__ import annotations

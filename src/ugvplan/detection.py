@@ -13,6 +13,7 @@ between them (metres):
 
 The line-of-sight kernel (:func:`ugvplan.visibility.exposure`) evaluates the same formula
 per observer and target; observers are assumed to detect independently of one another.
+Reference: ``docs/models/visibility.md``, Detection.
 """
 
 from __future__ import annotations

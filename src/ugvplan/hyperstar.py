@@ -1,6 +1,7 @@
 """The modified Hyperstar algorithm: risk-averse hyperpaths with an A*-style heuristic.
 
-The engine implements the corrected statement of ``design/hyperstar.md``: a backward label
+The engine implements the algorithm of ``docs/models/hyperstar.md`` (the thesis' algorithm box
+corrected, see its section "Corrections to the thesis' algorithm"): a backward label
 setting from the destination (Spiess & Florian 1989 with Bell's 2009 heuristic and early stop)
 followed by a loading pass that gives each link its proportion of link preference ``P`` and
 each node its probability ``y``. The link preference that replaces the frequency of
@@ -20,7 +21,7 @@ Two entry points:
 :func:`hyperpath_frame` is a thin wrapper that takes a :class:`pandas.DataFrame` whose node
 ids are any hashable labels.
 
-Decisions (see ``docs/hyperstar.md``):
+Decisions (see ``docs/models/hyperstar.md``, Edge cases):
 
 * A link ``a = (i, j)`` is accepted when ``u_i > u_j + c_a`` (strictly) or when ``u_i`` is
   still infinite. Ties are therefore rejected: this keeps the hyperpath acyclic even with

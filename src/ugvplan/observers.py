@@ -1,6 +1,7 @@
 """Observers: read them from a file, place them automatically, or draw them per member.
 
-Three ways to give observers (see ``docs/visibility.md``):
+Three ways to give observers (see ``docs/visibility.md``; the model of the candidates' draw:
+``docs/models/visibility.md``, Observer position uncertainty):
 
 * **A points file**: GeoJSON, GeoPackage (any OGR vector format with point geometries) or
   CSV. Vector files carry their CRS; a CSV has columns ``x`` and ``y`` in the CRS given by

@@ -39,6 +39,8 @@ risk (they are not a choice); the vehicle stops at the goal (maneuvers that cont
 through the goal cell are left out); the heuristic is the straight-line distance from the
 start to a link's midpoint over the vehicle's top speed, a lower bound of ``C`` and so of
 every arc cost, hence admissible and consistent.
+
+Reference of these models and of every ``summary.json`` key: ``docs/models/planner.md``.
 """
 
 from __future__ import annotations

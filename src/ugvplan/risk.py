@@ -26,6 +26,8 @@ are not ordered.
 :func:`aggregate_risk` (all members) and :func:`convergence` (members ``0..k-1`` for each
 ``k``) compute the measures with the same function, :func:`_measures`, from running
 reductions over members.
+
+Reference: ``docs/models/visibility.md``, Risk measures.
 """
 
 from __future__ import annotations

@@ -36,6 +36,8 @@ parallel (``prange``):
   position (equal to the cell value at a cell centre), falling back to the containing
   cell's value where a neighbour is nodata. ``z`` may be a perturbed member, so the error
   moves observers and targets too.
+
+Reference of the model: ``docs/models/visibility.md``.
 """
 
 from __future__ import annotations
