@@ -18,9 +18,12 @@ from ugvplan.planning import (
     RegionData,
     build_planning_graph,
     hyperpath_table,
+    likely_routes,
     link_flow,
+    most_likely_route,
     plan_graph,
     plan_mission,
+    route_probability,
 )
 
 SPACING = 10.0
@@ -74,7 +77,7 @@ def test_flat_straight_mission_matches_hand_computed_time(terrain) -> None:
     # GF dry (mu 0.60, f_r 0.04): v = v_max (1 - s), s = -ln(1 - f/mu) / 7.5 (TC1's form).
     slip = -math.log(1 - 0.04 / 0.60) / 7.5
     v = vehicle.v_max_mps * (1 - slip)
-    fastest = plan.summary["baselines"]["fastest_C"]
+    fastest = plan.summary["baselines"]["fastest_C_allowed"]
     assert fastest["length_m"] == pytest.approx(8 * SPACING, rel=1e-9)
     assert fastest["time_s"] == pytest.approx(8 * SPACING / v, rel=5e-3)
     assert plan.summary["most_likely_route"]["length_m"] == pytest.approx(8 * SPACING, rel=1e-9)
@@ -107,6 +110,30 @@ def test_flow_sums_and_is_conserved(terrain) -> None:
     assert 0 < prob <= 1
 
 
+def test_most_likely_route_is_the_most_probable_route_of_the_strategy(terrain) -> None:
+    costs = terrain[2]
+    c = costs.copy()
+    c["D_s"] = np.random.default_rng(1).uniform(0.0, 2.0, len(c)) * c["C_s"]
+    plan = _plan(terrain, (X0 + 25, Y0 + 25), (X0 + 125, Y0 + 120), costs=c)
+    g, res = plan.graph, plan.result
+    assert res.P[res.P > 0].size > 2 * plan.route_arcs.size  # a real choice of routes
+    routes = likely_routes(g, res, k=5)
+    np.testing.assert_array_equal(plan.route_arcs, routes[0][1])
+    assert [p for p, _ in routes] == sorted((p for p, _ in routes), reverse=True)
+    prob = route_probability(g, res, plan.route_arcs)
+    assert prob == pytest.approx(routes[0][0], rel=1e-9)
+    assert plan.summary["most_likely_route"]["probability"] == pytest.approx(prob)
+    # at least as likely as the greedy route (the largest share at every node)
+    assert prob >= route_probability(g, res, res.route_links) - 1e-15
+    # a route: consecutive arcs, from the origin to the destination
+    assert g.tail[plan.route_arcs[0]] == g.origin and g.head[plan.route_arcs[-1]] == g.destination
+    np.testing.assert_array_equal(g.head[plan.route_arcs[:-1]], g.tail[plan.route_arcs[1:]])
+    # from another node of the strategy: the route starts there
+    node = int(g.head[plan.route_arcs[2]])
+    sub = most_likely_route(g, res, origin=node)
+    assert g.tail[sub[0]] == node and g.head[sub[-1]] == g.destination
+
+
 def test_heuristic_is_consistent_and_changes_nothing(terrain) -> None:
     graph, vehicle, _, _ = terrain
     risk = _risk(graph, np.random.default_rng(0).uniform(0, 0.9, len(graph.cells)))
@@ -128,13 +155,13 @@ def test_heuristic_is_consistent_and_changes_nothing(terrain) -> None:
 def test_strategy_bounds(terrain) -> None:
     plan = _plan(terrain, (X0 + 25, Y0 + 25), (X0 + 125, Y0 + 120))
     s = plan.summary
-    fastest = s["baselines"]["fastest_C"]["time_s"]
+    fastest = s["baselines"]["fastest_C_allowed"]["time_s"]
     # the strategy's undelayed time is at least the fastest route's, and its objective
     # adds the waiting terms on top of it
     assert fastest <= s["strategy"]["expected_time_s"] + 1e-9
     assert s["strategy"]["expected_time_s"] <= s["sf_cost"] + 1e-9
-    for name in ("fastest_C", "fastest_C_plus_D", "fastest_C_unrestricted"):
-        assert s["baselines"][name]["time_s"] >= s["baselines"]["fastest_C_unrestricted"]["time_s"]
+    for name in ("fastest_C_allowed", "fastest_C_plus_D", "fastest_C"):
+        assert s["baselines"][name]["time_s"] >= s["baselines"]["fastest_C"]["time_s"]
 
 
 def _wall(graph, gap=False):
@@ -235,7 +262,7 @@ def test_tradeoff_is_monotone_and_lambda_zero_is_fastest(terrain) -> None:
     # route the hyperpath uses
     lam0 = plan.planner.hyperpath(0.0)
     g = plan.graph
-    fastest = plan.summary["baselines"]["fastest_C"]["time_s"]
+    fastest = plan.summary["baselines"]["fastest_C_allowed"]["time_s"]
     slowest = _slowest_route(g, lam0)
     assert fastest - 1e-9 <= trade[0]["expected_time_s"] <= slowest + 1e-9
     assert trade[0]["expected_time_s"] <= fastest * 1.02
@@ -301,7 +328,7 @@ def test_default_plans_through_sometimes_impassable_ground(terrain) -> None:
 
 
 def test_planning_graph_by_hand_and_unreachable_message() -> None:
-    """plan_graph on a hand-made graph: the two-route choice of the module docstring."""
+    """plan_graph on a hand-made graph: a fast route blocked half the time beside a slow one."""
     from ugvplan.planning import PlanningGraph
 
     # origin 3 -> node 0 -> {1 fast, blocked half the time; 2 slow} -> destination 4

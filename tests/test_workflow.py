@@ -106,7 +106,7 @@ def test_every_output_exists_and_is_well_formed(run_dir: Path) -> None:
     for key in ("sf_cost", "strategy", "most_likely_route", "baselines", "tradeoff", "planner"):
         assert key in summary
     st = summary["strategy"]
-    fastest = summary["baselines"]["fastest_C_unrestricted"]
+    fastest = summary["baselines"]["fastest_C"]
     # The fastest path on C is a lower bound of the strategy's undelayed time, and the
     # objective adds the waits and the price of exposure to it.
     assert fastest["time_s"] <= st["expected_time_s"] + 1e-9 <= summary["sf_cost"] + 1e-9
@@ -116,7 +116,7 @@ def test_every_output_exists_and_is_well_formed(run_dir: Path) -> None:
 
     layers = {name for name, _ in pyogrio.list_layers(plan / "hyperpath.gpkg")}
     assert {"hyperpath_links", "most_likely_route", "alternatives", "start", "goal"} <= layers
-    assert {"fastest_C", "fastest_C_plus_D", "fastest_C_unrestricted"} <= layers
+    assert {"fastest_C", "fastest_C_allowed", "fastest_C_plus_D"} <= layers
     links = gpd.read_file(plan / "hyperpath.gpkg", layer="hyperpath_links")
     assert links.crs.to_epsg() == 26915
     assert (links["P"] > 0).all() and (links["P"] <= 1 + 1e-12).all()

@@ -26,8 +26,8 @@ blocked arc is discovered at its start.
 
 * ``hyperpath_adaptive`` — among the attractive arcs at the node that are passable now,
   take the one minimising the realized cost of the arc plus the label of its head
-  (realized time · (1 + λ·p) + u under the exposure model, realized time + u under the
-  thesis model);
+  (realized time · (1 + λ·p + β·p_block) + u under the exposure model, realized time ·
+  (1 + β·p_block) + u under the thesis model; λ the exposure weight, β the block price);
 * ``hyperpath_by_P`` — draw the next arc with probability ∝ P among the passable
   attractive arcs (the Spiess–Florian reading of a hyperpath);
 * ``most_likely_route`` — the route of largest P, followed blindly;
@@ -93,6 +93,7 @@ from ugvplan.planning import (
     KIND_MANEUVER,
     Plan,
     arc_costs,
+    most_likely_route,
 )
 from ugvplan.raster import Dem
 from ugvplan.soils import SoilTable
@@ -667,7 +668,7 @@ class _RoutePolicy(_Policy):
     def replan(self, node: int, blocked: np.ndarray) -> bool:
         if self.tree is None:
             res = self.ev.planner.hyperpath(origin=node, blocked=blocked)
-            route = res.route_links if res.status == "ok" else np.empty(0, np.int64)
+            route = most_likely_route(self.ev.graph, res, origin=node)
         else:
             route = self.tree.route(node, blocked)
         self.route = np.asarray(route, dtype=np.int64)

@@ -6,8 +6,9 @@ A plan's folder holds:
   the label of their head (see :func:`ugvplan.planning.hyperpath_table`);
 * ``hyperpath.gpkg`` — layers ``hyperpath_links`` (hex links with flow P > 0, as lines,
   with P and the P-weighted C, D, p_block, p of the step into them), ``most_likely_route``,
-  ``alternatives`` (links with flow off that route), the baselines ``fastest_C``,
-  ``fastest_C_plus_D`` and ``fastest_C_unrestricted``, ``start`` and ``goal``;
+  ``alternatives`` (links with flow off that route), the baselines ``fastest_C``
+  (on C over every arc), ``fastest_C_allowed`` (on C over the arcs the planner allows) and
+  ``fastest_C_plus_D`` (on C + D, allowed arcs), ``start`` and ``goal``;
 * ``summary.json`` — the strategy's expected time, delay and exposure, the Spiess–Florian
   objective, the most-likely route and its probability, the baselines and the time–
   exposure trade-off;
@@ -177,7 +178,7 @@ def export_routes(plan: Plan, data: RegionData, k: int = EXPORT_ROUTES) -> list:
     return routes
 
 
-ROUTE_LAYERS = ("most_likely_route", "fastest_C", "fastest_C_plus_D", "fastest_C_unrestricted")
+ROUTE_LAYERS = ("most_likely_route", "fastest_C", "fastest_C_allowed", "fastest_C_plus_D")
 _ROUTE_FIELDS = ("length_m", "time_s", "worst_time_s", "exposure_s", "risk_max", "p_blocked")
 
 

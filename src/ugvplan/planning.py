@@ -16,14 +16,15 @@ cells.
 
 Two risk models (``planner.risk_model``):
 
-* ``exposure`` (the default): the cost of an arc is ``C · (1 + λ · p)``, where
-  ``C · p`` is the expected number of seconds in view and λ (``exposure_weight``) the
-  seconds of travel the user accepts to avoid one second in view; the link preference
+* ``exposure`` (the default): the cost of an arc is ``C · (1 + λ · p + β · p_block)``,
+  where ``C · p`` is the expected number of seconds in view, λ (``exposure_weight``) the
+  seconds of travel the user accepts to avoid one second in view and β (``block_price``)
+  the price of the chance of finding the arc blocked; the link preference
   comes from the delay and the blocking probability alone,
   ``F = (1 − p_block) / W(D)``.
-* ``thesis``: the cost is ``C`` and ``F = (1 − p_block) · (1 − R)^w_risk / W(D)`` with
-  ``R = R_max`` of the arc (the thesis' ``(1 − R)/D`` when nothing is blocked), kept to
-  reproduce the thesis.
+* ``thesis``: the cost is ``C · (1 + β · p_block)`` and
+  ``F = (1 − p_block) · (1 − R)^w_risk / W(D)`` with ``R = R_max`` of the arc (the
+  thesis' ``(1 − R)/D`` when nothing is blocked), kept to reproduce the thesis.
 
 ``W(D) = D_ref · (max(D, floor) / D_ref)^w_delay`` is the Spiess–Florian "waiting" term of
 an arc in seconds (``D_ref``: ``delay_ref_s``; it is ``max(D, floor)`` when ``w_delay = 1``),
@@ -822,20 +823,31 @@ def road_share(graph: PlanningGraph, links: pd.DataFrame, arcs: np.ndarray) -> f
     return float(on.sum() / total) if total > 0 else 0.0
 
 
-def likely_routes(graph: PlanningGraph, result: HyperpathResult, k: int = 3) -> list[tuple]:
+def likely_routes(
+    graph: PlanningGraph, result: HyperpathResult, k: int = 3, origin: int | None = None
+) -> list[tuple]:
     """The ``k`` routes a vehicle following the strategy is most likely to drive.
+
+    Parameters
+    ----------
+    graph : PlanningGraph
+    result : HyperpathResult
+    k : int
+    origin : int, optional
+        The node the strategy starts from (``result``'s origin; default the graph's).
 
     Returns
     -------
     list of (probability, arcs)
-        Most likely first; the first is the most-likely route. Computed exactly over the
-        hyperpath (a DAG ordered by the labels): each node keeps its ``k`` most probable
-        routes from the origin.
+        Most likely first; the first is the most-likely route (:func:`most_likely_route`).
+        Computed exactly over the hyperpath (a DAG ordered by the labels): each node keeps
+        its ``k`` most probable routes from the origin.
     """
+    origin = graph.origin if origin is None else int(origin)
     P, y = result.P, result.y
     flow = np.flatnonzero(P > 0)
     order = flow[np.argsort(-result.u[graph.tail[flow]], kind="stable")]
-    best: dict[int, list[tuple[float, tuple]]] = {graph.origin: [(1.0, ())]}
+    best: dict[int, list[tuple[float, tuple]]] = {origin: [(1.0, ())]}
     for a in order:
         i, j = int(graph.tail[a]), int(graph.head[a])
         if i not in best or y[i] <= 0:
@@ -846,6 +858,50 @@ def likely_routes(graph: PlanningGraph, result: HyperpathResult, k: int = 3) -> 
         cand.sort(key=lambda e: -e[0])
         del cand[k:]
     return [(p, np.asarray(arcs, dtype=np.int64)) for p, arcs in best.get(graph.destination, [])]
+
+
+@nb.njit(cache=True, nogil=True)
+def _most_probable_kernel(order, tail, head, log_share, origin, n_nodes):  # pragma: no cover
+    best = np.full(n_nodes, -np.inf)
+    pred = np.full(n_nodes, -1, dtype=np.int64)
+    best[origin] = 0.0
+    for a in order:
+        i, j = tail[a], head[a]
+        v = best[i] + log_share[a]
+        if v > best[j]:
+            best[j] = v
+            pred[j] = a
+    return pred
+
+
+def most_likely_route(
+    graph: PlanningGraph, result: HyperpathResult, origin: int | None = None
+) -> np.ndarray:
+    """The route a vehicle following the strategy is most likely to drive (arc ids).
+
+    The route of largest probability Π P(a)/y(tail a) from ``origin`` (default the graph's)
+    to the destination, exact over the hyperpath (a DAG in the order of decreasing label):
+    the same route as the first of :func:`likely_routes`, in O(arcs with flow). Empty when
+    the strategy does not reach the destination.
+    """
+    origin = graph.origin if origin is None else int(origin)
+    flow = np.flatnonzero(result.P > 0)
+    if flow.size == 0:
+        return np.empty(0, np.int64)
+    order = flow[np.argsort(-result.u[graph.tail[flow]], kind="stable")]
+    y = result.y[graph.tail]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        log_share = np.where(y > 0, np.log(result.P / np.where(y > 0, y, 1.0)), -np.inf)
+    pred = _most_probable_kernel(order, graph.tail, graph.head, log_share, origin, graph.n_nodes)
+    route = []
+    node = graph.destination
+    while node != origin:
+        a = int(pred[node])
+        if a < 0:
+            return np.empty(0, np.int64)
+        route.append(a)
+        node = int(graph.tail[a])
+    return np.asarray(route[::-1], dtype=np.int64)
 
 
 def plan_mission(
@@ -900,12 +956,12 @@ def plan_graph(graph: PlanningGraph, options: PlannerOptions, sweep: bool = True
     result = planner.hyperpath()
     if result.status != "ok":
         raise InputError(f"the goal is unreachable from the start: {_why_unreachable(planner)}")
-    route = np.asarray(result.route_links, dtype=np.int64)
+    route = most_likely_route(graph, result)
     allowed_C = np.where(graph.allowed, graph.C, np.inf)
     baselines = {
-        "fastest_C": planner.shortest(allowed_C),
+        "fastest_C_allowed": planner.shortest(allowed_C),
         "fastest_C_plus_D": planner.shortest(allowed_C + graph.D),
-        "fastest_C_unrestricted": planner.shortest(graph.C),
+        "fastest_C": planner.shortest(graph.C),
     }
     n_links = graph.n_nodes - 2
     chosen = {options.exposure_weight: result} if options.risk_model == "exposure" else {}

@@ -25,6 +25,7 @@ _OPTIONS = {
     "exposure_weight": float,
     "sometimes_impassable": str,
     "max_block_probability": float,
+    "block_price": float,
     "delay_floor_s": float,
     "delay_ref_s": float,
     "w_risk": float,
@@ -65,6 +66,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--sometimes-impassable", choices=POLICIES)
     p.add_argument("--max-block-probability", type=float)
+    p.add_argument(
+        "--block-price", type=float, help="seconds of cost per second of C per unit p_block"
+    )
     p.add_argument("--delay-floor", dest="delay_floor_s", type=float)
     p.add_argument("--delay-ref", dest="delay_ref_s", type=float)
     p.add_argument("--w-risk", type=float, help="exponent of (1 - R), thesis model")

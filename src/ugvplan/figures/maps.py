@@ -250,7 +250,7 @@ def hyperpath_map(
     fig.colorbar(pc, ax=ax, shrink=0.6, pad=0.01).set_label(f"visibility risk {measure}")
     handles = _roads_and_areas(ax, cells, roads)
     baselines = (
-        ("fastest_C_unrestricted", "fastest on C (every arc)", "#00a0ff", "--"),
+        ("fastest_C", "fastest on C (every arc)", "#00a0ff", "--"),
         ("fastest_C_plus_D", "fastest on C + D (allowed arcs)", "#ff8c00", ":"),
     )
     for name, label, colour, ls in baselines:

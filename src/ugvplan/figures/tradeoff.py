@@ -43,7 +43,7 @@ def tradeoff_figure(summary: dict, out: str | Path) -> None:
     else:
         ax.text(0.5, 0.5, "no trade-off sweep (risk_model: thesis, or an empty sweep)",
                 ha="center", va="center", transform=ax.transAxes)  # fmt: skip
-    fastest = summary.get("baselines", {}).get("fastest_C") or {}
+    fastest = summary.get("baselines", {}).get("fastest_C_allowed") or {}
     if fastest:
         ax.plot(fastest["exposure_s"], fastest["time_s"], "s", color="#555555", ms=7,
                 label="fastest route on C (allowed arcs)")  # fmt: skip
