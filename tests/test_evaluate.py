@@ -47,7 +47,7 @@ D = np.array([0.1, 4.0, 4.0, 0.1, 4.0, 4.0])
 P_BLOCK = np.array([0.0, 0.5, 0.0, 0.0, 0.5, 0.0])
 
 
-def hand_plan() -> object:
+def hand_plan(allowed: np.ndarray | None = None) -> object:
     n = TAIL.size
     kind = np.where(TAIL == ORIGIN, KIND_DEPART, KIND_ARRIVE).astype(np.int8)
     zeros = np.zeros(n)
@@ -55,7 +55,8 @@ def hand_plan() -> object:
     g = PlanningGraph(
         tail=TAIL, head=HEAD, C=C, D=D, p_block=P_BLOCK, p=zeros, R_max=zeros, kind=kind,
         ref=np.where(kind == KIND_DEPART, HEAD, TAIL).astype(np.int64), length_m=C * 10,
-        from_cell=cells, via_cell=cells, to_cell=cells, allowed=np.ones(n, bool),
+        from_cell=cells, via_cell=cells, to_cell=cells,
+        allowed=np.ones(n, bool) if allowed is None else allowed,
         origin=ORIGIN, destination=GOAL, n_nodes=4, start_cell=0, goal_cell=1,
         heuristic=np.zeros(4), link_xy=np.zeros((4, 2)),
     )  # fmt: skip
@@ -115,6 +116,35 @@ def test_a_dead_end_is_backed_out_of():
     blind = runs[runs.strategy == "fastest_C"].iloc[0]
     assert blind.arrived and blind.backtracks == 1
     assert blind.time_s == pytest.approx(10 + 10 + 10 + 11)
+    _oracle_is_a_lower_bound(runs)
+
+
+def test_with_every_allowed_way_blocked_the_vehicle_tries_the_left_out_arcs():
+    """a2 and a5 not allowed by the plan (say p_block above the maximum); a1 and a4 are
+    blocked everywhere: the re-plans fall back to every arc passable in some sample."""
+    plan = hand_plan(allowed=np.array([True, True, False, True, True, False]))
+    assert plan.result.P[2] == 0 and plan.result.P[5] == 0
+
+    class BothBlocked(HandWorld):
+        def realize(self, graph, r, settings):
+            t = graph.C.astype(np.float64).copy()
+            t[[1, 4]] = np.inf
+            return Realization(index=r, t_arc=t, wet_share=0.0)
+
+    ev = Evaluator(plan, BothBlocked(), EvaluationSettings(realizations=4, seed=1))
+    blocked = np.zeros(TAIL.size, bool)
+    blocked[4] = True
+    assert ev.planner.hyperpath(origin=Y, blocked=blocked).status != "ok"
+    res = ev.hyperpath_from(Y, blocked)
+    assert res.status == "ok" and res.P[5] == pytest.approx(1.0)
+    runs, m = ev.evaluate()
+    for name in STRATEGIES:
+        assert m[name]["arrived_fraction"] == 1.0, name
+    # both go by X (a1 is the quicker allowed way), find a1 blocked and, re-planning from
+    # X, take the left-out long way a2: 10 + 80 s, one re-plan
+    for name in ("hyperpath_adaptive", "fastest_C_plus_D"):
+        assert m[name]["time_mean_s"] == pytest.approx(90.0), name
+        assert m[name]["replans_mean"] == pytest.approx(1.0), name
     _oracle_is_a_lower_bound(runs)
 
 

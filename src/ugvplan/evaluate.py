@@ -344,10 +344,14 @@ class Evaluator:
         )
         self.cost_factor[g.C <= 0] = 1.0
         self.to_goal = g.bound_from(g.destination) if g.h_scale > 0 else None
-        # the blind baselines re-plan on trees of cheapest routes to the goal
+        # the blind baselines re-plan on trees of cheapest routes to the goal; the one
+        # restricted to the allowed arcs falls back to a tree over every arc
         self._trees = {
-            "fastest_C": plan.planner.route_to_goal(g.C),
-            "fastest_C_plus_D": plan.planner.route_to_goal(np.where(g.allowed, g.C + g.D, np.inf)),
+            "fastest_C": (plan.planner.route_to_goal(g.C), None),
+            "fastest_C_plus_D": (
+                plan.planner.route_to_goal(np.where(g.allowed, g.C + g.D, np.inf)),
+                plan.planner.route_to_goal(g.C + g.D),
+            ),
         }
         self._pieces = _ArcPieces(g, world.link_flanks, world.link_length_m)
 
@@ -364,7 +368,9 @@ class Evaluator:
 
         At every node the vehicle senses the arcs leaving it (blocked ones are remembered);
         when the strategy has no passable arc to take it re-plans from the node without
-        the arcs it knows are blocked; when no route is left from the node (a dead end:
+        the arcs it knows are blocked, on the arcs the plan allows and, when none of them
+        leads on, on every arc passable in some sample (:meth:`Planner.last_resort`;
+        ``fastest_C_plus_D`` likewise); when no route is left from the node (a dead end:
         every way on is blocked, and maneuvers never turn back) it backs out along the
         arc it came by, in the same realized time, avoids that arc from then on and
         re-plans from there. The run fails when no route is left from the start or the
@@ -410,6 +416,14 @@ class Evaluator:
                 return run
         run.arrived = True
         return run
+
+    def hyperpath_from(self, node: int, blocked: np.ndarray) -> HyperpathResult:
+        """A re-plan: the hyperpath from ``node`` without ``blocked`` arcs, on the allowed
+        arcs, else on every arc passable in some sample (:meth:`Planner.last_resort`)."""
+        res = self.planner.hyperpath(origin=node, blocked=blocked)
+        if res.status != "ok":
+            res = self.planner.last_resort().hyperpath(origin=node, blocked=blocked)
+        return res
 
     def _oracle(self, real: Realization) -> Run:
         g = self.graph
@@ -631,7 +645,7 @@ class _HyperpathPolicy(_Policy):
         return int(ok[np.argmin(score)])
 
     def replan(self, node: int, blocked: np.ndarray) -> bool:
-        res = self.ev.planner.hyperpath(origin=node, blocked=blocked)
+        res = self.ev.hyperpath_from(node, blocked)
         if res.status != "ok":
             self.res = None
             return False
@@ -649,7 +663,7 @@ class _RoutePolicy(_Policy):
     def __init__(self, ev: Evaluator, name: str) -> None:
         self.ev = ev
         self.name = name
-        self.tree = ev._trees.get(name)
+        self.tree, self.fallback = ev._trees.get(name, (None, None))
         if self.tree is None:
             self.route = np.asarray(ev.plan.route_arcs, dtype=np.int64)
         else:
@@ -667,10 +681,12 @@ class _RoutePolicy(_Policy):
 
     def replan(self, node: int, blocked: np.ndarray) -> bool:
         if self.tree is None:
-            res = self.ev.planner.hyperpath(origin=node, blocked=blocked)
+            res = self.ev.hyperpath_from(node, blocked)
             route = most_likely_route(self.ev.graph, res, origin=node)
         else:
             route = self.tree.route(node, blocked)
+            if route.size == 0 and self.fallback is not None:
+                route = self.fallback.route(node, blocked)
         self.route = np.asarray(route, dtype=np.int64)
         self.k = 0
         return self.route.size > 0
