@@ -3,9 +3,9 @@ chosen).
 
 For each region and mission, plans with each variant of :data:`VARIANTS` and drives the
 strategies through the same held-out realizations; prints, per variant, the arrival rate,
-mean (and CVaR90) time and mean exposure of ``hyperpath_adaptive`` next to the blind
-``fastest_C`` and the ``oracle``, pooled over the missions (a mission that a variant
-cannot plan is reported as such).
+time (over the oracle's) and exposure (over the blind ``fastest_C``'s) of
+``hyperpath_adaptive``, every mission weighing the same (:func:`choice_table`; a mission
+that a variant cannot plan is counted as such).
 
 Run after ``make run``::
 
@@ -26,22 +26,23 @@ from ugvplan.plan_io import plan_region_mission, read_region
 from ugvplan.planning import PlannerOptions
 from ugvplan.vehicle import load_vehicle
 
-#: name → planner options (everything else at its default).
+#: name → planner options (the others at their defaults: risk_model exposure, p_any,
+#: block_probability with max_block_probability 0.5, delay floor 0.05 s).
 VARIANTS = {
     "thesis (R, forbid)": dict(risk_model="thesis", risk_measure="R",
-                               sometimes_impassable="forbid", delay_floor_s=0.0),
-    "exposure λ=2, forbid": dict(sometimes_impassable="forbid"),
-    "exposure λ=2, p_block ≤ 0.5": dict(),
-    "exposure λ=2, p_block ≤ 0.25": dict(max_block_probability=0.25),
-    "exposure λ=2, β=1": dict(block_price=1.0),
-    "exposure λ=2, β=4": dict(block_price=4.0),
-    "exposure λ=0.5, β=1": dict(exposure_weight=0.5, block_price=1.0),
-    "exposure λ=8, β=1": dict(exposure_weight=8.0, block_price=1.0),
-    "exposure λ=0.25, β=1": dict(exposure_weight=0.25, block_price=1.0),
-    "exposure λ=0.5, β=0": dict(exposure_weight=0.5),
-    "exposure λ=0.5, β=4": dict(exposure_weight=0.5, block_price=4.0),
-    "exposure λ=1, β=1": dict(exposure_weight=1.0, block_price=1.0),
-    "exposure λ=1, β=4": dict(exposure_weight=1.0, block_price=4.0),
+                               sometimes_impassable="forbid", delay_floor_s=0.0,
+                               block_price=0.0),
+    "thesis (R), p_block ≤ 0.5": dict(risk_model="thesis", risk_measure="R", block_price=0.0),
+    "λ=1, forbid": dict(exposure_weight=1.0, sometimes_impassable="forbid", block_price=0.0),
+    "λ=0, β=4": dict(exposure_weight=0.0, block_price=4.0),
+    "λ=0.5, β=4": dict(exposure_weight=0.5, block_price=4.0),
+    "λ=1, β=0": dict(exposure_weight=1.0, block_price=0.0),
+    "λ=1, β=1": dict(exposure_weight=1.0, block_price=1.0),
+    "λ=1, β=4 (default)": dict(exposure_weight=1.0, block_price=4.0),
+    "λ=1, β=4, p_block ≤ 0.25": dict(exposure_weight=1.0, block_price=4.0,
+                                     max_block_probability=0.25),
+    "λ=2, β=4": dict(exposure_weight=2.0, block_price=4.0),
+    "λ=4, β=4": dict(exposure_weight=4.0, block_price=4.0),
 }  # fmt: skip
 
 
@@ -53,6 +54,43 @@ def missions(region_dir: Path) -> dict[str, tuple]:
         if d.get("status") == "ok":
             out[s.parent.name] = (tuple(d["start_xy"]), tuple(d["goal_xy"]))
     return out
+
+
+def choice_table(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per variant, ``hyperpath_adaptive`` against the blind ``fastest_C`` and the oracle.
+
+    Every mission weighs the same: per mission and variant, the arrival rate, the mean
+    time over the oracle's mean time (both over the realizations in which the strategy
+    arrived) and the mean exposure over ``fastest_C``'s (which the variant does not
+    change), then the mean over the missions; ``unplannable`` counts the missions the
+    variant cannot plan.
+    """
+    key = ["variant", "region", "mission"]
+    t = runs.pivot_table(index=[*key, "realization"], columns="strategy",
+                         values=["time_s", "exposure_s", "arrived"], observed=True)  # fmt: skip
+    rows = []
+    for (variant, region, mission), g in t.groupby(level=[0, 1, 2]):
+        hp = g["arrived"]["hyperpath_adaptive"].astype(bool)
+        blind = g["arrived"]["fastest_C"].astype(bool)
+        rows.append({
+            "variant": variant,
+            "arrived": hp.mean(),
+            "arrived_fastest_C": blind.mean(),
+            "time_vs_oracle": (g["time_s"]["hyperpath_adaptive"][hp].mean()
+                               / g["time_s"]["oracle"][hp].mean()),
+            "fastest_C_time_vs_oracle": (g["time_s"]["fastest_C"][blind].mean()
+                                         / g["time_s"]["oracle"][blind].mean()),
+            "exposure_vs_fastest_C": (g["exposure_s"]["hyperpath_adaptive"][hp & blind].mean()
+                                      / g["exposure_s"]["fastest_C"][hp & blind].mean()),
+            "replans": runs.loc[(runs.variant == variant) & (runs.region == region)
+                                & (runs.mission == mission)
+                                & (runs.strategy == "hyperpath_adaptive"), "replans"].mean(),
+        })  # fmt: skip
+    table = pd.DataFrame(rows).groupby("variant", sort=False).mean()
+    table.insert(0, "missions", pd.DataFrame(rows).groupby("variant", sort=False).size())
+    unplannable = runs[runs.strategy == "unplannable"].groupby("variant").size()
+    table["unplannable"] = unplannable.reindex(table.index).fillna(0).astype(int)
+    return table
 
 
 def main() -> None:
@@ -90,21 +128,8 @@ def main() -> None:
                 rows.append(pd.DataFrame([{**row, "strategy": "unplannable"}]))
             print(f"{region_dir.name}: {variant} done", flush=True)
     runs = pd.concat(rows, ignore_index=True)
-    keep = runs[runs["strategy"].isin(["hyperpath_adaptive", "fastest_C", "oracle"])]
-    table = keep.groupby(["variant", "strategy"], observed=True).agg(
-        missions=("mission", "nunique"),
-        arrived=("arrived", "mean"),
-        time_mean_s=("time_s", "mean"),
-        exposure_mean_s=("exposure_s", "mean"),
-        replans=("replans", "mean"),
-    )
     pd.set_option("display.width", 160)
-    print(table.round(3).to_string())
-    per_mission = keep[keep.strategy == "hyperpath_adaptive"].pivot_table(
-        index=["region", "mission"], columns="variant", values="time_s", aggfunc="mean"
-    )
-    print("\nhyperpath_adaptive mean time per mission (s):")
-    print(per_mission.round(1).to_string())
+    print(choice_table(runs).round(3).to_string())
     out = args.results / "planner_choices.parquet"
     runs.to_parquet(out)
     print(f"\nruns: {out}")

@@ -121,7 +121,7 @@ def test_a_dead_end_is_backed_out_of():
 
 def test_with_every_allowed_way_blocked_the_vehicle_tries_the_left_out_arcs():
     """a2 and a5 not allowed by the plan (say p_block above the maximum); a1 and a4 are
-    blocked everywhere: the re-plans fall back to every arc passable in some sample."""
+    blocked everywhere: the strategies fall back to the fastest route over every arc."""
     plan = hand_plan(allowed=np.array([True, True, False, True, True, False]))
     assert plan.result.P[2] == 0 and plan.result.P[5] == 0
 
@@ -133,10 +133,8 @@ def test_with_every_allowed_way_blocked_the_vehicle_tries_the_left_out_arcs():
 
     ev = Evaluator(plan, BothBlocked(), EvaluationSettings(realizations=4, seed=1))
     blocked = np.zeros(TAIL.size, bool)
-    blocked[4] = True
-    assert ev.planner.hyperpath(origin=Y, blocked=blocked).status != "ok"
-    res = ev.hyperpath_from(Y, blocked)
-    assert res.status == "ok" and res.P[5] == pytest.approx(1.0)
+    blocked[1] = True
+    assert ev.planner.hyperpath(origin=X, blocked=blocked).status != "ok"
     runs, m = ev.evaluate()
     for name in STRATEGIES:
         assert m[name]["arrived_fraction"] == 1.0, name

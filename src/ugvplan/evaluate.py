@@ -344,15 +344,13 @@ class Evaluator:
         )
         self.cost_factor[g.C <= 0] = 1.0
         self.to_goal = g.bound_from(g.destination) if g.h_scale > 0 else None
-        # the blind baselines re-plan on trees of cheapest routes to the goal; the one
-        # restricted to the allowed arcs falls back to a tree over every arc
+        # the blind baselines re-plan on trees of cheapest routes to the goal; the fastest
+        # on C over every arc is also every strategy's last resort (:class:`_Policy`)
         self._trees = {
-            "fastest_C": (plan.planner.route_to_goal(g.C), None),
-            "fastest_C_plus_D": (
-                plan.planner.route_to_goal(np.where(g.allowed, g.C + g.D, np.inf)),
-                plan.planner.route_to_goal(g.C + g.D),
-            ),
+            "fastest_C": plan.planner.route_to_goal(g.C),
+            "fastest_C_plus_D": plan.planner.route_to_goal(np.where(g.allowed, g.C + g.D, np.inf)),
         }
+        self.last_resort = self._trees["fastest_C"]
         self._pieces = _ArcPieces(g, world.link_flanks, world.link_length_m)
 
     # ------------------------------------------------------------------ realizations
@@ -368,9 +366,10 @@ class Evaluator:
 
         At every node the vehicle senses the arcs leaving it (blocked ones are remembered);
         when the strategy has no passable arc to take it re-plans from the node without
-        the arcs it knows are blocked, on the arcs the plan allows and, when none of them
-        leads on, on every arc passable in some sample (:meth:`Planner.last_resort`;
-        ``fastest_C_plus_D`` likewise); when no route is left from the node (a dead end:
+        the arcs it knows are blocked; when the strategy's own re-plan finds no way on, it
+        takes for the rest of the run the fastest route on C over every arc passable in
+        some sample, the maneuvers the plan left out included (:class:`_Policy`); when no
+        route is left from the node (a dead end:
         every way on is blocked, and maneuvers never turn back) it backs out along the
         arc it came by, in the same realized time, avoids that arc from then on and
         re-plans from there. The run fails when no route is left from the start or the
@@ -416,14 +415,6 @@ class Evaluator:
                 return run
         run.arrived = True
         return run
-
-    def hyperpath_from(self, node: int, blocked: np.ndarray) -> HyperpathResult:
-        """A re-plan: the hyperpath from ``node`` without ``blocked`` arcs, on the allowed
-        arcs, else on every arc passable in some sample (:meth:`Planner.last_resort`)."""
-        res = self.planner.hyperpath(origin=node, blocked=blocked)
-        if res.status != "ok":
-            res = self.planner.last_resort().hyperpath(origin=node, blocked=blocked)
-        return res
 
     def _oracle(self, real: Realization) -> Run:
         g = self.graph
@@ -603,32 +594,67 @@ def evaluate_together(
 
 
 class _Policy:
-    """How a strategy picks its next arc and re-plans (see :meth:`Evaluator.drive`)."""
+    """How a strategy picks its next arc and re-plans (see :meth:`Evaluator.drive`).
+
+    A strategy whose own re-plan finds no way on falls back, for the rest of the run, to
+    the last resort: the fastest route on C over every arc passable in some sample (the
+    maneuvers the plan left out included), re-planned on the tree of such routes. The
+    subclasses say how the strategy picks its arcs (``_next``) and re-plans (``_replan``).
+    """
+
+    def __init__(self, ev: Evaluator) -> None:
+        self.ev = ev
+        self.route = np.empty(0, np.int64)
+        self.k = 0
+        self.in_last_resort = False
 
     def next(self, node: int, t: np.ndarray) -> int | None:
         """The arc to take from ``node`` (passable now), or None to re-plan."""
-        raise NotImplementedError
+        return self._follow(node, t) if self.in_last_resort else self._next(node, t)
 
     def replan(self, node: int, blocked: np.ndarray) -> bool:
         """Plan again from ``node`` without ``blocked`` arcs; False if no route is left."""
-        raise NotImplementedError
+        if not self.in_last_resort and self._replan(node, blocked):
+            return True
+        self.in_last_resort = True
+        return self._set_route(self.ev.last_resort.route(node, blocked))
 
     def invalidate(self) -> None:
         """Forget the current plan (the vehicle backed out of a dead end)."""
+        self._set_route(np.empty(0, np.int64))
+
+    def _next(self, node: int, t: np.ndarray) -> int | None:
+        return self._follow(node, t)
+
+    def _replan(self, node: int, blocked: np.ndarray) -> bool:
         raise NotImplementedError
+
+    def _set_route(self, route: np.ndarray) -> bool:
+        self.route = np.asarray(route, dtype=np.int64)
+        self.k = 0
+        return self.route.size > 0
+
+    def _follow(self, node: int, t: np.ndarray) -> int | None:
+        if self.k >= self.route.size:
+            return None
+        a = int(self.route[self.k])
+        if self.ev.graph.tail[a] != node or not np.isfinite(t[a]):
+            return None
+        self.k += 1
+        return a
 
 
 class _HyperpathPolicy(_Policy):
     """``hyperpath_adaptive`` (best realized cost + label) or ``hyperpath_by_P``."""
 
     def __init__(self, ev: Evaluator, by_p: bool, rng: np.random.Generator) -> None:
-        self.ev = ev
+        super().__init__(ev)
         self.by_p = by_p
         self.rng = rng
         self.res: HyperpathResult | None = ev.plan.result
         self.acc = _AcceptedArcs(ev.graph, self.res)
 
-    def next(self, node: int, t: np.ndarray) -> int | None:
+    def _next(self, node: int, t: np.ndarray) -> int | None:
         if self.res is None:
             return None
         cand = self.acc.out(node)
@@ -644,8 +670,8 @@ class _HyperpathPolicy(_Policy):
         score = t[ok] * self.ev.cost_factor[ok] + self.res.u[g.head[ok]]
         return int(ok[np.argmin(score)])
 
-    def replan(self, node: int, blocked: np.ndarray) -> bool:
-        res = self.ev.hyperpath_from(node, blocked)
+    def _replan(self, node: int, blocked: np.ndarray) -> bool:
+        res = self.ev.planner.hyperpath(origin=node, blocked=blocked)
         if res.status != "ok":
             self.res = None
             return False
@@ -654,46 +680,32 @@ class _HyperpathPolicy(_Policy):
         return True
 
     def invalidate(self) -> None:
+        super().invalidate()
         self.res = None
 
 
 class _RoutePolicy(_Policy):
-    """A route followed blindly: ``most_likely_route``, ``fastest_C``, ``fastest_C_plus_D``."""
+    """A route followed blindly: ``most_likely_route``, ``fastest_C``, ``fastest_C_plus_D``.
+
+    ``most_likely_route`` re-plans a hyperpath and takes its most likely route; the
+    baselines re-plan on their trees of cheapest routes to the goal.
+    """
 
     def __init__(self, ev: Evaluator, name: str) -> None:
-        self.ev = ev
-        self.name = name
-        self.tree, self.fallback = ev._trees.get(name, (None, None))
+        super().__init__(ev)
+        self.tree = ev._trees.get(name)
         if self.tree is None:
-            self.route = np.asarray(ev.plan.route_arcs, dtype=np.int64)
+            self._set_route(ev.plan.route_arcs)
         else:
-            self.route = self.tree.route(ev.graph.origin)
-        self.k = 0
+            self._set_route(self.tree.route(ev.graph.origin))
 
-    def next(self, node: int, t: np.ndarray) -> int | None:
-        if self.k >= self.route.size:
-            return None
-        a = int(self.route[self.k])
-        if self.ev.graph.tail[a] != node or not np.isfinite(t[a]):
-            return None
-        self.k += 1
-        return a
-
-    def replan(self, node: int, blocked: np.ndarray) -> bool:
-        if self.tree is None:
-            res = self.ev.hyperpath_from(node, blocked)
-            route = most_likely_route(self.ev.graph, res, origin=node)
-        else:
-            route = self.tree.route(node, blocked)
-            if route.size == 0 and self.fallback is not None:
-                route = self.fallback.route(node, blocked)
-        self.route = np.asarray(route, dtype=np.int64)
-        self.k = 0
-        return self.route.size > 0
-
-    def invalidate(self) -> None:
-        self.route = np.empty(0, np.int64)
-        self.k = 0
+    def _replan(self, node: int, blocked: np.ndarray) -> bool:
+        if self.tree is not None:
+            return self._set_route(self.tree.route(node, blocked))
+        res = self.ev.planner.hyperpath(origin=node, blocked=blocked)
+        if res.status != "ok":
+            return False
+        return self._set_route(most_likely_route(self.ev.graph, res, origin=node))
 
 
 class _AcceptedArcs:

@@ -47,7 +47,6 @@ Reference of these models and of every ``summary.json`` key: ``docs/models/plann
 from __future__ import annotations
 
 import copy
-import dataclasses
 import functools
 import logging
 import math
@@ -633,28 +632,13 @@ class Planner:
         )
         self._paths: ShortestPaths | None = None
         self._backward: ShortestPaths | None = None
-        self._last_resort: Planner | None = None
 
     def clone(self) -> Planner:
         """A planner sharing this one's graph and search structures, with a workspace of
         its own (for another thread)."""
         other = copy.copy(self)
         other.hyperstar = self.hyperstar.clone()
-        if self._last_resort is not None:
-            other._last_resort = self._last_resort.clone()
         return other
-
-    def last_resort(self) -> Planner:
-        """The same planner with every arc allowed that is passable in some sample.
-
-        For a vehicle that has found every allowed way on blocked: it then tries the
-        maneuvers the plan left out (``p_block`` above the maximum, ``forbid``, ``R = 1``
-        under the thesis model) rather than give up. Built on first use.
-        """
-        if self._last_resort is None:
-            g = dataclasses.replace(self.graph, allowed=np.isfinite(self.graph.C))
-            self._last_resort = Planner(g, self.options)
-        return self._last_resort
 
     @property
     def paths(self) -> ShortestPaths:
