@@ -6,16 +6,15 @@ from pathlib import Path
 from ugvplan.grid import tessellate, write_graph
 from ugvplan.raster import read_dem
 from ugvplan.soils import load_soil_table
-from ugvplan.workflow import rule_logging
+from ugvplan.workflow import rule_logging, tessellation_region
 
 with rule_logging(snakemake.log[0], "ugvplan.grid") as log:
     p, i = snakemake.params, snakemake.input
     soil = p.soil
     # The table's classes are a tracked parameter; its path and coefficients are not
     # (the travel times track those), so read the file named in the config.
-    table = load_soil_table(
-        snakemake.config["regions"][snakemake.wildcards.region]["soil"]["table"]
-    )
+    config = snakemake.config["regions"][snakemake.wildcards.region]
+    table = load_soil_table(config["soil"]["table"])
     crs = read_dem(i.dem).crs
     no_go = roads = None
     if i.no_go:
@@ -26,10 +25,9 @@ with rule_logging(snakemake.log[0], "ugvplan.grid") as log:
         from ugvplan.roads import load_roads
 
         roads = load_roads(i.roads[0], p.roads["class_field"], p.roads["classes"], crs)
-    region = tuple(p.bounds) if p.bounds else (i.region_file[0] if i.region_file else None)
     graph = tessellate(
         i.dem,
-        region=region,
+        region=tessellation_region(config),  # the region check_config checked the points in
         spacing=p.spacing,
         connectivity=p.connectivity,
         max_turn_deg=p.max_turn,

@@ -15,7 +15,15 @@ from rasterio.transform import from_origin
 
 from ugvplan import hexgrid
 from ugvplan.errors import InputError
-from ugvplan.grid import locate_cell, read_graph, tessellate, write_graph
+from ugvplan.grid import (
+    kept_cell,
+    locate_cell,
+    read_graph,
+    region_window,
+    tessellate,
+    write_graph,
+)
+from ugvplan.raster import read_dem
 
 DATA = Path(__file__).resolve().parents[1] / "data"
 SQ3 = math.sqrt(3.0)
@@ -277,6 +285,30 @@ def test_nodata_block_removes_exactly_touching_cells(plane_graph, tmp_path, capl
     # No link or maneuver refers to a removed cell; ids stay contiguous.
     assert g.links["to_cell"].max() < len(g.cells)
     assert (g.cells["cell"].to_numpy() == np.arange(len(g.cells))).all()
+
+
+def test_kept_cell_is_the_tessellation_rule(tmp_path):
+    """Every candidate hexagon of a region with nodata holes and a polygon: kept_cell says
+    kept exactly for the cells the tessellation has."""
+    holes = [(r, k) for r in range(60, 64) for k in range(90, 93)] + [(150, 20), (31, 177)]
+    dem_path = _hole_dem(tmp_path, holes)
+    circle = gpd.GeoDataFrame(
+        geometry=[shapely.Point(X0 + 200, Y0 - 200).buffer(150.0)], crs="EPSG:32611"
+    )
+    circle.to_file(tmp_path / "circle.gpkg")
+    dem = read_dem(dem_path)
+    for region in (None, (X0 + 30, Y0 - 370, X0 + 330, Y0 - 60), tmp_path / "circle.gpkg"):
+        g = tessellate(dem_path, region=region, spacing=20.0)
+        box, poly = region_window(dem, region)
+        q, r = hexgrid.candidates_in_bbox(*box, 20.0)
+        x, y = hexgrid.axial_to_xy(q, r, 20.0)
+        # a point off the centroid, inside its hexagon
+        kept = {
+            kept_cell(dem, a + 4.0, b - 3.0, 20.0, box, poly) for a, b in zip(x, y, strict=True)
+        }
+        assert kept - {None} == set(zip(g.cells.q, g.cells.r, strict=True))
+        assert None in kept
+    assert kept_cell(dem, X0 - 50, Y0 + 50, 20.0, box, poly) is None  # off the DEM
 
 
 # ----------------------------------------------------------------------- region

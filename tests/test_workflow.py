@@ -466,3 +466,54 @@ def test_real_world_inputs_and_a_batch_of_missions(tmp_path: Path) -> None:
     assert np.isfinite(links["road_speed_mps"]).any()
     way = pd.read_csv(res / "plans" / planned["mission"].iloc[0] / "waypoints.csv")
     assert list(way.columns) == ["x", "y", "heading_deg", "speed_mps", "time_s"]
+
+
+# --------------------------------------------------------------------------- config checks
+
+
+def _check(tmp_path: Path, change) -> None:
+    """check_config on the test config after ``change(region, tmp_path)``."""
+    from ugvplan.workflow import check_config
+
+    config = base_config()
+    change(config["regions"]["tiny"], tmp_path)
+    check_config(config, REPO / "config" / "schema.yaml", base=tmp_path, fallback=REPO)
+
+
+def _hole_under_the_start(region: dict, tmp_path: Path) -> None:
+    """The DEM with one nodata pixel inside the start's hexagon (off its centroid and its
+    vertices, where a check on bilinear samples would not see it)."""
+    import rasterio
+    from conftest import write_dem
+
+    with rasterio.open(region["dem"]) as src:
+        z = src.read(1, masked=True).filled(np.nan)
+        t, crs = src.transform, src.crs
+    z[292, 143] = np.nan  # 3 m north-east of the centroid of the start's 10 m cell
+    region["dem"] = str(write_dem(tmp_path / "hole.tif", z, t.c, t.f, t.a, crs, -9999.0))
+
+
+def _start_outside_the_polygon(region: dict, tmp_path: Path) -> None:
+    """A region_file whose polygon leaves out the corner of the box holding the start."""
+    import shapely
+
+    box = shapely.box(*region.pop("bounds"))
+    poly = box.difference(shapely.box(429380, 5150580, 429420, 5150620))
+    path = tmp_path / "region.geojson"
+    gpd.GeoDataFrame(geometry=[poly], crs="EPSG:26915").to_file(path)
+    region["region_file"] = str(path)
+
+
+def test_the_config_check_rejects_a_start_the_tessellation_leaves_out(tmp_path: Path) -> None:
+    from ugvplan.errors import InputError
+
+    _check(tmp_path, lambda region, _: None)  # the test config itself passes
+    for change, why in ((_hole_under_the_start, "nodata"), (_start_outside_the_polygon, "")):
+        with pytest.raises(InputError) as err:
+            _check(tmp_path, change)
+        msg = str(err.value)
+        assert "regions.tiny.missions.across.start (429395.0, 5150595.0" in msg
+        assert "outside the tessellated region" in msg and "move it inside" in msg
+        assert why in msg and "\n" not in msg
+    with pytest.raises(InputError, match="inside the region_file polygon"):
+        _check(tmp_path, _start_outside_the_polygon)

@@ -131,6 +131,118 @@ def _read_region(region, crs: CRS):
     return (xmin, ymin, xmax, ymax), None, "bbox"
 
 
+def region_window(dem: Dem, region=None) -> tuple[tuple[float, float, float, float], object]:
+    """The part of the DEM that a tessellation of ``region`` covers.
+
+    Parameters
+    ----------
+    dem : Dem
+    region : None, tuple or str or Path
+        As in :func:`tessellate`.
+
+    Returns
+    -------
+    box : tuple of float
+        The region's box clipped to the DEM extent (candidate hexagons lie inside it).
+    polygon : shapely geometry or None
+        The region's polygon in the DEM CRS (None for a box or the whole DEM).
+
+    Raises
+    ------
+    InputError
+        An unreadable region, or one that does not overlap the DEM.
+    """
+    dbox = dem.bounds
+    if region is None:
+        bbox, poly, rname = dbox, None, "the whole DEM"
+    else:
+        bbox, poly, rname = _read_region(region, dem.crs)
+    ibox = (max(bbox[0], dbox[0]), max(bbox[1], dbox[1]), min(bbox[2], dbox[2]))
+    ibox = (*ibox, min(bbox[3], dbox[3]))
+    overlap = ibox[2] > ibox[0] and ibox[3] > ibox[1]
+    if overlap and poly is not None:
+        overlap = poly.intersects(shapely.box(*dbox))
+    if not overlap:
+        raise InputError(
+            f"{rname}: the region {tuple(round(v, 1) for v in bbox)} does not overlap the "
+            f"DEM {dem.path} (extent {tuple(round(v, 1) for v in dbox)}, {dem.crs.name}); "
+            "give it in the DEM's CRS"
+        )
+    return ibox, poly
+
+
+# --------------------------------------------------------------------------- kept cells
+
+
+@dataclass
+class _Kept:
+    """Which candidate hexagons the tessellation keeps (:func:`_kept_hexagons`)."""
+
+    keep: np.ndarray
+    z: np.ndarray
+    hexagons: np.ndarray
+    n_outside: int
+    n_nodata: int
+    n_no_z: int
+
+
+def _kept_hexagons(dem: Dem, x, y, spacing: float, window, poly=None) -> _Kept:
+    """The rule that keeps a candidate hexagon (centroids ``x, y``, already inside the
+    region's box): inside the region polygon, touching no nodata pixel, with a bilinear
+    elevation at its centroid. ``window`` bounds the DEM pixels searched for nodata (it
+    must cover the hexagons). The one rule of :func:`tessellate` and :func:`kept_cell`."""
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    geom = hexgrid.hexagons(x, y, spacing)
+    inside = np.ones(x.size, dtype=bool)
+    if poly is not None and x.size:
+        shapely.prepare(poly)
+        inside = shapely.contains(poly, geom)
+    idx = np.flatnonzero(inside)
+    touched = np.zeros(x.size, dtype=bool)
+    if idx.size:
+        touched[idx] = _nodata_touched(dem, geom[idx], x[idx], y[idx], window)
+    z = np.full(x.size, np.nan)
+    z[idx] = bilinear(dem.z, dem.transform, x[idx], y[idx])
+    no_z = inside & ~touched & ~np.isfinite(z)
+    return _Kept(
+        keep=inside & ~touched & ~no_z,
+        z=z,
+        hexagons=geom,
+        n_outside=int((~inside).sum()),
+        n_nodata=int(touched.sum()),
+        n_no_z=int(no_z.sum()),
+    )
+
+
+def kept_cell(
+    dem: Dem, x: float, y: float, spacing: float, box, poly=None
+) -> tuple[int, int] | None:
+    """Axial ``(q, r)`` of the hexagon containing the point (x, y) if :func:`tessellate`
+    keeps it, else None.
+
+    Parameters
+    ----------
+    dem : Dem
+        The DEM the region is tessellated on.
+    x, y : float
+        The point, in the DEM CRS.
+    spacing : float
+        Centroid spacing of the tessellation.
+    box, poly
+        The region (:func:`region_window`).
+    """
+    q, r = hexgrid.xy_to_axial([float(x)], [float(y)], spacing)
+    cx, cy = hexgrid.axial_to_xy(q, r, spacing)
+    if not hexgrid.hexagons_in_box(cx, cy, spacing, box)[0]:
+        return None
+    rad = hexgrid.circumradius(spacing)
+    hexagon_box = (cx[0] - rad, cy[0] - spacing / 2, cx[0] + rad, cy[0] + spacing / 2)
+    if not _kept_hexagons(dem, cx, cy, spacing, hexagon_box, poly).keep[0]:
+        return None
+    return int(q[0]), int(r[0])
+
+
 # --------------------------------------------------------------------------- nodata
 
 
@@ -414,47 +526,22 @@ def tessellate(
     table = soil_table if soil_table is not None else load_soil_table()
     if soil is not None and not is_path_like(soil):
         table.code(str(soil))  # fail fast on an unknown class, before any work
-    dbox = d.bounds
-    if region is None:
-        bbox, poly, rname = dbox, None, "the whole DEM"
-    else:
-        bbox, poly, rname = _read_region(region, d.crs)
-    ibox = (max(bbox[0], dbox[0]), max(bbox[1], dbox[1]), min(bbox[2], dbox[2]))
-    ibox = (*ibox, min(bbox[3], dbox[3]))
-    overlap = ibox[2] > ibox[0] and ibox[3] > ibox[1]
-    if overlap and poly is not None:
-        overlap = poly.intersects(shapely.box(*dbox))
-    if not overlap:
-        raise InputError(
-            f"{rname}: the region {tuple(round(v, 1) for v in bbox)} does not overlap the "
-            f"DEM {path} (extent {tuple(round(v, 1) for v in dbox)}, {d.crs.name}); give "
-            f"it in the DEM's CRS"
-        )
-
+    ibox, poly = region_window(d, region)
     q, r = hexgrid.candidates_in_bbox(*ibox, spacing)
     n_candidates = q.size
     x, y = hexgrid.axial_to_xy(q, r, spacing)
-    geom = hexgrid.hexagons(x, y, spacing)
-    n_outside = 0
-    if poly is not None and q.size:
-        shapely.prepare(poly)
-        inside = shapely.contains(poly, geom)
-        n_outside = int((~inside).sum())
-        q, r, x, y, geom = q[inside], r[inside], x[inside], y[inside], geom[inside]
-    touched = _nodata_touched(d, geom, x, y, ibox) if q.size else np.zeros(0, bool)
-    z = bilinear(d.z, d.transform, x, y)
-    no_z = ~touched & ~np.isfinite(z)
-    keep = ~touched & ~no_z
-    q, r, x, y, z, geom = q[keep], r[keep], x[keep], y[keep], z[keep], geom[keep]
+    kept = _kept_hexagons(d, x, y, spacing, ibox, poly)
+    keep = kept.keep
+    q, r, x, y, z, geom = q[keep], r[keep], x[keep], y[keep], kept.z[keep], kept.hexagons[keep]
     n = q.size
     log.info(
         "tessellate %s: %d candidate hexagons in the region box; left out %d outside the "
         "region polygon, %d touching DEM nodata, %d without a bilinear elevation; kept %d",
         path,
         n_candidates,
-        n_outside,
-        int(touched.sum()),
-        int(no_z.sum()),
+        kept.n_outside,
+        kept.n_nodata,
+        kept.n_no_z,
         n,
     )
     if n < 2:

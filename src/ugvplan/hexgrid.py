@@ -158,11 +158,22 @@ def candidates_in_bbox(
     qq = np.repeat(q, n_r)
     rr = (r_lo[:, None] + np.arange(n_r)[None, :]).ravel()
     x, y = axial_to_xy(qq, rr, spacing)
+    inside = hexagons_in_box(x, y, spacing, (xmin, ymin, xmax, ymax))
+    return qq[inside], rr[inside]
+
+
+def hexagons_in_box(x, y, spacing: float, box: tuple[float, float, float, float]) -> np.ndarray:
+    """Whether the whole hexagon of each centroid lies inside ``box`` (xmin, ymin, xmax,
+    ymax), to a relative 1e-9: the rule of :func:`candidates_in_bbox`."""
+    xmin, ymin, xmax, ymax = box
+    x = np.asarray(x, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    rad = circumradius(spacing)
+    half = spacing / 2.0
     eps = 1e-9 * max(1.0, abs(xmax), abs(ymax))
-    inside = (
+    return (
         (x - rad >= xmin - eps)
         & (x + rad <= xmax + eps)
         & (y - half >= ymin - eps)
         & (y + half <= ymax + eps)
     )
-    return qq[inside], rr[inside]

@@ -22,13 +22,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import jsonschema
-import numpy as np
 import yaml
 from pyproj import CRS, Transformer
 
 from ugvplan.errors import InputError
-from ugvplan.hexgrid import axial_to_xy, circumradius, xy_to_axial
-from ugvplan.raster import bilinear, read_dem
+from ugvplan.hexgrid import axial_to_xy, hexagons, xy_to_axial
+from ugvplan.raster import read_dem
 from ugvplan.soils import load_soil_table
 from ugvplan.vehicle import load_vehicle
 
@@ -123,23 +122,12 @@ def _resolve(base: Path, value: str) -> Path:
     return p if p.is_absolute() else base / p
 
 
-def _point_cell(x: float, y: float, spacing: float, box, dem) -> tuple[int, int] | None:
-    """Axial (q, r) of the hexagon containing (x, y) if the tessellation keeps it: the whole
-    hexagon inside ``box`` and the DEM valid at its centroid and vertices; else None."""
-    q, r = xy_to_axial([x], [y], spacing)
-    cx, cy = axial_to_xy(q, r, spacing)
-    ang = np.deg2rad(np.arange(0, 360, 60))
-    rad = circumradius(spacing)
-    px = np.concatenate([cx, cx[0] + rad * np.cos(ang)])
-    py = np.concatenate([cy, cy[0] + rad * np.sin(ang)])
-    eps = 1e-6 * spacing
-    if px.min() < box[0] - eps or px.max() > box[2] + eps:
-        return None
-    if py.min() < box[1] - eps or py.max() > box[3] + eps:
-        return None
-    if not np.isfinite(bilinear(dem.z, dem.transform, px, py)).all():
-        return None
-    return int(q[0]), int(r[0])
+def tessellation_region(region: dict):
+    """The ``region`` argument of :func:`ugvplan.grid.tessellate` for a region's config:
+    its ``bounds``, else its ``region_file``, else None (the whole DEM)."""
+    if region.get("bounds"):
+        return tuple(region["bounds"])
+    return region.get("region_file")
 
 
 def check_region(
@@ -199,10 +187,13 @@ def check_region(
             )
     if "region_file" in region:
         need_file("region_file", region["region_file"])
+    from ugvplan.grid import kept_cell, region_window
+
     try:
-        box = region_box(region, dem)
+        box, polygon = region_window(dem, tessellation_region(region))
     except InputError as exc:
-        raise InputError(f"config: {at}.region_file: {exc}") from exc
+        where = "region_file" if "region_file" in region else "bounds"
+        raise InputError(f"config: {at}.{where}: {exc}") from exc
     if region["spacing_m"] < 0.5 * max(dem.res):
         raise InputError(
             f"config: {at}.spacing_m = {region['spacing_m']} is finer than half the DEM "
@@ -254,12 +245,14 @@ def check_region(
                 if mission in missions
                 else f"{at}.missions_file {region['missions_file']}: mission {mission!r}, {label}"
             )
-            cell = _point_cell(x, y, region["spacing_m"], box, dem)
+            cell = kept_cell(dem, x, y, region["spacing_m"], box, polygon)
             if cell is None:
+                inside = "the region_file polygon" if polygon is not None else "the box"
                 raise InputError(
                     f"config: {field} ({x:.1f}, {y:.1f} in the DEM CRS) is outside the "
                     f"tessellated region (the whole hexagon around it must lie inside "
-                    f"{[round(v, 1) for v in box]} and off DEM nodata); move it inside"
+                    f"{inside} {[round(v, 1) for v in box]} and touch no DEM nodata "
+                    "pixel); move it inside"
                 )
             if no_go is not None and _in_area(x, y, region["spacing_m"], no_go):
                 raise InputError(
@@ -396,7 +389,6 @@ def check_areas(name: str, region: dict, dem):
 def _in_area(x: float, y: float, spacing: float, area) -> bool:
     """Whether the hexagon holding (x, y) is blocked by a no-go area."""
     from ugvplan.areas import cells_in_areas
-    from ugvplan.hexgrid import axial_to_xy, hexagons
 
     q, r = xy_to_axial([x], [y], spacing)
     cx, cy = axial_to_xy(q, r, spacing)
@@ -655,24 +647,6 @@ def target_height(region: dict) -> float:
     return float(
         dict(load_vehicle(region["vehicle"]).extra).get("height_m", DEFAULT_TARGET_HEIGHT_M)
     )
-
-
-def region_box(region: dict, dem) -> tuple[float, float, float, float]:
-    """(xmin, ymin, xmax, ymax) of a region in the DEM CRS: its bounds or its polygon's,
-    clipped to the DEM."""
-    xmin, ymin, xmax, ymax = dem.bounds
-    if "bounds" in region:
-        bx0, by0, bx1, by1 = region["bounds"]
-    elif "region_file" in region:
-        import geopandas as gpd
-
-        poly = gpd.read_file(region["region_file"])
-        if poly.crs is None:
-            raise InputError(f"{region['region_file']}: the polygon file has no CRS")
-        bx0, by0, bx1, by1 = poly.to_crs(dem.crs).total_bounds
-    else:
-        return dem.bounds
-    return (max(bx0, xmin), max(by0, ymin), min(bx1, xmax), min(by1, ymax))
 
 
 def soil_classes(region: dict) -> list[str]:
