@@ -384,6 +384,84 @@ def test_kernels_contract_fuzz(vehicle, convention):
         assert (arr_c[:, hit] == missing).all()
 
 
+@pytest.mark.parametrize("convention", CONVENTIONS)
+def test_half_link_kernel_combines_codes_as_the_maneuver_kernel(convention):
+    """A straight maneuver i→j→k is its two terminal half-links: under cell_crossing the
+    arrival into j plus the departure from j, under exit_link the departure's whole link
+    j→k. Cells with different codes (NO-GO soils, missing data, steep side slopes, ring-2
+    flanks) must give the same times and codes through both kernels."""
+    params = ModelParams(convention=convention)
+    rng = np.random.default_rng(8)
+    n = 4000
+    ring = rng.choice([1.0, math.sqrt(3.0)], (n, 2)) * 30.0
+    heading = rng.uniform(0, 2 * math.pi, n)
+    ux, uy = np.cos(heading), np.sin(heading)
+    x = np.zeros((n, 5))  # cells i, j, k and the two flanks of j→k
+    y = np.zeros((n, 5))
+    x[:, 0], y[:, 0] = -ring[:, 0] * ux, -ring[:, 0] * uy
+    x[:, 2], y[:, 2] = ring[:, 1] * ux, ring[:, 1] * uy
+    z = rng.normal(0, 3, (n, 5))
+    z[rng.random((n, 5)) < 0.03] = np.nan
+    soil_code = rng.choice([SOILS.code(c) for c in ("ML", "CH", "S", "W", "O")], (n, 5))
+    soil_code[rng.random((n, 5)) < 0.03] = -1
+    gx, gy = rng.normal(0, 0.2, (2, n, 5))
+    base = 5 * np.arange(n)
+    flanks = np.full((n, 2, 2), -1)
+    has = ring[:, 1] > 30.0
+    flanks[has, 1, 0] = base[has] + 3
+    flanks[has, 1, 1] = base[has] + 4
+    lf = np.stack([base, base + 1], 1).ravel()
+    lt = np.stack([base + 1, base + 2], 1).ravel()
+    cells = (x.ravel(), y.ravel(), z.ravel(), gx.ravel(), gy.ravel(), soil_code.ravel())
+    links = (lf, lt, ring.ravel())
+    a, b = 2 * np.arange(n), 2 * np.arange(n) + 1
+    t, c = maneuver_times(
+        a, b, base + 1, np.zeros(n), *links, *cells, SOILS, HMMWV, params,
+        link_flanks=flanks.reshape(-1, 2),
+    )  # fmt: skip
+    dep, arr, dep_c, arr_c = half_link_times(
+        *links, *cells, SOILS, HMMWV, params, link_flanks=flanks.reshape(-1, 2)
+    )
+    if convention == "exit_link":
+        np.testing.assert_array_equal(t, dep[:, b])
+        np.testing.assert_array_equal(c, dep_c[:, b])
+    else:
+        np.testing.assert_array_equal(t, arr[:, a] + dep[:, b])
+        k1, k2 = arr_c[:, a], dep_c[:, b]
+        nogo1, nogo2 = k1 >= FIRST_NOGO, k2 >= FIRST_NOGO
+        worse = np.where(nogo1 & nogo2, np.minimum(k1, k2), np.where(nogo1, k1, k2))
+        np.testing.assert_array_equal(c[nogo1 | nogo2], worse[nogo1 | nogo2])
+        passable = ~(nogo1 | nogo2)
+        assert ((c == k1) | (c == k2))[passable].all()
+    # j and k both NO-GO, j's code after k's: the earlier code wins, not the first cell's
+    _, _, in_j, in_k = half_link_times(*links, *cells, SOILS, HMMWV)  # ring 1: one cell each
+    j, k = in_j[:, b], in_k[:, b]
+    both = (j >= FIRST_NOGO) & (k > FIRST_NOGO) & (j > k) & ~has
+    assert both.sum() > 20
+    if convention == "exit_link":
+        np.testing.assert_array_equal(dep_c[:, b][both], k[both])
+    assert np.isinf(t).mean() > 0.1 and np.isfinite(t).mean() > 0.1
+
+
+def test_exit_link_departure_takes_the_earlier_nogo_code():
+    """j: side slope 0.45 (NOGO_SIDE_SLOPE), k: water (NOGO_SOIL, earlier in the
+    precedence): the exit-link link j→k and its departure half-link are NOGO_SOIL."""
+    x = np.array([-30.0, 0.0, 30.0])
+    zeros = np.zeros(3)
+    code = np.array([SOILS.code("ML"), SOILS.code("ML"), SOILS.code("W")])
+    gy = np.array([0.0, 0.45, 0.0])
+    args = ([0, 1], [1, 2], [30.0, 30.0], x, zeros, zeros, zeros, gy, code, SOILS, HMMWV)
+    exit_link = ModelParams(convention="exit_link")
+    t, c = maneuver_times([0], [1], [1], [0.0], *args, exit_link)
+    dep, _, dep_c, _ = half_link_times(*args, exit_link)
+    assert np.isinf(t).all() and np.isinf(dep[:, 1]).all()
+    assert (c[:, 0] == LIMIT_CODES["NOGO_SOIL"]).all()
+    assert (dep_c[:, 1] == LIMIT_CODES["NOGO_SOIL"]).all()
+    _, _, cc_dep, cc_arr = half_link_times(*args)  # cell_crossing: each half its own cell
+    assert (cc_dep[:, 1] == LIMIT_CODES["NOGO_SIDE_SLOPE"]).all()
+    assert (cc_arr[:, 1] == LIMIT_CODES["NOGO_SOIL"]).all()
+
+
 def test_conventions_agree_straight_uniform():
     a, _ = one_maneuver(0.05, 0.05, 0.0, "SF")
     b, _ = one_maneuver(0.05, 0.05, 0.0, "SF", params=ModelParams(convention="exit_link"))

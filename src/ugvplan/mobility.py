@@ -430,15 +430,27 @@ FLANK_SHARE = 1.0 / 3.0
 def _worse(c1, c2):
     """The NO-GO code of two pieces combined: the earlier one in the precedence order.
 
-    A passable piece's code (below ``FIRST_NOGO``, or ``PASSABLE``) never wins over a
-    NO-GO code; of two passable codes the second is returned (callers that combine
-    passable pieces pick the code of the slower one themselves).
+    The one rule for combining NO-GO codes, used by every kernel. A passable piece's code
+    (below ``FIRST_NOGO``, or ``PASSABLE``) never wins over a NO-GO code; of two passable
+    codes the second is returned (callers that combine passable pieces pick the code of
+    the slower one themselves, see :func:`_slower`).
     """
     if c1 >= FIRST_NOGO and c2 >= FIRST_NOGO:
         return min(c1, c2)
     if c1 >= FIRST_NOGO:
         return c1
     return c2
+
+
+@nb.njit(cache=True, inline="always")
+def _slower(v1, c1, v2, c2):
+    """Two pieces driven at one speed: the slower one's (speed, code), the first on a tie;
+    ``(0, _worse(c1, c2))`` when either is NO-GO."""
+    if c1 >= FIRST_NOGO or c2 >= FIRST_NOGO:
+        return 0.0, _worse(c1, c2)
+    if v2 < v1:
+        return v2, c2
+    return v1, c1
 
 
 @nb.njit(cache=True, inline="always")
@@ -518,15 +530,7 @@ def _link_kernel(
                 fb, states[r, fb], g, ux[m], uy[m], gx, gy, soil, cell_code, mu_tab, fr_tab,
                 p, 0.0, road_mu, road_fr,
             )  # fmt: skip
-            if ca >= FIRST_NOGO or cb >= FIRST_NOGO:
-                flank_v[r, m] = 0.0
-                flank_c[r, m] = _worse(ca, cb)
-            elif va <= vb:
-                flank_v[r, m] = va
-                flank_c[r, m] = ca
-            else:
-                flank_v[r, m] = vb
-                flank_c[r, m] = cb
+            flank_v[r, m], flank_c[r, m] = _slower(va, ca, vb, cb)
     return v, c, a_lat, t, flank_v, flank_c
 
 
@@ -539,10 +543,23 @@ def _half_time(length, v_cell, c_cell, v_flank, c_flank, flank):
     flanking cells. Returns ``(inf, NO-GO code)`` when a piece is NO-GO.
     """
     if c_cell >= FIRST_NOGO or (flank and c_flank >= FIRST_NOGO):
-        return np.inf, _worse(c_cell, c_flank) if flank else c_cell
+        return np.inf, _worse(c_cell, c_flank if flank else PASSABLE)
     if not flank or v_flank >= v_cell:
         return length / v_cell, c_cell
     return length * (1.0 - FLANK_SHARE) / v_cell + length * FLANK_SHARE / v_flank, c_flank
+
+
+@nb.njit(cache=True, inline="always")
+def _whole_link_time(length, v0, c0, v1, c1, v_flank, c_flank, flank):
+    """Time and code of a whole link (``exit_link``) at the slower of its two halves'
+    speeds (:func:`_slower`), with its flank piece when ring-2 (:func:`_half_time`).
+
+    The one rule of the exit-link maneuver (halves: the turn in j, straight in k) and of
+    the exit-link terminal half-link (both straight)."""
+    v, c = _slower(v0, c0, v1, c1)
+    if c >= FIRST_NOGO:
+        return np.inf, c
+    return _half_time(length, v, c, v_flank, c_flank, flank)
 
 
 @nb.njit(cache=True, parallel=True, nogil=True)
@@ -587,20 +604,10 @@ def _maneuver_kernel(
             v_out, c_out = _turn(hv[0, r, b], hc[0, r, b], ha[0, r, b], ht[0, r, b], beta, t_t, p)
             if exit_link:
                 # ... and its second half in k, straight
-                v_k = hv[1, r, b]
-                c_k = hc[1, r, b]
-                if c_out >= FIRST_NOGO or c_k >= FIRST_NOGO:
-                    t[r, m] = np.inf
-                    code[r, m] = _worse(c_out, c_k)
-                    continue
-                if v_k < v_out:
-                    v_out = v_k
-                    c_out = c_k
-                tt, cx = _half_time(
-                    2.0 * len_out, v_out, c_out, v_flank[r, b], c_flank[r, b], fl_out
-                )
-                t[r, m] = tt
-                code[r, m] = cx
+                t[r, m], code[r, m] = _whole_link_time(
+                    2.0 * len_out, v_out, c_out, hv[1, r, b], hc[1, r, b], v_flank[r, b],
+                    c_flank[r, b], fl_out,
+                )  # fmt: skip
                 continue
             # the entry link's second half (in j, to-cell of a), with the turn
             v_in, c_in = _turn(hv[1, r, a], hc[1, r, a], ha[1, r, a], ht[1, r, a], beta, t_t, p)
@@ -635,26 +642,17 @@ def _half_link_kernel(geo, flanks, hv, hc, v_flank, c_flank, exit_link, n_rows):
             cs0 = hc[0, r, m]
             v1 = hv[1, r, m]
             cs1 = hc[1, r, m]
+            vf = v_flank[r, m]
+            cf = c_flank[r, m]
             if exit_link:
-                if cs0 >= FIRST_NOGO or cs1 >= FIRST_NOGO:
-                    dep[r, m] = np.inf
-                    dep_c[r, m] = _worse(cs0, cs1)
-                else:
-                    if v1 < v0:
-                        v0 = v1
-                        cs0 = cs1
-                    td, cd = _half_time(2.0 * half_len, v0, cs0, v_flank[r, m], c_flank[r, m], fl)
-                    dep[r, m] = td
-                    dep_c[r, m] = cd
+                dep[r, m], dep_c[r, m] = _whole_link_time(
+                    2.0 * half_len, v0, cs0, v1, cs1, vf, cf, fl
+                )
                 arr[r, m] = 0.0
                 arr_c[r, m] = TOP_SPEED
             else:
-                td, cd = _half_time(half_len, v0, cs0, v_flank[r, m], c_flank[r, m], fl)
-                ta, ca = _half_time(half_len, v1, cs1, v_flank[r, m], c_flank[r, m], fl)
-                dep[r, m] = td
-                dep_c[r, m] = cd
-                arr[r, m] = ta
-                arr_c[r, m] = ca
+                dep[r, m], dep_c[r, m] = _half_time(half_len, v0, cs0, vf, cf, fl)
+                arr[r, m], arr_c[r, m] = _half_time(half_len, v1, cs1, vf, cf, fl)
     return dep, arr, dep_c, arr_c
 
 
