@@ -173,3 +173,23 @@ def test_plot_convergence_writes_a_png(tmp_path):
     out = plot_convergence(conv, tmp_path / "fig" / "convergence.png")
     data = out.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 20_000
+
+
+def test_the_schema_and_the_command_line_offer_the_measures_of_risk(capsys):
+    """config/schema.yaml cannot import MEASURES: its enum must list the planner's inputs;
+    ``ugvplan plan --risk-measure`` takes its choices from MEASURES."""
+    import yaml
+    from conftest import REPO
+
+    from ugvplan.cli import build_parser
+
+    schema = yaml.safe_load((REPO / "config" / "schema.yaml").read_text())
+    planner = schema["$defs"]["region"]["properties"]["planner"]["properties"]
+    assert planner["risk_measure"]["enum"] == list(PROBABILITY_MEASURES)
+    parser = build_parser()
+    base = ["plan", "results/r", "--start", "0", "0", "--goal", "1", "1", "--out", "o"]
+    for m in MEASURES:
+        assert parser.parse_args([*base, "--risk-measure", m]).risk_measure == m
+    with pytest.raises(SystemExit):
+        parser.parse_args([*base, "--risk-measure", "p_max"])
+    assert "invalid choice: 'p_max'" in capsys.readouterr().err

@@ -59,6 +59,7 @@ import pandas as pd
 from ugvplan.errors import InputError
 from ugvplan.hyperstar import HyperpathResult, HyperstarGraph
 from ugvplan.mobility import FLANK_SHARE
+from ugvplan.risk import PROBABILITY_MEASURES
 from ugvplan.shortest import ShortestPaths
 
 log = logging.getLogger(__name__)
@@ -357,7 +358,7 @@ def build_planning_graph(
     if options.risk_model == "thesis" and cell_risk.size and cell_risk.max() > 1:
         raise InputError(
             f"planner.risk_measure = {options.risk_measure!r} reaches {cell_risk.max():.3g}; "
-            "risk_model: thesis needs a measure in [0, 1] (R, p_mean or p_any)"
+            f"risk_model: thesis needs a measure in [0, 1] ({', '.join(PROBABILITY_MEASURES)})"
         )
     links, man = data.links, data.maneuvers
     n_links = len(links)

@@ -17,6 +17,7 @@ import json
 from pathlib import Path
 
 from ugvplan.planning import POLICIES, RISK_MODELS
+from ugvplan.risk import MEASURES
 
 #: Command-line flag → PlannerOptions field, with its type.
 _OPTIONS = {
@@ -59,7 +60,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "the region's (from region.json), else hmmwv",
     )
     p.add_argument("--risk-model", choices=RISK_MODELS)
-    p.add_argument("--risk-measure", help="R, p_mean, p_any (default) or n_mean")
+    p.add_argument(
+        "--risk-measure", choices=MEASURES, help="the per-cell risk the planner reads (p_any)"
+    )
     p.add_argument("--exposure-weight", type=float, help="seconds accepted per second in view")
     p.add_argument(
         "--tradeoff", type=float, nargs="*", metavar="LAMBDA", help="the trade-off sweep"

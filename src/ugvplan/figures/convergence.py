@@ -9,6 +9,7 @@ import numpy as np
 import pandas as pd
 
 from ugvplan.figures.common import save
+from ugvplan.risk import PROBABILITY_MEASURES
 
 CHANGE = 0.02
 
@@ -41,7 +42,7 @@ def plot_convergence(conv: pd.DataFrame, out_png: str | Path) -> Path:
     """
     out_png = Path(out_png)
     out_png.parent.mkdir(parents=True, exist_ok=True)
-    measures = [m for m in ("R", "p_mean", "p_any") if m in set(conv["measure"])]
+    measures = [m for m in PROBABILITY_MEASURES if m in set(conv["measure"])]
     fig, grid = plt.subplots(2, 2, figsize=(10.5, 8.0))
     axes = [*grid.ravel()[: len(measures)], grid.ravel()[-1]]
     for extra in grid.ravel()[len(measures) : -1]:
