@@ -38,7 +38,7 @@ from ugvplan.dem_error import STREAM_OBSERVERS, _sqrt_spectrum, error_field, per
 from ugvplan.detection import Detection
 from ugvplan.observers import load_candidates, load_observers, member_observers
 from ugvplan.raster import Dem, read_dem, write_like
-from ugvplan.visibility import exposure, observers_seeing, viewshed
+from ugvplan.visibility import HMMWV_HEIGHT_M, exposure, observers_seeing, viewshed
 
 ROOT = Path(__file__).resolve().parents[1]
 N = 2000
@@ -88,14 +88,33 @@ def _dems(tmp: Path) -> list[tuple[str, Path]]:
 
 
 def _gdal(path: Path, x: float, y: float, out: Path) -> None:
-    cmd = ["gdal_viewshed", "-q", "-ox", repr(x), "-oy", repr(y), "-oz", "2", "-tz", "1.83"]
+    cmd = [
+        "gdal_viewshed",
+        "-q",
+        "-ox",
+        repr(x),
+        "-oy",
+        repr(y),
+        "-oz",
+        "2",
+        "-tz",
+        str(HMMWV_HEIGHT_M),
+    ]
     cmd += ["-cc", "0.85714", "-vv", "1", "-iv", "0", str(path), str(out)]
     subprocess.run(cmd, check=True, capture_output=True)
 
 
 def _cli(path: Path, x: float, y: float, out: Path) -> None:
     cmd = [sys.executable, "-m", "ugvplan.cli", "viewshed", str(path), "--observer", repr(x)]
-    cmd += [repr(y), "--observer-height", "2", "--target-height", "1.83", "--out", str(out)]
+    cmd += [
+        repr(y),
+        "--observer-height",
+        "2",
+        "--target-height",
+        str(HMMWV_HEIGHT_M),
+        "--out",
+        str(out),
+    ]
     subprocess.run(cmd, check=True, capture_output=True)
 
 

@@ -351,3 +351,24 @@ def test_auto_grid_is_regular_over_the_region():
     assert sorted(set(np.round(obs.x - x0, 6))) == pytest.approx([400 / 6, 200, 400 - 400 / 6])
     assert sorted(set(np.round(y1 - obs.y, 6))) == pytest.approx([400 / 6, 200, 400 - 400 / 6])
     assert len(load_observers({"auto": "grid", "count": 7}, dem)) == 7
+
+
+def test_the_default_target_is_the_default_vehicle(tmp_path):
+    """One height for the target: the HMMWV file's, in the library, the evaluation, the
+    ``viewshed`` command and the workflow (for a vehicle file without ``height_m``)."""
+    import yaml
+
+    from ugvplan.evaluate import TerrainWorld
+    from ugvplan.vehicle import DEFAULT_VEHICLE, load_vehicle
+    from ugvplan.visibility import HMMWV_HEIGHT_M
+    from ugvplan.workflow import target_height
+
+    assert load_vehicle().height_m == HMMWV_HEIGHT_M
+    assert TerrainWorld.__dataclass_fields__["target_height_m"].default == HMMWV_HEIGHT_M
+    data = yaml.safe_load(DEFAULT_VEHICLE.read_text())
+    del data["height_m"]
+    (tmp_path / "flat.yaml").write_text(yaml.safe_dump(data))
+    region = {"visibility": {"target_height_m": None}, "vehicle": str(tmp_path / "flat.yaml")}
+    assert load_vehicle(region["vehicle"]).height_m is None
+    assert target_height(region) == HMMWV_HEIGHT_M
+    assert target_height({**region, "visibility": {"target_height_m": 3.0}}) == 3.0

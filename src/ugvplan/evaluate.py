@@ -104,7 +104,7 @@ from ugvplan.travel_times import (
     member_terrain,
 )
 from ugvplan.vehicle import Vehicle
-from ugvplan.visibility import exposure
+from ugvplan.visibility import HMMWV_HEIGHT_M, exposure
 
 log = logging.getLogger(__name__)
 
@@ -195,7 +195,7 @@ class TerrainWorld:
     soils: SoilTable
     observers: pd.DataFrame | None
     params: ModelParams | None = None
-    target_height_m: float = 1.83
+    target_height_m: float = HMMWV_HEIGHT_M
     curvature: bool = True
     candidates: Candidates | None = None
     detection: Detection | None = None

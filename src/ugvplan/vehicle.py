@@ -129,6 +129,11 @@ class Vehicle:
         return self.driveline_efficiency * self.power_w
 
     @property
+    def height_m(self) -> float | None:
+        """Overall height, m (the target observers see), or None when the file has none."""
+        return dict(self.extra).get("height_m")
+
+    @property
     def ssf(self) -> float:
         """Static stability factor t / (2 h_cg)."""
         return self.track_m / (2.0 * self.cg_height_m)

@@ -61,6 +61,8 @@ log = logging.getLogger(__name__)
 
 GDAL_CURVATURE_COEFF = 1.0 - 1.0 / 7.0
 EARTH_DIAMETER_M = 2.0 * 6378137.0
+#: Height of the target seen by observers when none is given: the overall height of the
+#: default vehicle (``height_m`` of ``config/vehicles/hmmwv.yaml``; a test holds them equal).
 HMMWV_HEIGHT_M = 1.83
 
 #: R2 cells whose top is within this many metres of a ray's horizon are re-decided by R3.
@@ -602,7 +604,7 @@ def visibility_batch(
     observers: pd.DataFrame | None,
     members: Sequence[int],
     settings: MemberSettings,
-    target_height_m: float = 1.83,
+    target_height_m: float = HMMWV_HEIGHT_M,
     curvature: bool = True,
     max_range_m: float | None = None,
     candidates: Candidates | None = None,

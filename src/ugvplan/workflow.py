@@ -630,12 +630,9 @@ def check_config(
     return infos
 
 
-DEFAULT_TARGET_HEIGHT_M = 1.83
-
-
 def target_height(region: dict) -> float:
     """Height of the vehicle as observers see it: ``visibility.target_height_m``, else the
-    vehicle file's ``height_m``, else 1.83 m (HMMWV).
+    vehicle file's ``height_m``, else the default vehicle's (the HMMWV's 1.83 m).
 
     Read at parse time, so editing the vehicle re-runs the visibility only when its height
     changes.
@@ -644,9 +641,8 @@ def target_height(region: dict) -> float:
     value = region["visibility"].get("target_height_m")
     if value is not None:
         return float(value)
-    return float(
-        dict(load_vehicle(region["vehicle"]).extra).get("height_m", DEFAULT_TARGET_HEIGHT_M)
-    )
+    height = load_vehicle(region["vehicle"]).height_m
+    return float(height if height is not None else load_vehicle().height_m)
 
 
 def soil_classes(region: dict) -> list[str]:

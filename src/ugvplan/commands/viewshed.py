@@ -32,7 +32,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--observer-height", type=float, default=2.0, help="metres above ground (2)")
     p.add_argument(
-        "--target-height", type=float, default=1.83, help="metres above ground (1.83, HMMWV)"
+        "--target-height",
+        type=float,
+        default=None,
+        help="metres above ground (default: the HMMWV's height, ugvplan.visibility.HMMWV_HEIGHT_M)",
     )
     p.add_argument("--max-range", type=float, default=None, help="maximum range in metres")
     p.add_argument(
@@ -59,8 +62,10 @@ def run(args: argparse.Namespace) -> int:
     """Run the command; return the exit code."""
     from ugvplan.observers import observer_ground
     from ugvplan.raster import read_dem, write_like
-    from ugvplan.visibility import GDAL_CURVATURE_COEFF, viewshed
+    from ugvplan.visibility import GDAL_CURVATURE_COEFF, HMMWV_HEIGHT_M, viewshed
 
+    if args.target_height is None:
+        args.target_height = HMMWV_HEIGHT_M
     for name in ("observer_height", "target_height"):
         value = getattr(args, name)
         if value < 0:
