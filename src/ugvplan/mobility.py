@@ -26,7 +26,7 @@ import numba as nb
 import numpy as np
 
 from ugvplan.errors import InputError
-from ugvplan.soils import SoilTable
+from ugvplan.soils import STATES, SoilTable
 from ugvplan.vehicle import G, Vehicle
 
 #: Name of each limiting code (index = code stored in ``times.parquet``).
@@ -72,7 +72,6 @@ FIRST_NOGO = NOGO_AREA
 PASSABLE = -1
 
 CONVENTIONS = ("cell_crossing", "exit_link")
-STATES = ("dry", "wet")
 
 
 @dataclass(frozen=True)

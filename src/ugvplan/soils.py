@@ -21,6 +21,7 @@ from ugvplan.errors import InputError
 #: The shipped default soil table.
 DEFAULT_SOIL_TABLE = Path(__file__).resolve().parents[2] / "config" / "soils" / "uscs.csv"
 
+#: The soil states, in the order of the kernels' rows and the tables' columns (row 0 dry).
 STATES = ("dry", "wet")
 _REQUIRED = ("soil", "mu_dry", "fr_dry", "mu_wet", "fr_wet", "nogo_dry", "nogo_wet")
 
