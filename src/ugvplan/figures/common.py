@@ -35,26 +35,21 @@ def map_extent(cells, pad_frac: float = 0.03, points=None) -> tuple[float, float
 
 
 def draw_hillshade(ax, dem: Dem, extent: tuple[float, float, float, float]) -> None:
-    """Grey hillshade of the DEM (sun from the north-west), cropped to ``extent``."""
-    inv = ~dem.transform
-    c0, r0 = inv @ (extent[0], extent[3])
-    c1, r1 = inv @ (extent[1], extent[2])
-    rows, cols = dem.shape
-    r0, c0 = max(int(np.floor(r0)), 0), max(int(np.floor(c0)), 0)
-    r1, c1 = min(int(np.ceil(r1)), rows), min(int(np.ceil(c1)), cols)
-    z = dem.z[r0:r1, c0:c1]
+    """Grey hillshade of the DEM (sun from the north-west), cropped to ``extent`` (xmin,
+    xmax, ymin, ymax) by :meth:`ugvplan.raster.Dem.window`, the one map-to-pixel window."""
+    crop = dem.window((extent[0], extent[2], extent[1], extent[3]), pad=0)
+    z = crop.z
     if z.size == 0:
         return
     fill = np.where(np.isfinite(z), z, np.nanmean(z))
     shade = LightSource(azdeg=315, altdeg=45).hillshade(
         fill, vert_exag=1.0, dx=dem.res[0], dy=dem.res[1]
     )
-    x0, y0 = dem.transform @ (c0, r0)
-    x1, y1 = dem.transform @ (c1, r1)
+    xmin, ymin, xmax, ymax = crop.bounds
     ax.imshow(
         shade,
         cmap="gray",
-        extent=(x0, x1, y1, y0),
+        extent=(xmin, xmax, ymin, ymax),
         origin="upper",
         vmin=0,
         vmax=1,
