@@ -24,20 +24,25 @@ def write_dem(
     res: float = 1.0,
     crs: str | None = "EPSG:32611",
     nodata: float | None = None,
+    dtype: str = "float32",
 ) -> Path:
-    """Write ``z`` (rows north to south) as a float32 GeoTIFF with its top-left corner at
-    ``(x0, y_top)`` (default: the bottom edge at y = 4,000,000)."""
+    """Write ``z`` (rows north to south) as a one-band GeoTIFF of square ``res`` pixels with
+    its top-left corner at ``(x0, y_top)`` (default: the bottom edge at y = 4,000,000); NaN
+    becomes ``nodata`` when there is one. The tests' one GeoTIFF writer (DEMs, soil codes)."""
+    z = np.asarray(z)
     rows, cols = z.shape
     top = 4000000.0 + rows * res if y_top is None else y_top
+    if nodata is not None and np.issubdtype(z.dtype, np.floating):
+        z = np.where(np.isnan(z), nodata, z)
     profile = dict(
-        driver="GTiff", height=rows, width=cols, count=1, dtype="float32",
+        driver="GTiff", height=rows, width=cols, count=1, dtype=dtype,
         transform=from_origin(x0, top, res, res), nodata=nodata,
     )  # fmt: skip
     if crs is not None:
         profile["crs"] = crs
     with rasterio.open(path, "w", **profile) as dst:
-        dst.write(np.asarray(z, dtype="float32"), 1)
-    return path
+        dst.write(z.astype(dtype), 1)
+    return Path(path)
 
 
 @pytest.fixture(scope="session")

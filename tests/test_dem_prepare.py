@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rasterio
+from conftest import write_dem
 from pyproj import CRS, Geod, Transformer
 from rasterio.transform import from_origin
 
@@ -49,37 +50,22 @@ def write_geo(
     z = surface(lon, lat).astype(np.float32)
     for r0, r1, c0, c1 in holes:
         z[r0:r1, c0:c1] = nodata
-    profile = dict(driver="GTiff", width=cols, height=rows, count=1, dtype="float32")
-    profile.update(transform=transform, nodata=nodata)
-    if crs is not None:
-        profile["crs"] = crs
-    with rasterio.open(path, "w", **profile) as dst:
-        dst.write(z, 1)
-    return Path(path)
+    return write_dem(path, z, transform.c, transform.f, res, crs, nodata)
 
 
 def write_utm(path, x0=390_000.0, y0=3_800_000.0, n=100, res=30.0, crs="EPSG:32611"):
     z = 1000.0 + np.add.outer(np.arange(n), np.arange(n)).astype(np.float32)
-    profile = dict(driver="GTiff", width=n, height=n, count=1, dtype="float32", nodata=-9999.0)
-    profile.update(transform=from_origin(x0, y0, res, res))
-    if crs is not None:
-        profile["crs"] = crs
-    with rasterio.open(path, "w", **profile) as dst:
-        dst.write(z, 1)
-    return Path(path)
+    return write_dem(path, z, x0, y0, res, crs, nodata=-9999.0)
 
 
 def split_columns(src_path, out_w, out_e, mid, shared=True):
     """Write the west and east parts of a raster (sharing column ``mid`` if ``shared``)."""
     with rasterio.open(src_path) as src:
         z = src.read(1)
-        profile = src.profile
-        t = src.transform
+        t, crs, nodata, dtype = src.transform, src.crs, src.nodata, src.dtypes[0]
     c1 = mid + 1 if shared else mid
     for path, a, b in ((out_w, 0, c1), (out_e, mid, z.shape[1])):
-        p = dict(profile, width=b - a, transform=t @ rasterio.Affine.translation(a, 0))
-        with rasterio.open(path, "w", **p) as dst:
-            dst.write(z[:, a:b], 1)
+        write_dem(path, z[:, a:b], t.c + a * t.a, t.f, t.a, crs, nodata, dtype)
 
 
 # --------------------------------------------------------------------------- sources

@@ -6,12 +6,12 @@ import logging
 import math
 from pathlib import Path
 
+import conftest
 import geopandas as gpd
 import numpy as np
 import pytest
 import rasterio
 import shapely
-from rasterio.transform import from_origin
 
 from ugvplan import hexgrid
 from ugvplan.errors import InputError
@@ -32,16 +32,9 @@ SQ3 = math.sqrt(3.0)
 X0, Y0, RES, NPIX = 500_000.3, 4_000_400.7, 2.0, 200  # 400 m x 400 m, 2 m pixels
 
 
-def write_dem(path, z, x0=X0, y0=Y0, res=RES, crs="EPSG:32611", nodata=-9999.0):
-    """Write a float64 GeoTIFF (NaN → nodata) and return its path."""
-    z = np.where(np.isnan(z), nodata, z).astype("float64")
-    profile = dict(driver="GTiff", width=z.shape[1], height=z.shape[0], count=1)
-    profile.update(dtype="float64", transform=from_origin(x0, y0, res, res), nodata=nodata)
-    if crs is not None:
-        profile["crs"] = crs
-    with rasterio.open(path, "w", **profile) as dst:
-        dst.write(z, 1)
-    return path
+def write_dem(path, z, x0=X0, y_top=Y0, res=RES, crs="EPSG:32611"):
+    """A float64 GeoTIFF on this module's grid (NaN → nodata), through conftest's writer."""
+    return conftest.write_dem(path, z, x0, y_top, res, crs, nodata=-9999.0, dtype="float64")
 
 
 def pixel_centres(n=NPIX, x0=X0, y0=Y0, res=RES):
@@ -419,19 +412,7 @@ def test_soil_constant_polygons_and_raster(plane_dem, tmp_path):
     assert (c["soil"] == "SF").sum() > 20 and (c["soil"] == "CL").sum() > 20
     # Raster of codes on its own grid: 1 north of the middle, 2 south.
     codes = np.where(np.arange(50)[:, None] < 25, 1, 2) * np.ones((1, 50))
-    rpath = tmp_path / "soil.tif"
-    with rasterio.open(
-        rpath,
-        "w",
-        driver="GTiff",
-        width=50,
-        height=50,
-        count=1,
-        dtype="uint8",
-        crs="EPSG:32611",
-        transform=from_origin(X0 - 50, Y0 + 50, 10.0, 10.0),
-    ) as dst:
-        dst.write(codes.astype("uint8"), 1)
+    rpath = conftest.write_dem(tmp_path / "soil.tif", codes, X0 - 50, Y0 + 50, 10.0, dtype="uint8")
     ymid = Y0 + 50 - 250
     g = tessellate(plane_dem, spacing=40.0, soil=rpath, soil_codes={1: "G", 2: "GM"})
     c = g.cells
@@ -480,7 +461,7 @@ def test_bad_inputs(plane_dem, plane_graph, tmp_path):
     nocrs = write_dem(tmp_path / "nocrs.tif", px * 0.0, crs=None)
     with pytest.raises(InputError, match=r"nocrs\.tif: the raster has no CRS"):
         tessellate(nocrs)
-    geo = write_dem(tmp_path / "geo.tif", px * 0.0, x0=-117.0, y0=34.0, res=0.0003, crs="EPSG:4326")
+    geo = write_dem(tmp_path / "geo.tif", px * 0.0, -117.0, 34.0, res=0.0003, crs="EPSG:4326")
     with pytest.raises(InputError, match=r"geo\.tif: the CRS is geographic.*EPSG:32611"):
         tessellate(geo)
     with pytest.raises(InputError, match="connectivity must be 6 or 12"):

@@ -32,9 +32,8 @@ def test_a_geographic_dem_gives_the_cells_of_its_hand_reprojected_copy(tmp_path)
             dst_crs=p.crs, resampling=rasterio.warp.Resampling.bilinear, src_nodata=np.nan,
             dst_nodata=np.nan,
         )  # fmt: skip
-        profile = p.profile
-    with rasterio.open(tmp_path / "hand.tif", "w", **profile) as dst:
-        dst.write(hand, 1)
+        t, crs, nodata = p.transform, p.crs, p.nodata
+    write_dem(tmp_path / "hand.tif", hand, t.c, t.f, t.a, crs, nodata)
     a = tessellate(tmp_path / "prepared.tif", region=BOX, spacing=30.0, soil="GF")
     b = tessellate(tmp_path / "hand.tif", region=BOX, spacing=30.0, soil="GF")
     assert len(a.cells) > 5000
