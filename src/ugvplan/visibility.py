@@ -583,14 +583,6 @@ def viewshed(
     return out
 
 
-def visibility_table(counts: np.ndarray) -> pd.DataFrame:
-    """The ``members/{seed}/visibility.parquet`` table: ``cell``, ``observers_seeing``."""
-    counts = np.asarray(counts, dtype=np.int32)
-    return pd.DataFrame(
-        {"cell": np.arange(counts.size, dtype=np.int64), "observers_seeing": counts}
-    )
-
-
 #: Columns of the per-member observers table returned by :func:`visibility_batch`.
 DRAW_COLUMNS = [
     "member", "observer", "x", "y", "height_m", "max_range_m", "azimuth_deg", "fov_deg",
