@@ -2,6 +2,7 @@
 
 import pandas as pd
 
+from ugvplan.errors import InputError
 from ugvplan.figures.convergence import plot_convergence
 from ugvplan.files import write_table
 from ugvplan.risk import aggregate_risk, convergence
@@ -13,7 +14,11 @@ with rule_logging(snakemake.log[0], "ugvplan.risk") as log:
     draws = pd.concat([pd.read_parquet(f) for f in i.draws], ignore_index=True)
     per_member = draws.groupby("member").size()
     if per_member.nunique() != 1:
-        raise ValueError(f"members used different numbers of observers: {per_member.to_dict()}")
+        raise InputError(
+            f"{', '.join(map(str, i.draws))}: the members drew different numbers of observers "
+            f"({per_member.to_dict()}), so the batches come from different observer "
+            "settings; delete the region's members folder and run the workflow again"
+        )
     n_obs = int(per_member.iloc[0])
     n_detect = vis.pivot(index="member", columns="cell", values="n_detect").sort_index()
     p_detect = vis.pivot(index="member", columns="cell", values="p_detect").sort_index()

@@ -517,3 +517,33 @@ def test_the_config_check_rejects_a_start_the_tessellation_leaves_out(tmp_path: 
         assert why in msg and "\n" not in msg
     with pytest.raises(InputError, match="inside the region_file polygon"):
         _check(tmp_path, _start_outside_the_polygon)
+
+
+def test_only_input_errors_become_user_errors(tmp_path: Path) -> None:
+    """mission_error names the region and mission of an InputError and lets any other
+    exception through as it is; rule_logging logs and re-raises both. No script raises or
+    catches a plain ValueError (a bug must not pass for bad input)."""
+    import ast
+
+    from ugvplan.errors import InputError
+    from ugvplan.workflow import mission_error, rule_logging
+
+    with pytest.raises(InputError, match=r"^region r, mission m: start: outside"):
+        with mission_error("r", "m"):
+            raise InputError("start: outside")
+    with pytest.raises(ValueError, match=r"^a bug$") as err:
+        with mission_error("r", "m"):
+            raise ValueError("a bug")
+    assert type(err.value) is ValueError
+    log = tmp_path / "job.log"
+    with pytest.raises(InputError), rule_logging(log):
+        raise InputError("bad input")
+    assert "bad input" in log.read_text()
+    for script in sorted((REPO / "scripts").glob("*.py")):
+        for node in ast.walk(ast.parse(script.read_text())):
+            names = []
+            if isinstance(node, ast.Raise) and isinstance(node.exc, ast.Call):
+                names = [getattr(node.exc.func, "id", "")]
+            elif isinstance(node, ast.ExceptHandler) and node.type is not None:
+                names = [getattr(n, "id", "") for n in ast.walk(node.type)]
+            assert "ValueError" not in names and "Exception" not in names, script.name
