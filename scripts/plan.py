@@ -51,5 +51,5 @@ with rule_logging(snakemake.log[0], "ugvplan.planning", threads=snakemake.thread
         pd.read_parquet(i.observers),
         summary,
         o.map,
-        roads=road_segments(data.cells, data.links),
+        roads=road_segments(data.graph),
     )

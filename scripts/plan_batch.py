@@ -24,7 +24,7 @@ with rule_logging(snakemake.log[0], "ugvplan.planning", threads=snakemake.thread
     options = PlannerOptions.from_config(p.planner)
     dem = read_dem(i.dem)
     cells = gpd.read_parquet(i.cells, columns=["cell", "no_go", "geometry"])
-    roads = road_segments(data.cells, data.links)
+    roads = road_segments(data.graph)
     observers = pd.read_parquet(i.observers)
     plans_dir = Path(o.index).parent.parent / "plans"
     index = {}

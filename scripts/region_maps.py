@@ -1,6 +1,5 @@
 """Rule region_maps: risk, speed, delay and impassable maps + layers.gpkg for QGIS."""
 
-import geopandas as gpd
 import pandas as pd
 
 from ugvplan.figures.maps import (
@@ -11,22 +10,23 @@ from ugvplan.figures.maps import (
     speed_map,
 )
 from ugvplan.files import write_layers
+from ugvplan.grid import read_graph_files
 from ugvplan.raster import read_dem
 from ugvplan.workflow import rule_logging
 
 with rule_logging(snakemake.log[0], "ugvplan.figures") as log:
     i, o = snakemake.input, snakemake.output
     dem = read_dem(i.dem)
-    cells = gpd.read_parquet(i.cells)
+    graph = read_graph_files(
+        i.cells,
+        i.links,
+        i.maneuvers,
+        columns={"links": ["length_m"], "maneuvers": ["in_link", "out_link", "via_cell"]},
+    )
+    cells = graph.cells
     risk = pd.read_parquet(i.risk)
     observers = pd.read_parquet(i.observers)
-    summary = cell_cost_summary(
-        len(cells),
-        pd.read_parquet(i.links, columns=["length_m"]),
-        pd.read_parquet(i.maneuvers, columns=["in_link", "out_link", "via_cell"]),
-        pd.read_parquet(i.costs, columns=["C_s", "D_s", "p_block"]),
-        cells["no_go"].to_numpy() if "no_go" in cells.columns else None,
-    )
+    summary = cell_cost_summary(graph, pd.read_parquet(i.costs, columns=["C_s", "D_s", "p_block"]))
     c = snakemake.params.candidates
     candidates = None
     if c:

@@ -167,7 +167,7 @@ def lidar(hmmwv, soils):
     costs, half = region_costs(graph, zs, hmmwv, soils)
     n = len(graph.cells)
     risk = pd.DataFrame({"cell": np.arange(n), "R": 0.0, "p_mean": 0.0, "p_any": 0.0})
-    data = RegionData(graph.cells, graph.links, graph.maneuvers, costs, half, risk, graph.crs)
+    data = RegionData(graph, costs, half, risk)
     s = locate_cell(graph, 429395, 5150595)
     g = locate_cell(graph, 429515, 5150715)
     plan = plan_mission(data, s, g, hmmwv.v_max_mps, PlannerOptions(tradeoff_weights=()))

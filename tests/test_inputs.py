@@ -70,7 +70,7 @@ def _plan(dem, hmmwv, soils, start, goal, params=None, **kw):
     costs, half = region_costs(graph, [graph.cells["z"].to_numpy()], hmmwv, soils, params)
     n = len(graph.cells)
     risk = pd.DataFrame({"cell": np.arange(n), "R": 0.0, "p_mean": 0.0, "p_any": 0.0})
-    data = RegionData(graph.cells, graph.links, graph.maneuvers, costs, half, risk, graph.crs)
+    data = RegionData(graph, costs, half, risk)
     s, g = locate_cell(graph, *start), locate_cell(graph, *goal)
     opts = PlannerOptions(tradeoff_weights=())
     v_max = params.v_max_mps if params and params.v_max_mps else hmmwv.v_max_mps

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -51,13 +52,10 @@ def _risk(graph, values=None) -> pd.DataFrame:
 def _data(terrain, risk=None, costs=None) -> RegionData:
     graph, _, c, half = terrain
     return RegionData(
-        cells=graph.cells,
-        links=graph.links,
-        maneuvers=graph.maneuvers,
+        graph=graph,
         costs=c if costs is None else costs,
         half_costs=half,
         risk=_risk(graph) if risk is None else risk,
-        crs=graph.crs,
     )
 
 
@@ -181,17 +179,17 @@ def test_a_one_cell_nogo_wall_stops_every_route_and_a_gap_is_used(terrain, hmmwv
     graph = terrain[0]
     z = [graph.cells["z"].to_numpy()]
     cells, col = _wall(graph)
-    walled = type(graph)(cells, graph.links, graph.maneuvers, graph.crs, graph.spacing)
+    walled = dataclasses.replace(graph, cells=cells)
     costs, half = region_costs(walled, z, hmmwv, soils)
-    data = RegionData(cells, graph.links, graph.maneuvers, costs, half, _risk(graph))
+    data = RegionData(walled, costs, half, _risk(graph))
     s = locate_cell(graph, X0 + 25, Y0 + 75)
     g = locate_cell(graph, X0 + 125, Y0 + 75)
     with pytest.raises(InputError, match="no passable path"):
         plan_mission(data, s, g, hmmwv.v_max_mps, PlannerOptions(tradeoff_weights=()))
     cells, col = _wall(graph, gap=True)
-    gapped = type(graph)(cells, graph.links, graph.maneuvers, graph.crs, graph.spacing)
+    gapped = dataclasses.replace(graph, cells=cells)
     costs, half = region_costs(gapped, z, hmmwv, soils)
-    data = RegionData(cells, graph.links, graph.maneuvers, costs, half, _risk(graph))
+    data = RegionData(gapped, costs, half, _risk(graph))
     plan = plan_mission(data, s, g, hmmwv.v_max_mps, PlannerOptions(tradeoff_weights=()))
     route = np.asarray(plan.summary["most_likely_route"]["cells"])
     assert not col[route].any()
@@ -409,7 +407,7 @@ def test_inconsistent_heuristic_falls_back_to_none(terrain, hmmwv, soils) -> Non
     costs, half = region_costs(
         graph, [graph.cells["z"].to_numpy()], hmmwv, soils, ModelParams(convention="exit_link")
     )
-    data = RegionData(graph.cells, graph.links, graph.maneuvers, costs, half, _risk(graph))
+    data = RegionData(graph, costs, half, _risk(graph))
     s = locate_cell(graph, X0 + 20, Y0 + 130)
     g = locate_cell(graph, X0 + 130, Y0 + 20)
     opts = PlannerOptions(tradeoff_weights=(), block_price=0.0)

@@ -760,32 +760,48 @@ def read_graph(
         A file is missing or unreadable.
     """
     outdir = Path(outdir)
-    for name in CELL_FILES[:3]:
-        if not (outdir / name).exists():
-            raise InputError(f"{outdir / name}: not found; run `ugvplan tessellate` first")
+    return read_graph_files(*(outdir / name for name in CELL_FILES[:3]), geometry, columns)
+
+
+def read_graph_files(
+    cells_path: str | Path,
+    links_path: str | Path,
+    maneuvers_path: str | Path,
+    geometry: bool = True,
+    columns: dict[str, list[str]] | None = None,
+) -> TerrainGraph:
+    """:func:`read_graph` from the three tables' paths (e.g. a rule's inputs).
+
+    Optional link and maneuver columns (``road_speed_mps`` of a graph without roads) that
+    a file lacks are left out.
+    """
+    paths = {
+        "cells": Path(cells_path),
+        "links": Path(links_path),
+        "maneuvers": Path(maneuvers_path),
+    }
+    for path in paths.values():
+        if not path.exists():
+            raise InputError(f"{path}: not found; run `ugvplan tessellate` first")
     columns = columns or {}
+    where = paths["cells"].parent
     try:
         if geometry:
-            cells = gpd.read_parquet(outdir / "cells.parquet", columns=columns.get("cells"))
+            cells = gpd.read_parquet(paths["cells"], columns=columns.get("cells"))
             crs = cells.crs
         else:
             cols = columns.get("cells")
             if cols is None:
-                cols = [
-                    c for c in pq.read_schema(outdir / "cells.parquet").names if c != "geometry"
-                ]
-            cells = read_table(outdir / "cells.parquet", cols)
-            crs = _geoparquet_crs(pq.read_schema(outdir / "cells.parquet").metadata or {})
-        links = read_table(
-            outdir / "links.parquet", _present(outdir / "links.parquet", columns.get("links"))
-        )
+                cols = [c for c in pq.read_schema(paths["cells"]).names if c != "geometry"]
+            cells = read_table(paths["cells"], cols)
+            crs = _geoparquet_crs(pq.read_schema(paths["cells"]).metadata or {})
+        links = read_table(paths["links"], _present(paths["links"], columns.get("links")))
         maneuvers = read_table(
-            outdir / "maneuvers.parquet",
-            _present(outdir / "maneuvers.parquet", columns.get("maneuvers")),
+            paths["maneuvers"], _present(paths["maneuvers"], columns.get("maneuvers"))
         )
-        raw = (pq.read_schema(outdir / "links.parquet").metadata or {}).get(META_KEY)
+        raw = (pq.read_schema(paths["links"]).metadata or {}).get(META_KEY)
     except (OSError, ValueError, pa.ArrowException) as exc:
-        raise InputError(f"{outdir}: cannot read the graph ({exc})") from exc
+        raise InputError(f"{where}: cannot read the graph ({exc})") from exc
     if raw is not None:
         meta = json.loads(raw)
     else:
@@ -796,7 +812,7 @@ def read_graph(
             "max_turn_deg": float(maneuvers["turn_deg"].max()),
         }
     if crs is None:
-        raise InputError(f"{outdir / 'cells.parquet'}: the GeoParquet has no CRS")
+        raise InputError(f"{paths['cells']}: the GeoParquet has no CRS")
     return TerrainGraph(
         cells=cells,
         links=links,

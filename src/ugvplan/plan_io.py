@@ -24,12 +24,11 @@ from pathlib import Path
 import geopandas as gpd
 import numpy as np
 import pandas as pd
-import pyarrow.parquet as pq
 import shapely
 
 from ugvplan.errors import InputError
 from ugvplan.files import read_table, write_json, write_layers, write_table
-from ugvplan.grid import geoparquet_crs, locate_cell
+from ugvplan.grid import locate_cell, read_graph_files
 from ugvplan.planning import (
     Plan,
     PlannerOptions,
@@ -86,16 +85,19 @@ def read_region(paths: dict[str, str | Path] | str | Path) -> RegionData:
             f"not a computed region (missing {', '.join(missing)}); run the workflow for the "
             "region first"
         )
+    grid = ("cells", "links", "maneuvers")
+    graph = read_graph_files(
+        *(paths[k] for k in grid), geometry=False, columns={k: REGION_FILES[k][1] for k in grid}
+    )
     frames = {}
     for key, (_rel, cols) in REGION_FILES.items():
-        path = paths[key]
-        if cols is not None and "road_speed_mps" in cols:  # optional (graphs without roads)
-            cols = [c for c in cols if c != "road_speed_mps" or c in pq.read_schema(path).names]
+        if key in grid:
+            continue
         try:
-            frames[key] = read_table(path, cols)
+            frames[key] = read_table(paths[key], cols)
         except (KeyError, ValueError, OSError) as exc:
-            raise InputError(f"{path}: cannot read the columns {cols} ({exc})") from exc
-    return RegionData(crs=geoparquet_crs(paths["cells"]), **frames)
+            raise InputError(f"{paths[key]}: cannot read the columns {cols} ({exc})") from exc
+    return RegionData(graph=graph, **frames)
 
 
 def plan_region_mission(
@@ -117,7 +119,7 @@ def plan_region_mission(
     cells = {}
     for label, (x, y) in (("start", start_xy), ("goal", goal_xy)):
         try:
-            cells[label] = locate_cell(data.cells, x, y)
+            cells[label] = locate_cell(data.graph, x, y)
         except InputError as exc:
             raise InputError(f"{label}: {exc}") from exc
     plan = plan_mission(data, cells["start"], cells["goal"], v_max_mps, options, sweep=sweep)

@@ -57,6 +57,7 @@ import numpy as np
 import pandas as pd
 
 from ugvplan.errors import InputError
+from ugvplan.grid import TerrainGraph
 from ugvplan.hyperstar import HyperpathResult, HyperstarGraph
 from ugvplan.mobility import FLANK_SHARE
 from ugvplan.risk import PROBABILITY_MEASURES
@@ -183,33 +184,44 @@ class PlannerOptions:
 
 @dataclass
 class RegionData:
-    """What planning needs of a region's results (columns read by :meth:`read`).
+    """What planning needs of a region's results (the columns of
+    :data:`ugvplan.plan_io.REGION_FILES`, read by :func:`ugvplan.plan_io.read_region`).
 
     Attributes
     ----------
-    cells : DataFrame
-        ``cell, x, y`` (and ``geometry`` when read from the GeoParquet with geometry).
-    links : DataFrame
-        ``link, from_cell, to_cell, length_m, flank_a, flank_b``.
-    maneuvers : DataFrame
-        ``in_link, out_link, via_cell``.
+    graph : TerrainGraph
+        The terrain graph: cells ``cell, q, r, x, y``, links ``link, from_cell, to_cell,
+        length_m, flank_a, flank_b`` (and ``road_speed_mps``), maneuvers ``in_link,
+        out_link, via_cell``; ids equal row numbers.
     costs : DataFrame
         ``C_s, D_s, p_block`` per maneuver (row = maneuver id).
     half_costs : DataFrame
         ``C_depart_s, D_depart_s, p_block_depart``, the same for ``arrive`` (row = link id).
     risk : DataFrame
         ``cell`` and the risk measures.
-    crs : object
-        The CRS of the cells.
     """
 
-    cells: pd.DataFrame
-    links: pd.DataFrame
-    maneuvers: pd.DataFrame
+    graph: TerrainGraph
     costs: pd.DataFrame
     half_costs: pd.DataFrame
     risk: pd.DataFrame
-    crs: object = None
+
+    @property
+    def cells(self) -> pd.DataFrame:
+        return self.graph.cells
+
+    @property
+    def links(self) -> pd.DataFrame:
+        return self.graph.links
+
+    @property
+    def maneuvers(self) -> pd.DataFrame:
+        return self.graph.maneuvers
+
+    @property
+    def crs(self):
+        """The CRS of the cells."""
+        return self.graph.crs
 
     def cell_risk(self, measure: str) -> np.ndarray:
         """The risk measure per cell id (every cell must have one)."""

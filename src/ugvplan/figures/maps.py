@@ -29,6 +29,7 @@ from matplotlib.patches import Patch
 
 from ugvplan.figures.common import hex_collection, new_maps, save
 from ugvplan.figures.observers import draw_observers
+from ugvplan.grid import TerrainGraph
 from ugvplan.raster import Dem
 
 STATUS_LABELS = (
@@ -67,8 +68,9 @@ def _roads_and_areas(ax, cells: gpd.GeoDataFrame, roads: np.ndarray | None) -> l
     return handles
 
 
-def road_segments(cells: pd.DataFrame, links: pd.DataFrame) -> np.ndarray:
+def road_segments(graph: TerrainGraph) -> np.ndarray:
     """(n, 2, 2) segments of the links that follow a road (one per pair of directions)."""
+    cells, links = graph.cells, graph.links
     if "road_speed_mps" not in links.columns:
         return np.zeros((0, 2, 2))
     v = links["road_speed_mps"].to_numpy()
@@ -79,15 +81,14 @@ def road_segments(cells: pd.DataFrame, links: pd.DataFrame) -> np.ndarray:
     return np.stack([np.column_stack([x[a], y[a]]), np.column_stack([x[b], y[b]])], axis=1)
 
 
-def cell_cost_summary(
-    n_cells: int,
-    links: pd.DataFrame,
-    maneuvers: pd.DataFrame,
-    costs: pd.DataFrame,
-    no_go: np.ndarray | None = None,
-) -> pd.DataFrame:
+def cell_cost_summary(graph: TerrainGraph, costs: pd.DataFrame) -> pd.DataFrame:
     """Per-cell summaries of the maneuver costs (see the module docstring); cells of a
-    no-go area (``no_go``) get status 4."""
+    no-go area (the cells' ``no_go`` column) get status 4.
+
+    ``graph`` needs the links' ``length_m`` and the maneuvers' ``in_link, out_link,
+    via_cell``; ``costs`` the ``C_s, D_s, p_block`` of every maneuver."""
+    n_cells, links, maneuvers = len(graph.cells), graph.links, graph.maneuvers
+    no_go = graph.cells["no_go"].to_numpy(bool) if "no_go" in graph.cells.columns else None
     length = links["length_m"].to_numpy()
     m_len = (length[maneuvers["in_link"].to_numpy()] + length[maneuvers["out_link"].to_numpy()]) / 2
     via = maneuvers["via_cell"].to_numpy()
