@@ -9,11 +9,17 @@ import pytest
 import rasterio
 from rasterio.transform import from_origin
 
+from ugvplan import hexgrid
 from ugvplan.soils import load_soil_table
 from ugvplan.vehicle import load_vehicle
 
 REPO = Path(__file__).resolve().parents[1]
+#: The repository's example data, and the tests' own small inputs.
 DATA = REPO / "data"
+TEST_DATA = REPO / "tests" / "data"
+#: The shipped soil table and the default vehicle, loaded once for every test module.
+SOILS = load_soil_table()
+HMMWV = load_vehicle()
 
 
 def write_dem(
@@ -45,16 +51,42 @@ def write_dem(
     return Path(path)
 
 
+def hex_lattice(box, spacing):
+    """Centroids, hexagons and every directed link to the 12 neighbours on the lattice
+    (from, to, direction k) of the cells whose hexagons fit in ``box``: all pairs, unlike
+    the tessellation, which drops ring-2 links without both flanks."""
+    q, r = hexgrid.candidates_in_bbox(*box, spacing)
+    x, y = hexgrid.axial_to_xy(q, r, spacing)
+    qmin, rmin = q.min() - 2, r.min() - 2
+    lut = np.full((q.max() - qmin + 3, r.max() - rmin + 3), -1, dtype=np.int64)
+    lut[q - qmin, r - rmin] = np.arange(q.size)
+    dq, dr = hexgrid.DIRECTIONS[:, 0], hexgrid.DIRECTIONS[:, 1]
+    to = lut[(q - qmin)[:, None] + dq[None, :], (r - rmin)[:, None] + dr[None, :]]
+    has = to >= 0
+    frm = np.broadcast_to(np.arange(q.size)[:, None], to.shape)[has]
+    k = np.broadcast_to(np.arange(12)[None, :], to.shape)[has]
+    return x, y, hexgrid.hexagons(x, y, spacing), frm, to[has], k
+
+
+def grid_arcs(nx: int, ny: int) -> tuple[np.ndarray, np.ndarray]:
+    """(tail, head) of a two-way 4-connected grid of nx × ny nodes, node = row · nx + col:
+    the eastward and northward arcs, then their reverses."""
+    idx = np.arange(nx * ny).reshape(ny, nx)
+    a = np.concatenate([idx[:, :-1].ravel(), idx[:-1, :].ravel()])
+    b = np.concatenate([idx[:, 1:].ravel(), idx[1:, :].ravel()])
+    return np.concatenate([a, b]), np.concatenate([b, a])
+
+
 @pytest.fixture(scope="session")
 def soils():
     """The shipped soil table."""
-    return load_soil_table()
+    return SOILS
 
 
 @pytest.fixture(scope="session")
 def hmmwv():
     """The default vehicle."""
-    return load_vehicle()
+    return HMMWV
 
 
 def region_costs(graph, members_z, vehicle, soils, params=None):

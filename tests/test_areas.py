@@ -3,18 +3,16 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import geopandas as gpd
 import numpy as np
 import pytest
 import shapely
+from conftest import DATA, hex_lattice
 
-from ugvplan import hexgrid
 from ugvplan.areas import cells_in_areas, links_crossing, load_no_go
 from ugvplan.errors import InputError
 
-DATA = Path(__file__).resolve().parents[1] / "data"
 S = 30.0
 SQ3 = math.sqrt(3.0)
 BOX = (500_000.0, 3_999_990.0, 500_600.0, 4_000_440.0)  # y: multiples of 15 m, edges align
@@ -23,17 +21,7 @@ CRS = "EPSG:32611"
 
 def lattice(box=BOX, spacing=S):
     """Centroids, hexagons and 12-connected directed links (from, to, direction k)."""
-    q, r = hexgrid.candidates_in_bbox(*box, spacing)
-    x, y = hexgrid.axial_to_xy(q, r, spacing)
-    qmin, rmin = q.min() - 2, r.min() - 2
-    lut = np.full((q.max() - qmin + 3, r.max() - rmin + 3), -1, dtype=np.int64)
-    lut[q - qmin, r - rmin] = np.arange(q.size)
-    dq, dr = hexgrid.DIRECTIONS[:, 0], hexgrid.DIRECTIONS[:, 1]
-    to = lut[(q - qmin)[:, None] + dq[None, :], (r - rmin)[:, None] + dr[None, :]]
-    has = to >= 0
-    frm = np.broadcast_to(np.arange(q.size)[:, None], to.shape)[has]
-    k = np.broadcast_to(np.arange(12)[None, :], to.shape)[has]
-    return x, y, hexgrid.hexagons(x, y, spacing), frm, to[has], k
+    return hex_lattice(box, spacing)
 
 
 def test_a_corridor_blocks_its_cells_and_every_link_through_it():

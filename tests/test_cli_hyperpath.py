@@ -6,14 +6,13 @@ import importlib.util
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import pandas as pd
 import pytest
+from conftest import TEST_DATA
 
-DATA = Path(__file__).parent / "data"
-CASE1 = DATA / "case1_bell_network.csv"
-CASE3 = DATA / "case3_grid_5x5.csv"
+CASE1 = TEST_DATA / "case1_bell_network.csv"
+CASE3 = TEST_DATA / "case3_grid_5x5.csv"
 
 # Until every sub-command of ugvplan.cli exists, run the same main loop with hyperpath only.
 _FALLBACK = """

@@ -2,16 +2,15 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import geopandas as gpd
 import pandas as pd
 import pytest
+from conftest import DATA
 
 from ugvplan.cli import main
 from ugvplan.commands import tessellate as cmd
 
-DEM = Path(__file__).resolve().parents[1] / "data" / "mn_lidar_dem_1m.tif"
+DEM = DATA / "mn_lidar_dem_1m.tif"
 # A 200 m x 200 m box in the middle of the 400 m x 400 m DEM (EPSG:26915).
 BBOX = ["429352.3", "5150585.4", "429552.3", "5150785.4"]
 

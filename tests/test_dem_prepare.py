@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rasterio
-from conftest import write_dem
+from conftest import DATA, write_dem
 from pyproj import CRS, Geod, Transformer
 from rasterio.transform import from_origin
 
@@ -18,7 +18,6 @@ from ugvplan import dem_prepare as dp
 from ugvplan.errors import InputError
 from ugvplan.raster import bilinear, read_dem
 
-DATA = Path(__file__).resolve().parents[1] / "data"
 SEC = 1.0 / 3600.0
 
 # A 1-arc-second tile in the San Gabriel Mountains (UTM 11N), pixel centres on whole seconds.

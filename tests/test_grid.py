@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import logging
 import math
-from pathlib import Path
 
 import conftest
 import geopandas as gpd
@@ -12,6 +11,7 @@ import numpy as np
 import pytest
 import rasterio
 import shapely
+from conftest import DATA
 
 from ugvplan import hexgrid
 from ugvplan.errors import InputError
@@ -25,7 +25,6 @@ from ugvplan.grid import (
 )
 from ugvplan.raster import read_dem
 
-DATA = Path(__file__).resolve().parents[1] / "data"
 SQ3 = math.sqrt(3.0)
 
 # A synthetic DEM grid that does not line up with the lattice (origin off-integer).

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pandas as pd
 import pytest
+from conftest import TEST_DATA, grid_arcs
 
 from ugvplan.errors import InputError
 from ugvplan.hyperstar import (
@@ -16,18 +15,13 @@ from ugvplan.hyperstar import (
     link_preference,
 )
 
-DATA = Path(__file__).parent / "data"
 INF = np.inf
 
 
 def geometric_grid(nx: int, ny: int, seed: int, vmax: float = 2.0, r_max: float = 0.9):
     """Two-way grid on unit spacing, C = length / speed with speed <= vmax, random R and D."""
     rng = np.random.default_rng(seed)
-    idx = np.arange(nx * ny).reshape(ny, nx)
-    a = np.concatenate([idx[:, :-1].ravel(), idx[:-1, :].ravel()])
-    b = np.concatenate([idx[:, 1:].ravel(), idx[1:, :].ravel()])
-    tail = np.concatenate([a, b])
-    head = np.concatenate([b, a])
+    tail, head = grid_arcs(nx, ny)
     m = tail.size
     speed = rng.uniform(0.2, vmax, m)
     C = 1.0 / speed
@@ -72,7 +66,7 @@ def check_invariants(tail, head, res, origin, dest, n):
 
 
 def test_case1_bell_network_with_speed_50():
-    df = pd.read_csv(DATA / "case1_bell_network.csv")
+    df = pd.read_csv(TEST_DATA / "case1_bell_network.csv")
     df["C"] = df["C"] / 50.0
     out, res, route = hyperpath_frame(df, 1, 4)
     assert route == [1, 2, 3, 4]
@@ -89,7 +83,7 @@ def test_case1_bell_network_with_speed_50():
 
 
 def test_case1_raw_lengths_collapse_to_1_2_4():
-    df = pd.read_csv(DATA / "case1_bell_network.csv")
+    df = pd.read_csv(TEST_DATA / "case1_bell_network.csv")
     _, res, route = hyperpath_frame(df, 1, 4)
     assert route == [1, 2, 4]
     assert res.origin_cost == pytest.approx(31.0)
@@ -97,7 +91,7 @@ def test_case1_raw_lengths_collapse_to_1_2_4():
 
 
 def test_case2_speed_30_prefers_1_3_4():
-    df = pd.read_csv(DATA / "case2_hosseinloo_network.csv")
+    df = pd.read_csv(TEST_DATA / "case2_hosseinloo_network.csv")
     df["C"] = df["C"] / 30.0
     out, res, route = hyperpath_frame(df, 1, 4)
     # the thesis claims 1-2-3-4; at node 1, F(1-3) = 2/9 > F(1-2) = 1/6 whatever the scaling
@@ -109,14 +103,14 @@ def test_case2_speed_30_prefers_1_3_4():
 
 @pytest.mark.parametrize("speed", [0.05, 0.5, 1.0, 1.39, 1.41, 2.0, 10.0, 30.0, 300.0])
 def test_case2_no_speed_gives_the_thesis_route(speed):
-    df = pd.read_csv(DATA / "case2_hosseinloo_network.csv")
+    df = pd.read_csv(TEST_DATA / "case2_hosseinloo_network.csv")
     df["C"] = df["C"] / speed
     _, _, route = hyperpath_frame(df, 1, 4)
     assert route == ([1, 2, 4] if speed < 1.4 else [1, 3, 4])
 
 
 def test_case2_raw_costs():
-    df = pd.read_csv(DATA / "case2_hosseinloo_network.csv")
+    df = pd.read_csv(TEST_DATA / "case2_hosseinloo_network.csv")
     _, res, route = hyperpath_frame(df, 1, 4)
     assert route == [1, 2, 4]
     assert res.origin_cost == pytest.approx(45.0)
@@ -132,7 +126,7 @@ def test_case2_raw_costs():
     ],
 )
 def test_case3_grid(scenario, n_flow, u1, route):
-    df = pd.read_csv(DATA / "case3_grid_5x5.csv")
+    df = pd.read_csv(TEST_DATA / "case3_grid_5x5.csv")
     out, res, got_route = hyperpath_frame(df, 1, 20, R=f"R_{scenario}", D=f"D_{scenario}")
     assert int((out["P"] > 0).sum()) == n_flow
     assert res.origin_cost == pytest.approx(u1, abs=5e-5)
@@ -148,7 +142,7 @@ def test_case3_grid(scenario, n_flow, u1, route):
 def test_case3_is_unit_invariant(w_delay, w_risk):
     """Seconds or minutes: the same P, and every label scaled by 1/60, whatever the weights
     (the reference delay is expressed in the same unit: 1 s = 1/60 min)."""
-    df = pd.read_csv(DATA / "case3_grid_5x5.csv")
+    df = pd.read_csv(TEST_DATA / "case3_grid_5x5.csv")
     kw = dict(R="R_A", D="D_A", w_risk=w_risk, w_delay=w_delay)
     sec, res_s, route_s = hyperpath_frame(df, 1, 20, delay_ref=1.0, **kw)
     mins = df.assign(C=df["C"] / 60.0, D_A=df["D_A"] / 60.0)

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import grid_arcs
 
 from ugvplan.hyperstar import HyperstarGraph
 
@@ -18,11 +19,7 @@ sf = pytest.importorskip("edsger.spiess_florian")
 
 
 def two_way_grid(nx: int, ny: int, rng: np.random.Generator, risk: bool):
-    idx = np.arange(nx * ny).reshape(ny, nx)
-    a = np.concatenate([idx[:, :-1].ravel(), idx[:-1, :].ravel()])
-    b = np.concatenate([idx[:, 1:].ravel(), idx[1:, :].ravel()])
-    tail = np.concatenate([a, b])
-    head = np.concatenate([b, a])
+    tail, head = grid_arcs(nx, ny)
     m = tail.size
     C = rng.uniform(0.1, 2.0, m)
     D = rng.uniform(0.05, 3.0, m)

@@ -2,19 +2,17 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import geopandas as gpd
 import numpy as np
 import pandas as pd
 import pytest
 import shapely
+from conftest import DATA
 from pyproj import Transformer
 
 from ugvplan.errors import InputError
 from ugvplan.missions_file import read_missions
 
-DATA = Path(__file__).resolve().parents[1] / "data"
 CRS = "EPSG:32611"
 rng = np.random.default_rng(3)
 N = 20

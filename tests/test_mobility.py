@@ -1,16 +1,16 @@
 """Speed maneuver function: hand-checked cases TC1–TC7, the properties of
-docs/models/speed.md (Properties), bad input."""
+docs/models/speed.md (Properties), the kernels' contracts (vehicle files: test_vehicle.py,
+soil tables: test_soils.py)."""
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import HMMWV, SOILS
 
-from ugvplan.errors import InputError
 from ugvplan.mobility import (
     CONVENTIONS,
     FIRST_NOGO,
@@ -21,12 +21,9 @@ from ugvplan.mobility import (
     half_segment_speed,
     maneuver_times,
 )
-from ugvplan.soils import load_soil_table
-from ugvplan.vehicle import DEFAULT_VEHICLE, load_vehicle
+from ugvplan.vehicle import load_vehicle
 
 REL = 1e-4
-SOILS = load_soil_table()
-HMMWV = load_vehicle()
 
 
 # parameter overrides that expose one limit of docs/models/speed.md, Speed limits, at a time
@@ -80,27 +77,7 @@ def one_maneuver(g_in, g_out, beta_deg, cls, grad=(0.0, 0.0), params=None, lengt
     return t[:, 0], [LIMIT_NAMES[k] for k in c[:, 0]]
 
 
-# --- the vehicle ----------------------------------------------------------------------------
-
-
-def test_hmmwv_defaults_match_spec():
-    assert HMMWV.mass_kg == 2359
-    assert HMMWV.wheel_power_w == pytest.approx(89520)
-    assert HMMWV.weight_n == pytest.approx(23141.79)
-    assert HMMWV.v_max_mps == pytest.approx(13.8889, rel=REL)
-    assert HMMWV.r_min_m == pytest.approx(4.64942, rel=REL)
-    assert HMMWV.ssf == pytest.approx(1.212667, rel=REL)
-    assert (HMMWV.grade_max, HMMWV.side_slope_max) == (0.60, 0.40)
-
-
-def test_second_profile_loads():
-    ugv = load_vehicle("small_ugv")
-    assert ugv.v_max_mps == pytest.approx(5.0)
-    v, c = half_segment_speed(0.0, 0.65, 0.04, ugv)
-    assert 0 < float(v) <= ugv.v_max_mps
-    # skid steer: no kinematic turn limit short of 180°
-    v, c = half_segment_speed(0.0, 0.65, 0.04, ugv, beta_deg=179.0)
-    assert LIMIT_NAMES[int(c)] == "TURN_SLIDE" and float(v) > 0
+# --- pivot turns and codes ------------------------------------------------------------------
 
 
 def test_zero_radius_turn_is_nogo_even_without_r_min():
@@ -589,102 +566,6 @@ def test_params_overrides():
     assert float(v1) < float(v0)
     v2, _ = half_segment_speed(0.3, mu, fr, HMMWV, ModelParams(slip_model="none"))
     assert float(v2) >= half(0.3, "ML", "dry")[0]
-
-
-# --- bad input ------------------------------------------------------------------------------
-
-
-def _write_vehicle(tmp_path: Path, replace: dict | None = None, drop: str | None = None) -> Path:
-    lines = []
-    for line in DEFAULT_VEHICLE.read_text().splitlines():
-        key = line.split(":", 1)[0].strip()
-        if drop and key == drop:
-            continue
-        if replace and key in replace:
-            line = f"{key}: {replace[key]}"
-        lines.append(line)
-    path = tmp_path / "vehicle.yaml"
-    path.write_text("\n".join(lines) + "\n")
-    return path
-
-
-@pytest.mark.parametrize(
-    ("replace", "drop", "key", "value"),
-    [
-        (None, "mass_kg", "mass_kg", "None"),
-        (None, "track_m", "track_m", "None"),
-        ({"mass_kg": "-2359"}, None, "mass_kg", "-2359"),
-        ({"mass_kg": "0"}, None, "mass_kg", "0"),
-        ({"max_wheel_angle_deg": "90"}, None, "max_wheel_angle_deg", "90"),
-        ({"max_wheel_angle_deg": "120"}, None, "max_wheel_angle_deg", "120"),
-        ({"driveline_efficiency": "1.5"}, None, "driveline_efficiency", "1.5"),
-        ({"top_speed_kmh": "fast"}, None, "top_speed_kmh", "fast"),
-        ({"cg_height_m": "true"}, None, "cg_height_m", "True"),
-        ({"cg_height_m": ".nan"}, None, "cg_height_m", "nan"),
-    ],
-)
-def test_bad_vehicle_file(tmp_path, replace, drop, key, value):
-    path = _write_vehicle(tmp_path, replace, drop)
-    with pytest.raises(InputError) as err:
-        load_vehicle(path)
-    msg = str(err.value)
-    assert str(path) in msg and key in msg and value in msg
-    assert "\n" not in msg
-
-
-def test_unknown_vehicle_key(tmp_path):
-    path = tmp_path / "v.yaml"
-    path.write_text(DEFAULT_VEHICLE.read_text() + "masss_kg: 12\n")
-    with pytest.raises(InputError, match=r"v\.yaml.*'masss_kg' = 12"):
-        load_vehicle(path)
-
-
-def test_vehicle_angle_and_radius_exclusive(tmp_path):
-    path = tmp_path / "v.yaml"
-    path.write_text(DEFAULT_VEHICLE.read_text() + "min_turn_radius_m: 5\n")
-    with pytest.raises(InputError, match="exactly one"):
-        load_vehicle(path)
-
-
-def test_vehicle_not_a_mapping_and_missing_file(tmp_path):
-    path = tmp_path / "v.yaml"
-    path.write_text("- 1\n- 2\n")
-    with pytest.raises(InputError, match="mapping"):
-        load_vehicle(path)
-    with pytest.raises(InputError, match="cannot read"):
-        load_vehicle(tmp_path / "nope.yaml")
-
-
-def _soil_csv(tmp_path: Path, row: str) -> Path:
-    path = tmp_path / "soils.csv"
-    path.write_text("soil,mu_dry,fr_dry,mu_wet,fr_wet,nogo_dry,nogo_wet\n" + row + "\n")
-    return path
-
-
-def test_bad_soil_table_missing_wet_coefficient(tmp_path):
-    path = _soil_csv(tmp_path, "ML,0.65,0.04,,0.13,false,false")
-    with pytest.raises(InputError) as err:
-        load_soil_table(path)
-    msg = str(err.value)
-    assert str(path) in msg and "'ML'" in msg and "mu_wet" in msg and "nan" in msg
-
-
-def test_bad_soil_table_class_without_coefficients(tmp_path):
-    path = _soil_csv(tmp_path, "XX,,,,,false,false")
-    with pytest.raises(InputError, match=r"soils\.csv.*'XX'.*mu_dry"):
-        load_soil_table(path)
-
-
-def test_bad_soil_table_missing_column(tmp_path):
-    path = tmp_path / "soils.csv"
-    path.write_text("soil,mu_dry,fr_dry,nogo_dry,nogo_wet\nML,0.6,0.04,false,false\n")
-    with pytest.raises(InputError, match=r"soils\.csv.*mu_wet"):
-        load_soil_table(path)
-
-
-def test_nogo_class_needs_no_coefficients(tmp_path):
-    table = load_soil_table(_soil_csv(tmp_path, "W,,,,,true,true"))
-    assert table.nogo["dry"][0] and table.nogo["wet"][0]
 
 
 # docs/models/speed.md, Soil table: km/h at uphill 0..60 % and downhill 10..60 % (0 = NO-GO)

@@ -14,6 +14,7 @@ import pandas as pd
 import pytest
 import rasterio
 from affine import Affine
+from conftest import DATA
 from pyproj import CRS, Transformer
 from shapely.geometry import LineString, MultiPolygon, Point, box
 
@@ -27,7 +28,6 @@ from ugvplan.raster import Dem, read_dem
 from ugvplan.risk import aggregate_risk
 from ugvplan.visibility import DRAW_COLUMNS, exposure, observers_seeing, viewshed, visibility_batch
 
-DATA = Path(__file__).resolve().parents[1] / "data"
 TUJUNGA = DATA / "bigtujunga_srtm30m_utm11.tif"
 LIDAR = DATA / "mn_lidar_dem_1m.tif"
 #: observers_seeing of the code before per-observer geometry existed (commit 9290cf1):

@@ -3,19 +3,17 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import geopandas as gpd
 import numpy as np
 import pandas as pd
 import pytest
 import shapely
+from conftest import DATA, hex_lattice
 
-from ugvplan import hexgrid
 from ugvplan.errors import InputError
 from ugvplan.roads import load_roads, road_class_names, road_links
 
-DATA = Path(__file__).resolve().parents[1] / "data"
 S = 30.0
 CRS = "EPSG:32611"
 CLASSES = {"track": {"speed_kmh": 36}, "trail": {"speed_kmh": 18}}
@@ -25,18 +23,9 @@ BOX = (500_000.0, 3_999_990.0, 500_600.0, 4_000_440.0)
 
 
 def lattice(box=BOX, spacing=S):
-    """Centroids, hexagons and 12-connected directed links (from, to, direction k)."""
-    q, r = hexgrid.candidates_in_bbox(*box, spacing)
-    x, y = hexgrid.axial_to_xy(q, r, spacing)
-    qmin, rmin = q.min() - 2, r.min() - 2
-    lut = np.full((q.max() - qmin + 3, r.max() - rmin + 3), -1, dtype=np.int64)
-    lut[q - qmin, r - rmin] = np.arange(q.size)
-    dq, dr = hexgrid.DIRECTIONS[:, 0], hexgrid.DIRECTIONS[:, 1]
-    to = lut[(q - qmin)[:, None] + dq[None, :], (r - rmin)[:, None] + dr[None, :]]
-    has = to >= 0
-    frm = np.broadcast_to(np.arange(q.size)[:, None], to.shape)[has]
-    k = np.broadcast_to(np.arange(12)[None, :], to.shape)[has]
-    return x, y, None, frm, to[has], k
+    """Centroids and 12-connected directed links (from, to, direction k); no hexagons."""
+    x, y, _, frm, to, k = hex_lattice(box, spacing)
+    return x, y, None, frm, to, k
 
 
 def roads_gdf(lines, classes, crs=CRS):

@@ -13,6 +13,7 @@ import pandas as pd
 import pytest
 import rasterio
 from affine import Affine
+from conftest import DATA
 from pyproj import CRS, Transformer
 from shapely.geometry import Point
 
@@ -22,7 +23,6 @@ from ugvplan.observers import load_observers
 from ugvplan.raster import Dem, read_dem, write_like
 from ugvplan.visibility import EARTH_DIAMETER_M, observers_seeing, viewshed
 
-DATA = Path(__file__).resolve().parents[1] / "data"
 TUJUNGA = DATA / "bigtujunga_srtm30m_utm11.tif"
 LIDAR = DATA / "mn_lidar_dem_1m.tif"
 INL = DATA / "inl_esrp_dem_100m.tif"

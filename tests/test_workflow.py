@@ -15,10 +15,10 @@ import pandas as pd
 import pyogrio
 import pytest
 import yaml
+from conftest import REPO
 
 from ugvplan.evaluate import STRATEGIES
 
-REPO = Path(__file__).resolve().parents[1]
 SNAKEMAKE = Path(sys.executable).parent / "snakemake"
 TEST_CONFIG = REPO / "config" / "test" / "config.yaml"
 
