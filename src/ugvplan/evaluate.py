@@ -226,23 +226,7 @@ class TerrainWorld:
 
     def realize(self, graph, r: int, settings: EvaluationSettings) -> Realization:
         """Realized time of every planner arc in realization ``r`` (from its seeds)."""
-        key = (HELD_OUT, int(r))
-        fld = self.member.field(self.dem, key)
-        a = self.arrays
-        z = self.member.at_points(self.dem, key, a.x, a.y, field=fld)
-        state = self._soil_state(r, settings)
-        terrain = member_terrain(
-            a, z, self.vehicle, self.soils, self.params, cell_state=state[None, :]
-        )
-        arcs = graph.arcs_by_kind
-        t_arc = np.empty(graph.n_arcs)
-        # only the planner's maneuvers (not those never passable in planning, nor through
-        # the goal), straight into arc order
-        t_arc[arcs[KIND_MANEUVER]] = maneuver_times_of(terrain, a, graph.ref[arcs[KIND_MANEUVER]])
-        dep, arr, _, _ = half_link_times_on(terrain)
-        t_arc[arcs[KIND_DEPART]] = dep[0][graph.ref[arcs[KIND_DEPART]]]
-        t_arc[arcs[KIND_ARRIVE]] = arr[0][graph.ref[arcs[KIND_ARRIVE]]]
-        return Realization(index=int(r), t_arc=t_arc, wet_share=float(state.mean()), field=fld)
+        return self.realize_many([graph], r, settings)[0]
 
     def realize_many(self, graphs: list, r: int, settings: EvaluationSettings) -> list[Realization]:
         """Realization ``r`` for several planning graphs of the region, the terrain and the
@@ -255,6 +239,8 @@ class TerrainWorld:
         terrain = member_terrain(
             a, z, self.vehicle, self.soils, self.params, cell_state=state[None, :]
         )
+        # only the planners' maneuvers (not those never passable in planning, nor through
+        # the goal), each timed once
         refs = [g.ref[g.arcs_by_kind[KIND_MANEUVER]] for g in graphs]
         union = np.unique(np.concatenate(refs))
         t_union = maneuver_times_of(terrain, a, union)
