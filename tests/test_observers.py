@@ -26,7 +26,14 @@ from ugvplan.figures.observers import draw_observers
 from ugvplan.observers import COLUMNS, load_candidates, load_observers, member_observers
 from ugvplan.raster import Dem, read_dem
 from ugvplan.risk import aggregate_risk
-from ugvplan.visibility import DRAW_COLUMNS, exposure, observers_seeing, viewshed, visibility_batch
+from ugvplan.visibility import (
+    DRAW_COLUMNS,
+    HMMWV_HEIGHT_M,
+    exposure,
+    observers_seeing,
+    viewshed,
+    visibility_batch,
+)
 
 TUJUNGA = DATA / "bigtujunga_srtm30m_utm11.tif"
 LIDAR = DATA / "mn_lidar_dem_1m.tif"
@@ -191,8 +198,9 @@ def test_sector_observer_agrees_with_masked_gdal_viewshed(tmp_path, path, rc, az
     dem = read_dem(path)
     ox, oy = (float(v) for v in _centre(dem, *rc))
     out = tmp_path / "g.tif"
-    cmd = ["gdal_viewshed", "-q", "-ox", repr(ox), "-oy", repr(oy), "-oz", "2", "-tz", "1.83"]
-    cmd += ["-cc", "0.85714", "-vv", "1", "-iv", "0", str(path), str(out)]
+    cmd = ["gdal_viewshed", "-q", "-ox", repr(ox), "-oy", repr(oy), "-oz", "2"]
+    cmd += ["-tz", str(HMMWV_HEIGHT_M), "-cc", "0.85714", "-vv", "1", "-iv", "0"]
+    cmd += [str(path), str(out)]
     subprocess.run(cmd, check=True, capture_output=True)
     with rasterio.open(out) as src:
         ref = src.read(1).ravel()

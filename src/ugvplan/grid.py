@@ -854,12 +854,6 @@ def _geoparquet_crs(meta: dict):
     return geo["columns"][geo["primary_column"]].get("crs")
 
 
-def geoparquet_crs(path: str | Path) -> CRS | None:
-    """The CRS of a GeoParquet file's primary geometry, read from its metadata alone."""
-    crs = _geoparquet_crs(pq.read_schema(path).metadata or {})
-    return CRS.from_user_input(crs) if crs is not None else None
-
-
 def locate_cell(graph_or_cells, x: float, y: float) -> int:
     """Id of the cell whose hexagon contains the point (x, y) in the DEM CRS.
 
