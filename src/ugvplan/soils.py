@@ -1,7 +1,8 @@
 """The soil table: traction coefficient and motion resistance per soil class and state.
 
-The default table (``config/soils/uscs.csv``) is the speed model's soil table
-(``docs/models/speed.md``, Soil table), keyed by a short class id (``G``, ``GF``, ``S``,
+The default table (``config/soils/uscs.csv``, a copy of the package data
+``ugvplan/data/soils/uscs.csv``) is the speed model's soil table (``docs/models/speed.md``,
+Soil table), keyed by a short class id (``G``, ``GF``, ``S``,
 ``SF``, ``ML``, ``CL``, ``CH``, ``O``, ``PT``, ``R``, ``W``); its ``uscs`` column lists
 the Unified Soil Classification groups each id covers, so a SSURGO unified class (``SM``,
 ``CL-ML`` …) maps onto it. A user may replace the file: every class needs ``mu_dry, fr_dry,
@@ -16,10 +17,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from ugvplan.data import data_path
 from ugvplan.errors import InputError
 
-#: The shipped default soil table.
-DEFAULT_SOIL_TABLE = Path(__file__).resolve().parents[2] / "config" / "soils" / "uscs.csv"
+#: The shipped default soil table (package data).
+DEFAULT_SOIL_TABLE = data_path("soils", "uscs.csv")
 
 #: The soil states, in the order of the kernels' rows and the tables' columns (row 0 dry).
 STATES = ("dry", "wet")

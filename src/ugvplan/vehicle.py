@@ -1,12 +1,12 @@
 """Vehicle profiles: the vehicle parameters of the speed model, read from a YAML file.
 
-A profile lives in ``config/vehicles/<name>.yaml`` (the HMMWV, ``hmmwv.yaml``, is the
-default; fields, units and values: ``docs/models/speed.md``, Vehicle profile). The file
-uses the units people quote (km/h, kW, degrees, percent) and says so in every key name;
-:class:`Vehicle` holds everything in SI (m, s, kg, W, rad, tangent for slopes). Every
-parameter is validated: a missing key, an unknown key, a value that is not a number, or a
-non-physical value raises :class:`~ugvplan.errors.InputError` naming the file, the key and
-the value.
+A profile lives in ``config/vehicles/<name>.yaml`` (the shipped ones are package data in
+``ugvplan/data/vehicles``, copied there; the HMMWV, ``hmmwv.yaml``, is the default; fields,
+units and values: ``docs/models/speed.md``, Vehicle profile). The file uses the units
+people quote (km/h, kW, degrees, percent) and says so in every key name; :class:`Vehicle`
+holds everything in SI (m, s, kg, W, rad, tangent for slopes). Every parameter is
+validated: a missing key, an unknown key, a value that is not a number, or a non-physical
+value raises :class:`~ugvplan.errors.InputError` naming the file, the key and the value.
 """
 
 from __future__ import annotations
@@ -18,10 +18,11 @@ from typing import Any
 
 import yaml
 
+from ugvplan.data import data_path
 from ugvplan.errors import InputError
 
-#: Directory of the shipped vehicle profiles.
-VEHICLE_DIR = Path(__file__).resolve().parents[2] / "config" / "vehicles"
+#: Directory of the shipped vehicle profiles (package data).
+VEHICLE_DIR = data_path("vehicles")
 #: The default profile (``docs/models/speed.md``, Vehicle profile).
 DEFAULT_VEHICLE = VEHICLE_DIR / "hmmwv.yaml"
 
@@ -186,8 +187,7 @@ def vehicle_from_dict(data: dict[str, Any], source: str | Path = "<dict>") -> Ve
     missing = [k for k in _REQUIRED if k not in data or data[k] is None]
     if missing:
         raise InputError(
-            f"{path}: key {missing[0]!r} is missing (value None); add it, "
-            "see config/vehicles/hmmwv.yaml"
+            f"{path}: key {missing[0]!r} is missing (value None); add it, see {DEFAULT_VEHICLE}"
         )
     for key in _TEXT:
         if key in data and (not isinstance(data[key], str) or not data[key].strip()):
