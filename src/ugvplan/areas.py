@@ -213,5 +213,5 @@ def links_crossing(
         raise ValueError("links_crossing: x0, y0, x1, y1 must be 1-D arrays of one length")
     coords = np.empty((x0.size, 2, 2))
     coords[:, 0, 0], coords[:, 0, 1], coords[:, 1, 0], coords[:, 1, 1] = x0, y0, x1, y1
-    segments = shapely.linestrings(coords)
+    segments = np.asarray(shapely.linestrings(coords))
     return _interior_hits(segments, area)

@@ -173,7 +173,7 @@ def write_costs(partial_paths: Sequence[str | Path], out_path: str | Path) -> in
     return start
 
 
-def _merge_parts(parts, prefix: str = "") -> TimeAccumulator:
+def _merge_parts(parts: Sequence[pa.Table], prefix: str = "") -> TimeAccumulator:
     acc = None
     for part in parts:
         cols = {k: part.column(prefix + k).to_numpy() for k in PARTIAL_COLUMNS}

@@ -47,7 +47,9 @@ MODELS = ("exponential", "gaussian", "spherical")
 _PAD_L = {"exponential": 6.0, "gaussian": 3.0, "spherical": 1.0}
 
 
-def correlation(h: np.ndarray | float, corr_length_m: float, model: str = "exponential"):
+def correlation(
+    h: np.ndarray | float, corr_length_m: float, model: str = "exponential"
+) -> np.ndarray:
     """Model correlation ``rho(h)`` at distance(s) ``h`` (metres).
 
     Parameters
@@ -65,7 +67,7 @@ def correlation(h: np.ndarray | float, corr_length_m: float, model: str = "expon
     _check_model(model)
     h = np.asarray(h, dtype=np.float64)
     if corr_length_m == 0:
-        return (h == 0).astype(np.float64)
+        return np.asarray(h == 0, dtype=np.float64)
     u = h / corr_length_m
     if model == "exponential":
         return np.exp(-u)
@@ -183,7 +185,7 @@ def _sqrt_spectrum(
         # the lag-0 covariance of the clipped spectrum, is exactly 1 again (std = RMSE).
         np.clip(lam, 0.0, None, out=lam)
         lam /= sfft.irfft2(lam, s=(n_r, n_c))[0, 0]
-    out = np.sqrt(lam)
+    out: np.ndarray = np.sqrt(lam)
     out.flags.writeable = False
     return out
 
@@ -275,7 +277,8 @@ def perturb_dem(
     """
     res = 0.5 * (dem.res[0] + dem.res[1])
     e = error_field(dem.shape, res, rmse, corr_length_m, model, root_seed, member)
-    return dem.z + e
+    z: np.ndarray = dem.z + e
+    return z
 
 
 @dataclass(frozen=True)
@@ -298,7 +301,8 @@ class MemberSettings:
 
     def perturbed(self, dem: Dem, member: int | tuple[int, ...]) -> np.ndarray:
         """Elevations of member ``member`` (NaN where the DEM has nodata)."""
-        return dem.z + self.field(dem, member)
+        z: np.ndarray = dem.z + self.field(dem, member)
+        return z
 
     def at_points(
         self,
@@ -321,4 +325,5 @@ class MemberSettings:
         rows, cols = dem.shape
         r = np.clip(np.floor(np.asarray(row)).astype(np.int64), 0, rows - 1)
         c = np.clip(np.floor(np.asarray(col)).astype(np.int64), 0, cols - 1)
-        return bilinear(dem.z, dem.transform, x, y) + e[r, c]
+        z: np.ndarray = bilinear(dem.z, dem.transform, x, y) + e[r, c]
+        return z

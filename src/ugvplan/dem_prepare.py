@@ -279,7 +279,7 @@ def target_crs(paths: list[Path], dst_crs: str | CRS | None = None) -> CRS:
         _headers([Path(p) for p in paths])
         return want
     heads = _headers([Path(p) for p in paths])
-    crs = heads[0]["crs"]
+    crs: CRS = heads[0]["crs"]
     if _is_projected_metres(crs):
         return crs
     return CRS.from_epsg(utm_epsg_for(*_centre_lonlat(heads)))
@@ -331,9 +331,9 @@ def ground_spacing(paths: list[Path], lat: float | None = None) -> float:
 
 
 def _ground_spacing(heads: list[dict[str, Any]], lat: float | None = None) -> float:
-    t = heads[0]["transform"]
+    t: Affine = heads[0]["transform"]
     rx, ry = abs(t.a), abs(t.e)
-    crs = heads[0]["crs"]
+    crs: CRS = heads[0]["crs"]
     if crs.is_geographic:
         if lat is None:
             lat = _centre_lonlat(heads)[1]
@@ -343,7 +343,9 @@ def _ground_spacing(heads: list[dict[str, Any]], lat: float | None = None) -> fl
     return 0.5 * (rx + ry) * factor
 
 
-def _dst_grid(heads, src_transform, src_shape, dst: CRS) -> tuple[Affine, int, int, float]:
+def _dst_grid(
+    heads: list[dict[str, Any]], src_transform: Affine, src_shape: tuple[int, int], dst: CRS
+) -> tuple[Affine, int, int, float]:
     """Transform, width, height and square resolution (m) of the output grid."""
     src_crs = heads[0]["crs"]
     rx, ry = abs(src_transform.a), abs(src_transform.e)

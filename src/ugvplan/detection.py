@@ -123,6 +123,7 @@ class Detection:
         """``(model code, d50_m, slope)`` as the numba kernel takes them."""
         if self.is_none:
             return MODEL_NONE, math.inf, float(self.slope)
+        assert self.d50_m is not None  # the logistic model has one (__post_init__)
         return MODEL_LOGISTIC, float(self.d50_m), float(self.slope)
 
     def probability(self, d: np.ndarray) -> np.ndarray:
@@ -141,4 +142,6 @@ class Detection:
         d = np.asarray(d, dtype=np.float64)
         if self.is_none:
             return np.ones(d.shape)
-        return 1.0 / (1.0 + (d / float(self.d50_m)) ** float(self.slope))
+        assert self.d50_m is not None  # the logistic model has one (__post_init__)
+        p: np.ndarray = 1.0 / (1.0 + (d / float(self.d50_m)) ** float(self.slope))
+        return p

@@ -65,12 +65,14 @@ import logging
 import math
 import threading
 import time
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numba
 import numpy as np
+import numpy.typing as npt
 import pandas as pd
 import shapely
 from scipy.stats import norm
@@ -92,6 +94,8 @@ from ugvplan.planning import (
     KIND_DEPART,
     KIND_MANEUVER,
     Plan,
+    PlanningGraph,
+    RegionData,
     arc_costs,
     most_likely_route,
 )
@@ -107,6 +111,9 @@ from ugvplan.vehicle import Vehicle
 from ugvplan.visibility import HMMWV_HEIGHT_M, exposure
 
 log = logging.getLogger(__name__)
+
+#: ``progress(done, total, seconds)``, called after each realization.
+Progress = Callable[[int, int, float], object]
 
 STRATEGIES = (
     "hyperpath_adaptive",
@@ -205,8 +212,14 @@ class TerrainWorld:
         # observers and the candidate areas (every sight line lies in their bounding box).
         # The field's statistics do not depend on the window, and a small region of a
         # large DEM draws much less.
-        xs = [self.arrays.x, np.asarray(self.observers["x"]) if self.observers is not None else []]
-        ys = [self.arrays.y, np.asarray(self.observers["y"]) if self.observers is not None else []]
+        xs: list[npt.ArrayLike] = [
+            self.arrays.x,
+            np.asarray(self.observers["x"]) if self.observers is not None else [],
+        ]
+        ys: list[npt.ArrayLike] = [
+            self.arrays.y,
+            np.asarray(self.observers["y"]) if self.observers is not None else [],
+        ]
         if self.candidates is not None:
             b = shapely.total_bounds(self.candidates.geoms)
             xs.append(b[[0, 2]])
@@ -224,7 +237,7 @@ class TerrainWorld:
     def link_length_m(self) -> np.ndarray:
         return self.arrays.length_m
 
-    def realize(self, graph, r: int, settings: EvaluationSettings) -> Realization:
+    def realize(self, graph: PlanningGraph, r: int, settings: EvaluationSettings) -> Realization:
         """Realized time of every planner arc in realization ``r`` (from its seeds)."""
         return self.realize_many([graph], r, settings)[0]
 
@@ -272,7 +285,7 @@ class TerrainWorld:
         col, row = ~self.dem.transform @ (a.x, a.y)
         rr = np.clip(np.floor(row).astype(np.int64), 0, self.dem.shape[0] - 1)
         cc = np.clip(np.floor(col).astype(np.int64), 0, self.dem.shape[1] - 1)
-        return (f[rr, cc] > norm.ppf(1.0 - s.wet_probability)).astype(np.int8)
+        return np.asarray(f[rr, cc] > norm.ppf(1.0 - s.wet_probability), dtype=np.int8)
 
     def detect(
         self, real: Realization, cells: np.ndarray, settings: EvaluationSettings
@@ -413,7 +426,9 @@ class Evaluator:
 
     # ------------------------------------------------------------------ evaluation
 
-    def evaluate(self, progress=None, workers: int | None = None) -> tuple[pd.DataFrame, dict]:
+    def evaluate(
+        self, progress: Progress | None = None, workers: int | None = None
+    ) -> tuple[pd.DataFrame, dict]:
         """Every strategy in every realization.
 
         Parameters
@@ -519,7 +534,7 @@ class Evaluator:
 
 
 def evaluate_together(
-    evaluators: list[Evaluator], progress=None, workers: int | None = None
+    evaluators: list[Evaluator], progress: Progress | None = None, workers: int | None = None
 ) -> list[tuple[pd.DataFrame, dict]]:
     """Evaluate several plans of one region on the same realizations.
 
@@ -565,8 +580,8 @@ def evaluate_together(
 
         with ThreadPoolExecutor(max_workers=workers) as pool:
             for done, fut in enumerate(as_completed([pool.submit(job, r) for r in range(n)])):
-                r, rows, seconds = fut.result()
-                for k, part in enumerate(rows):
+                r, parts, seconds = fut.result()
+                for k, part in enumerate(parts):
                     results[k][r] = part
                 if progress is not None:
                     progress(done + 1, n, seconds)
@@ -697,7 +712,7 @@ class _RoutePolicy(_Policy):
 class _AcceptedArcs:
     """The attractive (accepted) arcs of a hyperpath, grouped by tail node."""
 
-    def __init__(self, graph, result) -> None:
+    def __init__(self, graph: PlanningGraph, result: HyperpathResult) -> None:
         acc = np.flatnonzero(result.accepted)
         order = np.argsort(graph.tail[acc], kind="stable")
         self.arcs = acc[order]
@@ -718,7 +733,7 @@ class _ArcPieces:
     the main cell, the entry flank edge and the exit flank edge.
     """
 
-    def __init__(self, graph, flanks: np.ndarray, length_m: np.ndarray) -> None:
+    def __init__(self, graph: PlanningGraph, flanks: np.ndarray, length_m: np.ndarray) -> None:
         self.g = graph
         self.fa = flanks[:, 0]
         self.fb = flanks[:, 1]
@@ -770,7 +785,9 @@ def _cvar(v: np.ndarray, q: float = 0.9) -> float:
     return float(s[-k:].mean())
 
 
-def _bootstrap_se(v: np.ndarray, stat, rng: np.random.Generator) -> float:
+def _bootstrap_se(
+    v: np.ndarray, stat: Callable[[np.ndarray], float], rng: np.random.Generator
+) -> float:
     if v.size < 2:
         return float("nan")
     idx = rng.integers(0, v.size, size=(BOOTSTRAP, v.size))
@@ -823,7 +840,7 @@ def summarise(runs: pd.DataFrame, seed: int = 0) -> dict:
 # --------------------------------------------------------------------------- files
 
 
-def replan_from_summary(data, summary_path, v_max_mps: float) -> Plan:
+def replan_from_summary(data: RegionData, summary_path: str | Path, v_max_mps: float) -> Plan:
     """Rebuild the plan that a ``summary.json`` describes, on the region's results.
 
     The planner is deterministic, so the same results and options give the same
@@ -905,7 +922,7 @@ def evaluate_plans(
     plan_dirs: dict[str, str | Path],
     out_dirs: dict[str, str | Path] | None = None,
     overrides: dict | None = None,
-    progress=None,
+    progress: Progress | None = None,
 ) -> dict[str, dict]:
     """Evaluate plan folders of one computed region on shared realizations, and write each
     plan's ``evaluation.json``, ``evaluation.parquet`` and ``evaluation.png``.
@@ -966,7 +983,7 @@ def evaluate_plan(
     plan_dir: str | Path,
     out_dir: str | Path,
     overrides: dict | None = None,
-    progress=None,
+    progress: Progress | None = None,
 ) -> dict:
     """Evaluate one plan folder (see :func:`evaluate_plans`); returns its metrics."""
     name = Path(plan_dir).name
@@ -974,7 +991,7 @@ def evaluate_plan(
 
 
 def write_evaluation(
-    runs: pd.DataFrame, metrics: dict, settings: EvaluationSettings, out_dir, title: str
+    runs: pd.DataFrame, metrics: dict, settings: EvaluationSettings, out_dir: str | Path, title: str
 ) -> None:
     """Write ``evaluation.json``, ``evaluation.parquet`` and ``evaluation.png`` atomically."""
     from ugvplan.figures.evaluation import evaluation_figure

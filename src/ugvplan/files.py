@@ -12,6 +12,7 @@ import math
 import os
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 import pyarrow as pa
@@ -67,7 +68,7 @@ def read_table(path: str | Path, columns: list[str] | None = None) -> pd.DataFra
     about the size of the columns it asked for.
     """
     table = pq.read_table(path, columns=columns)
-    df = table.to_pandas(self_destruct=True, split_blocks=True)
+    df: pd.DataFrame = table.to_pandas(self_destruct=True, split_blocks=True)
     del table
     pa.default_memory_pool().release_unused()
     return df
@@ -86,7 +87,7 @@ def write_layers(layers: dict, path: str | Path) -> None:
             gdf.to_file(tmp, layer=name, driver="GPKG", mode="a" if tmp.exists() else "w")
 
 
-def _json_safe(value):
+def _json_safe(value: Any) -> Any:
     if isinstance(value, float) and not math.isfinite(value):
         return None  # JSON has no infinity (RFC 8259)
     if isinstance(value, dict):

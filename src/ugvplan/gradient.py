@@ -48,7 +48,7 @@ def neighbour_table(
 
 
 @nb.njit(cache=True, parallel=True, nogil=True)
-def _plane_kernel(x, y, z, nb_ids, gx, gy, valid):
+def _plane_kernel(x, y, z, nb_ids, gx, gy, valid):  # type: ignore[no-untyped-def]
     n, k = nb_ids.shape
     for i in nb.prange(n):
         s1 = 0.0

@@ -16,17 +16,21 @@ import logging
 import os
 import time
 import uuid
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import geopandas as gpd
 import numpy as np
+import numpy.typing as npt
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 import shapely
 from pyproj import CRS
 from scipy import ndimage
+from shapely.geometry.base import BaseGeometry
 
 from ugvplan import hexgrid
 from ugvplan.errors import InputError
@@ -83,7 +87,7 @@ class TerrainGraph:
     cells: gpd.GeoDataFrame
     links: pd.DataFrame
     maneuvers: pd.DataFrame
-    crs: CRS
+    crs: CRS | None
     spacing: float
     connectivity: int = 12
     max_turn_deg: float = 90.0
@@ -94,7 +98,9 @@ class TerrainGraph:
 # --------------------------------------------------------------------------- region
 
 
-def _read_region(region, crs: CRS):
+def _read_region(
+    region: str | Path | Sequence[float], crs: CRS
+) -> tuple[tuple[float, ...], BaseGeometry | None, str]:
     """Return (bbox, polygon or None) of the region in ``crs``."""
     if isinstance(region, (str, Path)):
         path = Path(region)
@@ -131,7 +137,9 @@ def _read_region(region, crs: CRS):
     return (xmin, ymin, xmax, ymax), None, "bbox"
 
 
-def region_window(dem: Dem, region=None) -> tuple[tuple[float, float, float, float], object]:
+def region_window(
+    dem: Dem, region: str | Path | Sequence[float] | None = None
+) -> tuple[tuple[float, float, float, float], BaseGeometry | None]:
     """The part of the DEM that a tessellation of ``region`` covers.
 
     Parameters
@@ -153,12 +161,13 @@ def region_window(dem: Dem, region=None) -> tuple[tuple[float, float, float, flo
         An unreadable region, or one that does not overlap the DEM.
     """
     dbox = dem.bounds
+    bbox: tuple[float, ...]
     if region is None:
         bbox, poly, rname = dbox, None, "the whole DEM"
     else:
         bbox, poly, rname = _read_region(region, dem.crs)
-    ibox = (max(bbox[0], dbox[0]), max(bbox[1], dbox[1]), min(bbox[2], dbox[2]))
-    ibox = (*ibox, min(bbox[3], dbox[3]))
+    ix0, iy0 = max(bbox[0], dbox[0]), max(bbox[1], dbox[1])
+    ibox = (ix0, iy0, min(bbox[2], dbox[2]), min(bbox[3], dbox[3]))
     overlap = ibox[2] > ibox[0] and ibox[3] > ibox[1]
     if overlap and poly is not None:
         overlap = poly.intersects(shapely.box(*dbox))
@@ -186,7 +195,14 @@ class _Kept:
     n_no_z: int
 
 
-def _kept_hexagons(dem: Dem, x, y, spacing: float, window, poly=None) -> _Kept:
+def _kept_hexagons(
+    dem: Dem,
+    x: npt.ArrayLike,
+    y: npt.ArrayLike,
+    spacing: float,
+    window: Sequence[float],
+    poly: BaseGeometry | None = None,
+) -> _Kept:
     """The rule that keeps a candidate hexagon (centroids ``x, y``, already inside the
     region's box): inside the region polygon, touching no nodata pixel, with a bilinear
     elevation at its centroid. ``window`` bounds the DEM pixels searched for nodata (it
@@ -216,7 +232,12 @@ def _kept_hexagons(dem: Dem, x, y, spacing: float, window, poly=None) -> _Kept:
 
 
 def kept_cell(
-    dem: Dem, x: float, y: float, spacing: float, box, poly=None
+    dem: Dem,
+    x: float,
+    y: float,
+    spacing: float,
+    box: tuple[float, float, float, float],
+    poly: BaseGeometry | None = None,
 ) -> tuple[int, int] | None:
     """Axial ``(q, r)`` of the hexagon containing the point (x, y) if :func:`tessellate`
     keeps it, else None.
@@ -246,7 +267,9 @@ def kept_cell(
 # --------------------------------------------------------------------------- nodata
 
 
-def _nodata_touched(dem: Dem, poly: np.ndarray, x: np.ndarray, y: np.ndarray, bbox) -> np.ndarray:
+def _nodata_touched(
+    dem: Dem, poly: np.ndarray, x: np.ndarray, y: np.ndarray, bbox: Sequence[float]
+) -> np.ndarray:
     """Whether each hexagon touches (intersects) a nodata pixel of the DEM.
 
     A hexagon is connected, so if its centroid pixel is valid and it touches nodata it
@@ -276,8 +299,9 @@ def _nodata_touched(dem: Dem, poly: np.ndarray, x: np.ndarray, y: np.ndarray, bb
         return touched
     er = er + r0
     ec = ec + c0
-    px0, py0 = t @ (ec, er)
-    px1, py1 = t @ (ec + 1, er + 1)
+    # affine's hints take (x, y) floats; it maps arrays of them the same way
+    px0, py0 = t @ (ec, er)  # type: ignore[operator]
+    px1, py1 = t @ (ec + 1, er + 1)  # type: ignore[operator]
     boxes = shapely.box(
         np.minimum(px0, px1), np.minimum(py0, py1), np.maximum(px0, px1), np.maximum(py0, py1)
     )
@@ -359,7 +383,9 @@ def _roughness(
 # --------------------------------------------------------------------------- graph
 
 
-def _links(q, r, connectivity: int, spacing: float):
+def _links(
+    q: np.ndarray, r: np.ndarray, connectivity: int, spacing: float
+) -> tuple[pd.DataFrame, np.ndarray, np.ndarray, dict[str, Any]]:
     """Directed links to the ring-1 (and ring-2) neighbours, plus the cell lookup.
 
     A ring-2 link passes between the two ring-1 neighbours it is the sum of (its flanking
@@ -372,10 +398,11 @@ def _links(q, r, connectivity: int, spacing: float):
     lut[q - qmin, r - rmin] = np.arange(n)
     dirs = np.arange(12) if connectivity == 12 else np.arange(0, 12, 2)
 
-    def neighbour(d):
+    def neighbour(d: np.ndarray) -> np.ndarray:
         dq = hexgrid.DIRECTIONS[d, 0]
         dr = hexgrid.DIRECTIONS[d, 1]
-        return lut[(q - qmin)[:, None] + dq[None, :], (r - rmin)[:, None] + dr[None, :]]
+        ids: np.ndarray = lut[(q - qmin)[:, None] + dq[None, :], (r - rmin)[:, None] + dr[None, :]]
+        return ids
 
     to = neighbour(dirs)
     ring2 = dirs % 2 == 1
@@ -406,7 +433,13 @@ def _links(q, r, connectivity: int, spacing: float):
     return links, direction, out_table, index
 
 
-def _maneuvers(links: pd.DataFrame, direction, out_table, connectivity: int, max_turn: float):
+def _maneuvers(
+    links: pd.DataFrame,
+    direction: np.ndarray,
+    out_table: np.ndarray,
+    connectivity: int,
+    max_turn: float,
+) -> pd.DataFrame:
     """(in_link, out_link) pairs through a cell with heading change ≤ ``max_turn``."""
     step = 1 if connectivity == 12 else 2
     # Offsets in direction steps of 30°, clockwise positive; the U-turn (±6) is excluded.
@@ -435,7 +468,7 @@ def _maneuvers(links: pd.DataFrame, direction, out_table, connectivity: int, max
 
 def tessellate(
     dem: str | Path,
-    region=None,
+    region: str | Path | Sequence[float] | None = None,
     spacing: float = 30.0,
     connectivity: int = 12,
     max_turn_deg: float = 90.0,
@@ -443,8 +476,8 @@ def tessellate(
     soil_field: str | None = None,
     soil_table: SoilTable | None = None,
     soil_codes: dict | None = None,
-    no_go=None,
-    roads=None,
+    no_go: BaseGeometry | None = None,
+    roads: gpd.GeoDataFrame | None = None,
     road_tolerance_m: float | None = None,
     road_surface: str = "G",
     log: logging.Logger | None = None,
@@ -609,7 +642,18 @@ def tessellate(
     )
 
 
-def _areas_and_roads(links, x, y, hexagons, no_go, roads, tolerance, table, surface, log):
+def _areas_and_roads(
+    links: pd.DataFrame,
+    x: np.ndarray,
+    y: np.ndarray,
+    hexagons: np.ndarray,
+    no_go: BaseGeometry | None,
+    roads: gpd.GeoDataFrame | None,
+    tolerance: float,
+    table: SoilTable,
+    surface: str,
+    log: logging.Logger,
+) -> tuple[np.ndarray, list[str]]:
     """Mark the cells and links of no-go areas and the links that follow roads (in place
     on ``links``: columns ``no_go``, ``road_speed_mps``, ``road_class``); returns the
     cells' no-go mask and the road class names."""
@@ -651,7 +695,7 @@ def lattice_graph(
     connectivity: int = 12,
     max_turn_deg: float = 90.0,
     soil: str | np.ndarray = "ML",
-    crs=None,
+    crs: Any = None,
 ) -> TerrainGraph:
     """The terrain graph of given lattice cells, without a DEM (synthetic terrains, tests).
 
@@ -760,7 +804,8 @@ def read_graph(
         A file is missing or unreadable.
     """
     outdir = Path(outdir)
-    return read_graph_files(*(outdir / name for name in CELL_FILES[:3]), geometry, columns)
+    cells, links, maneuvers = (outdir / name for name in CELL_FILES[:3])
+    return read_graph_files(cells, links, maneuvers, geometry, columns)
 
 
 def read_graph_files(
@@ -768,7 +813,7 @@ def read_graph_files(
     links_path: str | Path,
     maneuvers_path: str | Path,
     geometry: bool = True,
-    columns: dict[str, list[str]] | None = None,
+    columns: Mapping[str, list[str] | None] | None = None,
 ) -> TerrainGraph:
     """:func:`read_graph` from the three tables' paths (e.g. a rule's inputs).
 
@@ -846,7 +891,7 @@ def _present(path: Path, columns: list[str] | None) -> list[str] | None:
     return [c for c in columns if c in names]
 
 
-def _geoparquet_crs(meta: dict):
+def _geoparquet_crs(meta: dict) -> Any:
     """The CRS (PROJJSON) of a GeoParquet's primary geometry from its schema metadata."""
     if b"geo" not in meta:
         return None
@@ -854,7 +899,7 @@ def _geoparquet_crs(meta: dict):
     return geo["columns"][geo["primary_column"]].get("crs")
 
 
-def locate_cell(graph_or_cells, x: float, y: float) -> int:
+def locate_cell(graph_or_cells: TerrainGraph | pd.DataFrame, x: float, y: float) -> int:
     """Id of the cell whose hexagon contains the point (x, y) in the DEM CRS.
 
     The lattice gives the hexagon containing the point (axial rounding); the point is

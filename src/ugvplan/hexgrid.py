@@ -18,6 +18,7 @@ their cells.
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 import shapely
 
 SQRT3 = float(np.sqrt(3.0))
@@ -59,7 +60,9 @@ def hex_area(spacing: float) -> float:
     return SQRT3 / 2.0 * spacing**2
 
 
-def axial_to_xy(q, r, spacing: float) -> tuple[np.ndarray, np.ndarray]:
+def axial_to_xy(
+    q: npt.ArrayLike, r: npt.ArrayLike, spacing: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Centroid coordinates of axial cells.
 
     Parameters
@@ -78,7 +81,9 @@ def axial_to_xy(q, r, spacing: float) -> tuple[np.ndarray, np.ndarray]:
     return SQRT3 / 2.0 * spacing * q, spacing * (r + q / 2.0)
 
 
-def xy_to_axial(x, y, spacing: float) -> tuple[np.ndarray, np.ndarray]:
+def xy_to_axial(
+    x: npt.ArrayLike, y: npt.ArrayLike, spacing: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Axial coordinates of the hexagon containing each point (cube rounding).
 
     Parameters
@@ -129,7 +134,7 @@ def hexagons(x: np.ndarray, y: np.ndarray, spacing: float) -> np.ndarray:
     coords[:, :, 0] = np.asarray(x)[:, None] + rad * np.cos(ang)[None, :]
     coords[:, :, 1] = np.asarray(y)[:, None] + rad * np.sin(ang)[None, :]
     coords[:, 6] = coords[:, 0]
-    return shapely.polygons(coords)
+    return np.asarray(shapely.polygons(coords))
 
 
 def candidates_in_bbox(
@@ -162,7 +167,9 @@ def candidates_in_bbox(
     return qq[inside], rr[inside]
 
 
-def hexagons_in_box(x, y, spacing: float, box: tuple[float, float, float, float]) -> np.ndarray:
+def hexagons_in_box(
+    x: npt.ArrayLike, y: npt.ArrayLike, spacing: float, box: tuple[float, float, float, float]
+) -> np.ndarray:
     """Whether the whole hexagon of each centroid lies inside ``box`` (xmin, ymin, xmax,
     ymax), to a relative 1e-9: the rule of :func:`candidates_in_bbox`."""
     xmin, ymin, xmax, ymax = box
@@ -171,9 +178,10 @@ def hexagons_in_box(x, y, spacing: float, box: tuple[float, float, float, float]
     rad = circumradius(spacing)
     half = spacing / 2.0
     eps = 1e-9 * max(1.0, abs(xmax), abs(ymax))
-    return (
+    inside: np.ndarray = (
         (x - rad >= xmin - eps)
         & (x + rad <= xmax + eps)
         & (y - half >= ymin - eps)
         & (y + half <= ymax + eps)
     )
+    return inside

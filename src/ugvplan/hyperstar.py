@@ -37,11 +37,13 @@ Decisions (see ``docs/models/hyperstar.md``, Edge cases):
 from __future__ import annotations
 
 import copy
-from collections.abc import Hashable, Mapping
+from collections.abc import Hashable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numba as nb
 import numpy as np
+import numpy.typing as npt
 import pandas as pd
 
 from ugvplan.errors import InputError
@@ -123,8 +125,12 @@ def _check_weight(name: str, w: float) -> float:
 
 
 def link_preference(
-    R, D, w_risk: float = 1.0, w_delay: float = 1.0, delay_ref: float = 1.0
-) -> np.ndarray:
+    R: npt.ArrayLike,
+    D: npt.ArrayLike,
+    w_risk: float = 1.0,
+    w_delay: float = 1.0,
+    delay_ref: float = 1.0,
+) -> np.ndarray | float:
     """Return the link preference ``F = (1 - R)^w_risk / (D_ref · (D / D_ref)^w_delay)``.
 
     ``1 / F`` is the link's "waiting" term of the Spiess–Florian objective, which is added
@@ -182,7 +188,7 @@ def link_preference(
     return F[0] if out_scalar else F
 
 
-def _link_name(k: int, tail: np.ndarray, head: np.ndarray, labels) -> str:
+def _link_name(k: int, tail: np.ndarray, head: np.ndarray, labels: Sequence[Any] | None) -> str:
     if labels is None:
         return f"link {k} ({tail[k]} -> {head[k]})"
     return f"link {k} ({labels[tail[k]]!r} -> {labels[head[k]]!r})"
@@ -192,7 +198,7 @@ def _first_bad(mask: np.ndarray) -> int:
     return int(np.flatnonzero(mask)[0])
 
 
-def _as_float_array(name: str, x, m: int) -> np.ndarray:
+def _as_float_array(name: str, x: npt.ArrayLike, m: int) -> np.ndarray:
     try:
         a = np.asarray(x, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -202,7 +208,15 @@ def _as_float_array(name: str, x, m: int) -> np.ndarray:
     return a
 
 
-def _validate_links(tail, head, C, R, D, n_nodes, labels=None):
+def _validate_links(
+    tail: npt.ArrayLike,
+    head: npt.ArrayLike,
+    C: npt.ArrayLike,
+    R: npt.ArrayLike,
+    D: npt.ArrayLike,
+    n_nodes: int | None,
+    labels: Sequence[Any] | None = None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
     """Validate and convert the link arrays; raise :class:`InputError` naming the link."""
     tail_a = np.asarray(tail)
     head_a = np.asarray(head)
@@ -255,7 +269,7 @@ def _validate_links(tail, head, C, R, D, n_nodes, labels=None):
 
 
 @nb.njit(cache=True, nogil=True)
-def _sift_up(hn, hk, pos, p):
+def _sift_up(hn, hk, pos, p):  # type: ignore[no-untyped-def]
     node = hn[p]
     key = hk[p]
     while p > 0:
@@ -272,7 +286,7 @@ def _sift_up(hn, hk, pos, p):
 
 
 @nb.njit(cache=True, nogil=True)
-def _sift_down(hn, hk, pos, p, size):
+def _sift_down(hn, hk, pos, p, size):  # type: ignore[no-untyped-def]
     node = hn[p]
     key = hk[p]
     while True:
@@ -293,7 +307,7 @@ def _sift_down(hn, hk, pos, p, size):
 
 
 @nb.njit(cache=True, nogil=True)
-def _sort_in_links(order, sk, in_idx, s, e, tail, C, h):
+def _sort_in_links(order, sk, in_idx, s, e, tail, C, h):  # type: ignore[no-untyped-def]
     """Sort the in-links ``in_idx[s:e]`` of one node by ``h[tail] + C`` into ``order``/``sk``.
 
     Ties keep the link-index order (``in_idx`` is sorted by link index), so the result is
@@ -323,7 +337,7 @@ def _sort_in_links(order, sk, in_idx, s, e, tail, C, h):
 
 
 @nb.njit(cache=True, nogil=True)
-def _hyperstar_kernel(
+def _hyperstar_kernel(  # type: ignore[no-untyped-def]
     origin,
     dest,
     h,
@@ -541,15 +555,15 @@ class HyperstarGraph:
 
     def __init__(
         self,
-        tail,
-        head,
-        C,
-        R,
-        D,
+        tail: npt.ArrayLike,
+        head: npt.ArrayLike,
+        C: npt.ArrayLike,
+        R: npt.ArrayLike,
+        D: npt.ArrayLike,
         n_nodes: int | None = None,
         w_risk: float = 1.0,
         w_delay: float = 1.0,
-        node_labels=None,
+        node_labels: Sequence[Any] | None = None,
         delay_ref: float = 1.0,
     ) -> None:
         t, hd, c, r, d, n = _validate_links(tail, head, C, R, D, n_nodes, node_labels)
@@ -561,7 +575,14 @@ class HyperstarGraph:
         self._setup(t, hd, c, F, n, node_labels)
 
     @classmethod
-    def from_preference(cls, tail, head, C, F, n_nodes: int) -> HyperstarGraph:
+    def from_preference(
+        cls,
+        tail: npt.ArrayLike,
+        head: npt.ArrayLike,
+        C: npt.ArrayLike,
+        F: npt.ArrayLike,
+        n_nodes: int,
+    ) -> HyperstarGraph:
         """A graph from costs and a link preference given directly.
 
         Parameters
@@ -606,7 +627,15 @@ class HyperstarGraph:
         g._setup(tail, head, c, f, int(n_nodes), None)
         return g
 
-    def _setup(self, t, hd, c, F, n: int, node_labels) -> None:
+    def _setup(
+        self,
+        t: np.ndarray,
+        hd: np.ndarray,
+        c: np.ndarray,
+        F: npt.ArrayLike,
+        n: int,
+        node_labels: Sequence[Any] | None,
+    ) -> None:
         self.n_nodes: int = n
         self.n_links: int = int(t.shape[0])
         self.tail: np.ndarray = t
@@ -654,7 +683,7 @@ class HyperstarGraph:
         g._new_workspace()
         return g
 
-    def _node(self, name: str, v) -> int:
+    def _node(self, name: str, v: Any) -> int:
         try:
             iv = int(v)
         except (TypeError, ValueError):
@@ -693,13 +722,14 @@ class HyperstarGraph:
         first[1:] = (t[1:] != t[:-1]) | (hd[1:] != hd[:-1])
         n = self.n_nodes
         graph = sp.csr_matrix((c[first], (t[first], hd[first])), shape=(n, n))
-        dist = dijkstra(graph, directed=True, indices=o)
+        # c has dtype Any here, and scipy-stubs match only matrices of a known dtype
+        dist: np.ndarray = dijkstra(graph, directed=True, indices=o)  # type: ignore[call-overload]
         finite = np.isfinite(dist)
         dist[~finite] = dist[finite].max() if finite.any() else 0.0
         dist[o] = 0.0
         return dist
 
-    def _heuristic(self, heuristic, origin: int) -> np.ndarray:
+    def _heuristic(self, heuristic: npt.ArrayLike | str | None, origin: int) -> np.ndarray:
         if heuristic is None:
             return self._zero_h
         if isinstance(heuristic, str):
@@ -726,7 +756,7 @@ class HyperstarGraph:
         self,
         origin: int,
         destination: int,
-        heuristic=None,
+        heuristic: npt.ArrayLike | str | None = None,
         costs: np.ndarray | None = None,
         blocked: np.ndarray | None = None,
     ) -> HyperpathResult:
@@ -826,11 +856,11 @@ class HyperstarGraph:
 
 
 def hyperstar(
-    tail,
-    head,
-    C,
-    R,
-    D,
+    tail: npt.ArrayLike,
+    head: npt.ArrayLike,
+    C: npt.ArrayLike,
+    R: npt.ArrayLike,
+    D: npt.ArrayLike,
     origin: int,
     destination: int,
     n_nodes: int | None = None,
@@ -964,7 +994,7 @@ def hyperpath_frame(
     n = len(labels)
     index_of = {lab: k for k, lab in enumerate(labels)}
 
-    def lookup(name: str, v) -> int:
+    def lookup(name: str, v: Hashable) -> int:
         try:
             return index_of[v]
         except (KeyError, TypeError):
@@ -972,7 +1002,9 @@ def hyperpath_frame(
 
     o = lookup("origin", origin)
     d = lookup("destination", destination)
-    h = heuristic if heuristic is None or isinstance(heuristic, str) else None
+    h: np.ndarray | str | None = (
+        heuristic if heuristic is None or isinstance(heuristic, str) else None
+    )
     if heuristic is not None and not isinstance(heuristic, str):
         h = np.zeros(n)
         for k, lab in enumerate(labels):

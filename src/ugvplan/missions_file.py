@@ -15,9 +15,12 @@ Vector layers may be in any CRS. Whether a point lies in the region is the calle
 from __future__ import annotations
 
 import re
+from collections.abc import Iterable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+import numpy.typing as npt
 import pandas as pd
 import pyogrio
 import shapely
@@ -25,6 +28,9 @@ from pyproj import CRS, Transformer
 
 from ugvplan.areas import _read_layers
 from ugvplan.errors import InputError
+
+if TYPE_CHECKING:
+    import geopandas as gpd
 
 #: What a mission name may contain (it becomes part of file names).
 NAME_RE = re.compile(r"^[A-Za-z0-9_-]+$")
@@ -42,23 +48,25 @@ def _check_names(path: Path, names: pd.Series, where: str) -> list[str]:
     if missing.size:
         rows = ", ".join(str(i + 1) for i in missing[:10])
         raise InputError(f"{path}: {where} {rows} has no name; give every mission a name")
-    text = text.to_numpy(dtype=object)
-    bad = [n for n in text if not NAME_RE.match(n)]
+    stripped = text.to_numpy(dtype=object)
+    bad = [n for n in stripped if not NAME_RE.match(n)]
     if bad:
         shown = ", ".join(repr(n) for n in sorted(set(bad))[:10])
         raise InputError(
             f"{path}: mission names {shown} may contain only letters, digits, '_' and '-' "
             f"(they become file names); rename them"
         )
-    counts = pd.Series(text).value_counts()
+    counts = pd.Series(stripped).value_counts()
     dup = sorted(counts.index[counts > 1])
     if dup:
         shown = ", ".join(repr(n) for n in dup[:10])
         raise InputError(f"{path}: duplicate mission names {shown}; make every name unique")
-    return list(text)
+    return list(stripped)
 
 
-def _to_dem(xs, ys, src: CRS, dst: CRS) -> tuple[np.ndarray, np.ndarray]:
+def _to_dem(
+    xs: npt.ArrayLike, ys: npt.ArrayLike, src: CRS, dst: CRS
+) -> tuple[np.ndarray, np.ndarray]:
     if src == dst:
         return np.asarray(xs, dtype=np.float64), np.asarray(ys, dtype=np.float64)
     tr = Transformer.from_crs(src, dst, always_xy=True)
@@ -66,7 +74,13 @@ def _to_dem(xs, ys, src: CRS, dst: CRS) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(gx, dtype=np.float64), np.asarray(gy, dtype=np.float64)
 
 
-def _pack(names, sx, sy, gx, gy) -> Missions:
+def _pack(
+    names: Iterable[str],
+    sx: Iterable[float],
+    sy: Iterable[float],
+    gx: Iterable[float],
+    gy: Iterable[float],
+) -> Missions:
     return {
         n: ((float(a), float(b)), (float(c), float(d)))
         for n, a, b, c, d in zip(names, sx, sy, gx, gy, strict=True)
@@ -128,7 +142,7 @@ def _read_csv(path: Path, crs: CRS, default_crs: CRS | None) -> Missions:
     return _pack(names, sx, sy, gx, gy)
 
 
-def _need_name(path: Path, gdf, label: str) -> None:
+def _need_name(path: Path, gdf: gpd.GeoDataFrame, label: str) -> None:
     if "name" not in gdf.columns:
         cols = ", ".join(c for c in gdf.columns if c != gdf.geometry.name) or "none"
         raise InputError(
@@ -136,7 +150,7 @@ def _need_name(path: Path, gdf, label: str) -> None:
         )
 
 
-def _clean(path: Path, gdf, label: str, kinds: set[str], what: str):
+def _clean(path: Path, gdf: gpd.GeoDataFrame, label: str, kinds: set[str], what: str) -> None:
     if len(gdf) == 0:
         raise InputError(f"{path}: {label} has no features; the missions file is empty")
     if gdf.crs is None:
@@ -153,7 +167,7 @@ def _clean(path: Path, gdf, label: str, kinds: set[str], what: str):
     _need_name(path, gdf, label)
 
 
-def _read_lines(path: Path, layer: str, gdf, crs: CRS, n_layers: int) -> Missions:
+def _read_lines(path: Path, layer: str, gdf: gpd.GeoDataFrame, crs: CRS, n_layers: int) -> Missions:
     label = "the layer" if n_layers == 1 else f"layer {layer!r}"
     _clean(path, gdf, label, {"LineString", "MultiLineString"}, "lines from start to goal")
     names = _check_names(path, gdf["name"], "feature")

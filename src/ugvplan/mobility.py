@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numba as nb
 import numpy as np
+import numpy.typing as npt
 
 from ugvplan.errors import InputError
 from ugvplan.soils import STATES, SoilTable
@@ -216,7 +217,7 @@ def pack_params(vehicle: Vehicle, params: ModelParams | None = None) -> np.ndarr
 
 
 @nb.njit(cache=True, nogil=True)
-def _straight(gr, side, mu, fr, soil_nogo, p, vmax):
+def _straight(gr, side, mu, fr, soil_nogo, p, vmax):  # type: ignore[no-untyped-def]
     """The limits of a half-segment that do not depend on a turn.
 
     Returns ``(v, code, a_lat, tcode)``: the speed without the turn limit (0 when NO-GO),
@@ -285,7 +286,7 @@ def _straight(gr, side, mu, fr, soil_nogo, p, vmax):
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
-def _turn(v, code, a_lat, tcode, beta, t_t, p):
+def _turn(v, code, a_lat, tcode, beta, t_t, p):  # type: ignore[no-untyped-def]
     """Apply the turn of heading change ``beta`` (radians) on tangent length ``t_t`` to a
     half-segment's straight limits (see :func:`_straight`): (speed, code)."""
     if code >= FIRST_NOGO or beta <= 0.0:
@@ -305,14 +306,14 @@ def _turn(v, code, a_lat, tcode, beta, t_t, p):
 
 
 @nb.njit(cache=True, nogil=True)
-def _half(gr, side, beta, t_t, mu, fr, soil_nogo, p):
+def _half(gr, side, beta, t_t, mu, fr, soil_nogo, p):  # type: ignore[no-untyped-def]
     """One half-segment: (speed m/s, limiting code); speed 0 when NO-GO."""
     v, code, a_lat, tcode = _straight(gr, side, mu, fr, soil_nogo, p, p[_P_VMAX])
     return _turn(v, code, a_lat, tcode, beta, t_t, p)
 
 
 @nb.njit(cache=True, parallel=True)
-def _half_vec(gr, side, beta, t_t, mu, fr, nogo, p):
+def _half_vec(gr, side, beta, t_t, mu, fr, nogo, p):  # type: ignore[no-untyped-def]
     n = gr.size
     v = np.empty(n, dtype=np.float64)
     code = np.empty(n, dtype=np.int8)
@@ -324,16 +325,16 @@ def _half_vec(gr, side, beta, t_t, mu, fr, nogo, p):
 
 
 def half_segment_speed(
-    grade,
-    mu,
-    fr,
+    grade: npt.ArrayLike,
+    mu: npt.ArrayLike,
+    fr: npt.ArrayLike,
     vehicle: Vehicle,
     params: ModelParams | None = None,
     *,
-    side=0.0,
-    beta_deg=0.0,
-    tangent_m=15.0,
-    nogo=False,
+    side: npt.ArrayLike = 0.0,
+    beta_deg: npt.ArrayLike = 0.0,
+    tangent_m: npt.ArrayLike = 15.0,
+    nogo: npt.ArrayLike = False,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Speed of one half-segment (vectorised over broadcastable arrays).
 
@@ -372,7 +373,8 @@ def half_segment_speed(
     )
     shape = arrs[0].shape
     flat = [np.ascontiguousarray(a).ravel() for a in arrs]
-    v, code = _half_vec(*flat, pack_params(vehicle, params))
+    # mypy cannot count the list unpacked into the kernel's seven array parameters
+    v, code = _half_vec(*flat, pack_params(vehicle, params))  # type: ignore[call-arg]
     return v.reshape(shape), code.reshape(shape)
 
 
@@ -426,7 +428,7 @@ FLANK_SHARE = 1.0 / 3.0
 
 
 @nb.njit(cache=True, inline="always")
-def _worse(c1, c2):
+def _worse(c1, c2):  # type: ignore[no-untyped-def]
     """The NO-GO code of two pieces combined: the earlier one in the precedence order.
 
     The one rule for combining NO-GO codes, used by every kernel. A passable piece's code
@@ -442,7 +444,7 @@ def _worse(c1, c2):
 
 
 @nb.njit(cache=True, inline="always")
-def _slower(v1, c1, v2, c2):
+def _slower(v1, c1, v2, c2):  # type: ignore[no-untyped-def]
     """Two pieces driven at one speed: the slower one's (speed, code), the first on a tie;
     ``(0, _worse(c1, c2))`` when either is NO-GO."""
     if c1 >= FIRST_NOGO or c2 >= FIRST_NOGO:
@@ -453,7 +455,7 @@ def _slower(v1, c1, v2, c2):
 
 
 @nb.njit(cache=True, inline="always")
-def _piece(c, s, g, ux, uy, gx, gy, soil, cell_code, mu_tab, fr_tab, p, road_v, road_mu, road_fr):
+def _piece(c, s, g, ux, uy, gx, gy, soil, cell_code, mu_tab, fr_tab, p, road_v, road_mu, road_fr):  # type: ignore[no-untyped-def]
     """Straight limits (:func:`_straight`) of travel in cell ``c``, soil state ``s``, along
     a link of grade ``g`` and direction ``(ux, uy)``. On a road link (``road_v > 0``) the
     road's surface replaces the cell's soil and its speed caps the top speed; a no-go area
@@ -472,7 +474,7 @@ def _piece(c, s, g, ux, uy, gx, gy, soil, cell_code, mu_tab, fr_tab, p, road_v, 
 
 
 @nb.njit(cache=True, parallel=True, nogil=True)
-def _link_kernel(
+def _link_kernel(  # type: ignore[no-untyped-def]
     l_from, l_to, grade, ux, uy, flanks, no_go, road_v, road_mu, road_fr,
     gx, gy, soil, cell_code, mu_tab, fr_tab, p, states,
 ):  # fmt: skip
@@ -534,7 +536,7 @@ def _link_kernel(
 
 
 @nb.njit(cache=True, inline="always")
-def _half_time(length, v_cell, c_cell, v_flank, c_flank, flank):
+def _half_time(length, v_cell, c_cell, v_flank, c_flank, flank):  # type: ignore[no-untyped-def]
     """Time and code of a half-link: in its cell, and on the flanking edge when ring-2.
 
     The flank piece (a third of a ring-2 half) goes no faster than the cell piece (the
@@ -549,7 +551,7 @@ def _half_time(length, v_cell, c_cell, v_flank, c_flank, flank):
 
 
 @nb.njit(cache=True, inline="always")
-def _whole_link_time(length, v0, c0, v1, c1, v_flank, c_flank, flank):
+def _whole_link_time(length, v0, c0, v1, c1, v_flank, c_flank, flank):  # type: ignore[no-untyped-def]
     """Time and code of a whole link (``exit_link``) at the slower of its two halves'
     speeds (:func:`_slower`), with its flank piece when ring-2 (:func:`_half_time`).
 
@@ -562,7 +564,7 @@ def _whole_link_time(length, v0, c0, v1, c1, v_flank, c_flank, flank):
 
 
 @nb.njit(cache=True, parallel=True, nogil=True)
-def _maneuver_kernel(
+def _maneuver_kernel(  # type: ignore[no-untyped-def]
     in_link,
     out_link,
     turn_deg,
@@ -577,7 +579,7 @@ def _maneuver_kernel(
     p,
     exit_link,
     n_rows,
-):
+) -> tuple[np.ndarray, np.ndarray]:
     """Time and code of each maneuver i→j→k: the second half of its entry link and the
     first half of its exit link, both in cell j, with the turn; ``exit_link``: the whole
     exit link at the slower of j (with the turn) and k."""
@@ -623,7 +625,9 @@ def _maneuver_kernel(
 
 
 @nb.njit(cache=True, parallel=True, nogil=True)
-def _half_link_kernel(geo, flanks, hv, hc, v_flank, c_flank, exit_link, n_rows):
+def _half_link_kernel(  # type: ignore[no-untyped-def]
+    geo, flanks, hv, hc, v_flank, c_flank, exit_link, n_rows
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Terminal half-links, straight: the first half of a link (departing the start cell)
     and the second half (arriving in the goal cell); ``exit_link``: the whole link at the
     slower of its two cells, and nothing after the last maneuver."""
@@ -689,15 +693,16 @@ class LinkGeometry:
     def grade(self, z: np.ndarray) -> np.ndarray:
         """Grade (rise over horizontal length) of every link for elevations ``z``."""
         with np.errstate(invalid="ignore"):
-            return (z[self.l_to] - z[self.l_from]) / self.length_m
+            g: np.ndarray = (z[self.l_to] - z[self.l_from]) / self.length_m
+            return g
 
 
 def link_geometry(
-    link_from,
-    link_to,
-    link_length_m,
-    x,
-    y,
+    link_from: npt.ArrayLike,
+    link_to: npt.ArrayLike,
+    link_length_m: npt.ArrayLike,
+    x: npt.ArrayLike,
+    y: npt.ArrayLike,
     link_flanks: np.ndarray | None = None,
     no_go: np.ndarray | None = None,
     road_speed_mps: np.ndarray | None = None,
@@ -791,7 +796,7 @@ class TerrainState:
     l_to: np.ndarray
     flanks: np.ndarray
     n_rows: int
-    halves: tuple
+    halves: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
     v_flank: np.ndarray
     c_flank: np.ndarray
     params: np.ndarray
@@ -939,7 +944,9 @@ def maneuver_times_on(
     )
 
 
-def half_link_times_on(terrain: TerrainState) -> tuple[np.ndarray, ...]:
+def half_link_times_on(
+    terrain: TerrainState,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Terminal half-link times on a prepared terrain (see :func:`half_link_times`)."""
     hv, hc, _, _ = terrain.halves
     return _half_link_kernel(

@@ -49,11 +49,13 @@ unlimited), ``azimuth_deg`` (in [0, 360)) and ``fov_deg``.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+import numpy.typing as npt
 import pandas as pd
 import shapely
 from pyproj import CRS, Transformer
@@ -61,6 +63,10 @@ from pyproj import CRS, Transformer
 from ugvplan.dem_error import stream_rng
 from ugvplan.errors import InputError
 from ugvplan.raster import Dem, bilinear
+
+if TYPE_CHECKING:
+    from affine import Affine
+    from shapely.geometry.base import BaseGeometry
 
 #: Columns of the observers table.
 COLUMNS = ["observer", "x", "y", "height_m", "z_ground", "max_range_m", "azimuth_deg", "fov_deg"]
@@ -138,7 +144,9 @@ def load_observers(
     return _finish(x, y, geo, dem, label)
 
 
-def _finish(x, y, geo: dict[str, np.ndarray], dem: Dem, label: str) -> pd.DataFrame:
+def _finish(
+    x: npt.ArrayLike, y: npt.ArrayLike, geo: dict[str, np.ndarray], dem: Dem, label: str
+) -> pd.DataFrame:
     x = np.asarray(x, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)
     if x.size == 0:
@@ -264,9 +272,9 @@ def with_geometry(observers: pd.DataFrame) -> pd.DataFrame:
 
 def observer_ground(
     z: np.ndarray,
-    transform,
-    x: np.ndarray,
-    y: np.ndarray,
+    transform: Affine,
+    x: npt.ArrayLike,
+    y: npt.ArrayLike,
     label: str = "observers",
     path: str | None = None,
     noun: str = "observer",
@@ -338,7 +346,7 @@ def _read_features(
                 f"{crs or 'of the DEM'}"
             )
         src_crs = CRS.from_user_input(crs) if crs else dem.crs
-        geoms = shapely.points(x, y) if x.size else np.array([], dtype=object)
+        geoms = np.asarray(shapely.points(x, y)) if x.size else np.array([], dtype=object)
     else:
         import geopandas as gpd
 
@@ -364,7 +372,7 @@ def _read_features(
     return np.asarray(geoms, dtype=object), df.reset_index(drop=True)
 
 
-def _auto(spec: dict, dem: Dem, bounds):
+def _auto(spec: dict, dem: Dem, bounds: Sequence[float]) -> tuple[np.ndarray, np.ndarray, str]:
     label = f"observers {spec!r}"
     kind = spec.get("auto")
     count = spec.get("count")
@@ -382,7 +390,7 @@ def _auto(spec: dict, dem: Dem, bounds):
     return x, y, label
 
 
-def _cell_centres(dem: Dem):
+def _cell_centres(dem: Dem) -> tuple[np.ndarray, np.ndarray]:
     rows, cols = dem.shape
     t = dem.transform
     xc = t.c + t.a * (np.arange(cols) + 0.5)
@@ -390,7 +398,9 @@ def _cell_centres(dem: Dem):
     return xc, yc
 
 
-def _highest(dem: Dem, bounds, count: int, band: float, min_sep, label: str):
+def _highest(
+    dem: Dem, bounds: Sequence[float], count: int, band: float, min_sep: float | None, label: str
+) -> tuple[np.ndarray, np.ndarray]:
     xmin, ymin, xmax, ymax = bounds
     xc, yc = _cell_centres(dem)
     inside_x = (xc >= xmin) & (xc <= xmax)
@@ -439,7 +449,7 @@ def _highest(dem: Dem, bounds, count: int, band: float, min_sep, label: str):
     return px[picked], py[picked]
 
 
-def _grid(bounds, count: int):
+def _grid(bounds: Sequence[float], count: int) -> tuple[np.ndarray, np.ndarray]:
     xmin, ymin, xmax, ymax = bounds
     w = max(xmax - xmin, 1e-9)
     h = max(ymax - ymin, 1e-9)
@@ -471,7 +481,7 @@ def _on_dem(dem: Dem, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return ok
 
 
-def _touches_valid_cells(dem: Dem, geom) -> bool:
+def _touches_valid_cells(dem: Dem, geom: BaseGeometry) -> bool:
     """True if the polygon covers (or touches) at least one valid DEM cell."""
     from affine import Affine
     from rasterio.features import geometry_mask
@@ -575,7 +585,7 @@ class Candidates:
         geo = {c: self.attrs[c].to_numpy(np.float64)[pick] for c in GEOMETRY}
         return _finish(x, y, geo, self.dem, self.path)
 
-    def _draw_in_areas(self, rng: np.random.Generator):
+    def _draw_in_areas(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         need = self.count
         limit = _MAX_TRIES_PER_OBSERVER * self.count
         b = self.part_bounds
@@ -709,7 +719,15 @@ def _weights(attrs: pd.DataFrame, n: int, weight_field: str | None, label: str) 
     return w
 
 
-def _point_candidates(label, dem, count, geoms, w, table, weight_field) -> Candidates:
+def _point_candidates(
+    label: str,
+    dem: Dem,
+    count: int,
+    geoms: np.ndarray,
+    w: np.ndarray,
+    table: pd.DataFrame,
+    weight_field: str | None,
+) -> Candidates:
     pts, idx = shapely.get_parts(geoms, return_index=True)
     w = w[idx]
     table = table.iloc[idx].reset_index(drop=True)
@@ -737,7 +755,15 @@ def _point_candidates(label, dem, count, geoms, w, table, weight_field) -> Candi
     )  # fmt: skip
 
 
-def _area_candidates(label, dem, count, geoms, w, table, weight_field) -> Candidates:
+def _area_candidates(
+    label: str,
+    dem: Dem,
+    count: int,
+    geoms: np.ndarray,
+    w: np.ndarray,
+    table: pd.DataFrame,
+    weight_field: str | None,
+) -> Candidates:
     invalid = ~shapely.is_valid(geoms)
     if invalid.any():
         geoms = geoms.copy()

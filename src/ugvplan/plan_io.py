@@ -20,9 +20,11 @@ A plan's folder holds:
 from __future__ import annotations
 
 from pathlib import Path
+from typing import cast
 
 import geopandas as gpd
 import numpy as np
+import numpy.typing as npt
 import pandas as pd
 import shapely
 
@@ -87,7 +89,11 @@ def read_region(paths: dict[str, str | Path] | str | Path) -> RegionData:
         )
     grid = ("cells", "links", "maneuvers")
     graph = read_graph_files(
-        *(paths[k] for k in grid), geometry=False, columns={k: REGION_FILES[k][1] for k in grid}
+        paths["cells"],
+        paths["links"],
+        paths["maneuvers"],
+        geometry=False,
+        columns={k: REGION_FILES[k][1] for k in grid},
     )
     frames = {}
     for key, (_rel, cols) in REGION_FILES.items():
@@ -128,8 +134,8 @@ def plan_region_mission(
     return plan
 
 
-def _cell_line(cells_xy: np.ndarray, ids) -> shapely.LineString:
-    return shapely.linestrings(cells_xy[np.asarray(ids, dtype=np.int64)])
+def _cell_line(cells_xy: np.ndarray, ids: npt.ArrayLike) -> shapely.LineString:
+    return cast(shapely.LineString, shapely.linestrings(cells_xy[np.asarray(ids, dtype=np.int64)]))
 
 
 #: Routes exported for the vehicle: the most-likely route and the next likeliest.
@@ -211,7 +217,9 @@ def plan_layers(plan: Plan, data: RegionData) -> dict:
     return layers
 
 
-def write_plan(plan: Plan, data: RegionData, out_dir: str | Path, extra: dict | None = None):
+def write_plan(
+    plan: Plan, data: RegionData, out_dir: str | Path, extra: dict | None = None
+) -> dict[str, gpd.GeoDataFrame]:
     """Write ``hyperpath.parquet``, ``hyperpath.gpkg`` and ``summary.json`` into ``out_dir``.
 
     Returns

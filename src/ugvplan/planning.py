@@ -51,9 +51,11 @@ import functools
 import logging
 import math
 from dataclasses import asdict, dataclass, field
+from typing import TYPE_CHECKING
 
 import numba as nb
 import numpy as np
+import numpy.typing as npt
 import pandas as pd
 
 from ugvplan.errors import InputError
@@ -62,6 +64,9 @@ from ugvplan.hyperstar import HyperpathResult, HyperstarGraph
 from ugvplan.mobility import FLANK_SHARE
 from ugvplan.risk import PROBABILITY_MEASURES
 from ugvplan.shortest import ShortestPaths
+
+if TYPE_CHECKING:
+    from pyproj import CRS
 
 log = logging.getLogger(__name__)
 
@@ -208,7 +213,8 @@ class RegionData:
 
     @property
     def cells(self) -> pd.DataFrame:
-        return self.graph.cells
+        cells: pd.DataFrame = self.graph.cells
+        return cells
 
     @property
     def links(self) -> pd.DataFrame:
@@ -219,7 +225,7 @@ class RegionData:
         return self.graph.maneuvers
 
     @property
-    def crs(self):
+    def crs(self) -> CRS | None:
         """The CRS of the cells."""
         return self.graph.crs
 
@@ -319,7 +325,8 @@ class PlanningGraph:
 
     def bound_from(self, node: int) -> np.ndarray:
         """Straight-line lower bound of the time from ``node`` to every node."""
-        return np.hypot(*(self.link_xy - self.link_xy[node]).T) * self.h_scale
+        bound: np.ndarray = np.hypot(*(self.link_xy - self.link_xy[node]).T) * self.h_scale
+        return bound
 
 
 def _piece_risk(links: pd.DataFrame, cell_risk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -401,7 +408,9 @@ def build_planning_graph(
         )
     n_m, n_d, n_a = mid.size, dep.size, arr.size
 
-    def cat(a, b, c, dtype=np.float32):
+    def cat(
+        a: npt.ArrayLike, b: npt.ArrayLike, c: npt.ArrayLike, dtype: npt.DTypeLike = np.float32
+    ) -> np.ndarray:
         return np.concatenate([np.asarray(a, dtype), np.asarray(b, dtype), np.asarray(c, dtype)])
 
     tail = cat(m_in[mid], np.full(n_d, origin), arr, np.int32)
@@ -500,7 +509,9 @@ def build_planning_graph(
 # --------------------------------------------------------------------------- costs and F
 
 
-def arc_costs(graph: PlanningGraph, options: PlannerOptions, weight: float | None = None):
+def arc_costs(
+    graph: PlanningGraph, options: PlannerOptions, weight: float | None = None
+) -> np.ndarray:
     """Planner cost per arc: ``C · (1 + λ · p + β · p_block)`` (exposure model; λ the
     exposure weight, β the block price) or ``C · (1 + β · p_block)`` (thesis)."""
     beta = options.block_price
@@ -535,7 +546,7 @@ def preference(graph: PlanningGraph, options: PlannerOptions) -> np.ndarray:
 
 
 @nb.njit(cache=True)
-def _clean_arrival(order, tail, head, P, y, clean, origin, dest):
+def _clean_arrival(order, tail, head, P, y, clean, origin, dest):  # type: ignore[no-untyped-def]
     """Probability of reaching each node through clean arcs only (arcs in topological
     order of the hyperpath)."""
     w = np.zeros(y.size)
@@ -1081,7 +1092,8 @@ def hyperpath_table(plan: Plan) -> pd.DataFrame:
     return pd.DataFrame(
         {
             "maneuver": maneuver,
-            "kind": pd.Categorical.from_codes(kind, KIND_NAMES),
+            # pandas-stubs want the categories as an Index; pandas takes any list-like
+            "kind": pd.Categorical.from_codes(kind, KIND_NAMES),  # type: ignore[call-overload]
             "in_link": in_link,
             "out_link": out_link,
             "from_cell": g.from_cell[sel],

@@ -82,7 +82,9 @@ def utm_epsg_for(lon: float, lat: float) -> int:
     return (32600 if lat >= 0 else 32700) + zone
 
 
-def check_projected(crs: CRS | None, path: str | Path, center_lonlat=None) -> CRS:
+def check_projected(
+    crs: CRS | None, path: str | Path, center_lonlat: tuple[float, float] | None = None
+) -> CRS:
     """Return ``crs`` as a :class:`pyproj.CRS` if it is projected in metres, else raise.
 
     Parameters
@@ -217,4 +219,5 @@ def bilinear(z: np.ndarray, transform: Affine, x: np.ndarray, y: np.ndarray) -> 
     fr = row - r0
     top = z[r0, c0] * (1 - fc) + z[r0, c1] * fc
     bot = z[r1, c0] * (1 - fc) + z[r1, c1] * fc
-    return top * (1 - fr) + bot * fr
+    z_xy: np.ndarray = top * (1 - fr) + bot * fr
+    return z_xy

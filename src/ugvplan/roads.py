@@ -64,7 +64,7 @@ def _class_speeds(classes: dict[str, dict]) -> dict[str, float]:
         )
     speeds = {}
     for name, spec in classes.items():
-        value = spec.get("speed_kmh") if isinstance(spec, dict) else None
+        value: Any = spec.get("speed_kmh") if isinstance(spec, dict) else None
         try:
             kmh = float(value)
         except (TypeError, ValueError):

@@ -18,8 +18,10 @@ Every writer writes to a temporary name and renames it at the end
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import geopandas as gpd
 import gpxpy
@@ -64,7 +66,7 @@ class ExportRoute:
     time_s: np.ndarray
     description: str = ""
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         xy = np.array(self.xy, dtype=np.float64)
         t = np.array(self.time_s, dtype=np.float64)
         where = f"route {self.name!r}"
@@ -96,13 +98,13 @@ class ExportRoute:
         return float(self.time_s[-1])
 
 
-def _lonlat(xy: np.ndarray, crs) -> tuple[np.ndarray, np.ndarray]:
+def _lonlat(xy: np.ndarray, crs: Any) -> tuple[np.ndarray, np.ndarray]:
     tr = Transformer.from_crs(CRS.from_user_input(crs), CRS.from_epsg(4326), always_xy=True)
     lon, lat = tr.transform(xy[:, 0], xy[:, 1])
     return np.asarray(lon), np.asarray(lat)
 
 
-def _check_routes(routes) -> list[ExportRoute]:
+def _check_routes(routes: Iterable[ExportRoute]) -> list[ExportRoute]:
     routes = list(routes)
     if not routes:
         raise InputError("export: no route to write")
@@ -113,7 +115,7 @@ def _check_routes(routes) -> list[ExportRoute]:
     return routes
 
 
-def write_gpx(routes: list[ExportRoute], crs, path: str | Path) -> None:
+def write_gpx(routes: list[ExportRoute], crs: Any, path: str | Path) -> None:
     """Write routes as GPX 1.1 ``<rte>`` elements with WGS 84 route points.
 
     Each route point has ``lat``/``lon`` (reprojected from ``crs``), ``<name>`` = its
@@ -146,7 +148,7 @@ def write_gpx(routes: list[ExportRoute], crs, path: str | Path) -> None:
         tmp.write_text(xml, encoding="utf-8")
 
 
-def write_kml(routes: list[ExportRoute], crs, path: str | Path) -> None:
+def write_kml(routes: list[ExportRoute], crs: Any, path: str | Path) -> None:
     """Write routes as KML, one LineString placemark per route, via GDAL's KML driver.
 
     Placemark ``name`` = route name, ``description`` = its description, extended data
@@ -197,10 +199,10 @@ def waypoints(route: ExportRoute) -> pd.DataFrame:
     d = np.diff(xy, axis=0)
     length = np.hypot(d[:, 0], d[:, 1])
     dt = np.diff(route.time_s)
-    heading = np.degrees(np.arctan2(d[:, 0], d[:, 1])) % 360.0
+    heading: np.ndarray = np.degrees(np.arctan2(d[:, 0], d[:, 1])) % 360.0
     heading = np.where(heading >= 360.0, 0.0, heading)
-    heading = pd.Series(np.where(length > 0, heading, np.nan)).ffill().bfill().fillna(0.0)
-    heading = heading.to_numpy()
+    filled = pd.Series(np.where(length > 0, heading, np.nan)).ffill().bfill().fillna(0.0)
+    heading = filled.to_numpy()
     return pd.DataFrame(
         {
             "x": xy[:, 0],

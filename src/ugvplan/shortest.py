@@ -16,12 +16,13 @@ from __future__ import annotations
 
 import numba as nb
 import numpy as np
+import numpy.typing as npt
 
 from ugvplan.errors import InputError
 
 
 @nb.njit(cache=True, nogil=True)
-def _sift_up(hn, hk, pos, p):
+def _sift_up(hn, hk, pos, p):  # type: ignore[no-untyped-def]
     node = hn[p]
     key = hk[p]
     while p > 0:
@@ -38,7 +39,7 @@ def _sift_up(hn, hk, pos, p):
 
 
 @nb.njit(cache=True, nogil=True)
-def _sift_down(hn, hk, pos, p, size):
+def _sift_down(hn, hk, pos, p, size):  # type: ignore[no-untyped-def]
     node = hn[p]
     key = hk[p]
     while True:
@@ -59,7 +60,7 @@ def _sift_down(hn, hk, pos, p, size):
 
 
 @nb.njit(cache=True, nogil=True)
-def _search(
+def _search(  # type: ignore[no-untyped-def]
     ptr, arcs, head, weight, blocked, use_blocked, h, origin, dest, dist, pred, pos, hn, hk
 ):
     """A* from ``origin`` to ``dest``; fills ``dist``/``pred`` for settled nodes.
@@ -115,7 +116,7 @@ def _search(
 
 
 @nb.njit(cache=True, nogil=True)
-def _trace(pred, tail, origin, dest, out):
+def _trace(pred, tail, origin, dest, out):  # type: ignore[no-untyped-def]
     n = 0
     node = dest
     while node != origin:
@@ -147,7 +148,7 @@ class ShortestPaths:
         Lengths differ or a node index is out of range.
     """
 
-    def __init__(self, tail, head, n_nodes: int) -> None:
+    def __init__(self, tail: npt.ArrayLike, head: npt.ArrayLike, n_nodes: int) -> None:
         tail = np.asarray(tail)
         head = np.asarray(head)
         if tail.shape != head.shape or tail.ndim != 1:

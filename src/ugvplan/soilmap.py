@@ -9,6 +9,7 @@ class at its centroid.
 from __future__ import annotations
 
 import os
+from collections.abc import Iterable
 from pathlib import Path
 
 import geopandas as gpd
@@ -28,7 +29,7 @@ DEFAULT_SOIL = "ML"
 _RASTER_SUFFIXES = {".tif", ".tiff", ".vrt", ".img", ".asc"}
 
 
-def is_path_like(soil) -> bool:
+def is_path_like(soil: object) -> bool:
     """Whether a ``soil`` argument names a file rather than a class id.
 
     A :class:`~pathlib.Path` is always a file; a string is a file if it exists or
@@ -94,9 +95,9 @@ def assign_soil(
     return _from_polygons(x, y, crs, table, path, soil_field)
 
 
-def _validated(table: SoilTable, names, path: Path) -> dict:
+def _validated(table: SoilTable, names: Iterable[object], path: Path) -> dict:
     """Map distinct class names to codes, re-raising unknown ones with the file name."""
-    out = {}
+    out: dict[str, int] = {}
     for name in names:
         name = str(name) if not isinstance(name, str) else name
         try:
@@ -109,7 +110,9 @@ def _validated(table: SoilTable, names, path: Path) -> dict:
     return out
 
 
-def _from_polygons(x, y, crs, table, path: Path, field: str | None) -> np.ndarray:
+def _from_polygons(
+    x: np.ndarray, y: np.ndarray, crs: CRS, table: SoilTable, path: Path, field: str | None
+) -> np.ndarray:
     try:
         layer = gpd.read_file(path)
     except Exception as exc:  # pyogrio raises several types for unreadable files
@@ -155,12 +158,14 @@ def _from_polygons(x, y, crs, table, path: Path, field: str | None) -> np.ndarra
         )
     values = np.array([str(v) for v in values], dtype=object) if values.size else values
     uniq, inv = np.unique(values.astype(str), return_inverse=True)
-    uniq = [str(u) for u in uniq]
-    codes = _validated(table, uniq, path)
-    return np.array([codes[u] for u in uniq], dtype=np.int16)[inv]
+    names = [str(u) for u in uniq]
+    codes = _validated(table, names, path)
+    return np.array([codes[u] for u in names], dtype=np.int16)[inv]
 
 
-def _from_raster(x, y, crs, table, path: Path, soil_codes: dict | None) -> np.ndarray:
+def _from_raster(
+    x: np.ndarray, y: np.ndarray, crs: CRS, table: SoilTable, path: Path, soil_codes: dict | None
+) -> np.ndarray:
     try:
         with rasterio.open(path) as src:
             band = src.read(1)

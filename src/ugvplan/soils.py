@@ -11,8 +11,10 @@ mu_wet, fr_wet`` unless it is flagged NO-GO for that state.
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -72,13 +74,13 @@ class SoilTable:
             f"{', '.join(self.classes)} (or USCS groups {', '.join(sorted(self.aliases))})"
         )
 
-    def codes(self, names) -> np.ndarray:
+    def codes(self, names: Iterable[Any]) -> np.ndarray:
         """Vectorised :meth:`code` over an iterable of names (int16 array)."""
         names = pd.Series(names, dtype="object")
         uniq = {n: self.code(n) for n in names.dropna().unique()}
         if names.isna().any():
             raise InputError(f"soil class missing (empty) for {int(names.isna().sum())} cells")
-        return names.map(uniq).to_numpy(dtype=np.int16)
+        return np.asarray(names.map(uniq).to_numpy(dtype=np.int16))
 
 
 def _as_bool(series: pd.Series, path: Path, field: str) -> np.ndarray:
@@ -125,7 +127,9 @@ def load_soil_table(path: str | Path | None = None) -> SoilTable:
     dup = df["soil"][df["soil"].duplicated()]
     if len(dup):
         raise InputError(f"{path}: soil class {dup.iloc[0]!r} is listed twice")
-    mu, fr, nogo = {}, {}, {}
+    mu: dict[str, np.ndarray] = {}
+    fr: dict[str, np.ndarray] = {}
+    nogo: dict[str, np.ndarray] = {}
     for state in STATES:
         nogo[state] = _as_bool(df[f"nogo_{state}"], path, f"nogo_{state}")
         for name, store in (("mu", mu), ("fr", fr)):

@@ -27,7 +27,7 @@ from __future__ import annotations
 import json
 import logging
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -251,7 +251,7 @@ def maneuver_times_chunked(
 
 def iter_maneuver_times(
     terrain: TerrainState, arrays: GraphArrays, chunk: int = CHUNK, check: bool = True
-):
+) -> Iterator[tuple[int, int, np.ndarray, np.ndarray]]:
     """Yield ``(start, stop, t, code)`` per chunk of maneuvers (float64 times).
 
     ``check`` validates the maneuver table when it fits one chunk (a table already used
@@ -356,7 +356,7 @@ def member_times(
 
 
 @nb.njit(cache=True, parallel=True)
-def _accumulate(t, code, offset, t_min, t_max, n_inf, limit, nogo):
+def _accumulate(t, code, offset, t_min, t_max, n_inf, limit, nogo):  # type: ignore[no-untyped-def]
     """Fold samples ``t[r, i]`` (rows in sample order) into the partials of rows offset + i.
 
     Returns the number of NaN or -inf times met (a kernel contract violation).
@@ -427,7 +427,9 @@ class TimeAccumulator:
     def __len__(self) -> int:
         return int(self.t_min.size)
 
-    def add(self, t: np.ndarray, code: np.ndarray, offset: int = 0, samples: int | None = None):
+    def add(
+        self, t: np.ndarray, code: np.ndarray, offset: int = 0, samples: int | None = None
+    ) -> None:
         """Fold samples (``t``, ``code`` of shape (samples, rows)) into rows offset...
 
         ``samples`` (default ``t.shape[0]``) is added to :attr:`n_samples` by the caller
@@ -574,7 +576,7 @@ def partial_samples(path: str | Path) -> tuple[int, list[int]]:
     return int(info["n_samples"]), list(info["members"])
 
 
-def write_batch(partials: BatchPartials, maneuvers_path, half_path) -> None:
+def write_batch(partials: BatchPartials, maneuvers_path: str | Path, half_path: str | Path) -> None:
     """Write a batch's partials: one file for the maneuvers, one for the half-links (the
     half-link columns prefixed ``depart_`` and ``arrive_``)."""
     write_partial(partials.maneuvers, maneuvers_path, partials.members)

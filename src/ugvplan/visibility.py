@@ -48,6 +48,7 @@ from collections.abc import Callable, Sequence
 
 import numba as nb
 import numpy as np
+import numpy.typing as npt
 import pandas as pd
 from affine import Affine
 
@@ -70,7 +71,7 @@ _R2_MARGIN_M = 0.1
 
 
 @nb.njit(cache=True, inline="always")
-def _los(z, oc, orow, zo, tc, tr, ztop, rx, ry, k):
+def _los(z, oc, orow, zo, tc, tr, ztop, rx, ry, k):  # type: ignore[no-untyped-def]
     """True if the target at pixel (tc, tr) with top elevation ztop is seen from the eye.
 
     Pixel coordinates have cell centres at integers. ``k`` = cc / D_earth (0: flat).
@@ -143,7 +144,7 @@ def _los(z, oc, orow, zo, tc, tr, ztop, rx, ry, k):
 
 
 @nb.njit(cache=True, parallel=True, nogil=True)
-def _expose_targets(
+def _expose_targets(  # type: ignore[no-untyped-def]
     z, oc, orow, zo, tcol, trow, ztop, rx, ry, k, max_d2, ux, uy, cos_half, det, d50, slope,
     counts, log_miss, n_det,
 ):  # fmt: skip
@@ -183,7 +184,7 @@ def _expose_targets(
 
 
 @nb.njit(cache=True, parallel=True)
-def _viewshed_raster(z, oc, orow, zo, th, rx, ry, k, max_d2, out):
+def _viewshed_raster(z, oc, orow, zo, th, rx, ry, k, max_d2, out):  # type: ignore[no-untyped-def]
     nrows, ncols = z.shape
     for r in nb.prange(nrows):
         for c in range(ncols):
@@ -203,7 +204,7 @@ def _viewshed_raster(z, oc, orow, zo, th, rx, ry, k, max_d2, out):
 
 
 @nb.njit(cache=True, inline="always")
-def _r2_ray(z, oc, orow, zo, th, rx, ry, k, max_d2, ec, er, out, hid):
+def _r2_ray(z, oc, orow, zo, th, rx, ry, k, max_d2, ec, er, out, hid):  # type: ignore[no-untyped-def]
     """Walk one ray from the observer to the border cell (er, ec), marking cells.
 
     Along the ray (stepped like :func:`_los`) the running maximum of the terrain's
@@ -285,7 +286,7 @@ def _r2_ray(z, oc, orow, zo, th, rx, ry, k, max_d2, ec, er, out, hid):
 
 
 @nb.njit(cache=True, parallel=True)
-def _viewshed_r2(z, oc, orow, zo, th, rx, ry, k, max_d2, out):
+def _viewshed_r2(z, oc, orow, zo, th, rx, ry, k, max_d2, out):  # type: ignore[no-untyped-def]
     nrows, ncols = z.shape
     n_ray = 2 * (nrows + ncols)
     hid = np.zeros((nrows, ncols), dtype=np.uint8)
@@ -320,7 +321,7 @@ def _viewshed_r2(z, oc, orow, zo, th, rx, ry, k, max_d2, out):
                 out[r, c] = 255
 
 
-def _pixel(transform: Affine, x, y):
+def _pixel(transform: Affine, x: npt.ArrayLike, y: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Continuous pixel coordinates with cell centres at integers (north-up transform)."""
     col = (np.asarray(x, dtype=np.float64) - transform.c) / transform.a - 0.5
     row = (np.asarray(y, dtype=np.float64) - transform.f) / transform.e - 0.5
@@ -652,7 +653,7 @@ def visibility_batch(
         if obs is None:
             obs = member_observers(observers, candidates, seed, (int(k), STREAM_OBSERVERS))
 
-        def progress(done: int, total: int, k=k) -> None:
+        def progress(done: int, total: int, k: int = k) -> None:
             log.info("member %d: observer %d/%d done", k, done, total)
 
         counts, p_det, n_det = exposure(

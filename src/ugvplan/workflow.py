@@ -20,6 +20,7 @@ import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, cast
 
 import jsonschema
 import yaml
@@ -27,9 +28,12 @@ from pyproj import CRS, Transformer
 
 from ugvplan.errors import InputError
 from ugvplan.hexgrid import axial_to_xy, hexagons, xy_to_axial
-from ugvplan.raster import read_dem
+from ugvplan.raster import Dem, read_dem
 from ugvplan.soils import load_soil_table
 from ugvplan.vehicle import load_vehicle
+
+if TYPE_CHECKING:
+    from shapely.geometry.base import BaseGeometry
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 
@@ -37,21 +41,24 @@ PACKAGE_DIR = Path(__file__).resolve().parent
 # --------------------------------------------------------------------------- config
 
 
-def _with_defaults(validator_class):
+def _with_defaults(validator_class: Any) -> Any:
     """jsonschema validator that fills ``default`` values (the jsonschema FAQ recipe)."""
     validate_properties = validator_class.VALIDATORS["properties"]
 
-    def set_defaults(validator, properties, instance, schema):
+    def set_defaults(
+        validator: Any, properties: dict[str, Any], instance: Any, schema: dict[str, Any]
+    ) -> Iterator[jsonschema.ValidationError]:
         if isinstance(instance, dict):
             for prop, sub in properties.items():
                 if "default" in sub:
                     instance.setdefault(prop, _copy(sub["default"]))
         yield from validate_properties(validator, properties, instance, schema)
 
-    return jsonschema.validators.extend(validator_class, {"properties": set_defaults})
+    # types-jsonschema leave `extend` unannotated
+    return jsonschema.validators.extend(validator_class, {"properties": set_defaults})  # type: ignore[no-untyped-call]
 
 
-def _copy(value):
+def _copy(value: Any) -> Any:
     return yaml.safe_load(yaml.safe_dump(value))
 
 
@@ -63,8 +70,9 @@ def _where(error: jsonschema.ValidationError) -> str:
 def _schema_message(error: jsonschema.ValidationError, schema: dict) -> str:
     where = _where(error)
     if error.validator == "additionalProperties":
-        known = sorted(error.schema.get("properties", {}))
-        extra = sorted(set(error.instance) - set(known))
+        # an additionalProperties error is raised on a mapping, by an object schema
+        known = sorted(cast(dict, error.schema).get("properties", {}))
+        extra = sorted(set(cast(dict, error.instance)) - set(known))
         if known:
             hints = []
             for key in extra:
@@ -112,7 +120,8 @@ def mission_points(
                 pts.append((float(m[key][0]), float(m[key][1])))
             else:
                 lon, lat = m[f"{key}_lonlat"]
-                pts.append(tuple(float(v) for v in to_dem.transform(lon, lat)))
+                east, north = to_dem.transform(lon, lat)
+                pts.append((float(east), float(north)))
         out[name] = (pts[0], pts[1])
     return out
 
@@ -122,7 +131,7 @@ def _resolve(base: Path, value: str) -> Path:
     return p if p.is_absolute() else base / p
 
 
-def tessellation_region(region: dict):
+def tessellation_region(region: dict) -> tuple[float, ...] | str | None:
     """The ``region`` argument of :func:`ugvplan.grid.tessellate` for a region's config:
     its ``bounds``, else its ``region_file``, else None (the whole DEM)."""
     if region.get("bounds"):
@@ -320,10 +329,12 @@ def dem_sources(region: dict, base: Path) -> list[Path]:
     return resolve_sources(region["dem"], base)
 
 
-_PREPARED: dict[tuple, object] = {}
+_PREPARED: dict[tuple, Dem] = {}
 
 
-def region_dem(name: str, region: dict, sources: list[Path], results: str | Path):
+def region_dem(
+    name: str, region: dict, sources: list[Path], results: str | Path
+) -> tuple[Dem, bool]:
     """The region's DEM as every rule sees it, and whether it is prepared.
 
     A single raster projected in metres is read as it is. Otherwise (tiles, a geographic
@@ -363,7 +374,7 @@ def file_missions(name: str, region: dict, crs: CRS, base: Path) -> dict:
         raise InputError(f"config: regions.{name}.missions_file: {exc}") from exc
 
 
-def check_areas(name: str, region: dict, dem):
+def check_areas(name: str, region: dict, dem: Dem) -> BaseGeometry | None:
     """Read the no-go areas and the roads once, so that a bad layer or class stops the run
     before any job; returns the no-go geometry (or None)."""
     at = f"config: regions.{name}"
@@ -386,7 +397,7 @@ def check_areas(name: str, region: dict, dem):
     return area
 
 
-def _in_area(x: float, y: float, spacing: float, area) -> bool:
+def _in_area(x: float, y: float, spacing: float, area: BaseGeometry) -> bool:
     """Whether the hexagon holding (x, y) is blocked by a no-go area."""
     from ugvplan.areas import cells_in_areas
 
@@ -395,7 +406,7 @@ def _in_area(x: float, y: float, spacing: float, area) -> bool:
     return bool(cells_in_areas(hexagons(cx, cy, spacing), area)[0])
 
 
-def check_observers(name: str, region: dict, dem) -> None:
+def check_observers(name: str, region: dict, dem: Dem) -> None:
     """Read the observers file and the candidates once, so that a bad column, weight or
     count stops the run before any job."""
     from ugvplan.observers import load_candidates, load_observers
@@ -509,7 +520,9 @@ def region_size(region: dict, box: tuple[float, float, float, float]) -> tuple[i
     return cells, cells * per_cell
 
 
-def check_memory(name: str, region: dict, box, limit_mb: float) -> None:
+def check_memory(
+    name: str, region: dict, box: tuple[float, float, float, float], limit_mb: float
+) -> None:
     """Refuse a region whose heaviest job would need more memory than ``limit_mb``.
 
     Raises
@@ -519,7 +532,7 @@ def check_memory(name: str, region: dict, box, limit_mb: float) -> None:
     """
     cells, maneuvers = region_size(region, box)
     need = {rule: job_memory_mb(rule, maneuvers, cells) for rule in JOB_MEMORY}
-    rule = max(need, key=need.get)
+    rule = max(need, key=need.__getitem__)
     if need[rule] > limit_mb:
         raise InputError(
             f"config: regions.{name}: about {cells:,} cells and {maneuvers:,} maneuvers need "
@@ -642,7 +655,8 @@ def target_height(region: dict) -> float:
     if value is not None:
         return float(value)
     height = load_vehicle(region["vehicle"]).height_m
-    return float(height if height is not None else load_vehicle().height_m)
+    # the default profile gives height_m
+    return float(height if height is not None else cast(float, load_vehicle().height_m))
 
 
 def soil_classes(region: dict) -> list[str]:
@@ -658,7 +672,8 @@ def observer_spec(region: dict) -> dict | str | None:
     an automatic placement (the default), or None when only candidates are given."""
     obs = region["observers"]
     if "file" in obs:
-        return obs["file"]
+        path: str = obs["file"]
+        return path
     if "auto" not in obs and "candidates" in obs:
         return None
     return {"auto": obs.get("auto", "highest"), "count": obs["count"], "band_m": obs["band_m"]}
@@ -790,7 +805,9 @@ def rule_logging(
     if threads is not None:
         import numba
 
-        numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+        # NUMBA_NUM_THREADS (the pool's size) is missing from numba's type hints
+        cap = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
+        numba.set_num_threads(max(1, min(int(threads), cap)))
     root = logging.getLogger("ugvplan")
     root.setLevel(logging.INFO)
     handler: logging.Handler

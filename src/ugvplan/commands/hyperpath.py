@@ -23,7 +23,9 @@ from ugvplan.files import atomic_path
 HEURISTICS = ("none", "dijkstra")
 
 
-def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+def register(
+    subparsers: argparse._SubParsersAction[argparse.ArgumentParser],
+) -> argparse.ArgumentParser:
     """Add the ``hyperpath`` sub-command to ``subparsers`` and return its parser.
 
     Parameters

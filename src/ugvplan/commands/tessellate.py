@@ -29,7 +29,9 @@ def _soil_codes(text: str | None) -> dict | None:
     return out
 
 
-def register(subparsers) -> argparse.ArgumentParser:
+def register(
+    subparsers: argparse._SubParsersAction[argparse.ArgumentParser],
+) -> argparse.ArgumentParser:
     """Add the ``tessellate`` sub-command to ``subparsers`` and set its ``func``."""
     p = subparsers.add_parser(
         "tessellate",

@@ -7,6 +7,7 @@ backend, and saved atomically.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import matplotlib
 
@@ -22,8 +23,18 @@ from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 from ugvplan.files import atomic_path
 from ugvplan.raster import Dem
 
+if TYPE_CHECKING:
+    import geopandas as gpd
+    import numpy.typing as npt
+    import pandas as pd
+    from matplotlib.axes import Axes
+    from matplotlib.colors import Colormap, Normalize
+    from matplotlib.figure import Figure
 
-def map_extent(cells, pad_frac: float = 0.03, points=None) -> tuple[float, float, float, float]:
+
+def map_extent(
+    cells: gpd.GeoDataFrame, pad_frac: float = 0.03, points: pd.DataFrame | None = None
+) -> tuple[float, float, float, float]:
     """(xmin, xmax, ymin, ymax) of the cells (and optional extra points) with a margin."""
     xmin, ymin, xmax, ymax = cells.total_bounds
     if points is not None and len(points):
@@ -34,7 +45,7 @@ def map_extent(cells, pad_frac: float = 0.03, points=None) -> tuple[float, float
     return xmin - pad, xmax + pad, ymin - pad, ymax + pad
 
 
-def draw_hillshade(ax, dem: Dem, extent: tuple[float, float, float, float]) -> None:
+def draw_hillshade(ax: Axes, dem: Dem, extent: tuple[float, float, float, float]) -> None:
     """Grey hillshade of the DEM (sun from the north-west), cropped to ``extent`` (xmin,
     xmax, ymin, ymax) by :meth:`ugvplan.raster.Dem.window`, the one map-to-pixel window."""
     crop = dem.window((extent[0], extent[2], extent[1], extent[3]), pad=0)
@@ -58,13 +69,20 @@ def draw_hillshade(ax, dem: Dem, extent: tuple[float, float, float, float]) -> N
     )
 
 
-def hex_collection(cells, values, cmap, norm, alpha: float = 0.75, **kw) -> PolyCollection:
+def hex_collection(
+    cells: gpd.GeoDataFrame,
+    values: npt.ArrayLike,
+    cmap: str | Colormap,
+    norm: Normalize | None,
+    alpha: float = 0.75,
+    **kw: Any,
+) -> PolyCollection:
     """Hexagons of ``cells`` coloured by ``values`` (NaN → transparent)."""
     coords = shapely.get_coordinates(cells.geometry.exterior)
     n = len(cells)
     verts = coords.reshape(n, -1, 2)
     pc = PolyCollection(
-        verts,
+        verts,  # type: ignore[arg-type]  # an (n, 7, 2) array; the stubs want a Sequence
         array=np.ma.masked_invalid(np.asarray(values, float)),
         cmap=cmap,
         norm=norm,
@@ -75,7 +93,7 @@ def hex_collection(cells, values, cmap, norm, alpha: float = 0.75, **kw) -> Poly
     return pc
 
 
-def add_scale_bar(ax, extent) -> None:
+def add_scale_bar(ax: Axes, extent: tuple[float, float, float, float]) -> None:
     """A scale bar of a round length (about a fifth of the map width), bottom left."""
     width = extent[1] - extent[0]
     target = width / 5
@@ -97,7 +115,7 @@ def add_scale_bar(ax, extent) -> None:
     ax.add_artist(bar)
 
 
-def add_north_arrow(ax) -> None:
+def add_north_arrow(ax: Axes) -> None:
     """A north arrow in the top-right corner (maps are drawn north-up)."""
     ax.annotate(
         "N",
@@ -114,7 +132,9 @@ def add_north_arrow(ax) -> None:
     )
 
 
-def setup_map(ax, dem: Dem, cells, title: str, points=None) -> tuple[float, float, float, float]:
+def setup_map(
+    ax: Axes, dem: Dem, cells: gpd.GeoDataFrame, title: str, points: pd.DataFrame | None = None
+) -> tuple[float, float, float, float]:
     """Draw the hillshade, axis labels, scale bar and north arrow on ``ax``; return the extent.
 
     The map shows the cells and, when given, the extra ``points`` (e.g. observers).
@@ -134,7 +154,13 @@ def setup_map(ax, dem: Dem, cells, title: str, points=None) -> tuple[float, floa
     return extent
 
 
-def new_maps(dem: Dem, cells, titles: list[str], panel_size=(7.0, 6.5), points=None):
+def new_maps(
+    dem: Dem,
+    cells: gpd.GeoDataFrame,
+    titles: list[str],
+    panel_size: tuple[float, float] = (7.0, 6.5),
+    points: pd.DataFrame | None = None,
+) -> tuple[Figure, list[Axes]]:
     """A figure with one map panel per title, side by side (see :func:`setup_map`)."""
     fig, axes = plt.subplots(
         1,
@@ -148,7 +174,7 @@ def new_maps(dem: Dem, cells, titles: list[str], panel_size=(7.0, 6.5), points=N
     return fig, list(axes[0])
 
 
-def save(fig, path: str | Path, dpi: int = 130) -> None:
+def save(fig: Figure, path: str | Path, dpi: int = 130) -> None:
     """Save a figure as PNG atomically and close it."""
     with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=dpi, format="png")

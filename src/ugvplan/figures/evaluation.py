@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
 from ugvplan.figures.common import save
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
 
 #: Colour and line style per strategy (the hyperpath ones solid, the baselines dashed).
 STYLE = {
@@ -21,7 +25,7 @@ STYLE = {
 }
 
 
-def _ecdf(ax, values: np.ndarray, label: str, style: dict) -> None:
+def _ecdf(ax: Axes, values: np.ndarray, label: str, style: dict) -> None:
     v = np.sort(values[np.isfinite(values)])
     if v.size == 0:
         return

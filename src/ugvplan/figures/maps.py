@@ -17,6 +17,7 @@ Per-cell summaries of maneuver costs (what the maps and ``layers.gpkg`` show):
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import geopandas as gpd
 import matplotlib.pyplot as plt
@@ -32,6 +33,12 @@ from ugvplan.figures.observers import draw_observers
 from ugvplan.grid import TerrainGraph
 from ugvplan.raster import Dem
 
+if TYPE_CHECKING:
+    from matplotlib.artist import Artist
+    from matplotlib.axes import Axes
+
+    from ugvplan.observers import Candidates
+
 STATUS_LABELS = (
     "passable in every sample",
     "some maneuvers impassable in some samples",
@@ -43,12 +50,12 @@ STATUS_COLOURS = ("#ffffff00", "#fdae61", "#d7191c", "#2b0a3d", "#4d4d4d")
 
 
 NO_GO_COLOUR = "#4d4d4d"
-ROAD_STYLE = dict(color="#8c510a", lw=2.2, alpha=0.9)
+ROAD_STYLE: dict[str, Any] = dict(color="#8c510a", lw=2.2, alpha=0.9)
 
 
-def _roads_and_areas(ax, cells: gpd.GeoDataFrame, roads: np.ndarray | None) -> list:
+def _roads_and_areas(ax: Axes, cells: gpd.GeoDataFrame, roads: np.ndarray | None) -> list:
     """Draw no-go cells and road links on a map; return their legend handles."""
-    handles = []
+    handles: list[Artist] = []
     if "no_go" in cells.columns and cells["no_go"].any():
         blocked = cells[cells["no_go"].to_numpy(bool)]
         ax.add_collection(
@@ -141,7 +148,7 @@ def risk_map(
     observers: pd.DataFrame | None,
     out: str | Path,
     measure: str = "p_any",
-    candidates=None,
+    candidates: Candidates | None = None,
 ) -> None:
     """Visibility risk per cell: the planner's measure beside the thesis' R (or p_any)."""
     vals = risk.set_index("cell").reindex(cells["cell"])
@@ -231,7 +238,7 @@ def hyperpath_map(
     summary: dict,
     out: str | Path,
     roads: np.ndarray | None = None,
-    candidates=None,
+    candidates: Candidates | None = None,
 ) -> None:
     """Hillshade + risk + the hyperpath coloured by P, the most-likely route, baselines.
 
@@ -255,7 +262,7 @@ def hyperpath_map(
         ("fastest_C_plus_D", "fastest on C + D (allowed arcs)", "#ff8c00", ":"),
     )
     for name, label, colour, ls in baselines:
-        style = dict(color=colour, lw=1.6, ls=ls)
+        style: dict[str, Any] = dict(color=colour, lw=1.6, ls=ls)
         if name in layers and len(layers[name]):
             for geom in layers[name].geometry:
                 xy = np.asarray(geom.coords)

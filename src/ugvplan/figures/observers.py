@@ -7,6 +7,7 @@
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -15,6 +16,9 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch, Wedge
 
 from ugvplan.observers import Candidates
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
 
 COLOR = "#1f4fff"
 CANDIDATE_COLOR = "#0b6e4f"
@@ -27,7 +31,7 @@ def _wedge_angles(azimuth_deg: float, fov_deg: float) -> tuple[float, float]:
 
 
 def draw_observers(
-    ax, observers: pd.DataFrame | None, candidates: Candidates | None = None
+    ax: Axes, observers: pd.DataFrame | None, candidates: Candidates | None = None
 ) -> list:
     """Draw observers and candidates on a map axis.
 
@@ -108,7 +112,7 @@ def _column(df: pd.DataFrame, name: str, default: float) -> np.ndarray:
     return np.where(np.isnan(v), default, v)
 
 
-def _draw_candidates(ax, candidates: Candidates) -> list:
+def _draw_candidates(ax: Axes, candidates: Candidates) -> list:
     if candidates.kind == "points":
         drawable = candidates.weights > 0
         ax.scatter(
