@@ -24,6 +24,7 @@ lint: $(BIN)/ugvplan
 	$(BIN)/ruff format --check .
 	$(BIN)/snakemake --lint
 	$(BIN)/snakefmt --check Snakefile rules
+	$(BIN)/mypy
 
 # The stand-alone benchmarks; bench/workflow_stages.py summarises a finished `make run`.
 bench: $(BIN)/ugvplan
