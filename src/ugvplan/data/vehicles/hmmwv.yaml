@@ -17,7 +17,7 @@ gradeability_pct: 60          # [F] thesis; military-today.com
 side_slope_max_pct: 40        # [F] military-today.com
 
 # Height: the default visibility target (visibility.target_height_m overrides it).
-height_m: 1.83                # [F] thesis / design note: HMMWV ~1.83 m (72 in) overall height
+height_m: 1.83                # [F] thesis: HMMWV ~1.83 m (72 in) overall height
 
 # Informational, not used by the model (no obstacle data on 30 m cells):
 base_width_m: 3.80            # [F] thesis "base width", meaning unclear (if a wheelbase: R_min 5.230 m)
