@@ -885,7 +885,7 @@ def likely_routes(
 
 
 @nb.njit(cache=True, nogil=True)
-def _most_probable_kernel(order, tail, head, log_share, origin, n_nodes):  # pragma: no cover
+def _most_probable_kernel(order, tail, head, log_share, origin, n_nodes):  # type: ignore[no-untyped-def]  # pragma: no cover
     best = np.full(n_nodes, -np.inf)
     pred = np.full(n_nodes, -1, dtype=np.int64)
     best[origin] = 0.0
