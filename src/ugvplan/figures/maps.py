@@ -308,7 +308,7 @@ def hyperpath_map(
             c=colour,
             edgecolors="white",
             linewidths=1.2,
-            zorder=7,
+            zorder=12,  # above the map furniture (north arrow, scale bar)
         )
         handles.append(
             Line2D([], [], marker=marker, ls="", color=colour, mec="white", ms=10, label=name)

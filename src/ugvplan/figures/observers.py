@@ -95,9 +95,11 @@ def draw_observers(
             )  # fmt: skip
             circles += 1
     ax.scatter(x, y, marker="^", s=60, c=COLOR, edgecolors="white", linewidths=1.0, zorder=6)
-    handles.append(
-        Line2D([], [], marker="^", ls="", color=COLOR, mec="white", ms=8, label="observer")
+    off_map = int(
+        np.sum((x < min(x0, x1)) | (x > max(x0, x1)) | (y < min(y0, y1)) | (y > max(y0, y1)))
     )
+    label = "observer" + (f" ({off_map} of {n} off the map)" if off_map else "")
+    handles.append(Line2D([], [], marker="^", ls="", color=COLOR, mec="white", ms=8, label=label))
     if wedges:
         handles.append(Patch(facecolor=COLOR, edgecolor=COLOR, alpha=0.18, label="field of view"))
     if circles:
