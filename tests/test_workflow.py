@@ -294,6 +294,18 @@ def test_config_errors_stop_before_any_job(tmp_path: Path, change, message: str)
     assert not (tmp_path / "results").exists()
 
 
+def test_a_region_too_big_for_the_memory_is_refused_before_any_job(tmp_path: Path) -> None:
+    write_config(tmp_path, base_config())
+    proc = snakemake(tmp_path, "-n", "--resources", "mem_mb=200", check=False)
+    assert proc.returncode != 0
+    out = proc.stdout + proc.stderr
+    assert "config: regions.tiny: about" in out and "more than the 0.2 GB available" in out
+    assert "coarser spacing_m" in out and "fewer members per job" in out and "cluster" in out
+    assert not (tmp_path / "results").exists()
+    # the estimate is the rules' own mem_mb: with enough memory the same config passes
+    assert snakemake(tmp_path, "-n", "--resources", "mem_mb=4000").returncode == 0
+
+
 def test_code_digest_follows_package_edits(tmp_path: Path, monkeypatch) -> None:
     from ugvplan import workflow
 
