@@ -41,6 +41,8 @@ VARIANTS = {
     "λ=1, β=4 (default)": dict(exposure_weight=1.0, block_price=4.0),
     "λ=1, β=4, p_block ≤ 0.25": dict(exposure_weight=1.0, block_price=4.0,
                                      max_block_probability=0.25),
+    "λ=1, β=16": dict(exposure_weight=1.0, block_price=16.0),
+    "λ=1, β=64": dict(exposure_weight=1.0, block_price=64.0),
     "λ=2, β=4": dict(exposure_weight=2.0, block_price=4.0),
     "λ=4, β=4": dict(exposure_weight=4.0, block_price=4.0),
 }  # fmt: skip

@@ -23,6 +23,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import shutil
 import subprocess
 import sys
 import time
@@ -65,6 +66,9 @@ def du(path: Path) -> int:
 
 
 def run_case(case: str, workdir: Path) -> None:
+    # from scratch: an end-to-end figure, not an update of an earlier run
+    for old in ("results", ".snakemake"):
+        shutil.rmtree(workdir / old, ignore_errors=True)
     workdir.mkdir(parents=True, exist_ok=True)
     config = {"results": "results", "members_per_job": 20, "regions": {case: region(case)}}
     (workdir / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))

@@ -125,7 +125,7 @@ class PlannerOptions:
     tradeoff_weights: tuple[float, ...] = DEFAULT_SWEEP
     sometimes_impassable: str = "block_probability"
     max_block_probability: float = 0.5
-    block_price: float = 4.0
+    block_price: float = 16.0
     delay_floor_s: float = 0.05
     delay_ref_s: float = 1.0
     w_risk: float = 1.0
