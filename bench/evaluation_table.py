@@ -1,7 +1,8 @@
 """The README's evaluation tables, from the ``evaluation.json`` files of a finished run.
 
-Prints two Markdown tables: a headline per mission (``hyperpath_adaptive`` against the
-blind ``fastest_C`` and the ``oracle``) and the full table (every strategy and metric, each
+Prints three Markdown tables: a headline per mission (``hyperpath_adaptive`` against the
+blind ``fastest_C`` and the ``oracle``), the same split by the realization's soil (dry or
+wet, from ``evaluation.parquet``), and the full table (every strategy and metric, each
 mean with its standard error).
 
 Run after ``make run``::
@@ -14,6 +15,8 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+
+import pandas as pd
 
 HEADLINE = ("hyperpath_adaptive", "fastest_C", "oracle")
 
@@ -53,6 +56,34 @@ def headline(evals: list[tuple[str, str, dict]]) -> str:
     return head + "\n".join(rows)
 
 
+def by_soil(results: Path, evals: list[tuple[str, str, dict]]) -> str:
+    """Arrival, mean time and re-plans per run of the headline strategies, dry and wet.
+
+    A realization counts as wet when more than half of the cells the runs crossed were
+    wet (``wet_share`` > 0.5; with uniform wetness it is 0 or 1).
+    """
+    head = (
+        "| mission | soil | realizations | arrived: hyperpath / fastest / oracle "
+        "| mean time, s: hyperpath / fastest / oracle | re-plans per run: hyperpath / fastest "
+        "|\n|---|---|---|---|---|---|\n"
+    )
+    rows = []
+    for region, mission, _ in evals:
+        runs = pd.read_parquet(results / region / "plans" / mission / "evaluation.parquet")
+        runs = runs[runs.strategy.isin(HEADLINE)]
+        runs = runs.assign(soil=(runs.wet_share > 0.5).map({False: "dry", True: "wet"}))
+        for soil, g in runs.groupby("soil"):
+            s = {name: r for name, r in g.groupby("strategy")}
+            arrived = " / ".join(f"{s[n].arrived.mean():.2f}" for n in HEADLINE)
+            time = " / ".join(f"{s[n].time_s[s[n].arrived].mean():.0f}" for n in HEADLINE)
+            replans = " / ".join(f"{s[n].replans.mean():.1f}" for n in HEADLINE[:2])
+            rows.append(
+                f"| `{region}/{mission}` | {soil} | {g.realization.nunique()} | {arrived} "
+                f"| {time} | {replans} |"
+            )
+    return head + "\n".join(rows)
+
+
 def full(evals: list[tuple[str, str, dict]]) -> str:
     head = (
         "| mission | strategy | arrived | time mean, s | time p95, s | time CVaR90, s "
@@ -80,6 +111,8 @@ def main() -> None:
     if not evals:
         raise SystemExit(f"no evaluation.json under {args.results}/*/plans/*: run `make run`")
     print(headline(evals))
+    print()
+    print(by_soil(args.results, evals))
     print()
     print(full(evals))
 

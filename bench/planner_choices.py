@@ -38,10 +38,10 @@ VARIANTS = {
     "λ=0.5, β=4": dict(exposure_weight=0.5, block_price=4.0),
     "λ=1, β=0": dict(exposure_weight=1.0, block_price=0.0),
     "λ=1, β=1": dict(exposure_weight=1.0, block_price=1.0),
-    "λ=1, β=4 (default)": dict(exposure_weight=1.0, block_price=4.0),
+    "λ=1, β=4": dict(exposure_weight=1.0, block_price=4.0),
     "λ=1, β=4, p_block ≤ 0.25": dict(exposure_weight=1.0, block_price=4.0,
                                      max_block_probability=0.25),
-    "λ=1, β=16": dict(exposure_weight=1.0, block_price=16.0),
+    "λ=1, β=16 (default)": dict(exposure_weight=1.0, block_price=16.0),
     "λ=1, β=64": dict(exposure_weight=1.0, block_price=64.0),
     "λ=2, β=4": dict(exposure_weight=2.0, block_price=4.0),
     "λ=4, β=4": dict(exposure_weight=4.0, block_price=4.0),
@@ -61,35 +61,39 @@ def missions(region_dir: Path) -> dict[str, tuple]:
 def choice_table(runs: pd.DataFrame) -> pd.DataFrame:
     """Per variant, ``hyperpath_adaptive`` against the blind ``fastest_C`` and the oracle.
 
-    Every mission weighs the same: per mission and variant, the arrival rate, the mean
-    time over the oracle's mean time (both over the realizations in which the strategy
-    arrived) and the mean exposure over ``fastest_C``'s (which the variant does not
-    change), then the mean over the missions; ``unplannable`` counts the missions the
-    variant cannot plan.
+    Every mission weighs the same: per mission and variant, the arrival rates, then the
+    mean time and exposure of ``hyperpath_adaptive`` over those of ``fastest_C`` (which
+    the variant does not change) on the realizations in which both arrived (paired), the
+    mean time over the oracle's on the realizations in which it arrived, and the re-plans
+    per run; then the mean over the missions. ``unplannable`` counts the missions the
+    variant cannot plan (left out of the means).
     """
     key = ["variant", "region", "mission"]
     t = runs.pivot_table(index=[*key, "realization"], columns="strategy",
-                         values=["time_s", "exposure_s", "arrived"], observed=True)  # fmt: skip
+                         values=["time_s", "exposure_s", "arrived", "replans"],
+                         observed=True)  # fmt: skip
     rows = []
-    for (variant, region, mission), g in t.groupby(level=[0, 1, 2]):
-        hp = g["arrived"]["hyperpath_adaptive"].astype(bool)
-        blind = g["arrived"]["fastest_C"].astype(bool)
-        rows.append({
-            "variant": variant,
-            "arrived": hp.mean(),
-            "arrived_fastest_C": blind.mean(),
-            "time_vs_oracle": (g["time_s"]["hyperpath_adaptive"][hp].mean()
-                               / g["time_s"]["oracle"][hp].mean()),
-            "fastest_C_time_vs_oracle": (g["time_s"]["fastest_C"][blind].mean()
-                                         / g["time_s"]["oracle"][blind].mean()),
-            "exposure_vs_fastest_C": (g["exposure_s"]["hyperpath_adaptive"][hp & blind].mean()
-                                      / g["exposure_s"]["fastest_C"][hp & blind].mean()),
-            "replans": runs.loc[(runs.variant == variant) & (runs.region == region)
-                                & (runs.mission == mission)
-                                & (runs.strategy == "hyperpath_adaptive"), "replans"].mean(),
-        })  # fmt: skip
-    table = pd.DataFrame(rows).groupby("variant", sort=False).mean()
-    table.insert(0, "missions", pd.DataFrame(rows).groupby("variant", sort=False).size())
+    for variant, g in t.groupby(level=0, sort=False):
+        for _, m in g.groupby(level=[1, 2]):
+            hp = m["arrived"]["hyperpath_adaptive"].astype(bool)
+            both = hp & m["arrived"]["fastest_C"].astype(bool)
+            time, exposure = m["time_s"], m["exposure_s"]
+            rows.append({
+                "variant": variant,
+                "arrived": hp.mean(),
+                "arrived_fastest_C": m["arrived"]["fastest_C"].astype(bool).mean(),
+                "arrived_oracle": m["arrived"]["oracle"].astype(bool).mean(),
+                "time_vs_fastest_C": (time["hyperpath_adaptive"][both].mean()
+                                      / time["fastest_C"][both].mean()),
+                "exposure_vs_fastest_C": (exposure["hyperpath_adaptive"][both].mean()
+                                          / exposure["fastest_C"][both].mean()),
+                "time_vs_oracle": (time["hyperpath_adaptive"][hp].mean()
+                                   / time["oracle"][hp].mean()),
+                "replans": m["replans"]["hyperpath_adaptive"].mean(),
+            })  # fmt: skip
+    per_mission = pd.DataFrame(rows)
+    table = per_mission.groupby("variant", sort=False).mean()
+    table.insert(0, "missions", per_mission.groupby("variant", sort=False).size())
     unplannable = runs[runs.strategy == "unplannable"].groupby("variant").size()
     table["unplannable"] = unplannable.reindex(table.index).fillna(0).astype(int)
     return table
@@ -131,7 +135,9 @@ def main() -> None:
             print(f"{region_dir.name}: {variant} done", flush=True)
     runs = pd.concat(rows, ignore_index=True)
     pd.set_option("display.width", 160)
-    print(choice_table(runs).round(3).to_string())
+    table = choice_table(runs)
+    table = table.reindex([v for v in VARIANTS if v in table.index])
+    print(table.round(3).to_string())
     out = args.results / "planner_choices.parquet"
     runs.to_parquet(out)
     print(f"\nruns: {out}")
