@@ -206,6 +206,10 @@ class TerrainWorld:
     curvature: bool = True
     candidates: Candidates | None = None
     detection: Detection | None = None
+    _union_cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    _lock: threading.Lock = field(
+        default_factory=threading.Lock, init=False, repr=False, compare=False
+    )
 
     def __post_init__(self) -> None:
         # Realizations are drawn on the part of the DEM that matters: the cells, the
@@ -252,23 +256,39 @@ class TerrainWorld:
         terrain = member_terrain(
             a, z, self.vehicle, self.soils, self.params, cell_state=state[None, :]
         )
-        # only the planners' maneuvers (not those never passable in planning, nor through
-        # the goal), each timed once
-        refs = [g.ref[g.arcs_by_kind[KIND_MANEUVER]] for g in graphs]
-        union = np.unique(np.concatenate(refs))
+        union, where = self._maneuvers_of(graphs)
         t_union = maneuver_times_of(terrain, a, union)
         dep, arr, _, _ = half_link_times_on(terrain)
         out = []
-        for g, ref in zip(graphs, refs, strict=True):
+        for g, pos in zip(graphs, where, strict=True):
             arcs = g.arcs_by_kind
             t_arc = np.empty(g.n_arcs)
-            t_arc[arcs[KIND_MANEUVER]] = t_union[np.searchsorted(union, ref)]
+            t_arc[arcs[KIND_MANEUVER]] = t_union[pos]
             t_arc[arcs[KIND_DEPART]] = dep[0][g.ref[arcs[KIND_DEPART]]]
             t_arc[arcs[KIND_ARRIVE]] = arr[0][g.ref[arcs[KIND_ARRIVE]]]
             out.append(
                 Realization(index=int(r), t_arc=t_arc, wet_share=float(state.mean()), field=fld)
             )
         return out
+
+    def _maneuvers_of(self, graphs: list) -> tuple[np.ndarray, list[np.ndarray]]:
+        """The maneuvers the planning graphs use (not those never passable in planning, nor
+        through the goal), each once and sorted, and per graph where its maneuver arcs are
+        in that list. The same for every realization, so computed once per set of graphs
+        (``np.unique`` is avoided: with millions of distinct ids, numpy 2.4's hash-based
+        unique is ~25× slower than a sort)."""
+        key = tuple(id(g) for g in graphs)
+        with self._lock:
+            hit = self._union_cache.get(key)
+            if hit is not None and all(a is b for a, b in zip(hit[0], graphs, strict=True)):
+                return hit[1], hit[2]
+        refs = [g.ref[g.arcs_by_kind[KIND_MANEUVER]] for g in graphs]
+        s = np.sort(np.concatenate(refs))
+        union = s[np.concatenate(([True], s[1:] != s[:-1]))] if s.size else s
+        where = [np.searchsorted(union, ref) for ref in refs]
+        with self._lock:
+            self._union_cache[key] = (list(graphs), union, where)
+        return union, where
 
     def _soil_state(self, r: int, s: EvaluationSettings) -> np.ndarray:
         a = self.arrays
@@ -716,9 +736,11 @@ class _AcceptedArcs:
         acc = np.flatnonzero(result.accepted)
         order = np.argsort(graph.tail[acc], kind="stable")
         self.arcs = acc[order]
-        self.tails = graph.tail[self.arcs]
+        # int64, as the node ids looked up: a narrower array would be cast on every lookup
+        self.tails = graph.tail[self.arcs].astype(np.int64)
 
     def out(self, node: int) -> np.ndarray:
+        node = int(node)
         a = np.searchsorted(self.tails, node, side="left")
         b = np.searchsorted(self.tails, node, side="right")
         return self.arcs[a:b]
