@@ -132,6 +132,25 @@ def test_streamed_merge_equals_one_batch_and_counts_samples(tmp_path, monkeypatc
     assert cost_samples(tmp_path / "costs.parquet") == (6, [0, 1, 2])
 
 
+def test_merge_of_batches_with_different_row_groups_equals_one_batch(tmp_path, monkeypatch):
+    """Batches written with different row-group sizes are merged side by side in chunks:
+    the result is still the one-batch result."""
+    import ugvplan.costs as costs_mod
+    import ugvplan.travel_times as tt
+
+    rng = np.random.default_rng(6)
+    t = rng.uniform(1, 5, (4, 300))
+    t[rng.random(t.shape) < 0.2] = np.inf
+    monkeypatch.setattr(costs_mod, "ROW_GROUP", 50)
+    paths = []
+    for i, group in enumerate((64, 100)):
+        monkeypatch.setattr(tt, "ROW_GROUP", group)
+        paths.append(_partial(tmp_path, f"b{i}", t[2 * i : 2 * i + 2], [i]))
+    write_costs(paths, tmp_path / "costs.parquet")
+    merged = pd.read_parquet(tmp_path / "costs.parquet")
+    pd.testing.assert_frame_equal(merged, costs_from_samples(t), check_exact=True)
+
+
 def test_merge_rejects_mismatched_and_repeated_batches(tmp_path):
     a = _partial(tmp_path, "a", np.ones((2, 5)), [0])
     b = _partial(tmp_path, "b", np.ones((2, 6)), [1])

@@ -25,7 +25,7 @@ re-aggregating the travel times).
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -145,13 +145,12 @@ def write_costs(partial_paths: Sequence[str | Path], out_path: str | Path) -> in
                 f"{p}: {f.metadata.num_rows} rows, the first batch has {n}; every batch must "
                 "time the same maneuvers (re-run the travel times)"
             )
-    iters = [f.iter_batches(batch_size=ROW_GROUP, columns=list(PARTIAL_COLUMNS)) for f in files]
     schema = None
     start = 0
     with atomic_path(out_path) as tmp:
         writer = None
         try:
-            for parts in zip(*iters, strict=True):
+            for parts in _aligned_chunks(files):
                 acc = _merge_parts(parts)
                 cols = {"maneuver": np.arange(start, start + len(acc), dtype=np.int32)}
                 cols.update(cost_columns(acc, n_samples))
@@ -173,7 +172,29 @@ def write_costs(partial_paths: Sequence[str | Path], out_path: str | Path) -> in
     return start
 
 
-def _merge_parts(parts: Sequence[pa.Table], prefix: str = "") -> TimeAccumulator:
+def _aligned_chunks(files: list[pq.ParquetFile]) -> Iterator[Iterator[pa.Table]]:
+    """Per chunk of rows, the batches' pieces of that chunk, read one at a time.
+
+    Where the files share their row-group layout (as :func:`ugvplan.travel_times.
+    write_partial` writes them), a chunk is a row group, and each file's piece is read
+    only when the merge asks for it: the memory is that of one chunk per merge plus one
+    piece, whatever the number of batches. Otherwise the files are read side by side in
+    chunks of :data:`ROW_GROUP` rows.
+    """
+    layouts = {
+        tuple(f.metadata.row_group(g).num_rows for g in range(f.num_row_groups)) for f in files
+    }
+    columns = list(PARTIAL_COLUMNS)
+    if len(layouts) == 1:
+        for g in range(files[0].num_row_groups):
+            yield (f.read_row_group(g, columns=columns) for f in files)
+        return
+    iters = [f.iter_batches(batch_size=ROW_GROUP, columns=columns) for f in files]
+    for parts in zip(*iters, strict=True):
+        yield iter([pa.Table.from_batches([b]) for b in parts])
+
+
+def _merge_parts(parts: Iterable[pa.Table], prefix: str = "") -> TimeAccumulator:
     acc = None
     for part in parts:
         cols = {k: part.column(prefix + k).to_numpy() for k in PARTIAL_COLUMNS}

@@ -25,7 +25,8 @@ are not ordered.
 
 :func:`aggregate_risk` (all members) and :func:`convergence` (members ``0..k-1`` for each
 ``k``) compute the measures with the same function, :func:`_measures`, from running
-reductions over members.
+reductions over members; :class:`RiskAccumulator` does both for members added batch by
+batch (the workflow's aggregation, with the memory of one batch).
 
 Reference: ``docs/models/visibility.md``, Risk measures.
 """
@@ -129,6 +130,124 @@ def _check(
     return nd.astype(np.float64) / float(n_obs), p
 
 
+class RiskAccumulator:
+    """The risk measures and their convergence over members added batch by batch.
+
+    Holds the running reductions over members (maximum and sums per cell) and the
+    sampled cells' per-member values, so a workflow aggregates any number of members
+    with the memory of one batch. Members are reduced one at a time in the order they are
+    added, so the result does not depend on how they are split into batches.
+
+    Parameters
+    ----------
+    n_cells : int
+    n_observers : int
+        Number of observers per member.
+    n_sample : int, default 200
+        Cells sampled for :meth:`convergence` (without replacement; all cells if fewer).
+    seed : int, default 0
+        Seed of the sample.
+    """
+
+    def __init__(self, n_cells: int, n_observers: int, n_sample: int = 200, seed: int = 0):
+        self.n_cells = int(n_cells)
+        self.n_observers = n_observers
+        rng = np.random.default_rng(seed)
+        k = min(int(n_sample), self.n_cells)
+        self.sample = (
+            np.sort(rng.choice(self.n_cells, size=k, replace=False))
+            if k < self.n_cells
+            else np.arange(k)
+        )
+        self.frac_max = np.zeros(self.n_cells)
+        self.frac_sum = np.zeros(self.n_cells)
+        self.p_sum = np.zeros(self.n_cells)
+        self.n_members = 0
+        self._sub_frac: list[np.ndarray] = []
+        self._sub_p: list[np.ndarray] = []
+
+    def add(self, n_detect: np.ndarray, p_detect: np.ndarray | None = None) -> None:
+        """Add members: ``n_detect`` (and ``p_detect``) of shape (members, n_cells), as in
+        :func:`aggregate_risk`.
+
+        Raises
+        ------
+        InputError
+            Values out of range (see :func:`aggregate_risk`) or another number of cells.
+        """
+        frac, p = _check(n_detect, self.n_observers, p_detect)
+        if frac.shape[1] != self.n_cells:
+            raise InputError(
+                f"risk: members with {frac.shape[1]} cells added to an aggregate of "
+                f"{self.n_cells} cells; every member must cover the same cells"
+            )
+        for j in range(frac.shape[0]):
+            np.maximum(self.frac_max, frac[j], out=self.frac_max)
+            self.frac_sum += frac[j]
+            self.p_sum += p[j]
+        self.n_members += frac.shape[0]
+        self._sub_frac.append(frac[:, self.sample])
+        self._sub_p.append(p[:, self.sample])
+
+    def risk(self) -> pd.DataFrame:
+        """The measures per cell over every member added (see :func:`aggregate_risk`)."""
+        if self.n_members == 0:
+            raise InputError("risk: no member added")
+        values = _measures(
+            self.frac_max, self.frac_sum, self.p_sum, self.n_members, self.n_observers
+        )
+        return pd.DataFrame(
+            {
+                "cell": np.arange(self.n_cells, dtype=np.int64),
+                **{name: values[name] for name in MEASURES},
+                "n_members": np.full(self.n_cells, self.n_members, dtype=np.int64),
+            }
+        )
+
+    def convergence(self) -> pd.DataFrame:
+        """Each measure of the sampled cells against the number of members used (see
+        :func:`convergence`)."""
+        if self.n_members == 0:
+            raise InputError("risk: no member added")
+        m, k, cells = self.n_members, self.sample.size, self.sample
+        sub = np.concatenate(self._sub_frac)
+        n = np.arange(1, m + 1, dtype=np.float64)[:, None]
+        values = _measures(
+            np.maximum.accumulate(sub, axis=0),
+            np.cumsum(sub, axis=0),
+            np.cumsum(np.concatenate(self._sub_p), axis=0),
+            n,
+            self.n_observers,
+        )
+        frames = []
+        for name in MEASURES:
+            frames.append(
+                pd.DataFrame(
+                    {
+                        "n": np.repeat(np.arange(1, m + 1, dtype=np.int64), k),
+                        "measure": name,
+                        "cell": np.tile(cells.astype(np.int64), m),
+                        "value": values[name].ravel(),
+                    }
+                )
+            )
+        return pd.concat(frames, ignore_index=True)
+
+
+def _accumulate(
+    n_detect: np.ndarray,
+    n_observers: int,
+    p_detect: np.ndarray | None,
+    n_sample: int = 200,
+    seed: int = 0,
+) -> RiskAccumulator:
+    nd = np.asarray(n_detect)
+    n_cells = nd.shape[-1] if nd.ndim in (1, 2) else 0
+    acc = RiskAccumulator(n_cells, n_observers, n_sample, seed)
+    acc.add(nd, p_detect)
+    return acc
+
+
 def aggregate_risk(
     n_detect: np.ndarray, n_observers: int, *, p_detect: np.ndarray | None = None
 ) -> pd.DataFrame:
@@ -159,16 +278,7 @@ def aggregate_risk(
         Bad shapes, ``n_observers < 1``, ``n_detect`` outside ``0..n_observers``,
         ``p_detect`` outside [0, 1], non-integer ``n_detect`` without ``p_detect``.
     """
-    frac, p = _check(n_detect, n_observers, p_detect)
-    m, n_cells = frac.shape
-    values = _measures(frac.max(axis=0), frac.sum(axis=0), p.sum(axis=0), m, n_observers)
-    return pd.DataFrame(
-        {
-            "cell": np.arange(n_cells, dtype=np.int64),
-            **{name: values[name] for name in MEASURES},
-            "n_members": np.full(n_cells, m, dtype=np.int64),
-        }
-    )
+    return _accumulate(n_detect, n_observers, p_detect).risk()
 
 
 def convergence(
@@ -201,30 +311,4 @@ def convergence(
         Long table with columns ``n`` (1..N), ``measure`` (each of :data:`MEASURES`),
         ``cell``, ``value``.
     """
-    frac, p = _check(n_detect, n_observers, p_detect)
-    m, n_cells = frac.shape
-    rng = np.random.default_rng(seed)
-    k = min(int(n_sample), n_cells)
-    cells = np.sort(rng.choice(n_cells, size=k, replace=False)) if k < n_cells else np.arange(k)
-    sub = frac[:, cells]
-    n = np.arange(1, m + 1, dtype=np.float64)[:, None]
-    values = _measures(
-        np.maximum.accumulate(sub, axis=0),
-        np.cumsum(sub, axis=0),
-        np.cumsum(p[:, cells], axis=0),
-        n,
-        n_observers,
-    )
-    frames = []
-    for name in MEASURES:
-        frames.append(
-            pd.DataFrame(
-                {
-                    "n": np.repeat(np.arange(1, m + 1, dtype=np.int64), k),
-                    "measure": name,
-                    "cell": np.tile(cells.astype(np.int64), m),
-                    "value": values[name].ravel(),
-                }
-            )
-        )
-    return pd.concat(frames, ignore_index=True)
+    return _accumulate(n_detect, n_observers, p_detect, n_sample, seed).convergence()
