@@ -488,18 +488,20 @@ def short_correlation_warning(name: str, region: dict, dem_res: float) -> str | 
 
 # --------------------------------------------------------------------------- memory
 
-#: Peak memory of a job: (MB fixed, bytes per maneuver, bytes per cell), measured with
-#: bench/scale.py (peak RSS of each rule on 0.6 M to 75 M maneuvers) and rounded up.
+#: Peak memory of a job: (MB fixed, bytes per maneuver, bytes per cell). Fitted to the
+#: peak RSS of each rule (Snakemake's benchmark files) in bench/scale.py's square (10.6 M
+#: maneuvers) and tile (74 M) cases and in ``make run`` (0.1–0.6 M, batches of 4 missions
+#: per plan and evaluation job), then raised by 10–20 % so that every measured job fits.
 JOB_MEMORY = {
-    "tessellate": (400, 110, 4000),
-    "visibility": (350, 0, 600),
-    "travel_times": (350, 36, 600),
-    "member_times": (350, 140, 600),
-    "aggregate_risk": (350, 0, 1500),
-    "aggregate_costs": (300, 4, 0),
-    "plan": (400, 170, 600),
-    "evaluate": (450, 200, 1500),
-    "region_maps": (400, 40, 3000),
+    "tessellate": (800, 55, 0),
+    "visibility": (500, 0, 650),
+    "travel_times": (550, 88, 0),
+    "member_times": (550, 140, 0),
+    "aggregate_risk": (500, 0, 3700),
+    "aggregate_costs": (600, 6, 0),
+    "plan": (650, 125, 0),
+    "evaluate": (900, 190, 0),
+    "region_maps": (1200, 58, 0),
 }
 
 
