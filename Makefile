@@ -28,7 +28,7 @@ lint: $(BIN)/ugvplan
 
 # The stand-alone benchmarks; bench/workflow_stages.py summarises a finished `make run`.
 bench: $(BIN)/ugvplan
-	for f in hyperstar tessellate mobility visibility; do $(BIN)/python bench/$$f.py || exit 1; done
+	for f in hyperstar tessellate mobility visibility dem_prepare roads; do $(BIN)/python bench/$$f.py || exit 1; done
 
 clean-venv:
 	rm -rf $(VENV)

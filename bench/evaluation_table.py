@@ -57,15 +57,16 @@ def headline(evals: list[tuple[str, str, dict]]) -> str:
 
 
 def by_soil(results: Path, evals: list[tuple[str, str, dict]]) -> str:
-    """Arrival, mean time and re-plans per run of the headline strategies, dry and wet.
+    """Arrival, mean time and exposure, and re-plans per run of the headline strategies,
+    dry and wet (time and exposure over the runs that arrived).
 
     A realization counts as wet when more than half of the cells the runs crossed were
     wet (``wet_share`` > 0.5; with uniform wetness it is 0 or 1).
     """
     head = (
         "| mission | soil | realizations | arrived: hyperpath / fastest / oracle "
-        "| mean time, s: hyperpath / fastest / oracle | re-plans per run: hyperpath / fastest "
-        "|\n|---|---|---|---|---|---|\n"
+        "| mean time, s: hyperpath / fastest / oracle | mean exposure, s: hyperpath / fastest "
+        "| re-plans per run: hyperpath / fastest |\n|---|---|---|---|---|---|---|\n"
     )
     rows = []
     for region, mission, _ in evals:
@@ -76,10 +77,13 @@ def by_soil(results: Path, evals: list[tuple[str, str, dict]]) -> str:
             s = {name: r for name, r in g.groupby("strategy")}
             arrived = " / ".join(f"{s[n].arrived.mean():.2f}" for n in HEADLINE)
             time = " / ".join(f"{s[n].time_s[s[n].arrived].mean():.0f}" for n in HEADLINE)
+            exposure = " / ".join(
+                f"{s[n].exposure_s[s[n].arrived].mean():.0f}" for n in HEADLINE[:2]
+            )
             replans = " / ".join(f"{s[n].replans.mean():.1f}" for n in HEADLINE[:2])
             rows.append(
                 f"| `{region}/{mission}` | {soil} | {g.realization.nunique()} | {arrived} "
-                f"| {time} | {replans} |"
+                f"| {time} | {exposure} | {replans} |"
             )
     return head + "\n".join(rows)
 

@@ -13,7 +13,10 @@ Cases (each a region of the Big Tujunga 30 m SRTM DEM shipped in ``data/``):
 Each case runs ``snakemake --cores 2`` in its own work folder (default
 ``bench/out/<case>``) and prints the elapsed time, the table of
 ``bench/workflow_stages.py`` (jobs, wall time and peak RSS per stage, from the
-``benchmark:`` files), the largest peak RSS of any job and the size of ``results/``.
+``benchmark:`` files), the largest peak RSS of any job and the size of ``results/``, then
+the unit costs a cluster run is sized with: job seconds per member and km² for the member
+stages, per km² for the others, and the peak RSS of one job per km² — with the projection
+of a run of ``--project AREA_KM2 MEMBERS`` (default 700 km², 200 members) from them.
 
 Usage::
 
@@ -29,8 +32,12 @@ import sys
 import time
 from pathlib import Path
 
+import pandas as pd
+import pyarrow.parquet as pq
 import yaml
 from workflow_stages import stage_table
+
+from ugvplan.hexgrid import hex_area
 
 REPO = Path(__file__).resolve().parents[1]
 DEM = REPO / "data" / "bigtujunga_srtm30m_utm11.tif"
@@ -60,12 +67,55 @@ def region(case: str) -> dict:
     return r
 
 
+MEMBER_STAGES = ("visibility", "travel_times")
+
+
+def unit_costs(table: pd.DataFrame, area_km2: float, members: int) -> pd.DataFrame:
+    """Per stage: job seconds per unit (member × km² for the member stages, km² for the
+    others) and the largest job's peak RSS per km² (MB)."""
+    t = table.droplevel(0)
+    per_member = t.index.isin(MEMBER_STAGES)
+    units = pd.Series(area_km2, index=t.index).where(~per_member, area_km2 * members)
+    return pd.DataFrame(
+        {
+            "unit": pd.Series("km²", index=t.index).where(~per_member, "member·km²"),
+            "job_s_per_unit": t["total_s"] / units,
+            "rss_mb_per_km2": t["max_rss_mb"] / area_km2,
+        }
+    )
+
+
+def projection(costs: pd.DataFrame, area_km2: float, members: int) -> str:
+    """Job seconds of a run of that size from the unit costs (linear in area, and in
+    members for the member stages), and the largest job's memory."""
+    per_member = costs.index.isin(MEMBER_STAGES)
+    seconds = costs["job_s_per_unit"] * area_km2 * (1 + per_member * (members - 1))
+    memory = costs["rss_mb_per_km2"] * area_km2
+    return (
+        f"projected for {area_km2:g} km² and {members} members: "
+        f"{seconds.sum() / 3600:.1f} h of job time ({seconds[per_member].sum() / 3600:.1f} h "
+        f"in member batches), largest job ~{memory.max() / 1000:.1f} GB ({memory.idxmax()})"
+    )
+
+
 def du(path: Path) -> int:
     """Bytes of the files under ``path``."""
     return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
 
 
-def run_case(case: str, workdir: Path) -> None:
+def report_costs(results: Path, case: str, project: tuple[float, int]) -> None:
+    """Print the unit costs of a finished case and the projection of ``project``."""
+    table = stage_table(results)
+    reg = region(case)
+    cells = pq.read_metadata(results / case / "grid" / "cells.parquet").num_rows
+    area_km2 = cells * hex_area(reg["spacing_m"]) / 1e6
+    costs = unit_costs(table, area_km2, reg["members"])
+    print(f"\nunit costs ({cells:,} cells = {area_km2:.0f} km², {reg['members']} members):")
+    print(costs.to_string(float_format=lambda v: f"{v:.4g}"))
+    print(projection(costs, *project))
+
+
+def run_case(case: str, workdir: Path, project: tuple[float, int]) -> None:
     # from scratch: an end-to-end figure, not an update of an earlier run
     for old in ("results", ".snakemake"):
         shutil.rmtree(workdir / old, ignore_errors=True)
@@ -76,10 +126,10 @@ def run_case(case: str, workdir: Path) -> None:
     if case == "members200":
         targets = [f"results/{case}/maneuver_costs.parquet", f"results/{case}/risk.parquet"]
     cmd = [
-        str(Path(sys.executable).parent / "snakemake"),
+        str(Path(sys.executable).parent / "snakemake"), *targets,
         "--snakefile", str(REPO / "Snakefile"), "--directory", str(workdir),
         "--configfile", str(workdir / "config.yaml"), "--replace-workflow-config",
-        "--cores", "2", "--quiet", "rules", *targets,
+        "--cores", "2", "--quiet", "rules",
     ]  # fmt: skip
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, cwd=workdir, capture_output=True, text=True)
@@ -94,15 +144,19 @@ def run_case(case: str, workdir: Path) -> None:
     print(f"sum of job wall times: {table['total_s'].sum():.1f} s")
     print(f"largest job peak RSS: {table['max_rss_mb'].max() / 1000:.2f} GB")
     print(f"results/: {du(results) / 1e9:.2f} GB")
+    report_costs(results, case, project)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("cases", nargs="+", choices=("square", "members200", "tile"))
     ap.add_argument("--workdir", type=Path, default=REPO / "bench" / "out")
+    ap.add_argument("--project", nargs=2, type=float, default=(700.0, 200),
+                    metavar=("AREA_KM2", "MEMBERS"))  # fmt: skip
     args = ap.parse_args()
+    project = (args.project[0], int(args.project[1]))
     for case in args.cases:
-        run_case(case, args.workdir / case)
+        run_case(case, args.workdir / case, project)
 
 
 if __name__ == "__main__":
