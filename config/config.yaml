@@ -43,13 +43,19 @@ regions:
   inl_plain:
     description: >-
       Flat lava plain of the eastern Snake River Plain (Idaho National Laboratory),
-      100 m DEM; a 10 km square at 150 m spacing.
+      100 m DEM; a 10 km square at 150 m spacing; observers with fields of view, a patrol
+      of uncertain position and detection that fades with distance.
     dem: data/inl_esrp_dem_100m.tif
     bounds: [195000, 233600, 205000, 243600]
     spacing_m: 150
     soil: {class: SF}
     dem_error: {rmse_m: 0.30, corr_length_m: 300}
     members: 40
-    observers: {file: data/observers/inl_plain.geojson}
+    observers:
+      # five posts, three of them watching a sector; a patrol of two somewhere in two
+      # areas (drawn anew for every member); detection fades with distance
+      file: data/observers/inl_plain.geojson
+      candidates: {file: data/observers/inl_plain_patrol_areas.geojson, count: 2}
+      detection: {model: logistic, d50_m: 3000, slope: 2}
     missions:
       crossing: {start_lonlat: [-113.05, 43.612], goal_lonlat: [-112.95, 43.685]}
