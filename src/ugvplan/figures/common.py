@@ -132,6 +132,19 @@ def add_north_arrow(ax: Axes) -> None:
     )
 
 
+def crs_label(crs: Any) -> str:
+    """A CRS's name for an axis label; an unnamed custom CRS (e.g. a local Albers) is
+    described by its datum and projection method instead of "unknown"."""
+    name = str(getattr(crs, "name", "") or "")
+    if name and name.lower() != "unknown":
+        return name
+    try:
+        op = crs.coordinate_operation
+        return f"{crs.datum.name}, {op.method_name}" if op is not None else "custom CRS"
+    except AttributeError:
+        return "custom CRS"
+
+
 def setup_map(
     ax: Axes, dem: Dem, cells: gpd.GeoDataFrame, title: str, points: pd.DataFrame | None = None
 ) -> tuple[float, float, float, float]:
@@ -145,7 +158,7 @@ def setup_map(
     ax.set_ylim(extent[2], extent[3])
     ax.set_aspect("equal")
     ax.set_title(title, fontsize=11)
-    ax.set_xlabel(f"Easting (m), {dem.crs.name}", fontsize=8)
+    ax.set_xlabel(f"Easting (m), {crs_label(dem.crs)}", fontsize=8)
     ax.set_ylabel("Northing (m)", fontsize=8)
     ax.tick_params(labelsize=7)
     ax.ticklabel_format(useOffset=False, style="plain")

@@ -24,8 +24,19 @@ def tradeoff_figure(summary: dict, out: str | Path) -> None:
         x = np.array([e["expected_exposure_s"] for e in sweep])
         lam = [e["exposure_weight"] for e in sweep]
         ax.plot(x, t, "-o", color="#2c7fb8", ms=6, label="hyperpath for each λ")
-        for xi, ti, li in zip(x, t, lam, strict=True):
-            ax.annotate(f"λ = {li:g}", (xi, ti), textcoords="offset points", xytext=(6, 4),
+        # weights whose strategies coincide (within 2 % of the axes' spans) share a label
+        span_x, span_t = max(np.ptp(x), 1e-9), max(np.ptp(t), 1e-9)
+        groups: list[list[int]] = []
+        for k in range(len(lam)):
+            for g in groups:
+                if abs(x[k] - x[g[0]]) < 0.02 * span_x and abs(t[k] - t[g[0]]) < 0.02 * span_t:
+                    g.append(k)
+                    break
+            else:
+                groups.append([k])
+        for g in groups:
+            text = "λ = " + ", ".join(f"{lam[k]:g}" for k in g)
+            ax.annotate(text, (x[g[0]], t[g[0]]), textcoords="offset points", xytext=(6, 4),
                         fontsize=8)  # fmt: skip
         pick = [k for k, li in enumerate(lam) if li == chosen]
         if pick:
