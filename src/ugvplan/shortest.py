@@ -169,6 +169,24 @@ class ShortestPaths:
         self._zero_h = np.zeros(self.n_nodes)
         self._no_block = np.zeros(1, dtype=np.bool_)
 
+    def _weight(self, weight: np.ndarray) -> np.ndarray:
+        weight = np.ascontiguousarray(weight, dtype=np.float64)
+        if weight.shape != (self.n_arcs,):
+            raise InputError(f"shortest paths: need one weight per arc ({self.n_arcs})")
+        return weight
+
+    def _workspace(self) -> tuple[np.ndarray, ...]:
+        """Fresh search arrays: distance, predecessor arc, heap position, heap nodes and
+        keys."""
+        n = self.n_nodes
+        return (
+            np.full(n, np.inf),
+            np.full(n, -1, dtype=np.int64),
+            np.full(n, -1, dtype=np.int64),
+            np.empty(n, dtype=np.int64),
+            np.empty(n, dtype=np.float64),
+        )
+
     def out_arcs(self, node: int) -> np.ndarray:
         """Arc ids leaving ``node``, by increasing arc id."""
         return self._arcs[self._ptr[node] : self._ptr[node + 1]]
@@ -202,18 +220,12 @@ class ShortestPaths:
         settled : int
             Nodes settled (the work measure).
         """
-        weight = np.ascontiguousarray(weight, dtype=np.float64)
-        if weight.shape != (self.n_arcs,):
-            raise InputError(f"shortest paths: need one weight per arc ({self.n_arcs})")
+        weight = self._weight(weight)
         h = self._zero_h if heuristic is None else np.ascontiguousarray(heuristic, np.float64)
         use_blocked = blocked is not None
         blk = np.ascontiguousarray(blocked, dtype=np.bool_) if use_blocked else self._no_block
         n = self.n_nodes
-        dist = np.full(n, np.inf)
-        pred = np.full(n, -1, dtype=np.int64)
-        pos = np.full(n, -1, dtype=np.int64)
-        hn = np.empty(n, dtype=np.int64)
-        hk = np.empty(n, dtype=np.float64)
+        dist, pred, pos, hn, hk = self._workspace()
         settled = _search(
             self._ptr, self._arcs, self.head, weight, blk, use_blocked, h,
             int(origin), int(destination), dist, pred, pos, hn, hk,
@@ -228,15 +240,8 @@ class ShortestPaths:
     def tree(self, weight: np.ndarray, origin: int) -> tuple[np.ndarray, np.ndarray]:
         """Cheapest cost from ``origin`` to every node, and the arc reaching each node on
         a cheapest path (-1 for the origin and unreachable nodes)."""
-        weight = np.ascontiguousarray(weight, dtype=np.float64)
-        if weight.shape != (self.n_arcs,):
-            raise InputError(f"shortest paths: need one weight per arc ({self.n_arcs})")
-        n = self.n_nodes
-        dist = np.full(n, np.inf)
-        pred = np.full(n, -1, dtype=np.int64)
-        pos = np.full(n, -1, dtype=np.int64)
-        hn = np.empty(n, dtype=np.int64)
-        hk = np.empty(n, dtype=np.float64)
+        weight = self._weight(weight)
+        dist, pred, pos, hn, hk = self._workspace()
         _search(
             self._ptr, self._arcs, self.head, weight, self._no_block, False, self._zero_h,
             int(origin), -1, dist, pred, pos, hn, hk,
