@@ -492,15 +492,17 @@ def short_correlation_warning(name: str, region: dict, dem_res: float) -> str | 
 #: peak RSS of each rule (Snakemake's benchmark files) in bench/scale.py's square (10.6 M
 #: maneuvers) and tile (74 M) cases and in ``make run`` (0.1–0.6 M, batches of 4 missions
 #: per plan and evaluation job), then raised by 10–20 % so that every measured job fits.
+#: The cost merge streams row groups, so its memory does not grow with the maneuvers (it
+#: grew from 0.45 to 0.78 GB from 2 to 10 member batches on the 100 km² square).
 JOB_MEMORY = {
-    "tessellate": (800, 55, 0),
+    "tessellate": (800, 70, 0),
     "visibility": (500, 0, 650),
     "travel_times": (550, 88, 0),
     "member_times": (550, 140, 0),
-    "aggregate_risk": (500, 0, 3700),
-    "aggregate_costs": (600, 6, 0),
+    "aggregate_risk": (400, 0, 2300),
+    "aggregate_costs": (900, 0, 0),
     "plan": (650, 125, 0),
-    "evaluate": (900, 190, 0),
+    "evaluate": (900, 200, 0),
     "region_maps": (1200, 58, 0),
 }
 
