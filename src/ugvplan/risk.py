@@ -149,9 +149,7 @@ class RiskAccumulator:
         Seed of the sample.
     """
 
-    def __init__(
-        self, n_cells: int, n_observers: int, n_sample: int = 200, seed: int = 0
-    ) -> None:
+    def __init__(self, n_cells: int, n_observers: int, n_sample: int = 200, seed: int = 0) -> None:
         self.n_cells = int(n_cells)
         self.n_observers = n_observers
         rng = np.random.default_rng(seed)
