@@ -34,14 +34,8 @@ def lattice():
     """Centroids, hexagons and 12-connected directed links of the square."""
     q, r = hexgrid.candidates_in_bbox(X0, Y0, X0 + SIZE, Y0 + SIZE, SPACING)
     x, y = hexgrid.axial_to_xy(q, r, SPACING)
-    qmin, rmin = q.min() - 2, r.min() - 2
-    lut = np.full((q.max() - qmin + 3, r.max() - rmin + 3), -1, dtype=np.int64)
-    lut[q - qmin, r - rmin] = np.arange(q.size)
-    dq, dr = hexgrid.DIRECTIONS[:, 0], hexgrid.DIRECTIONS[:, 1]
-    to = lut[(q - qmin)[:, None] + dq[None, :], (r - rmin)[:, None] + dr[None, :]]
-    has = to >= 0
-    frm = np.broadcast_to(np.arange(q.size)[:, None], to.shape)[has]
-    return x, y, frm, to[has]
+    frm, to, _ = hexgrid.neighbour_links(q, r)
+    return x, y, frm, to
 
 
 def network(rng, n=10_000):

@@ -57,15 +57,8 @@ def hex_lattice(box, spacing):
     the tessellation, which drops ring-2 links without both flanks."""
     q, r = hexgrid.candidates_in_bbox(*box, spacing)
     x, y = hexgrid.axial_to_xy(q, r, spacing)
-    qmin, rmin = q.min() - 2, r.min() - 2
-    lut = np.full((q.max() - qmin + 3, r.max() - rmin + 3), -1, dtype=np.int64)
-    lut[q - qmin, r - rmin] = np.arange(q.size)
-    dq, dr = hexgrid.DIRECTIONS[:, 0], hexgrid.DIRECTIONS[:, 1]
-    to = lut[(q - qmin)[:, None] + dq[None, :], (r - rmin)[:, None] + dr[None, :]]
-    has = to >= 0
-    frm = np.broadcast_to(np.arange(q.size)[:, None], to.shape)[has]
-    k = np.broadcast_to(np.arange(12)[None, :], to.shape)[has]
-    return x, y, hexgrid.hexagons(x, y, spacing), frm, to[has], k
+    frm, to, k = hexgrid.neighbour_links(q, r)
+    return x, y, hexgrid.hexagons(x, y, spacing), frm, to, k
 
 
 def grid_arcs(nx: int, ny: int) -> tuple[np.ndarray, np.ndarray]:

@@ -469,3 +469,23 @@ def test_bad_inputs(plane_dem, plane_graph, tmp_path):
     emptyregion.write_bytes(b"")
     with pytest.raises(InputError, match=r"region\.gpkg: the region file is empty"):
         tessellate(plane_dem, region=emptyregion)
+
+
+def test_neighbour_links_are_every_pair_one_direction_apart() -> None:
+    """hexgrid.neighbour_links against a brute force over a ragged set of cells."""
+    rng = np.random.default_rng(3)
+    qq, rr = np.meshgrid(np.arange(-3, 4), np.arange(-3, 4), indexing="ij")
+    keep = rng.random(qq.size) < 0.7
+    q, r = qq.ravel()[keep], rr.ravel()[keep]
+    frm, to, k = hexgrid.neighbour_links(q, r)
+    expected = {
+        (a, b, d)
+        for a in range(q.size)
+        for b in range(q.size)
+        for d, (dq, dr) in enumerate(hexgrid.DIRECTIONS)
+        if q[b] - q[a] == dq and r[b] - r[a] == dr
+    }
+    assert set(zip(frm.tolist(), to.tolist(), k.tolist(), strict=True)) == expected
+    assert len(frm) == len(expected)
+    # every link has its reverse, in the opposite direction
+    assert {(b, a, (d + 6) % 12) for a, b, d in expected} == expected

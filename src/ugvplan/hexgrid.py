@@ -185,3 +185,34 @@ def hexagons_in_box(
         & (y + half <= ymax + eps)
     )
     return inside
+
+
+def neighbour_links(q: npt.ArrayLike, r: npt.ArrayLike) -> tuple[np.ndarray, ...]:
+    """Every directed link from a cell to each of its 12 neighbours that is also a cell.
+
+    All pairs, unlike the tessellation (:mod:`ugvplan.grid`), which also drops the ring-2
+    links whose two flanking cells are not both kept; for synthetic lattices (tests,
+    benchmarks).
+
+    Parameters
+    ----------
+    q, r : array_like of int
+        Axial coordinates of the cells (unique).
+
+    Returns
+    -------
+    frm, to, k : ndarray of int64
+        Tail cell, head cell (row numbers of ``q``) and direction (row of
+        :data:`DIRECTIONS`) of each link, by tail cell then direction.
+    """
+    q = np.asarray(q, dtype=np.int64)
+    r = np.asarray(r, dtype=np.int64)
+    qmin, rmin = q.min() - 2, r.min() - 2
+    lut = np.full((q.max() - qmin + 3, r.max() - rmin + 3), -1, dtype=np.int64)
+    lut[q - qmin, r - rmin] = np.arange(q.size)
+    dq, dr = DIRECTIONS[:, 0], DIRECTIONS[:, 1]
+    to = lut[(q - qmin)[:, None] + dq[None, :], (r - rmin)[:, None] + dr[None, :]]
+    has = to >= 0
+    frm = np.broadcast_to(np.arange(q.size)[:, None], to.shape)[has]
+    k = np.broadcast_to(np.arange(DIRECTIONS.shape[0])[None, :], to.shape)[has]
+    return frm, to[has], k
