@@ -1,5 +1,6 @@
 # ugvplan example regions: `snakemake --cores 2` (or `make run`) runs every region.
-# Every key is documented in config/schema.yaml (unknown keys are errors) and in the README.
+# Every key is documented in config/schema.yaml (unknown keys are errors) and in
+# config/README.md.
 results: results
 root_seed: 20240501
 members_per_job: 20
