@@ -19,7 +19,8 @@ Two entry points:
   the destination costs little however large the network is.
 
 :func:`hyperpath_frame` is a thin wrapper that takes a :class:`pandas.DataFrame` whose node
-ids are any hashable labels.
+ids are any hashable labels. The numba kernel is ``_hyperstar_kernel`` in
+:mod:`ugvplan.kernels` (it shares the heap helpers with :mod:`ugvplan.shortest`).
 
 Decisions (see ``docs/models/hyperstar.md``, Edge cases):
 
@@ -41,12 +42,12 @@ from collections.abc import Hashable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-import numba as nb
 import numpy as np
 import numpy.typing as npt
 import pandas as pd
 
 from ugvplan.errors import InputError
+from ugvplan.kernels import _hyperstar_kernel
 
 __all__ = [
     "HyperpathResult",
@@ -57,7 +58,6 @@ __all__ = [
 ]
 
 _INF = np.inf
-_SMALL_DEGREE = 32
 
 
 # --------------------------------------------------------------------------------------------
@@ -261,257 +261,6 @@ def _validate_links(
             name = _link_name(k, tail_i, head_i, labels)
             raise InputError(f"{name}: " + msg.format(v=vals[k]))
     return tail_i, head_i, C_a, R_a, D_a, n_nodes
-
-
-# --------------------------------------------------------------------------------------------
-# Numba kernels
-# --------------------------------------------------------------------------------------------
-
-
-@nb.njit(cache=True, nogil=True)
-def _sift_up(hn, hk, pos, p):  # type: ignore[no-untyped-def]
-    node = hn[p]
-    key = hk[p]
-    while p > 0:
-        parent = (p - 1) >> 1
-        if hk[parent] <= key:
-            break
-        hn[p] = hn[parent]
-        hk[p] = hk[parent]
-        pos[hn[p]] = p
-        p = parent
-    hn[p] = node
-    hk[p] = key
-    pos[node] = p
-
-
-@nb.njit(cache=True, nogil=True)
-def _sift_down(hn, hk, pos, p, size):  # type: ignore[no-untyped-def]
-    node = hn[p]
-    key = hk[p]
-    while True:
-        c = 2 * p + 1
-        if c >= size:
-            break
-        if c + 1 < size and hk[c + 1] < hk[c]:
-            c += 1
-        if hk[c] >= key:
-            break
-        hn[p] = hn[c]
-        hk[p] = hk[c]
-        pos[hn[p]] = p
-        p = c
-    hn[p] = node
-    hk[p] = key
-    pos[node] = p
-
-
-@nb.njit(cache=True, nogil=True)
-def _sort_in_links(order, sk, in_idx, s, e, tail, C, h):  # type: ignore[no-untyped-def]
-    """Sort the in-links ``in_idx[s:e]`` of one node by ``h[tail] + C`` into ``order``/``sk``.
-
-    Ties keep the link-index order (``in_idx`` is sorted by link index), so the result is
-    deterministic whatever the previous query left in ``order``.
-    """
-    for k in range(s, e):
-        a = in_idx[k]
-        order[k] = a
-        sk[k] = h[tail[a]] + C[a]
-    if e - s <= _SMALL_DEGREE:
-        for k in range(s + 1, e):
-            a = order[k]
-            v = sk[k]
-            q = k - 1
-            while q >= s and sk[q] > v:
-                order[q + 1] = order[q]
-                sk[q + 1] = sk[q]
-                q -= 1
-            order[q + 1] = a
-            sk[q + 1] = v
-    else:
-        idx = np.argsort(sk[s:e], kind="mergesort")
-        o2 = order[s:e][idx]
-        k2 = sk[s:e][idx]
-        order[s:e] = o2
-        sk[s:e] = k2
-
-
-@nb.njit(cache=True, nogil=True)
-def _hyperstar_kernel(  # type: ignore[no-untyped-def]
-    origin,
-    dest,
-    h,
-    in_ptr,
-    in_idx,
-    tail,
-    head,
-    C,
-    F,
-    blocked,
-    use_blocked,
-    u,
-    y,
-    P,
-    acc,
-    order,
-    sk,
-    f,
-    ptr,
-    state,
-    hn,
-    hk,
-    pos,
-    hlist,
-    touched,
-    best,
-    route_nodes,
-    route_links,
-):
-    """Label setting, loading and route extraction for one query.
-
-    ``u``, ``y``, ``P`` and ``acc`` are fresh result arrays (``inf``, 0, 0, False). The other
-    arrays are the graph's persistent workspace; on entry ``f = 0``, ``state = 0``,
-    ``pos = -1``, ``best = -1`` everywhere, and the kernel restores that for the nodes it
-    touched before returning.
-
-    Returns
-    -------
-    (links_scanned, n_route_nodes)
-    """
-    inf = np.inf
-    n = u.shape[0]
-    n_t = 0
-    n_h = 0
-    size = 0
-    scanned = 0
-
-    # label the destination
-    u[dest] = 0.0
-    state[dest] = 1
-    touched[n_t] = dest
-    n_t += 1
-    s = in_ptr[dest]
-    e = in_ptr[dest + 1]
-    if e > s:
-        _sort_in_links(order, sk, in_idx, s, e, tail, C, h)
-        ptr[dest] = s
-        hn[0] = dest
-        hk[0] = sk[s]
-        pos[dest] = 0
-        size = 1
-
-    # label setting: heap over nodes, key = u_j + min over unscanned in-links of h_tail + c
-    while size > 0:
-        j = hn[0]
-        key = hk[0]
-        if key > u[origin]:
-            break
-        k = ptr[j]
-        a = order[k]
-        k += 1
-        ptr[j] = k
-        if k < in_ptr[j + 1]:
-            hk[0] = u[j] + sk[k]
-            _sift_down(hn, hk, pos, 0, size)
-        else:
-            pos[j] = -1
-            size -= 1
-            if size > 0:
-                hn[0] = hn[size]
-                hk[0] = hk[size]
-                _sift_down(hn, hk, pos, 0, size)
-        scanned += 1
-        if use_blocked and blocked[a]:
-            continue
-
-        i = tail[a]
-        t = u[j] + C[a]
-        ui = u[i]
-        if ui > t:
-            fa = F[a]
-            fi = f[i]
-            if fa == inf:
-                ui = t
-                fi = inf
-            elif fi == 0.0:
-                ui = t + 1.0 / fa
-                fi = fa
-            else:
-                ui = (fi * ui + fa * t) / (fi + fa)
-                fi = fi + fa
-            u[i] = ui
-            f[i] = fi
-            acc[a] = True
-            hlist[n_h] = a
-            n_h += 1
-            if state[i] == 0:
-                state[i] = 1
-                touched[n_t] = i
-                n_t += 1
-                s = in_ptr[i]
-                e = in_ptr[i + 1]
-                if e > s:
-                    _sort_in_links(order, sk, in_idx, s, e, tail, C, h)
-                    ptr[i] = s
-                    hn[size] = i
-                    hk[size] = ui + sk[s]
-                    size += 1
-                    _sift_up(hn, hk, pos, size - 1)
-            else:
-                p = pos[i]
-                if p >= 0:
-                    hk[p] = ui + sk[ptr[i]]
-                    _sift_up(hn, hk, pos, p)
-
-    # loading in reverse acceptance order (a topological order of H)
-    n_route = 0
-    if u[origin] < inf:
-        y[origin] = 1.0
-        for q in range(n_h - 1, -1, -1):
-            a = hlist[q]
-            i = tail[a]
-            fi = f[i]
-            if fi == inf and F[a] != inf:
-                acc[a] = False  # dropped out: the node has a D = 0 link
-                continue
-            yi = y[i]
-            if yi == 0.0:
-                continue
-            if fi == inf:
-                p_a = yi
-            else:
-                p_a = F[a] / fi * yi
-            P[a] = p_a
-            y[head[a]] += p_a
-            b = best[i]
-            if b < 0 or p_a > P[b] or (p_a == P[b] and a < b):
-                best[i] = a
-        # most-preferred route
-        node = origin
-        route_nodes[0] = origin
-        n_route = 1
-        while node != dest and n_route <= n:
-            a = best[node]
-            if a < 0:
-                break
-            route_links[n_route - 1] = a
-            node = head[a]
-            route_nodes[n_route] = node
-            n_route += 1
-    else:
-        for q in range(n_h):
-            a = hlist[q]
-            if f[tail[a]] == inf and F[a] != inf:
-                acc[a] = False
-
-    # reset the workspace of the touched nodes
-    for q in range(n_t):
-        i = touched[q]
-        f[i] = 0.0
-        state[i] = 0
-        pos[i] = -1
-        best[i] = -1
-    return scanned, n_route
 
 
 # --------------------------------------------------------------------------------------------

@@ -5,7 +5,8 @@ realized times, the blind strategies' re-plans) all search the same arcs with di
 weights, often many times. :class:`ShortestPaths` builds the forward adjacency (CSR by
 tail) once; each query takes a weight per arc (``inf`` = unusable), an optional mask of
 blocked arcs and an optional heuristic, and costs one heap-based search with an early
-stop at the destination.
+stop at the destination (``_search`` in :mod:`ugvplan.kernels`, which shares the heap
+helpers with Hyperstar).
 
 With a heuristic ``h`` (a lower bound of the cost from each node to the destination that
 is consistent, ``h[tail] <= w + h[head]`` on every usable arc) the search is A*; the path
@@ -19,100 +20,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ugvplan.errors import InputError
-
-
-@nb.njit(cache=True, nogil=True)
-def _sift_up(hn, hk, pos, p):  # type: ignore[no-untyped-def]
-    node = hn[p]
-    key = hk[p]
-    while p > 0:
-        parent = (p - 1) >> 1
-        if hk[parent] <= key:
-            break
-        hn[p] = hn[parent]
-        hk[p] = hk[parent]
-        pos[hn[p]] = p
-        p = parent
-    hn[p] = node
-    hk[p] = key
-    pos[node] = p
-
-
-@nb.njit(cache=True, nogil=True)
-def _sift_down(hn, hk, pos, p, size):  # type: ignore[no-untyped-def]
-    node = hn[p]
-    key = hk[p]
-    while True:
-        c = 2 * p + 1
-        if c >= size:
-            break
-        if c + 1 < size and hk[c + 1] < hk[c]:
-            c += 1
-        if hk[c] >= key:
-            break
-        hn[p] = hn[c]
-        hk[p] = hk[c]
-        pos[hn[p]] = p
-        p = c
-    hn[p] = node
-    hk[p] = key
-    pos[node] = p
-
-
-@nb.njit(cache=True, nogil=True)
-def _search(  # type: ignore[no-untyped-def]
-    ptr, arcs, head, weight, blocked, use_blocked, h, origin, dest, dist, pred, pos, hn, hk
-):
-    """A* from ``origin`` to ``dest``; fills ``dist``/``pred`` for settled nodes.
-
-    ``dist`` must be ``inf``, ``pred`` -1 and ``pos`` -1 everywhere on entry (the caller
-    allocates fresh arrays). Returns the number of settled nodes.
-    """
-    dist[origin] = 0.0
-    hn[0] = origin
-    hk[0] = h[origin]
-    pos[origin] = 0
-    size = 1
-    settled = 0
-    while size > 0:
-        i = hn[0]
-        pos[i] = -2  # settled
-        size -= 1
-        if size > 0:
-            hn[0] = hn[size]
-            hk[0] = hk[size]
-            pos[hn[0]] = 0
-            _sift_down(hn, hk, pos, 0, size)
-        settled += 1
-        if i == dest:  # dest = -1: no early stop, the whole tree
-            break
-        di = dist[i]
-        for k in range(ptr[i], ptr[i + 1]):
-            a = arcs[k]
-            w = weight[a]
-            if not (w < np.inf):
-                continue
-            if use_blocked and blocked[a]:
-                continue
-            j = head[a]
-            if pos[j] == -2:
-                continue
-            nd = di + w
-            if nd < dist[j]:
-                dist[j] = nd
-                pred[j] = a
-                key = nd + h[j]
-                if pos[j] == -1:
-                    hn[size] = j
-                    hk[size] = key
-                    pos[j] = size
-                    size += 1
-                    _sift_up(hn, hk, pos, size - 1)
-                else:
-                    p = pos[j]
-                    hk[p] = key
-                    _sift_up(hn, hk, pos, p)
-    return settled
+from ugvplan.kernels import _search
 
 
 @nb.njit(cache=True, nogil=True)
