@@ -6,7 +6,7 @@ from pathlib import Path
 
 from snakemake.utils import min_version, validate
 
-from ugvplan.workflow import check_config
+from ugvplan.workflow.config import check_config
 
 min_version("9.0")
 
@@ -16,7 +16,7 @@ configfile: "config/config.yaml"
 
 # Friendly messages first (unknown keys with suggestions, missing files, points outside
 # the region), then Snakemake's own schema validation.
-REGION_INFO = check_config(
+SETTINGS = check_config(
     config,
     Path(workflow.basedir) / "config" / "schema.yaml",
     fallback=workflow.basedir,

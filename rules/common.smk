@@ -1,22 +1,12 @@
-# Helpers shared by the rules: paths, per-region settings, member batches, code digests,
-# resources.
-import functools
+# Helpers shared by the rules: paths, the regions' settings, member batches, code digests,
+# resources. Every setting a rule reads comes from the region's RegionSettings (built once
+# by check_config in the Snakefile): `block(name)` passes one of its blocks as a tracked
+# parameter, and the job script turns it back into its typed object (job_blocks).
 import os
 
-from ugvplan.workflow import (
-    code_digest,
-    corr_length,
-    job_memory_mb,
-    member_batches,
-    observer_spec,
-    region_seed,
-    region_settings,
-    region_size,
-    soil_classes,
-    target_height,
-)
-from ugvplan.files import write_json
-from ugvplan.planning import PlannerOptions
+from ugvplan.workflow.config import member_batches
+from ugvplan.workflow.digests import code_digest
+from ugvplan.workflow.resources import job_memory_mb, region_size
 
 RESULTS = config["results"]
 REGIONS = config["regions"]
@@ -31,9 +21,46 @@ wildcard_constraints:
     batch="[0-9]+",
 
 
-def reg(wildcards):
-    """The settings of the region of a job."""
-    return REGIONS[wildcards.region]
+def settings(wildcards):
+    """The RegionSettings of the region of a job (ugvplan.settings.RegionSettings)."""
+    return SETTINGS[wildcards.region]
+
+
+def block(name):
+    """Params function: one block of the region's settings, in its plain (tracked) form."""
+    return lambda wildcards: settings(wildcards).block(name)
+
+
+def setting(*path):
+    """Params function: one value of the region's settings (attributes, then keys)."""
+
+    def value(wildcards):
+        v = settings(wildcards)
+        for key in path:
+            v = v[key] if isinstance(v, dict) else getattr(v, key)
+        return v
+
+    return value
+
+
+def region_dict(wildcards):
+    """Params function: the whole RegionSettings in its plain form (for region.json)."""
+    return settings(wildcards).to_dict()
+
+
+def soil_table_untracked(wildcards):
+    """Input function: the soil table, whose edits must not re-run the job (the classes
+    it needs are a tracked parameter)."""
+    return ancient(settings(wildcards).soil_table)
+
+
+def mission_sources(wildcards):
+    """Params function: where each mission of the region comes from."""
+    s = settings(wildcards)
+    return {
+        **{m: "config" for m in s.missions},
+        **{m: "missions_file" for m in s.batch},
+    }
 
 
 def out(*parts):
@@ -42,7 +69,7 @@ def out(*parts):
 
 
 def batches(region):
-    return member_batches(REGIONS[region]["members"], config["members_per_job"])
+    return member_batches(SETTINGS[region].members, config["members_per_job"])
 
 
 def batch_files(name):
@@ -61,43 +88,14 @@ def members_of(wildcards):
     return batches(wildcards.region)[int(wildcards.batch)]
 
 
-def planner_options(region):
-    """The planner options of a region's config block (defaults filled)."""
-    return PlannerOptions.from_config(region["planner"])
-
-
-def info(wildcards):
-    """What the config check learnt of the region (ugvplan.workflow.RegionInfo)."""
-    return REGION_INFO[wildcards.region]
-
-
 def dem_file(wildcards):
     """The DEM that all jobs read (the prepared one for tiles or lon/lat, else the source)."""
-    i = info(wildcards)
-    return (
-        out("dem.tif").format(region=wildcards.region) if i.prepared else i.sources[0]
-    )
-
-
-def member_settings(wildcards):
-    """What a Monte Carlo member depends on: the DEM error model and the seed."""
-    r = reg(wildcards)
-    return dict(
-        rmse_m=r["dem_error"]["rmse_m"],
-        corr_length_m=corr_length(r, info(wildcards).res),
-        model=r["dem_error"]["model"],
-        seed=region_seed(config["root_seed"], wildcards.region),
-    )
-
-
-def region_bounds(wildcards):
-    """The region's box in the DEM CRS (from bounds or region_file, clipped to the DEM)."""
-    return list(info(wildcards).box)
+    return settings(wildcards).dem
 
 
 def mission_xy(wildcards):
     """Start and goal of a mission in the DEM CRS."""
-    start, goal = info(wildcards).missions[wildcards.mission]
+    start, goal = settings(wildcards).missions[wildcards.mission]
     return {"start": list(start), "goal": list(goal)}
 
 
@@ -105,30 +103,33 @@ def batch_xy(wildcards):
     """Start and goal of every mission of the region's missions file, in the DEM CRS."""
     return {
         k: {"start": list(s), "goal": list(g)}
-        for k, (s, g) in info(wildcards).batch.items()
+        for k, (s, g) in settings(wildcards).batch.items()
     }
 
 
-def optional(key, sub=None):
-    """Input function for an optional file setting (absent -> no input)."""
+def optional(role):
+    """Input function: an optional input file of the region (absent -> no input); the
+    roles are the keys of RegionSettings.inputs."""
 
     def files(wildcards):
-        r = reg(wildcards)
-        value = r.get(key, {}).get(sub) if sub else r.get(key)
-        return [value] if value else []
+        value = settings(wildcards).inputs.get(role)
+        if value is None:
+            return []
+        return list(value) if isinstance(value, tuple) else [value]
 
     return files
 
 
-def no_go_files(wildcards):
-    """The no-go layers of a region, if any."""
-    return list(reg(wildcards).get("no_go", {}).get("files", []))
-
-
 def optional_candidates(wildcards):
     """The candidate observers file of a region, if any."""
-    c = reg(wildcards)["observers"].get("candidates")
-    return [c["file"]] if c else []
+    c = settings(wildcards).observers.candidates
+    return [c.file] if c else []
+
+
+def observers_file(wildcards):
+    """The fixed observers file of a region, if any."""
+    fixed = settings(wildcards).observers.fixed
+    return [fixed] if isinstance(fixed, str) else []
 
 
 def grid_files(wildcards=None):
@@ -159,7 +160,11 @@ def _size(wildcards, input):
             pq.read_metadata(input.cells).num_rows,
             pq.read_metadata(input.maneuvers).num_rows,
         )
-    return region_size(reg(wildcards), info(wildcards).box)
+    t = settings(wildcards).tessellation
+    return region_size(
+        {"spacing_m": t.spacing_m, "connectivity": t.connectivity},
+        settings(wildcards).box,
+    )
 
 
 def mem_mb(rule):
@@ -211,7 +216,7 @@ def all_targets():
 
 def evaluated(region):
     """Whether the region's missions are evaluated (``evaluation.realizations`` > 0)."""
-    return REGIONS[region]["evaluation"].get("realizations", 1) != 0
+    return SETTINGS[region].evaluation.get("realizations", 1) != 0
 
 
 def mission_outputs(wildcards):
@@ -219,14 +224,14 @@ def mission_outputs(wildcards):
     region = wildcards.region
     base = f"{RESULTS}/{region}"
     files = []
-    for mission in REGION_INFO[region].missions:
+    for mission in SETTINGS[region].missions:
         files += [
             f"{base}/plans/{mission}/summary.json",
             f"{base}/plans/{mission}/map.png",
         ]
         if evaluated(region):
             files.append(f"{base}/plans/{mission}/evaluation.json")
-    if REGION_INFO[region].batch:
+    if SETTINGS[region].batch:
         files.append(f"{base}/batch/plans.json")
         if evaluated(region):
             files.append(f"{base}/batch/evaluation.json")

@@ -4,7 +4,7 @@
 
 rule prepare_dem:
     input:
-        lambda w: info(w).sources,
+        setting("dem_sources"),
     output:
         out("dem.tif"),
     log:
@@ -17,7 +17,7 @@ rule prepare_dem:
     resources:
         mem_mb=2000,
     params:
-        dem_crs=lambda w: reg(w).get("dem_crs"),
+        dem_crs=setting("dem_crs"),
         code=CODE["prepare"],
     script:
         "../scripts/prepare_dem.py"
@@ -26,10 +26,13 @@ rule prepare_dem:
 rule tessellate:
     input:
         dem=dem_file,
-        soil=optional("soil", "file"),
+        soil=optional("soil_file"),
         region_file=optional("region_file"),
-        no_go=no_go_files,
-        roads=optional("roads", "file"),
+        no_go=optional("no_go"),
+        roads=optional("roads_file"),
+        # ancient: the table's classes are a tracked parameter, its coefficients are not
+        # (editing them must not re-tessellate, and so re-run the visibility)
+        soil_table=soil_table_untracked,
     output:
         cells=out("grid", "cells.parquet"),
         links=out("grid", "links.parquet"),
@@ -45,18 +48,7 @@ rule tessellate:
     resources:
         mem_mb=mem_mb("tessellate"),
     params:
-        bounds=lambda w: reg(w).get("bounds"),
-        spacing=lambda w: reg(w)["spacing_m"],
-        connectivity=lambda w: reg(w)["connectivity"],
-        max_turn=lambda w: reg(w)["max_turn_deg"],
-        soil=lambda w: {k: v for k, v in reg(w)["soil"].items() if k != "table"},
-        # The classes of the soil table, not the file: editing coefficients must not
-        # re-tessellate (and so re-run the visibility).
-        soil_classes=lambda w: soil_classes(reg(w)),
-        no_go_buffer=lambda w: reg(w).get("no_go", {}).get("buffer_m", 0.0),
-        roads=lambda w: {
-            k: v for k, v in reg(w).get("roads", {}).items() if k != "file"
-        },
+        tessellation=block("tessellation"),
         code=CODE["grid"],
     script:
         "../scripts/tessellate.py"
@@ -65,8 +57,7 @@ rule tessellate:
 rule observers:
     input:
         dem=dem_file,
-        file=optional("observers", "file"),
-        region_file=optional("region_file"),
+        file=observers_file,
     output:
         table=out("observers.parquet"),
         gpkg=out("observers.gpkg"),
@@ -78,24 +69,25 @@ rule observers:
     resources:
         mem_mb=500,
     params:
-        spec=lambda w: observer_spec(reg(w)),
-        height=lambda w: reg(w)["observers"]["height_m"],
-        crs=lambda w: reg(w)["observers"].get("crs"),
-        max_range=lambda w: reg(w)["visibility"]["max_range_m"],
-        bounds=lambda w: region_bounds(w),
+        observers=block("observers"),
+        box=setting("box"),
         code=CODE["observers"],
     script:
         "../scripts/observers.py"
 
 
 rule region_settings:
+    input:
+        vehicle=setting("vehicle"),
+        soil_table=setting("soil_table"),
+        candidates=optional_candidates,
     output:
-        out("region.json"),
+        settings=out("region.json"),
+        inputs=directory(out("inputs")),
     log:
         out("logs", "region_settings.log"),
     localrule: True
     params:
-        settings=lambda w: region_settings(reg(w), member_settings(w), dem_file(w)),
-    run:
-        write_json(params.settings, output[0])
-        shell("echo 'wrote {output}' > {log}")
+        settings=region_dict,
+    script:
+        "../scripts/region_settings.py"

@@ -45,8 +45,8 @@ rule region_maps:
     resources:
         mem_mb=mem_mb("region_maps"),
     params:
-        risk_measure=lambda w: planner_options(reg(w)).risk_measure,
-        candidates=lambda w: reg(w)["observers"].get("candidates"),
+        planner=block("planner"),
+        observers=block("observers"),
         code=CODE["maps"],
     script:
         "../scripts/region_maps.py"

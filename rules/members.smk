@@ -27,13 +27,9 @@ rule visibility:
         mem_mb=mem_mb("visibility"),
     params:
         members=members_of,
-        member=member_settings,
-        target_height=lambda w: target_height(reg(w)),
-        curvature=lambda w: reg(w)["visibility"]["curvature"],
-        max_range=lambda w: reg(w)["visibility"]["max_range_m"],
-        height=lambda w: reg(w)["observers"]["height_m"],
-        candidates=lambda w: reg(w)["observers"].get("candidates"),
-        detection=lambda w: reg(w)["observers"]["detection"],
+        member=block("member"),
+        visibility=block("visibility"),
+        observers=block("observers"),
         code=CODE["visibility"],
     script:
         "../scripts/visibility.py"
@@ -43,8 +39,8 @@ rule travel_times:
     input:
         unpack(grid_files),
         dem=dem_file,
-        vehicle=lambda w: reg(w)["vehicle"],
-        soil_table=lambda w: reg(w)["soil"]["table"],
+        vehicle=setting("vehicle"),
+        soil_table=setting("soil_table"),
     output:
         partial=out("members", "b{batch}", "partial.parquet"),
         half_partial=out("members", "b{batch}", "half_partial.parquet"),
@@ -61,8 +57,8 @@ rule travel_times:
         mem_mb=mem_mb("travel_times"),
     params:
         members=members_of,
-        member=member_settings,
-        speed_model=lambda w: reg(w)["speed_model"],
+        member=block("member"),
+        speed_model=block("speed_model"),
         code=CODE["times"],
     script:
         "../scripts/travel_times.py"
@@ -72,8 +68,8 @@ rule member_times:
     input:
         unpack(grid_files),
         dem=dem_file,
-        vehicle=lambda w: reg(w)["vehicle"],
-        soil_table=lambda w: reg(w)["soil"]["table"],
+        vehicle=setting("vehicle"),
+        soil_table=setting("soil_table"),
     output:
         out("members", "b{batch}", "times.parquet"),
     log:
@@ -85,8 +81,8 @@ rule member_times:
         mem_mb=mem_mb("member_times"),
     params:
         members=members_of,
-        member=member_settings,
-        speed_model=lambda w: reg(w)["speed_model"],
+        member=block("member"),
+        speed_model=block("speed_model"),
         code=CODE["times"],
     script:
         "../scripts/member_times.py"

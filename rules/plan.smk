@@ -5,7 +5,7 @@
 rule plan:
     input:
         **region_files(),
-        vehicle=lambda w: reg(w)["vehicle"],
+        vehicle=setting("vehicle"),
         dem=dem_file,
         observers=out("observers.parquet"),
     output:
@@ -42,7 +42,7 @@ rule plan:
         mem_mb=mem_mb("plan"),
     params:
         points=mission_xy,
-        planner=lambda w: reg(w)["planner"],
+        planner=block("planner"),
         code=CODE["plan"],
     script:
         "../scripts/plan.py"
@@ -54,8 +54,8 @@ rule evaluate:
         settings=out("region.json"),
         dem=dem_file,
         observers=out("observers.parquet"),
-        vehicle=lambda w: reg(w)["vehicle"],
-        soil_table=lambda w: reg(w)["soil"]["table"],
+        vehicle=setting("vehicle"),
+        soil_table=setting("soil_table"),
         candidates=optional_candidates,
         summary=out("plans", "{mission}", "summary.json"),
         hyperpath=out("plans", "{mission}", "hyperpath.parquet"),
@@ -89,10 +89,10 @@ rule evaluate:
 rule plan_batch:
     input:
         **region_files(),
-        vehicle=lambda w: reg(w)["vehicle"],
+        vehicle=setting("vehicle"),
         dem=dem_file,
         observers=out("observers.parquet"),
-        missions=lambda w: reg(w)["missions_file"],
+        missions=optional("missions_file"),
     output:
         index=out("batch", "plans.json"),
     log:
@@ -106,7 +106,7 @@ rule plan_batch:
         mem_mb=mem_mb("plan"),
     params:
         points=batch_xy,
-        planner=lambda w: reg(w)["planner"],
+        planner=block("planner"),
         code=CODE["plan"],
     script:
         "../scripts/plan_batch.py"
@@ -118,8 +118,8 @@ rule evaluate_batch:
         settings=out("region.json"),
         dem=dem_file,
         observers=out("observers.parquet"),
-        vehicle=lambda w: reg(w)["vehicle"],
-        soil_table=lambda w: reg(w)["soil"]["table"],
+        vehicle=setting("vehicle"),
+        soil_table=setting("soil_table"),
         candidates=optional_candidates,
         index=out("batch", "plans.json"),
     output:
@@ -152,10 +152,7 @@ rule missions_table:
     resources:
         mem_mb=500,
     params:
-        missions=lambda w: {
-            **{m: "config" for m in info(w).missions},
-            **{m: "missions_file" for m in info(w).batch},
-        },
+        missions=mission_sources,
         code=CODE["plan"],
     script:
         "../scripts/missions_table.py"

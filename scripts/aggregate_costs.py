@@ -1,7 +1,7 @@
 """Rule aggregate_costs: C, D and the blocking probability of every maneuver and half-link."""
 
 from ugvplan.costs import write_costs, write_half_costs
-from ugvplan.workflow import rule_logging
+from ugvplan.workflow.runtime import rule_logging
 
 with rule_logging(snakemake.log[0], "ugvplan.costs", threads=snakemake.threads) as log:
     i, o = snakemake.input, snakemake.output

@@ -2,8 +2,8 @@
 
 from pathlib import Path
 
-from ugvplan.evaluate import evaluate_plan
-from ugvplan.workflow import mission_error, rule_logging
+from ugvplan.evaluate import evaluate_plan, log_metrics
+from ugvplan.workflow.runtime import mission_error, rule_logging
 
 w = snakemake.wildcards
 with rule_logging(snakemake.log[0], "ugvplan.evaluate", threads=snakemake.threads) as log:
@@ -14,13 +14,7 @@ with rule_logging(snakemake.log[0], "ugvplan.evaluate", threads=snakemake.thread
 
     plan_dir = Path(i.summary).parent
     with mission_error(w.region, w.mission):
-        metrics = evaluate_plan(Path(i.settings).parent, plan_dir, plan_dir, progress=progress)
-    for name, m in metrics.items():
-        log.info(
-            "%-18s arrived %.2f, time %s s, exposure %s s, replans %s",
-            name,
-            m["arrived_fraction"],
-            None if m["time_mean_s"] is None else round(m["time_mean_s"], 1),
-            None if m["exposure_mean_s"] is None else round(m["exposure_mean_s"], 1),
-            None if m["replans_mean"] is None else round(m["replans_mean"], 2),
+        metrics = evaluate_plan(
+            Path(i.settings).parent, plan_dir, plan_dir, progress=progress, dem=i.dem
         )
+    log_metrics(metrics, log)

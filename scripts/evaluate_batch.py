@@ -5,7 +5,7 @@ from pathlib import Path
 
 from ugvplan.evaluate import evaluate_plans
 from ugvplan.files import write_json
-from ugvplan.workflow import rule_logging
+from ugvplan.workflow.runtime import rule_logging
 
 with rule_logging(snakemake.log[0], "ugvplan.evaluate", threads=snakemake.threads) as log:
     i, o = snakemake.input, snakemake.output
@@ -16,5 +16,9 @@ with rule_logging(snakemake.log[0], "ugvplan.evaluate", threads=snakemake.thread
     def progress(done: int, total: int, seconds: float) -> None:
         log.info("realization %d/%d in %.2f s (%d missions)", done, total, seconds, len(planned))
 
-    metrics = evaluate_plans(Path(i.settings).parent, planned, progress=progress) if planned else {}
+    metrics = (
+        evaluate_plans(Path(i.settings).parent, planned, progress=progress, dem=i.dem)
+        if planned
+        else {}
+    )
     write_json({"missions": {name: {"evaluated": name in metrics} for name in index}}, o.index)

@@ -2,25 +2,24 @@
 
 from pathlib import Path
 
-from ugvplan.dem_error import MemberSettings
 from ugvplan.files import write_table
 from ugvplan.grid import read_graph
-from ugvplan.mobility import ModelParams
 from ugvplan.raster import read_dem
 from ugvplan.soils import load_soil_table
 from ugvplan.travel_times import GRAPH_COLUMNS, times_table
 from ugvplan.vehicle import load_vehicle
-from ugvplan.workflow import rule_logging
+from ugvplan.settings import job_blocks
+from ugvplan.workflow.runtime import rule_logging
 
 with rule_logging(snakemake.log[0], "ugvplan.travel_times", threads=snakemake.threads):
-    p, i = snakemake.params, snakemake.input
+    p, i = job_blocks(snakemake.params), snakemake.input
     table = times_table(
         read_dem(i.dem),
         read_graph(Path(i.cells).parent, geometry=False, columns=GRAPH_COLUMNS),
         p.members,
-        MemberSettings(**p.member),
+        p.member,
         load_vehicle(i.vehicle),
         load_soil_table(i.soil_table),
-        ModelParams.from_config(p.speed_model),
+        p.speed_model,
     )
     write_table(table, snakemake.output[0])

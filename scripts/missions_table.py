@@ -4,7 +4,7 @@ from pathlib import Path
 
 from ugvplan.files import atomic_path
 from ugvplan.plan_io import missions_table
-from ugvplan.workflow import rule_logging
+from ugvplan.workflow.runtime import rule_logging
 
 with rule_logging(snakemake.log[0], "ugvplan.plan_io") as log:
     plans = Path(snakemake.output[0]).parent / "plans"

@@ -3,7 +3,7 @@
 from pathlib import Path
 
 from ugvplan.dem_prepare import prepare_dem
-from ugvplan.workflow import rule_logging
+from ugvplan.workflow.runtime import rule_logging
 
 with rule_logging(snakemake.log[0], "ugvplan.dem_prepare") as log:
     prepare_dem(

@@ -12,10 +12,11 @@ from ugvplan.figures.maps import (
 from ugvplan.files import write_layers
 from ugvplan.grid import read_graph_files
 from ugvplan.raster import read_dem
-from ugvplan.workflow import rule_logging
+from ugvplan.settings import job_blocks
+from ugvplan.workflow.runtime import rule_logging
 
 with rule_logging(snakemake.log[0], "ugvplan.figures") as log:
-    i, o = snakemake.input, snakemake.output
+    i, o, p = snakemake.input, snakemake.output, job_blocks(snakemake.params)
     dem = read_dem(i.dem)
     graph = read_graph_files(
         i.cells,
@@ -27,15 +28,8 @@ with rule_logging(snakemake.log[0], "ugvplan.figures") as log:
     risk = pd.read_parquet(i.risk)
     observers = pd.read_parquet(i.observers)
     summary = cell_cost_summary(graph, pd.read_parquet(i.costs, columns=["C_s", "D_s", "p_block"]))
-    c = snakemake.params.candidates
-    candidates = None
-    if c:
-        from ugvplan.observers import load_candidates
-
-        candidates = load_candidates(
-            i.candidates[0], dem, c["count"], c.get("weight_field"), c.get("crs")
-        )
-    risk_map(dem, cells, risk, observers, o.risk, snakemake.params.risk_measure, candidates)
+    candidates = p.observers.load_candidates(dem, *i.candidates)
+    risk_map(dem, cells, risk, observers, o.risk, p.planner.risk_measure, candidates)
     speed_map(dem, cells, summary, o.time)
     delay_map(dem, cells, summary, o.delay)
     impassable_map(dem, cells, summary, o.impassable)

@@ -5,40 +5,39 @@ from pathlib import Path
 
 from ugvplan.grid import tessellate, write_graph
 from ugvplan.raster import read_dem
+from ugvplan.settings import job_blocks
 from ugvplan.soils import load_soil_table
-from ugvplan.workflow import rule_logging, tessellation_region
+from ugvplan.workflow.runtime import rule_logging
 
 with rule_logging(snakemake.log[0], "ugvplan.grid") as log:
-    p, i = snakemake.params, snakemake.input
-    soil = p.soil
-    # The table's classes are a tracked parameter; its path and coefficients are not
-    # (the travel times track those), so read the file named in the config.
-    config = snakemake.config["regions"][snakemake.wildcards.region]
-    table = load_soil_table(config["soil"]["table"])
+    i = snakemake.input
+    t = job_blocks(snakemake.params).tessellation
+    soil = t.soil
     crs = read_dem(i.dem).crs
     no_go = roads = None
     if i.no_go:
         from ugvplan.areas import load_no_go
 
-        no_go = load_no_go(list(i.no_go), crs, p.no_go_buffer)
+        no_go = load_no_go(list(i.no_go), crs, t.no_go_buffer_m)
     if i.roads:
         from ugvplan.roads import load_roads
 
-        roads = load_roads(i.roads[0], p.roads["class_field"], p.roads["classes"], crs)
+        roads = load_roads(i.roads[0], t.roads["class_field"], t.roads["classes"], crs)
     graph = tessellate(
         i.dem,
-        region=tessellation_region(config),  # the region check_config checked the points in
-        spacing=p.spacing,
-        connectivity=p.connectivity,
-        max_turn_deg=p.max_turn,
+        # bounds, or the region_file (a declared input), as check_config checked the points
+        region=i.region_file[0] if i.region_file else t.region,
+        spacing=t.spacing_m,
+        connectivity=t.connectivity,
+        max_turn_deg=t.max_turn_deg,
         soil=i.soil[0] if i.soil else soil["class"],
         soil_field=soil.get("field"),
-        soil_table=table,
+        soil_table=load_soil_table(i.soil_table),
         soil_codes={int(k): v for k, v in soil.get("codes", {}).items()} or None,
         no_go=no_go,
         roads=roads,
-        road_tolerance_m=p.roads.get("tolerance_m"),
-        road_surface=p.roads.get("surface", "G"),
+        road_tolerance_m=t.roads.get("tolerance_m") if t.roads else None,
+        road_surface=t.roads.get("surface", "G") if t.roads else "G",
         log=log,
     )
     log.info(

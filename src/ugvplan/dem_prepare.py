@@ -36,7 +36,7 @@ from rasterio.windows import Window
 
 from ugvplan.errors import InputError
 from ugvplan.files import atomic_path
-from ugvplan.raster import check_projected, utm_epsg_for
+from ugvplan.raster import DemGrid, check_projected, utm_epsg_for
 
 _LOG = logging.getLogger(__name__)
 
@@ -364,6 +364,31 @@ def _dst_grid(
     width = max(math.ceil((r2 - x0) / res - 1e-9), 1)
     height = max(math.ceil((y1 - b2) / res - 1e-9), 1)
     return Affine(res, 0.0, x0, 0.0, -res, y1), width, height, res
+
+
+def prepared_grid(
+    paths: list[Path], dst_crs: str | CRS | None = None, path: str | Path = "dem.tif"
+) -> DemGrid:
+    """The grid :func:`prepare_dem` will write, from the sources' headers alone.
+
+    The mosaic's grid is the one :func:`rasterio.merge.merge` makes (the union of the
+    tiles' bounds at the finest tile resolution), then :func:`_dst_grid` as in
+    :func:`prepare_dem`; no pixel is read.
+    """
+    paths = [Path(p) for p in paths]
+    heads = _headers(paths)
+    dst = target_crs(paths, dst_crs)
+    if len(paths) == 1:
+        h = heads[0]
+        src_transform, shape = h["transform"], (h["height"], h["width"])
+    else:
+        w, s, e, n = _union_bounds(heads)
+        rx = min(abs(h["transform"].a) for h in heads)
+        ry = min(abs(h["transform"].e) for h in heads)
+        shape = (round((n - s) / ry), round((e - w) / rx))
+        src_transform = Affine.translation(w, n) * Affine.scale(rx, -ry)
+    transform, width, height, _ = _dst_grid(heads, src_transform, shape, dst)
+    return DemGrid(transform=transform, crs=dst, path=str(path), shape=(height, width))
 
 
 # --------------------------------------------------------------------------- prepare

@@ -69,6 +69,7 @@ from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numba
 import numpy as np
@@ -109,6 +110,9 @@ from ugvplan.travel_times import (
 )
 from ugvplan.vehicle import Vehicle
 from ugvplan.visibility import HMMWV_HEIGHT_M, exposure
+
+if TYPE_CHECKING:
+    from ugvplan.settings import RegionSettings
 
 log = logging.getLogger(__name__)
 
@@ -897,45 +901,48 @@ def replan_from_summary(data: RegionData, summary_path: str | Path, v_max_mps: f
     return plan
 
 
-def load_world(region_dir: str | Path, settings: dict) -> TerrainWorld:
-    """The terrain world of a computed region from its ``region.json`` settings."""
+def load_world(
+    region_dir: str | Path, settings: RegionSettings, dem: str | Path | None = None
+) -> TerrainWorld:
+    """The terrain world of a computed region from its settings.
+
+    Parameters
+    ----------
+    region_dir : path
+        ``results/<region>`` (its ``grid/`` and ``observers.parquet`` are read).
+    settings : RegionSettings
+        The region's settings (:meth:`RegionSettings.read` of its ``region.json``).
+    dem : path, optional
+        The DEM to read (a rule's declared input); default the settings' DEM.
+    """
     from ugvplan.grid import read_graph
-    from ugvplan.observers import load_candidates
     from ugvplan.raster import read_dem
     from ugvplan.soils import load_soil_table
     from ugvplan.vehicle import load_vehicle
 
     region_dir = Path(region_dir)
-    dem = read_dem(settings["dem"])
-    soils = load_soil_table(settings["soil_table"])
-    obs = settings["observers"]
-    vis = settings["visibility"]
-    cand = obs.get("candidates")
-    candidates = None
-    if cand:
-        candidates = load_candidates(
-            cand["file"],
-            dem,
-            cand["count"],
-            cand.get("weight_field"),
-            cand.get("crs"),
-            default_height_m=obs["height_m"],
-            default_max_range_m=vis["max_range_m"],
+    dem_path = Path(dem) if dem is not None else Path(settings.dem)
+    if not dem_path.exists():
+        raise InputError(
+            f"{region_dir}: the region's DEM {dem_path} is not there (region.json names it "
+            "relative to the region folder); give the DEM's path (ugvplan evaluate --dem)"
         )
+    grid = read_dem(dem_path)
+    soils = load_soil_table(settings.soil_table)
     return TerrainWorld(
-        dem=dem,
+        dem=grid,
         arrays=GraphArrays.from_graph(
             read_graph(region_dir / "grid", geometry=False, columns=GRAPH_COLUMNS), soils
         ),
-        member=MemberSettings(**settings["member"]),
-        vehicle=load_vehicle(settings["vehicle"]),
+        member=settings.member,
+        vehicle=load_vehicle(settings.vehicle),
         soils=soils,
         observers=pd.read_parquet(region_dir / "observers.parquet"),
-        params=ModelParams.from_config(settings["speed_model"]),
-        target_height_m=vis["target_height_m"],
-        curvature=vis["curvature"],
-        candidates=candidates,
-        detection=Detection.from_config(obs.get("detection")),
+        params=settings.model_params(),
+        target_height_m=settings.visibility.target_height_m,
+        curvature=settings.visibility.curvature,
+        candidates=settings.observers.load_candidates(grid),
+        detection=settings.observers.detection_model(),
     )
 
 
@@ -945,6 +952,7 @@ def evaluate_plans(
     out_dirs: dict[str, str | Path] | None = None,
     overrides: dict | None = None,
     progress: Progress | None = None,
+    dem: str | Path | None = None,
 ) -> dict[str, dict]:
     """Evaluate plan folders of one computed region on shared realizations, and write each
     plan's ``evaluation.json``, ``evaluation.parquet`` and ``evaluation.png``.
@@ -961,6 +969,8 @@ def evaluate_plans(
         Keys of :class:`EvaluationSettings` replacing the region's (e.g. ``realizations``).
     progress : callable, optional
         ``progress(done, total, seconds)`` after each realization.
+    dem : path, optional
+        The region's DEM (a rule's declared input); default the one ``region.json`` names.
 
     Returns
     -------
@@ -975,21 +985,19 @@ def evaluate_plans(
     from ugvplan.plan_io import read_region
     from ugvplan.vehicle import load_vehicle
 
+    from ugvplan.settings import RegionSettings
+
     region_dir = Path(region_dir)
-    path = region_dir / "region.json"
-    if not path.exists():
-        raise InputError(f"{region_dir}: no region.json; run the workflow for the region first")
-    region = json.loads(path.read_text())
-    ev = {**region["evaluation"], "seed": region["member"]["seed"], **(overrides or {})}
-    settings = EvaluationSettings(**ev)
+    region = RegionSettings.read(region_dir / "region.json")
+    settings = region.evaluation_settings(**(overrides or {}))
     data = read_region(region_dir)
-    v_max = load_vehicle(region["vehicle"]).v_max_mps
+    v_max = load_vehicle(region.vehicle).v_max_mps
     plans = {
         name: replan_from_summary(data, Path(d) / "summary.json", v_max)
         for name, d in plan_dirs.items()
     }
     del data
-    world = load_world(region_dir, region)
+    world = load_world(region_dir, region, dem)
     evaluators = [Evaluator(plan, world, settings) for plan in plans.values()]
     results = evaluate_together(evaluators, progress)
     out_dirs = out_dirs or plan_dirs
@@ -1006,10 +1014,30 @@ def evaluate_plan(
     out_dir: str | Path,
     overrides: dict | None = None,
     progress: Progress | None = None,
+    dem: str | Path | None = None,
 ) -> dict:
     """Evaluate one plan folder (see :func:`evaluate_plans`); returns its metrics."""
     name = Path(plan_dir).name
-    return evaluate_plans(region_dir, {name: plan_dir}, {name: out_dir}, overrides, progress)[name]
+    return evaluate_plans(
+        region_dir, {name: plan_dir}, {name: out_dir}, overrides, progress, dem
+    )[name]
+
+
+def log_metrics(metrics: dict, log: logging.Logger) -> None:
+    """One log line per strategy: arrival, mean time, exposure and re-plans."""
+
+    def rounded(v: float | None, digits: int) -> float | None:
+        return None if v is None else round(v, digits)
+
+    for name, m in metrics.items():
+        log.info(
+            "%-18s arrived %.2f, time %s s, exposure %s s, replans %s",
+            name,
+            m["arrived_fraction"],
+            rounded(m["time_mean_s"], 1),
+            rounded(m["exposure_mean_s"], 1),
+            rounded(m["replans_mean"], 2),
+        )
 
 
 def write_evaluation(

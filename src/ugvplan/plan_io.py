@@ -19,8 +19,9 @@ A plan's folder holds:
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
-from typing import cast
+from typing import TYPE_CHECKING, cast
 
 import geopandas as gpd
 import numpy as np
@@ -39,6 +40,10 @@ from ugvplan.planning import (
     link_flow,
     plan_mission,
 )
+
+if TYPE_CHECKING:
+    from ugvplan.raster import Dem
+    from ugvplan.vehicle import Vehicle
 
 #: The files of a region's results folder that planning reads, and their columns.
 REGION_FILES = {
@@ -239,6 +244,101 @@ def write_plan(
     write_waypoints_csv(routes[0], out / "waypoints.csv")
     write_json({**(extra or {}), **plan.summary}, out / "summary.json")
     return layers
+
+
+@dataclass
+class MapBase:
+    """What a plan's map draws besides the plan: the DEM, the cells (with their no-go
+    flag), the observers and the roads. Read once for many missions of a region."""
+
+    dem: Dem
+    cells: gpd.GeoDataFrame
+    observers: pd.DataFrame | None
+    roads: np.ndarray | None = None
+
+    @classmethod
+    def read(
+        cls, dem: str | Path, cells: str | Path, observers: str | Path | None, data: RegionData
+    ) -> MapBase:
+        """From the region's files (``observers`` may be absent)."""
+        from ugvplan.figures.maps import road_segments
+        from ugvplan.raster import read_dem
+
+        obs = None
+        if observers is not None and Path(observers).exists():
+            obs = pd.read_parquet(observers)
+        return cls(
+            dem=read_dem(dem),
+            cells=gpd.read_parquet(cells, columns=["cell", "no_go", "geometry"]),
+            observers=obs,
+            roads=road_segments(data.graph),
+        )
+
+
+def plan_and_write(
+    data: RegionData,
+    start_xy: tuple[float, float],
+    goal_xy: tuple[float, float],
+    vehicle: Vehicle,
+    options: PlannerOptions,
+    out_dir: str | Path,
+    extra: dict,
+    base: MapBase | None = None,
+) -> dict:
+    """Plan one mission and write everything a plan folder holds: the hyperpath, its
+    layers, the route exports, ``summary.json`` (with ``planning_time_s``), the trade-off
+    figure and, with ``base``, the map. The one home of "plan a mission and write it", used
+    by the ``plan`` and ``plan_batch`` rules and by ``ugvplan plan``.
+
+    Parameters
+    ----------
+    data : RegionData
+    start_xy, goal_xy : tuple of float
+        In the DEM CRS.
+    vehicle : Vehicle
+        Its top speed bounds the A* heuristic.
+    options : PlannerOptions
+    out_dir : path
+        The plan folder (created if missing).
+    extra : dict
+        Keys put first in the summary (``region``, ``mission``, ``vehicle``, …).
+    base : MapBase, optional
+        What the map draws besides the plan; without it no ``map.png`` is drawn.
+
+    Returns
+    -------
+    dict
+        The summary as written.
+
+    Raises
+    ------
+    InputError
+        A point outside the region, an impassable start or goal, an unreachable goal.
+    """
+    import time
+
+    from ugvplan.figures.maps import hyperpath_map
+    from ugvplan.figures.tradeoff import tradeoff_figure
+
+    out = Path(out_dir)
+    t0 = time.perf_counter()
+    plan = plan_region_mission(data, start_xy, goal_xy, vehicle.v_max_mps, options)
+    plan.summary["work"]["planning_time_s"] = time.perf_counter() - t0
+    layers = write_plan(plan, data, out, extra=extra)
+    summary = {**extra, **plan.summary}
+    tradeoff_figure(summary, out / "tradeoff.png")
+    if base is not None:
+        hyperpath_map(
+            base.dem,
+            base.cells,
+            layers,
+            data.risk,
+            base.observers,
+            summary,
+            out / "map.png",
+            roads=base.roads,
+        )
+    return summary
 
 
 def missions_table(plans_dir: str | Path, missions: dict[str, str]) -> pd.DataFrame:

@@ -76,6 +76,30 @@ class Dem:
         return Dem(z=self.z[r0:r1, c0:c1], transform=transform, crs=self.crs, path=self.path)
 
 
+@dataclass(frozen=True)
+class DemGrid:
+    """The grid of a DEM without its elevations: what the configuration checks read of a
+    DEM that a job has yet to prepare (:func:`ugvplan.dem_prepare.prepared_grid`)."""
+
+    transform: Affine
+    crs: CRS
+    path: str
+    shape: tuple[int, int]
+
+    @property
+    def res(self) -> tuple[float, float]:
+        """Pixel size (x, y) in metres, both positive."""
+        return abs(self.transform.a), abs(self.transform.e)
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """(xmin, ymin, xmax, ymax) of the raster extent."""
+        rows, cols = self.shape
+        x0, y0 = self.transform @ (0, 0)
+        x1, y1 = self.transform @ (cols, rows)
+        return min(x0, x1), min(y0, y1), max(x0, x1), max(y0, y1)
+
+
 def utm_epsg_for(lon: float, lat: float) -> int:
     """EPSG code of the WGS 84 UTM zone containing (lon, lat)."""
     zone = int((lon + 180.0) // 6.0) % 60 + 1

@@ -33,6 +33,9 @@ Reference: ``docs/models/visibility.md``, Risk measures.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 
@@ -312,3 +315,86 @@ def convergence(
         ``cell``, ``value``.
     """
     return _accumulate(n_detect, n_observers, p_detect, n_sample, seed).convergence()
+
+
+def accumulate_batches(
+    visibility: Sequence[str | Path], draws: Sequence[str | Path]
+) -> tuple[RiskAccumulator, np.ndarray]:
+    """Reduce the visibility tables of a region's member batches, one batch at a time
+    (the memory of one batch, whatever the number of members).
+
+    Parameters
+    ----------
+    visibility : sequence of path
+        ``members/b<k>/visibility.parquet`` in member order (columns ``member``, ``cell``,
+        ``n_detect``, ``p_detect``).
+    draws : sequence of path
+        ``members/b<k>/observers.parquet``: the observers each member drew.
+
+    Returns
+    -------
+    RiskAccumulator
+        Holding every member.
+    ndarray
+        The cell ids, in the accumulator's column order.
+
+    Raises
+    ------
+    InputError
+        Batches drawn with different observer settings, out of member order, or covering
+        other cells (naming the file; the fix is to delete the members folder and re-run).
+    """
+    all_draws = pd.concat([pd.read_parquet(f) for f in draws], ignore_index=True)
+    per_member = all_draws.groupby("member").size()
+    if per_member.nunique() != 1:
+        raise InputError(
+            f"{', '.join(map(str, draws))}: the members drew different numbers of observers "
+            f"({per_member.to_dict()}), so the batches come from different observer "
+            "settings; delete the region's members folder and run the workflow again"
+        )
+    n_obs = int(per_member.iloc[0])
+    acc: RiskAccumulator | None = None
+    cells = np.empty(0, dtype=np.int64)
+    last = -1
+    for path in visibility:
+        vis = pd.read_parquet(path, columns=["member", "cell", "n_detect", "p_detect"])
+        n_detect = vis.pivot(index="member", columns="cell", values="n_detect").sort_index()
+        p_detect = vis.pivot(index="member", columns="cell", values="p_detect").sort_index()
+        del vis
+        if n_detect.index.min() <= last:
+            raise InputError(
+                f"{path}: members {n_detect.index.min()}..{n_detect.index.max()} come after "
+                f"member {last}; the batches must be given in member order"
+            )
+        last = int(n_detect.index.max())
+        if acc is None:
+            cells = n_detect.columns.to_numpy()
+            acc = RiskAccumulator(cells.size, n_obs)
+        elif not (n_detect.columns.to_numpy() == cells).all():
+            raise InputError(
+                f"{path}: its members cover other cells than the first batch's; delete the "
+                "region's members folder and run the workflow again"
+            )
+        acc.add(n_detect.to_numpy(), p_detect=p_detect.to_numpy())
+    if acc is None:
+        raise InputError("no visibility batch given; run the workflow's visibility jobs first")
+    return acc, cells
+
+
+def write_risk(
+    visibility: Sequence[str | Path],
+    draws: Sequence[str | Path],
+    risk_path: str | Path,
+    convergence_path: str | Path,
+) -> tuple[pd.DataFrame, pd.DataFrame, RiskAccumulator]:
+    """Aggregate the member batches (:func:`accumulate_batches`) and write the risk per
+    cell and the convergence table; returns both tables and the accumulator."""
+    from ugvplan.files import write_table
+
+    acc, cells = accumulate_batches(visibility, draws)
+    risk = acc.risk()
+    risk["cell"] = cells
+    write_table(risk, risk_path)
+    conv = acc.convergence()
+    write_table(conv, convergence_path)
+    return risk, conv, acc

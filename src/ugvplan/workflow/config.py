@@ -1,5 +1,6 @@
-"""Support for the Snakemake workflow: configuration checks, mission points, batches,
-code digests and rule logging.
+"""The configuration checks, at parse time: the schema (with its defaults), then the
+meaning of every region (files, CRS, bounds, points inside the region, memory), which
+build each region's :class:`~ugvplan.settings.RegionSettings`.
 
 The Snakefile calls :func:`check_config` before any job runs, so a misspelled key, a
 missing file or a start outside its region stops the run with one message naming the
@@ -8,17 +9,10 @@ region and the field.
 
 from __future__ import annotations
 
-import ast
-import contextlib
 import difflib
 import hashlib
-import logging
-import math
-import os
 import sys
-import time
 from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
@@ -26,16 +20,23 @@ import jsonschema
 import yaml
 from pyproj import CRS, Transformer
 
+from ugvplan.dem_error import MemberSettings
 from ugvplan.errors import InputError
 from ugvplan.hexgrid import axial_to_xy, hexagons, xy_to_axial
-from ugvplan.raster import Dem, read_dem
+from ugvplan.raster import Dem, DemGrid, read_dem
+from ugvplan.settings import (
+    ObserverSettings,
+    RegionSettings,
+    TessellationSettings,
+    VisibilitySettings,
+    freeze,
+)
 from ugvplan.soils import load_soil_table
 from ugvplan.vehicle import load_vehicle
+from ugvplan.workflow.resources import check_memory, memory_limit_mb
 
 if TYPE_CHECKING:
     from shapely.geometry.base import BaseGeometry
-
-PACKAGE_DIR = Path(__file__).resolve().parent
 
 
 # --------------------------------------------------------------------------- config
@@ -145,13 +146,16 @@ def check_region(
     base: Path,
     memory_mb: float = float("inf"),
     results: str | Path = "results",
-) -> RegionInfo:
-    """Semantic checks of one region: files, bounds, observers, vehicle, mission points.
+    root_seed: int = 0,
+) -> RegionSettings:
+    """Semantic checks of one region (files, bounds, observers, vehicle, mission points)
+    and its :class:`~ugvplan.settings.RegionSettings`.
 
-    Returns
-    -------
-    RegionInfo
-        What the rules need of the region before any job (see :class:`RegionInfo`).
+    A DEM that the ``prepare_dem`` job has yet to write is not prepared here: the checks
+    read its grid from the sources' headers (:func:`ugvplan.dem_prepare.prepared_grid`),
+    and the checks that need its elevations (nodata around the mission points, observers
+    on the ground) run at the next parse, and in the jobs that read them, with the same
+    messages.
 
     Raises
     ------
@@ -169,7 +173,7 @@ def check_region(
 
     try:
         sources = dem_sources(region, base)
-        dem, prepared = region_dem(name, region, sources, results)
+        dem, prepared, dem_path = region_dem(name, region, sources, results)
     except InputError as exc:
         raise InputError(f"config: {at}.dem: {exc}") from exc
     xmin, ymin, xmax, ymax = dem.bounds
@@ -196,7 +200,7 @@ def check_region(
             )
     if "region_file" in region:
         need_file("region_file", region["region_file"])
-    from ugvplan.grid import kept_cell, region_window
+    from ugvplan.grid import region_window
 
     try:
         box, polygon = region_window(dem, tessellation_region(region))
@@ -228,7 +232,6 @@ def check_region(
         need_file("observers.file", obs["file"])
     if "candidates" in obs:
         need_file("observers.candidates.file", obs["candidates"]["file"])
-    check_observers(name, region, dem)
     try:
         load_vehicle(need_file("vehicle", region["vehicle"]))
     except InputError as exc:
@@ -246,23 +249,14 @@ def check_region(
             f"config: {at}: missions {both} are both in missions and in missions_file "
             f"{region['missions_file']}; rename them in one of the two"
         )
+    settings = region_settings(
+        name, region, dem_path, sources, prepared, box, missions, batch, root_seed, dem.res
+    )
+    if isinstance(dem, Dem):
+        check_on_dem(settings, dem, polygon)
     for mission, (start, goal) in {**missions, **batch}.items():
-        cells = []
         for label, (x, y) in (("start", start), ("goal", goal)):
-            field = (
-                f"{at}.missions.{mission}.{label}"
-                if mission in missions
-                else f"{at}.missions_file {region['missions_file']}: mission {mission!r}, {label}"
-            )
-            cell = kept_cell(dem, x, y, region["spacing_m"], box, polygon)
-            if cell is None:
-                inside = "the region_file polygon" if polygon is not None else "the box"
-                raise InputError(
-                    f"config: {field} ({x:.1f}, {y:.1f} in the DEM CRS) is outside the "
-                    f"tessellated region (the whole hexagon around it must lie inside "
-                    f"{inside} {[round(v, 1) for v in box]} and touch no DEM nodata "
-                    "pixel); move it inside"
-                )
+            field = _point_field(settings, mission, label)
             if no_go is not None and _in_area(x, y, region["spacing_m"], no_go):
                 raise InputError(
                     f"config: {field} ({x:.1f}, {y:.1f}) is in a no-go area of "
@@ -273,53 +267,54 @@ def check_region(
                     f"config: {field} is on an impassable cell: soil class "
                     f"{soil['class']!r} is NO-GO in every state; change {at}.soil"
                 )
+    return settings
+
+
+def _point_field(settings: RegionSettings, mission: str, label: str) -> str:
+    at = f"regions.{settings.name}"
+    if mission in settings.missions:
+        return f"{at}.missions.{mission}.{label}"
+    return f"{at}.missions_file {settings.inputs['missions_file']}: mission {mission!r}, {label}"
+
+
+def check_on_dem(settings: RegionSettings, dem: Dem, polygon: BaseGeometry | None = None) -> None:
+    """The checks that read the DEM's elevations: every mission point on a kept cell, start
+    and goal in different cells, the observers file and the candidates on the ground.
+
+    Raises
+    ------
+    InputError
+        Naming ``regions.<name>.<field>`` and the fix.
+    """
+    from ugvplan.grid import kept_cell
+
+    at = f"regions.{settings.name}"
+    t = settings.tessellation
+    box = settings.box
+    for mission, (start, goal) in {**settings.missions, **settings.batch}.items():
+        cells = []
+        for label, (x, y) in (("start", start), ("goal", goal)):
+            cell = kept_cell(dem, x, y, t.spacing_m, box, polygon)
+            if cell is None:
+                inside = "the region_file polygon" if polygon is not None else "the box"
+                raise InputError(
+                    f"config: {_point_field(settings, mission, label)} ({x:.1f}, {y:.1f} in "
+                    f"the DEM CRS) is outside the tessellated region (the whole hexagon "
+                    f"around it must lie inside {inside} {[round(v, 1) for v in box]} and "
+                    "touch no DEM nodata pixel); move it inside"
+                )
             cells.append(cell)
         if cells[0] == cells[1]:
             raise InputError(
                 f"config: {at}.missions.{mission}: start and goal are in the same "
-                f"{region['spacing_m']} m cell; move them apart"
+                f"{t.spacing_m} m cell; move them apart"
             )
-    return RegionInfo(
-        box=tuple(box),
-        crs=dem.crs,
-        res=float(max(dem.res)),
-        sources=[str(p) for p in sources],
-        prepared=prepared,
-        missions=missions,
-        batch=batch,
-    )
-
-
-@dataclass
-class RegionInfo:
-    """What the rules need of a region before any job runs (from :func:`check_region`).
-
-    Attributes
-    ----------
-    box : tuple of float
-        The region's box in the DEM CRS.
-    crs : pyproj.CRS
-        The (prepared) DEM's CRS.
-    res : float
-        Its pixel size in metres.
-    sources : list of str
-        The DEM files as configured (tiles, expanded globs).
-    prepared : bool
-        Whether the sources go through the ``prepare_dem`` rule (into
-        ``results/<region>/dem.tif``) or are used as they are.
-    missions : dict
-        The ``missions`` of the config: name → (start, goal) in the DEM CRS.
-    batch : dict
-        The missions of ``missions_file``, planned together in one job.
-    """
-
-    box: tuple
-    crs: CRS
-    res: float
-    sources: list
-    prepared: bool
-    missions: dict
-    batch: dict
+    try:
+        if isinstance(settings.observers.fixed, str):
+            settings.observers.load_fixed(dem)
+        settings.observers.load_candidates(dem)
+    except InputError as exc:
+        raise InputError(f"config: {at}.observers: {exc}") from exc
 
 
 def dem_sources(region: dict, base: Path) -> list[Path]:
@@ -329,36 +324,27 @@ def dem_sources(region: dict, base: Path) -> list[Path]:
     return resolve_sources(region["dem"], base)
 
 
-_PREPARED: dict[tuple, Dem] = {}
-
-
 def region_dem(
     name: str, region: dict, sources: list[Path], results: str | Path
-) -> tuple[Dem, bool]:
-    """The region's DEM as every rule sees it, and whether it is prepared.
+) -> tuple[Dem | DemGrid, bool, str]:
+    """The region's DEM as the checks see it, whether it is prepared, and the path every
+    job reads.
 
     A single raster projected in metres is read as it is. Otherwise (tiles, a geographic
-    CRS, ``dem_crs``) the rule ``prepare_dem`` writes ``results/<region>/dem.tif``; until
-    it has run (or when a source is newer), the checks read a copy prepared the same way
-    in a temporary folder (kept for the rest of this process).
+    CRS, ``dem_crs``) the rule ``prepare_dem`` writes ``results/<region>/dem.tif``: once
+    it is there (and newer than the sources) it is read; until then only its grid is
+    computed from the sources' headers (nothing is prepared, nothing is written).
     """
-    from ugvplan.dem_prepare import needs_preparation, prepare_dem
+    from ugvplan.dem_prepare import needs_preparation, prepared_grid
 
     dst = region.get("dem_crs")
     if not needs_preparation(sources, dst):
-        return read_dem(sources[0]), False
+        return read_dem(sources[0]), False, str(sources[0])
     out = Path(results) / name / "dem.tif"
     newest = max(p.stat().st_mtime for p in sources)
     if out.exists() and out.stat().st_mtime >= newest:
-        return read_dem(out), True
-    key = (tuple(str(p) for p in sources), dst, newest)
-    if key not in _PREPARED:
-        import tempfile
-
-        tmp = Path(tempfile.mkdtemp(prefix="ugvplan-dem-")) / "dem.tif"
-        prepare_dem(sources, tmp, dst)
-        _PREPARED[key] = read_dem(tmp)
-    return _PREPARED[key], True
+        return read_dem(out), True, str(out)
+    return prepared_grid(sources, dst, out), True, str(out)
 
 
 def file_missions(name: str, region: dict, crs: CRS, base: Path) -> dict:
@@ -374,7 +360,7 @@ def file_missions(name: str, region: dict, crs: CRS, base: Path) -> dict:
         raise InputError(f"config: regions.{name}.missions_file: {exc}") from exc
 
 
-def check_areas(name: str, region: dict, dem: Dem) -> BaseGeometry | None:
+def check_areas(name: str, region: dict, dem: Dem | DemGrid) -> BaseGeometry | None:
     """Read the no-go areas and the roads once, so that a bad layer or class stops the run
     before any job; returns the no-go geometry (or None)."""
     at = f"config: regions.{name}"
@@ -404,30 +390,6 @@ def _in_area(x: float, y: float, spacing: float, area: BaseGeometry) -> bool:
     q, r = xy_to_axial([x], [y], spacing)
     cx, cy = axial_to_xy(q, r, spacing)
     return bool(cells_in_areas(hexagons(cx, cy, spacing), area)[0])
-
-
-def check_observers(name: str, region: dict, dem: Dem) -> None:
-    """Read the observers file and the candidates once, so that a bad column, weight or
-    count stops the run before any job."""
-    from ugvplan.observers import load_candidates, load_observers
-
-    obs = region["observers"]
-    at = f"config: regions.{name}.observers"
-    default_range = region["visibility"].get("max_range_m")
-    try:
-        if "file" in obs:
-            load_observers(
-                obs["file"], dem, default_height_m=obs["height_m"], crs=obs.get("crs"),
-                default_max_range_m=default_range,
-            )  # fmt: skip
-        if "candidates" in obs:
-            c = obs["candidates"]
-            load_candidates(
-                c["file"], dem, c["count"], c.get("weight_field"), c.get("crs"),
-                default_height_m=obs["height_m"], default_max_range_m=default_range,
-            )  # fmt: skip
-    except InputError as exc:
-        raise InputError(f"{at}: {exc}") from exc
 
 
 def check_blocks(name: str, region: dict) -> None:
@@ -484,77 +446,6 @@ def short_correlation_warning(name: str, region: dict, dem_res: float) -> str | 
         "lower than the DEM's on average (11 % lower on the 1 m lidar at L = 0); remove the "
         "key for the default max(3 pixels, spacing_m)"
     )
-
-
-# --------------------------------------------------------------------------- memory
-
-#: Peak memory of a job: (MB fixed, bytes per maneuver, bytes per cell). Fitted to the
-#: peak RSS of each rule (Snakemake's benchmark files) in bench/scale.py's square (10.6 M
-#: maneuvers) and tile (74 M) cases and in ``make run`` (0.1–0.6 M, batches of 4 missions
-#: per plan and evaluation job), then raised by 10–20 % so that every measured job fits.
-#: The cost merge streams row groups, so its memory does not grow with the maneuvers (it
-#: grew from 0.45 to 0.78 GB from 2 to 10 member batches on the 100 km² square).
-JOB_MEMORY = {
-    "tessellate": (800, 70, 0),
-    "visibility": (500, 0, 650),
-    "travel_times": (550, 88, 0),
-    "member_times": (550, 140, 0),
-    "aggregate_risk": (400, 0, 2300),
-    "aggregate_costs": (900, 0, 0),
-    "plan": (650, 125, 0),
-    "evaluate": (900, 200, 0),
-    "region_maps": (1200, 58, 0),
-}
-
-
-def job_memory_mb(rule: str, n_maneuvers: int, n_cells: int) -> int:
-    """Estimated peak memory of a job of ``rule`` on a region of that size, in MB."""
-    base, per_m, per_c = JOB_MEMORY.get(rule, (400, 0, 0))
-    return math.ceil(base + (per_m * n_maneuvers + per_c * n_cells) / 1e6)
-
-
-def region_size(region: dict, box: tuple[float, float, float, float]) -> tuple[int, int]:
-    """Estimated (cells, maneuvers) of a region before tessellation: the box's hexagons and
-    about 12 links × 7 maneuvers per cell (fewer at the edges)."""
-    from ugvplan.hexgrid import hex_area
-
-    area = max(box[2] - box[0], 0.0) * max(box[3] - box[1], 0.0)
-    cells = int(area / hex_area(region["spacing_m"]))
-    per_cell = 12 * 7 if region.get("connectivity", 12) == 12 else 6 * 3
-    return cells, cells * per_cell
-
-
-def check_memory(
-    name: str, region: dict, box: tuple[float, float, float, float], limit_mb: float
-) -> None:
-    """Refuse a region whose heaviest job would need more memory than ``limit_mb``.
-
-    Raises
-    ------
-    InputError
-        With the estimate and the fixes.
-    """
-    cells, maneuvers = region_size(region, box)
-    need = {rule: job_memory_mb(rule, maneuvers, cells) for rule in JOB_MEMORY}
-    rule = max(need, key=need.__getitem__)
-    if need[rule] > limit_mb:
-        raise InputError(
-            f"config: regions.{name}: about {cells:,} cells and {maneuvers:,} maneuvers need "
-            f"~{need[rule] / 1000:.1f} GB in the {rule} job, more than the {limit_mb / 1000:.1f} "
-            "GB available; use a coarser spacing_m, a smaller region (bounds), fewer members "
-            "per job, or a cluster with more memory per job (--resources mem_mb=...)"
-        )
-
-
-def memory_limit_mb(global_mem_mb: float | None = None) -> float:
-    """Memory a job may use: ``--resources mem_mb`` when given, else the machine's RAM."""
-    try:
-        phys = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 1e6
-    except (ValueError, OSError, AttributeError):  # pragma: no cover - non-POSIX
-        phys = float("inf")
-    if global_mem_mb is None:
-        return phys
-    return min(phys, float(global_mem_mb))
 
 
 _PATH_FIELDS = (
@@ -635,7 +526,8 @@ def check_config(
     Returns
     -------
     dict
-        :class:`RegionInfo` per region name (the ``config`` itself is completed in place:
+        :class:`~ugvplan.settings.RegionSettings` per region name (the ``config`` itself
+        is completed in place:
         defaults, resolved paths, ``bounds`` from ``bounds_lonlat``).
     """
     check_schema(config, schema_path)
@@ -643,7 +535,9 @@ def check_config(
     infos = {}
     for name, region in config["regions"].items():
         resolve_paths(region, Path(base), Path(fallback) if fallback else None)
-        infos[name] = check_region(name, region, Path(base), limit, config["results"])
+        infos[name] = check_region(
+            name, region, Path(base), limit, config["results"], config["root_seed"]
+        )
     return infos
 
 
@@ -671,51 +565,71 @@ def soil_classes(region: dict) -> list[str]:
     return [*table.classes, *sorted(f"{k}={v}" for k, v in table.aliases.items())]
 
 
-def observer_spec(region: dict) -> dict | str | None:
-    """The fixed observers as :func:`ugvplan.observers.load_observers` takes them: a file,
-    an automatic placement (the default), or None when only candidates are given."""
-    obs = region["observers"]
-    if "file" in obs:
-        path: str = obs["file"]
-        return path
-    if "auto" not in obs and "candidates" in obs:
-        return None
-    return {"auto": obs.get("auto", "highest"), "count": obs["count"], "band_m": obs["band_m"]}
-
-
-def region_settings(region: dict, member: dict, dem: str) -> dict:
-    """The settings a region's evaluation reads from ``region.json`` (absolute paths).
-
-    Parameters
-    ----------
-    region : dict
-        The region's (validated) configuration.
-    member : dict
-        Its :class:`ugvplan.dem_error.MemberSettings` fields (resolved correlation length
-        and seed).
-    dem : str
-        The DEM every rule reads (the prepared one when the sources need preparing).
-    """
-    obs = region["observers"]
-    cand = obs.get("candidates")
-    return {
-        "dem": str(Path(dem).resolve()),
-        "member": member,
-        "vehicle": str(Path(region["vehicle"]).resolve()),
-        "soil_table": str(Path(region["soil"]["table"]).resolve()),
-        "speed_model": region["speed_model"],
-        "observers": {
-            "height_m": obs["height_m"],
-            "detection": obs["detection"],
-            "candidates": ({**cand, "file": str(Path(cand["file"]).resolve())} if cand else None),
-        },
-        "visibility": {
-            "target_height_m": target_height(region),
-            "curvature": region["visibility"]["curvature"],
-            "max_range_m": region["visibility"]["max_range_m"],
-        },
-        "evaluation": region["evaluation"],
-    }
+def region_settings(
+    name: str,
+    region: dict,
+    dem: str,
+    sources: list[Path],
+    prepared: bool,
+    box: tuple[float, float, float, float],
+    missions: dict,
+    batch: dict,
+    root_seed: int,
+    dem_res: tuple[float, float],
+) -> RegionSettings:
+    """The :class:`~ugvplan.settings.RegionSettings` of a region's checked config."""
+    soil = region["soil"]
+    roads = region.get("roads")
+    inputs: dict[str, Any] = {}
+    for role, value in (
+        ("region_file", region.get("region_file")),
+        ("missions_file", region.get("missions_file")),
+        ("soil_file", soil.get("file")),
+        ("roads_file", roads["file"] if roads else None),
+    ):
+        if value:
+            inputs[role] = value
+    if region.get("no_go"):
+        inputs["no_go"] = tuple(region["no_go"]["files"])
+    return RegionSettings(
+        name=name,
+        dem=dem,
+        dem_sources=tuple(str(p) for p in sources),
+        dem_crs=region.get("dem_crs"),
+        prepared=prepared,
+        box=tuple(float(v) for v in box),
+        members=int(region["members"]),
+        member=MemberSettings(
+            rmse_m=region["dem_error"]["rmse_m"],
+            corr_length_m=corr_length(region, max(dem_res)),
+            model=region["dem_error"]["model"],
+            seed=region_seed(root_seed, name),
+        ),
+        vehicle=region["vehicle"],
+        soil_table=soil["table"],
+        tessellation=TessellationSettings(
+            region=freeze(tessellation_region(region)),
+            spacing_m=region["spacing_m"],
+            connectivity=region["connectivity"],
+            max_turn_deg=region["max_turn_deg"],
+            soil=freeze({k: v for k, v in soil.items() if k != "table"}),
+            soil_classes=tuple(soil_classes(region)),
+            no_go_buffer_m=region.get("no_go", {}).get("buffer_m", 0.0),
+            roads=freeze({k: v for k, v in roads.items() if k != "file"}) if roads else None,
+        ),
+        observers=ObserverSettings.from_config(region),
+        visibility=VisibilitySettings(
+            target_height_m=target_height(region),
+            curvature=region["visibility"]["curvature"],
+            max_range_m=region["visibility"]["max_range_m"],
+        ),
+        speed_model=freeze(region["speed_model"]),
+        planner=freeze(region["planner"]),
+        evaluation=freeze(region["evaluation"]),
+        missions={k: freeze(v) for k, v in missions.items()},
+        batch={k: freeze(v) for k, v in batch.items()},
+        inputs=inputs,
+    )
 
 
 def member_batches(n_members: int, per_job: int) -> list[list[int]]:
@@ -731,103 +645,3 @@ def region_seed(root_seed: int, region: str) -> int:
     """Root seed of a region: the workflow's root seed mixed with the region name."""
     digest = hashlib.sha256(f"{root_seed}:{region}".encode()).digest()
     return int.from_bytes(digest[:8], "little") & (2**63 - 1)
-
-
-# --------------------------------------------------------------------------- code digest
-
-
-def _imports(path: Path) -> set[str]:
-    tree = ast.parse(path.read_text())
-    names = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("ugvplan"):
-            names.add(node.module)
-            for alias in node.names:
-                names.add(f"{node.module}.{alias.name}")
-        elif isinstance(node, ast.Import):
-            names.update(a.name for a in node.names if a.name.startswith("ugvplan"))
-    return names
-
-
-def _module_file(name: str) -> Path | None:
-    parts = name.split(".")[1:]
-    if not parts:
-        return PACKAGE_DIR / "__init__.py"
-    rel = Path(*parts)
-    for cand in (PACKAGE_DIR / rel.with_suffix(".py"), PACKAGE_DIR / rel / "__init__.py"):
-        if cand.is_file():
-            return cand
-    return None
-
-
-def code_digest(*modules: str) -> str:
-    """SHA-256 (first 16 hex digits) of the source of ``modules`` and every ``ugvplan``
-    module they import, transitively.
-
-    Passed as a ``params:`` entry so that editing a library function re-runs exactly the
-    rules that use it (Snakemake only tracks the rule's own script).
-    """
-    todo = [m if m.startswith("ugvplan") else f"ugvplan.{m}" for m in modules]
-    seen: dict[str, Path] = {}
-    while todo:
-        name = todo.pop()
-        path = _module_file(name)
-        if path is None or name in seen:
-            continue
-        seen[name] = path
-        todo.extend(_imports(path) - set(seen))
-    h = hashlib.sha256()
-    for name in sorted(seen):
-        h.update(name.encode())
-        h.update(seen[name].read_bytes())
-    return h.hexdigest()[:16]
-
-
-# --------------------------------------------------------------------------- logging
-
-
-@contextlib.contextmanager
-def mission_error(region: str, mission: str) -> Iterator[None]:
-    """Prefix a user error (:class:`InputError`, nothing else) with the region and mission."""
-    try:
-        yield
-    except InputError as exc:
-        raise InputError(f"region {region}, mission {mission}: {exc}") from exc
-
-
-@contextlib.contextmanager
-def rule_logging(
-    log_path: str | Path | None, name: str = "ugvplan", threads: int | None = None
-) -> Iterator[logging.Logger]:
-    """Send the ``ugvplan`` loggers to the rule's log file for the duration of a job.
-
-    ``threads`` (the job's ``threads``) caps numba's thread pool, so that jobs running side
-    by side do not each start a thread per core. An exception is written to the log (with
-    its traceback) and re-raised, so the job fails and Snakemake removes its partial
-    outputs.
-    """
-    if threads is not None:
-        import numba
-
-        # NUMBA_NUM_THREADS (the pool's size) is missing from numba's type hints
-        cap = numba.config.NUMBA_NUM_THREADS  # type: ignore[attr-defined]
-        numba.set_num_threads(max(1, min(int(threads), cap)))
-    root = logging.getLogger("ugvplan")
-    root.setLevel(logging.INFO)
-    handler: logging.Handler
-    handler = (
-        logging.FileHandler(log_path, mode="w") if log_path else logging.StreamHandler(sys.stderr)
-    )
-    handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
-    root.addHandler(handler)
-    log = logging.getLogger(name)
-    start = time.perf_counter()
-    try:
-        yield log
-        log.info("done in %.2f s", time.perf_counter() - start)
-    except Exception:
-        log.exception("failed after %.2f s", time.perf_counter() - start)
-        raise
-    finally:
-        root.removeHandler(handler)
-        handler.close()

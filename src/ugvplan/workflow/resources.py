@@ -1,0 +1,78 @@
+"""The memory model of the workflow's jobs: the estimate each rule requests as
+``mem_mb``, and the check that refuses a region too big for the machine before any job.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+from ugvplan.errors import InputError
+
+#: Peak memory of a job: (MB fixed, bytes per maneuver, bytes per cell). Fitted to the
+#: peak RSS of each rule (Snakemake's benchmark files) in bench/scale.py's square (10.6 M
+#: maneuvers) and tile (74 M) cases and in ``make run`` (0.1–0.6 M, batches of 4 missions
+#: per plan and evaluation job), then raised by 10–20 % so that every measured job fits.
+#: The cost merge streams row groups, so its memory does not grow with the maneuvers (it
+#: grew from 0.45 to 0.78 GB from 2 to 10 member batches on the 100 km² square).
+JOB_MEMORY = {
+    "tessellate": (800, 70, 0),
+    "visibility": (500, 0, 650),
+    "travel_times": (550, 88, 0),
+    "member_times": (550, 140, 0),
+    "aggregate_risk": (400, 0, 2300),
+    "aggregate_costs": (900, 0, 0),
+    "plan": (650, 125, 0),
+    "evaluate": (900, 200, 0),
+    "region_maps": (1200, 58, 0),
+}
+
+
+def job_memory_mb(rule: str, n_maneuvers: int, n_cells: int) -> int:
+    """Estimated peak memory of a job of ``rule`` on a region of that size, in MB."""
+    base, per_m, per_c = JOB_MEMORY.get(rule, (400, 0, 0))
+    return math.ceil(base + (per_m * n_maneuvers + per_c * n_cells) / 1e6)
+
+
+def region_size(region: dict, box: tuple[float, float, float, float]) -> tuple[int, int]:
+    """Estimated (cells, maneuvers) of a region before tessellation: the box's hexagons and
+    about 12 links × 7 maneuvers per cell (fewer at the edges)."""
+    from ugvplan.hexgrid import hex_area
+
+    area = max(box[2] - box[0], 0.0) * max(box[3] - box[1], 0.0)
+    cells = int(area / hex_area(region["spacing_m"]))
+    per_cell = 12 * 7 if region.get("connectivity", 12) == 12 else 6 * 3
+    return cells, cells * per_cell
+
+
+def check_memory(
+    name: str, region: dict, box: tuple[float, float, float, float], limit_mb: float
+) -> None:
+    """Refuse a region whose heaviest job would need more memory than ``limit_mb``.
+
+    Raises
+    ------
+    InputError
+        With the estimate and the fixes.
+    """
+    cells, maneuvers = region_size(region, box)
+    need = {rule: job_memory_mb(rule, maneuvers, cells) for rule in JOB_MEMORY}
+    rule = max(need, key=need.__getitem__)
+    if need[rule] > limit_mb:
+        raise InputError(
+            f"config: regions.{name}: about {cells:,} cells and {maneuvers:,} maneuvers need "
+            f"~{need[rule] / 1000:.1f} GB in the {rule} job, more than the {limit_mb / 1000:.1f} "
+            "GB available; use a coarser spacing_m, a smaller region (bounds), fewer members "
+            "per job, or a cluster with more memory per job (--resources mem_mb=...)"
+        )
+
+
+def memory_limit_mb(global_mem_mb: float | None = None) -> float:
+    """Memory a job may use: ``--resources mem_mb`` when given, else the machine's RAM."""
+    try:
+        phys = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 1e6
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - non-POSIX
+        phys = float("inf")
+    if global_mem_mb is None:
+        return phys
+    return min(phys, float(global_mem_mb))
