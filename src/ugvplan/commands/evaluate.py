@@ -4,10 +4,12 @@ Evaluates a mission the workflow planned, or an ad-hoc plan of ``ugvplan plan``,
 region the workflow has computed::
 
     ugvplan evaluate results/bigtujunga --mission nw_to_se --realizations 200 --out ev1
-    ugvplan evaluate results/mn_lidar --plan plan1
+    ugvplan evaluate results/mn_lidar --plan plan1 --out plan1
 
 Writes ``evaluation.json``, ``evaluation.parquet`` and ``evaluation.png`` into ``--out``
-(default: the plan's folder) and prints the metrics per strategy as JSON.
+(required, so that the workflow's ``plans/<mission>/evaluation.*`` are never replaced by
+accident; existing files there need ``--force``) and prints the metrics per strategy as
+JSON. The three files are written together or not at all.
 """
 
 from __future__ import annotations
@@ -16,7 +18,11 @@ import argparse
 import json
 from pathlib import Path
 
+from ugvplan.commands.outputs import add_force, at_least_one, check_out_folder
 from ugvplan.errors import InputError
+
+#: The files the command writes into ``--out``.
+OUTPUTS = ("evaluation.json", "evaluation.parquet", "evaluation.png")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -34,11 +40,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     which = p.add_mutually_exclusive_group(required=True)
     which.add_argument("--mission", help="a mission the workflow planned (plans/<mission>)")
     which.add_argument("--plan", help="a plan folder written by `ugvplan plan`")
-    p.add_argument("--realizations", type=int, help="held-out terrains (default the region's)")
+    p.add_argument(
+        "--realizations", type=at_least_one, help="held-out terrains, >= 1 (default the region's)"
+    )
     p.add_argument("--seed", type=int, help="root seed of the realizations (default the region's)")
     p.add_argument("--wet-probability", type=float, help="probability of wet soil")
     p.add_argument("--wetness", choices=("uniform", "patchy"))
-    p.add_argument("--out", help="output folder (default: the plan's folder)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        required=True,
+        help="output folder of evaluation.json, .parquet and .png (its parent must exist); "
+        "giving the plan's folder replaces its evaluation only with --force",
+    )
+    add_force(p)
     p.set_defaults(func=run)
 
 
@@ -61,6 +76,7 @@ def run(args: argparse.Namespace) -> int:
         plan_dir = Path(args.plan)
         if not plan_dir.is_dir():
             raise InputError(f"--plan {plan_dir}: no such folder; give a folder of `ugvplan plan`")
+    check_out_folder(args.out, OUTPUTS, args.force)
     overrides = {
         k: v
         for k, v in (
@@ -72,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
         if v is not None
     }
     try:
-        metrics = evaluate_plan(region, plan_dir, Path(args.out or plan_dir), overrides)
+        metrics = evaluate_plan(region, plan_dir, args.out, overrides)
     except InputError as exc:
         msg = str(exc)
         for key in overrides:
