@@ -232,3 +232,62 @@ def test_held_out_terrain_is_never_a_planning_member(lidar):
 def test_bad_settings_name_the_key(kwargs, match):
     with pytest.raises(InputError, match=match):
         EvaluationSettings(**kwargs)
+
+
+# --- the files -----------------------------------------------------------------------------
+
+
+def test_zero_realizations_is_an_input_error_before_any_work(tmp_path):
+    import json
+
+    from ugvplan.evaluate import evaluate_plans
+
+    (tmp_path / "region.json").write_text(
+        json.dumps({"evaluation": {"realizations": 5}, "member": {"seed": 1}})
+    )
+    plan = tmp_path / "plans" / "m"
+    with pytest.raises(InputError, match=r"evaluation.realizations = 0: .*>= 1"):
+        evaluate_plans(tmp_path, {"m": plan}, overrides={"realizations": 0})
+    assert not plan.exists()
+
+
+def _runs(n: int) -> pd.DataFrame:
+    rows = [
+        {"realization": r, "strategy": name, "arrived": True, "time_s": 10.0 + r,
+         "regret_s": 0.0, "exposure_s": 1.0, "observer_seconds": 1.0, "p_detected": 0.1,
+         "replans": 0}
+        for r in range(n) for name in STRATEGIES
+    ]  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def test_the_three_evaluation_files_are_written_together_or_not_at_all(tmp_path, monkeypatch):
+    import ugvplan.figures.evaluation
+    from ugvplan.evaluate import summarise, write_evaluation
+
+    runs = _runs(2)
+    settings = EvaluationSettings(realizations=2)
+    old = tmp_path / "evaluation.json"
+    old.write_text("old")
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("the figure failed")
+
+    monkeypatch.setattr(ugvplan.figures.evaluation, "evaluation_figure", broken)
+    with pytest.raises(RuntimeError, match="the figure failed"):
+        write_evaluation(runs, summarise(runs), settings, tmp_path, "t")
+    assert [p.name for p in tmp_path.iterdir()] == ["evaluation.json"]
+    assert old.read_text() == "old"
+    monkeypatch.undo()
+    write_evaluation(runs, summarise(runs), settings, tmp_path, "t")
+    names = sorted(p.name for p in tmp_path.iterdir())
+    assert names == ["evaluation.json", "evaluation.parquet", "evaluation.png"]
+    assert pd.read_parquet(tmp_path / "evaluation.parquet").shape[0] == len(runs)
+
+
+def test_an_empty_evaluation_still_draws_its_figure(tmp_path):
+    from ugvplan.evaluate import summarise, write_evaluation
+
+    runs = pd.DataFrame()
+    write_evaluation(runs, summarise(runs), EvaluationSettings(realizations=0), tmp_path, "t")
+    assert (tmp_path / "evaluation.png").exists()

@@ -72,3 +72,20 @@ def test_an_error_while_writing_leaves_nothing(tmp_path: Path) -> None:
     assert list(tmp_path.iterdir()) == []
     write_table(pd.DataFrame({"cell": [0, 1]}), target)
     assert pd.read_parquet(target)["cell"].tolist() == [0, 1]
+
+
+def test_several_files_are_renamed_only_when_all_are_written(tmp_path: Path) -> None:
+    from ugvplan.files import atomic_paths
+
+    a, b = tmp_path / "a.json", tmp_path / "sub" / "b.png"
+    a.write_text("old")
+    with pytest.raises(RuntimeError), atomic_paths([a, b]) as (ta, tb):
+        ta.write_text("new")
+        raise RuntimeError("the second failed")
+    assert a.read_text() == "old" and not b.exists()
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["a.json", "sub"]
+    with atomic_paths([a, b]) as (ta, tb):
+        ta.write_text("new")
+        tb.write_text("png")
+    assert a.read_text() == "new" and b.read_text() == "png"
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["a.json", "b.png", "sub"]

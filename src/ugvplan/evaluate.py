@@ -982,6 +982,12 @@ def evaluate_plans(
     region = json.loads(path.read_text())
     ev = {**region["evaluation"], "seed": region["member"]["seed"], **(overrides or {})}
     settings = EvaluationSettings(**ev)
+    if settings.realizations == 0:
+        # 0 is the config's "do not evaluate": the workflow never gets here with it
+        raise InputError(
+            "evaluation.realizations = 0: nothing to evaluate; give a number of held-out "
+            "realizations >= 1"
+        )
     data = read_region(region_dir)
     v_max = load_vehicle(region["vehicle"]).v_max_mps
     plans = {
@@ -1015,19 +1021,25 @@ def evaluate_plan(
 def write_evaluation(
     runs: pd.DataFrame, metrics: dict, settings: EvaluationSettings, out_dir: str | Path, title: str
 ) -> None:
-    """Write ``evaluation.json``, ``evaluation.parquet`` and ``evaluation.png`` atomically."""
+    """Write ``evaluation.json``, ``evaluation.parquet`` and ``evaluation.png`` together.
+
+    The three go to temporary names first (the figure too) and are renamed only when all
+    are written, so a failure leaves the folder's earlier evaluation (or none) as it was.
+    """
     from ugvplan.figures.evaluation import evaluation_figure
-    from ugvplan.files import write_json, write_table
+    from ugvplan.files import atomic_paths, write_json, write_table
 
     out = Path(out_dir)
-    write_table(runs, out / "evaluation.parquet")
-    write_json(
-        {
-            "realizations": settings.realizations,
-            "seed": settings.seed,
-            "settings": settings.as_dict(),
-            "strategies": metrics,
-        },
-        out / "evaluation.json",
-    )
-    evaluation_figure(runs, metrics, title, out / "evaluation.png")
+    names = ("evaluation.parquet", "evaluation.json", "evaluation.png")
+    with atomic_paths([out / name for name in names]) as (table, summary, figure):
+        write_table(runs, table)
+        write_json(
+            {
+                "realizations": settings.realizations,
+                "seed": settings.seed,
+                "settings": settings.as_dict(),
+                "strategies": metrics,
+            },
+            summary,
+        )
+        evaluation_figure(runs, metrics, title, figure)

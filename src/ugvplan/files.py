@@ -10,7 +10,7 @@ import contextlib
 import json
 import math
 import os
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -33,6 +33,27 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     finally:
         if tmp.exists():
             tmp.unlink()
+
+
+@contextlib.contextmanager
+def atomic_paths(paths: Sequence[str | Path]) -> Iterator[list[Path]]:
+    """Yield temporary paths beside ``paths``; rename them all only when the block succeeds.
+
+    For outputs that belong together but share their folder with other files (a plan's
+    ``evaluation.*``): an error while writing any of them leaves every target as it was.
+
+    Parameters
+    ----------
+    paths : sequence of path
+        The targets.
+
+    Yields
+    ------
+    list of pathlib.Path
+        One temporary path per target, in order.
+    """
+    with contextlib.ExitStack() as stack:
+        yield [stack.enter_context(atomic_path(p)) for p in paths]
 
 
 @contextlib.contextmanager

@@ -38,6 +38,8 @@ def evaluation_figure(runs: pd.DataFrame, metrics: dict, title: str, out: str | 
     with the arrival rate in the legend."""
     fig, axes = plt.subplots(1, 2, figsize=(12.5, 5.0), layout="constrained")
     for name, style in STYLE.items():
+        if "strategy" not in runs:  # no realization: empty axes
+            break
         r = runs[runs["strategy"] == name]
         if r.empty:
             continue
@@ -51,7 +53,8 @@ def evaluation_figure(runs: pd.DataFrame, metrics: dict, title: str, out: str | 
         ax.set_ylabel("share of held-out realizations")
         ax.set_ylim(0, 1.02)
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8, loc="lower right")
+    if axes[0].get_legend_handles_labels()[0]:
+        axes[0].legend(fontsize=8, loc="lower right")
     n = int(runs["realization"].nunique()) if len(runs) else 0
     fig.suptitle(f"{title}: {n} held-out realizations (left or up is better)", fontsize=11)
     save(fig, out)
