@@ -164,3 +164,28 @@ def test_missing_file_exits_2(tmp_path):
     p = ugvplan(str(tmp_path / "nope.csv"), "--origin", "1", "--destination", "2")
     assert p.returncode == 2
     assert "no such file" in p.stderr
+
+
+def _in_process(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
+    from ugvplan.cli import main
+
+    rc = main(["hyperpath", str(CASE1), "--origin", "1", "--destination", "4", *argv])
+    return rc, capsys.readouterr().err
+
+
+def test_a_missing_out_folder_is_an_error_not_created(tmp_path, capsys):
+    out = tmp_path / "nonexistent" / "x" / "out.csv"
+    rc, err = _in_process(["--out", str(out)], capsys)
+    assert rc == 2
+    assert f"folder {out.parent} does not exist; create it first" in err
+    assert not (tmp_path / "nonexistent").exists()
+
+
+def test_an_existing_out_needs_force(tmp_path, capsys):
+    out = tmp_path / "out.csv"
+    out.write_text("mine\n")
+    rc, err = _in_process(["--out", str(out)], capsys)
+    assert rc == 2 and f"--out {out}: the file exists; pass --force" in err
+    assert out.read_text() == "mine\n"
+    rc, _ = _in_process(["--out", str(out), "--force"], capsys)
+    assert rc == 0 and "accepted" in out.read_text()

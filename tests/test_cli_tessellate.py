@@ -95,3 +95,26 @@ def test_soil_codes_parser():
     assert cmd._soil_codes(None) is None
     with pytest.raises(ValueError, match="CODE=CLASS"):
         cmd._soil_codes("1:ML")
+
+
+def test_tessellate_out_checks_before_the_work(tmp_path, capsys):
+    def run(out, *extra):
+        rc = main(["tessellate", str(DEM), "--out", str(out), "--bbox", *BBOX, *extra])
+        return rc, capsys.readouterr().err
+
+    rc, err = run(tmp_path / "nope" / "grid")
+    assert rc == 2 and f"folder {tmp_path / 'nope'} does not exist; create it first" in err
+    assert not (tmp_path / "nope").exists()
+    a_file = tmp_path / "grid.txt"
+    a_file.write_text("mine")
+    rc, err = run(a_file)  # was a FileExistsError traceback
+    assert rc == 2 and "is a file, not a folder" in err and "--force" in err
+    assert len(err.strip().splitlines()) == 1 and a_file.read_text() == "mine"
+    grid = tmp_path / "grid"
+    grid.mkdir()
+    (grid / "cells.parquet").write_text("the workflow's")
+    rc, err = run(grid)
+    assert rc == 2 and f"{grid / 'cells.parquet'} exists; pass --force" in err
+    assert (grid / "cells.parquet").read_text() == "the workflow's"
+    rc, _ = run(a_file, "--spacing", "20", "--force")
+    assert rc == 0 and (a_file / "cells.parquet").exists()

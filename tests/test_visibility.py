@@ -255,10 +255,28 @@ def test_viewshed_command_writes_01_uint8_with_nodata(tmp_path):
     far = np.hypot(rr - 200, cc - 200) > 100.5
     assert (v3[far & (v3 != 255)] == 0).all() and v3[~far].mean() > 0.1
     with pytest.raises(InputError, match=r"observer 0 at \(0\.00, 0\.00\) is outside"):
-        _run_cmd(["viewshed", str(src), "--observer", "0", "0", "--out", str(out)])
+        _run_cmd(["viewshed", str(src), "--observer", "0", "0", "--out", str(tmp_path / "o.tif")])
+    assert not (tmp_path / "o.tif").exists()
 
 
 # --- observers ----------------------------------------------------------------------------
+
+
+def test_viewshed_command_checks_its_out_first(tmp_path):
+    x, y = _centre(read_dem(LIDAR), 200, 200)
+    argv = ["viewshed", str(LIDAR), "--observer", str(x), str(y), "--out"]
+    missing = tmp_path / "nope" / "vis.tif"
+    with pytest.raises(InputError, match=r"folder .*nope does not exist; create it first"):
+        _run_cmd([*argv, str(missing)])
+    assert not (tmp_path / "nope").exists()
+    out = tmp_path / "vis.tif"
+    out.write_text("mine")
+    with pytest.raises(InputError, match="the file exists; pass --force"):
+        _run_cmd([*argv, str(out)])
+    assert out.read_text() == "mine"
+    assert _run_cmd([*argv, str(out), "--force", "--max-range", "20"]) == 0
+    with rasterio.open(out) as ds:
+        assert ds.dtypes[0] == "uint8"
 
 
 def test_observers_from_csv_geojson_and_gpkg_are_reprojected(tmp_path):

@@ -3,7 +3,8 @@
 Reads ``tail,head,C,R,D`` (extra columns pass through, node ids are integers or strings),
 runs :func:`ugvplan.hyperstar.hyperpath_frame` and writes the input columns plus ``accepted``
 and ``P``. A JSON summary goes to stdout. Bad input raises :class:`ugvplan.errors.InputError`
-(exit code 2, one line on stderr) before any output file is written.
+(exit code 2, one line on stderr) before any output file is written; so does an ``--out``
+in a folder that does not exist, or one that exists without ``--force``.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from ugvplan.commands.outputs import add_force, check_out_file
 from ugvplan.errors import InputError
 from ugvplan.files import atomic_path
 
@@ -78,7 +80,14 @@ def register(
     )
     p.add_argument("--risk-column", default="R", help="column holding R (default R)")
     p.add_argument("--delay-column", default="D", help="column holding D (default D)")
-    p.add_argument("--out", type=Path, default=None, metavar="OUT.csv", help="output CSV")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        metavar="OUT.csv",
+        help="output CSV (its folder must exist; an existing file needs --force)",
+    )
+    add_force(p)
     p.set_defaults(func=run)
     return p
 
@@ -143,10 +152,13 @@ def run(args: argparse.Namespace) -> int:
     ------
     ugvplan.errors.InputError
         Unreadable file, missing column, non-numeric or invalid value, unknown origin or
-        destination, bad option value.
+        destination, bad option value, ``--out`` in a missing folder or existing without
+        ``--force``.
     """
     from ugvplan.hyperstar import hyperpath_frame
 
+    if args.out is not None:
+        check_out_file(args.out, args.force)
     df = read_network(args.network)
     needed = ["tail", "head", "C", args.risk_column, args.delay_column]
     missing = [c for c in needed if c not in df.columns]

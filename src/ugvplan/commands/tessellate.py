@@ -6,6 +6,7 @@ import argparse
 import logging
 from pathlib import Path
 
+from ugvplan.commands.outputs import add_force, check_out_folder
 from ugvplan.errors import InputError
 
 HELP = "tessellate a DEM into the hexagonal terrain graph (cells, links, maneuvers)"
@@ -40,7 +41,13 @@ def register(
         "maneuvers.parquet and cells.gpkg to --out. See docs/grid.md.",
     )
     p.add_argument("dem", type=Path, help="GeoTIFF DEM in a projected CRS (metres)")
-    p.add_argument("--out", type=Path, required=True, help="output directory")
+    p.add_argument(
+        "--out",
+        type=Path,
+        required=True,
+        help="output directory (its parent must exist; an existing graph needs --force)",
+    )
+    add_force(p)
     reg = p.add_mutually_exclusive_group()
     reg.add_argument(
         "--bbox",
@@ -80,8 +87,10 @@ def register(
 
 def run(args: argparse.Namespace) -> int:
     """Run the sub-command; return the exit code."""
-    from ugvplan.grid import tessellate, write_graph
+    from ugvplan.grid import CELL_FILES, tessellate, write_graph
     from ugvplan.soils import load_soil_table
+
+    check_out_folder(args.out, CELL_FILES, args.force)
 
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     if args.soil_field is not None and args.soil_file is None:
@@ -101,6 +110,8 @@ def run(args: argparse.Namespace) -> int:
         soil_codes=_soil_codes(args.soil_codes),
         log=logging.getLogger("ugvplan.tessellate"),
     )
+    if args.out.is_file():  # --force given (checked above): a folder replaces the file
+        args.out.unlink()
     write_graph(graph, args.out)
     print(
         f"{args.out}: {len(graph.cells)} cells, {len(graph.links)} links, "

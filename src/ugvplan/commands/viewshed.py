@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
+from ugvplan.commands.outputs import add_force, check_out_file
 from ugvplan.errors import InputError
 
 
@@ -54,7 +56,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="r2: rays to the border cells (fast, >= 99.7 %% agreement with r3); "
         "r3: exact line of sight to every cell (slower)",
     )
-    p.add_argument("--out", required=True, help="output GeoTIFF")
+    p.add_argument(
+        "--out",
+        type=Path,
+        required=True,
+        help="output GeoTIFF (its folder must exist; an existing file needs --force)",
+    )
+    add_force(p)
     p.set_defaults(func=run)
 
 
@@ -64,6 +72,7 @@ def run(args: argparse.Namespace) -> int:
     from ugvplan.raster import read_dem, write_like
     from ugvplan.visibility import GDAL_CURVATURE_COEFF, HMMWV_HEIGHT_M, viewshed
 
+    check_out_file(args.out, args.force)
     if args.target_height is None:
         args.target_height = HMMWV_HEIGHT_M
     for name in ("observer_height", "target_height"):
