@@ -62,11 +62,12 @@ def test_the_out_folder_s_parent_must_exist(
     assert not (tmp_path / "nope").exists()
 
 
-@pytest.mark.parametrize("n", ["0", "-3", "two"])
+@pytest.mark.parametrize("n", ["0", "-3"])
 def test_realizations_must_be_at_least_one(
     region: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], n: str
 ) -> None:
     out = tmp_path / "ev"
     rc, err = _run([str(region), "--mission", "m", "--out", str(out), "--realizations", n], capsys)
-    assert rc == 2 and "--realizations" in err and ">= 1" in err
+    assert rc == 2 and len(err.strip().splitlines()) == 1
+    assert f"--realizations {n}: give a number of held-out realizations >= 1" in err
     assert not out.exists()

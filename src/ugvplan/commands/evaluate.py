@@ -18,7 +18,7 @@ import argparse
 import json
 from pathlib import Path
 
-from ugvplan.commands.outputs import add_force, at_least_one, check_out_folder
+from ugvplan.commands.outputs import add_force, check_out_folder
 from ugvplan.errors import InputError
 
 #: The files the command writes into ``--out``.
@@ -41,7 +41,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     which.add_argument("--mission", help="a mission the workflow planned (plans/<mission>)")
     which.add_argument("--plan", help="a plan folder written by `ugvplan plan`")
     p.add_argument(
-        "--realizations", type=at_least_one, help="held-out terrains, >= 1 (default the region's)"
+        "--realizations", type=int, help="held-out terrains, >= 1 (default the region's)"
     )
     p.add_argument("--seed", type=int, help="root seed of the realizations (default the region's)")
     p.add_argument("--wet-probability", type=float, help="probability of wet soil")
@@ -61,6 +61,10 @@ def run(args: argparse.Namespace) -> int:
     """Run the command; return the exit code."""
     from ugvplan.evaluate import evaluate_plan
 
+    if args.realizations is not None and args.realizations < 1:
+        raise InputError(
+            f"--realizations {args.realizations}: give a number of held-out realizations >= 1"
+        )
     region = Path(args.region_dir)
     if not region.is_dir():
         raise InputError(f"{region}: no such results folder; give results/<region>")

@@ -28,31 +28,6 @@ def add_force(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def at_least_one(text: str) -> int:
-    """An ``argparse`` type: an integer >= 1.
-
-    Parameters
-    ----------
-    text : str
-
-    Returns
-    -------
-    int
-
-    Raises
-    ------
-    argparse.ArgumentTypeError
-        Not an integer, or less than 1.
-    """
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer; give one >= 1") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{value} must be >= 1")
-    return value
-
-
 def _parent_exists(path: Path, option: str) -> None:
     parent = path.absolute().parent
     if not parent.is_dir():
