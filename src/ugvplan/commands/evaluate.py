@@ -33,7 +33,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description=(
             "Drives the hyperpath strategies and the baselines of a plan through terrain "
             "realizations that the planner never saw and reports arrival, time, exposure "
-            "and re-plans per strategy (see docs/models/evaluation.md)."
+            "and re-plans per strategy (see docs/models/evaluation.md). Writes "
+            "evaluation.json, .parquet and .png into --out, all or none; --out is required "
+            "so that the workflow's plans/<mission>/evaluation.* are never replaced "
+            "unless --force is given."
         ),
     )
     p.add_argument("region_dir", help="the region's results folder, e.g. results/bigtujunga")
