@@ -71,3 +71,11 @@ def test_realizations_must_be_at_least_one(
     assert rc == 2 and len(err.strip().splitlines()) == 1
     assert f"--realizations {n}: give a number of held-out realizations >= 1" in err
     assert not out.exists()
+
+
+def test_out_is_a_folder(region: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "ev.json"
+    out.write_text("mine")
+    rc, err = _run([str(region), "--mission", "m", "--out", str(out), "--force"], capsys)
+    assert rc == 2 and f"--out {out}: is a file; give a folder" in err
+    assert out.read_text() == "mine"

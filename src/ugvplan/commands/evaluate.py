@@ -83,6 +83,8 @@ def run(args: argparse.Namespace) -> int:
         plan_dir = Path(args.plan)
         if not plan_dir.is_dir():
             raise InputError(f"--plan {plan_dir}: no such folder; give a folder of `ugvplan plan`")
+    if args.out.exists() and not args.out.is_dir():
+        raise InputError(f"--out {args.out}: is a file; give a folder")
     check_out_folder(args.out, OUTPUTS, args.force)
     overrides = {
         k: v
