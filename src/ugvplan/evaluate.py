@@ -983,13 +983,18 @@ def evaluate_plans(
         A missing folder or file (named, with the fix), a bad setting.
     """
     from ugvplan.plan_io import read_region
-    from ugvplan.vehicle import load_vehicle
-
     from ugvplan.settings import RegionSettings
+    from ugvplan.vehicle import load_vehicle
 
     region_dir = Path(region_dir)
     region = RegionSettings.read(region_dir / "region.json")
     settings = region.evaluation_settings(**(overrides or {}))
+    if settings.realizations == 0:
+        # 0 is the config's "do not evaluate": the workflow never gets here with it
+        raise InputError(
+            "evaluation.realizations = 0: nothing to evaluate; give a number of held-out "
+            "realizations >= 1"
+        )
     data = read_region(region_dir)
     v_max = load_vehicle(region.vehicle).v_max_mps
     plans = {
@@ -1043,19 +1048,25 @@ def log_metrics(metrics: dict, log: logging.Logger) -> None:
 def write_evaluation(
     runs: pd.DataFrame, metrics: dict, settings: EvaluationSettings, out_dir: str | Path, title: str
 ) -> None:
-    """Write ``evaluation.json``, ``evaluation.parquet`` and ``evaluation.png`` atomically."""
+    """Write ``evaluation.json``, ``evaluation.parquet`` and ``evaluation.png`` together.
+
+    The three go to temporary names first (the figure too) and are renamed only when all
+    are written, so a failure leaves the folder's earlier evaluation (or none) as it was.
+    """
     from ugvplan.figures.evaluation import evaluation_figure
-    from ugvplan.files import write_json, write_table
+    from ugvplan.files import atomic_paths, write_json, write_table
 
     out = Path(out_dir)
-    write_table(runs, out / "evaluation.parquet")
-    write_json(
-        {
-            "realizations": settings.realizations,
-            "seed": settings.seed,
-            "settings": settings.as_dict(),
-            "strategies": metrics,
-        },
-        out / "evaluation.json",
-    )
-    evaluation_figure(runs, metrics, title, out / "evaluation.png")
+    names = ("evaluation.parquet", "evaluation.json", "evaluation.png")
+    with atomic_paths([out / name for name in names]) as (table, summary, figure):
+        write_table(runs, table)
+        write_json(
+            {
+                "realizations": settings.realizations,
+                "seed": settings.seed,
+                "settings": settings.as_dict(),
+                "strategies": metrics,
+            },
+            summary,
+        )
+        evaluation_figure(runs, metrics, title, figure)
