@@ -51,12 +51,11 @@ rule plan:
 rule evaluate:
     input:
         **region_files(),
+        # region.json names the copies of the vehicle, soil table and candidates in inputs/
         settings=out("region.json"),
+        inputs=out("inputs"),
         dem=dem_file,
         observers=out("observers.parquet"),
-        vehicle=setting("vehicle"),
-        soil_table=setting("soil_table"),
-        candidates=optional_candidates,
         summary=out("plans", "{mission}", "summary.json"),
         hyperpath=out("plans", "{mission}", "hyperpath.parquet"),
     output:
@@ -115,12 +114,11 @@ rule plan_batch:
 rule evaluate_batch:
     input:
         **region_files(),
+        # region.json names the copies of the vehicle, soil table and candidates in inputs/
         settings=out("region.json"),
+        inputs=out("inputs"),
         dem=dem_file,
         observers=out("observers.parquet"),
-        vehicle=setting("vehicle"),
-        soil_table=setting("soil_table"),
-        candidates=optional_candidates,
         index=out("batch", "plans.json"),
     output:
         index=out("batch", "evaluation.json"),

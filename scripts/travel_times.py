@@ -4,10 +4,10 @@ from pathlib import Path
 
 from ugvplan.grid import read_graph
 from ugvplan.raster import read_dem
+from ugvplan.settings import job_blocks
 from ugvplan.soils import load_soil_table
 from ugvplan.travel_times import GRAPH_COLUMNS, batch_partials, write_batch
 from ugvplan.vehicle import load_vehicle
-from ugvplan.settings import job_blocks
 from ugvplan.workflow.runtime import rule_logging
 
 with rule_logging(snakemake.log[0], "ugvplan.travel_times", threads=snakemake.threads):

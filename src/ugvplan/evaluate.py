@@ -1023,9 +1023,9 @@ def evaluate_plan(
 ) -> dict:
     """Evaluate one plan folder (see :func:`evaluate_plans`); returns its metrics."""
     name = Path(plan_dir).name
-    return evaluate_plans(
-        region_dir, {name: plan_dir}, {name: out_dir}, overrides, progress, dem
-    )[name]
+    return evaluate_plans(region_dir, {name: plan_dir}, {name: out_dir}, overrides, progress, dem)[
+        name
+    ]
 
 
 def log_metrics(metrics: dict, log: logging.Logger) -> None:

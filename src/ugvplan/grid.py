@@ -36,7 +36,7 @@ from ugvplan import hexgrid
 from ugvplan.errors import InputError
 from ugvplan.files import read_table
 from ugvplan.gradient import neighbour_table, plane_gradient
-from ugvplan.raster import Dem, bilinear, read_dem
+from ugvplan.raster import Dem, DemGrid, bilinear, read_dem
 from ugvplan.soilmap import assign_soil, is_path_like
 from ugvplan.soils import SoilTable, load_soil_table
 
@@ -138,13 +138,14 @@ def _read_region(
 
 
 def region_window(
-    dem: Dem, region: str | Path | Sequence[float] | None = None
+    dem: Dem | DemGrid, region: str | Path | Sequence[float] | None = None
 ) -> tuple[tuple[float, float, float, float], BaseGeometry | None]:
     """The part of the DEM that a tessellation of ``region`` covers.
 
     Parameters
     ----------
-    dem : Dem
+    dem : Dem or DemGrid
+        Only its grid (bounds, CRS) is read.
     region : None, tuple or str or Path
         As in :func:`tessellate`.
 

@@ -192,7 +192,7 @@ class ObserverSettings:
     def load_fixed(
         self,
         dem: Dem,
-        region_bounds: tuple[float, ...] | None = None,
+        region_bounds: tuple[float, float, float, float] | None = None,
         file: str | Path | None = None,
     ) -> pd.DataFrame:
         """The fixed observers (an empty table when only candidates are given); ``file``
@@ -286,13 +286,13 @@ def _member_from_dict(data: Mapping[str, Any], where: str = "member") -> MemberS
 def _model_params(data: Mapping[str, Any], where: str = "speed_model") -> ModelParams:
     from ugvplan.mobility import ModelParams
 
-    return ModelParams.from_config(data)
+    return ModelParams.from_config(dict(data))
 
 
 def _planner_options(data: Mapping[str, Any], where: str = "planner") -> PlannerOptions:
     from ugvplan.planning import PlannerOptions
 
-    return PlannerOptions.from_config(data)
+    return PlannerOptions.from_config(dict(data))
 
 
 #: Block name → its reader from the dict form (what :func:`job_blocks` rebuilds).
@@ -511,12 +511,12 @@ class RegionSettings:
         def ab(p: str) -> str:
             return p if os.path.isabs(p) else os.path.normpath(folder / p)
 
-        obs = s.observers
+        obs: ObserverSettings = s.observers
         if isinstance(obs.fixed, str):
             obs = _replace(obs, fixed=ab(obs.fixed))
         if obs.candidates is not None:
             obs = _replace(obs, candidates=_replace(obs.candidates, file=ab(obs.candidates.file)))
-        return _replace(
+        resolved: RegionSettings = _replace(
             s,
             dem=ab(s.dem),
             vehicle=ab(s.vehicle),
@@ -528,6 +528,7 @@ class RegionSettings:
                 for k, v in s.inputs.items()
             },
         )
+        return resolved
 
 
 def _replace(obj: Any, **changes: Any) -> Any:

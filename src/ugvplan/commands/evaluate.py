@@ -46,6 +46,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--realizations", type=int, help="held-out terrains, >= 1 (default the region's)"
     )
+    p.add_argument(
+        "--dem",
+        type=Path,
+        help="the region's DEM, when the results folder was moved away from the DEM that "
+        "region.json names (relative to the region folder)",
+    )
     p.add_argument("--seed", type=int, help="root seed of the realizations (default the region's)")
     p.add_argument("--wet-probability", type=float, help="probability of wet soil")
     p.add_argument("--wetness", choices=("uniform", "patchy"))
@@ -97,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
         if v is not None
     }
     try:
-        metrics = evaluate_plan(region, plan_dir, args.out, overrides)
+        metrics = evaluate_plan(region, plan_dir, args.out, overrides, dem=args.dem)
     except InputError as exc:
         msg = str(exc)
         for key in overrides:

@@ -16,8 +16,22 @@ import argparse
 import json
 from pathlib import Path
 
+from ugvplan.commands.outputs import add_force, check_out_folder
+from ugvplan.errors import InputError
 from ugvplan.planning import POLICIES, RISK_MODELS
 from ugvplan.risk import MEASURES
+
+#: The files a plan folder holds (what --force replaces).
+OUTPUTS = (
+    "hyperpath.parquet",
+    "hyperpath.gpkg",
+    "summary.json",
+    "tradeoff.png",
+    "map.png",
+    "routes.gpx",
+    "routes.kml",
+    "waypoints.csv",
+)
 
 #: Command-line flag → PlannerOptions field, with its type.
 _OPTIONS = {
@@ -77,64 +91,62 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--w-risk", type=float, help="exponent of (1 - R), thesis model")
     p.add_argument("--w-delay", type=float, help="exponent of the delay")
     p.add_argument("--heuristic", choices=("euclidean", "none"))
-    p.add_argument("--dem", help="the region's DEM, to draw map.png")
-    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument(
+        "--dem",
+        help="the region's DEM, to draw map.png; default the DEM region.json names (no map "
+        "without either)",
+    )
+    p.add_argument("--out", required=True, type=Path, help="output folder")
+    add_force(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the command; return the exit code."""
-    import pandas as pd
     from pyproj import Transformer
 
-    from ugvplan.figures.maps import hyperpath_map
-    from ugvplan.figures.tradeoff import tradeoff_figure
-    from ugvplan.plan_io import plan_region_mission, read_region, write_plan
+    from ugvplan.plan_io import MapBase, plan_and_write, read_region
     from ugvplan.planning import PlannerOptions
-    from ugvplan.raster import read_dem
+    from ugvplan.settings import RegionSettings
     from ugvplan.vehicle import load_vehicle
 
     base = Path(args.region_dir)
+    out: Path = args.out
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: is a file; give a folder")
+    check_out_folder(out, OUTPUTS, args.force)
     data = read_region(base)
     start, goal = tuple(args.start), tuple(args.goal)
     if args.lonlat:
         to_crs = Transformer.from_crs("EPSG:4326", data.crs, always_xy=True)
         start, goal = to_crs.transform(*start), to_crs.transform(*goal)
-    vehicle_name = args.vehicle
-    settings = base / "region.json"
-    if vehicle_name is None and settings.exists():
-        vehicle_name = json.loads(settings.read_text())["vehicle"]
+    settings_path = base / "region.json"
+    region = RegionSettings.read(settings_path) if settings_path.exists() else None
+    vehicle_name = args.vehicle or (region.vehicle if region else None)
     vehicle = load_vehicle(vehicle_name or "hmmwv")
     block = {k: getattr(args, k) for k in _OPTIONS if getattr(args, k) is not None}
     if args.tradeoff is not None:
         block["tradeoff_weights"] = tuple(args.tradeoff)
     options = PlannerOptions.from_config(block)
-    plan = plan_region_mission(data, start, goal, vehicle.v_max_mps, options)
-    out = Path(args.out)
-    extra = {"region_dir": str(base.resolve()), "mission": out.name, "vehicle": vehicle.name}
-    layers = write_plan(plan, data, out, extra=extra)
-    summary = {**extra, "region": base.name, **plan.summary}
-    tradeoff_figure(summary, out / "tradeoff.png")
-    if args.dem:
-        observers = base / "observers.parquet"
-        obs = pd.read_parquet(observers) if observers.exists() else None
-        import geopandas as gpd
-
-        hyperpath_map(
-            read_dem(args.dem),
-            gpd.read_parquet(base / "grid" / "cells.parquet"),
-            layers,
-            data.risk,
-            obs,
-            summary,
-            out / "map.png",
-        )
+    dem = args.dem or (region.dem if region and Path(region.dem).exists() else None)
+    map_base = (
+        MapBase.read(dem, base / "grid" / "cells.parquet", base / "observers.parquet", data)
+        if dem
+        else None
+    )
+    extra = {
+        "region": base.name,
+        "region_dir": str(base.resolve()),
+        "mission": out.name,
+        "vehicle": vehicle.name,
+    }
+    summary = plan_and_write(data, start, goal, vehicle, options, out, extra, map_base)
     printed = {
-        "status": plan.summary["status"],
-        "sf_cost": plan.summary["sf_cost"],
-        "strategy": plan.summary["strategy"],
+        "status": summary["status"],
+        "sf_cost": summary["sf_cost"],
+        "strategy": summary["strategy"],
         "most_likely_route": {
-            k: v for k, v in plan.summary["most_likely_route"].items() if k != "cells"
+            k: v for k, v in summary["most_likely_route"].items() if k != "cells"
         },
     }
     print(json.dumps(printed, indent=2))
