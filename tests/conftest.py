@@ -1,7 +1,11 @@
-"""Shared fixtures: writing small GeoTIFF DEMs, the speed model's tables."""
+"""Shared fixtures: writing small GeoTIFF DEMs, the speed model's tables, probing imports."""
 
 from __future__ import annotations
 
+import signal
+import subprocess
+import sys
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +24,41 @@ TEST_DATA = REPO / "tests" / "data"
 #: The shipped soil table and the default vehicle, loaded once for every test module.
 SOILS = load_soil_table()
 HMMWV = load_vehicle()
+
+
+def probe_import(
+    module: str, sys_path: Sequence[str | Path] = (), timeout: float = 120.0
+) -> str | None:
+    """Import ``module`` in a fresh interpreter (with ``sys_path`` put first on its path) and
+    return None when that works, else why not, as a skip reason.
+
+    A compiled extension built for CPU instructions this machine lacks kills the interpreter
+    with SIGILL, which no ``try`` (nor ``pytest.importorskip``) can catch: probe such an
+    import in a subprocess before importing it in-process."""
+    code = f"import sys; sys.path[:0] = {[str(p) for p in sys_path]!r}; import {module}"
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-c", code], capture_output=True, text=True, timeout=timeout
+        )
+    except subprocess.TimeoutExpired:
+        return f"importing {module} did not finish within {timeout:g} s"
+    if proc.returncode == 0:
+        return None
+    package = module.partition(".")[0]
+    if proc.returncode < 0:
+        try:
+            sig = f"{signal.Signals(-proc.returncode).name} (signal {-proc.returncode})"
+        except ValueError:
+            sig = f"signal {-proc.returncode}"
+        reason = f"importing {module} killed the interpreter with {sig}"
+        if -proc.returncode == signal.SIGILL:
+            reason += (
+                ": its wheel needs CPU instructions this machine lacks; "
+                f"pin another {package} version"
+            )
+        return reason
+    lines = proc.stderr.strip().splitlines()
+    return f"importing {module} failed (exit {proc.returncode}): {lines[-1] if lines else ''}"
 
 
 def write_dem(

@@ -3,19 +3,44 @@
 With no heuristic, Hyperstar is Spiess & Florian with the frequency F = (1 - R) / D. edsger's
 ``HyperpathGenerating.run()`` fails with pandas >= 3 (read-only buffer), so its kernel
 ``edsger.spiess_florian.compute_SF_in`` is called directly with writable arrays.
+
+Some edsger wheels (0.1.7) die with SIGILL at import on CPUs without AVX-512, which would
+kill the whole test run at collection: the import is probed in a subprocess first, and the
+cross-checks are skipped, with what happened, when the probe fails.
 """
 
 from __future__ import annotations
 
+import importlib
+import signal
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import grid_arcs
+from conftest import grid_arcs, probe_import
 
 from ugvplan.hyperstar import HyperstarGraph
 
-sf = pytest.importorskip("edsger.spiess_florian")
+EDSGER_SKIP = probe_import("edsger.spiess_florian")
+needs_edsger = pytest.mark.skipif(EDSGER_SKIP is not None, reason=str(EDSGER_SKIP))
+# imported in-process only once a fresh interpreter survived the import
+sf = importlib.import_module("edsger.spiess_florian") if EDSGER_SKIP is None else None
+
+
+def test_probe_import_names_the_signal_that_killed_the_interpreter(tmp_path):
+    (tmp_path / "dies_at_import.py").write_text(
+        "import os, signal\nos.kill(os.getpid(), signal.SIGILL)\n"
+    )
+    reason = probe_import("dies_at_import", sys_path=[tmp_path])
+    assert reason is not None
+    assert "SIGILL" in reason and f"signal {int(signal.SIGILL)}" in reason
+    assert "dies_at_import" in reason and "CPU instructions" in reason
+
+
+def test_probe_import_reports_an_import_error_and_passes_a_good_module(tmp_path):
+    assert probe_import("json") is None
+    reason = probe_import("no_such_module_here", sys_path=[tmp_path])
+    assert reason is not None and "ModuleNotFoundError" in reason
 
 
 def two_way_grid(nx: int, ny: int, rng: np.random.Generator, risk: bool):
@@ -52,6 +77,7 @@ def edsger_sf(tail, head, C, F, n, origin, dest):
     return u, v
 
 
+@needs_edsger
 @pytest.mark.parametrize("risk", [False, True], ids=["R=0", "random R"])
 @pytest.mark.parametrize("seed", range(8))
 def test_matches_edsger_on_random_two_way_grids(seed, risk):
@@ -75,6 +101,7 @@ def test_matches_edsger_on_random_two_way_grids(seed, risk):
         assert (res.P > 0).sum() == (v_ref > 1e-15).sum()
 
 
+@needs_edsger
 def test_matches_edsger_on_the_whole_grid_corner_to_corner():
     rng = np.random.default_rng(42)
     tail, head, C, R, D = two_way_grid(40, 40, rng, risk=True)
@@ -88,6 +115,7 @@ def test_matches_edsger_on_the_whole_grid_corner_to_corner():
     assert res.origin_cost == pytest.approx(u_ref[0], rel=1e-12)
 
 
+@needs_edsger
 @pytest.mark.parametrize("scenario", ["A", "B", "C"])
 def test_thesis_case3_matches_edsger(scenario):
     import pandas as pd
