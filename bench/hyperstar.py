@@ -16,17 +16,24 @@ query. Each row also checks the result against edsger (|du_origin|, max |dP|).
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
 from ugvplan.hyperstar import HyperstarGraph
 
-try:
-    from edsger import spiess_florian as sf
-except ImportError:  # pragma: no cover
-    sys.exit("bench/hyperstar.py needs edsger (pip install -e '.[test]')")
+# Some edsger wheels die with SIGILL at import (0.1.7 without AVX-512), which no `except`
+# catches: probe the import in a fresh interpreter first (the tests' own probe).
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from conftest import probe_import
+
+_why_not = probe_import("edsger.spiess_florian")
+if _why_not is not None:  # pragma: no cover
+    sys.exit(f"bench/hyperstar.py needs edsger (pip install -e '.[test]'): {_why_not}")
+sf = importlib.import_module("edsger.spiess_florian")
 
 REPEATS = 5
 
