@@ -15,16 +15,17 @@ with rule_logging(snakemake.log[0], "ugvplan.grid") as log:
     # (the travel times track those), so read the file named in the config.
     config = snakemake.config["regions"][snakemake.wildcards.region]
     table = load_soil_table(config["soil"]["table"])
-    crs = read_dem(i.dem).crs
+    dem = read_dem(i.dem)
+    crs = dem.crs
     no_go = roads = None
     if i.no_go:
         from ugvplan.areas import load_no_go
 
-        no_go = load_no_go(list(i.no_go), crs, p.no_go_buffer)
+        no_go = load_no_go(list(i.no_go), crs, p.no_go_buffer, dem.bounds)
     if i.roads:
         from ugvplan.roads import load_roads
 
-        roads = load_roads(i.roads[0], p.roads["class_field"], p.roads["classes"], crs)
+        roads = load_roads(i.roads[0], p.roads["class_field"], p.roads["classes"], crs, dem.bounds)
     graph = tessellate(
         i.dem,
         region=tessellation_region(config),  # the region check_config checked the points in

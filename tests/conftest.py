@@ -90,6 +90,22 @@ def write_dem(
     return Path(path)
 
 
+def write_raw_geojson(path: Path, geoms, properties=None) -> Path:
+    """Write shapely geometries as a GeoJSON FeatureCollection *without* a ``crs`` member,
+    coordinates as given (so GDAL reads it as EPSG:4326, GeoJSON's default)."""
+    import json
+
+    import shapely.geometry
+
+    properties = properties or [{} for _ in geoms]
+    features = [
+        {"type": "Feature", "properties": p, "geometry": shapely.geometry.mapping(g)}
+        for g, p in zip(geoms, properties, strict=True)
+    ]
+    Path(path).write_text(json.dumps({"type": "FeatureCollection", "features": features}))
+    return Path(path)
+
+
 def hex_lattice(box, spacing):
     """Centroids, hexagons and every directed link to the 12 neighbours on the lattice
     (from, to, direction k) of the cells whose hexagons fit in ``box``: all pairs, unlike

@@ -6,12 +6,14 @@ import math
 
 import geopandas as gpd
 import numpy as np
+import pyproj
 import pytest
 import shapely
-from conftest import DATA, hex_lattice
+from conftest import DATA, hex_lattice, write_dem, write_raw_geojson
 
-from ugvplan.areas import cells_in_areas, links_crossing, load_no_go
+from ugvplan.areas import cells_in_areas, check_layer_extent, links_crossing, load_no_go
 from ugvplan.errors import InputError
+from ugvplan.raster import read_dem
 
 S = 30.0
 SQ3 = math.sqrt(3.0)
@@ -177,3 +179,60 @@ def test_load_errors(tmp_path):
 def test_a_single_path_is_a_list_of_one():
     one = load_no_go(DATA / "no_go" / "bigtujunga_no_go.geojson", "EPSG:32611")
     assert len(one.geoms) == 2
+
+
+# ----------------------------------------------------------------- layers off the DEM
+
+
+def _dem_bounds(tmp_path):
+    """A 600 × 450 m DEM over BOX (EPSG:32611) and its bounds."""
+    path = write_dem(tmp_path / "dem.tif", np.zeros((45, 60)), x0=BOX[0], y_top=BOX[3], res=10)
+    return read_dem(path).bounds
+
+
+def test_a_geojson_in_metres_without_crs_member_is_an_error_naming_the_file(tmp_path):
+    bounds = _dem_bounds(tmp_path)
+    poly = shapely.box(500_100, 4_000_100, 500_200, 4_000_200)  # inside the DEM, in metres
+    gj = write_raw_geojson(tmp_path / "nogo_metres.geojson", [poly])
+    for dem_bounds in (bounds, None):  # the non-finite check needs no bounds
+        with pytest.raises(InputError) as err:
+            load_no_go([gj], CRS, dem_bounds=dem_bounds)
+        msg = str(err.value)
+        assert msg.startswith(f"{gj}: ") and "\n" not in msg
+        assert "CRS" in msg and "EPSG:4326 (GeoJSON's default)" in msg
+        assert "look like metres" in msg and "`crs` member" in msg
+        assert "500100, 4000100, 500200, 4000200" in msg  # what was found
+
+
+def test_a_layer_labelled_with_the_wrong_epsg_is_an_error(tmp_path):
+    bounds = _dem_bounds(tmp_path)
+    poly = shapely.box(500_100, 4_000_100, 500_200, 4_000_200)
+    # UTM 11N coordinates labelled UTM 12N: they land ~550 km east of the DEM
+    wrong = write(gpd.GeoDataFrame(geometry=[poly], crs="EPSG:32612"), tmp_path / "w.gpkg")
+    with pytest.raises(InputError) as err:
+        load_no_go([wrong], CRS, dem_bounds=bounds)
+    msg = str(err.value)
+    assert msg.startswith(f"{wrong}: ") and "labelled EPSG:32612" in msg
+    assert "is the label right?" in msg and "the DEM covers [500000, 3999990, 500600" in msg
+
+
+def test_layers_on_or_partly_on_the_dem_are_kept_as_they_were(tmp_path):
+    bounds = _dem_bounds(tmp_path)
+    inside = shapely.box(500_100, 4_000_100, 500_200, 4_000_200)
+    partly = shapely.box(500_500, 4_000_100, 501_500, 4_000_200)  # mostly east of the DEM
+    gj = write(
+        gpd.GeoDataFrame(geometry=[inside, partly], crs=CRS).to_crs(4326), tmp_path / "ok.geojson"
+    )
+    checked = load_no_go([gj], CRS, dem_bounds=bounds)
+    assert checked.equals_exact(load_no_go([gj], CRS), 0.0)
+    assert checked.area == pytest.approx(100 * 100 + 1000 * 100, rel=1e-6)
+
+
+def test_check_layer_extent_accepts_a_touching_layer_and_names_the_origin_of_the_crs():
+    geoms = np.array([shapely.Point(10.0, 5.0)])
+    check_layer_extent(geoms, "p.csv", "observers", (0, 0, 10, 10), pyproj.CRS(CRS), (10, 5, 10, 5))
+    with pytest.raises(InputError, match=r"p\.csv: .*read in the DEM's CRS .* set observers\.crs"):
+        check_layer_extent(
+            geoms, "p.csv", "observers", (20, 0, 30, 10), pyproj.CRS(CRS), (10, 5, 10, 5),
+            crs_origin="dem", crs_key="observers.crs",
+        )  # fmt: skip

@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import shapely
-from conftest import DATA
+from conftest import DATA, write_raw_geojson
 from pyproj import Transformer
 
 from ugvplan.errors import InputError
@@ -162,3 +162,40 @@ def test_vector_errors(tmp_path):
     gpd.GeoDataFrame({"name": ["a"]}, geometry=[line], crs=CRS).to_file(other, layer="y")
     with pytest.raises(InputError, match=r"other\.gpkg: found layers x, y"):
         read_missions(other, CRS)
+
+
+BOUNDS = (394_000.0, 3_797_000.0, 397_000.0, 3_800_000.0)  # a DEM around START and GOAL
+
+
+def test_missions_off_the_dem_or_in_a_wrong_crs_are_errors(tmp_path):
+    head = "name,start_x,start_y,goal_x,goal_y\n"
+    # the file's own region: fine, with or without the bounds
+    ok = write_csv(tmp_path / "ok.csv", head + "a,395000,3798000,395500,3798500\n")
+    assert read_missions(ok, CRS, dem_bounds=BOUNDS) == read_missions(ok, CRS)
+    # degrees in the x/y columns, read in the DEM's CRS: the key to set is named
+    deg = write_csv(tmp_path / "deg.csv", head + "a,-118.2,34.3,-118.19,34.31\n")
+    with pytest.raises(InputError) as err:
+        read_missions(deg, CRS, dem_bounds=BOUNDS)
+    msg = str(err.value)
+    assert msg.startswith(f"{deg}: the missions layer") and "does not overlap the DEM" in msg
+    assert "read in the DEM's CRS (EPSG:32611)" in msg and "set missions_crs" in msg
+    # missions_crs given, but wrong
+    with pytest.raises(InputError, match=r"ok\.csv: .* read in EPSG:32612 as missions_crs says"):
+        read_missions(ok, CRS, default_crs="EPSG:32612", dem_bounds=BOUNDS)
+    # lon/lat columns of another region
+    ll = "name,start_lon,start_lat,goal_lon,goal_lat\n"
+    far = write_csv(tmp_path / "far.csv", ll + "a,-117.0,34.3,-117.01,34.31\n")
+    with pytest.raises(InputError, match=r"far\.csv: .* longitudes and latitudes lie off"):
+        read_missions(far, CRS, dem_bounds=BOUNDS)
+    # a line GeoJSON in metres without a crs member: non-finite even without the bounds
+    line = shapely.LineString([(395_000, 3_798_000), (395_500, 3_798_500)])
+    gj = write_raw_geojson(tmp_path / "lines.geojson", [line], [{"name": "a"}])
+    with pytest.raises(InputError, match=r"lines\.geojson: .*CRS.*GeoJSON's default.*metres"):
+        read_missions(gj, CRS)
+    # start/goal point layers labelled with the wrong zone
+    pairs = tmp_path / "pairs.gpkg"
+    p = shapely.points([(395_000, 3_798_000)])
+    gpd.GeoDataFrame({"name": ["a"]}, geometry=p, crs="EPSG:32612").to_file(pairs, layer="start")
+    gpd.GeoDataFrame({"name": ["a"]}, geometry=p, crs="EPSG:32612").to_file(pairs, layer="goal")
+    with pytest.raises(InputError, match=r"pairs\.gpkg \(layer 'start'\): .*labelled EPSG:32612"):
+        read_missions(pairs, CRS, dem_bounds=BOUNDS)

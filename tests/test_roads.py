@@ -9,9 +9,10 @@ import numpy as np
 import pandas as pd
 import pytest
 import shapely
-from conftest import DATA, hex_lattice
+from conftest import DATA, hex_lattice, write_dem, write_raw_geojson
 
 from ugvplan.errors import InputError
+from ugvplan.raster import read_dem
 from ugvplan.roads import load_roads, road_class_names, road_links
 
 S = 30.0
@@ -169,3 +170,25 @@ def test_load_roads_errors(tmp_path):
         load_roads(nocrs, "kind", CLASSES, CRS)
     with pytest.raises(InputError, match=r"missing\.gpkg: roads file not found"):
         load_roads(tmp_path / "missing.gpkg", "kind", CLASSES, CRS)
+
+
+def test_roads_in_metres_without_crs_member_or_with_a_wrong_label_are_errors(tmp_path):
+    dem = read_dem(write_dem(tmp_path / "dem.tif", np.zeros((45, 60)), x0=BOX[0], res=10))
+    line = shapely.LineString([(500_050, 4_000_100), (500_550, 4_000_100)])
+    gj = write_raw_geojson(tmp_path / "roads_metres.geojson", [line], [{"class": "track"}])
+    with pytest.raises(InputError) as err:
+        load_roads(gj, "class", CLASSES, dem.crs, dem.bounds)
+    msg = str(err.value)
+    assert msg.startswith(f"{gj}: the roads layer") and "CRS" in msg
+    assert "EPSG:4326 (GeoJSON's default)" in msg and "look like metres" in msg
+    wrong = tmp_path / "wrong.gpkg"
+    gpd.GeoDataFrame({"class": ["track"]}, geometry=[line], crs="EPSG:32612").to_file(wrong)
+    with pytest.raises(InputError, match=r"wrong\.gpkg: .* labelled EPSG:32612, .*label right"):
+        load_roads(wrong, "class", CLASSES, dem.crs, dem.bounds)
+    # the same road labelled right, and one running off the DEM, load as before
+    ok = tmp_path / "ok.gpkg"
+    off = shapely.LineString([(500_550, 4_000_100), (502_000, 4_000_100)])
+    gpd.GeoDataFrame({"class": ["track", "trail"]}, geometry=[line, off], crs=CRS).to_file(ok)
+    checked = load_roads(ok, "class", CLASSES, dem.crs, dem.bounds)
+    pd.testing.assert_frame_equal(checked, load_roads(ok, "class", CLASSES, CRS))
+    assert len(checked) == 2

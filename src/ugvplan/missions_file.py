@@ -9,7 +9,10 @@
   runs from the start (its first vertex) to the goal (its last vertex);
 * a **GeoPackage with two point layers** ``start`` and ``goal``, joined on ``name``.
 
-Vector layers may be in any CRS. Whether a point lies in the region is the caller's check.
+Vector layers may be in any CRS. The points must be finite in the DEM's CRS and, given the
+DEM's bounds, some must lie on the DEM (:func:`ugvplan.areas.check_layer_extent`, which
+names the CRS they were read in); whether each point lies in the region is the caller's
+check.
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ import pyogrio
 import shapely
 from pyproj import CRS, Transformer
 
-from ugvplan.areas import _read_layers
+from ugvplan.areas import check_layer_extent, read_layers
 from ugvplan.errors import InputError
 
 if TYPE_CHECKING:
@@ -74,6 +77,30 @@ def _to_dem(
     return np.asarray(gx, dtype=np.float64), np.asarray(gy, dtype=np.float64)
 
 
+Bounds = tuple[float, float, float, float]
+
+
+def _check_points(
+    path: Path,
+    label: str,
+    xy: tuple[npt.ArrayLike, npt.ArrayLike],
+    raw: tuple[npt.ArrayLike, npt.ArrayLike],
+    src: CRS,
+    dem_bounds: Bounds | None,
+    origin: str,
+) -> None:
+    """The starts and goals ``xy`` (DEM CRS; ``raw`` in ``src``) checked against the DEM."""
+    rx, ry = (np.asarray(v, dtype=np.float64) for v in raw)
+    if not rx.size:
+        return
+    raw_bounds = (float(rx.min()), float(ry.min()), float(rx.max()), float(ry.max()))
+    x, y = (np.asarray(v, dtype=np.float64) for v in xy)
+    pts = np.asarray(shapely.points(x, y), dtype=object)
+    check_layer_extent(
+        pts, label, "missions", dem_bounds, src, raw_bounds, origin, "missions_crs", path
+    )
+
+
 def _pack(
     names: Iterable[str],
     sx: Iterable[float],
@@ -87,7 +114,7 @@ def _pack(
     }
 
 
-def _read_csv(path: Path, crs: CRS, default_crs: CRS | None) -> Missions:
+def _read_csv(path: Path, crs: CRS, default_crs: CRS | None, dem_bounds: Bounds | None) -> Missions:
     try:
         df = pd.read_csv(path, dtype=str, skipinitialspace=True, keep_default_na=False)
     except pd.errors.EmptyDataError as exc:
@@ -135,10 +162,18 @@ def _read_csv(path: Path, crs: CRS, default_crs: CRS | None) -> Missions:
         src = CRS.from_epsg(4326)
         sx, sy = _to_dem(values["start_lon"], values["start_lat"], src, crs)
         gx, gy = _to_dem(values["goal_lon"], values["goal_lat"], src, crs)
+        raw, origin = (lon, lat), "lonlat"
     else:
         src = default_crs or crs
         sx, sy = _to_dem(values["start_x"], values["start_y"], src, crs)
         gx, gy = _to_dem(values["goal_x"], values["goal_y"], src, crs)
+        raw = (
+            np.concatenate([values["start_x"], values["goal_x"]]),
+            np.concatenate([values["start_y"], values["goal_y"]]),
+        )
+        origin = "config" if default_crs is not None else "dem"
+    xy = (np.concatenate([sx, gx]), np.concatenate([sy, gy]))
+    _check_points(path, str(path), xy, raw, src, dem_bounds, origin)
     return _pack(names, sx, sy, gx, gy)
 
 
@@ -167,11 +202,23 @@ def _clean(path: Path, gdf: gpd.GeoDataFrame, label: str, kinds: set[str], what:
     _need_name(path, gdf, label)
 
 
-def _read_lines(path: Path, layer: str, gdf: gpd.GeoDataFrame, crs: CRS, n_layers: int) -> Missions:
+def _read_lines(
+    path: Path,
+    layer: str,
+    gdf: gpd.GeoDataFrame,
+    crs: CRS,
+    n_layers: int,
+    dem_bounds: Bounds | None,
+) -> Missions:
     label = "the layer" if n_layers == 1 else f"layer {layer!r}"
     _clean(path, gdf, label, {"LineString", "MultiLineString"}, "lines from start to goal")
     names = _check_names(path, gdf["name"], "feature")
+    src, raw_bounds = CRS.from_user_input(gdf.crs), tuple(gdf.total_bounds)
     gdf = gdf.to_crs(crs)
+    where = str(path) if n_layers == 1 else f"{path} (layer {layer!r})"
+    check_layer_extent(
+        gdf.geometry.values, where, "missions", dem_bounds, src, raw_bounds, path=path
+    )
     coords, idx = shapely.get_coordinates(gdf.geometry.values, return_index=True)
     first = np.searchsorted(idx, np.arange(len(gdf)), side="left")
     last = np.searchsorted(idx, np.arange(len(gdf)), side="right") - 1
@@ -185,14 +232,19 @@ def _read_lines(path: Path, layer: str, gdf: gpd.GeoDataFrame, crs: CRS, n_layer
     return _pack(names, s[:, 0], s[:, 1], g[:, 0], g[:, 1])
 
 
-def _read_point_pairs(path: Path, layers: dict, crs: CRS) -> Missions:
+def _read_point_pairs(path: Path, layers: dict, crs: CRS, dem_bounds: Bounds | None) -> Missions:
     pts = {}
     for key in ("start", "goal"):
         gdf = layers[key]
         label = f"layer {key!r}"
         _clean(path, gdf, label, {"Point"}, "points")
         names = _check_names(path, gdf["name"], f"{key} feature")
+        src, raw_bounds = CRS.from_user_input(gdf.crs), tuple(gdf.total_bounds)
         gdf = gdf.to_crs(crs)
+        check_layer_extent(
+            gdf.geometry.values, f"{path} ({label})", "missions", dem_bounds, src, raw_bounds,
+            path=path,
+        )  # fmt: skip
         pts[key] = pd.DataFrame(
             {"x": gdf.geometry.x.to_numpy(), "y": gdf.geometry.y.to_numpy()}, index=names
         )
@@ -214,7 +266,10 @@ def _read_point_pairs(path: Path, layers: dict, crs: CRS) -> Missions:
 
 
 def read_missions(
-    path: str | Path, crs: str | CRS, default_crs: str | CRS | None = None
+    path: str | Path,
+    crs: str | CRS,
+    default_crs: str | CRS | None = None,
+    dem_bounds: Bounds | None = None,
 ) -> Missions:
     """Read a batch of missions: name → (start, goal) in the DEM's CRS.
 
@@ -230,6 +285,10 @@ def read_missions(
     default_crs : CRS-like, optional
         CRS of the ``start_x … goal_y`` columns of a CSV (default: ``crs``). Vector layers
         carry their own CRS; lon/lat columns are WGS 84.
+    dem_bounds : tuple of 4 float, optional
+        (xmin, ymin, xmax, ymax) of the DEM in ``crs``: some start or goal must lie in it
+        (:func:`ugvplan.areas.check_layer_extent`); None checks only that the points are
+        finite in ``crs``.
 
     Returns
     -------
@@ -244,7 +303,8 @@ def read_missions(
         message lists what is needed); mission names are missing, duplicated or contain
         characters other than ``[A-Za-z0-9_-]`` (named); a coordinate is not a number (row
         and line number); a layer has no CRS or the wrong geometry type; the ``start`` and
-        ``goal`` layers do not pair up.
+        ``goal`` layers do not pair up; the points become non-finite in ``crs`` or all lie
+        off ``dem_bounds`` (a wrong CRS: the message gives their bounds and the CRS read).
     """
     path = Path(path)
     crs = CRS.from_user_input(crs)
@@ -254,7 +314,7 @@ def read_missions(
     if path.stat().st_size == 0:
         raise InputError(f"{path}: the missions file is empty; give a header and rows")
     if path.suffix.lower() in (".csv", ".txt"):
-        return _read_csv(path, crs, default)
+        return _read_csv(path, crs, default, dem_bounds)
     try:
         names = [str(n) for n, _ in pyogrio.list_layers(path)]
     except Exception as exc:
@@ -263,12 +323,12 @@ def read_missions(
             f"GeoJSON of lines or of start/goal points"
         ) from exc
     if "start" in names and "goal" in names:
-        layers = dict(_read_layers(path, "missions"))
-        return _read_point_pairs(path, layers, crs)
+        layers = dict(read_layers(path, "missions"))
+        return _read_point_pairs(path, layers, crs, dem_bounds)
     if len(names) == 1 or "missions" in names:
         layer = names[0] if len(names) == 1 else "missions"
-        gdf = dict(_read_layers(path, "missions"))[layer]
-        return _read_lines(path, layer, gdf, crs, len(names))
+        gdf = dict(read_layers(path, "missions"))[layer]
+        return _read_lines(path, layer, gdf, crs, len(names), dem_bounds)
     raise InputError(
         f"{path}: found layers {', '.join(names)}; a missions file needs one line layer (or "
         f"one named 'missions'), or point layers 'start' and 'goal'"

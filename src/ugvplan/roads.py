@@ -43,7 +43,7 @@ import pandas as pd
 import shapely
 from pyproj import CRS
 
-from ugvplan.areas import _read_layers
+from ugvplan.areas import check_layer_extent, read_layers
 from ugvplan.errors import InputError
 
 _LINEAR = {"LineString", "MultiLineString"}
@@ -79,7 +79,11 @@ def _class_speeds(classes: dict[str, dict]) -> dict[str, float]:
 
 
 def load_roads(
-    file: str | Path, class_field: str, classes: dict[str, dict], crs: str | CRS
+    file: str | Path,
+    class_field: str,
+    classes: dict[str, dict],
+    crs: str | CRS,
+    dem_bounds: tuple[float, float, float, float] | None = None,
 ) -> gpd.GeoDataFrame:
     """Read a road/trail line layer and give each feature its class speed.
 
@@ -96,6 +100,10 @@ def load_roads(
         compared as strings.
     crs : CRS-like
         The DEM's (projected, metric) CRS.
+    dem_bounds : tuple of 4 float, optional
+        (xmin, ymin, xmax, ymax) of the DEM in ``crs``: the layer must overlap it
+        (:func:`ugvplan.areas.check_layer_extent`); None checks only that the reprojected
+        coordinates are finite.
 
     Returns
     -------
@@ -111,11 +119,13 @@ def load_roads(
         File missing or unreadable, several layers, no CRS, geometries other than lines
         (the types found are listed), ``class_field`` absent (the columns are listed), a
         class without a positive ``speed_kmh``, or features whose class is not in
-        ``classes`` (the values are listed).
+        ``classes`` (the values are listed); coordinates that become non-finite in
+        ``crs``, or a layer that does not overlap ``dem_bounds`` (a wrong or missing CRS
+        label).
     """
     path = Path(file)
     speeds = _class_speeds(classes)
-    layers = _read_layers(path, "roads")
+    layers = read_layers(path, "roads")
     if len(layers) != 1:
         names = ", ".join(name for name, _ in layers)
         raise InputError(
@@ -160,6 +170,10 @@ def load_roads(
         geometry=gdf.geometry.values,
         crs=gdf.crs,
     ).to_crs(CRS.from_user_input(crs))
+    check_layer_extent(
+        out.geometry.values, str(path), "roads", dem_bounds, CRS.from_user_input(gdf.crs),
+        gdf.total_bounds, path=path,
+    )  # fmt: skip
     return out.reset_index(drop=True)
 
 

@@ -78,7 +78,9 @@ def assign_soil(
     ------
     InputError
         Unknown class (naming it and the file), missing file or field, a centroid not
-        covered by the soil layer, raster nodata or an unmapped code at a centroid.
+        covered by the soil layer, a soil layer whose coordinates become non-finite in
+        ``crs`` or that does not overlap the cells at all (a wrong or missing CRS label),
+        raster nodata or an unmapped code at a centroid.
     """
     n = len(x)
     if soil is None:
@@ -131,8 +133,25 @@ def _from_polygons(
         raise InputError(f"{path}: the soil layer has no features")
     if layer.crs is None:
         raise InputError(f"{path}: the soil layer has no CRS; assign one (e.g. ogr2ogr -a_srs)")
+    layer_crs = CRS.from_user_input(layer.crs)
+    raw_bounds = tuple(layer[layer.geometry.notna() & ~layer.geometry.is_empty].total_bounds)
     layer = layer.to_crs(crs)
     layer = layer[layer.geometry.notna() & ~layer.geometry.is_empty]
+    if len(layer) and len(x):
+        from ugvplan.areas import check_layer_extent
+
+        # the cells must meet the layer: their centroids' box stands for the region
+        cells = (float(x.min()), float(y.min()), float(x.max()), float(y.max()))
+        check_layer_extent(
+            layer.geometry.values,
+            str(path),
+            "soil",
+            cells,
+            layer_crs,
+            raw_bounds,
+            path=path,
+            against="the cells",
+        )
     points = shapely.points(x, y)
     tree = shapely.STRtree(layer.geometry.values)
     pt_idx, poly_idx = tree.query(points, predicate="intersects")

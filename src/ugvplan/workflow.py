@@ -239,7 +239,7 @@ def check_region(
         table.nogo[state][table.code(soil["class"])] for state in table.nogo
     )
     missions = mission_points(region, dem.crs)
-    batch = file_missions(name, region, dem.crs, base)
+    batch = file_missions(name, region, dem.crs, base, dem.bounds)
     both = sorted(set(missions) & set(batch))
     if both:
         raise InputError(
@@ -361,15 +361,22 @@ def region_dem(
     return _PREPARED[key], True
 
 
-def file_missions(name: str, region: dict, crs: CRS, base: Path) -> dict:
-    """The missions of ``missions_file`` (in the DEM CRS), or {} without one."""
+def file_missions(
+    name: str,
+    region: dict,
+    crs: CRS,
+    base: Path,
+    dem_bounds: tuple[float, float, float, float] | None = None,
+) -> dict:
+    """The missions of ``missions_file`` (in the DEM CRS), or {} without one; with
+    ``dem_bounds``, a file whose points all lie off the DEM is an error."""
     if "missions_file" not in region:
         return {}
     from ugvplan.missions_file import read_missions
 
     path = _resolve(base, region["missions_file"])
     try:
-        return read_missions(path, crs, region.get("missions_crs"))
+        return read_missions(path, crs, region.get("missions_crs"), dem_bounds)
     except InputError as exc:
         raise InputError(f"config: regions.{name}.missions_file: {exc}") from exc
 
@@ -383,7 +390,9 @@ def check_areas(name: str, region: dict, dem: Dem) -> BaseGeometry | None:
         from ugvplan.areas import load_no_go
 
         try:
-            area = load_no_go(region["no_go"]["files"], dem.crs, region["no_go"]["buffer_m"])
+            area = load_no_go(
+                region["no_go"]["files"], dem.crs, region["no_go"]["buffer_m"], dem.bounds
+            )
         except InputError as exc:
             raise InputError(f"{at}.no_go: {exc}") from exc
     if "roads" in region:
@@ -391,7 +400,7 @@ def check_areas(name: str, region: dict, dem: Dem) -> BaseGeometry | None:
 
         r = region["roads"]
         try:
-            load_roads(r["file"], r["class_field"], r["classes"], dem.crs)
+            load_roads(r["file"], r["class_field"], r["classes"], dem.crs, dem.bounds)
         except InputError as exc:
             raise InputError(f"{at}.roads: {exc}") from exc
     return area
