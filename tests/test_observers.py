@@ -14,7 +14,7 @@ import pandas as pd
 import pytest
 import rasterio
 from affine import Affine
-from conftest import DATA
+from conftest import DATA, write_dem, write_raw_geojson
 from pyproj import CRS, Transformer
 from shapely.geometry import LineString, MultiPolygon, Point, box
 
@@ -528,8 +528,13 @@ def test_bad_candidates_are_named(tmp_path):
     with pytest.raises(InputError, match=r"only 1 candidate points with o > 0 .*without repl"):
         load_candidates(pts, dem, 2, weight_field="o")
     off = _write(tmp_path, "off.gpkg", [Point(x1 + 500, y0 + 10)], dem.crs)
-    with pytest.raises(InputError, match=r"off\.gpkg: candidate point 0 at .* outside the DEM"):
+    with pytest.raises(InputError, match=r"off\.gpkg: the candidates layer .* does not overlap"):
         load_candidates(off, dem, 1)
+    offside = _write(
+        tmp_path, "offside.gpkg", [Point(x0 + 5, y0 + 5), Point(x1 + 500, y0)], dem.crs
+    )
+    with pytest.raises(InputError, match=r"offside\.gpkg: candidate point 1 at .* outside the DEM"):
+        load_candidates(offside, dem, 1)
     far = _write(tmp_path, "far.gpkg", [a, box(x1 + 100, y0, x1 + 200, y0 + 100)], dem.crs)
     with pytest.raises(InputError, match=r"far\.gpkg: candidate area 1 lies entirely outside"):
         load_candidates(far, dem, 1)
@@ -588,3 +593,61 @@ def test_draw_observers_adds_wedges_circles_and_candidates(tmp_path):
     assert [a.get_label() for a in h] == ["candidate post (1 drawn per member)"]
     assert ax.collections[0].get_facecolors().size == 0
     plt.close(fig)
+
+
+# --- files off the DEM, repeated rows ------------------------------------------------
+
+
+def _flat_dem(tmp_path: Path) -> Dem:
+    """A flat 500 × 500 m DEM (EPSG:32611, x from 500,000, y from 4,000,000)."""
+    return read_dem(write_dem(tmp_path / "flat.tif", np.full((50, 50), 100.0), res=10.0))
+
+
+def test_an_observers_file_off_the_dem_names_its_crs_and_the_fix(tmp_path):
+    dem = _flat_dem(tmp_path)
+    # longitudes and latitudes in a CSV read in the DEM's CRS (no observers.crs)
+    (tmp_path / "lonlat.csv").write_text("x,y\n-117.0,36.1\n-117.01,36.12\n")
+    with pytest.raises(InputError) as err:
+        load_observers(tmp_path / "lonlat.csv", dem)
+    msg = str(err.value)
+    assert msg.startswith(f"{tmp_path / 'lonlat.csv'}: the observers layer")
+    assert "does not overlap the DEM" in msg and "[500000, 4000000, 500500, 4000500]" in msg
+    assert "read in the DEM's CRS (EPSG:32611)" in msg and "set observers.crs" in msg
+    # the same CSV with the CRS that is given, but wrong: the key is named
+    (tmp_path / "utm.csv").write_text("x,y\n500100,4000100\n")
+    with pytest.raises(InputError, match=r"utm\.csv: .* read in EPSG:32612 as observers\.crs"):
+        load_observers(tmp_path / "utm.csv", dem, crs="EPSG:32612")
+    # a GeoJSON in metres without a crs member
+    gj = write_raw_geojson(tmp_path / "posts.geojson", [Point(500_100, 4_000_100)])
+    with pytest.raises(InputError, match=r"posts\.geojson: .*CRS.*GeoJSON's default.*metres"):
+        load_observers(gj, dem)
+    with pytest.raises(InputError, match=r"posts\.geojson: .*observers\.candidates\.crs"):
+        load_candidates(gj, dem, 1)
+
+
+def test_repeated_observer_rows_are_kept_once_with_a_warning(tmp_path, caplog):
+    dem = _flat_dem(tmp_path)
+    path = tmp_path / "o.csv"
+    path.write_text(
+        "x,y,height_m,name\n"
+        "500100,4000100,2,a\n"
+        "500300,4000300,2,b\n"
+        "500100,4000100,2.0,a\n"  # row 0 again (2.0 is 2)
+        "500100,4000100,5,a\n"  # same post, another height: another observer
+        "500300,4000300,,b\n"  # row 1 again (empty height = the 2 m default)
+    )
+    with caplog.at_level("WARNING", logger="ugvplan.observers"):
+        obs = load_observers(path, dem)
+    assert obs["observer"].tolist() == [0, 1, 2]
+    assert obs[["x", "y", "height_m"]].values.tolist() == [
+        [500100, 4000100, 2], [500300, 4000300, 2], [500100, 4000100, 5]
+    ]  # fmt: skip
+    (record,) = caplog.records
+    assert str(path) in record.getMessage()
+    assert "row 2 repeats row 0; row 4 repeats row 1" in record.getMessage()
+    # without repeats nothing is logged and nothing changes
+    caplog.clear()
+    path.write_text("x,y\n500100,4000100\n500300,4000300\n")
+    with caplog.at_level("WARNING", logger="ugvplan.observers"):
+        assert len(load_observers(path, dem)) == 2
+    assert not caplog.records

@@ -48,6 +48,7 @@ unlimited), ``azimuth_deg`` (in [0, 360)) and ``fov_deg``.
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -74,6 +75,8 @@ COLUMNS = ["observer", "x", "y", "height_m", "z_ground", "max_range_m", "azimuth
 GEOMETRY = ("height_m", "max_range_m", "azimuth_deg", "fov_deg")
 #: Attempts (random points) per observer to draw before giving up on candidate areas.
 _MAX_TRIES_PER_OBSERVER = 20_000
+
+_LOG = logging.getLogger(__name__)
 
 
 def load_observers(
@@ -109,7 +112,9 @@ def load_observers(
     -------
     pandas.DataFrame
         Columns :data:`COLUMNS`: ``observer, x, y, height_m, z_ground, max_range_m,
-        azimuth_deg, fov_deg``.
+        azimuth_deg, fov_deg``. Rows of a file that repeat an earlier row exactly (same
+        position, same values in every column) are kept once, with a logged warning
+        naming the file and the rows; ``observer`` numbers the rows kept.
 
     Raises
     ------
@@ -117,7 +122,9 @@ def load_observers(
         A missing or unreadable file, no observers, a missing column, a bad geometry value
         (negative height or range, ``fov_deg`` outside (0, 360], a non-numeric azimuth;
         named with the file, the column and the row), an observer outside the DEM or on
-        nodata (named with its coordinates), a bad placement spec.
+        nodata (named with its coordinates), a bad placement spec; a file whose points
+        become non-finite in the DEM's CRS or all lie off the DEM (a wrong CRS: the
+        message gives the bounds and the CRS read; see ``observers.crs``).
     """
     if region_bounds is None:
         region_bounds = dem.bounds
@@ -127,7 +134,7 @@ def load_observers(
         geo = _geometry(None, len(x), f"observers {spec!r}", h, default_max_range_m)
     elif isinstance(spec, str | Path):
         label = str(spec)
-        geoms, attrs = _read_features(Path(spec), dem, crs, "observers")
+        geoms, attrs = _read_features(Path(spec), dem, crs, "observers", "observers.crs")
         if (shapely.get_type_id(geoms) != 0).any():
             names = sorted({g.geom_type for g in geoms})
             raise InputError(
@@ -136,12 +143,49 @@ def load_observers(
             )
         x, y = shapely.get_x(geoms), shapely.get_y(geoms)
         geo = _geometry(attrs, len(x), label, default_height_m, default_max_range_m)
+        repeats = _repeated_rows(x, y, geo, attrs, label)
+        out = _finish(x, y, geo, dem, label)
+        if repeats.any():
+            out = out[~repeats].reset_index(drop=True)
+            out["observer"] = np.arange(len(out), dtype=np.int64)
+        return out
     else:
         raise InputError(
             f"observers: {spec!r} is neither a points file nor a placement dict "
             f'such as {{"auto": "highest", "count": 10, "band_m": 2000}}'
         )
     return _finish(x, y, geo, dem, label)
+
+
+def _repeated_rows(
+    x: np.ndarray, y: np.ndarray, geo: dict[str, np.ndarray], attrs: pd.DataFrame, label: str
+) -> np.ndarray:
+    """Which rows of an observers file repeat an earlier row exactly (bool mask).
+
+    Two rows are the same observer when their position (in the DEM's CRS), their
+    geometry (:data:`GEOMETRY`, after defaults) and every other column of the file are
+    equal; each would otherwise count as one more observer. The caller keeps the first;
+    a warning names the file and the rows. Rows at one position that differ in any column
+    (say two sectors of one post) are not repeats.
+    """
+    table = pd.DataFrame({"x": x, "y": y, **geo})
+    for col in attrs.columns:
+        if col not in table.columns:
+            table[col] = attrs[col].astype("string").reset_index(drop=True)
+    dup = table.duplicated(keep="first").to_numpy()
+    if not dup.any():
+        return dup
+    group = table.groupby(list(table.columns), dropna=False, sort=False).ngroup().to_numpy()
+    first = pd.Series(np.arange(len(table))).groupby(group).transform("min").to_numpy()
+    rows = np.flatnonzero(dup)
+    shown = "; ".join(f"row {i} repeats row {first[i]}" for i in rows[:10])
+    more = f"; and {rows.size - 10} more" if rows.size > 10 else ""
+    _LOG.warning(
+        "%s: %d observer row(s) repeat an earlier row exactly (position and every column; "
+        "rows counted from 0): %s%s; each is kept once",
+        label, rows.size, shown, more,
+    )  # fmt: skip
+    return dup
 
 
 def _finish(
@@ -315,13 +359,17 @@ def observer_ground(
 
 
 def _read_features(
-    path: Path, dem: Dem, crs: str | None, what: str
+    path: Path, dem: Dem, crs: str | None, what: str, crs_key: str
 ) -> tuple[np.ndarray, pd.DataFrame]:
     """Geometries (in the DEM's CRS) and attributes (lower-case columns) of a file.
 
     A CSV gives points from its ``x``, ``y`` columns in ``crs`` (default: the DEM's CRS);
     a vector file its own geometries, in its own CRS (``crs`` or the DEM's if it has none).
+    The reprojected layer must overlap the DEM (:func:`ugvplan.areas.check_layer_extent`;
+    ``crs_key`` is the configuration key of ``crs``, named in its message).
     """
+    from ugvplan.areas import check_layer_extent
+
     label = str(path)
     if not path.exists():
         raise InputError(f"{label}: {what} file not found")
@@ -346,6 +394,7 @@ def _read_features(
                 f"{crs or 'of the DEM'}"
             )
         src_crs = CRS.from_user_input(crs) if crs else dem.crs
+        origin = "config" if crs else "dem"
         geoms = np.asarray(shapely.points(x, y)) if x.size else np.array([], dtype=object)
     else:
         import geopandas as gpd
@@ -364,11 +413,18 @@ def _read_features(
         geoms = np.asarray(gdf.geometry.to_numpy(), dtype=object)
         if gdf.crs is not None:
             src_crs = CRS.from_user_input(gdf.crs)
+            origin = "file"
         else:
             src_crs = CRS.from_user_input(crs) if crs else dem.crs
+            origin = "config" if crs else "dem"
+    raw_bounds = tuple(shapely.total_bounds(geoms)) if len(geoms) else ()
     if len(geoms) and not src_crs.equals(dem.crs):
         tr = Transformer.from_crs(src_crs, dem.crs, always_xy=True)
         geoms = shapely.transform(geoms, lambda xy: np.column_stack(tr.transform(*xy.T)))
+    if len(geoms):
+        check_layer_extent(
+            geoms, label, what, dem.bounds, src_crs, raw_bounds, origin, crs_key, path
+        )
     return np.asarray(geoms, dtype=object), df.reset_index(drop=True)
 
 
@@ -671,7 +727,7 @@ def load_candidates(
             f"{label}: observers.candidates.count = {_show(count)}; it must be an integer >= 1"
         )
     count = int(count)
-    geoms, attrs = _read_features(Path(path), dem, crs, "candidates")
+    geoms, attrs = _read_features(Path(path), dem, crs, "candidates", "observers.candidates.crs")
     if len(geoms) == 0:
         raise InputError(f"{label}: no candidate features; add at least one point or polygon")
     types = shapely.get_type_id(geoms)
