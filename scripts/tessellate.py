@@ -13,16 +13,18 @@ with rule_logging(snakemake.log[0], "ugvplan.grid") as log:
     i = snakemake.input
     t = job_blocks(snakemake.params).tessellation
     soil = t.soil
-    crs = read_dem(i.dem).crs
+    dem = read_dem(i.dem)
+    crs = dem.crs
     no_go = roads = None
     if i.no_go:
         from ugvplan.areas import load_no_go
 
-        no_go = load_no_go(list(i.no_go), crs, t.no_go_buffer_m)
+        no_go = load_no_go(list(i.no_go), crs, t.no_go_buffer_m, dem.bounds)
     if i.roads:
         from ugvplan.roads import load_roads
 
-        roads = load_roads(i.roads[0], t.roads["class_field"], t.roads["classes"], crs)
+        r = t.roads
+        roads = load_roads(i.roads[0], r["class_field"], r["classes"], crs, dem.bounds)
     graph = tessellate(
         i.dem,
         # bounds, or the region_file (a declared input), as check_config checked the points
