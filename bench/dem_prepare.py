@@ -2,7 +2,7 @@
 
 Writes synthetic SRTM-like tiles (Int16, nodata −32768, a few voids, pixel centres on
 whole arc-seconds, EPSG:4326) at N34 W118/W119 to a temporary folder and times
-:func:`ugvplan.dem_prepare.prepare_dem` on one tile and on the two side by side (their
+:func:`ugvplan.io.dem_prepare.prepare_dem` on one tile and on the two side by side (their
 shared edge column overlaps), each run in a fresh process. Prints wall time, output size
 and the peak resident memory of that process (``VmHWM``; making the synthetic tiles, which
 takes more, is not counted).
@@ -22,7 +22,7 @@ import numpy as np
 import rasterio
 from rasterio.transform import from_origin
 
-from ugvplan.dem_prepare import prepare_dem
+from ugvplan.io.dem_prepare import prepare_dem
 
 N = 3601
 SEC = 1.0 / 3600.0

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ugvplan.hyperstar import HyperstarGraph
+from ugvplan.engine.hyperstar import HyperstarGraph
 
 # Some edsger wheels die with SIGILL at import (0.1.7 without AVX-512), which no `except`
 # catches: probe the import in a fresh interpreter first (the tests' own probe).

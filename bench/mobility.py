@@ -2,7 +2,7 @@
 partial aggregates of a member batch.
 
 A synthetic 12-connected hex graph of a 100 km² region at 30 m spacing
-(:func:`ugvplan.grid.lattice_graph`: ~128 k cells, ~1.5 M links, ~10.6 M maneuvers with
+(:func:`ugvplan.terrain.grid.lattice_graph`: ~128 k cells, ~1.5 M links, ~10.6 M maneuvers with
 |β| ≤ 90°), random smooth terrain and random soils. Prints the time of one member's
 travel times (gradients, the per-link limits, every maneuver and half-link, both soil
 states) and of folding them into the batch's partial aggregates, plus the peak memory of
@@ -19,16 +19,16 @@ import time
 
 import numpy as np
 
-from ugvplan.grid import lattice_graph, square_lattice
-from ugvplan.mobility import LIMIT_NAMES
-from ugvplan.soils import load_soil_table
-from ugvplan.travel_times import (
+from ugvplan.models.mobility import LIMIT_NAMES
+from ugvplan.models.travel_times import (
     GraphArrays,
     TimeAccumulator,
     iter_maneuver_times,
     member_terrain,
 )
-from ugvplan.vehicle import load_vehicle
+from ugvplan.models.vehicle import load_vehicle
+from ugvplan.terrain.grid import lattice_graph, square_lattice
+from ugvplan.terrain.soils import load_soil_table
 
 
 def terrain(x: np.ndarray, y: np.ndarray, seed: int = 0) -> np.ndarray:

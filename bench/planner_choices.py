@@ -21,10 +21,10 @@ from pathlib import Path
 import pandas as pd
 
 from ugvplan.errors import InputError
-from ugvplan.evaluate import EvaluationSettings, Evaluator, evaluate_together, load_world
-from ugvplan.plan_io import plan_region_mission, read_region
-from ugvplan.planning import PlannerOptions
-from ugvplan.vehicle import load_vehicle
+from ugvplan.evaluation.evaluate import EvaluationSettings, Evaluator, evaluate_together, load_world
+from ugvplan.models.vehicle import load_vehicle
+from ugvplan.plan.mission import plan_region_mission, read_region
+from ugvplan.plan.planner import PlannerOptions
 
 #: name → planner options (the others at their defaults: risk_model exposure, p_any,
 #: block_probability with max_block_probability 0.5, delay floor 0.05 s).

@@ -1,11 +1,12 @@
 """Benchmark: road links and no-go blocking on a 100 km² region at 30 m spacing.
 
 Builds the 12-connected hexagonal lattice of a 10 km × 10 km square (≈128k cells, ≈1.5 M
-directed links) with :mod:`ugvplan.hexgrid`, then times
+directed links) with :mod:`ugvplan.terrain.hexgrid`, then times
 
-* :func:`ugvplan.roads.road_links` against a synthetic network of 10⁴ road features
+* :func:`ugvplan.terrain.roads.road_links` against a synthetic network of 10⁴ road features
   (random-walk polylines of 5 vertices, 40–80 m legs, two classes; ≈ 2,000 km of road);
-* :func:`ugvplan.areas.cells_in_areas` and :func:`ugvplan.areas.links_crossing` against
+* :func:`ugvplan.terrain.areas.cells_in_areas` and
+  :func:`ugvplan.terrain.areas.links_crossing` against
   2,000 building-sized squares (10–40 m) and 30 lake-sized blobs (100–400 m radius),
   buffered by 5 m.
 
@@ -21,9 +22,9 @@ import numpy as np
 import pandas as pd
 import shapely
 
-from ugvplan import hexgrid
-from ugvplan.areas import cells_in_areas, links_crossing
-from ugvplan.roads import road_links
+from ugvplan.terrain import hexgrid
+from ugvplan.terrain.areas import cells_in_areas, links_crossing
+from ugvplan.terrain.roads import road_links
 
 SIZE = 10_000.0
 SPACING = 30.0

@@ -37,7 +37,7 @@ import pyarrow.parquet as pq
 import yaml
 from workflow_stages import stage_table
 
-from ugvplan.hexgrid import hex_area
+from ugvplan.terrain.hexgrid import hex_area
 
 REPO = Path(__file__).resolve().parents[1]
 DEM = REPO / "data" / "bigtujunga_srtm30m_utm11.tif"

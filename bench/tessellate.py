@@ -6,7 +6,8 @@ The benchmark therefore writes a synthetic 10 m DEM covering 10 km × 10 km (100
 pixels, EPSG:32611, smooth hills plus 0.3 m noise) to a temporary GeoTIFF and tessellates
 all of it (100 km², 30 m spacing, 12-connected, 90° turn limit, default soil).
 
-Prints wall time of :func:`ugvplan.grid.tessellate` and :func:`ugvplan.grid.write_graph`,
+Prints wall time of :func:`ugvplan.terrain.grid.tessellate` and
+:func:`ugvplan.terrain.grid.write_graph`,
 the counts, and the peak memory (``resource.getrusage`` maximum resident set size of
 the process; with ``--tracemalloc``, also the tracemalloc peak of a second run).
 
@@ -27,7 +28,7 @@ import numpy as np
 import rasterio
 from rasterio.transform import from_origin
 
-from ugvplan.grid import tessellate, write_graph
+from ugvplan.terrain.grid import tessellate, write_graph
 
 
 def synthetic_dem(path: Path, size_m: float = 10_000.0, res: float = 10.0) -> None:

@@ -34,11 +34,11 @@ import rasterio
 from affine import Affine
 from pyproj import CRS
 
-from ugvplan.dem_error import STREAM_OBSERVERS, _sqrt_spectrum, error_field, perturb_dem
-from ugvplan.detection import Detection
-from ugvplan.observers import load_candidates, load_observers, member_observers
-from ugvplan.raster import Dem, read_dem, write_like
-from ugvplan.visibility import HMMWV_HEIGHT_M, exposure, observers_seeing, viewshed
+from ugvplan.io.raster import Dem, read_dem, write_like
+from ugvplan.models.dem_error import STREAM_OBSERVERS, _sqrt_spectrum, error_field, perturb_dem
+from ugvplan.models.detection import Detection
+from ugvplan.models.observers import load_candidates, load_observers, member_observers
+from ugvplan.models.visibility import HMMWV_HEIGHT_M, exposure, observers_seeing, viewshed
 
 ROOT = Path(__file__).resolve().parents[1]
 N = 2000

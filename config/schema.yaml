@@ -150,7 +150,7 @@ $defs:
         type: object
         additionalProperties: false
         default: {}
-        description: "constants of the speed model (defaults in ugvplan.mobility.ModelParams and docs/models/speed.md)"
+        description: "constants of the speed model (defaults in ugvplan.models.mobility.ModelParams and docs/models/speed.md)"
         properties:
           k_s: {type: number, exclusiveMinimum: 0}
           slip_model: {enum: [brixius_exp, none]}
@@ -171,7 +171,7 @@ $defs:
         type: object
         additionalProperties: false
         default: {}
-        description: "how the plan is made (defaults in ugvplan.planning.PlannerOptions and docs/models/planner.md)"
+        description: "how the plan is made (defaults in ugvplan.plan.planner.PlannerOptions and docs/models/planner.md)"
         properties:
           risk_model: {enum: [exposure, thesis], description: "exposure: cost C (1 + exposure_weight p + block_price p_block); thesis: cost C (1 + block_price p_block), F = (1 - p_block)(1 - R)^w_risk / W(D)"}
           risk_measure: {enum: [R, p_mean, p_any], description: "the per-cell risk that feeds the planner (default p_any)"}
@@ -189,7 +189,7 @@ $defs:
         type: object
         additionalProperties: false
         default: {}
-        description: "held-out evaluation of every mission's strategies (defaults in ugvplan.evaluate.EvaluationSettings)"
+        description: "held-out evaluation of every mission's strategies (defaults in ugvplan.evaluation.evaluate.EvaluationSettings)"
         properties:
           realizations: {type: integer, description: "held-out terrains per mission (0 = off)"}
           wet_probability: {type: number, description: "probability of wet soil (uniform) or wet share of the area (patchy), in [0, 1]"}

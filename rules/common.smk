@@ -142,7 +142,7 @@ def grid_files(wildcards=None):
 
 
 def region_files():
-    """What planning reads of a region (the keys of ugvplan.plan_io.REGION_FILES)."""
+    """What planning reads of a region (the keys of ugvplan.plan.mission.REGION_FILES)."""
     return {
         **grid_files(),
         "costs": out("maneuver_costs.parquet"),
@@ -177,20 +177,19 @@ def mem_mb(rule):
     return estimate
 
 
+# What each rule's code is: a subpackage where the rule stands on all of it, modules where
+# a subpackage serves stages that must not re-run each other (the models). Imports are
+# followed (ugvplan.workflow.digests.code_digest).
 CODE = {
-    "grid": code_digest("ugvplan.grid", "ugvplan.areas", "ugvplan.roads"),
-    "observers": code_digest("ugvplan.observers", "ugvplan.files"),
-    "visibility": code_digest(
-        "ugvplan.visibility", "ugvplan.files", "ugvplan.detection"
-    ),
-    "times": code_digest("ugvplan.travel_times"),
-    "risk": code_digest("ugvplan.risk", "ugvplan.figures.convergence", "ugvplan.files"),
-    "costs": code_digest("ugvplan.costs"),
-    "prepare": code_digest("ugvplan.dem_prepare"),
-    "plan": code_digest(
-        "ugvplan.plan_io", "ugvplan.figures.tradeoff", "ugvplan.figures.maps"
-    ),
-    "evaluate": code_digest("ugvplan.evaluate", "ugvplan.plan_io"),
+    "prepare": code_digest("ugvplan.io.dem_prepare"),
+    "grid": code_digest("ugvplan.terrain"),
+    "observers": code_digest("ugvplan.models.observers"),
+    "visibility": code_digest("ugvplan.models.visibility", "ugvplan.models.detection"),
+    "times": code_digest("ugvplan.models.travel_times"),
+    "risk": code_digest("ugvplan.models.risk", "ugvplan.figures.convergence"),
+    "costs": code_digest("ugvplan.models.costs"),
+    "plan": code_digest("ugvplan.plan", "ugvplan.figures.tradeoff", "ugvplan.figures.maps"),
+    "evaluate": code_digest("ugvplan.evaluation", "ugvplan.plan", "ugvplan.figures.evaluation"),
     "maps": code_digest("ugvplan.figures.maps"),
 }
 

@@ -1,9 +1,9 @@
 """Rule aggregate_costs: C, D and the blocking probability of every maneuver and half-link."""
 
-from ugvplan.costs import write_costs, write_half_costs
+from ugvplan.models.costs import write_costs, write_half_costs
 from ugvplan.workflow.runtime import rule_logging
 
-with rule_logging(snakemake.log[0], "ugvplan.costs", threads=snakemake.threads) as log:
+with rule_logging(snakemake.log[0], "ugvplan.models.costs", threads=snakemake.threads) as log:
     i, o = snakemake.input, snakemake.output
     n = write_costs(i.partials, o.costs)
     write_half_costs(i.half_partials, o.half_costs)

@@ -1,10 +1,10 @@
 """Rule aggregate_risk: R, p_mean, p_any, n_mean per cell; convergence data and figure."""
 
 from ugvplan.figures.convergence import plot_convergence
-from ugvplan.risk import write_risk
+from ugvplan.models.risk import write_risk
 from ugvplan.workflow.runtime import rule_logging
 
-with rule_logging(snakemake.log[0], "ugvplan.risk") as log:
+with rule_logging(snakemake.log[0], "ugvplan.models.risk") as log:
     i, o = snakemake.input, snakemake.output
     # batches in member order, as the rule lists them
     risk, conv, acc = write_risk(i.visibility, i.draws, o.risk, o.convergence)

@@ -2,11 +2,13 @@
 
 from pathlib import Path
 
-from ugvplan.evaluate import evaluate_plan, log_metrics
+from ugvplan.evaluation.evaluate import evaluate_plan, log_metrics
 from ugvplan.workflow.runtime import mission_error, rule_logging
 
 w = snakemake.wildcards
-with rule_logging(snakemake.log[0], "ugvplan.evaluate", threads=snakemake.threads) as log:
+with rule_logging(
+    snakemake.log[0], "ugvplan.evaluation.evaluate", threads=snakemake.threads
+) as log:
     i = snakemake.input
 
     def progress(done: int, total: int, seconds: float) -> None:

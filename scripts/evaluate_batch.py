@@ -3,11 +3,13 @@
 import json
 from pathlib import Path
 
-from ugvplan.evaluate import evaluate_plans
-from ugvplan.files import write_json
+from ugvplan.evaluation.evaluate import evaluate_plans
+from ugvplan.io.files import write_json
 from ugvplan.workflow.runtime import rule_logging
 
-with rule_logging(snakemake.log[0], "ugvplan.evaluate", threads=snakemake.threads) as log:
+with rule_logging(
+    snakemake.log[0], "ugvplan.evaluation.evaluate", threads=snakemake.threads
+) as log:
     i, o = snakemake.input, snakemake.output
     index = json.loads(Path(i.index).read_text())["missions"]
     plans = Path(i.index).parent.parent / "plans"

@@ -2,16 +2,16 @@
 
 from pathlib import Path
 
-from ugvplan.files import write_table
-from ugvplan.grid import read_graph
-from ugvplan.raster import read_dem
+from ugvplan.io.files import write_table
+from ugvplan.io.raster import read_dem
+from ugvplan.models.travel_times import GRAPH_COLUMNS, times_table
+from ugvplan.models.vehicle import load_vehicle
 from ugvplan.settings import job_blocks
-from ugvplan.soils import load_soil_table
-from ugvplan.travel_times import GRAPH_COLUMNS, times_table
-from ugvplan.vehicle import load_vehicle
+from ugvplan.terrain.grid import read_graph
+from ugvplan.terrain.soils import load_soil_table
 from ugvplan.workflow.runtime import rule_logging
 
-with rule_logging(snakemake.log[0], "ugvplan.travel_times", threads=snakemake.threads):
+with rule_logging(snakemake.log[0], "ugvplan.models.travel_times", threads=snakemake.threads):
     p, i = job_blocks(snakemake.params), snakemake.input
     table = times_table(
         read_dem(i.dem),

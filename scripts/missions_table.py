@@ -2,11 +2,11 @@
 
 from pathlib import Path
 
-from ugvplan.files import atomic_path
-from ugvplan.plan_io import missions_table
+from ugvplan.io.files import atomic_path
+from ugvplan.plan.mission import missions_table
 from ugvplan.workflow.runtime import rule_logging
 
-with rule_logging(snakemake.log[0], "ugvplan.plan_io") as log:
+with rule_logging(snakemake.log[0], "ugvplan.plan.mission") as log:
     plans = Path(snakemake.output[0]).parent / "plans"
     table = missions_table(plans, snakemake.params.missions)
     with atomic_path(snakemake.output[0]) as tmp:

@@ -2,12 +2,12 @@
 
 import geopandas as gpd
 
-from ugvplan.files import write_layers, write_table
-from ugvplan.raster import read_dem
+from ugvplan.io.files import write_layers, write_table
+from ugvplan.io.raster import read_dem
 from ugvplan.settings import job_blocks
 from ugvplan.workflow.runtime import rule_logging
 
-with rule_logging(snakemake.log[0], "ugvplan.observers") as log:
+with rule_logging(snakemake.log[0], "ugvplan.models.observers") as log:
     p = job_blocks(snakemake.params)
     dem = read_dem(snakemake.input.dem)
     # candidates only (fixed is None): an empty table, every member draws its own

@@ -2,13 +2,13 @@
 
 from pathlib import Path
 
-from ugvplan.plan_io import REGION_FILES, MapBase, plan_and_write, read_region
+from ugvplan.models.vehicle import load_vehicle
+from ugvplan.plan.mission import REGION_FILES, MapBase, plan_and_write, read_region
 from ugvplan.settings import job_blocks
-from ugvplan.vehicle import load_vehicle
 from ugvplan.workflow.runtime import mission_error, rule_logging
 
 w = snakemake.wildcards
-with rule_logging(snakemake.log[0], "ugvplan.planning", threads=snakemake.threads) as log:
+with rule_logging(snakemake.log[0], "ugvplan.plan.planner", threads=snakemake.threads) as log:
     i, p, o = snakemake.input, job_blocks(snakemake.params), snakemake.output
     data = read_region({k: i[k] for k in REGION_FILES})
     vehicle = load_vehicle(i.vehicle)

@@ -2,10 +2,10 @@
 
 from pathlib import Path
 
-from ugvplan.dem_prepare import prepare_dem
+from ugvplan.io.dem_prepare import prepare_dem
 from ugvplan.workflow.runtime import rule_logging
 
-with rule_logging(snakemake.log[0], "ugvplan.dem_prepare") as log:
+with rule_logging(snakemake.log[0], "ugvplan.io.dem_prepare") as log:
     prepare_dem(
         [Path(p) for p in snakemake.input], snakemake.output[0], snakemake.params.dem_crs, log=log
     )

@@ -9,10 +9,10 @@ from ugvplan.figures.maps import (
     risk_map,
     speed_map,
 )
-from ugvplan.files import write_layers
-from ugvplan.grid import read_graph_files
-from ugvplan.raster import read_dem
+from ugvplan.io.files import write_layers
+from ugvplan.io.raster import read_dem
 from ugvplan.settings import job_blocks
+from ugvplan.terrain.grid import read_graph_files
 from ugvplan.workflow.runtime import rule_logging
 
 with rule_logging(snakemake.log[0], "ugvplan.figures") as log:

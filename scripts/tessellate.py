@@ -3,13 +3,13 @@ no-go areas and roads marked."""
 
 from pathlib import Path
 
-from ugvplan.grid import tessellate, write_graph
-from ugvplan.raster import read_dem
+from ugvplan.io.raster import read_dem
 from ugvplan.settings import job_blocks
-from ugvplan.soils import load_soil_table
+from ugvplan.terrain.grid import tessellate, write_graph
+from ugvplan.terrain.soils import load_soil_table
 from ugvplan.workflow.runtime import rule_logging
 
-with rule_logging(snakemake.log[0], "ugvplan.grid") as log:
+with rule_logging(snakemake.log[0], "ugvplan.terrain.grid") as log:
     i = snakemake.input
     t = job_blocks(snakemake.params).tessellation
     soil = t.soil
@@ -17,11 +17,11 @@ with rule_logging(snakemake.log[0], "ugvplan.grid") as log:
     crs = dem.crs
     no_go = roads = None
     if i.no_go:
-        from ugvplan.areas import load_no_go
+        from ugvplan.terrain.areas import load_no_go
 
         no_go = load_no_go(list(i.no_go), crs, t.no_go_buffer_m, dem.bounds)
     if i.roads:
-        from ugvplan.roads import load_roads
+        from ugvplan.terrain.roads import load_roads
 
         r = t.roads
         roads = load_roads(i.roads[0], r["class_field"], r["classes"], crs, dem.bounds)

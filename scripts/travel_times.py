@@ -2,15 +2,15 @@
 
 from pathlib import Path
 
-from ugvplan.grid import read_graph
-from ugvplan.raster import read_dem
+from ugvplan.io.raster import read_dem
+from ugvplan.models.travel_times import GRAPH_COLUMNS, batch_partials, write_batch
+from ugvplan.models.vehicle import load_vehicle
 from ugvplan.settings import job_blocks
-from ugvplan.soils import load_soil_table
-from ugvplan.travel_times import GRAPH_COLUMNS, batch_partials, write_batch
-from ugvplan.vehicle import load_vehicle
+from ugvplan.terrain.grid import read_graph
+from ugvplan.terrain.soils import load_soil_table
 from ugvplan.workflow.runtime import rule_logging
 
-with rule_logging(snakemake.log[0], "ugvplan.travel_times", threads=snakemake.threads):
+with rule_logging(snakemake.log[0], "ugvplan.models.travel_times", threads=snakemake.threads):
     p, i, o = job_blocks(snakemake.params), snakemake.input, snakemake.output
     partials = batch_partials(
         read_dem(i.dem),

@@ -2,13 +2,13 @@
 
 import pandas as pd
 
-from ugvplan.files import write_table
-from ugvplan.raster import read_dem
+from ugvplan.io.files import write_table
+from ugvplan.io.raster import read_dem
+from ugvplan.models.visibility import visibility_batch
 from ugvplan.settings import job_blocks
-from ugvplan.visibility import visibility_batch
 from ugvplan.workflow.runtime import rule_logging
 
-with rule_logging(snakemake.log[0], "ugvplan.visibility", threads=snakemake.threads):
+with rule_logging(snakemake.log[0], "ugvplan.models.visibility", threads=snakemake.threads):
     p, i, o = job_blocks(snakemake.params), snakemake.input, snakemake.output
     dem = read_dem(i.dem)
     table, draws = visibility_batch(

@@ -13,9 +13,9 @@ import pytest
 import rasterio
 from rasterio.transform import from_origin
 
-from ugvplan import hexgrid
-from ugvplan.soils import load_soil_table
-from ugvplan.vehicle import load_vehicle
+from ugvplan.models.vehicle import load_vehicle
+from ugvplan.terrain import hexgrid
+from ugvplan.terrain.soils import load_soil_table
 
 REPO = Path(__file__).resolve().parents[1]
 #: The repository's example data, and the tests' own small inputs.
@@ -142,8 +142,8 @@ def region_costs(graph, members_z, vehicle, soils, params=None):
     elevations, through the workflow's own accumulators (as one batch)."""
     import pandas as pd
 
-    from ugvplan.costs import cost_columns
-    from ugvplan.travel_times import TimeAccumulator, member_times
+    from ugvplan.models.costs import cost_columns
+    from ugvplan.models.travel_times import TimeAccumulator, member_times
 
     man = TimeAccumulator.empty(len(graph.maneuvers))
     dep = TimeAccumulator.empty(len(graph.links))

@@ -18,9 +18,9 @@ from conftest import region_costs, write_dem
 
 import ugvplan
 from ugvplan.data import data_path
-from ugvplan.grid import read_graph
-from ugvplan.soils import DEFAULT_SOIL_TABLE
-from ugvplan.vehicle import DEFAULT_VEHICLE, VEHICLE_DIR
+from ugvplan.models.vehicle import DEFAULT_VEHICLE, VEHICLE_DIR
+from ugvplan.terrain.grid import read_graph
+from ugvplan.terrain.soils import DEFAULT_SOIL_TABLE
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -95,7 +95,7 @@ def test_a_plain_install_runs_without_the_source_tree(installed, tmp_path, hmmwv
         [
             str(bin_dir / "python"),
             "-c",
-            "import json, ugvplan, ugvplan.soils as s, ugvplan.vehicle as v; "
+            "import json, ugvplan, ugvplan.terrain.soils as s, ugvplan.models.vehicle as v; "
             "print(json.dumps([ugvplan.__file__, str(s.DEFAULT_SOIL_TABLE), "
             "str(v.DEFAULT_VEHICLE)]))",
         ],

@@ -1,4 +1,4 @@
-# The small test configuration that CI runs (tests/test_workflow.py): a 150 m crop of the
+# The small test configuration that CI runs (tests/workflow/test_workflow.py): a 150 m crop of the
 # lidar tile, 4 members in 2 jobs, 2 observers, one mission. Paths are relative to the
 # repository; the test runs it with `--configfile config/test/config.yaml
 # --replace-workflow-config` in a temporary working directory.

@@ -6,14 +6,14 @@ meaning) and is the only way the rules, the job scripts, the command line and th
 evaluation learn a region's settings. It is made of blocks, each a frozen dataclass with
 its own ``to_dict`` / ``from_dict``:
 
-* :class:`ugvplan.dem_error.MemberSettings` (``member``): the DEM error model and seed;
+* :class:`ugvplan.models.dem_error.MemberSettings` (``member``): the DEM error model and seed;
 * :class:`TessellationSettings` (``tessellation``): region, spacing, soil, no-go, roads;
 * :class:`ObserverSettings` (``observers``): fixed observers, candidates, detection;
 * :class:`VisibilitySettings` (``visibility``): target height, curvature, range;
 * the ``speed_model``, ``planner`` and ``evaluation`` blocks, kept as their validated
-  mappings and turned into :class:`ugvplan.mobility.ModelParams`,
-  :class:`ugvplan.planning.PlannerOptions` and
-  :class:`ugvplan.evaluate.EvaluationSettings` by the methods of the same names.
+  mappings and turned into :class:`ugvplan.models.mobility.ModelParams`,
+  :class:`ugvplan.plan.planner.PlannerOptions` and
+  :class:`ugvplan.evaluation.evaluate.EvaluationSettings` by the methods of the same names.
 
 A rule passes the blocks it depends on as ``params`` (plain dicts, so that Snakemake
 re-runs it when they change and only then), and its script turns them back into the
@@ -35,18 +35,18 @@ from pathlib import Path
 from types import SimpleNamespace
 from typing import TYPE_CHECKING, Any
 
-from ugvplan.dem_error import MemberSettings
 from ugvplan.errors import InputError
+from ugvplan.models.dem_error import MemberSettings
 
 if TYPE_CHECKING:
     import pandas as pd
 
-    from ugvplan.detection import Detection
-    from ugvplan.evaluate import EvaluationSettings
-    from ugvplan.mobility import ModelParams
-    from ugvplan.observers import Candidates
-    from ugvplan.planning import PlannerOptions
-    from ugvplan.raster import Dem
+    from ugvplan.evaluation.evaluate import EvaluationSettings
+    from ugvplan.io.raster import Dem
+    from ugvplan.models.detection import Detection
+    from ugvplan.models.mobility import ModelParams
+    from ugvplan.models.observers import Candidates
+    from ugvplan.plan.planner import PlannerOptions
 
 #: Version of the ``region.json`` layout (raised when a key changes meaning).
 SETTINGS_VERSION = 2
@@ -74,6 +74,12 @@ def _plain(value: Any) -> Any:
 
 def _from_dict(cls: Any, data: Mapping[str, Any], where: str) -> Any:
     """``cls(**data)`` with the keys checked: a missing or unknown key names ``where``."""
+    _check_keys(cls, data, where)
+    return cls(**{k: freeze(v) for k, v in data.items()})
+
+
+def _check_keys(cls: Any, data: Mapping[str, Any], where: str) -> None:
+    """A missing or unknown key of ``cls``'s fields is an error naming ``where``."""
     names = {f.name for f in fields(cls)}
     required = {
         f.name for f in fields(cls) if f.default is MISSING and f.default_factory is MISSING
@@ -89,7 +95,6 @@ def _from_dict(cls: Any, data: Mapping[str, Any], where: str) -> Any:
             f"{where}: {what}; the file was written by another version of ugvplan: delete "
             "it and run the workflow again"
         )
-    return cls(**{k: freeze(v) for k, v in data.items()})
 
 
 # --------------------------------------------------------------------------- blocks
@@ -112,9 +117,9 @@ class CandidateSpec:
         default_max_range_m: float | None = None,
         file: str | Path | None = None,
     ) -> Candidates:
-        """Read the candidates (:func:`ugvplan.observers.load_candidates`); ``file``
+        """Read the candidates (:func:`ugvplan.models.observers.load_candidates`); ``file``
         replaces the configured path (a rule's declared input, or a copy)."""
-        from ugvplan.observers import load_candidates
+        from ugvplan.models.observers import load_candidates
 
         return load_candidates(
             file or self.file,
@@ -142,7 +147,7 @@ class ObserverSettings:
         CRS of an observers file without one.
     candidates : CandidateSpec or None
     detection : dict
-        The ``observers.detection`` block (:class:`ugvplan.detection.Detection`).
+        The ``observers.detection`` block (:class:`ugvplan.models.detection.Detection`).
     max_range_m : float or None
         Default sight range (``visibility.max_range_m``).
     """
@@ -199,7 +204,7 @@ class ObserverSettings:
         replaces the configured observers file (a rule's declared input)."""
         import pandas as pd
 
-        from ugvplan.observers import COLUMNS, load_observers
+        from ugvplan.models.observers import COLUMNS, load_observers
 
         if self.fixed is None:
             return pd.DataFrame({c: pd.Series(dtype="float64") for c in COLUMNS})
@@ -219,7 +224,7 @@ class ObserverSettings:
         return self.candidates.load(dem, self.height_m, self.max_range_m, file=file)
 
     def detection_model(self) -> Detection:
-        from ugvplan.detection import Detection
+        from ugvplan.models.detection import Detection
 
         return Detection.from_config(self.detection)
 
@@ -284,13 +289,13 @@ def _member_from_dict(data: Mapping[str, Any], where: str = "member") -> MemberS
 
 
 def _model_params(data: Mapping[str, Any], where: str = "speed_model") -> ModelParams:
-    from ugvplan.mobility import ModelParams
+    from ugvplan.models.mobility import ModelParams
 
     return ModelParams.from_config(dict(data))
 
 
 def _planner_options(data: Mapping[str, Any], where: str = "planner") -> PlannerOptions:
-    from ugvplan.planning import PlannerOptions
+    from ugvplan.plan.planner import PlannerOptions
 
     return PlannerOptions.from_config(dict(data))
 
@@ -308,7 +313,7 @@ BLOCKS: dict[str, Any] = {
 
 def job_blocks(params: Any) -> SimpleNamespace:
     """A job's ``snakemake.params`` with every known block turned into its typed object
-    (``member`` → :class:`~ugvplan.dem_error.MemberSettings`, ``observers`` →
+    (``member`` → :class:`~ugvplan.models.dem_error.MemberSettings`, ``observers`` →
     :class:`ObserverSettings`, …); other entries are passed through."""
     items = params.items() if hasattr(params, "items") else vars(params).items()
     out = {}
@@ -391,7 +396,7 @@ class RegionSettings:
 
     def evaluation_settings(self, **overrides: Any) -> EvaluationSettings:
         """The evaluation block with the region's seed (and ``overrides``)."""
-        from ugvplan.evaluate import EvaluationSettings
+        from ugvplan.evaluation.evaluate import EvaluationSettings
 
         return EvaluationSettings(**{**self.evaluation, "seed": self.member.seed, **overrides})
 
@@ -437,6 +442,7 @@ class RegionSettings:
                 f"{where}: settings version {version!r}, this ugvplan reads version "
                 f"{SETTINGS_VERSION}; delete it and run the workflow again"
             )
+        _check_keys(cls, d, where)
         try:
             d["member"] = _member_from_dict(d["member"], f"{where}: member")
             d["tessellation"] = TessellationSettings.from_dict(
@@ -459,7 +465,7 @@ class RegionSettings:
         are copied into ``inputs/`` beside it (they are small), and the JSON names the
         copies, so that the folder can be moved and still be evaluated.
         """
-        from ugvplan.files import atomic_dir, write_json
+        from ugvplan.io.files import atomic_dir, write_json
 
         path = Path(path)
         folder = path.parent
@@ -543,7 +549,7 @@ def _copy_input(path: str, folder: Path, role: str) -> str:
     src = Path(path)
     if not src.exists():
         # a packaged vehicle or soil table given by name resolves elsewhere
-        from ugvplan.vehicle import VEHICLE_DIR
+        from ugvplan.models.vehicle import VEHICLE_DIR
 
         if role == "vehicle" and (VEHICLE_DIR / f"{path}.yaml").exists():
             src = VEHICLE_DIR / f"{path}.yaml"

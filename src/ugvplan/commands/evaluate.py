@@ -68,7 +68,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the command; return the exit code."""
-    from ugvplan.evaluate import evaluate_plan
+    from ugvplan.evaluation.evaluate import evaluate_plan
 
     if args.realizations is not None and args.realizations < 1:
         raise InputError(

@@ -1,7 +1,7 @@
 """``ugvplan hyperpath``: the risk-averse hyperpath of a link table (CSV).
 
 Reads ``tail,head,C,R,D`` (extra columns pass through, node ids are integers or strings),
-runs :func:`ugvplan.hyperstar.hyperpath_frame` and writes the input columns plus ``accepted``
+runs :func:`ugvplan.engine.hyperstar.hyperpath_frame` and writes the input columns plus ``accepted``
 and ``P``. A JSON summary goes to stdout. Bad input raises :class:`ugvplan.errors.InputError`
 (exit code 2, one line on stderr) before any output file is written; so does an ``--out``
 in a folder that does not exist, or one that exists without ``--force``.
@@ -20,7 +20,7 @@ import pandas as pd
 
 from ugvplan.commands.outputs import add_force, check_out_file
 from ugvplan.errors import InputError
-from ugvplan.files import atomic_path
+from ugvplan.io.files import atomic_path
 
 HEURISTICS = ("none", "dijkstra")
 
@@ -155,7 +155,7 @@ def run(args: argparse.Namespace) -> int:
         destination, bad option value, ``--out`` in a missing folder or existing without
         ``--force``.
     """
-    from ugvplan.hyperstar import hyperpath_frame
+    from ugvplan.engine.hyperstar import hyperpath_frame
 
     if args.out is not None:
         check_out_file(args.out, args.force)

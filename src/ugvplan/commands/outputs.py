@@ -3,7 +3,7 @@
 Every command (but ``plan``) checks its output up front: the folder the output goes in
 must exist (a typo never creates a tree of folders), and an existing output is an error
 naming the file and ``--force``, so that the command line never replaces the workflow's
-files by accident. The writers of :mod:`ugvplan.files` still create missing folders, which
+files by accident. The writers of :mod:`ugvplan.io.files` still create missing folders, which
 the workflow's rule scripts rely on.
 """
 

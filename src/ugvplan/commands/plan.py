@@ -5,7 +5,7 @@ on the same results without touching the config, e.g. while exploring in QGIS::
 
     ugvplan plan results/mn_lidar --start 429300 5150530 --goal 429600 5150840 --out plan1
 
-Every planner option defaults to the value of :class:`ugvplan.planning.PlannerOptions`
+Every planner option defaults to the value of :class:`ugvplan.plan.planner.PlannerOptions`
 (the workflow's defaults); ``ugvplan evaluate results/mn_lidar --plan plan1`` then drives
 the plan's strategies through held-out terrain.
 """
@@ -18,8 +18,8 @@ from pathlib import Path
 
 from ugvplan.commands.outputs import add_force, check_out_folder
 from ugvplan.errors import InputError
-from ugvplan.planning import POLICIES, RISK_MODELS
-from ugvplan.risk import MEASURES
+from ugvplan.models.risk import MEASURES
+from ugvplan.plan.planner import POLICIES, RISK_MODELS
 
 #: The files a plan folder holds (what --force replaces).
 OUTPUTS = (
@@ -105,10 +105,10 @@ def run(args: argparse.Namespace) -> int:
     """Run the command; return the exit code."""
     from pyproj import Transformer
 
-    from ugvplan.plan_io import MapBase, plan_and_write, read_region
-    from ugvplan.planning import PlannerOptions
+    from ugvplan.models.vehicle import load_vehicle
+    from ugvplan.plan.mission import MapBase, plan_and_write, read_region
+    from ugvplan.plan.planner import PlannerOptions
     from ugvplan.settings import RegionSettings
-    from ugvplan.vehicle import load_vehicle
 
     base = Path(args.region_dir)
     out: Path = args.out

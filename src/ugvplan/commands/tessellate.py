@@ -87,8 +87,8 @@ def register(
 
 def run(args: argparse.Namespace) -> int:
     """Run the sub-command; return the exit code."""
-    from ugvplan.grid import CELL_FILES, tessellate, write_graph
-    from ugvplan.soils import load_soil_table
+    from ugvplan.terrain.grid import CELL_FILES, tessellate, write_graph
+    from ugvplan.terrain.soils import load_soil_table
 
     check_out_folder(args.out, CELL_FILES, args.force)
 

@@ -37,7 +37,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--target-height",
         type=float,
         default=None,
-        help="metres above ground (default: the HMMWV's height, ugvplan.visibility.HMMWV_HEIGHT_M)",
+        help="metres above ground (default: the HMMWV's height, "
+        "ugvplan.models.visibility.HMMWV_HEIGHT_M)",
     )
     p.add_argument("--max-range", type=float, default=None, help="maximum range in metres")
     p.add_argument(
@@ -68,9 +69,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the command; return the exit code."""
-    from ugvplan.observers import observer_ground
-    from ugvplan.raster import read_dem, write_like
-    from ugvplan.visibility import GDAL_CURVATURE_COEFF, HMMWV_HEIGHT_M, viewshed
+    from ugvplan.io.raster import read_dem, write_like
+    from ugvplan.models.observers import observer_ground
+    from ugvplan.models.visibility import GDAL_CURVATURE_COEFF, HMMWV_HEIGHT_M, viewshed
 
     check_out_file(args.out, args.force)
     if args.target_height is None:

@@ -20,8 +20,8 @@ from matplotlib.collections import PolyCollection
 from matplotlib.colors import LightSource
 from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
 
-from ugvplan.files import atomic_path
-from ugvplan.raster import Dem
+from ugvplan.io.files import atomic_path
+from ugvplan.io.raster import Dem
 
 if TYPE_CHECKING:
     import geopandas as gpd
@@ -47,7 +47,7 @@ def map_extent(
 
 def draw_hillshade(ax: Axes, dem: Dem, extent: tuple[float, float, float, float]) -> None:
     """Grey hillshade of the DEM (sun from the north-west), cropped to ``extent`` (xmin,
-    xmax, ymin, ymax) by :meth:`ugvplan.raster.Dem.window`, the one map-to-pixel window."""
+    xmax, ymin, ymax) by :meth:`ugvplan.io.raster.Dem.window`, the one map-to-pixel window."""
     crop = dem.window((extent[0], extent[2], extent[1], extent[3]), pad=0)
     z = crop.z
     if z.size == 0:

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 
 from ugvplan.figures.common import save
-from ugvplan.risk import PROBABILITY_MEASURES
+from ugvplan.models.risk import PROBABILITY_MEASURES
 
 CHANGE = 0.02
 
@@ -31,7 +31,7 @@ def plot_convergence(conv: pd.DataFrame, out_png: str | Path) -> Path:
     Parameters
     ----------
     conv : pandas.DataFrame
-        The table of :func:`ugvplan.risk.convergence` (``n, measure, cell, value``).
+        The table of :func:`ugvplan.models.risk.convergence` (``n, measure, cell, value``).
     out_png : str or Path
         Output PNG path.
 

@@ -30,14 +30,14 @@ from matplotlib.patches import Patch
 
 from ugvplan.figures.common import hex_collection, new_maps, save
 from ugvplan.figures.observers import draw_observers
-from ugvplan.grid import TerrainGraph
-from ugvplan.raster import Dem
+from ugvplan.io.raster import Dem
+from ugvplan.terrain.grid import TerrainGraph
 
 if TYPE_CHECKING:
     from matplotlib.artist import Artist
     from matplotlib.axes import Axes
 
-    from ugvplan.observers import Candidates
+    from ugvplan.models.observers import Candidates
 
 STATUS_LABELS = (
     "passable in every sample",

@@ -15,7 +15,7 @@ import shapely
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch, Wedge
 
-from ugvplan.observers import Candidates
+from ugvplan.models.observers import Candidates
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -51,9 +51,9 @@ def draw_observers(
         A map in the DEM's CRS.
     observers : pandas.DataFrame, optional
         Columns ``x``, ``y`` and optionally ``max_range_m``, ``azimuth_deg``, ``fov_deg``
-        (as :func:`ugvplan.observers.load_observers` gives).
+        (as :func:`ugvplan.models.observers.load_observers` gives).
     candidates : Candidates, optional
-        From :func:`ugvplan.observers.load_candidates`.
+        From :func:`ugvplan.models.observers.load_candidates`.
 
     Returns
     -------

@@ -20,10 +20,10 @@ import jsonschema
 import yaml
 from pyproj import CRS, Transformer
 
-from ugvplan.dem_error import MemberSettings
 from ugvplan.errors import InputError
-from ugvplan.hexgrid import axial_to_xy, hexagons, xy_to_axial
-from ugvplan.raster import Dem, DemGrid, read_dem
+from ugvplan.io.raster import Dem, DemGrid, read_dem
+from ugvplan.models.dem_error import MemberSettings
+from ugvplan.models.vehicle import load_vehicle
 from ugvplan.settings import (
     ObserverSettings,
     RegionSettings,
@@ -31,8 +31,8 @@ from ugvplan.settings import (
     VisibilitySettings,
     freeze,
 )
-from ugvplan.soils import load_soil_table
-from ugvplan.vehicle import load_vehicle
+from ugvplan.terrain.hexgrid import axial_to_xy, hexagons, xy_to_axial
+from ugvplan.terrain.soils import load_soil_table
 from ugvplan.workflow.resources import check_memory, memory_limit_mb
 
 if TYPE_CHECKING:
@@ -133,7 +133,7 @@ def _resolve(base: Path, value: str) -> Path:
 
 
 def tessellation_region(region: dict) -> tuple[float, ...] | str | None:
-    """The ``region`` argument of :func:`ugvplan.grid.tessellate` for a region's config:
+    """The ``region`` argument of :func:`ugvplan.terrain.grid.tessellate` for a region's config:
     its ``bounds``, else its ``region_file``, else None (the whole DEM)."""
     if region.get("bounds"):
         return tuple(region["bounds"])
@@ -152,7 +152,7 @@ def check_region(
     and its :class:`~ugvplan.settings.RegionSettings`.
 
     A DEM that the ``prepare_dem`` job has yet to write is not prepared here: the checks
-    read its grid from the sources' headers (:func:`ugvplan.dem_prepare.prepared_grid`),
+    read its grid from the sources' headers (:func:`ugvplan.io.dem_prepare.prepared_grid`),
     and the checks that need its elevations (nodata around the mission points, observers
     on the ground) run at the next parse, and in the jobs that read them, with the same
     messages.
@@ -181,7 +181,7 @@ def check_region(
     if len(given) > 1:
         raise InputError(f"config: {at}: give one of bounds, bounds_lonlat, region_file")
     if "bounds_lonlat" in region:
-        from ugvplan.dem_prepare import bounds_from_lonlat
+        from ugvplan.io.dem_prepare import bounds_from_lonlat
 
         try:
             region["bounds"] = list(bounds_from_lonlat(region.pop("bounds_lonlat"), dem.crs))
@@ -200,7 +200,7 @@ def check_region(
             )
     if "region_file" in region:
         need_file("region_file", region["region_file"])
-    from ugvplan.grid import region_window
+    from ugvplan.terrain.grid import region_window
 
     try:
         box, polygon = region_window(dem, tessellation_region(region))
@@ -286,7 +286,7 @@ def check_on_dem(settings: RegionSettings, dem: Dem, polygon: BaseGeometry | Non
     InputError
         Naming ``regions.<name>.<field>`` and the fix.
     """
-    from ugvplan.grid import kept_cell
+    from ugvplan.terrain.grid import kept_cell
 
     at = f"regions.{settings.name}"
     t = settings.tessellation
@@ -319,7 +319,7 @@ def check_on_dem(settings: RegionSettings, dem: Dem, polygon: BaseGeometry | Non
 
 def dem_sources(region: dict, base: Path) -> list[Path]:
     """The DEM files of a region (``dem``: one raster, a list of tiles, globs)."""
-    from ugvplan.dem_prepare import resolve_sources
+    from ugvplan.io.dem_prepare import resolve_sources
 
     return resolve_sources(region["dem"], base)
 
@@ -335,7 +335,7 @@ def region_dem(
     it is there (and newer than the sources) it is read; until then only its grid is
     computed from the sources' headers (nothing is prepared, nothing is written).
     """
-    from ugvplan.dem_prepare import needs_preparation, prepared_grid
+    from ugvplan.io.dem_prepare import needs_preparation, prepared_grid
 
     dst = region.get("dem_crs")
     if not needs_preparation(sources, dst):
@@ -358,7 +358,7 @@ def file_missions(
     ``dem_bounds``, a file whose points all lie off the DEM is an error."""
     if "missions_file" not in region:
         return {}
-    from ugvplan.missions_file import read_missions
+    from ugvplan.io.missions_file import read_missions
 
     path = _resolve(base, region["missions_file"])
     try:
@@ -373,7 +373,7 @@ def check_areas(name: str, region: dict, dem: Dem | DemGrid) -> BaseGeometry | N
     at = f"config: regions.{name}"
     area = None
     if "no_go" in region:
-        from ugvplan.areas import load_no_go
+        from ugvplan.terrain.areas import load_no_go
 
         try:
             area = load_no_go(
@@ -382,7 +382,7 @@ def check_areas(name: str, region: dict, dem: Dem | DemGrid) -> BaseGeometry | N
         except InputError as exc:
             raise InputError(f"{at}.no_go: {exc}") from exc
     if "roads" in region:
-        from ugvplan.roads import load_roads
+        from ugvplan.terrain.roads import load_roads
 
         r = region["roads"]
         try:
@@ -394,7 +394,7 @@ def check_areas(name: str, region: dict, dem: Dem | DemGrid) -> BaseGeometry | N
 
 def _in_area(x: float, y: float, spacing: float, area: BaseGeometry) -> bool:
     """Whether the hexagon holding (x, y) is blocked by a no-go area."""
-    from ugvplan.areas import cells_in_areas
+    from ugvplan.terrain.areas import cells_in_areas
 
     q, r = xy_to_axial([x], [y], spacing)
     cx, cy = axial_to_xy(q, r, spacing)
@@ -404,10 +404,10 @@ def _in_area(x: float, y: float, spacing: float, area: BaseGeometry) -> bool:
 def check_blocks(name: str, region: dict) -> None:
     """Build the region's planner, evaluation and speed-model settings once, so that a bad
     value stops the run before any job with ``regions.<name>.<block>.<key>`` and the fix."""
-    from ugvplan.detection import Detection
-    from ugvplan.evaluate import EvaluationSettings
-    from ugvplan.mobility import ModelParams
-    from ugvplan.planning import PlannerOptions
+    from ugvplan.evaluation.evaluate import EvaluationSettings
+    from ugvplan.models.detection import Detection
+    from ugvplan.models.mobility import ModelParams
+    from ugvplan.plan.planner import PlannerOptions
 
     at = f"config: regions.{name}"
     try:

@@ -11,10 +11,28 @@ from pathlib import Path
 PACKAGE_DIR = Path(__file__).resolve().parent.parent
 
 
+def _type_checking_only(tree: ast.AST) -> set[int]:
+    """Ids of the nodes under ``if TYPE_CHECKING:`` (imports for the type checker only)."""
+    skip: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and (
+            (isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING")
+            or (isinstance(node.test, ast.Attribute) and node.test.attr == "TYPE_CHECKING")
+        ):
+            for child in node.body:
+                skip.update(id(n) for n in ast.walk(child))
+    return skip
+
+
 def _imports(path: Path) -> set[str]:
+    """The ``ugvplan`` modules a file imports at run time (at the top or in a function;
+    not the imports under ``if TYPE_CHECKING:``)."""
     tree = ast.parse(path.read_text())
+    skip = _type_checking_only(tree)
     names = set()
     for node in ast.walk(tree):
+        if id(node) in skip:
+            continue
         if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("ugvplan"):
             names.add(node.module)
             for alias in node.names:
@@ -24,33 +42,48 @@ def _imports(path: Path) -> set[str]:
     return names
 
 
-def _module_file(name: str) -> Path | None:
+def _module_files(name: str) -> list[Path]:
+    """The file of module ``name``; for a subpackage, every module in it."""
     parts = name.split(".")[1:]
-    if not parts:
-        return PACKAGE_DIR / "__init__.py"
-    rel = Path(*parts)
-    for cand in (PACKAGE_DIR / rel.with_suffix(".py"), PACKAGE_DIR / rel / "__init__.py"):
-        if cand.is_file():
-            return cand
-    return None
+    rel = Path(*parts) if parts else Path()
+    module = PACKAGE_DIR / rel.with_suffix(".py") if parts else None
+    if module is not None and module.is_file():
+        return [module]
+    init = PACKAGE_DIR / rel / "__init__.py"
+    if init.is_file():
+        return sorted((PACKAGE_DIR / rel).rglob("*.py"))
+    return []
+
+
+def _module_name(path: Path) -> str:
+    rel = path.relative_to(PACKAGE_DIR).with_suffix("")
+    parts = [p for p in rel.parts if p != "__init__"]
+    return ".".join(["ugvplan", *parts])
 
 
 def code_digest(*modules: str) -> str:
-    """SHA-256 (first 16 hex digits) of the source of ``modules`` and every ``ugvplan``
-    module they import, transitively.
+    """SHA-256 (first 16 hex digits) of the source of ``modules`` (a module, or a
+    subpackage: all its modules) and every ``ugvplan`` module they import, transitively.
 
     Passed as a ``params:`` entry so that editing a library function re-runs exactly the
-    rules that use it (Snakemake only tracks the rule's own script).
+    rules that use it (Snakemake only tracks the rule's own script). A rule names the
+    subpackage it stands on (``ugvplan.evaluation``: editing the evaluation re-runs only
+    the evaluations) or, where a subpackage serves stages that must not re-run each other
+    (``ugvplan.models``: the speed model and the line of sight), its modules.
     """
     todo = [m if m.startswith("ugvplan") else f"ugvplan.{m}" for m in modules]
+    done: set[str] = set()
     seen: dict[str, Path] = {}
     while todo:
         name = todo.pop()
-        path = _module_file(name)
-        if path is None or name in seen:
+        if name in done:
             continue
-        seen[name] = path
-        todo.extend(_imports(path) - set(seen))
+        done.add(name)
+        for path in _module_files(name):
+            key = _module_name(path)
+            if key not in seen:
+                seen[key] = path
+                todo.extend(_imports(path) - done)
     h = hashlib.sha256()
     for name in sorted(seen):
         h.update(name.encode())

@@ -37,7 +37,7 @@ def job_memory_mb(rule: str, n_maneuvers: int, n_cells: int) -> int:
 def region_size(region: dict, box: tuple[float, float, float, float]) -> tuple[int, int]:
     """Estimated (cells, maneuvers) of a region before tessellation: the box's hexagons and
     about 12 links × 7 maneuvers per cell (fewer at the edges)."""
-    from ugvplan.hexgrid import hex_area
+    from ugvplan.terrain.hexgrid import hex_area
 
     area = max(box[2] - box[0], 0.0) * max(box[3] - box[1], 0.0)
     cells = int(area / hex_area(region["spacing_m"]))

@@ -1,6 +1,6 @@
 # HMMWV (M998) — the default vehicle of the speed model (docs/models/speed.md, Vehicle profile).
 # Status tags: [F] fact from a cited source, [C] computed, [A] assumption to calibrate.
-# Units are in the key names; ugvplan.vehicle converts everything to SI.
+# Units are in the key names; ugvplan.models.vehicle converts everything to SI.
 name: HMMWV
 description: "M998 HMMWV; geometry from the Project Chrono HMMWV model"
 steering: ackermann

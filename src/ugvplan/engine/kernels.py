@@ -1,0 +1,340 @@
+"""The numba kernels that share the binary-heap helpers: Hyperstar's label setting and the
+Dijkstra / A* search of :mod:`ugvplan.engine.shortest`.
+
+They live in one file because numba's ``cache=True`` invalidates a cached kernel only when
+the file that defines the kernel changes: a kernel that calls a helper defined in another
+file keeps the old compiled helper after that file is edited. Keeping every kernel that
+calls :func:`_sift_up` / :func:`_sift_down` (or :func:`_sort_in_links`) in the same file
+as the helpers lets one copy serve them all. Nothing here validates its input; the
+Python-level APIs (:class:`ugvplan.engine.hyperstar.HyperstarGraph`,
+:class:`ugvplan.engine.shortest.ShortestPaths`) check and prepare the arrays, then call these.
+
+The heap is three arrays: ``hn`` the node at each heap position, ``hk`` its key (smallest
+on top) and ``pos`` the heap position of each node (the caller's sentinels, -1 / -2, for
+nodes not in the heap).
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+# in-link lists up to this length are sorted by insertion, longer ones by mergesort
+_SMALL_DEGREE = 32
+
+
+# --------------------------------------------------------------------------------------------
+# Binary heap of nodes keyed by float
+# --------------------------------------------------------------------------------------------
+
+
+@nb.njit(cache=True, nogil=True)
+def _sift_up(hn, hk, pos, p):  # type: ignore[no-untyped-def]
+    node = hn[p]
+    key = hk[p]
+    while p > 0:
+        parent = (p - 1) >> 1
+        if hk[parent] <= key:
+            break
+        hn[p] = hn[parent]
+        hk[p] = hk[parent]
+        pos[hn[p]] = p
+        p = parent
+    hn[p] = node
+    hk[p] = key
+    pos[node] = p
+
+
+@nb.njit(cache=True, nogil=True)
+def _sift_down(hn, hk, pos, p, size):  # type: ignore[no-untyped-def]
+    node = hn[p]
+    key = hk[p]
+    while True:
+        c = 2 * p + 1
+        if c >= size:
+            break
+        if c + 1 < size and hk[c + 1] < hk[c]:
+            c += 1
+        if hk[c] >= key:
+            break
+        hn[p] = hn[c]
+        hk[p] = hk[c]
+        pos[hn[p]] = p
+        p = c
+    hn[p] = node
+    hk[p] = key
+    pos[node] = p
+
+
+# --------------------------------------------------------------------------------------------
+# Hyperstar (ugvplan.engine.hyperstar)
+# --------------------------------------------------------------------------------------------
+
+
+@nb.njit(cache=True, nogil=True)
+def _sort_in_links(order, sk, in_idx, s, e, tail, C, h):  # type: ignore[no-untyped-def]
+    """Sort the in-links ``in_idx[s:e]`` of one node by ``h[tail] + C`` into ``order``/``sk``.
+
+    Ties keep the link-index order (``in_idx`` is sorted by link index), so the result is
+    deterministic whatever the previous query left in ``order``.
+    """
+    for k in range(s, e):
+        a = in_idx[k]
+        order[k] = a
+        sk[k] = h[tail[a]] + C[a]
+    if e - s <= _SMALL_DEGREE:
+        for k in range(s + 1, e):
+            a = order[k]
+            v = sk[k]
+            q = k - 1
+            while q >= s and sk[q] > v:
+                order[q + 1] = order[q]
+                sk[q + 1] = sk[q]
+                q -= 1
+            order[q + 1] = a
+            sk[q + 1] = v
+    else:
+        idx = np.argsort(sk[s:e], kind="mergesort")
+        o2 = order[s:e][idx]
+        k2 = sk[s:e][idx]
+        order[s:e] = o2
+        sk[s:e] = k2
+
+
+@nb.njit(cache=True, nogil=True)
+def _hyperstar_kernel(  # type: ignore[no-untyped-def]
+    origin,
+    dest,
+    h,
+    in_ptr,
+    in_idx,
+    tail,
+    head,
+    C,
+    F,
+    blocked,
+    use_blocked,
+    u,
+    y,
+    P,
+    acc,
+    order,
+    sk,
+    f,
+    ptr,
+    state,
+    hn,
+    hk,
+    pos,
+    hlist,
+    touched,
+    best,
+    route_nodes,
+    route_links,
+):
+    """Label setting, loading and route extraction for one query.
+
+    ``u``, ``y``, ``P`` and ``acc`` are fresh result arrays (``inf``, 0, 0, False). The other
+    arrays are the graph's persistent workspace; on entry ``f = 0``, ``state = 0``,
+    ``pos = -1``, ``best = -1`` everywhere, and the kernel restores that for the nodes it
+    touched before returning.
+
+    Returns
+    -------
+    (links_scanned, n_route_nodes)
+    """
+    inf = np.inf
+    n = u.shape[0]
+    n_t = 0
+    n_h = 0
+    size = 0
+    scanned = 0
+
+    # label the destination
+    u[dest] = 0.0
+    state[dest] = 1
+    touched[n_t] = dest
+    n_t += 1
+    s = in_ptr[dest]
+    e = in_ptr[dest + 1]
+    if e > s:
+        _sort_in_links(order, sk, in_idx, s, e, tail, C, h)
+        ptr[dest] = s
+        hn[0] = dest
+        hk[0] = sk[s]
+        pos[dest] = 0
+        size = 1
+
+    # label setting: heap over nodes, key = u_j + min over unscanned in-links of h_tail + c
+    while size > 0:
+        j = hn[0]
+        key = hk[0]
+        if key > u[origin]:
+            break
+        k = ptr[j]
+        a = order[k]
+        k += 1
+        ptr[j] = k
+        if k < in_ptr[j + 1]:
+            hk[0] = u[j] + sk[k]
+            _sift_down(hn, hk, pos, 0, size)
+        else:
+            pos[j] = -1
+            size -= 1
+            if size > 0:
+                hn[0] = hn[size]
+                hk[0] = hk[size]
+                _sift_down(hn, hk, pos, 0, size)
+        scanned += 1
+        if use_blocked and blocked[a]:
+            continue
+
+        i = tail[a]
+        t = u[j] + C[a]
+        ui = u[i]
+        if ui > t:
+            fa = F[a]
+            fi = f[i]
+            if fa == inf:
+                ui = t
+                fi = inf
+            elif fi == 0.0:
+                ui = t + 1.0 / fa
+                fi = fa
+            else:
+                ui = (fi * ui + fa * t) / (fi + fa)
+                fi = fi + fa
+            u[i] = ui
+            f[i] = fi
+            acc[a] = True
+            hlist[n_h] = a
+            n_h += 1
+            if state[i] == 0:
+                state[i] = 1
+                touched[n_t] = i
+                n_t += 1
+                s = in_ptr[i]
+                e = in_ptr[i + 1]
+                if e > s:
+                    _sort_in_links(order, sk, in_idx, s, e, tail, C, h)
+                    ptr[i] = s
+                    hn[size] = i
+                    hk[size] = ui + sk[s]
+                    size += 1
+                    _sift_up(hn, hk, pos, size - 1)
+            else:
+                p = pos[i]
+                if p >= 0:
+                    hk[p] = ui + sk[ptr[i]]
+                    _sift_up(hn, hk, pos, p)
+
+    # loading in reverse acceptance order (a topological order of H)
+    n_route = 0
+    if u[origin] < inf:
+        y[origin] = 1.0
+        for q in range(n_h - 1, -1, -1):
+            a = hlist[q]
+            i = tail[a]
+            fi = f[i]
+            if fi == inf and F[a] != inf:
+                acc[a] = False  # dropped out: the node has a D = 0 link
+                continue
+            yi = y[i]
+            if yi == 0.0:
+                continue
+            if fi == inf:
+                p_a = yi
+            else:
+                p_a = F[a] / fi * yi
+            P[a] = p_a
+            y[head[a]] += p_a
+            b = best[i]
+            if b < 0 or p_a > P[b] or (p_a == P[b] and a < b):
+                best[i] = a
+        # most-preferred route
+        node = origin
+        route_nodes[0] = origin
+        n_route = 1
+        while node != dest and n_route <= n:
+            a = best[node]
+            if a < 0:
+                break
+            route_links[n_route - 1] = a
+            node = head[a]
+            route_nodes[n_route] = node
+            n_route += 1
+    else:
+        for q in range(n_h):
+            a = hlist[q]
+            if f[tail[a]] == inf and F[a] != inf:
+                acc[a] = False
+
+    # reset the workspace of the touched nodes
+    for q in range(n_t):
+        i = touched[q]
+        f[i] = 0.0
+        state[i] = 0
+        pos[i] = -1
+        best[i] = -1
+    return scanned, n_route
+
+
+# --------------------------------------------------------------------------------------------
+# Dijkstra / A* (ugvplan.engine.shortest)
+# --------------------------------------------------------------------------------------------
+
+
+@nb.njit(cache=True, nogil=True)
+def _search(  # type: ignore[no-untyped-def]
+    ptr, arcs, head, weight, blocked, use_blocked, h, origin, dest, dist, pred, pos, hn, hk
+):
+    """A* from ``origin`` to ``dest``; fills ``dist``/``pred`` for settled nodes.
+
+    ``dist`` must be ``inf``, ``pred`` -1 and ``pos`` -1 everywhere on entry (the caller
+    allocates fresh arrays). Returns the number of settled nodes.
+    """
+    dist[origin] = 0.0
+    hn[0] = origin
+    hk[0] = h[origin]
+    pos[origin] = 0
+    size = 1
+    settled = 0
+    while size > 0:
+        i = hn[0]
+        pos[i] = -2  # settled
+        size -= 1
+        if size > 0:
+            hn[0] = hn[size]
+            hk[0] = hk[size]
+            pos[hn[0]] = 0
+            _sift_down(hn, hk, pos, 0, size)
+        settled += 1
+        if i == dest:  # dest = -1: no early stop, the whole tree
+            break
+        di = dist[i]
+        for k in range(ptr[i], ptr[i + 1]):
+            a = arcs[k]
+            w = weight[a]
+            if not (w < np.inf):
+                continue
+            if use_blocked and blocked[a]:
+                continue
+            j = head[a]
+            if pos[j] == -2:
+                continue
+            nd = di + w
+            if nd < dist[j]:
+                dist[j] = nd
+                pred[j] = a
+                key = nd + h[j]
+                if pos[j] == -1:
+                    hn[size] = j
+                    hk[size] = key
+                    pos[j] = size
+                    size += 1
+                    _sift_up(hn, hk, pos, size - 1)
+                else:
+                    p = pos[j]
+                    hk[p] = key
+                    _sift_up(hn, hk, pos, p)
+    return settled

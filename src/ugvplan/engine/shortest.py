@@ -1,0 +1,157 @@
+"""Shortest paths on a fixed arc set with per-query weights: Dijkstra / A* in numba.
+
+The planner's baselines (fastest on C, on C + D) and the evaluation (the oracle on the
+realized times, the blind strategies' re-plans) all search the same arcs with different
+weights, often many times. :class:`ShortestPaths` builds the forward adjacency (CSR by
+tail) once; each query takes a weight per arc (``inf`` = unusable), an optional mask of
+blocked arcs and an optional heuristic, and costs one heap-based search with an early
+stop at the destination (``_search`` in :mod:`ugvplan.engine.kernels`, which shares the heap
+helpers with Hyperstar).
+
+With a heuristic ``h`` (a lower bound of the cost from each node to the destination that
+is consistent, ``h[tail] <= w + h[head]`` on every usable arc) the search is A*; the path
+and its cost are the same, only fewer nodes are settled.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+import numpy.typing as npt
+
+from ugvplan.engine.kernels import _search
+from ugvplan.errors import InputError
+
+
+@nb.njit(cache=True, nogil=True)
+def _trace(pred, tail, origin, dest, out):  # type: ignore[no-untyped-def]
+    n = 0
+    node = dest
+    while node != origin:
+        a = pred[node]
+        out[n] = a
+        n += 1
+        node = tail[a]
+    # reverse in place
+    for k in range(n // 2):
+        tmp = out[k]
+        out[k] = out[n - 1 - k]
+        out[n - 1 - k] = tmp
+    return n
+
+
+class ShortestPaths:
+    """Forward adjacency of a directed arc set, for many shortest-path queries.
+
+    Parameters
+    ----------
+    tail, head : array_like of int
+        Node indices ``0 .. n_nodes - 1`` of each arc.
+    n_nodes : int
+        Number of nodes.
+
+    Raises
+    ------
+    InputError
+        Lengths differ or a node index is out of range.
+    """
+
+    def __init__(self, tail: npt.ArrayLike, head: npt.ArrayLike, n_nodes: int) -> None:
+        tail = np.asarray(tail)
+        head = np.asarray(head)
+        if tail.shape != head.shape or tail.ndim != 1:
+            raise InputError("shortest paths: tail and head must be 1-D of the same length")
+        for name, a in (("tail", tail), ("head", head)):
+            if a.size and (a.min() < 0 or a.max() >= n_nodes):
+                raise InputError(f"shortest paths: {name} holds a node outside 0..{n_nodes - 1}")
+        self.n_nodes = int(n_nodes)
+        self.n_arcs = int(tail.size)
+        self.tail = tail
+        self.head = head
+        order = np.argsort(tail, kind="stable")
+        idx = np.int32 if tail.size < 2**31 else np.int64
+        self._arcs = order.astype(idx)
+        counts = np.bincount(tail, minlength=self.n_nodes)
+        self._ptr = np.zeros(self.n_nodes + 1, dtype=np.int64)
+        np.cumsum(counts, out=self._ptr[1:])
+        self._zero_h = np.zeros(self.n_nodes)
+        self._no_block = np.zeros(1, dtype=np.bool_)
+
+    def _weight(self, weight: np.ndarray) -> np.ndarray:
+        weight = np.ascontiguousarray(weight, dtype=np.float64)
+        if weight.shape != (self.n_arcs,):
+            raise InputError(f"shortest paths: need one weight per arc ({self.n_arcs})")
+        return weight
+
+    def _workspace(self) -> tuple[np.ndarray, ...]:
+        """Fresh search arrays: distance, predecessor arc, heap position, heap nodes and
+        keys."""
+        n = self.n_nodes
+        return (
+            np.full(n, np.inf),
+            np.full(n, -1, dtype=np.int64),
+            np.full(n, -1, dtype=np.int64),
+            np.empty(n, dtype=np.int64),
+            np.empty(n, dtype=np.float64),
+        )
+
+    def out_arcs(self, node: int) -> np.ndarray:
+        """Arc ids leaving ``node``, by increasing arc id."""
+        return self._arcs[self._ptr[node] : self._ptr[node + 1]]
+
+    def search(
+        self,
+        weight: np.ndarray,
+        origin: int,
+        destination: int,
+        heuristic: np.ndarray | None = None,
+        blocked: np.ndarray | None = None,
+    ) -> tuple[float, np.ndarray, int]:
+        """Cheapest path from ``origin`` to ``destination``.
+
+        Parameters
+        ----------
+        weight : ndarray of float, shape (n_arcs,)
+            Cost of each arc, ``>= 0``; ``inf`` (or NaN) = not usable.
+        origin, destination : int
+        heuristic : ndarray of float, shape (n_nodes,), optional
+            Consistent lower bound of the cost to ``destination`` (A*); default 0.
+        blocked : ndarray of bool, shape (n_arcs,), optional
+            Arcs to leave out.
+
+        Returns
+        -------
+        cost : float
+            ``inf`` when the destination cannot be reached.
+        arcs : ndarray of int64
+            Arc ids of the path in order (empty when unreachable or origin == destination).
+        settled : int
+            Nodes settled (the work measure).
+        """
+        weight = self._weight(weight)
+        h = self._zero_h if heuristic is None else np.ascontiguousarray(heuristic, np.float64)
+        use_blocked = blocked is not None
+        blk = np.ascontiguousarray(blocked, dtype=np.bool_) if use_blocked else self._no_block
+        n = self.n_nodes
+        dist, pred, pos, hn, hk = self._workspace()
+        settled = _search(
+            self._ptr, self._arcs, self.head, weight, blk, use_blocked, h,
+            int(origin), int(destination), dist, pred, pos, hn, hk,
+        )  # fmt: skip
+        cost = float(dist[destination])
+        if not np.isfinite(cost):
+            return np.inf, np.empty(0, dtype=np.int64), int(settled)
+        out = np.empty(n, dtype=np.int64)
+        k = _trace(pred, self.tail, int(origin), int(destination), out)
+        return cost, out[:k].copy(), int(settled)
+
+    def tree(self, weight: np.ndarray, origin: int) -> tuple[np.ndarray, np.ndarray]:
+        """Cheapest cost from ``origin`` to every node, and the arc reaching each node on
+        a cheapest path (-1 for the origin and unreachable nodes)."""
+        weight = self._weight(weight)
+        dist, pred, pos, hn, hk = self._workspace()
+        _search(
+            self._ptr, self._arcs, self.head, weight, self._no_block, False, self._zero_h,
+            int(origin), -1, dist, pred, pos, hn, hk,
+        )  # fmt: skip
+        return dist, pred

@@ -1,0 +1,1072 @@
+"""Held-out evaluation: drive each strategy through terrain realizations the planner never saw.
+
+A plan is judged by what a vehicle following it experiences, not by its own objective.
+Each **realization** ``r`` is a terrain drawn from the same error model as the planning
+members but from separate random streams (:data:`ugvplan.models.dem_error.HELD_OUT`): adding
+planning members never changes it, and it is never one of them.
+
+* Its DEM is the DEM plus the error field of stream ``(HELD_OUT, r)``.
+* Its soil is dry or wet: with ``wetness: uniform`` the whole region is wet with
+  probability ``wet_probability``; with ``wetness: patchy`` a spatially correlated Gaussian
+  field (stream ``(HELD_OUT, r, 2)``, correlation length ``wet_corr_length_m``) is wet where
+  it exceeds the quantile that leaves a share ``wet_probability`` of the area wet. Patchy
+  soil is a stress test beyond the planning model's two uniform states.
+* Every planner arc has a realized travel time (the speed kernel on that terrain and soil;
+  ``inf`` where it is impassable) and every cell a realized visibility: the fixed
+  observers and the realization's own draw of candidate observers (stream ``(HELD_OUT, r,
+  STREAM_OBSERVERS)``) that see it on that terrain, the vehicle's height as target, each
+  detecting with the detection model's probability at its distance.
+
+**Information model.** The vehicle carries the plan (the hyperpath's attractive arcs, their
+labels ``u`` and the planning costs). At a node it senses the realized times of the arcs
+leaving that node, including whether they are passable; it never senses being seen. A
+blocked arc is discovered at its start.
+
+**Strategies** (:data:`STRATEGIES`), each simulated from start to goal:
+
+* ``hyperpath_adaptive`` — among the attractive arcs at the node that are passable now,
+  take the one minimising the realized cost of the arc plus the label of its head
+  (realized time · (1 + λ·p + β·p_block) + u under the exposure model, realized time ·
+  (1 + β·p_block) + u under the thesis model; λ the exposure weight, β the block price);
+* ``hyperpath_by_P`` — draw the next arc with probability ∝ P among the passable
+  attractive arcs (the Spiess–Florian reading of a hyperpath);
+* ``most_likely_route`` — the route of largest P, followed blindly;
+* ``fastest_C`` — the fastest route on C over every arc (what a planner ignoring the
+  uncertainty drives);
+* ``fastest_C_plus_D`` — the fastest route on C + D over the arcs the planner allows;
+* ``oracle`` — the fastest route on the realized times, with full knowledge: a lower bound
+  of every strategy's time in every realization.
+
+A strategy whose next arc is blocked (or, for the hyperpaths, whose attractive arcs are
+all blocked) **re-plans** from where it stands, with the planner's own costs and every arc
+it has found blocked removed; re-plans are counted. A run that cannot arrive (no route
+left) or would take more than ``max_time_factor`` times the oracle's time counts as
+failed, not as an infinite time.
+
+**Metrics** per strategy (:func:`summarise`), each with its standard error:
+``arrived_fraction``; over the arrived runs ``time_mean_s``, ``time_p95_s``,
+``time_cvar90_s`` (mean of the worst 10 %), ``exposure_mean_s`` (seconds in cells seen by
+at least one observer, weighted by the probability of detection), ``observer_seconds_mean``
+(seconds × expected observers detecting), ``p_seen`` (the probability of being detected at
+least once, each arc an independent chance; with certain detection the share of runs seen
+at all), ``regret_mean_s`` (time minus the oracle's); over all runs ``replans_mean``.
+Means have the standard error s/√n, fractions √(p(1−p)/n), the 95th percentile and the
+CVaR a bootstrap one.
+
+Time and exposure of an arc are split over its pieces as in the planner: the crossed cell,
+and for a ring-2 half its flanking edge (seen when either flanking cell is seen).
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import logging
+import math
+import threading
+import time
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor, as_completed
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numba
+import numpy as np
+import numpy.typing as npt
+import pandas as pd
+import shapely
+from scipy.stats import norm
+
+from ugvplan.engine.hyperstar import HyperpathResult
+from ugvplan.errors import InputError
+from ugvplan.io.raster import Dem
+from ugvplan.models.dem_error import (
+    HELD_OUT,
+    STREAM_OBSERVERS,
+    MemberSettings,
+    error_field,
+    stream_rng,
+)
+from ugvplan.models.detection import Detection
+from ugvplan.models.mobility import FLANK_SHARE, ModelParams, half_link_times_on
+from ugvplan.models.observers import Candidates, member_observers
+from ugvplan.models.travel_times import (
+    GRAPH_COLUMNS,
+    GraphArrays,
+    maneuver_times_of,
+    member_terrain,
+)
+from ugvplan.models.vehicle import Vehicle
+from ugvplan.models.visibility import HMMWV_HEIGHT_M, exposure
+from ugvplan.plan.planner import (
+    KIND_ARRIVE,
+    KIND_DEPART,
+    KIND_MANEUVER,
+    Plan,
+    PlanningGraph,
+    RegionData,
+    arc_costs,
+    most_likely_route,
+)
+from ugvplan.terrain.soils import SoilTable
+
+if TYPE_CHECKING:
+    from ugvplan.settings import RegionSettings
+
+log = logging.getLogger(__name__)
+
+#: ``progress(done, total, seconds)``, called after each realization.
+Progress = Callable[[int, int, float], object]
+
+STRATEGIES = (
+    "hyperpath_adaptive",
+    "hyperpath_by_P",
+    "most_likely_route",
+    "fastest_C",
+    "fastest_C_plus_D",
+    "oracle",
+)
+WETNESS = ("uniform", "patchy")
+#: Stream sub-keys of a realization: (HELD_OUT, r) DEM error, (HELD_OUT, r, k) others.
+_SOIL, _CHOICE = 2, 3
+#: Bootstrap resamples for the standard errors of quantile metrics.
+BOOTSTRAP = 200
+
+
+@dataclass(frozen=True)
+class EvaluationSettings:
+    """The ``evaluation`` block of a region's configuration.
+
+    Attributes
+    ----------
+    realizations : int
+        Held-out terrains per mission (0 = no evaluation).
+    wet_probability : float
+        Probability that the soil is wet (uniform), or the wet share of the area (patchy).
+    wetness : {"uniform", "patchy"}
+    wet_corr_length_m : float
+        Correlation length of the patchy wet field.
+    max_time_factor : float
+        A run slower than this many times the oracle's time has failed.
+    seed : int
+        Root of the realizations' streams (the region's seed).
+    """
+
+    realizations: int = 100
+    wet_probability: float = 0.5
+    wetness: str = "uniform"
+    wet_corr_length_m: float = 500.0
+    max_time_factor: float = 5.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        def bad(key: str, why: str) -> InputError:
+            return InputError(f"evaluation.{key} = {getattr(self, key)!r}: {why}")
+
+        r = self.realizations
+        if isinstance(r, bool) or not isinstance(r, int | np.integer) or r < 0:
+            raise bad("realizations", "give an integer >= 0 (0 turns the evaluation off)")
+        if not (0.0 <= self.wet_probability <= 1.0):
+            raise bad("wet_probability", "give a probability in [0, 1]")
+        if self.wetness not in WETNESS:
+            raise bad("wetness", "use 'uniform' or 'patchy'")
+        if not (math.isfinite(self.wet_corr_length_m) and self.wet_corr_length_m > 0):
+            raise bad("wet_corr_length_m", "give a correlation length in metres > 0")
+        if not (math.isfinite(self.max_time_factor) and self.max_time_factor > 1):
+            raise bad("max_time_factor", "give a factor > 1 of the oracle's time")
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass
+class Realization:
+    """One held-out terrain: realized arc times, and what :meth:`TerrainWorld.detect`
+    needs to tell who sees the vehicle."""
+
+    index: int
+    t_arc: np.ndarray
+    wet_share: float
+    field: np.ndarray | None = None
+
+
+@dataclass
+class TerrainWorld:
+    """Held-out realizations of a region's terrain: the DEM, the graph and the models.
+
+    Any object with the same :meth:`realize`, :meth:`detect`, ``link_flanks`` and
+    ``link_length_m`` can stand in for it (the tests drive hand-made networks so).
+    """
+
+    dem: Dem
+    arrays: GraphArrays
+    member: MemberSettings
+    vehicle: Vehicle
+    soils: SoilTable
+    observers: pd.DataFrame | None
+    params: ModelParams | None = None
+    target_height_m: float = HMMWV_HEIGHT_M
+    curvature: bool = True
+    candidates: Candidates | None = None
+    detection: Detection | None = None
+    _union_cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    _lock: threading.Lock = field(
+        default_factory=threading.Lock, init=False, repr=False, compare=False
+    )
+
+    def __post_init__(self) -> None:
+        # Realizations are drawn on the part of the DEM that matters: the cells, the
+        # observers and the candidate areas (every sight line lies in their bounding box).
+        # The field's statistics do not depend on the window, and a small region of a
+        # large DEM draws much less.
+        xs: list[npt.ArrayLike] = [
+            self.arrays.x,
+            np.asarray(self.observers["x"]) if self.observers is not None else [],
+        ]
+        ys: list[npt.ArrayLike] = [
+            self.arrays.y,
+            np.asarray(self.observers["y"]) if self.observers is not None else [],
+        ]
+        if self.candidates is not None:
+            b = shapely.total_bounds(self.candidates.geoms)
+            xs.append(b[[0, 2]])
+            ys.append(b[[1, 3]])
+        x = np.concatenate([np.asarray(v, float) for v in xs])
+        y = np.concatenate([np.asarray(v, float) for v in ys])
+        pad = 2 * max(self.dem.res)
+        self.dem = self.dem.window((x.min() - pad, y.min() - pad, x.max() + pad, y.max() + pad))
+
+    @property
+    def link_flanks(self) -> np.ndarray:
+        return self.arrays.flanks
+
+    @property
+    def link_length_m(self) -> np.ndarray:
+        return self.arrays.length_m
+
+    def realize(self, graph: PlanningGraph, r: int, settings: EvaluationSettings) -> Realization:
+        """Realized time of every planner arc in realization ``r`` (from its seeds)."""
+        return self.realize_many([graph], r, settings)[0]
+
+    def realize_many(self, graphs: list, r: int, settings: EvaluationSettings) -> list[Realization]:
+        """Realization ``r`` for several planning graphs of the region, the terrain and the
+        speed of every maneuver any of them uses computed once."""
+        key = (HELD_OUT, int(r))
+        fld = self.member.field(self.dem, key)
+        a = self.arrays
+        z = self.member.at_points(self.dem, key, a.x, a.y, field=fld)
+        state = self._soil_state(r, settings)
+        terrain = member_terrain(
+            a, z, self.vehicle, self.soils, self.params, cell_state=state[None, :]
+        )
+        union, where = self._maneuvers_of(graphs)
+        t_union = maneuver_times_of(terrain, a, union)
+        dep, arr, _, _ = half_link_times_on(terrain)
+        out = []
+        for g, pos in zip(graphs, where, strict=True):
+            arcs = g.arcs_by_kind
+            t_arc = np.empty(g.n_arcs)
+            t_arc[arcs[KIND_MANEUVER]] = t_union[pos]
+            t_arc[arcs[KIND_DEPART]] = dep[0][g.ref[arcs[KIND_DEPART]]]
+            t_arc[arcs[KIND_ARRIVE]] = arr[0][g.ref[arcs[KIND_ARRIVE]]]
+            out.append(
+                Realization(index=int(r), t_arc=t_arc, wet_share=float(state.mean()), field=fld)
+            )
+        return out
+
+    def _maneuvers_of(self, graphs: list) -> tuple[np.ndarray, list[np.ndarray]]:
+        """The maneuvers the planning graphs use (not those never passable in planning, nor
+        through the goal), each once and sorted, and per graph where its maneuver arcs are
+        in that list. The same for every realization, so computed once per set of graphs
+        (``np.unique`` is avoided: with millions of distinct ids, numpy 2.4's hash-based
+        unique is ~25× slower than a sort)."""
+        key = tuple(id(g) for g in graphs)
+        with self._lock:
+            hit = self._union_cache.get(key)
+            if hit is not None and all(a is b for a, b in zip(hit[0], graphs, strict=True)):
+                return hit[1], hit[2]
+        refs = [g.ref[g.arcs_by_kind[KIND_MANEUVER]] for g in graphs]
+        s = np.sort(np.concatenate(refs))
+        union = s[np.concatenate(([True], s[1:] != s[:-1]))] if s.size else s
+        where = [np.searchsorted(union, ref) for ref in refs]
+        with self._lock:
+            self._union_cache[key] = (list(graphs), union, where)
+        return union, where
+
+    def _soil_state(self, r: int, s: EvaluationSettings) -> np.ndarray:
+        a = self.arrays
+        n = a.x.size
+        rng = stream_rng(s.seed, (HELD_OUT, int(r), _SOIL))
+        if s.wetness == "uniform" or s.wet_probability in (0.0, 1.0):
+            wet = rng.random() < s.wet_probability
+            return np.full(n, 1 if wet else 0, dtype=np.int8)
+        res = 0.5 * (self.dem.res[0] + self.dem.res[1])
+        f = error_field(
+            self.dem.shape, res, 1.0, s.wet_corr_length_m, "gaussian", s.seed,
+            key=(HELD_OUT, int(r), _SOIL),
+        )  # fmt: skip
+        col, row = ~self.dem.transform @ (a.x, a.y)
+        rr = np.clip(np.floor(row).astype(np.int64), 0, self.dem.shape[0] - 1)
+        cc = np.clip(np.floor(col).astype(np.int64), 0, self.dem.shape[1] - 1)
+        return np.asarray(f[rr, cc] > norm.ppf(1.0 - s.wet_probability), dtype=np.int8)
+
+    def detect(
+        self, real: Realization, cells: np.ndarray, settings: EvaluationSettings
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Per cell, the probability that some observer detects the vehicle and the
+        expected number of observers detecting it, on realization ``real``: the fixed
+        observers and the realization's own draw of candidates."""
+        observers = member_observers(
+            self.observers, self.candidates, settings.seed,
+            (HELD_OUT, real.index, STREAM_OBSERVERS),
+        )  # fmt: skip
+        assert real.field is not None
+        _, p_det, n_det = exposure(
+            self.dem.z + real.field, self.dem.transform, observers, self.arrays.x[cells],
+            self.arrays.y[cells], self.target_height_m, self.curvature, detection=self.detection,
+        )  # fmt: skip
+        return p_det, n_det
+
+
+@dataclass
+class Run:
+    """One strategy driven through one realization."""
+
+    arcs: list[int] = field(default_factory=list)
+    replans: int = 0
+    backtracks: int = 0
+    arrived: bool = False
+    time_s: float = 0.0
+
+
+class Evaluator:
+    """Drive the strategies of one plan through held-out realizations.
+
+    Parameters
+    ----------
+    plan : Plan
+        A planned mission (:func:`ugvplan.plan.planner.plan_mission`).
+    world : TerrainWorld
+        Where the realizations come from.
+    settings : EvaluationSettings
+    """
+
+    def __init__(self, plan: Plan, world: TerrainWorld, settings: EvaluationSettings) -> None:
+        self.plan = plan
+        self.world = world
+        self.settings = settings
+        g = plan.graph
+        self.graph = g
+        self.planner = plan.planner
+        self.paths = plan.planner.paths
+        self.lam = plan.options.exposure_weight if plan.options.risk_model == "exposure" else 0.0
+        # realized-cost multiplier per arc, consistent with the planner's costs
+        self.cost_factor = (arc_costs(g, plan.options) / np.where(g.C > 0, g.C, 1)).astype(
+            np.float32
+        )
+        self.cost_factor[g.C <= 0] = 1.0
+        self.to_goal = g.bound_from(g.destination) if g.h_scale > 0 else None
+        # the blind baselines re-plan on trees of cheapest routes to the goal; the fastest
+        # on C over every arc is also every strategy's last resort (:class:`_Policy`)
+        self._trees = {
+            "fastest_C": plan.planner.route_to_goal(g.C),
+            "fastest_C_plus_D": plan.planner.route_to_goal(np.where(g.allowed, g.C + g.D, np.inf)),
+        }
+        self.last_resort = self._trees["fastest_C"]
+        self._pieces = _ArcPieces(g, world.link_flanks, world.link_length_m)
+
+    # ------------------------------------------------------------------ realizations
+
+    def realization(self, r: int) -> Realization:
+        """Realized arc times of realization ``r`` (reproducible from the seed)."""
+        return self.world.realize(self.graph, r, self.settings)
+
+    # ------------------------------------------------------------------ strategies
+
+    def drive(self, name: str, real: Realization, oracle_time: float) -> Run:
+        """Simulate one strategy (a name of :data:`STRATEGIES`) through a realization.
+
+        At every node the vehicle senses the arcs leaving it (blocked ones are remembered);
+        when the strategy has no passable arc to take it re-plans from the node without
+        the arcs it knows are blocked; when the strategy's own re-plan finds no way on, it
+        takes for the rest of the run the fastest route on C over every arc passable in
+        some sample, the maneuvers the plan left out included (:class:`_Policy`); when no
+        route is left from the node (a dead end:
+        every way on is blocked, and maneuvers never turn back) it backs out along the
+        arc it came by, in the same realized time, avoids that arc from then on and
+        re-plans from there. The run fails when no route is left from the start or the
+        time exceeds ``max_time_factor`` × the oracle's.
+        """
+        if name == "oracle":
+            return self._oracle(real)
+        g, t = self.graph, real.t_arc
+        budget = self.settings.max_time_factor * oracle_time
+        policy: _Policy
+        if name in ("hyperpath_adaptive", "hyperpath_by_P"):
+            rng = stream_rng(self.settings.seed, (HELD_OUT, real.index, _CHOICE))
+            policy = _HyperpathPolicy(self, by_p=name == "hyperpath_by_P", rng=rng)
+        else:
+            policy = _RoutePolicy(self, name)
+        run = Run()
+        blocked = np.zeros(g.n_arcs, dtype=bool)
+        trail: list[int] = []
+        node = g.origin
+        while node != g.destination:
+            out = self.paths.out_arcs(node)
+            blocked[out[~np.isfinite(t[out])]] = True
+            a = policy.next(node, t)
+            if a is None:
+                run.replans += 1
+                if policy.replan(node, blocked):
+                    continue
+                if not trail:
+                    return run  # no route left from the start
+                back = trail.pop()
+                blocked[back] = True
+                run.backtracks += 1
+                run.arcs.append(back)
+                run.time_s += float(t[back])
+                node = int(g.tail[back])
+                policy.invalidate()
+            else:
+                run.arcs.append(a)
+                trail.append(a)
+                run.time_s += float(t[a])
+                node = int(g.head[a])
+            if run.time_s > budget:
+                return run
+        run.arrived = True
+        return run
+
+    def _oracle(self, real: Realization) -> Run:
+        g = self.graph
+        cost, arcs, _ = self.paths.search(
+            real.t_arc, g.origin, g.destination, heuristic=self.to_goal
+        )
+        if not np.isfinite(cost):
+            return Run()
+        return Run(arcs=[int(a) for a in arcs], arrived=True, time_s=float(cost))
+
+    # ------------------------------------------------------------------ evaluation
+
+    def evaluate(
+        self, progress: Progress | None = None, workers: int | None = None
+    ) -> tuple[pd.DataFrame, dict]:
+        """Every strategy in every realization.
+
+        Parameters
+        ----------
+        progress : callable, optional
+            ``progress(done, total, seconds)`` after each realization.
+        workers : int, optional
+            Realizations evaluated at once, in threads (default: numba's thread count,
+            i.e. the job's threads); each thread's kernels then run on one core. The
+            result does not depend on it: a realization depends only on its index.
+
+        Returns
+        -------
+        runs : DataFrame
+            One row per realization × strategy: ``realization, strategy, arrived,
+            time_s, regret_s, exposure_s, observer_seconds, p_detected, replans,
+            backtracks, steps, wet_share`` (NaN for failed runs).
+        metrics : dict
+            :func:`summarise` of the runs.
+        """
+        return evaluate_together([self], progress, workers)[0]
+
+    def _clone(self) -> Evaluator:
+        """An evaluator sharing everything read-only, with a planner workspace of its own."""
+        other = copy.copy(self)
+        other.planner = self.planner.clone()
+        return other
+
+    def _one(self, r: int, real: Realization | None = None) -> list[dict]:
+        """The rows of realization ``r``: one per strategy."""
+        real = self.realization(r) if real is None else real
+        oracle = self._oracle(real)
+        runs = {"oracle": oracle}
+        if oracle.arrived:
+            for name in STRATEGIES[:-1]:
+                runs[name] = self.drive(name, real, oracle.time_s)
+        else:
+            runs.update({name: Run() for name in STRATEGIES[:-1]})
+        exposure = self._exposure(real, runs)
+        rows = []
+        for name in STRATEGIES:
+            run = runs[name]
+            ex, obs_s, p_det = exposure[name]
+            rows.append(
+                {
+                    "realization": r,
+                    "strategy": name,
+                    "arrived": run.arrived,
+                    "time_s": run.time_s if run.arrived else np.nan,
+                    "regret_s": run.time_s - oracle.time_s if run.arrived else np.nan,
+                    "exposure_s": ex if run.arrived else np.nan,
+                    "observer_seconds": obs_s if run.arrived else np.nan,
+                    "p_detected": p_det if run.arrived else np.nan,
+                    "replans": run.replans,
+                    "backtracks": run.backtracks,
+                    "steps": len(run.arcs),
+                    "wet_share": real.wet_share,
+                }
+            )
+        return rows
+
+    def _exposure(self, real: Realization, runs: dict[str, Run]) -> dict[str, tuple]:
+        """Per run: seconds in view (weighted by detection), observer-seconds and the
+        probability of being detected at least once. Visibility is computed only for the
+        cells driven through (:meth:`TerrainWorld.detect`)."""
+        arcs = np.unique(
+            np.concatenate([np.asarray(r.arcs, dtype=np.int64) for r in runs.values()])
+        )
+        out = {name: (0.0, 0.0, 0.0) for name in runs}
+        if arcs.size == 0:
+            return out
+        cells, weights = self._pieces.of(arcs)
+        uniq, inv = np.unique(cells[cells >= 0], return_inverse=True)
+        p_det, n_det = self.world.detect(real, uniq, self.settings)
+        pd_cell = np.zeros(cells.shape)
+        nd_cell = np.zeros(cells.shape)
+        pd_cell[cells >= 0] = p_det[inv]
+        nd_cell[cells >= 0] = n_det[inv]
+        # pieces: 0 the main cell, (1, 2) flanks of the entry half, (3, 4) of the exit half;
+        # a flanking edge is in view as much as the more visible of its two cells
+        p_in = np.maximum(pd_cell[:, 1], pd_cell[:, 2])
+        p_out = np.maximum(pd_cell[:, 3], pd_cell[:, 4])
+        seen_share = pd_cell[:, 0] * weights[:, 0] + p_in * weights[:, 1] + p_out * weights[:, 2]
+        n_in = np.maximum(nd_cell[:, 1], nd_cell[:, 2])
+        n_out = np.maximum(nd_cell[:, 3], nd_cell[:, 4])
+        obs_share = nd_cell[:, 0] * weights[:, 0] + n_in * weights[:, 1] + n_out * weights[:, 2]
+        p_arc = np.maximum(pd_cell[:, 0] * (weights[:, 0] > 0), np.maximum(p_in, p_out))
+        with np.errstate(divide="ignore"):
+            log_miss = np.log1p(-np.minimum(p_arc, 1.0))
+        pos = {int(a): i for i, a in enumerate(arcs)}
+        for name, run in runs.items():
+            if not run.arcs:
+                continue
+            idx = np.fromiter((pos[a] for a in run.arcs), dtype=np.int64, count=len(run.arcs))
+            t = real.t_arc[np.asarray(run.arcs, dtype=np.int64)]
+            moving = t > 0
+            out[name] = (
+                float(np.sum(t * seen_share[idx])),
+                float(np.sum(t * obs_share[idx])),
+                float(1.0 - np.exp(np.sum(log_miss[idx][moving]))),
+            )
+        return out
+
+
+def evaluate_together(
+    evaluators: list[Evaluator], progress: Progress | None = None, workers: int | None = None
+) -> list[tuple[pd.DataFrame, dict]]:
+    """Evaluate several plans of one region on the same realizations.
+
+    Each realization's terrain (its DEM, soil, the speed of every maneuver any of the plans
+    uses) is computed once and shared by the plans (:meth:`TerrainWorld.realize_many`);
+    realizations run ``workers`` at a time in threads (see :meth:`Evaluator.evaluate`).
+    The evaluators must share their world and settings.
+
+    Returns
+    -------
+    list of (runs, metrics)
+        One per evaluator, as :meth:`Evaluator.evaluate` returns.
+    """
+    if not evaluators:
+        return []
+    world, settings = evaluators[0].world, evaluators[0].settings
+    n = settings.realizations
+    workers = numba.get_num_threads() if workers is None else max(1, int(workers))
+    results: list[list[list[dict]]] = [[[] for _ in range(n)] for _ in evaluators]
+
+    def one(evs: list[Evaluator], r: int) -> list[list[dict]]:
+        if len(evs) == 1:
+            return [evs[0]._one(r)]
+        reals = world.realize_many([ev.graph for ev in evs], r, settings)
+        return [ev._one(r, real) for ev, real in zip(evs, reals, strict=True)]
+
+    if workers <= 1 or n <= 1:
+        for r in range(n):
+            t0 = time.perf_counter()
+            for k, rows in enumerate(one(evaluators, r)):
+                results[k][r] = rows
+            if progress is not None:
+                progress(r + 1, n, time.perf_counter() - t0)
+    else:
+        local = threading.local()
+
+        def job(r: int) -> tuple[int, list[list[dict]], float]:
+            if not hasattr(local, "evs"):
+                numba.set_num_threads(1)  # thread-local: one core per worker
+                local.evs = [ev._clone() for ev in evaluators]
+            t0 = time.perf_counter()
+            return r, one(local.evs, r), time.perf_counter() - t0
+
+        with ThreadPoolExecutor(max_workers=workers) as pool:
+            for done, fut in enumerate(as_completed([pool.submit(job, r) for r in range(n)])):
+                r, parts, seconds = fut.result()
+                for k, part in enumerate(parts):
+                    results[k][r] = part
+                if progress is not None:
+                    progress(done + 1, n, seconds)
+    out = []
+    for per_r in results:
+        table = pd.DataFrame([row for rows in per_r for row in rows])
+        if len(table):
+            table["strategy"] = pd.Categorical(table["strategy"], categories=STRATEGIES)
+        out.append((table, summarise(table, settings.seed)))
+    return out
+
+
+class _Policy:
+    """How a strategy picks its next arc and re-plans (see :meth:`Evaluator.drive`).
+
+    A strategy whose own re-plan finds no way on falls back, for the rest of the run, to
+    the last resort: the fastest route on C over every arc passable in some sample (the
+    maneuvers the plan left out included), re-planned on the tree of such routes. The
+    subclasses say how the strategy picks its arcs (``_next``) and re-plans (``_replan``).
+    """
+
+    def __init__(self, ev: Evaluator) -> None:
+        self.ev = ev
+        self.route = np.empty(0, np.int64)
+        self.k = 0
+        self.in_last_resort = False
+
+    def next(self, node: int, t: np.ndarray) -> int | None:
+        """The arc to take from ``node`` (passable now), or None to re-plan."""
+        return self._follow(node, t) if self.in_last_resort else self._next(node, t)
+
+    def replan(self, node: int, blocked: np.ndarray) -> bool:
+        """Plan again from ``node`` without ``blocked`` arcs; False if no route is left."""
+        if not self.in_last_resort and self._replan(node, blocked):
+            return True
+        self.in_last_resort = True
+        return self._set_route(self.ev.last_resort.route(node, blocked))
+
+    def invalidate(self) -> None:
+        """Forget the current plan (the vehicle backed out of a dead end)."""
+        self._set_route(np.empty(0, np.int64))
+
+    def _next(self, node: int, t: np.ndarray) -> int | None:
+        return self._follow(node, t)
+
+    def _replan(self, node: int, blocked: np.ndarray) -> bool:
+        raise NotImplementedError
+
+    def _set_route(self, route: np.ndarray) -> bool:
+        self.route = np.asarray(route, dtype=np.int64)
+        self.k = 0
+        return self.route.size > 0
+
+    def _follow(self, node: int, t: np.ndarray) -> int | None:
+        if self.k >= self.route.size:
+            return None
+        a = int(self.route[self.k])
+        if self.ev.graph.tail[a] != node or not np.isfinite(t[a]):
+            return None
+        self.k += 1
+        return a
+
+
+class _HyperpathPolicy(_Policy):
+    """``hyperpath_adaptive`` (best realized cost + label) or ``hyperpath_by_P``."""
+
+    def __init__(self, ev: Evaluator, by_p: bool, rng: np.random.Generator) -> None:
+        super().__init__(ev)
+        self.by_p = by_p
+        self.rng = rng
+        self.res: HyperpathResult | None = ev.plan.result
+        self.acc = _AcceptedArcs(ev.graph, self.res)
+
+    def _next(self, node: int, t: np.ndarray) -> int | None:
+        if self.res is None:
+            return None
+        cand = self.acc.out(node)
+        if self.by_p:
+            cand = cand[self.res.P[cand] > 0]
+        ok = cand[np.isfinite(t[cand])]
+        if ok.size == 0:
+            return None
+        if self.by_p:
+            w = self.res.P[ok]
+            return int(ok[self.rng.choice(ok.size, p=w / w.sum())])
+        g = self.ev.graph
+        score = t[ok] * self.ev.cost_factor[ok] + self.res.u[g.head[ok]]
+        return int(ok[np.argmin(score)])
+
+    def _replan(self, node: int, blocked: np.ndarray) -> bool:
+        res = self.ev.planner.hyperpath(origin=node, blocked=blocked)
+        if res.status != "ok":
+            self.res = None
+            return False
+        self.res = res
+        self.acc = _AcceptedArcs(self.ev.graph, res)
+        return True
+
+    def invalidate(self) -> None:
+        super().invalidate()
+        self.res = None
+
+
+class _RoutePolicy(_Policy):
+    """A route followed blindly: ``most_likely_route``, ``fastest_C``, ``fastest_C_plus_D``.
+
+    ``most_likely_route`` re-plans a hyperpath and takes its most likely route; the
+    baselines re-plan on their trees of cheapest routes to the goal.
+    """
+
+    def __init__(self, ev: Evaluator, name: str) -> None:
+        super().__init__(ev)
+        self.tree = ev._trees.get(name)
+        if self.tree is None:
+            self._set_route(ev.plan.route_arcs)
+        else:
+            self._set_route(self.tree.route(ev.graph.origin))
+
+    def _replan(self, node: int, blocked: np.ndarray) -> bool:
+        if self.tree is not None:
+            return self._set_route(self.tree.route(node, blocked))
+        res = self.ev.planner.hyperpath(origin=node, blocked=blocked)
+        if res.status != "ok":
+            return False
+        return self._set_route(most_likely_route(self.ev.graph, res, origin=node))
+
+
+class _AcceptedArcs:
+    """The attractive (accepted) arcs of a hyperpath, grouped by tail node."""
+
+    def __init__(self, graph: PlanningGraph, result: HyperpathResult) -> None:
+        acc = np.flatnonzero(result.accepted)
+        order = np.argsort(graph.tail[acc], kind="stable")
+        self.arcs = acc[order]
+        # int64, as the node ids looked up: a narrower array would be cast on every lookup
+        self.tails = graph.tail[self.arcs].astype(np.int64)
+
+    def out(self, node: int) -> np.ndarray:
+        node = int(node)
+        a = np.searchsorted(self.tails, node, side="left")
+        b = np.searchsorted(self.tails, node, side="right")
+        return self.arcs[a:b]
+
+
+class _ArcPieces:
+    """Per planner arc, the cells of its pieces and their shares of its length.
+
+    Columns of ``cells``: the main cell (the crossed cell of a maneuver, the start or goal
+    cell of a terminal half-link), the two flanking cells of the entry half and of the
+    exit half (-1 where the half is ring 1 or absent). ``weights``: the length shares of
+    the main cell, the entry flank edge and the exit flank edge.
+    """
+
+    def __init__(self, graph: PlanningGraph, flanks: np.ndarray, length_m: np.ndarray) -> None:
+        self.g = graph
+        self.fa = flanks[:, 0]
+        self.fb = flanks[:, 1]
+        self.length = np.asarray(length_m, dtype=np.float64)
+        self.n_links = int(self.length.size)
+
+    def of(self, arcs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        g = self.g
+        n = arcs.size
+        cells = np.full((n, 5), -1, dtype=np.int64)
+        weights = np.zeros((n, 3))
+        tail, head = g.tail[arcs], g.head[arcs]
+        in_link = np.where(tail < self.n_links, tail, -1)
+        out_link = np.where(head < self.n_links, head, -1)
+        cells[:, 0] = np.where(g.kind[arcs] == KIND_MANEUVER, g.via_cell[arcs], -1)
+        depart = g.kind[arcs] == KIND_DEPART
+        arrive = g.kind[arcs] == KIND_ARRIVE
+        cells[depart, 0] = g.start_cell
+        cells[arrive, 0] = g.goal_cell
+        # the half of each link the arc covers: entry half = second half of its in-link
+        # (maneuvers and arrivals), exit half = first half of its out-link (maneuvers,
+        # departures)
+        l_in = np.where(in_link >= 0, 0.5 * self.length[np.maximum(in_link, 0)], 0.0)
+        l_out = np.where(out_link >= 0, 0.5 * self.length[np.maximum(out_link, 0)], 0.0)
+        total = l_in + l_out
+        for col, link, length in ((1, in_link, l_in), (3, out_link, l_out)):
+            ok = link >= 0
+            fa = np.where(ok, self.fa[np.maximum(link, 0)], -1)
+            fb = np.where(ok, self.fb[np.maximum(link, 0)], -1)
+            ring2 = fa >= 0
+            cells[:, col] = np.where(ring2, fa, -1)
+            cells[:, col + 1] = np.where(ring2, fb, -1)
+            weights[:, 1 if col == 1 else 2] = np.where(ring2, FLANK_SHARE * length / total, 0.0)
+        weights[:, 0] = 1.0 - weights[:, 1] - weights[:, 2]
+        return cells, weights
+
+
+# --------------------------------------------------------------------------- metrics
+
+
+def _se_mean(v: np.ndarray) -> float:
+    return float(v.std(ddof=1) / math.sqrt(v.size)) if v.size > 1 else float("nan")
+
+
+def _cvar(v: np.ndarray, q: float = 0.9) -> float:
+    """Mean of the worst (largest) 1 − q share of the values (at least one value)."""
+    s = np.sort(v)
+    k = max(1, math.ceil((1 - q) * s.size))
+    return float(s[-k:].mean())
+
+
+def _bootstrap_se(
+    v: np.ndarray, stat: Callable[[np.ndarray], float], rng: np.random.Generator
+) -> float:
+    if v.size < 2:
+        return float("nan")
+    idx = rng.integers(0, v.size, size=(BOOTSTRAP, v.size))
+    return float(np.std([stat(v[i]) for i in idx], ddof=1))
+
+
+def summarise(runs: pd.DataFrame, seed: int = 0) -> dict:
+    """The metrics of every strategy (module docstring), each with ``<name>_se``.
+
+    Time, exposure, observer-seconds, ``p_seen`` and regret are over the arrived runs;
+    ``arrived_fraction`` and ``replans_mean`` over all runs. A metric without arrived runs
+    is ``None``.
+    """
+    out = {}
+    rng = np.random.default_rng(seed)
+    for name in STRATEGIES:
+        r = runs[runs["strategy"] == name] if len(runs) else runs
+        n = len(r)
+        ok = r[r["arrived"]] if n else r
+        m: dict = {"runs": n}
+        p = float(ok.shape[0] / n) if n else float("nan")
+        m["arrived_fraction"] = p
+        m["arrived_fraction_se"] = math.sqrt(p * (1 - p) / n) if n else float("nan")
+        t = ok["time_s"].to_numpy(np.float64) if n else np.zeros(0)
+        for key, col in (
+            ("time_mean_s", "time_s"),
+            ("exposure_mean_s", "exposure_s"),
+            ("observer_seconds_mean", "observer_seconds"),
+            ("regret_mean_s", "regret_s"),
+        ):
+            v = ok[col].to_numpy(np.float64) if n else np.zeros(0)
+            m[key] = float(v.mean()) if v.size else None
+            m[f"{key}_se"] = _se_mean(v) if v.size else None
+        m["time_p95_s"] = float(np.percentile(t, 95)) if t.size else None
+        m["time_p95_s_se"] = (
+            _bootstrap_se(t, lambda v: np.percentile(v, 95), rng) if t.size else None
+        )
+        m["time_cvar90_s"] = _cvar(t) if t.size else None
+        m["time_cvar90_s_se"] = _bootstrap_se(t, _cvar, rng) if t.size else None
+        seen = ok["p_detected"].to_numpy(np.float64) if n else np.zeros(0)
+        m["p_seen"] = float(seen.mean()) if seen.size else None
+        m["p_seen_se"] = _se_mean(seen) if seen.size else None
+        rp = r["replans"].to_numpy(np.float64) if n else np.zeros(0)
+        m["replans_mean"] = float(rp.mean()) if rp.size else None
+        m["replans_mean_se"] = _se_mean(rp) if rp.size else None
+        out[name] = m
+    return out
+
+
+# --------------------------------------------------------------------------- files
+
+
+def replan_from_summary(data: RegionData, summary_path: str | Path, v_max_mps: float) -> Plan:
+    """Rebuild the plan that a ``summary.json`` describes, on the region's results.
+
+    The planner is deterministic, so the same results and options give the same
+    hyperpath; the Spiess–Florian objective is compared with the stored one to make sure.
+
+    Raises
+    ------
+    InputError
+        The plan folder lacks its files, or the region's results changed since the plan.
+    """
+    from ugvplan.plan.mission import plan_region_mission
+    from ugvplan.plan.planner import PlannerOptions
+
+    summary_path = Path(summary_path)
+    folder = summary_path.parent
+    for name in ("hyperpath.parquet", "summary.json"):
+        if not (folder / name).exists():
+            raise InputError(
+                f"{folder}: no {name}; give a plan folder written by `ugvplan plan` or the "
+                "workflow (results/<region>/plans/<mission>)"
+            )
+    s = json.loads(summary_path.read_text())
+    options = PlannerOptions.from_config(s["planner"])
+    plan = plan_region_mission(
+        data, tuple(s["start_xy"]), tuple(s["goal_xy"]), v_max_mps, options, sweep=False
+    )
+    if not math.isclose(plan.result.origin_cost, s["sf_cost"], rel_tol=1e-9, abs_tol=1e-9):
+        raise InputError(
+            f"{folder}: the region's results changed since this plan was made (objective "
+            f"{plan.result.origin_cost:.6g} s, the plan says {s['sf_cost']:.6g} s); plan again"
+        )
+    return plan
+
+
+def load_world(
+    region_dir: str | Path, settings: RegionSettings, dem: str | Path | None = None
+) -> TerrainWorld:
+    """The terrain world of a computed region from its settings.
+
+    Parameters
+    ----------
+    region_dir : path
+        ``results/<region>`` (its ``grid/`` and ``observers.parquet`` are read).
+    settings : RegionSettings
+        The region's settings (:meth:`RegionSettings.read` of its ``region.json``).
+    dem : path, optional
+        The DEM to read (a rule's declared input); default the settings' DEM.
+    """
+    from ugvplan.io.raster import read_dem
+    from ugvplan.models.vehicle import load_vehicle
+    from ugvplan.terrain.grid import read_graph
+    from ugvplan.terrain.soils import load_soil_table
+
+    region_dir = Path(region_dir)
+    dem_path = Path(dem) if dem is not None else Path(settings.dem)
+    if not dem_path.exists():
+        raise InputError(
+            f"{region_dir}: the region's DEM {dem_path} is not there (region.json names it "
+            "relative to the region folder); give the DEM's path (ugvplan evaluate --dem)"
+        )
+    grid = read_dem(dem_path)
+    soils = load_soil_table(settings.soil_table)
+    return TerrainWorld(
+        dem=grid,
+        arrays=GraphArrays.from_graph(
+            read_graph(region_dir / "grid", geometry=False, columns=GRAPH_COLUMNS), soils
+        ),
+        member=settings.member,
+        vehicle=load_vehicle(settings.vehicle),
+        soils=soils,
+        observers=pd.read_parquet(region_dir / "observers.parquet"),
+        params=settings.model_params(),
+        target_height_m=settings.visibility.target_height_m,
+        curvature=settings.visibility.curvature,
+        candidates=settings.observers.load_candidates(grid),
+        detection=settings.observers.detection_model(),
+    )
+
+
+def evaluate_plans(
+    region_dir: str | Path,
+    plan_dirs: dict[str, str | Path],
+    out_dirs: dict[str, str | Path] | None = None,
+    overrides: dict | None = None,
+    progress: Progress | None = None,
+    dem: str | Path | None = None,
+) -> dict[str, dict]:
+    """Evaluate plan folders of one computed region on shared realizations, and write each
+    plan's ``evaluation.json``, ``evaluation.parquet`` and ``evaluation.png``.
+
+    Parameters
+    ----------
+    region_dir : path
+        ``results/<region>`` (with ``region.json``).
+    plan_dirs : dict
+        Name → plan folder (``plans/<mission>`` or one written by ``ugvplan plan``).
+    out_dirs : dict, optional
+        Name → where its outputs go (default its plan folder).
+    overrides : dict, optional
+        Keys of :class:`EvaluationSettings` replacing the region's (e.g. ``realizations``).
+    progress : callable, optional
+        ``progress(done, total, seconds)`` after each realization.
+    dem : path, optional
+        The region's DEM (a rule's declared input); default the one ``region.json`` names.
+
+    Returns
+    -------
+    dict
+        Name → the metrics per strategy.
+
+    Raises
+    ------
+    InputError
+        A missing folder or file (named, with the fix), a bad setting.
+    """
+    from ugvplan.models.vehicle import load_vehicle
+    from ugvplan.plan.mission import read_region
+    from ugvplan.settings import RegionSettings
+
+    region_dir = Path(region_dir)
+    region = RegionSettings.read(region_dir / "region.json")
+    settings = region.evaluation_settings(**(overrides or {}))
+    if settings.realizations == 0:
+        # 0 is the config's "do not evaluate": the workflow never gets here with it
+        raise InputError(
+            "evaluation.realizations = 0: nothing to evaluate; give a number of held-out "
+            "realizations >= 1"
+        )
+    data = read_region(region_dir)
+    v_max = load_vehicle(region.vehicle).v_max_mps
+    plans = {
+        name: replan_from_summary(data, Path(d) / "summary.json", v_max)
+        for name, d in plan_dirs.items()
+    }
+    del data
+    world = load_world(region_dir, region, dem)
+    evaluators = [Evaluator(plan, world, settings) for plan in plans.values()]
+    results = evaluate_together(evaluators, progress)
+    out_dirs = out_dirs or plan_dirs
+    metrics = {}
+    for name, (runs, m) in zip(plans, results, strict=True):
+        write_evaluation(runs, m, settings, out_dirs[name], f"{region_dir.name} / {name}")
+        metrics[name] = m
+    return metrics
+
+
+def evaluate_plan(
+    region_dir: str | Path,
+    plan_dir: str | Path,
+    out_dir: str | Path,
+    overrides: dict | None = None,
+    progress: Progress | None = None,
+    dem: str | Path | None = None,
+) -> dict:
+    """Evaluate one plan folder (see :func:`evaluate_plans`); returns its metrics."""
+    name = Path(plan_dir).name
+    return evaluate_plans(region_dir, {name: plan_dir}, {name: out_dir}, overrides, progress, dem)[
+        name
+    ]
+
+
+def log_metrics(metrics: dict, log: logging.Logger) -> None:
+    """One log line per strategy: arrival, mean time, exposure and re-plans."""
+
+    def rounded(v: float | None, digits: int) -> float | None:
+        return None if v is None else round(v, digits)
+
+    for name, m in metrics.items():
+        log.info(
+            "%-18s arrived %.2f, time %s s, exposure %s s, replans %s",
+            name,
+            m["arrived_fraction"],
+            rounded(m["time_mean_s"], 1),
+            rounded(m["exposure_mean_s"], 1),
+            rounded(m["replans_mean"], 2),
+        )
+
+
+def write_evaluation(
+    runs: pd.DataFrame, metrics: dict, settings: EvaluationSettings, out_dir: str | Path, title: str
+) -> None:
+    """Write ``evaluation.json``, ``evaluation.parquet`` and ``evaluation.png`` together.
+
+    The three go to temporary names first (the figure too) and are renamed only when all
+    are written, so a failure leaves the folder's earlier evaluation (or none) as it was.
+    """
+    from ugvplan.figures.evaluation import evaluation_figure
+    from ugvplan.io.files import atomic_paths, write_json, write_table
+
+    out = Path(out_dir)
+    names = ("evaluation.parquet", "evaluation.json", "evaluation.png")
+    with atomic_paths([out / name for name in names]) as (table, summary, figure):
+        write_table(runs, table)
+        write_json(
+            {
+                "realizations": settings.realizations,
+                "seed": settings.seed,
+                "settings": settings.as_dict(),
+                "strategies": metrics,
+            },
+            summary,
+        )
+        evaluation_figure(runs, metrics, title, figure)

@@ -1,0 +1,234 @@
+"""Maneuver costs over all Monte Carlo samples: C, D and the blocking probability.
+
+The batches of :mod:`ugvplan.models.travel_times` are merged in member order into, per maneuver
+(``maneuver_costs.parquet``) and per terminal half-link (``half_costs.parquet``):
+
+* ``C_s`` — the undelayed time: the smallest time over the passable samples (``inf`` when
+  the maneuver is impassable in every sample);
+* ``D_s`` — the maximum delay *when it passes*: largest minus smallest time over the
+  passable samples (0 with a single passable sample; ``inf`` when none is passable);
+* ``p_block`` — the blocking probability: the share of samples in which it is impassable
+  (0 … 1);
+* ``n_inf`` — the number of impassable samples, ``limit`` — the limiting code at ``C``,
+  ``nogo`` — the NO-GO reason of the earliest impassable sample (codes into
+  :data:`ugvplan.models.mobility.LIMIT_NAMES`, -1 for none).
+
+The thesis' "D = max − min over all samples, infinite when some sample is impassable" is
+``D_s`` where ``p_block = 0`` and ``inf`` elsewhere (:func:`all_sample_delay`).
+
+The merge is streamed by row groups, so its memory does not grow with the region; min,
+max and counts are exact, so the result is bit-identical whatever the batch size. Risk is
+not part of these tables: the plan step joins it (a change of observers re-plans without
+re-aggregating the travel times).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable, Iterator, Sequence
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from ugvplan.errors import InputError
+from ugvplan.io.files import atomic_path
+from ugvplan.models.travel_times import (
+    PARTIAL_COLUMNS,
+    ROW_GROUP,
+    TimeAccumulator,
+    merge_arrays,
+    partial_samples,
+)
+
+#: Key of the sample count in the Parquet schema metadata of the cost tables.
+COSTS_META_KEY = b"ugvplan.models.costs"
+
+
+def cost_columns(acc: TimeAccumulator, n_samples: int, end: str = "") -> dict:
+    """C, D, p_block, n_inf, limit, nogo from a complete accumulator, as arrays.
+
+    ``end`` (``"depart"`` or ``"arrive"``) names the columns of a half-link end:
+    ``C_depart_s``, ``D_depart_s``, ``p_block_depart``, ``n_inf_depart``, … .
+    """
+    passable = acc.n_inf < n_samples
+    with np.errstate(invalid="ignore"):
+        delay = np.where(passable, acc.t_max - acc.t_min, np.float32(np.inf)).astype(np.float32)
+    p_block = (acc.n_inf.astype(np.float64) / max(n_samples, 1)).astype(np.float32)
+    tag = f"_{end}" if end else ""
+    return {
+        f"C{tag}_s": acc.t_min,
+        f"D{tag}_s": delay,
+        f"p_block{tag}": p_block,
+        f"n_inf{tag}": acc.n_inf,
+        f"limit{tag}": acc.limit,
+        f"nogo{tag}": acc.nogo,
+    }
+
+
+def costs_from_samples(t: np.ndarray, code: np.ndarray | None = None) -> pd.DataFrame:
+    """The cost table of samples held in memory (a few maneuvers, tests, notebooks).
+
+    Parameters
+    ----------
+    t : ndarray of float, shape (samples, n)
+        Times in sample order (``inf`` = impassable).
+    code : ndarray of int8, shape (samples, n), optional
+        Limiting codes (default 0, ``TOP_SPEED``).
+
+    Returns
+    -------
+    DataFrame
+        ``maneuver`` and the columns of :func:`cost_columns`, as in
+        ``maneuver_costs.parquet``.
+    """
+    t = np.atleast_2d(np.asarray(t, dtype=np.float64))
+    code = np.zeros(t.shape, np.int8) if code is None else np.atleast_2d(code).astype(np.int8)
+    acc = TimeAccumulator.empty(t.shape[1])
+    acc.add(t, code)
+    cols = {"maneuver": np.arange(t.shape[1], dtype=np.int32)}
+    cols.update(cost_columns(acc, acc.n_samples))
+    return pd.DataFrame(cols)
+
+
+def all_sample_delay(D: np.ndarray, p_block: np.ndarray) -> np.ndarray:
+    """The thesis' D: max − min over every sample, ``inf`` where some sample is impassable."""
+    return np.where(np.asarray(p_block) > 0, np.inf, np.asarray(D, dtype=np.float64))
+
+
+def _check_batches(paths: Sequence[str | Path]) -> tuple[int, list[int]]:
+    if not paths:
+        raise InputError("aggregation: no batch of travel times given")
+    total, members = 0, []
+    for p in paths:
+        n, m = partial_samples(p)
+        total += n
+        members += m
+    if len(set(members)) != len(members):
+        raise InputError(f"aggregation: a member appears in two batches ({sorted(members)})")
+    return total, members
+
+
+def _metadata(n_samples: int, members: list[int]) -> dict:
+    return {COSTS_META_KEY: json.dumps({"n_samples": n_samples, "members": members}).encode()}
+
+
+def write_costs(partial_paths: Sequence[str | Path], out_path: str | Path) -> int:
+    """Merge the batches' maneuver partials into ``maneuver_costs.parquet``, streamed.
+
+    Parameters
+    ----------
+    partial_paths : sequence of path
+        One partial file per batch (:func:`ugvplan.models.travel_times.write_partial`), in member
+        order.
+    out_path : path
+
+    Returns
+    -------
+    int
+        Number of maneuvers.
+
+    Raises
+    ------
+    InputError
+        Files of different lengths, a member in two batches, more samples than the
+        counters hold.
+    """
+    n_samples, members = _check_batches(partial_paths)
+    files = [pq.ParquetFile(p) for p in partial_paths]
+    n = files[0].metadata.num_rows
+    for p, f in zip(partial_paths, files, strict=True):
+        if f.metadata.num_rows != n:
+            raise InputError(
+                f"{p}: {f.metadata.num_rows} rows, the first batch has {n}; every batch must "
+                "time the same maneuvers (re-run the travel times)"
+            )
+    schema = None
+    start = 0
+    with atomic_path(out_path) as tmp:
+        writer = None
+        try:
+            for parts in _aligned_chunks(files):
+                acc = _merge_parts(parts)
+                cols = {"maneuver": np.arange(start, start + len(acc), dtype=np.int32)}
+                cols.update(cost_columns(acc, n_samples))
+                table = pa.table(cols)
+                if writer is None:
+                    schema = table.schema.with_metadata(_metadata(n_samples, members))
+                    writer = pq.ParquetWriter(tmp, schema, compression="zstd")
+                writer.write_table(table.cast(schema), row_group_size=ROW_GROUP)
+                start += len(acc)
+            if writer is None:  # no maneuvers at all
+                acc = TimeAccumulator.empty(0)
+                cols = {"maneuver": np.zeros(0, np.int32), **cost_columns(acc, n_samples)}
+                table = pa.table(cols)
+                schema = table.schema.with_metadata(_metadata(n_samples, members))
+                pq.write_table(table.cast(schema), tmp)
+        finally:
+            if writer is not None:
+                writer.close()
+    return start
+
+
+def _aligned_chunks(files: list[pq.ParquetFile]) -> Iterator[Iterator[pa.Table]]:
+    """Per chunk of rows, the batches' pieces of that chunk, read one at a time.
+
+    Where the files share their row-group layout (as :func:`ugvplan.models.travel_times.
+    write_partial` writes them), a chunk is a row group, and each file's piece is read
+    only when the merge asks for it: the memory is that of one chunk per merge plus one
+    piece, whatever the number of batches. Otherwise the files are read side by side in
+    chunks of :data:`ROW_GROUP` rows.
+    """
+    layouts = {
+        tuple(f.metadata.row_group(g).num_rows for g in range(f.num_row_groups)) for f in files
+    }
+    columns = list(PARTIAL_COLUMNS)
+    if len(layouts) == 1:
+        for g in range(files[0].num_row_groups):
+            yield (f.read_row_group(g, columns=columns) for f in files)
+        return
+    iters = [f.iter_batches(batch_size=ROW_GROUP, columns=columns) for f in files]
+    for parts in zip(*iters, strict=True):
+        yield iter([pa.Table.from_batches([b]) for b in parts])
+
+
+def _merge_parts(parts: Iterable[pa.Table], prefix: str = "") -> TimeAccumulator:
+    acc = None
+    for part in parts:
+        cols = {k: part.column(prefix + k).to_numpy() for k in PARTIAL_COLUMNS}
+        nxt = TimeAccumulator.from_columns(cols, 0)
+        if acc is None:
+            acc = TimeAccumulator.from_columns({k: v.copy() for k, v in cols.items()}, 0)
+        else:
+            merge_arrays(acc, nxt)
+    assert acc is not None
+    return acc
+
+
+def write_half_costs(partial_paths: Sequence[str | Path], out_path: str | Path) -> None:
+    """Merge the batches' half-link partials into ``half_costs.parquet``.
+
+    Columns ``link``, ``C_depart_s``, ``D_depart_s``, ``p_block_depart``, ``n_inf_depart``,
+    ``limit_depart``, ``nogo_depart`` and the same for ``arrive`` (rules of the module doc).
+    """
+    n_samples, members = _check_batches(partial_paths)
+    tables = [pq.read_table(p) for p in partial_paths]
+    cols: dict = {"link": np.arange(tables[0].num_rows, dtype=np.int32)}
+    for end in ("depart", "arrive"):
+        acc = _merge_parts(tables, prefix=f"{end}_")
+        cols.update(cost_columns(acc, n_samples, end))
+    table = pa.table(cols)
+    table = table.replace_schema_metadata(_metadata(n_samples, members))
+    with atomic_path(out_path) as tmp:
+        pq.write_table(table, tmp, compression="zstd")
+
+
+def cost_samples(path: str | Path) -> tuple[int, list[int]]:
+    """(number of samples, members) behind a cost table."""
+    meta = pq.read_schema(path).metadata or {}
+    if COSTS_META_KEY not in meta:
+        raise InputError(f"{path}: not a cost table of the workflow (no {COSTS_META_KEY!r})")
+    info = json.loads(meta[COSTS_META_KEY])
+    return int(info["n_samples"]), list(info["members"])

@@ -1,0 +1,1113 @@
+"""Mission planning on the terrain graph: the modified Hyperstar, its trade-off and baselines.
+
+Words used everywhere (summary keys, map labels, GIS layers): a **link** is a hex link
+i→j between two cells; a **maneuver** (or planner **arc**) is a pair of consecutive links
+i→j→k, i.e. the crossing of cell j. The planner's nodes are the directed hex links ("at
+the midpoint of link i→j"); its arcs are the maneuvers, plus a virtual origin feeding
+every link that leaves the start cell (the first half-link) and every link into the goal
+cell feeding a virtual destination (the last half-link).
+
+Per arc: ``C`` the undelayed time, ``D`` the maximum delay over the samples in which it is
+passable, ``p_block`` the share of samples in which it is impassable, ``p`` the arc's
+probability of being seen (the risk measure of the cells it crosses, weighted by the
+length it runs in each: the crossed cell, and for a ring-2 half the flanking edge, which
+takes the larger risk of its two flanking cells) and ``R_max`` the largest risk of those
+cells.
+
+Two risk models (``planner.risk_model``):
+
+* ``exposure`` (the default): the cost of an arc is ``C · (1 + λ · p + β · p_block)``,
+  where ``C · p`` is the expected number of seconds in view, λ (``exposure_weight``) the
+  seconds of travel the user accepts to avoid one second in view and β (``block_price``)
+  the price of the chance of finding the arc blocked; the link preference
+  comes from the delay and the blocking probability alone,
+  ``F = (1 − p_block) / W(D)``.
+* ``thesis``: the cost is ``C · (1 + β · p_block)`` and
+  ``F = (1 − p_block) · (1 − R)^w_risk / W(D)`` with ``R = R_max`` of the arc (the
+  thesis' ``(1 − R)/D`` when nothing is blocked), kept to reproduce the thesis.
+
+``W(D) = D_ref · (max(D, floor) / D_ref)^w_delay`` is the Spiess–Florian "waiting" term of
+an arc in seconds (``D_ref``: ``delay_ref_s``; it is ``max(D, floor)`` when ``w_delay = 1``),
+so that the plan does not depend on the time unit.
+
+Sometimes-impassable maneuvers (``sometimes_impassable``): ``block_probability`` (the
+default) plans through them with the preference falling as ``p_block`` rises and forbids
+those with ``p_block > max_block_probability``; ``forbid`` forbids every maneuver that is
+impassable in some sample (the thesis' "D = ∞ → F = 0").
+
+Other policies owned here: the terminal half-links' own cells (start and goal) carry no
+risk (they are not a choice); the vehicle stops at the goal (maneuvers that continue
+through the goal cell are left out); the heuristic is the straight-line distance from the
+start to a link's midpoint over the vehicle's top speed, a lower bound of ``C`` and so of
+every arc cost, hence admissible and consistent.
+
+Reference of these models and of every ``summary.json`` key: ``docs/models/planner.md``.
+"""
+
+from __future__ import annotations
+
+import copy
+import functools
+import logging
+import math
+from dataclasses import asdict, dataclass, field
+from typing import TYPE_CHECKING
+
+import numba as nb
+import numpy as np
+import numpy.typing as npt
+import pandas as pd
+
+from ugvplan.engine.hyperstar import HyperpathResult, HyperstarGraph
+from ugvplan.engine.shortest import ShortestPaths
+from ugvplan.errors import InputError
+from ugvplan.models.mobility import FLANK_SHARE
+from ugvplan.models.risk import PROBABILITY_MEASURES
+from ugvplan.terrain.grid import TerrainGraph
+
+if TYPE_CHECKING:
+    from pyproj import CRS
+
+log = logging.getLogger(__name__)
+
+KIND_MANEUVER, KIND_DEPART, KIND_ARRIVE = 0, 1, 2
+KIND_NAMES = ("maneuver", "depart", "arrive")
+
+RISK_MODELS = ("exposure", "thesis")
+POLICIES = ("block_probability", "forbid")
+
+#: Default trade-off sweep of the exposure weight λ (seconds of travel per second in view).
+DEFAULT_SWEEP = (0.0, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0)
+
+#: Relative slack on the heuristic so that float32 costs can never make it exceed a cost.
+H_SLACK = 1.0 - 1e-6
+
+
+@dataclass(frozen=True)
+class PlannerOptions:
+    """Planner settings (the ``planner`` block of a region's configuration).
+
+    Attributes
+    ----------
+    risk_model : {"exposure", "thesis"}
+        How visibility enters the plan (module docstring).
+    risk_measure : str
+        The per-cell risk column that feeds the planner (``p_any``: the probability of
+        being seen by at least one observer).
+    exposure_weight : float
+        λ ≥ 0 of the exposure model: seconds of travel accepted to avoid one second in view.
+    tradeoff_weights : tuple of float
+        The λ of the time–exposure sweep (must contain 0, no repeats, each ≥ 0; empty:
+        no sweep).
+    sometimes_impassable : {"block_probability", "forbid"}
+        How maneuvers impassable in some samples are planned.
+    max_block_probability : float
+        Maneuvers with a larger ``p_block`` are forbidden (in (0, 1]).
+    block_price : float
+        β ≥ 0: a maneuver's cost grows by ``β · p_block · C``, the expected extra time of
+        a maneuver that has to be made good when it turns out blocked, counted as β of
+        its own time (blocking is correlated: the soil is wet everywhere at once, so a
+        strategy that leans on sometimes-impassable maneuvers meets many at once).
+    delay_floor_s : float
+        Every D below this is raised to it in the waiting term (> 0 under
+        ``block_probability``: a maneuver passable in a single sample has D = 0).
+    delay_ref_s : float
+        Reference delay of the waiting term (matters only when ``w_delay != 1``).
+    w_risk, w_delay : float
+        Exponents of ``(1 − R)`` (thesis model only) and of the delay.
+    heuristic : {"euclidean", "none"}
+        A* guidance: straight-line distance / top speed, or none (plain Spiess–Florian).
+    """
+
+    risk_model: str = "exposure"
+    risk_measure: str = "p_any"
+    exposure_weight: float = 1.0
+    tradeoff_weights: tuple[float, ...] = DEFAULT_SWEEP
+    sometimes_impassable: str = "block_probability"
+    max_block_probability: float = 0.5
+    block_price: float = 16.0
+    delay_floor_s: float = 0.05
+    delay_ref_s: float = 1.0
+    w_risk: float = 1.0
+    w_delay: float = 1.0
+    heuristic: str = "euclidean"
+
+    def __post_init__(self) -> None:
+        def bad(key: str, why: str) -> InputError:
+            return InputError(f"planner.{key} = {getattr(self, key)!r}: {why}")
+
+        if self.risk_model not in RISK_MODELS:
+            raise bad("risk_model", "use 'exposure' or 'thesis'")
+        if self.heuristic not in ("euclidean", "none"):
+            raise bad("heuristic", "use 'euclidean' or 'none'")
+        if self.sometimes_impassable not in POLICIES:
+            raise bad("sometimes_impassable", "use 'block_probability' or 'forbid'")
+        for key in ("exposure_weight", "block_price", "w_risk", "w_delay", "delay_floor_s"):
+            v = getattr(self, key)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+                raise bad(key, "give a finite number >= 0")
+        if not (math.isfinite(self.delay_ref_s) and self.delay_ref_s > 0):
+            raise bad("delay_ref_s", "give a finite number of seconds > 0")
+        p = self.max_block_probability
+        if not (isinstance(p, int | float) and 0 < p <= 1):
+            raise bad("max_block_probability", "it must be in (0, 1]")
+        if self.sometimes_impassable == "block_probability" and self.delay_floor_s <= 0:
+            raise bad(
+                "delay_floor_s",
+                "under sometimes_impassable: block_probability a maneuver passable in a "
+                "single sample has D = 0 and would get an infinite preference; give a floor "
+                "> 0 (e.g. 0.05 s)",
+            )
+        sweep = tuple(float(w) for w in self.tradeoff_weights)
+        object.__setattr__(self, "tradeoff_weights", sweep)
+        if sweep:
+            if any(not (math.isfinite(w) and w >= 0) for w in sweep):
+                raise bad("tradeoff_weights", "every weight must be a finite number >= 0")
+            if 0.0 not in sweep:
+                raise bad("tradeoff_weights", "the sweep must contain 0 (the fastest strategy)")
+            if len(set(sweep)) != len(sweep):
+                raise bad("tradeoff_weights", "the sweep repeats a value; list each λ once")
+
+    @classmethod
+    def from_config(cls, block: dict | None) -> PlannerOptions:
+        """Options from a (schema-validated) ``planner`` block; missing keys default."""
+        block = dict(block or {})
+        if "tradeoff_weights" in block and block["tradeoff_weights"] is not None:
+            block["tradeoff_weights"] = tuple(block["tradeoff_weights"])
+        known = {f for f in cls.__dataclass_fields__}
+        unknown = sorted(set(block) - known)
+        if unknown:
+            raise InputError(f"planner: unknown key {unknown[0]!r}; known keys: {sorted(known)}")
+        return cls(**block)
+
+    def as_dict(self) -> dict:
+        """The options as plain JSON values (for ``summary.json``)."""
+        d = asdict(self)
+        d["tradeoff_weights"] = list(self.tradeoff_weights)
+        return d
+
+
+@dataclass
+class RegionData:
+    """What planning needs of a region's results (the columns of
+    :data:`ugvplan.plan.mission.REGION_FILES`, read by :func:`ugvplan.plan.mission.read_region`).
+
+    Attributes
+    ----------
+    graph : TerrainGraph
+        The terrain graph: cells ``cell, q, r, x, y``, links ``link, from_cell, to_cell,
+        length_m, flank_a, flank_b`` (and ``road_speed_mps``), maneuvers ``in_link,
+        out_link, via_cell``; ids equal row numbers.
+    costs : DataFrame
+        ``C_s, D_s, p_block`` per maneuver (row = maneuver id).
+    half_costs : DataFrame
+        ``C_depart_s, D_depart_s, p_block_depart``, the same for ``arrive`` (row = link id).
+    risk : DataFrame
+        ``cell`` and the risk measures.
+    """
+
+    graph: TerrainGraph
+    costs: pd.DataFrame
+    half_costs: pd.DataFrame
+    risk: pd.DataFrame
+
+    @property
+    def cells(self) -> pd.DataFrame:
+        cells: pd.DataFrame = self.graph.cells
+        return cells
+
+    @property
+    def links(self) -> pd.DataFrame:
+        return self.graph.links
+
+    @property
+    def maneuvers(self) -> pd.DataFrame:
+        return self.graph.maneuvers
+
+    @property
+    def crs(self) -> CRS | None:
+        """The CRS of the cells."""
+        return self.graph.crs
+
+    def cell_risk(self, measure: str) -> np.ndarray:
+        """The risk measure per cell id (every cell must have one)."""
+        if measure not in self.risk.columns:
+            raise InputError(
+                f"planner.risk_measure = {measure!r}: the risk table has no such column; "
+                f"use one of {[c for c in self.risk.columns if c not in ('cell', 'n_members')]}"
+            )
+        cell = self.risk["cell"].to_numpy()
+        v = self.risk[measure].to_numpy(np.float64)
+        bad = ~np.isfinite(v) | (v < 0)
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise InputError(f"risk: {measure} = {v[i]!r} at cell {cell[i]}; it must be >= 0")
+        out = np.full(len(self.cells), np.nan)
+        if cell.size and (cell.min() < 0 or cell.max() >= out.size):
+            raise InputError("risk: cell ids outside the terrain graph's cells")
+        out[cell] = v
+        if np.isnan(out).any():
+            k = int(np.flatnonzero(np.isnan(out))[0])
+            raise InputError(f"risk: no {measure!r} for cell {k}; risk must cover every cell")
+        return out
+
+
+@dataclass
+class PlanningGraph:
+    """The arcs of the planner for one (start, goal) pair.
+
+    Attributes
+    ----------
+    tail, head : ndarray of int32
+        Planner nodes: hex link ids, ``origin`` = n_links, ``destination`` = n_links + 1.
+    C, D, p_block : ndarray of float32
+        Undelayed time [s], delay over the passable samples [s], blocking probability.
+    p, R_max : ndarray of float32
+        Length-weighted and largest risk of the cells the arc crosses (0 for the start and
+        goal cells themselves).
+    kind : ndarray of int8
+        :data:`KIND_MANEUVER`, :data:`KIND_DEPART` or :data:`KIND_ARRIVE`.
+    ref : ndarray of int32
+        Maneuver id for maneuver arcs, hex link id for terminal arcs.
+    length_m : ndarray of float32
+        Horizontal length of the arc (half of each link it spans).
+    from_cell, via_cell, to_cell : ndarray of int32
+        Cells of the arc (for a departure: start, start, next; for an arrival:
+        previous, goal, goal).
+    allowed : ndarray of bool
+        Arcs the planner may use (the policy on sometimes-impassable maneuvers, and
+        ``R_max < 1`` under the thesis model); the others get ``F = 0``.
+    origin, destination, n_nodes, start_cell, goal_cell : int
+    heuristic : ndarray of float64
+        Per node, a lower bound of ``C`` from the start (0 = none).
+    heuristic_kind : str
+        ``"euclidean"``, or ``"none"`` when not asked for or inconsistent.
+    link_xy : ndarray of float64, shape (n_links + 2, 2)
+        Position of each planner node (link midpoint; origin: start, destination: goal).
+    h_scale : float
+        Seconds per metre of straight line in the heuristic (slack / top speed; 0 = none).
+    """
+
+    tail: np.ndarray
+    head: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    p_block: np.ndarray
+    p: np.ndarray
+    R_max: np.ndarray
+    kind: np.ndarray
+    ref: np.ndarray
+    length_m: np.ndarray
+    from_cell: np.ndarray
+    via_cell: np.ndarray
+    to_cell: np.ndarray
+    allowed: np.ndarray
+    origin: int
+    destination: int
+    n_nodes: int
+    start_cell: int
+    goal_cell: int
+    heuristic: np.ndarray
+    link_xy: np.ndarray
+    heuristic_kind: str = "none"
+    h_scale: float = 0.0
+
+    @property
+    def n_arcs(self) -> int:
+        return int(self.tail.size)
+
+    @functools.cached_property
+    def arcs_by_kind(self) -> dict[int, np.ndarray]:
+        """Arc positions of each kind (:data:`KIND_MANEUVER`, …)."""
+        return {
+            k: np.flatnonzero(self.kind == k) for k in (KIND_MANEUVER, KIND_DEPART, KIND_ARRIVE)
+        }
+
+    def bound_from(self, node: int) -> np.ndarray:
+        """Straight-line lower bound of the time from ``node`` to every node."""
+        bound: np.ndarray = np.hypot(*(self.link_xy - self.link_xy[node]).T) * self.h_scale
+        return bound
+
+
+def _piece_risk(links: pd.DataFrame, cell_risk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per link: the larger risk of its two flanking cells (0 for ring-1 links), and
+    whether it is ring 2."""
+    fa = links["flank_a"].to_numpy() if "flank_a" in links else np.full(len(links), -1)
+    fb = links["flank_b"].to_numpy() if "flank_b" in links else np.full(len(links), -1)
+    ring2 = fa >= 0
+    r = np.zeros(len(links))
+    r[ring2] = np.maximum(cell_risk[fa[ring2]], cell_risk[fb[ring2]])
+    return r, ring2
+
+
+def build_planning_graph(
+    data: RegionData,
+    cell_risk: np.ndarray,
+    start_cell: int,
+    goal_cell: int,
+    v_max_mps: float,
+    options: PlannerOptions | None = None,
+) -> PlanningGraph:
+    """Assemble the planner's arcs for one mission.
+
+    Parameters
+    ----------
+    data : RegionData
+        The terrain graph and its costs (row i has id i).
+    cell_risk : ndarray of float
+        The risk measure per cell (``options.risk_measure``).
+    start_cell, goal_cell : int
+    v_max_mps : float
+        Vehicle top speed, for the heuristic.
+    options : PlannerOptions, optional
+
+    Returns
+    -------
+    PlanningGraph
+
+    Raises
+    ------
+    InputError
+        Start and goal in one cell, an impassable start or goal cell, a thesis-model risk
+        outside [0, 1].
+    """
+    options = options or PlannerOptions()
+    if start_cell == goal_cell:
+        raise InputError("the start and the goal are in the same cell; move one of them")
+    if options.risk_model == "thesis" and cell_risk.size and cell_risk.max() > 1:
+        raise InputError(
+            f"planner.risk_measure = {options.risk_measure!r} reaches {cell_risk.max():.3g}; "
+            f"risk_model: thesis needs a measure in [0, 1] ({', '.join(PROBABILITY_MEASURES)})"
+        )
+    links, man = data.links, data.maneuvers
+    n_links = len(links)
+    origin, destination = n_links, n_links + 1
+    lf = links["from_cell"].to_numpy()
+    lt = links["to_cell"].to_numpy()
+    llen = links["length_m"].to_numpy(np.float64)
+    m_in = man["in_link"].to_numpy()
+    m_out = man["out_link"].to_numpy()
+    m_via = man["via_cell"].to_numpy()
+    mc = data.costs["C_s"].to_numpy()
+    keep = np.isfinite(mc) & (lt[m_in] != goal_cell)
+    mid = np.flatnonzero(keep)
+    hc = data.half_costs
+    c_dep = hc["C_depart_s"].to_numpy()
+    c_arr = hc["C_arrive_s"].to_numpy()
+    dep = np.flatnonzero((lf == start_cell) & np.isfinite(c_dep))
+    arr = np.flatnonzero((lt == goal_cell) & np.isfinite(c_arr))
+    if dep.size == 0:
+        raise InputError(
+            "the start cell is impassable: no link can leave it in any Monte Carlo sample "
+            "(NO-GO soil, missing data or too steep); move the start"
+        )
+    if arr.size == 0:
+        raise InputError(
+            "the goal cell is impassable: no link can enter it in any Monte Carlo sample; "
+            "move the goal"
+        )
+    n_m, n_d, n_a = mid.size, dep.size, arr.size
+
+    def cat(
+        a: npt.ArrayLike, b: npt.ArrayLike, c: npt.ArrayLike, dtype: npt.DTypeLike = np.float32
+    ) -> np.ndarray:
+        return np.concatenate([np.asarray(a, dtype), np.asarray(b, dtype), np.asarray(c, dtype)])
+
+    tail = cat(m_in[mid], np.full(n_d, origin), arr, np.int32)
+    head = cat(m_out[mid], dep, np.full(n_a, destination), np.int32)
+    C = cat(mc[mid], c_dep[dep], c_arr[arr])
+    D = cat(data.costs["D_s"].to_numpy()[mid], hc["D_depart_s"].to_numpy()[dep],
+            hc["D_arrive_s"].to_numpy()[arr])  # fmt: skip
+    p_block = cat(data.costs["p_block"].to_numpy()[mid], hc["p_block_depart"].to_numpy()[dep],
+                  hc["p_block_arrive"].to_numpy()[arr])  # fmt: skip
+
+    # risk of each piece: the crossed cell, and the flanking edge of ring-2 halves
+    flank_r, ring2 = _piece_risk(links, cell_risk)
+    share = np.where(ring2, FLANK_SHARE, 0.0)
+    a_in, a_out = m_in[mid], m_out[mid]
+    l_in, l_out = 0.5 * llen[a_in], 0.5 * llen[a_out]
+    rj = cell_risk[m_via[mid]]
+    p_m = (
+        l_in * ((1 - share[a_in]) * rj + share[a_in] * flank_r[a_in])
+        + l_out * ((1 - share[a_out]) * rj + share[a_out] * flank_r[a_out])
+    ) / (l_in + l_out)
+    r_m = np.maximum(rj, np.maximum(flank_r[a_in], flank_r[a_out]))
+    # terminal halves: their start/goal cell carries no risk, their flanking edge does
+    p_d, p_a = share[dep] * flank_r[dep], share[arr] * flank_r[arr]
+    p = cat(p_m, p_d, p_a)
+    R_max = cat(r_m, flank_r[dep], flank_r[arr])
+
+    kind = cat(np.full(n_m, KIND_MANEUVER), np.full(n_d, KIND_DEPART),
+               np.full(n_a, KIND_ARRIVE), np.int8)  # fmt: skip
+    ref = cat(mid, dep, arr, np.int32 if max(n_links, mid.size) < 2**31 else np.int64)
+    length = cat(l_in + l_out, 0.5 * llen[dep], 0.5 * llen[arr])
+    from_cell = cat(lf[a_in], np.full(n_d, start_cell), lf[arr], np.int32)
+    via_cell = cat(m_via[mid], np.full(n_d, start_cell), np.full(n_a, goal_cell), np.int32)
+    to_cell = cat(lt[a_out], lt[dep], np.full(n_a, goal_cell), np.int32)
+    del a_in, a_out, l_in, l_out, rj, p_m, r_m
+
+    if options.sometimes_impassable == "forbid":
+        allowed = p_block == 0
+    else:
+        allowed = p_block <= options.max_block_probability
+    if options.risk_model == "thesis":
+        allowed &= R_max < 1
+
+    x = data.cells["x"].to_numpy(np.float64)
+    y = data.cells["y"].to_numpy(np.float64)
+    link_xy = np.empty((n_links + 2, 2))
+    link_xy[:n_links, 0] = (x[lf] + x[lt]) / 2
+    link_xy[:n_links, 1] = (y[lf] + y[lt]) / 2
+    link_xy[origin] = (x[start_cell], y[start_cell])
+    link_xy[destination] = (x[goal_cell], y[goal_cell])
+    h = np.zeros(n_links + 2)
+    kind_h = options.heuristic
+    h_scale = H_SLACK / v_max_mps if kind_h == "euclidean" else 0.0
+    if kind_h == "euclidean":
+        h = np.hypot(*(link_xy - link_xy[origin]).T) * h_scale
+        # The bound holds when every passable half-segment takes at least its horizontal
+        # length over v_max (the speed model's top speed). Check it on every arc (O(m));
+        # an inconsistent bound would change P, so fall back to none.
+        bad = h[tail] + C < h[head] - 1e-9 * np.maximum(C, 1.0)
+        if bad.any():
+            log.warning(
+                "straight-line heuristic inconsistent on %d arcs (time below distance / "
+                "top speed %.3f m/s); planning without a heuristic",
+                int(bad.sum()),
+                v_max_mps,
+            )
+            h = np.zeros(n_links + 2)
+            kind_h = "none"
+            h_scale = 0.0
+    return PlanningGraph(
+        tail=tail,
+        head=head,
+        C=C,
+        D=D,
+        p_block=p_block,
+        p=p,
+        R_max=R_max,
+        kind=kind,
+        ref=ref,
+        length_m=length,
+        from_cell=from_cell,
+        via_cell=via_cell,
+        to_cell=to_cell,
+        allowed=allowed,
+        origin=origin,
+        destination=destination,
+        n_nodes=n_links + 2,
+        start_cell=int(start_cell),
+        goal_cell=int(goal_cell),
+        heuristic=h,
+        link_xy=link_xy,
+        heuristic_kind=kind_h,
+        h_scale=h_scale,
+    )
+
+
+# --------------------------------------------------------------------------- costs and F
+
+
+def arc_costs(
+    graph: PlanningGraph, options: PlannerOptions, weight: float | None = None
+) -> np.ndarray:
+    """Planner cost per arc: ``C · (1 + λ · p + β · p_block)`` (exposure model; λ the
+    exposure weight, β the block price) or ``C · (1 + β · p_block)`` (thesis)."""
+    beta = options.block_price
+    if options.risk_model == "thesis":
+        return graph.C * (1.0 + beta * graph.p_block) if beta else graph.C
+    lam = options.exposure_weight if weight is None else float(weight)
+    return graph.C * (1.0 + lam * graph.p + beta * graph.p_block)
+
+
+def waiting_time(D: np.ndarray, options: PlannerOptions) -> np.ndarray:
+    """The Spiess–Florian waiting term ``W(D)`` of an arc, in seconds (module docstring)."""
+    d = np.maximum(np.asarray(D, dtype=np.float64), options.delay_floor_s)
+    if options.w_delay == 1.0:
+        return d
+    ref = options.delay_ref_s
+    with np.errstate(divide="ignore", over="ignore"):
+        return ref * np.power(d / ref, options.w_delay)
+
+
+def preference(graph: PlanningGraph, options: PlannerOptions) -> np.ndarray:
+    """Link preference ``F`` per arc (module docstring); 0 for arcs not allowed."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        F = (1.0 - graph.p_block) / waiting_time(graph.D, options)
+        if options.risk_model == "thesis":
+            F = F * np.power(1.0 - np.minimum(graph.R_max, 1.0), options.w_risk)
+    F = np.where(graph.allowed & np.isfinite(graph.D), F, 0.0)
+    F[np.isnan(F)] = 0.0
+    return F
+
+
+# --------------------------------------------------------------------------- strategy
+
+
+@nb.njit(cache=True)
+def _clean_arrival(order, tail, head, P, y, clean, origin, dest):  # type: ignore[no-untyped-def]
+    """Probability of reaching each node through clean arcs only (arcs in topological
+    order of the hyperpath)."""
+    w = np.zeros(y.size)
+    w[origin] = 1.0
+    for a in order:
+        i = tail[a]
+        if w[i] == 0.0 or not clean[a] or y[i] <= 0.0:
+            continue
+        w[head[a]] += w[i] * P[a] / y[i]
+    return w[dest]
+
+
+def strategy_stats(
+    graph: PlanningGraph, result: HyperpathResult, n_links: int | None = None
+) -> dict:
+    """What the strategy (the vehicle following the hyperpath) costs on average.
+
+    Returns
+    -------
+    dict
+        ``expected_time_s`` (Σ P·C, the mean undelayed time of the strategy),
+        ``expected_delay_s`` (Σ P·D), ``expected_exposure_s`` (Σ P·C·p, the mean seconds
+        in view), ``p_uses_sometimes_impassable`` (the probability that the strategy uses
+        a maneuver impassable in some sample), ``arcs_with_flow`` (planner arcs with
+        P > 0) and ``links_with_flow`` (hex links entered with P > 0).
+    """
+    P = result.P
+    flow = P > 0
+    Pf = P[flow]
+    clean = graph.p_block == 0
+    ids = np.flatnonzero(flow)
+    order = ids[np.argsort(-result.u[graph.tail[ids]], kind="stable")]
+    p_clean = _clean_arrival(
+        order, graph.tail, graph.head, P, result.y, clean, graph.origin, graph.destination
+    )
+    n_links = graph.n_nodes - 2 if n_links is None else n_links
+    heads = graph.head[flow]
+    return {
+        "expected_time_s": float(np.sum(Pf * graph.C[flow])),
+        "expected_delay_s": float(np.sum(Pf * graph.D[flow])),
+        "expected_exposure_s": float(np.sum(Pf * graph.C[flow] * graph.p[flow])),
+        "p_uses_sometimes_impassable": float(min(max(1.0 - p_clean, 0.0), 1.0)),
+        "arcs_with_flow": int(flow.sum()),
+        "links_with_flow": int(np.unique(heads[heads < n_links]).size),
+    }
+
+
+def route_probability(graph: PlanningGraph, result: HyperpathResult, arcs: np.ndarray) -> float:
+    """Probability that a vehicle following the strategy drives exactly these arcs."""
+    arcs = np.asarray(arcs, dtype=np.int64)
+    if arcs.size == 0:
+        return 0.0
+    y = result.y[graph.tail[arcs]]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        share = np.where(y > 0, result.P[arcs] / y, 0.0)
+    return float(np.exp(np.sum(np.log(np.maximum(share, 1e-300))))) if (share > 0).all() else 0.0
+
+
+def route_stats(graph: PlanningGraph, arcs: np.ndarray) -> dict:
+    """Length, times, risk and exposure of a route given as planner arc ids.
+
+    Returns
+    -------
+    dict
+        ``cells`` (start..goal), ``length_m``, ``time_s`` (Σ C), ``worst_time_s`` (Σ C + D,
+        over the samples in which each arc passes), ``exposure_s`` (Σ C·p, the expected
+        seconds in view), ``risk_max`` (largest R_max), ``arcs_sometimes_impassable``,
+        ``max_p_block`` and ``p_blocked`` (1 − Π (1 − p_block): the chance that some arc is
+        blocked if arcs failed independently). Empty when there is no route.
+    """
+    arcs = np.asarray(arcs, dtype=np.int64)
+    if arcs.size == 0:
+        return {}
+    cells = [int(graph.start_cell)] + [int(c) for c in graph.to_cell[arcs[:-1]]]
+    cells.append(int(graph.goal_cell))
+    cells = [c for i, c in enumerate(cells) if i == 0 or c != cells[i - 1]]
+    pb = graph.p_block[arcs]
+    return {
+        "cells": cells,
+        "length_m": float(np.sum(graph.length_m[arcs])),
+        "time_s": float(np.sum(graph.C[arcs])),
+        "worst_time_s": float(np.sum(graph.C[arcs] + graph.D[arcs])),
+        "exposure_s": float(np.sum(graph.C[arcs] * graph.p[arcs])),
+        "risk_max": float(graph.R_max[arcs].max()),
+        "arcs_sometimes_impassable": int(np.count_nonzero(pb > 0)),
+        "max_p_block": float(pb.max()),
+        "p_blocked": float(1.0 - np.prod(1.0 - pb)),
+    }
+
+
+# --------------------------------------------------------------------------- planner
+
+
+class Planner:
+    """The hyperpath engine and the shortest-path engine of one mission, built once.
+
+    Re-running with other costs (a trade-off sweep) or with arcs found blocked (the
+    evaluation's re-plans) reuses the search structures.
+    """
+
+    def __init__(self, graph: PlanningGraph, options: PlannerOptions) -> None:
+        self.graph = graph
+        self.options = options
+        self.F = preference(graph, options)
+        self.hyperstar = HyperstarGraph.from_preference(
+            graph.tail, graph.head, arc_costs(graph, options), self.F, graph.n_nodes
+        )
+        self._paths: ShortestPaths | None = None
+        self._backward: ShortestPaths | None = None
+
+    def clone(self) -> Planner:
+        """A planner sharing this one's graph and search structures, with a workspace of
+        its own (for another thread)."""
+        other = copy.copy(self)
+        other.hyperstar = self.hyperstar.clone()
+        return other
+
+    @property
+    def paths(self) -> ShortestPaths:
+        """Forward adjacency of every arc (built on first use)."""
+        if self._paths is None:
+            self._paths = ShortestPaths(self.graph.tail, self.graph.head, self.graph.n_nodes)
+        return self._paths
+
+    def hyperpath(
+        self,
+        weight: float | None = None,
+        origin: int | None = None,
+        blocked: np.ndarray | None = None,
+    ) -> HyperpathResult:
+        """The hyperpath for exposure weight ``weight`` (default the options'), from
+        ``origin`` (default the mission's), leaving out ``blocked`` arcs."""
+        g = self.graph
+        o = g.origin if origin is None else int(origin)
+        h = None
+        if g.heuristic_kind != "none":
+            h = g.heuristic if o == g.origin else g.bound_from(o)
+            h[o] = 0.0
+        costs = None
+        if weight is not None and self.options.risk_model == "exposure":
+            costs = arc_costs(g, self.options, weight)
+        return self.hyperstar.run(o, g.destination, heuristic=h, costs=costs, blocked=blocked)
+
+    def route_to_goal(self, weight: np.ndarray) -> RoutesToGoal:
+        """Cheapest routes from every node to the goal for ``weight`` (computed once), for
+        re-planning many times with arcs found blocked (:meth:`RoutesToGoal.route`)."""
+        return RoutesToGoal(self, weight)
+
+    @property
+    def backward_paths(self) -> ShortestPaths:
+        """Adjacency of the reversed arcs (built on first use)."""
+        if self._backward is None:
+            self._backward = ShortestPaths(self.graph.head, self.graph.tail, self.graph.n_nodes)
+        return self._backward
+
+    def shortest(
+        self, weight: np.ndarray, origin: int | None = None, blocked: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Arcs of the cheapest path from ``origin`` (default the mission's) to the goal.
+
+        ``weight`` must be at least ``C`` on every arc (a time: C, C + D, realized times) for
+        the straight-line A* bound to hold; ``inf`` leaves an arc out.
+        """
+        g = self.graph
+        o = g.origin if origin is None else int(origin)
+        h = g.bound_from(g.destination) if g.heuristic_kind != "none" else None
+        cost, arcs, _ = self.paths.search(weight, o, g.destination, heuristic=h, blocked=blocked)
+        return arcs if np.isfinite(cost) else np.empty(0, dtype=np.int64)
+
+
+class RoutesToGoal:
+    """The tree of cheapest routes to the goal for one weight, and re-plans that use it.
+
+    A route from a node follows the tree while none of its arcs is blocked (it is then
+    still the cheapest); otherwise an A* search runs with the tree's costs to the goal as
+    its bound, which is exact without the blocked arcs and a lower bound with them, so the
+    search settles few nodes.
+    """
+
+    def __init__(self, planner: Planner, weight: np.ndarray) -> None:
+        g = planner.graph
+        self.graph = g
+        self.weight = np.asarray(weight, dtype=np.float64)
+        self.paths = planner.paths
+        self.to_goal, self.next_arc = planner.backward_paths.tree(self.weight, g.destination)
+        self.to_goal_h = np.where(np.isfinite(self.to_goal), self.to_goal, 0.0)
+
+    def route(self, node: int, blocked: np.ndarray | None = None) -> np.ndarray:
+        """Arcs of the cheapest route from ``node`` to the goal without ``blocked`` arcs
+        (empty when none is left)."""
+        g = self.graph
+        arcs = []
+        i = int(node)
+        clean = True
+        while i != g.destination:
+            a = int(self.next_arc[i])
+            if a < 0:
+                return np.empty(0, dtype=np.int64)
+            if blocked is not None and blocked[a]:
+                clean = False
+                break
+            arcs.append(a)
+            i = int(g.head[a])
+        if clean:
+            return np.asarray(arcs, dtype=np.int64)
+        # unreachable nodes keep a zero bound: any value is a bound where no path exists
+        cost, found, _ = self.paths.search(
+            self.weight, int(node), g.destination, heuristic=self.to_goal_h, blocked=blocked
+        )
+        return found if np.isfinite(cost) else np.empty(0, dtype=np.int64)
+
+
+def _why_unreachable(planner: Planner) -> str:
+    """Name what cuts the start from the goal."""
+    g = planner.graph
+    if planner.shortest(g.C).size == 0:
+        return "no passable path connects them; move the start or the goal"
+    o = planner.options
+    cut = []
+    if o.sometimes_impassable == "forbid":
+        cut.append("maneuvers impassable in some Monte Carlo sample (sometimes_impassable: forbid)")
+    else:
+        cut.append(
+            f"maneuvers impassable in more than {o.max_block_probability:g} of the samples "
+            "(max_block_probability)"
+        )
+    if o.risk_model == "thesis":
+        cut.append("cells with risk 1 (risk_model: thesis)")
+    return (
+        f"every path is cut by {' and '.join(cut)}; move the start or the goal, or allow "
+        "more (planner.sometimes_impassable: block_probability, a larger "
+        "planner.max_block_probability, or risk_model: exposure)"
+    )
+
+
+@dataclass
+class Plan:
+    """A planned mission: the hyperpath, its most-likely route, trade-off and baselines."""
+
+    graph: PlanningGraph
+    options: PlannerOptions
+    planner: Planner
+    result: HyperpathResult
+    route_arcs: np.ndarray
+    baselines: dict[str, np.ndarray]
+    tradeoff: list[dict] = field(default_factory=list)
+    summary: dict = field(default_factory=dict)
+
+    @property
+    def F(self) -> np.ndarray:
+        return self.planner.F
+
+
+def tradeoff_sweep(
+    planner: Planner, n_links: int, known: dict[float, HyperpathResult] | None = None
+) -> list[dict]:
+    """Plan once per λ of the sweep: expected time and exposure of each strategy.
+
+    Empty under the thesis model (λ does not enter it). ``known`` holds results already
+    computed (the plan's own λ). Along the sweep the expected exposure never increases
+    (the optimal value is a minimum of lines in λ, hence concave, and its slope is the
+    optimal strategy's exposure).
+    """
+    if planner.options.risk_model != "exposure":
+        return []
+    out = []
+    known = known or {}
+    for lam in sorted(planner.options.tradeoff_weights):
+        res = known[lam] if lam in known else planner.hyperpath(lam)
+        if res.status != "ok":
+            continue
+        s = strategy_stats(planner.graph, res, n_links)
+        out.append(
+            {
+                "exposure_weight": lam,
+                "expected_time_s": s["expected_time_s"],
+                "expected_exposure_s": s["expected_exposure_s"],
+                "links_with_flow": s["links_with_flow"],
+                "sf_cost": float(res.origin_cost),
+            }
+        )
+    return out
+
+
+def road_share(graph: PlanningGraph, links: pd.DataFrame, arcs: np.ndarray) -> float:
+    """Share of a route's length on links that follow a road (0 without roads)."""
+    arcs = np.asarray(arcs, dtype=np.int64)
+    if arcs.size == 0 or "road_speed_mps" not in links.columns:
+        return 0.0
+    road = np.append(np.isfinite(links["road_speed_mps"].to_numpy()) &
+                     (links["road_speed_mps"].to_numpy() > 0), [False, False])  # fmt: skip
+    llen = np.append(links["length_m"].to_numpy(np.float64), [0.0, 0.0])
+    n_links = len(links)
+    t, h = graph.tail[arcs], graph.head[arcs]
+    # each arc covers the second half of its entry link and the first half of its exit link
+    on = 0.5 * (llen[t] * road[t] * (t < n_links) + llen[h] * road[h] * (h < n_links))
+    total = float(np.sum(graph.length_m[arcs]))
+    return float(on.sum() / total) if total > 0 else 0.0
+
+
+def likely_routes(
+    graph: PlanningGraph, result: HyperpathResult, k: int = 3, origin: int | None = None
+) -> list[tuple]:
+    """The ``k`` routes a vehicle following the strategy is most likely to drive.
+
+    Parameters
+    ----------
+    graph : PlanningGraph
+    result : HyperpathResult
+    k : int
+    origin : int, optional
+        The node the strategy starts from (``result``'s origin; default the graph's).
+
+    Returns
+    -------
+    list of (probability, arcs)
+        Most likely first; the first is the most-likely route (:func:`most_likely_route`).
+        Computed exactly over the hyperpath (a DAG ordered by the labels): each node keeps
+        its ``k`` most probable routes from the origin.
+    """
+    origin = graph.origin if origin is None else int(origin)
+    P, y = result.P, result.y
+    flow = np.flatnonzero(P > 0)
+    order = flow[np.argsort(-result.u[graph.tail[flow]], kind="stable")]
+    best: dict[int, list[tuple[float, tuple]]] = {origin: [(1.0, ())]}
+    for a in order:
+        i, j = int(graph.tail[a]), int(graph.head[a])
+        if i not in best or y[i] <= 0:
+            continue
+        share = P[a] / y[i]
+        cand = best.setdefault(j, [])
+        cand.extend((p * share, (*arcs, int(a))) for p, arcs in best[i])
+        cand.sort(key=lambda e: -e[0])
+        del cand[k:]
+    return [(p, np.asarray(arcs, dtype=np.int64)) for p, arcs in best.get(graph.destination, [])]
+
+
+@nb.njit(cache=True, nogil=True)
+def _most_probable_kernel(order, tail, head, log_share, origin, n_nodes):  # type: ignore[no-untyped-def]  # pragma: no cover
+    best = np.full(n_nodes, -np.inf)
+    pred = np.full(n_nodes, -1, dtype=np.int64)
+    best[origin] = 0.0
+    for a in order:
+        i, j = tail[a], head[a]
+        v = best[i] + log_share[a]
+        if v > best[j]:
+            best[j] = v
+            pred[j] = a
+    return pred
+
+
+def most_likely_route(
+    graph: PlanningGraph, result: HyperpathResult, origin: int | None = None
+) -> np.ndarray:
+    """The route a vehicle following the strategy is most likely to drive (arc ids).
+
+    The route of largest probability Π P(a)/y(tail a) from ``origin`` (default the graph's)
+    to the destination, exact over the hyperpath (a DAG in the order of decreasing label):
+    the same route as the first of :func:`likely_routes`, in O(arcs with flow). Empty when
+    the strategy does not reach the destination.
+    """
+    origin = graph.origin if origin is None else int(origin)
+    flow = np.flatnonzero(result.P > 0)
+    if flow.size == 0:
+        return np.empty(0, np.int64)
+    order = flow[np.argsort(-result.u[graph.tail[flow]], kind="stable")]
+    y = result.y[graph.tail]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        log_share = np.where(y > 0, np.log(result.P / np.where(y > 0, y, 1.0)), -np.inf)
+    pred = _most_probable_kernel(order, graph.tail, graph.head, log_share, origin, graph.n_nodes)
+    route = []
+    node = graph.destination
+    while node != origin:
+        a = int(pred[node])
+        if a < 0:
+            return np.empty(0, np.int64)
+        route.append(a)
+        node = int(graph.tail[a])
+    return np.asarray(route[::-1], dtype=np.int64)
+
+
+def plan_mission(
+    data: RegionData,
+    start_cell: int,
+    goal_cell: int,
+    v_max_mps: float,
+    options: PlannerOptions | None = None,
+    sweep: bool = True,
+) -> Plan:
+    """Plan one mission: hyperpath, most-likely route, trade-off sweep and baselines.
+
+    Parameters
+    ----------
+    data : RegionData
+    start_cell, goal_cell : int
+    v_max_mps : float
+    options : PlannerOptions, optional
+    sweep : bool
+        Run the trade-off sweep (``options.tradeoff_weights``).
+
+    Returns
+    -------
+    Plan
+
+    Raises
+    ------
+    InputError
+        Start or goal impassable, or the goal unreachable from the start.
+    """
+    options = options or PlannerOptions()
+    cell_risk = data.cell_risk(options.risk_measure)
+    graph = build_planning_graph(data, cell_risk, start_cell, goal_cell, v_max_mps, options)
+    plan = plan_graph(graph, options, sweep)
+    s = plan.summary
+    s["most_likely_route"]["road_share"] = road_share(graph, data.links, plan.route_arcs)
+    for name, arcs in plan.baselines.items():
+        if s["baselines"][name]:
+            s["baselines"][name]["road_share"] = road_share(graph, data.links, arcs)
+    return plan
+
+
+def plan_graph(graph: PlanningGraph, options: PlannerOptions, sweep: bool = True) -> Plan:
+    """Plan on an assembled planning graph (see :func:`plan_mission`).
+
+    Raises
+    ------
+    InputError
+        The goal is unreachable from the start (naming what cuts them).
+    """
+    planner = Planner(graph, options)
+    result = planner.hyperpath()
+    if result.status != "ok":
+        raise InputError(f"the goal is unreachable from the start: {_why_unreachable(planner)}")
+    route = most_likely_route(graph, result)
+    allowed_C = np.where(graph.allowed, graph.C, np.inf)
+    baselines = {
+        "fastest_C_allowed": planner.shortest(allowed_C),
+        "fastest_C_plus_D": planner.shortest(allowed_C + graph.D),
+        "fastest_C": planner.shortest(graph.C),
+    }
+    n_links = graph.n_nodes - 2
+    chosen = {options.exposure_weight: result} if options.risk_model == "exposure" else {}
+    tradeoff = tradeoff_sweep(planner, n_links, chosen) if sweep else []
+    plan = Plan(
+        graph=graph,
+        options=options,
+        planner=planner,
+        result=result,
+        route_arcs=route,
+        baselines=baselines,
+        tradeoff=tradeoff,
+    )
+    most_likely = route_stats(graph, route)
+    most_likely["probability"] = route_probability(graph, result, route)
+    plan.summary = {
+        "status": result.status,
+        "start_cell": int(graph.start_cell),
+        "goal_cell": int(graph.goal_cell),
+        "planner": options.as_dict(),
+        "sf_cost": float(result.origin_cost),
+        "strategy": strategy_stats(graph, result, n_links),
+        "most_likely_route": most_likely,
+        "baselines": {name: route_stats(graph, arcs) for name, arcs in baselines.items()},
+        "tradeoff": tradeoff,
+        "work": {
+            "arcs": graph.n_arcs,
+            "arcs_allowed": int(graph.allowed.sum()),
+            "arcs_accepted": int(np.count_nonzero(result.accepted)),
+            "arcs_scanned": int(result.links_scanned),
+            "heuristic": graph.heuristic_kind,
+        },
+    }
+    return plan
+
+
+# --------------------------------------------------------------------------- tables
+
+
+def link_flow(plan: Plan, links: pd.DataFrame) -> pd.DataFrame:
+    """Flow through each hex link under the hyperpath strategy (links with flow only).
+
+    Returns
+    -------
+    DataFrame
+        ``link, from_cell, to_cell, P`` (probability that the vehicle drives the link), and
+        the P-weighted mean ``C_s, D_s, p_block, p_seen`` of the arcs ending on the link (the
+        expected step into it), and ``on_route`` (on the most-likely route).
+    """
+    g = plan.graph
+    P = plan.result.P
+    n_links = len(links)
+    into_link = (g.head < n_links) & (P > 0)
+    heads = g.head[into_link]
+    w = P[into_link]
+    flow = np.bincount(heads, weights=w, minlength=n_links)
+    has = np.flatnonzero(flow > 0)
+
+    def wmean(v: np.ndarray) -> np.ndarray:
+        s = np.bincount(heads, weights=v[into_link] * w, minlength=n_links)
+        return s[has] / flow[has]
+
+    return pd.DataFrame(
+        {
+            "link": has.astype(np.int32),
+            "from_cell": links["from_cell"].to_numpy()[has],
+            "to_cell": links["to_cell"].to_numpy()[has],
+            "P": flow[has],
+            "C_s": wmean(g.C),
+            "D_s": wmean(g.D),
+            "p_block": wmean(g.p_block),
+            "p_seen": wmean(g.p),
+            "on_route": np.isin(has, g.head[plan.route_arcs]),
+        }
+    )
+
+
+def hyperpath_table(plan: Plan) -> pd.DataFrame:
+    """The accepted arcs of the hyperpath (the ``hyperpath.parquet`` contract).
+
+    Returns
+    -------
+    DataFrame
+        One row per accepted arc (or arc with P > 0): ``maneuver`` (nullable; NA for the
+        terminal half-links), ``kind``, ``in_link``, ``out_link`` (nullable at the
+        virtual origin / destination), ``from_cell``, ``via_cell``, ``to_cell``, ``P``,
+        ``C_s``, ``D_s``, ``p_block``, ``p_seen`` (the arc's ``p``), ``cost_s`` (the
+        planner's arc cost), ``F``,
+        ``u_head_s`` (the label of the arc's head: expected cost from there to the goal),
+        ``accepted``, ``on_route``.
+    """
+    g = plan.graph
+    res = plan.result
+    sel = np.flatnonzero(res.accepted | (res.P > 0))
+    kind = g.kind[sel]
+    is_m = kind == KIND_MANEUVER
+    maneuver = pd.array(np.where(is_m, g.ref[sel], 0), dtype="Int64")
+    maneuver[~is_m] = pd.NA
+    n_links = g.n_nodes - 2
+    in_link = pd.array(np.where(g.tail[sel] < n_links, g.tail[sel], 0), dtype="Int64")
+    in_link[g.tail[sel] >= n_links] = pd.NA
+    out_link = pd.array(np.where(g.head[sel] < n_links, g.head[sel], 0), dtype="Int64")
+    out_link[g.head[sel] >= n_links] = pd.NA
+    return pd.DataFrame(
+        {
+            "maneuver": maneuver,
+            # pandas-stubs want the categories as an Index; pandas takes any list-like
+            "kind": pd.Categorical.from_codes(kind, KIND_NAMES),  # type: ignore[call-overload]
+            "in_link": in_link,
+            "out_link": out_link,
+            "from_cell": g.from_cell[sel],
+            "via_cell": g.via_cell[sel],
+            "to_cell": g.to_cell[sel],
+            "P": res.P[sel],
+            "C_s": g.C[sel],
+            "D_s": g.D[sel],
+            "p_block": g.p_block[sel],
+            "p_seen": g.p[sel],
+            "cost_s": plan.planner.hyperstar.C[sel],
+            "F": plan.F[sel],
+            "u_head_s": res.u[g.head[sel]],
+            "accepted": res.accepted[sel],
+            "on_route": np.isin(sel, plan.route_arcs),
+        }
+    )

@@ -1,0 +1,146 @@
+"""DEM error fields: statistics, seeds, perturbation and bad input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from affine import Affine
+from pyproj import CRS
+
+from ugvplan.errors import InputError
+from ugvplan.io.raster import Dem
+from ugvplan.models.dem_error import correlation, error_field, member_rng, perturb_dem
+
+SHAPE = (512, 512)
+LAGS = (1, 5, 10)
+
+
+def _lag_corr(f: np.ndarray, lag: int) -> float:
+    """Sample correlation at a lag of ``lag`` pixels, both axes pooled."""
+    a = np.concatenate([f[:, :-lag].ravel(), f[:-lag, :].ravel()])
+    b = np.concatenate([f[:, lag:].ravel(), f[lag:, :].ravel()])
+    return float(np.corrcoef(a, b)[0, 1])
+
+
+@pytest.mark.parametrize("model", ["exponential", "gaussian", "spherical"])
+def test_field_std_and_correlation_match_model(model):
+    rmse, res, L = 0.30, 2.0, 20.0  # L = 10 pixels
+    f = error_field(SHAPE, res, rmse, L, model, root_seed=11, member=3)
+    assert f.shape == SHAPE and f.dtype == np.float64
+    assert abs(f.mean()) < 0.05 * rmse
+    assert abs(f.std() / rmse - 1.0) < 0.03
+    for lag in LAGS:
+        expected = float(correlation(lag * res, L, model))
+        assert abs(_lag_corr(f, lag) - expected) < 0.02, (model, lag, expected)
+
+
+def test_model_correlations_are_the_documented_formulas():
+    assert correlation(10.0, 10.0, "exponential") == pytest.approx(np.exp(-1.0))
+    assert correlation(10.0, 10.0, "gaussian") == pytest.approx(np.exp(-1.0))
+    assert correlation(5.0, 10.0, "spherical") == pytest.approx(1 - 0.75 + 0.0625)
+    assert correlation(12.0, 10.0, "spherical") == 0.0
+
+
+def test_zero_length_is_independent_per_pixel():
+    f = error_field(SHAPE, 30.0, 0.35, 0.0, root_seed=5, member=0)
+    assert abs(f.std() / 0.35 - 1.0) < 0.03
+    for lag in LAGS:
+        assert abs(_lag_corr(f, lag)) < 0.02
+
+
+def test_member_k_is_the_same_whatever_the_number_of_members():
+    ten = [error_field((64, 80), 10.0, 0.3, 50.0, root_seed=42, member=k) for k in range(10)]
+    forty = [error_field((64, 80), 10.0, 0.3, 50.0, root_seed=42, member=k) for k in range(40)]
+    for k in range(10):
+        assert np.array_equal(ten[k], forty[k])
+    # and it is the stream of SeedSequence(root).spawn(N)[k]
+    spawned = np.random.SeedSequence(42).spawn(40)[7]
+    ref = np.random.Generator(np.random.PCG64(spawned)).standard_normal(5)
+    assert np.array_equal(member_rng(42, 7).standard_normal(5), ref)
+
+
+def test_same_seed_same_bits_other_seed_other_field():
+    a = error_field((100, 120), 5.0, 0.3, 25.0, "gaussian", root_seed=1, member=2)
+    b = error_field((100, 120), 5.0, 0.3, 25.0, "gaussian", root_seed=1, member=2)
+    c = error_field((100, 120), 5.0, 0.3, 25.0, "gaussian", root_seed=2, member=2)
+    d = error_field((100, 120), 5.0, 0.3, 25.0, "gaussian", root_seed=1, member=3)
+    assert a.tobytes() == b.tobytes()
+    assert not np.allclose(a, c)
+    assert not np.allclose(a, d)
+    assert abs(np.corrcoef(a.ravel(), d.ravel())[0, 1]) < 0.2
+
+
+def test_perturb_dem_adds_the_field_and_keeps_nodata():
+    z = np.linspace(100.0, 200.0, 50 * 60).reshape(50, 60)
+    z[10:15, 20:30] = np.nan
+    dem = Dem(z=z, transform=Affine(10, 0, 0, 0, -10, 500), crs=CRS.from_epsg(32611), path="t")
+    out = perturb_dem(dem, 0.3, 40.0, root_seed=9, member=4)
+    e = error_field((50, 60), 10.0, 0.3, 40.0, root_seed=9, member=4)
+    assert np.isnan(out[10:15, 20:30]).all()
+    valid = np.isfinite(z)
+    assert np.allclose(out[valid], z[valid] + e[valid], rtol=0, atol=1e-12)
+    assert np.isfinite(out[valid]).all()
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "text"),
+    [
+        ({"rmse": 0.0}, "rmse = 0.0"),
+        ({"rmse": -0.3}, "rmse = -0.3"),
+        ({"rmse": float("nan")}, "rmse = nan"),
+        ({"rmse": 0.3, "model": "cubic", "corr_length_m": 10.0}, "'cubic'"),
+        ({"rmse": 0.3, "corr_length_m": -5.0}, "corr_length_m = -5.0"),
+    ],
+)
+def test_bad_parameters_name_the_value(kwargs, text):
+    with pytest.raises(InputError, match=text.replace("(", r"\(")):
+        error_field((8, 8), 1.0, **kwargs)
+
+
+def test_bad_seed_is_rejected():
+    with pytest.raises(InputError, match="member = -1"):
+        member_rng(0, -1)
+
+
+def test_member_at_points_keeps_the_full_error_std() -> None:
+    """Per-pixel noise (L = 0) sampled between pixel centres keeps std = RMSE."""
+    from affine import Affine
+    from pyproj import CRS
+
+    from ugvplan.io.raster import Dem
+    from ugvplan.models.dem_error import MemberSettings
+
+    z = np.zeros((200, 200))
+    dem = Dem(z=z, transform=Affine(1, 0, 0, 0, -1, 200), crs=CRS.from_epsg(32611), path="mem")
+    rng = np.random.default_rng(1)
+    x = rng.uniform(1, 199, 5000)
+    y = rng.uniform(1, 199, 5000)
+    values = MemberSettings(rmse_m=0.3, seed=4).at_points(dem, 3, x, y)
+    assert np.std(values) == pytest.approx(0.3, rel=0.05)
+    # and it is the same field as the full raster member at those pixels
+    full = MemberSettings(rmse_m=0.3, seed=4).perturbed(dem, 3)
+    assert values[0] == full[int(200 - y[0]), int(x[0])]
+
+
+@pytest.mark.parametrize(
+    ("shape", "res", "L", "model"),
+    [((50, 50), 1.0, 1000.0, "spherical"), ((50, 50), 1.0, 1000.0, "gaussian")],
+)
+def test_clipped_spectrum_keeps_unit_variance(shape, res, L, model):
+    """With L much larger than the grid the torus covariance has negative eigenvalues;
+    clipping them must not inflate the variance (it did by 3-5 % before rescaling)."""
+    from scipy import fft as sfft
+
+    from ugvplan.models.dem_error import _sqrt_spectrum
+
+    sq = _sqrt_spectrum(shape, res, L, model)
+    n_r = sq.shape[0]
+    n_c = sfft.next_fast_len(shape[1] + int(np.ceil(_pad(model) * L / res)), real=True)
+    var = sfft.irfft2(sq**2, s=(n_r, n_c))[0, 0]
+    assert var == pytest.approx(1.0, abs=1e-9)
+
+
+def _pad(model: str) -> float:
+    from ugvplan.models.dem_error import _PAD_L
+
+    return _PAD_L[model]

@@ -1,0 +1,612 @@
+"""End-to-end workflow run on the tiny test config, incremental re-runs, config errors."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import geopandas as gpd
+import numpy as np
+import pandas as pd
+import pyogrio
+import pytest
+import yaml
+from conftest import REPO
+
+from ugvplan.evaluation.evaluate import STRATEGIES
+
+SNAKEMAKE = Path(sys.executable).parent / "snakemake"
+TEST_CONFIG = REPO / "config" / "test" / "config.yaml"
+
+pytestmark = pytest.mark.workflow
+
+
+def snakemake(workdir: Path, *args: str, check: bool = True) -> subprocess.CompletedProcess:
+    cmd = [
+        str(SNAKEMAKE),
+        "--snakefile",
+        str(REPO / "Snakefile"),
+        "--directory",
+        str(workdir),
+        "--configfile",
+        str(workdir / "config.yaml"),
+        "--replace-workflow-config",
+        "--cores",
+        "2",
+        *args,
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=workdir)
+    if check and proc.returncode != 0:
+        raise AssertionError(f"snakemake failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-5000:]}")
+    return proc
+
+
+def planned_jobs(proc: subprocess.CompletedProcess) -> dict[str, int]:
+    """Job counts of a dry run (the 'Job stats' table)."""
+    text = proc.stdout + proc.stderr
+    if "Nothing to be done" in text:
+        return {}
+    block = text.split("Job stats:")[1]
+    counts = dict(re.findall(r"^(\w+)\s+(\d+)\s*$", block, flags=re.M))
+    counts.pop("total", None)
+    counts.pop("all", None)
+    return {k: int(v) for k, v in counts.items()}
+
+
+def write_config(workdir: Path, config: dict) -> None:
+    (workdir / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
+
+
+def base_config() -> dict:
+    config = yaml.safe_load(TEST_CONFIG.read_text())
+    region = config["regions"]["tiny"]
+    region["dem"] = str(REPO / region["dem"])
+    region["observers"]["file"] = str(REPO / region["observers"]["file"])
+    return config
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory) -> Path:
+    """A completed run of the test config (shared by the tests of this module)."""
+    workdir = tmp_path_factory.mktemp("workflow")
+    write_config(workdir, base_config())
+    snakemake(workdir)
+    return workdir
+
+
+def test_every_output_exists_and_is_well_formed(run_dir: Path) -> None:
+    res = run_dir / "results" / "tiny"
+    cells = gpd.read_parquet(res / "grid" / "cells.parquet")
+    assert cells.crs.to_epsg() == 26915
+    assert len(cells) > 100
+    risk = pd.read_parquet(res / "risk.parquet")
+    assert len(risk) == len(cells)
+    assert (risk["n_members"] == 4).all()
+    assert ((risk["p_mean"] <= risk["R"] + 1e-12) & (risk["R"] <= 1)).all()
+    costs = pd.read_parquet(res / "maneuver_costs.parquet")
+    assert list(costs.columns) == ["maneuver", "C_s", "D_s", "p_block", "n_inf", "limit", "nogo"]
+    assert not costs[["C_s", "D_s", "p_block"]].isna().any().any()
+    assert (costs["C_s"] > 0).all() and costs["p_block"].between(0, 1).all()
+    assert costs["C_s"].dtype == np.float32  # compact columns
+    partials = sorted((res / "members").glob("b*/partial.parquet"))
+    assert len(partials) == 2 and not list((res / "members").glob("b*/times.parquet"))
+
+    plan = res / "plans" / "across"
+    hp = pd.read_parquet(plan / "hyperpath.parquet")
+    into_goal = hp[hp["kind"] == "arrive"]["P"].sum()
+    out_of_start = hp[hp["kind"] == "depart"]["P"].sum()
+    assert into_goal == pytest.approx(1.0, abs=1e-9)
+    assert out_of_start == pytest.approx(1.0, abs=1e-9)
+    assert (hp.loc[hp["P"] > 0, "accepted"]).all()
+    summary = json.loads((plan / "summary.json").read_text())
+    for key in ("sf_cost", "strategy", "most_likely_route", "baselines", "tradeoff", "planner"):
+        assert key in summary
+    st = summary["strategy"]
+    fastest = summary["baselines"]["fastest_C"]
+    # The fastest path on C is a lower bound of the strategy's undelayed time, and the
+    # objective adds the waits and the price of exposure to it.
+    assert fastest["time_s"] <= st["expected_time_s"] + 1e-9 <= summary["sf_cost"] + 1e-9
+    assert 0 < summary["most_likely_route"]["probability"] <= 1
+    assert summary["tradeoff"][0]["exposure_weight"] == 0.0
+    assert summary["planner"]["risk_model"] == "exposure"
+
+    layers = {name for name, _ in pyogrio.list_layers(plan / "hyperpath.gpkg")}
+    assert {"hyperpath_links", "most_likely_route", "alternatives", "start", "goal"} <= layers
+    assert {"fastest_C", "fastest_C_allowed", "fastest_C_plus_D"} <= layers
+    links = gpd.read_file(plan / "hyperpath.gpkg", layer="hyperpath_links")
+    assert links.crs.to_epsg() == 26915
+    assert (links["P"] > 0).all() and (links["P"] <= 1 + 1e-12).all()
+
+    evaluation = json.loads((plan / "evaluation.json").read_text())
+    assert set(evaluation) == {"realizations", "seed", "settings", "strategies"}
+    assert set(evaluation["strategies"]) == set(STRATEGIES)
+    runs = pd.read_parquet(plan / "evaluation.parquet")
+    assert len(runs) == evaluation["realizations"] * len(STRATEGIES)
+
+    for png in [
+        plan / "map.png",
+        plan / "tradeoff.png",
+        plan / "evaluation.png",
+        *(
+            res / "maps" / f"{n}.png"
+            for n in ("risk", "time", "delay", "impassable", "convergence")
+        ),
+    ]:
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", png
+    assert (res / "layers.gpkg").stat().st_size > 0
+    assert (res / "benchmarks" / "visibility_b0.tsv").exists()
+    assert "observer" in (res / "logs" / "visibility_b0.log").read_text()
+
+
+def test_nothing_to_do_after_a_complete_run(run_dir: Path) -> None:
+    assert planned_jobs(snakemake(run_dir, "-n")) == {}
+
+
+def _dry_run_with(run_dir: Path, change) -> dict[str, int]:
+    config = base_config()
+    change(config["regions"]["tiny"])
+    write_config(run_dir, config)
+    try:
+        return planned_jobs(snakemake(run_dir, "-n"))
+    finally:
+        write_config(run_dir, base_config())
+
+
+def test_changing_a_mission_replans_only(run_dir: Path) -> None:
+    def change(region):
+        region["missions"]["across"]["goal"] = [429505, 5150700]
+
+    assert _dry_run_with(run_dir, change) == {"plan": 1, "evaluate": 1, "missions_table": 1}
+
+
+def test_changing_observers_recomputes_visibility_not_times(run_dir: Path) -> None:
+    def change(region):
+        region["observers"]["height_m"] = 3.0  # default height (file rows carry their own)
+        region["observers"].pop("file")
+        region["observers"].update(auto="grid", count=3)
+
+    jobs = _dry_run_with(run_dir, change)
+    assert jobs.get("visibility") == 2 and jobs.get("aggregate_risk") == 1
+    assert jobs.get("plan") == 1 and jobs.get("evaluate") == 1
+    # risk is joined at the plan step: the travel times and C / D are not touched
+    assert "travel_times" not in jobs and "aggregate_costs" not in jobs
+    assert "tessellate" not in jobs
+
+
+def test_changing_the_vehicle_recomputes_times_not_visibility(run_dir: Path, tmp_path) -> None:
+    vehicle = tmp_path / "heavier.yaml"
+    text = (REPO / "config" / "vehicles" / "hmmwv.yaml").read_text()
+    assert "mass_kg: 2359 " in text
+    vehicle.write_text(text.replace("mass_kg: 2359 ", "mass_kg: 2600 "))
+
+    def change(region):
+        region["vehicle"] = str(vehicle)
+
+    jobs = _dry_run_with(run_dir, change)
+    assert jobs == {
+        "travel_times": 2,
+        "aggregate_costs": 1,
+        "plan": 1,
+        "region_maps": 1,
+        "region_settings": 1,
+        "evaluate": 1,
+        "missions_table": 1,
+    }
+
+
+def test_a_taller_vehicle_is_seen_from_farther(run_dir: Path, tmp_path) -> None:
+    vehicle = tmp_path / "taller.yaml"
+    text = (REPO / "config" / "vehicles" / "hmmwv.yaml").read_text()
+    vehicle.write_text(text.replace("height_m: 1.83 ", "height_m: 2.50 "))
+
+    def change(region):
+        region["vehicle"] = str(vehicle)
+
+    jobs = _dry_run_with(run_dir, change)
+    assert jobs.get("visibility") == 2 and jobs.get("travel_times") == 2
+
+
+def test_editing_soil_coefficients_recomputes_times_not_visibility(run_dir, tmp_path) -> None:
+    table = tmp_path / "soils.csv"
+    text = (REPO / "config" / "soils" / "uscs.csv").read_text()
+    assert "0.60,0.04,0.45,0.07" in text  # GF
+    table.write_text(text.replace("0.60,0.04,0.45,0.07", "0.60,0.04,0.40,0.08"))
+
+    def change(region):
+        region["soil"]["table"] = str(table)
+
+    jobs = _dry_run_with(run_dir, change)
+    assert jobs.get("travel_times") == 2 and jobs.get("aggregate_costs") == 1
+    assert "visibility" not in jobs and "aggregate_risk" not in jobs
+
+
+def test_more_members_compute_only_the_new_ones(run_dir: Path) -> None:
+    def change(region):
+        region["members"] = 6
+
+    jobs = _dry_run_with(run_dir, change)
+    assert jobs.get("visibility") == 1 and jobs.get("travel_times") == 1
+    assert jobs.get("aggregate_risk") == 1 and jobs.get("aggregate_costs") == 1
+    assert "tessellate" not in jobs
+
+
+def test_per_region_target_runs_only_that_region(tmp_path: Path) -> None:
+    config = base_config()
+    config["regions"]["other"] = yaml.safe_load(yaml.safe_dump(config["regions"]["tiny"]))
+    write_config(tmp_path, config)
+    everything = planned_jobs(snakemake(tmp_path, "-n"))
+    one = planned_jobs(snakemake(tmp_path, "-n", "results/other/plans/across/summary.json"))
+    assert everything["tessellate"] == 2 and everything["plan"] == 2
+    assert everything["evaluate"] == 2
+    assert one == {
+        "tessellate": 1,
+        "observers": 1,
+        "visibility": 2,
+        "travel_times": 2,
+        "aggregate_risk": 1,
+        "aggregate_costs": 1,
+        "plan": 1,
+    }
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (lambda r: r.update(spacng_m=10), "unknown key 'spacng_m' (did you mean 'spacing_m'?)"),
+        (
+            lambda r: r.update(dem="/nonexistent/dem.tif"),
+            "regions.tiny.dem: /nonexistent/dem.tif: DEM file not found",
+        ),
+        (
+            lambda r: r["missions"]["across"].update(start=[429000, 5150595]),
+            "regions.tiny.missions.across.start",
+        ),
+        (lambda r: r["soil"].update({"class": "XYZ"}), "unknown soil class 'XYZ'"),
+        (lambda r: r["dem_error"].update(rmse_m=-1), "regions.tiny.dem_error.rmse_m"),
+        (
+            lambda r: r["missions"]["across"].update(start=[429381, 5150581]),
+            "outside the tessellated region",
+        ),
+        (lambda r: r["soil"].update({"class": "W"}), "impassable cell"),
+        (lambda r: r.update(planner={"exposure_weight": -1}), "planner.exposure_weight"),
+        (lambda r: r.update(planner={"tradeoff_weights": [1, 2]}), "must contain 0"),
+        (lambda r: r.update(planner={"max_block_probability": 0}), "max_block_probability"),
+        (lambda r: r.update(evaluation={"realizations": -1}), "evaluation.realizations"),
+        (lambda r: r.update(evaluation={"wet_probability": 2}), "evaluation.wet_probability"),
+        (lambda r: r.update(speed_model={"tau": 2}), "speed_model.tau"),
+        (
+            lambda r: r["observers"].update(detection={"model": "logistic", "d50_m": 0}),
+            "observers.detection.d50_m",
+        ),
+    ],
+)
+def test_config_errors_stop_before_any_job(tmp_path: Path, change, message: str) -> None:
+    config = base_config()
+    change(config["regions"]["tiny"])
+    write_config(tmp_path, config)
+    proc = snakemake(tmp_path, "-n", check=False)
+    assert proc.returncode != 0
+    assert message in proc.stdout + proc.stderr
+    assert not (tmp_path / "results").exists()
+
+
+def test_a_region_too_big_for_the_memory_is_refused_before_any_job(tmp_path: Path) -> None:
+    write_config(tmp_path, base_config())
+    proc = snakemake(tmp_path, "-n", "--resources", "mem_mb=200", check=False)
+    assert proc.returncode != 0
+    out = proc.stdout + proc.stderr
+    assert "config: regions.tiny: about" in out and "more than the 0.2 GB available" in out
+    assert "coarser spacing_m" in out and "fewer members per job" in out and "cluster" in out
+    assert not (tmp_path / "results").exists()
+    # the estimate is the rules' own mem_mb: with enough memory the same config passes
+    assert snakemake(tmp_path, "-n", "--resources", "mem_mb=4000").returncode == 0
+
+
+def test_code_digest_follows_package_edits(tmp_path: Path, monkeypatch) -> None:
+    from ugvplan.workflow import digests
+
+    pkg = tmp_path / "ugvplan"
+    shutil.copytree(digests.PACKAGE_DIR, pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(digests, "PACKAGE_DIR", pkg)
+    digest = digests.code_digest
+
+    def edit(module: str) -> None:
+        with (pkg / module).open("a") as fh:
+            fh.write("\n# an edit\n")
+
+    before_plan = digest("ugvplan.plan.planner")
+    before_grid = digest("ugvplan.terrain.grid")
+    edit("engine/hyperstar.py")
+    assert digest("ugvplan.plan.planner") != before_plan  # the planner imports hyperstar
+    assert digest("ugvplan.terrain.grid") == before_grid
+    # The two Monte Carlo stages depend on disjoint physics: editing the speed model
+    # re-runs the travel times but not the visibility, and the other way round.
+    vis = digest("ugvplan.models.visibility")
+    times = digest("ugvplan.models.travel_times")
+    costs = digest("ugvplan.models.costs")
+    edit("models/mobility.py")
+    assert digest("ugvplan.models.travel_times") != times
+    assert digest("ugvplan.models.visibility") == vis
+    # editing the aggregation does not touch the travel times
+    times = digest("ugvplan.models.travel_times")
+    edit("models/costs.py")
+    assert digest("ugvplan.models.costs") != costs
+    assert digest("ugvplan.models.travel_times") == times
+    # a subpackage's digest covers every module in it, and only what they import: editing
+    # the evaluation changes the evaluation's digest and no other stage's
+    stages = {
+        name: digest(*mods)
+        for name, mods in {
+            "grid": ("ugvplan.terrain",),
+            "times": ("ugvplan.models.travel_times",),
+            "visibility": ("ugvplan.models.visibility", "ugvplan.models.detection"),
+            "plan": ("ugvplan.plan",),
+            "evaluate": ("ugvplan.evaluation", "ugvplan.plan"),
+        }.items()
+    }
+    edit("evaluation/evaluate.py")
+    after = {
+        "grid": digest("ugvplan.terrain"),
+        "times": digest("ugvplan.models.travel_times"),
+        "visibility": digest("ugvplan.models.visibility", "ugvplan.models.detection"),
+        "plan": digest("ugvplan.plan"),
+        "evaluate": digest("ugvplan.evaluation", "ugvplan.plan"),
+    }
+    assert [k for k in stages if stages[k] != after[k]] == ["evaluate"]
+    # an import under `if TYPE_CHECKING:` is no run-time dependency
+    (pkg / "terrain" / "extra.py").write_text(
+        "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n"
+        "    from ugvplan.evaluation.evaluate import STRATEGIES\n"
+    )
+    grid = digest("ugvplan.terrain")
+    edit("evaluation/evaluate.py")
+    assert digest("ugvplan.terrain") == grid
+
+
+def test_a_job_script_loads_no_config_machinery() -> None:
+    """Job scripts import the workflow's runtime only: no jsonschema, no config checks."""
+    code = (
+        "import sys\n"
+        "from ugvplan.workflow.runtime import mission_error, rule_logging\n"
+        "from ugvplan.settings import RegionSettings, job_blocks\n"
+        "bad = [m for m in ('jsonschema', 'ugvplan.workflow.config', "
+        "'ugvplan.workflow.digests') if m in sys.modules]\n"
+        "print(','.join(bad))\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == ""
+    for script in sorted((REPO / "scripts").glob("*.py")):
+        text = script.read_text()
+        assert "snakemake.config" not in text, script.name
+        assert "ugvplan.workflow.config" not in text and "jsonschema" not in text, script.name
+
+
+def test_member_batches_are_stable() -> None:
+    from ugvplan.workflow.config import member_batches
+
+    assert member_batches(4, 2) == [[0, 1], [2, 3]]
+    assert member_batches(6, 2)[:2] == member_batches(4, 2)
+    assert sum(len(b) for b in member_batches(40, 10)) == 40
+    assert np.array_equal(np.concatenate(member_batches(7, 3)), np.arange(7))
+
+
+def test_plan_command_reproduces_the_workflow_plan(run_dir: Path, tmp_path: Path) -> None:
+    """`ugvplan plan` on the computed region gives the workflow's hyperpath."""
+    ugvplan = Path(sys.executable).parent / "ugvplan"
+    mission = base_config()["regions"]["tiny"]["missions"]["across"]
+    out = tmp_path / "adhoc"
+    cmd = [
+        str(ugvplan),
+        "plan",
+        str(run_dir / "results" / "tiny"),
+        "--start",
+        *map(str, mission["start"]),
+        "--goal",
+        *map(str, mission["goal"]),
+        "--out",
+        str(out),
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    printed = json.loads(proc.stdout)
+    workflow_summary = json.loads(
+        (run_dir / "results" / "tiny" / "plans" / "across" / "summary.json").read_text()
+    )
+    assert printed["sf_cost"] == pytest.approx(workflow_summary["sf_cost"], rel=1e-12)
+    a = pd.read_parquet(out / "hyperpath.parquet")
+    b = pd.read_parquet(run_dir / "results" / "tiny" / "plans" / "across" / "hyperpath.parquet")
+    np.testing.assert_allclose(a["P"].to_numpy(), b["P"].to_numpy(), atol=1e-12)
+
+    bad = subprocess.run(
+        [*cmd[:4], "0", "0", *cmd[6:-1], str(tmp_path / "bad")], capture_output=True, text=True
+    )
+    assert bad.returncode == 2
+    assert "start" in bad.stderr and "outside the tessellated region" in bad.stderr
+    assert not (tmp_path / "bad").exists()
+
+
+def test_evaluate_command_reproduces_the_workflow_evaluation(run_dir: Path, tmp_path: Path) -> None:
+    ugvplan = Path(sys.executable).parent / "ugvplan"
+    region = run_dir / "results" / "tiny"
+    out = tmp_path / "ev"
+    proc = subprocess.run(
+        [str(ugvplan), "evaluate", str(region), "--mission", "across", "--out", str(out)],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 0, proc.stderr
+    mine = json.loads((out / "evaluation.json").read_text())
+    theirs = json.loads((region / "plans" / "across" / "evaluation.json").read_text())
+    assert mine == theirs
+    for args, message in (
+        (["--mission", "nowhere"], "known missions: across"),
+        (["--mission", "across", "--realizations", "-2"], "--realizations"),
+        (["--mission", "across", "--wet-probability", "1.5"], "--wet-probability"),
+        (["--plan", str(tmp_path)], "no hyperpath.parquet"),
+    ):
+        bad = tmp_path / "bad"
+        proc = subprocess.run(
+            [str(ugvplan), "evaluate", str(region), *args, "--out", str(bad)],
+            capture_output=True,
+            text=True,
+        )
+        assert proc.returncode == 2 and message in proc.stderr, proc.stderr
+        assert len(proc.stderr.strip().splitlines()) == 1
+        assert not bad.exists()
+
+
+def test_keep_member_times_is_opt_in(run_dir: Path) -> None:
+    config = base_config()
+    config["keep_member_times"] = True
+    write_config(run_dir, config)
+    try:
+        jobs = planned_jobs(snakemake(run_dir, "-n"))
+    finally:
+        write_config(run_dir, base_config())
+    assert jobs == {"member_times": 2}
+
+
+def test_real_world_inputs_and_a_batch_of_missions(tmp_path: Path) -> None:
+    """Geographic SRTM tiles, lon/lat bounds, a no-go layer, roads and a missions file of
+    20 pairs: one prepare_dem job, one plan job for the 20 missions, missions.csv with 20
+    rows, and the exports of every plan."""
+    import geopandas as gpd
+    from pyproj import Transformer
+
+    data = REPO / "data"
+    to_lonlat = Transformer.from_crs("EPSG:32611", "EPSG:4326", always_xy=True)
+    rng = np.random.default_rng(5)
+    rows = []
+    for k in range(20):
+        sx, sy = rng.uniform(394950, 395250), rng.uniform(3797800, 3798100)
+        gx, gy = rng.uniform(395400, 395750), rng.uniform(3797950, 3798180)  # off the no-go
+        (slon, glon), (slat, glat) = to_lonlat.transform([sx, gx], [sy, gy])
+        rows.append(dict(name=f"m{k:02d}", start_lon=slon, start_lat=slat,
+                         goal_lon=glon, goal_lat=glat))  # fmt: skip
+    pd.DataFrame(rows).to_csv(tmp_path / "missions.csv", index=False)
+    (w, e), (s, n) = to_lonlat.transform([394900, 395850], [3797650, 3798550])
+    region = {
+        "dem": str(data / "geographic" / "tiles" / "*.tif"),
+        "bounds_lonlat": [w, s, e, n],
+        "spacing_m": 30,
+        "soil": {"class": "GF"},
+        "dem_error": {"rmse_m": 0.35, "corr_length_m": 90},
+        "members": 4,
+        "observers": {"auto": "highest", "count": 3, "band_m": 500},
+        "no_go": {"files": [str(data / "no_go" / "bigtujunga_no_go.geojson")]},
+        "roads": {
+            "file": str(data / "roads" / "bigtujunga_roads.geojson"),
+            "class_field": "class",
+            "classes": {"track": {"speed_kmh": 40}, "trail": {"speed_kmh": 15}},
+        },
+        "missions_file": str(tmp_path / "missions.csv"),
+        "planner": {"tradeoff_weights": []},
+        "evaluation": {"realizations": 5},
+    }
+    write_config(tmp_path, {"results": "results", "members_per_job": 4, "regions": {"geo": region}})
+    dry = planned_jobs(snakemake(tmp_path, "-n"))
+    assert dry["prepare_dem"] == 1 and dry["plan_batch"] == 1 and dry["evaluate_batch"] == 1
+    assert "plan" not in dry and "evaluate" not in dry
+    snakemake(tmp_path)
+    res = tmp_path / "results" / "geo"
+    table = pd.read_csv(res / "missions.csv")
+    assert len(table) == 20 and set(table["source"]) == {"missions_file"}
+    planned = table[table["status"] == "ok"]
+    assert len(planned) >= 15, table[["mission", "status", "error"]]
+    for name in planned["mission"]:
+        plan = res / "plans" / name
+        for f in ("hyperpath.gpkg", "summary.json", "routes.gpx", "routes.kml", "waypoints.csv",
+                  "map.png", "evaluation.json"):  # fmt: skip
+            assert (plan / f).exists(), (name, f)
+    cells = gpd.read_parquet(res / "grid" / "cells.parquet")
+    assert cells.crs.to_epsg() == 32611 and cells["no_go"].any()
+    links = pd.read_parquet(res / "grid" / "links.parquet")
+    assert np.isfinite(links["road_speed_mps"]).any()
+    way = pd.read_csv(res / "plans" / planned["mission"].iloc[0] / "waypoints.csv")
+    assert list(way.columns) == ["x", "y", "heading_deg", "speed_mps", "time_s"]
+
+
+# --------------------------------------------------------------------------- config checks
+
+
+def _check(tmp_path: Path, change) -> None:
+    """check_config on the test config after ``change(region, tmp_path)``."""
+    from ugvplan.workflow.config import check_config
+
+    config = base_config()
+    change(config["regions"]["tiny"], tmp_path)
+    check_config(config, REPO / "config" / "schema.yaml", base=tmp_path, fallback=REPO)
+
+
+def _hole_under_the_start(region: dict, tmp_path: Path) -> None:
+    """The DEM with one nodata pixel inside the start's hexagon (off its centroid and its
+    vertices, where a check on bilinear samples would not see it)."""
+    import rasterio
+    from conftest import write_dem
+
+    with rasterio.open(region["dem"]) as src:
+        z = src.read(1, masked=True).filled(np.nan)
+        t, crs = src.transform, src.crs
+    z[292, 143] = np.nan  # 3 m north-east of the centroid of the start's 10 m cell
+    region["dem"] = str(write_dem(tmp_path / "hole.tif", z, t.c, t.f, t.a, crs, -9999.0))
+
+
+def _start_outside_the_polygon(region: dict, tmp_path: Path) -> None:
+    """A region_file whose polygon leaves out the corner of the box holding the start."""
+    import shapely
+
+    box = shapely.box(*region.pop("bounds"))
+    poly = box.difference(shapely.box(429380, 5150580, 429420, 5150620))
+    path = tmp_path / "region.geojson"
+    gpd.GeoDataFrame(geometry=[poly], crs="EPSG:26915").to_file(path)
+    region["region_file"] = str(path)
+
+
+def test_the_config_check_rejects_a_start_the_tessellation_leaves_out(tmp_path: Path) -> None:
+    from ugvplan.errors import InputError
+
+    _check(tmp_path, lambda region, _: None)  # the test config itself passes
+    for change, why in ((_hole_under_the_start, "nodata"), (_start_outside_the_polygon, "")):
+        with pytest.raises(InputError) as err:
+            _check(tmp_path, change)
+        msg = str(err.value)
+        assert "regions.tiny.missions.across.start (429395.0, 5150595.0" in msg
+        assert "outside the tessellated region" in msg and "move it inside" in msg
+        assert why in msg and "\n" not in msg
+    with pytest.raises(InputError, match="inside the region_file polygon"):
+        _check(tmp_path, _start_outside_the_polygon)
+
+
+def test_only_input_errors_become_user_errors(tmp_path: Path) -> None:
+    """mission_error names the region and mission of an InputError and lets any other
+    exception through as it is; rule_logging logs and re-raises both. No script raises or
+    catches a plain ValueError (a bug must not pass for bad input)."""
+    import ast
+
+    from ugvplan.errors import InputError
+    from ugvplan.workflow.runtime import mission_error, rule_logging
+
+    with pytest.raises(InputError, match=r"^region r, mission m: start: outside"):
+        with mission_error("r", "m"):
+            raise InputError("start: outside")
+    with pytest.raises(ValueError, match=r"^a bug$") as err:
+        with mission_error("r", "m"):
+            raise ValueError("a bug")
+    assert type(err.value) is ValueError
+    log = tmp_path / "job.log"
+    with pytest.raises(InputError), rule_logging(log):
+        raise InputError("bad input")
+    assert "bad input" in log.read_text()
+    for script in sorted((REPO / "scripts").glob("*.py")):
+        for node in ast.walk(ast.parse(script.read_text())):
+            names = []
+            if isinstance(node, ast.Raise) and isinstance(node.exc, ast.Call):
+                names = [getattr(node.exc.func, "id", "")]
+            elif isinstance(node, ast.ExceptHandler) and node.type is not None:
+                names = [getattr(n, "id", "") for n in ast.walk(node.type)]
+            assert "ValueError" not in names and "Exception" not in names, script.name
