@@ -44,14 +44,9 @@ def setting(*path):
 
 
 def region_dict(wildcards):
-    """Params function: the whole RegionSettings in its plain form (for region.json)."""
-    return settings(wildcards).to_dict()
-
-
-def soil_table_untracked(wildcards):
-    """Input function: the soil table, whose edits must not re-run the job (the classes
-    it needs are a tracked parameter)."""
-    return ancient(settings(wildcards).soil_table)
+    """Params function: the RegionSettings in its plain form without the missions (what
+    region.json holds: changing a mission must not re-run every evaluation)."""
+    return settings(wildcards).to_dict(missions=False)
 
 
 def mission_sources(wildcards):

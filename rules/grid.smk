@@ -30,9 +30,6 @@ rule tessellate:
         region_file=optional("region_file"),
         no_go=optional("no_go"),
         roads=optional("roads_file"),
-        # ancient: the table's classes are a tracked parameter, its coefficients are not
-        # (editing them must not re-tessellate, and so re-run the visibility)
-        soil_table=soil_table_untracked,
     output:
         cells=out("grid", "cells.parquet"),
         links=out("grid", "links.parquet"),

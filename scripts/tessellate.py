@@ -6,7 +6,7 @@ from pathlib import Path
 from ugvplan.io.raster import read_dem
 from ugvplan.settings import job_blocks
 from ugvplan.terrain.grid import tessellate, write_graph
-from ugvplan.terrain.soils import load_soil_table
+from ugvplan.terrain.soils import SoilClasses
 from ugvplan.workflow.runtime import rule_logging
 
 with rule_logging(snakemake.log[0], "ugvplan.terrain.grid") as log:
@@ -34,7 +34,9 @@ with rule_logging(snakemake.log[0], "ugvplan.terrain.grid") as log:
         max_turn_deg=t.max_turn_deg,
         soil=i.soil[0] if i.soil else soil["class"],
         soil_field=soil.get("field"),
-        soil_table=load_soil_table(i.soil_table),
+        # the classes of the soil table (tracked), not its coefficients: editing them must
+        # not re-tessellate, and so re-run the visibility
+        soil_table=SoilClasses.from_list(t.soil_classes, "(the region's soil.table)"),
         soil_codes={int(k): v for k, v in soil.get("codes", {}).items()} or None,
         no_go=no_go,
         roads=roads,

@@ -338,7 +338,8 @@ def test_the_checker_itself(tmp_path: Path) -> None:
     assert slug("`summary.json`") == "summaryjson"
     assert slug("Exposure probability p and R_max") == "exposure-probability-p-and-r_max"
     assert slug("A* guidance") == "a-guidance"
-    assert slug("4. Risk over members (`ugvplan.models.risk`)") == "4-risk-over-members-ugvplanrisk"
+    risk = "4-risk-over-members-ugvplanmodelsrisk"
+    assert slug("4. Risk over members (`ugvplan.models.risk`)") == risk
     assert slug("[Link](x.md) — here") == "link--here"
     md = "a [x](y.md#z) b\n```\n[not](a link)\n```\n![img](i.png) [r]: ref.md\n[ref]: r.md\n"
     assert links(md) == [(1, "y.md#z"), (5, "i.png"), (6, "r.md")]

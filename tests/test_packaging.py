@@ -109,6 +109,7 @@ def test_a_plain_install_runs_without_the_source_tree(installed, tmp_path, hmmwv
     z = 100.0 + np.add.outer(np.linspace(0, 4, 120), np.linspace(0, 2, 120))
     write_dem(tmp_path / "dem.tif", z, x0=500000.0, y_top=4000120.0)
     region = tmp_path / "region"
+    region.mkdir()  # the commands create their --out folder, never a missing parent
     ugvplan = str(bin_dir / "ugvplan")
     _run(
         [ugvplan, "tessellate", "dem.tif", "--out", str(region / "grid"), "--spacing", "10"],

@@ -44,8 +44,10 @@ def test_settings_are_typed_frozen_and_complete(tmp_path: Path) -> None:
     assert s.observers.candidates is None and s.observers.detection["model"] == "none"
     assert s.visibility.target_height_m == pytest.approx(1.83)  # the HMMWV's
     assert s.missions["across"] == ((429395.0, 5150595.0), (429515.0, 5150715.0))
-    assert s.evaluation_settings().realizations == 30
-    assert s.evaluation_settings().seed == s.member.seed
+    from ugvplan.evaluation.evaluate import EvaluationSettings
+
+    assert EvaluationSettings.for_region(s).realizations == 30
+    assert EvaluationSettings.for_region(s, realizations=3).seed == s.member.seed
     assert s.planner_options().exposure_weight == 1.0
     with pytest.raises(dataclasses.FrozenInstanceError):
         s.members = 5  # type: ignore[misc]
@@ -83,7 +85,9 @@ def test_region_json_is_relative_and_reads_back_from_a_moved_folder(tmp_path: Pa
         return [v] if isinstance(v, str) else []
 
     assert not [v for v in strings(data) if v.startswith("/")]  # no absolute path
-    assert data["vehicle"] == "inputs/vehicle.yaml" and data["soil_table"] == "inputs/soil_table.csv"
+    assert (
+        data["vehicle"] == "inputs/vehicle.yaml" and data["soil_table"] == "inputs/soil_table.csv"
+    )
     assert (folder / "inputs" / "vehicle.yaml").read_bytes() == Path(s.vehicle).read_bytes()
     back = RegionSettings.read(folder / "region.json")
     assert back.member == s.member and back.tessellation == s.tessellation
@@ -117,7 +121,7 @@ def test_a_bad_region_json_is_a_clear_error(tmp_path: Path, corrupt, message: st
 
 
 def test_a_missing_or_broken_region_json_says_what_to_do(tmp_path: Path) -> None:
-    with pytest.raises(InputError, match="no region.json; run the workflow"):
+    with pytest.raises(InputError, match=r"no region\.json; run the workflow"):
         RegionSettings.read(tmp_path / "region.json")
     (tmp_path / "region.json").write_text("{not json")
     with pytest.raises(InputError, match="not valid JSON"):

@@ -12,8 +12,9 @@ its own ``to_dict`` / ``from_dict``:
 * :class:`VisibilitySettings` (``visibility``): target height, curvature, range;
 * the ``speed_model``, ``planner`` and ``evaluation`` blocks, kept as their validated
   mappings and turned into :class:`ugvplan.models.mobility.ModelParams`,
-  :class:`ugvplan.plan.planner.PlannerOptions` and
-  :class:`ugvplan.evaluation.evaluate.EvaluationSettings` by the methods of the same names.
+  :class:`ugvplan.plan.planner.PlannerOptions` (the methods of the same names) and
+  :class:`ugvplan.evaluation.evaluate.EvaluationSettings` (its ``for_region``: the
+  evaluation stands above the settings, which know nothing of it).
 
 A rule passes the blocks it depends on as ``params`` (plain dicts, so that Snakemake
 re-runs it when they change and only then), and its script turns them back into the
@@ -41,7 +42,6 @@ from ugvplan.models.dem_error import MemberSettings
 if TYPE_CHECKING:
     import pandas as pd
 
-    from ugvplan.evaluation.evaluate import EvaluationSettings
     from ugvplan.io.raster import Dem
     from ugvplan.models.detection import Detection
     from ugvplan.models.mobility import ModelParams
@@ -355,8 +355,8 @@ class RegionSettings:
     tessellation, observers, visibility
         The blocks (see their classes).
     speed_model, planner, evaluation : dict
-        The validated config blocks (see :meth:`model_params`, :meth:`planner_options`,
-        :meth:`evaluation_settings`).
+        The validated config blocks (see :meth:`model_params`, :meth:`planner_options`
+        and :meth:`ugvplan.evaluation.evaluate.EvaluationSettings.for_region`).
     missions : dict
         The ``missions`` of the config: name → (start, goal) in the DEM CRS.
     batch : dict
@@ -394,12 +394,6 @@ class RegionSettings:
     def model_params(self) -> ModelParams:
         return _model_params(self.speed_model)
 
-    def evaluation_settings(self, **overrides: Any) -> EvaluationSettings:
-        """The evaluation block with the region's seed (and ``overrides``)."""
-        from ugvplan.evaluation.evaluate import EvaluationSettings
-
-        return EvaluationSettings(**{**self.evaluation, "seed": self.member.seed, **overrides})
-
     def block(self, name: str) -> Any:
         """A block in its plain (dict) form, as a rule passes it in ``params``."""
         value = getattr(self, name)
@@ -411,8 +405,13 @@ class RegionSettings:
 
     # ------------------------------------------------------------------ region.json
 
-    def to_dict(self, base: str | Path | None = None) -> dict:
-        """The JSON form; with ``base``, file paths are made relative to that folder."""
+    def to_dict(self, base: str | Path | None = None, missions: bool = True) -> dict:
+        """The JSON form; with ``base``, file paths are made relative to that folder.
+
+        ``missions=False`` leaves out the missions (and the missions file), which neither
+        the evaluation nor the command line reads: ``region.json`` is written without
+        them, so that changing a mission does not re-run every evaluation.
+        """
 
         def rel(p: str) -> str:
             return os.path.relpath(os.path.abspath(p), os.path.abspath(base)) if base else p
@@ -431,6 +430,9 @@ class RegionSettings:
             obs["fixed"] = rel(obs["fixed"])
         if obs["candidates"]:
             obs["candidates"]["file"] = rel(obs["candidates"]["file"])
+        if not missions:
+            d["missions"], d["batch"] = {}, {}
+            d["inputs"].pop("missions_file", None)
         return {"version": SETTINGS_VERSION, **d}
 
     @classmethod
@@ -459,7 +461,8 @@ class RegionSettings:
         return _from_dict(cls, d, where)  # type: ignore[no-any-return]
 
     def write(self, path: str | Path, copy_inputs: bool = True) -> None:
-        """Write ``region.json`` atomically, with paths relative to its folder.
+        """Write ``region.json`` atomically, with paths relative to its folder and without
+        the missions (see :meth:`to_dict`).
 
         With ``copy_inputs`` the vehicle profile, the soil table and the candidate areas
         are copied into ``inputs/`` beside it (they are small), and the JSON names the
@@ -488,7 +491,7 @@ class RegionSettings:
                 soil_table=str(folder / copies["soil_table"]),
                 observers=obs,
             )
-        write_json(settings.to_dict(base=folder), path)
+        write_json(settings.to_dict(base=folder, missions=False), path)
 
     @classmethod
     def read(cls, path: str | Path) -> RegionSettings:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import DATA, region_costs
+from conftest import DATA, REPO, region_costs
 
 from ugvplan.errors import InputError
 from ugvplan.evaluation.evaluate import (
@@ -238,13 +238,14 @@ def test_bad_settings_name_the_key(kwargs, match):
 
 
 def test_zero_realizations_is_an_input_error_before_any_work(tmp_path):
-    import json
+    import yaml
 
     from ugvplan.evaluation.evaluate import evaluate_plans
+    from ugvplan.workflow.config import check_config
 
-    (tmp_path / "region.json").write_text(
-        json.dumps({"evaluation": {"realizations": 5}, "member": {"seed": 1}})
-    )
+    config = yaml.safe_load((REPO / "config" / "test" / "config.yaml").read_text())
+    region = check_config(config, REPO / "config" / "schema.yaml", base=REPO)["tiny"]
+    region.write(tmp_path / "region.json")
     plan = tmp_path / "plans" / "m"
     with pytest.raises(InputError, match=r"evaluation.realizations = 0: .*>= 1"):
         evaluate_plans(tmp_path, {"m": plan}, overrides={"realizations": 0})

@@ -12,8 +12,9 @@ import shapely
 from conftest import DATA, hex_lattice, write_dem, write_raw_geojson
 
 from ugvplan.errors import InputError
+from ugvplan.io.layers import check_layer_extent
 from ugvplan.io.raster import read_dem
-from ugvplan.terrain.areas import cells_in_areas, check_layer_extent, links_crossing, load_no_go
+from ugvplan.terrain.areas import cells_in_areas, links_crossing, load_no_go
 
 S = 30.0
 SQ3 = math.sqrt(3.0)

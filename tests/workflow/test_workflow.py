@@ -460,6 +460,40 @@ def test_evaluate_command_reproduces_the_workflow_evaluation(run_dir: Path, tmp_
         assert not bad.exists()
 
 
+def test_a_copied_results_folder_is_planned_and_evaluated_from_its_new_place(
+    run_dir: Path, tmp_path: Path
+) -> None:
+    """region.json names its files relative to the region folder and holds copies of the
+    small inputs, so a results folder moved elsewhere plans and evaluates as before (the
+    DEM, which is not copied, is given with --dem when it did not move along)."""
+    ugvplan = Path(sys.executable).parent / "ugvplan"
+    moved = tmp_path / "another" / "place" / "tiny"
+    shutil.copytree(run_dir / "results" / "tiny", moved)
+    data = json.loads((moved / "region.json").read_text())
+    assert not [v for v in json.dumps(data).split('"') if v.startswith("/")]
+    mission = base_config()["regions"]["tiny"]["missions"]["across"]
+    dem = base_config()["regions"]["tiny"]["dem"]
+    plan = subprocess.run(
+        [str(ugvplan), "plan", str(moved), "--start", *map(str, mission["start"]), "--goal",
+         *map(str, mission["goal"]), "--dem", dem, "--out", str(tmp_path / "p")],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert plan.returncode == 0, plan.stderr
+    assert (tmp_path / "p" / "map.png").exists()
+    summary = json.loads((tmp_path / "p" / "summary.json").read_text())
+    assert summary["region"] == "tiny" and summary["work"]["planning_time_s"] > 0
+    cmd = [str(ugvplan), "evaluate", str(moved), "--mission", "across"]
+    no_dem = subprocess.run([*cmd, "--out", str(tmp_path / "e0")], capture_output=True, text=True)
+    assert no_dem.returncode == 2 and "--dem" in no_dem.stderr, no_dem.stderr
+    ev = subprocess.run(
+        [*cmd, "--dem", dem, "--out", str(tmp_path / "e")], capture_output=True, text=True
+    )
+    assert ev.returncode == 0, ev.stderr
+    mine = json.loads((tmp_path / "e" / "evaluation.json").read_text())
+    theirs = json.loads((moved / "plans" / "across" / "evaluation.json").read_text())
+    assert mine == theirs
+
+
 def test_keep_member_times_is_opt_in(run_dir: Path) -> None:
     config = base_config()
     config["keep_member_times"] = True

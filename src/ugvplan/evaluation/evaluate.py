@@ -69,7 +69,7 @@ from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numba
 import numpy as np
@@ -178,6 +178,11 @@ class EvaluationSettings:
 
     def as_dict(self) -> dict:
         return asdict(self)
+
+    @classmethod
+    def for_region(cls, region: RegionSettings, **overrides: Any) -> EvaluationSettings:
+        """The region's ``evaluation`` block with the region's seed (and ``overrides``)."""
+        return cls(**{**region.evaluation, "seed": region.member.seed, **overrides})
 
 
 @dataclass
@@ -988,7 +993,7 @@ def evaluate_plans(
 
     region_dir = Path(region_dir)
     region = RegionSettings.read(region_dir / "region.json")
-    settings = region.evaluation_settings(**(overrides or {}))
+    settings = EvaluationSettings.for_region(region, **(overrides or {}))
     if settings.realizations == 0:
         # 0 is the config's "do not evaluate": the workflow never gets here with it
         raise InputError(

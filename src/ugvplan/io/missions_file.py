@@ -10,7 +10,7 @@
 * a **GeoPackage with two point layers** ``start`` and ``goal``, joined on ``name``.
 
 Vector layers may be in any CRS. The points must be finite in the DEM's CRS and, given the
-DEM's bounds, some must lie on the DEM (:func:`ugvplan.terrain.areas.check_layer_extent`, which
+DEM's bounds, some must lie on the DEM (:func:`ugvplan.io.layers.check_layer_extent`, which
 names the CRS they were read in); whether each point lies in the region is the caller's
 check.
 """
@@ -30,7 +30,7 @@ import shapely
 from pyproj import CRS, Transformer
 
 from ugvplan.errors import InputError
-from ugvplan.terrain.areas import check_layer_extent, read_layers
+from ugvplan.io.layers import check_layer_extent, read_layers
 
 if TYPE_CHECKING:
     import geopandas as gpd
@@ -287,7 +287,7 @@ def read_missions(
         carry their own CRS; lon/lat columns are WGS 84.
     dem_bounds : tuple of 4 float, optional
         (xmin, ymin, xmax, ymax) of the DEM in ``crs``: some start or goal must lie in it
-        (:func:`ugvplan.terrain.areas.check_layer_extent`); None checks only that the points are
+        (:func:`ugvplan.io.layers.check_layer_extent`); None checks only that the points are
         finite in ``crs``.
 
     Returns

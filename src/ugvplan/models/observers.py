@@ -365,10 +365,10 @@ def _read_features(
 
     A CSV gives points from its ``x``, ``y`` columns in ``crs`` (default: the DEM's CRS);
     a vector file its own geometries, in its own CRS (``crs`` or the DEM's if it has none).
-    The reprojected layer must overlap the DEM (:func:`ugvplan.terrain.areas.check_layer_extent`;
+    The reprojected layer must overlap the DEM (:func:`ugvplan.io.layers.check_layer_extent`;
     ``crs_key`` is the configuration key of ``crs``, named in its message).
     """
-    from ugvplan.terrain.areas import check_layer_extent
+    from ugvplan.io.layers import check_layer_extent
 
     label = str(path)
     if not path.exists():

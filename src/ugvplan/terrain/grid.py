@@ -38,7 +38,7 @@ from ugvplan.io.raster import Dem, DemGrid, bilinear, read_dem
 from ugvplan.terrain import hexgrid
 from ugvplan.terrain.gradient import neighbour_table, plane_gradient
 from ugvplan.terrain.soilmap import assign_soil, is_path_like
-from ugvplan.terrain.soils import SoilTable, load_soil_table
+from ugvplan.terrain.soils import SoilClasses, load_soil_table
 
 _LOG = logging.getLogger(__name__)
 
@@ -475,7 +475,7 @@ def tessellate(
     max_turn_deg: float = 90.0,
     soil: str | Path | None = None,
     soil_field: str | None = None,
-    soil_table: SoilTable | None = None,
+    soil_table: SoilClasses | None = None,
     soil_codes: dict | None = None,
     no_go: BaseGeometry | None = None,
     roads: gpd.GeoDataFrame | None = None,
@@ -506,8 +506,9 @@ def tessellate(
         (mapped by ``soil_codes``). See :func:`ugvplan.terrain.soilmap.assign_soil`.
     soil_field : str, optional
         Class column of a soil polygon layer.
-    soil_table : SoilTable, optional
-        Valid classes; default :func:`ugvplan.terrain.soils.load_soil_table` ().
+    soil_table : SoilClasses or SoilTable, optional
+        Valid classes (only the classes and aliases are read); default
+        :func:`ugvplan.terrain.soils.load_soil_table` ().
     soil_codes : dict of int to str, optional
         Raster code → class. Default: code i is ``soil_table.classes[i]``.
     no_go : shapely geometry, optional
@@ -651,7 +652,7 @@ def _areas_and_roads(
     no_go: BaseGeometry | None,
     roads: gpd.GeoDataFrame | None,
     tolerance: float,
-    table: SoilTable,
+    table: SoilClasses,
     surface: str,
     log: logging.Logger,
 ) -> tuple[np.ndarray, list[str]]:

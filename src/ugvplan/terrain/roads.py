@@ -44,7 +44,7 @@ import shapely
 from pyproj import CRS
 
 from ugvplan.errors import InputError
-from ugvplan.terrain.areas import check_layer_extent, read_layers
+from ugvplan.io.layers import check_layer_extent, read_layers
 
 _LINEAR = {"LineString", "MultiLineString"}
 
@@ -102,7 +102,7 @@ def load_roads(
         The DEM's (projected, metric) CRS.
     dem_bounds : tuple of 4 float, optional
         (xmin, ymin, xmax, ymax) of the DEM in ``crs``: the layer must overlap it
-        (:func:`ugvplan.terrain.areas.check_layer_extent`); None checks only that the reprojected
+        (:func:`ugvplan.io.layers.check_layer_extent`); None checks only that the reprojected
         coordinates are finite.
 
     Returns

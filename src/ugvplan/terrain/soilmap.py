@@ -20,7 +20,7 @@ import shapely
 from pyproj import CRS, Transformer
 
 from ugvplan.errors import InputError
-from ugvplan.terrain.soils import SoilTable
+from ugvplan.terrain.soils import SoilClasses
 
 #: The class given to every cell when no soil input is given (silt/loam, the table's
 #: middle-of-the-road class; see ``docs/grid.md``).
@@ -45,7 +45,7 @@ def assign_soil(
     x: np.ndarray,
     y: np.ndarray,
     crs: CRS,
-    table: SoilTable,
+    table: SoilClasses,
     soil: str | Path | None = None,
     soil_field: str | None = None,
     soil_codes: dict | None = None,
@@ -58,7 +58,7 @@ def assign_soil(
         Cell centroids in ``crs``.
     crs : pyproj.CRS
         CRS of the centroids (the DEM's).
-    table : SoilTable
+    table : SoilClasses
         The soil table whose classes are valid.
     soil : str or Path, optional
         ``None`` → :data:`DEFAULT_SOIL` everywhere; a class id or USCS group → that class
@@ -97,7 +97,7 @@ def assign_soil(
     return _from_polygons(x, y, crs, table, path, soil_field)
 
 
-def _validated(table: SoilTable, names: Iterable[object], path: Path) -> dict:
+def _validated(table: SoilClasses, names: Iterable[object], path: Path) -> dict:
     """Map distinct class names to codes, re-raising unknown ones with the file name."""
     out: dict[str, int] = {}
     for name in names:
@@ -113,7 +113,7 @@ def _validated(table: SoilTable, names: Iterable[object], path: Path) -> dict:
 
 
 def _from_polygons(
-    x: np.ndarray, y: np.ndarray, crs: CRS, table: SoilTable, path: Path, field: str | None
+    x: np.ndarray, y: np.ndarray, crs: CRS, table: SoilClasses, path: Path, field: str | None
 ) -> np.ndarray:
     try:
         layer = gpd.read_file(path)
@@ -138,7 +138,7 @@ def _from_polygons(
     layer = layer.to_crs(crs)
     layer = layer[layer.geometry.notna() & ~layer.geometry.is_empty]
     if len(layer) and len(x):
-        from ugvplan.terrain.areas import check_layer_extent
+        from ugvplan.io.layers import check_layer_extent
 
         # the cells must meet the layer: their centroids' box stands for the region
         cells = (float(x.min()), float(y.min()), float(x.max()), float(y.max()))
@@ -183,7 +183,7 @@ def _from_polygons(
 
 
 def _from_raster(
-    x: np.ndarray, y: np.ndarray, crs: CRS, table: SoilTable, path: Path, soil_codes: dict | None
+    x: np.ndarray, y: np.ndarray, crs: CRS, table: SoilClasses, path: Path, soil_codes: dict | None
 ) -> np.ndarray:
     try:
         with rasterio.open(path) as src:

@@ -31,18 +31,14 @@ _REQUIRED = ("soil", "mu_dry", "fr_dry", "mu_wet", "fr_wet", "nogo_dry", "nogo_w
 
 
 @dataclass(frozen=True)
-class SoilTable:
-    """Soil coefficients, one row per class, in a fixed class order.
+class SoilClasses:
+    """The classes of a soil table and their USCS aliases: what the tessellation needs of
+    it (the class codes), without the coefficients.
 
     Attributes
     ----------
     classes : tuple of str
         Class ids; the index of a class in this tuple is its integer code.
-    mu, fr : dict of str to ndarray
-        Traction coefficient and motion resistance per state (``"dry"``, ``"wet"``),
-        one value per class (NaN where the class is NO-GO in that state).
-    nogo : dict of str to ndarray of bool
-        Whether the class is impassable in that state.
     aliases : dict of str to str
         USCS group (upper case) → class id, from the ``uscs`` column.
     source : str
@@ -50,11 +46,25 @@ class SoilTable:
     """
 
     classes: tuple[str, ...]
-    mu: dict[str, np.ndarray]
-    fr: dict[str, np.ndarray]
-    nogo: dict[str, np.ndarray]
     aliases: dict[str, str]
     source: str
+
+    @classmethod
+    def from_list(cls, entries: Iterable[str], source: str = "soil table") -> SoilClasses:
+        """From :meth:`as_list`'s form: the class ids, then ``"GROUP=class"`` aliases."""
+        classes, aliases = [], {}
+        for e in entries:
+            if "=" in e:
+                group, cls_id = e.split("=", 1)
+                aliases[group] = cls_id
+            else:
+                classes.append(e)
+        return cls(classes=tuple(classes), aliases=aliases, source=source)
+
+    def as_list(self) -> list[str]:
+        """The class ids, then the aliases as ``"GROUP=class"`` (sorted): a plain list a
+        rule can track as a parameter."""
+        return [*self.classes, *sorted(f"{k}={v}" for k, v in self.aliases.items())]
 
     def code(self, name: str) -> int:
         """Return the integer code of a class id or USCS group name.
@@ -81,6 +91,26 @@ class SoilTable:
         if names.isna().any():
             raise InputError(f"soil class missing (empty) for {int(names.isna().sum())} cells")
         return np.asarray(names.map(uniq).to_numpy(dtype=np.int16))
+
+
+@dataclass(frozen=True, kw_only=True)
+class SoilTable(SoilClasses):
+    """Soil coefficients, one row per class, in a fixed class order.
+
+    Attributes
+    ----------
+    classes, aliases, source
+        As in :class:`SoilClasses`.
+    mu, fr : dict of str to ndarray
+        Traction coefficient and motion resistance per state (``"dry"``, ``"wet"``),
+        one value per class (NaN where the class is NO-GO in that state).
+    nogo : dict of str to ndarray of bool
+        Whether the class is impassable in that state.
+    """
+
+    mu: dict[str, np.ndarray]
+    fr: dict[str, np.ndarray]
+    nogo: dict[str, np.ndarray]
 
 
 def _as_bool(series: pd.Series, path: Path, field: str) -> np.ndarray:

@@ -570,8 +570,7 @@ def soil_classes(region: dict) -> list[str]:
     """Classes and USCS aliases of a region's soil table (what the tessellation needs of
     it), so editing coefficients does not re-tessellate."""
 
-    table = load_soil_table(region["soil"]["table"])
-    return [*table.classes, *sorted(f"{k}={v}" for k, v in table.aliases.items())]
+    return load_soil_table(region["soil"]["table"]).as_list()
 
 
 def region_settings(
