@@ -195,7 +195,52 @@ $defs:
           wet_probability: {type: number, description: "probability of wet soil (uniform) or wet share of the area (patchy), in [0, 1]"}
           wetness: {enum: [uniform, patchy]}
           wet_corr_length_m: {type: number, exclusiveMinimum: 0}
-          max_time_factor: {type: number, exclusiveMinimum: 1}
+          max_time_factor: {type: number, exclusiveMinimum: 1, description: "a run slower than this many times the oracle's time has failed; a failed run counts as this many times the oracle's time in the failure-counted time"}
+          sensing_radius_m: {type: number, minimum: 0, description: "the vehicle learns the realized time and passability of every maneuver whose crossed cell lies within this distance (and always those leaving its node); 0 = its node only (default 50)"}
+          detection_rates_per_s:
+            type: array
+            minItems: 1
+            items: {type: number, exclusiveMinimum: 0}
+            description: "detection rates per observer-second at which P(detected) = 1 - exp(-r * sum t * n) is reported (default 1/600, 1/300, 1/60, 1/30)"
+          stream: {enum: [test, validation], description: "which realization stream: test (reported) or validation (for choosing defaults)"}
+          tradeoff_realizations: {type: integer, minimum: 0, description: "validation realizations on which each weight of the trade-off sweep is evaluated (0 = off; default 20)"}
+          truth:
+            type: object
+            additionalProperties: false
+            description: "what the realizations are drawn from where it differs from the planner's models (ugvplan.evaluation.truth)"
+            properties:
+              dem_error:
+                type: object
+                additionalProperties: false
+                properties:
+                  rmse_m: {type: number, minimum: 0}
+                  corr_length_m: {type: number, minimum: 0}
+                  model: {enum: [exponential, gaussian, spherical]}
+              observers:
+                type: object
+                additionalProperties: false
+                properties:
+                  position_jitter_m: {type: number, minimum: 0, description: "std of each axis of an observer's true position offset, metres"}
+                  heading_jitter_deg: {type: number, minimum: 0, description: "std of a sector's true heading offset, degrees"}
+                  drop_share: {type: number, minimum: 0, exclusiveMaximum: 1, description: "share of the planner's observers absent in a realization"}
+                  extra:
+                    type: object
+                    additionalProperties: false
+                    required: [count]
+                    description: "observers the planner does not know, placed like auto: highest"
+                    properties:
+                      auto: {enum: [highest]}
+                      count: {type: integer, minimum: 1}
+                      band_m: {type: number, minimum: 0}
+                      min_separation_m: {type: number, exclusiveMinimum: 0}
+              soil:
+                type: object
+                additionalProperties: false
+                properties:
+                  wet_probability: {type: number, minimum: 0, maximum: 1}
+                  wetness: {enum: [uniform, patchy]}
+                  wet_corr_length_m: {type: number, exclusiveMinimum: 0}
+              speed_model: {type: object, description: "keys of the speed model the realizations are driven with"}
       no_go:
         type: object
         additionalProperties: false

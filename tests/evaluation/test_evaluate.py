@@ -64,18 +64,27 @@ def hand_plan(allowed: np.ndarray | None = None) -> object:
 
 
 class HandWorld:
-    """Realized times = C, with a1 blocked in even realizations and a4 in odd ones."""
+    """Realized times = C, with a1 blocked in even realizations and a4 in odd ones; the
+    map's times (what ``soil_clairvoyant`` plans on) are C."""
 
     link_flanks = np.full((2, 2), -1, dtype=np.int32)
     link_length_m = np.array([100.0, 100.0])
+    cell_xy = (np.array([0.0, 1.0]), np.array([0.0, 0.0]))
 
     def realize(self, graph, r, settings):
         t = graph.C.astype(np.float64).copy()
         t[1 if r % 2 == 0 else 4] = np.inf
-        return Realization(index=r, t_arc=t, wet_share=0.0)
+        return Realization(index=r, t_arc=t, wet_share=0.0, state=np.zeros(2, np.int8))
 
     def detect(self, real, cells, settings):
         return np.zeros(cells.size), np.zeros(cells.size)
+
+    def map_times(self, graph, state):
+        return graph.C.astype(np.float64)
+
+
+#: Node-only sensing: the information model of the previous evaluation.
+NODE = dict(sensing_radius_m=0.0)
 
 
 def test_known_answer_on_a_hand_made_network():
@@ -83,7 +92,8 @@ def test_known_answer_on_a_hand_made_network():
     # the hyperpath goes by Y and keeps both of Y's ways to the goal
     assert plan.result.P[3] == pytest.approx(1.0) and plan.result.P[0] == 0
     assert plan.result.P[4] > 0 and plan.result.P[5] > 0
-    runs, m = Evaluator(plan, HandWorld(), EvaluationSettings(realizations=20, seed=3)).evaluate()
+    settings = EvaluationSettings(realizations=20, seed=3, **NODE)
+    runs, m = Evaluator(plan, HandWorld(), settings).evaluate()
     assert m["hyperpath_adaptive"]["arrived_fraction"] == 1.0
     assert m["hyperpath_adaptive"]["time_mean_s"] == pytest.approx(22.0)  # 21 or 23
     assert m["fastest_C"]["arrived_fraction"] == 1.0
@@ -93,8 +103,17 @@ def test_known_answer_on_a_hand_made_network():
     assert m["most_likely_route"]["time_mean_s"] == pytest.approx(23.0)
     assert m["oracle"]["time_mean_s"] == pytest.approx(20.5)
     _oracle_is_a_lower_bound(runs)
+    # the single route on the planner's priced cost takes Y and its reliable a5
+    assert m["priced_route"]["time_mean_s"] == pytest.approx(23.0)
+    # the re-planning route, at Y, senses a4 passable (cheaper than its price) and takes it
+    assert m["replanning_route"]["time_mean_s"] == pytest.approx(22.0)  # 21 or 23
+    assert m["replanning_route"]["replans_mean"] == pytest.approx(1.0)  # at Y, every run
+    # knowing the soil does not help here (the blocks are not the soil's): it drives like
+    # fastest_C on the map's times
+    assert m["soil_clairvoyant"]["time_mean_s"] == pytest.approx(55.0)
     for name in STRATEGIES:
-        assert m[name]["exposure_mean_s"] == 0 and m[name]["p_seen"] == 0
+        assert m[name]["exposure_mean_s"] == 0
+        assert all(v["mean"] == 0 for v in m[name]["p_detected"].values())
     # standard errors come with every metric
     assert m["fastest_C"]["time_mean_s_se"] == pytest.approx(
         runs.loc[runs.strategy == "fastest_C", "time_s"].std() / np.sqrt(20)
@@ -110,9 +129,10 @@ def test_a_dead_end_is_backed_out_of():
         def realize(self, graph, r, settings):
             t = graph.C.astype(np.float64).copy()
             t[[1, 2]] = np.inf
-            return Realization(index=r, t_arc=t, wet_share=0.0)
+            return Realization(index=r, t_arc=t, wet_share=0.0, state=np.zeros(2, np.int8))
 
-    runs, _ = Evaluator(plan, DeadEnd(), EvaluationSettings(realizations=2, seed=1)).evaluate()
+    settings = EvaluationSettings(realizations=2, seed=1, **NODE)
+    runs, _ = Evaluator(plan, DeadEnd(), settings).evaluate()
     blind = runs[runs.strategy == "fastest_C"].iloc[0]
     assert blind.arrived and blind.backtracks == 1
     assert blind.time_s == pytest.approx(10 + 10 + 10 + 11)
@@ -129,9 +149,9 @@ def test_with_every_allowed_way_blocked_the_vehicle_tries_the_left_out_arcs():
         def realize(self, graph, r, settings):
             t = graph.C.astype(np.float64).copy()
             t[[1, 4]] = np.inf
-            return Realization(index=r, t_arc=t, wet_share=0.0)
+            return Realization(index=r, t_arc=t, wet_share=0.0, state=np.zeros(2, np.int8))
 
-    ev = Evaluator(plan, BothBlocked(), EvaluationSettings(realizations=4, seed=1))
+    ev = Evaluator(plan, BothBlocked(), EvaluationSettings(realizations=4, seed=1, **NODE))
     blocked = np.zeros(TAIL.size, bool)
     blocked[1] = True
     assert ev.planner.hyperpath(origin=X, blocked=blocked).status != "ok"
@@ -140,9 +160,12 @@ def test_with_every_allowed_way_blocked_the_vehicle_tries_the_left_out_arcs():
         assert m[name]["arrived_fraction"] == 1.0, name
     # both go by X (a1 is the quicker allowed way), find a1 blocked and, re-planning from
     # X, take the left-out long way a2: 10 + 80 s, one re-plan
-    for name in ("hyperpath_adaptive", "fastest_C_plus_D"):
+    for name in ("hyperpath_adaptive", "fastest_C_plus_D", "priced_route"):
         assert m[name]["time_mean_s"] == pytest.approx(90.0), name
         assert m[name]["replans_mean"] == pytest.approx(1.0), name
+        # their own re-plan finds nothing: they take the named last resort
+        assert m[name]["fell_back_fraction"] == 1.0, name
+    assert m["soil_clairvoyant"]["fell_back_fraction"] == 0.0  # its map keeps a2
     _oracle_is_a_lower_bound(runs)
 
 
@@ -206,7 +229,7 @@ def test_exposure_is_zero_with_observers_that_see_nothing(lidar, hmmwv, soils):
     world = _world(lidar, hmmwv, soils, blind)
     runs, m = Evaluator(lidar[3], world, EvaluationSettings(realizations=3, seed=2)).evaluate()
     assert (runs.loc[runs.arrived, "exposure_s"] == 0).all()
-    assert all(m[name]["p_seen"] == 0 for name in STRATEGIES)
+    assert all(v["mean"] == 0 for name in STRATEGIES for v in m[name]["p_detected"].values())
 
 
 def test_held_out_terrain_is_never_a_planning_member(lidar):
@@ -255,8 +278,9 @@ def test_zero_realizations_is_an_input_error_before_any_work(tmp_path):
 def _runs(n: int) -> pd.DataFrame:
     rows = [
         {"realization": r, "strategy": name, "arrived": True, "time_s": 10.0 + r,
-         "regret_s": 0.0, "exposure_s": 1.0, "observer_seconds": 1.0, "p_detected": 0.1,
-         "replans": 0}
+         "oracle_time_s": 10.0 + r, "regret_s": 0.0, "objective_s": 10.0 + r,
+         "regret_objective_s": 0.0, "exposure_s": 1.0, "observer_seconds": 1.0,
+         "in_view_share": 0.1, "replans": 0, "fell_back": False}
         for r in range(n) for name in STRATEGIES
     ]  # fmt: skip
     return pd.DataFrame(rows)
@@ -292,3 +316,193 @@ def test_an_empty_evaluation_still_draws_its_figure(tmp_path):
     runs = pd.DataFrame()
     write_evaluation(runs, summarise(runs), EvaluationSettings(realizations=0), tmp_path, "t")
     assert (tmp_path / "evaluation.png").exists()
+
+
+# --- the judge: sensing, competitors, truths, streams, hazard ------------------------------
+
+#: Runs of the previous evaluation (node-only sensing; commit df77fe9) on the lidar fixture
+#: with patchy soil, seed 11: the times of three strategies in realizations 0..7.
+PREVIOUS = {
+    "hyperpath_adaptive": [14.708869302, 14.686609677, 14.696539108, 14.747318095,
+                           14.697425708, 15.6872034, 15.689446886, 14.866538373],
+    "fastest_C": [14.026989222, 14.195377202, 14.195292999, 13.922748918, 14.029998321,
+                  15.497640833, 15.851143615, 14.173765486],
+    "fastest_C_plus_D": [13.901086391, 14.10768308, 14.165918082, 14.315012357,
+                         14.192758139, 22.918819174, 22.896356446, 14.529575683],
+}  # fmt: skip
+
+
+def _lidar_world(lidar, hmmwv, soils, truth=None):
+    observers = pd.DataFrame({"x": [429400.0, 429520.0], "y": [5150720.0, 5150590.0],
+                              "height_m": [1.5, 1.5], "azimuth_deg": [135.0, np.nan],
+                              "fov_deg": [120.0, np.nan]})  # fmt: skip
+    dem, graph, member, _ = lidar
+    from ugvplan.evaluation.truth import Truth
+
+    return TerrainWorld(
+        dem=dem, arrays=GraphArrays.from_graph(graph, soils), member=member, vehicle=hmmwv,
+        soils=soils, observers=observers, truth=Truth.from_config(truth),
+    )  # fmt: skip
+
+
+def test_node_only_sensing_reproduces_the_previous_runs_exactly(lidar, hmmwv, soils):
+    world = _lidar_world(lidar, hmmwv, soils)
+    world.observers = world.observers.drop(columns=["azimuth_deg", "fov_deg"])
+    settings = EvaluationSettings(realizations=8, seed=11, wetness="patchy", **NODE)
+    runs, _ = Evaluator(lidar[3], world, settings).evaluate(workers=1)
+    for name, times in PREVIOUS.items():
+        got = runs[runs.strategy == name].sort_values("realization")["time_s"].to_numpy()
+        np.testing.assert_allclose(got, times, rtol=0, atol=1e-8, err_msg=name)
+
+
+def test_a_sensing_radius_senses_ahead_and_never_hurts_on_average(lidar, hmmwv, soils):
+    world = _lidar_world(lidar, hmmwv, soils)
+    base = dict(realizations=12, seed=5, wetness="patchy", wet_probability=0.6)
+    near, m0 = Evaluator(lidar[3], world, EvaluationSettings(**base, **NODE)).evaluate()
+    far, m1 = Evaluator(
+        lidar[3], world, EvaluationSettings(**base, sensing_radius_m=1000.0)
+    ).evaluate()
+    ev = Evaluator(lidar[3], world, EvaluationSettings(**base, sensing_radius_m=1000.0))
+    g = ev.graph
+    # at the start, a 1 km radius covers every arc of this 150 m region
+    assert ev.sensor.at(g.origin).size == g.n_arcs
+    assert ev.sensor.at(g.origin).size > ev.paths.out_arcs(g.origin).size
+    for name in ("fastest_C", "fastest_C_plus_D", "priced_route", "replanning_route"):
+        assert (
+            m1[name]["time_failure_counted_mean_s"]
+            <= m0[name]["time_failure_counted_mean_s"] + 1e-9
+        ), name
+    # the oracles do not sense: the same in both
+    pd.testing.assert_series_equal(
+        near[near.strategy == "oracle"]["time_s"].reset_index(drop=True),
+        far[far.strategy == "oracle"]["time_s"].reset_index(drop=True),
+    )
+
+
+def test_the_priced_route_equals_a_hyperpath_without_branches(lidar, hmmwv, soils):
+    plan = lidar[3]
+    res, g = plan.result, plan.graph
+    flow = np.flatnonzero(res.P > 1e-12)
+    assert np.bincount(g.tail[flow]).max() == 1  # no branch node: one route, P = 1
+    world = _lidar_world(lidar, hmmwv, soils)
+    runs, _ = Evaluator(plan, world, EvaluationSettings(realizations=6, seed=2)).evaluate()
+    t = runs.pivot(index="realization", columns="strategy", values="time_s")
+    np.testing.assert_allclose(t["priced_route"], t["most_likely_route"], rtol=0, atol=1e-9)
+
+
+def test_knowing_the_soil_is_a_bound_on_average(lidar, hmmwv, soils):
+    world = _lidar_world(lidar, hmmwv, soils)
+    settings = EvaluationSettings(realizations=10, seed=4, wet_probability=0.5)
+    _, m = Evaluator(lidar[3], world, settings).evaluate()
+    clair = m["soil_clairvoyant"]["time_failure_counted_mean_s"]
+    for name in ("hyperpath_adaptive", "most_likely_route", "priced_route", "fastest_C"):
+        assert clair <= m[name]["time_failure_counted_mean_s"] + 1e-9, name
+    assert m["oracle"]["time_mean_s"] <= clair
+
+
+def test_uniform_soil_is_stratified_exactly(lidar, hmmwv, soils):
+    world = _lidar_world(lidar, hmmwv, soils)
+    for p, n in ((0.5, 10), (0.3, 10), (0.25, 8)):
+        s = EvaluationSettings(realizations=n, seed=9, wet_probability=p)
+        wet = [world._soil_state(r, s).max() for r in range(n)]
+        assert sum(wet) == round(n * p), (p, n)
+
+
+def test_validation_and_test_streams_share_no_realization(lidar, hmmwv, soils):
+    world = _lidar_world(lidar, hmmwv, soils)
+    g = lidar[3].graph
+    test = [world.realize(g, r, EvaluationSettings(seed=3)) for r in range(5)]
+    val = [world.realize(g, r, EvaluationSettings(seed=3, stream="validation")) for r in range(5)]
+    for a in test:
+        for b in val:
+            assert not np.array_equal(a.field, b.field)
+    # the test stream is the previous evaluation's: (HELD_OUT, r)
+    np.testing.assert_array_equal(test[0].field, world.member.field(world.dem, (HELD_OUT, 0)))
+
+
+def test_a_truth_changes_only_what_it_names(lidar, hmmwv, soils):
+    g = lidar[3].graph
+    s = EvaluationSettings(seed=3)
+    plain = _lidar_world(lidar, hmmwv, soils)
+    moved = _lidar_world(
+        lidar, hmmwv, soils,
+        {"observers": {"position_jitter_m": 60.0, "heading_jitter_deg": 90.0,
+                       "extra": {"count": 2}}},
+    )  # fmt: skip
+    rougher = _lidar_world(lidar, hmmwv, soils, {"dem_error": {"rmse_m": 0.9}})
+    for r in range(3):
+        a, b, c = plain.realize(g, r, s), moved.realize(g, r, s), rougher.realize(g, r, s)
+        # observers moved: the same terrain, the same times
+        np.testing.assert_array_equal(a.field, b.field)
+        np.testing.assert_array_equal(a.t_arc, b.t_arc)
+        # three times the error: the same draw, scaled
+        np.testing.assert_allclose(c.field, 3 * a.field, rtol=1e-12)
+        cells = np.arange(20)
+        pa, _ = plain.detect(a, cells, s)
+        pb, _ = moved.detect(b, cells, s)
+        assert not np.array_equal(pa, pb)
+    true = moved.true_observers(0, s)
+    assert len(true) == 4  # two moved, two extra
+    assert not np.allclose(true["x"].to_numpy()[:2], plain.observers["x"].to_numpy())
+
+
+@pytest.mark.parametrize(
+    ("truth", "match"),
+    [
+        ({"observer": {}}, r"evaluation.truth: unknown key\(s\) \['observer'\]"),
+        ({"observers": {"jitter_m": 5}}, r"truth.observers: unknown key\(s\) \['jitter_m'\]"),
+        ({"observers": {"position_jitter_m": -1}}, "position_jitter_m = -1"),
+        ({"soil": {"wet_probability": 2}}, "truth.soil.wet_probability"),
+        ({"speed_model": {"no_such": 1}}, "truth.speed_model"),
+    ],
+)
+def test_a_bad_truth_names_the_key(truth, match):
+    with pytest.raises(InputError, match=match):
+        EvaluationSettings(truth=truth)
+
+
+def test_bad_sensing_or_rates_name_the_key():
+    with pytest.raises(InputError, match=r"evaluation\.sensing_radius_m"):
+        EvaluationSettings(sensing_radius_m=-1.0)
+    with pytest.raises(InputError, match=r"evaluation\.detection_rates_per_s"):
+        EvaluationSettings(detection_rates_per_s=[0.01, -1])
+    with pytest.raises(InputError, match=r"evaluation\.stream"):
+        EvaluationSettings(stream="train")
+
+
+def test_detection_is_a_hazard_over_observer_seconds():
+    """Two observers detect in every cell: P(detected) at rate r is 1 − exp(−r·2·t) for a
+    run of t seconds, averaged over the runs."""
+    plan = hand_plan()
+
+    class Watched(HandWorld):
+        def detect(self, real, cells, settings):
+            return np.ones(cells.size), np.full(cells.size, 2.0)
+
+    rates = (1 / 60, 1 / 10)
+    settings = EvaluationSettings(realizations=4, seed=3, detection_rates_per_s=rates, **NODE)
+    runs, m = Evaluator(plan, Watched(), settings).evaluate()
+    for name in ("hyperpath_adaptive", "fastest_C"):
+        t = runs.loc[runs.strategy == name, "time_s"].to_numpy()
+        np.testing.assert_allclose(
+            runs.loc[runs.strategy == name, "observer_seconds"].to_numpy(), 2 * t
+        )
+        for rate in rates:
+            got = m[name]["p_detected"][f"{rate:.6g}"]["mean"]
+            assert got == pytest.approx(np.mean(1 - np.exp(-rate * 2 * t))), (name, rate)
+        assert m[name]["in_view_share_mean"] == pytest.approx(1.0)
+
+
+def test_every_strategy_is_compared_paired_with_the_baselines(lidar, hmmwv, soils):
+    world = _lidar_world(lidar, hmmwv, soils)
+    runs, m = Evaluator(lidar[3], world, EvaluationSettings(realizations=6, seed=1)).evaluate()
+    import json
+
+    json.dumps(m, allow_nan=False)
+    block = m["hyperpath_adaptive"]["paired"]
+    assert set(block) == {"fastest_C", "priced_route"}
+    d = block["fastest_C"]["failure_counted_time_s"]
+    t = runs.pivot(index="realization", columns="strategy", values="time_s")
+    diff = (t["hyperpath_adaptive"] - t["fastest_C"]).to_numpy()
+    assert d["mean_difference"] == pytest.approx(diff.mean())
+    assert d["se"] == pytest.approx(diff.std(ddof=1) / np.sqrt(diff.size))

@@ -56,6 +56,23 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--wet-probability", type=float, help="probability of wet soil")
     p.add_argument("--wetness", choices=("uniform", "patchy"))
     p.add_argument(
+        "--sensing-radius",
+        dest="sensing_radius_m",
+        type=float,
+        help="metres within which the vehicle senses realized times (default the region's)",
+    )
+    p.add_argument(
+        "--stream",
+        choices=("test", "validation"),
+        help="the realization stream (test: reported; validation: for choosing settings)",
+    )
+    p.add_argument(
+        "--truth",
+        type=Path,
+        help="a YAML file with an evaluation.truth block (dem_error, observers, soil, "
+        "speed_model): draw the realizations from it instead of the planner's models",
+    )
+    p.add_argument(
         "--out",
         type=Path,
         required=True,
@@ -64,6 +81,36 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     add_force(p)
     p.set_defaults(func=run)
+
+
+def read_truth(path: Path) -> dict:
+    """The truth block of a YAML file: ``{dem_error, observers, soil, speed_model}``, at
+    the top or under ``truth:`` (or ``evaluation: {truth: ...}``), checked like the config's.
+
+    Raises
+    ------
+    InputError
+        A missing or unreadable file, or a bad block (naming the file and the key).
+    """
+    import yaml
+
+    from ugvplan.evaluation.truth import Truth
+
+    if not path.is_file():
+        raise InputError(f"--truth {path}: file not found; give a YAML file with a truth block")
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise InputError(f"--truth {path}: invalid YAML ({str(exc).splitlines()[0]})") from exc
+    if isinstance(data, dict) and "evaluation" in data:
+        data = data["evaluation"] or {}
+    if isinstance(data, dict) and "truth" in data:
+        data = data["truth"] or {}
+    try:
+        Truth.from_config(data)
+    except InputError as exc:
+        raise InputError(f"--truth {path}: {exc}") from exc
+    return dict(data)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -99,9 +146,13 @@ def run(args: argparse.Namespace) -> int:
             ("seed", args.seed),
             ("wet_probability", args.wet_probability),
             ("wetness", args.wetness),
+            ("sensing_radius_m", args.sensing_radius_m),
+            ("stream", args.stream),
         )
         if v is not None
     }
+    if args.truth is not None:
+        overrides["truth"] = read_truth(args.truth)
     try:
         metrics = evaluate_plan(region, plan_dir, args.out, overrides, dem=args.dem)
     except InputError as exc:

@@ -80,7 +80,9 @@ from scipy.stats import norm
 
 from ugvplan.engine.hyperstar import HyperpathResult
 from ugvplan.errors import InputError
-from ugvplan.io.raster import Dem
+from ugvplan.evaluation.statistics import compare, failure_counted_time, stratified_wet
+from ugvplan.evaluation.truth import STREAM_TRUTH_OBSERVERS, Truth
+from ugvplan.io.raster import Dem, bilinear
 from ugvplan.models.dem_error import (
     HELD_OUT,
     STREAM_OBSERVERS,
@@ -106,6 +108,7 @@ from ugvplan.plan.planner import (
     Plan,
     PlanningGraph,
     RegionData,
+    RoutesToGoal,
     arc_costs,
     most_likely_route,
 )
@@ -119,19 +122,44 @@ log = logging.getLogger(__name__)
 #: ``progress(done, total, seconds)``, called after each realization.
 Progress = Callable[[int, int, float], object]
 
+#: The strategies driven through every realization, then the two oracles (the fastest
+#: route on the realized times, and the route of least realized objective: time plus the
+#: exposure price), which know every realized time.
 STRATEGIES = (
     "hyperpath_adaptive",
     "hyperpath_by_P",
     "most_likely_route",
+    "priced_route",
+    "replanning_route",
+    "soil_clairvoyant",
     "fastest_C",
     "fastest_C_plus_D",
+    "oracle_objective",
     "oracle",
 )
+#: The oracles (not driven: planned on the realization itself).
+ORACLES = ("oracle_objective", "oracle")
+#: Driven strategies.
+DRIVEN = tuple(s for s in STRATEGIES if s not in ORACLES)
+#: The fallback of every strategy whose own re-plan finds no way on: the fastest route on
+#: C over every arc of the map, without the arcs found blocked.
+LAST_RESORT = "fastest route on C over every arc, without the arcs found blocked"
+#: Relative change of a sensed arc's cost that makes ``replanning_route`` plan again.
+REPLAN_TOLERANCE = 0.05
 WETNESS = ("uniform", "patchy")
 #: Stream sub-keys of a realization: (HELD_OUT, r) DEM error, (HELD_OUT, r, k) others.
 _SOIL, _CHOICE = 2, 3
 #: Bootstrap resamples for the standard errors of quantile metrics.
 BOOTSTRAP = 200
+
+
+#: The realization streams: ``test`` is reported, ``validation`` is for choosing defaults
+#: (``bench/planner_choices.py``); they share no realization.
+STREAMS = ("test", "validation")
+#: Root key of the validation stream's realizations (the test stream's is HELD_OUT).
+HELD_OUT_VALIDATION = 0x56414C49
+#: Spawn key of the soil strata offset of a stream (no realization index reaches it).
+_STRATA = 2**32
 
 
 @dataclass(frozen=True)
@@ -144,13 +172,32 @@ class EvaluationSettings:
         Held-out terrains per mission (0 = no evaluation).
     wet_probability : float
         Probability that the soil is wet (uniform), or the wet share of the area (patchy).
+        Uniform soil is stratified: among the first n realizations exactly
+        ⌊n·p + u⌋ − ⌊u⌋ are wet (n·p when it is an integer), u one uniform offset of the
+        stream (:func:`ugvplan.evaluation.statistics.stratified_wet`).
     wetness : {"uniform", "patchy"}
     wet_corr_length_m : float
         Correlation length of the patchy wet field.
     max_time_factor : float
-        A run slower than this many times the oracle's time has failed.
+        A run slower than this many times the oracle's time has failed; a failed run
+        counts as this many times the oracle's time in the failure-counted time.
     seed : int
         Root of the realizations' streams (the region's seed).
+    sensing_radius_m : float
+        The vehicle learns the realized time and passability of every maneuver whose
+        crossed cell lies within this distance of where it stands (and always those
+        leaving its node); 0 = the arcs leaving its node only.
+    detection_rates_per_s : tuple of float
+        Detection rates r per observer-second at which P(detected) = 1 − exp(−r·Σ t·n)
+        is reported.
+    stream : {"test", "validation"}
+        Which realization stream is drawn.
+    tradeoff_realizations : int
+        Realizations of the validation stream on which each λ of the plan's trade-off
+        sweep is evaluated (0 = not evaluated).
+    truth : Truth
+        What the realizations are drawn from where it differs from the planner's models
+        (:mod:`ugvplan.evaluation.truth`).
     """
 
     realizations: int = 100
@@ -159,14 +206,20 @@ class EvaluationSettings:
     wet_corr_length_m: float = 500.0
     max_time_factor: float = 5.0
     seed: int = 0
+    sensing_radius_m: float = 50.0
+    detection_rates_per_s: tuple = (1 / 600, 1 / 300, 1 / 60, 1 / 30)
+    stream: str = "test"
+    tradeoff_realizations: int = 20
+    truth: Truth = field(default_factory=Truth)
 
     def __post_init__(self) -> None:
         def bad(key: str, why: str) -> InputError:
             return InputError(f"evaluation.{key} = {getattr(self, key)!r}: {why}")
 
-        r = self.realizations
-        if isinstance(r, bool) or not isinstance(r, int | np.integer) or r < 0:
-            raise bad("realizations", "give an integer >= 0 (0 turns the evaluation off)")
+        for key in ("realizations", "tradeoff_realizations"):
+            r = getattr(self, key)
+            if isinstance(r, bool) or not isinstance(r, int | np.integer) or r < 0:
+                raise bad(key, "give an integer >= 0 (0 turns it off)")
         if not (0.0 <= self.wet_probability <= 1.0):
             raise bad("wet_probability", "give a probability in [0, 1]")
         if self.wetness not in WETNESS:
@@ -175,9 +228,49 @@ class EvaluationSettings:
             raise bad("wet_corr_length_m", "give a correlation length in metres > 0")
         if not (math.isfinite(self.max_time_factor) and self.max_time_factor > 1):
             raise bad("max_time_factor", "give a factor > 1 of the oracle's time")
+        radius = self.sensing_radius_m
+        if (
+            isinstance(radius, bool)
+            or not isinstance(radius, int | float)
+            or not (math.isfinite(radius) and radius >= 0)
+        ):
+            raise bad("sensing_radius_m", "give a distance in metres >= 0 (0: the node only)")
+        rates = self.detection_rates_per_s
+        if isinstance(rates, int | float):
+            rates = (rates,)
+        rates = tuple(rates)
+        if not rates or not all(
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and v > 0
+            for v in rates
+        ):
+            raise bad("detection_rates_per_s", "give a list of rates per observer-second > 0")
+        object.__setattr__(self, "detection_rates_per_s", tuple(float(v) for v in rates))
+        if self.stream not in STREAMS:
+            raise bad("stream", "use 'test' (reported) or 'validation' (for choosing)")
+        if not isinstance(self.truth, Truth):
+            object.__setattr__(self, "truth", Truth.from_config(self.truth))
+
+    @property
+    def stream_root(self) -> int:
+        """The first spawn key of this stream's realizations."""
+        return HELD_OUT if self.stream == "test" else HELD_OUT_VALIDATION
+
+    @property
+    def soil(self) -> tuple[float, str, float]:
+        """The realizations' (wet_probability, wetness, wet_corr_length_m): the truth's
+        where it gives them."""
+        t = self.truth.soil
+        return (
+            float(t.get("wet_probability", self.wet_probability)),
+            str(t.get("wetness", self.wetness)),
+            float(t.get("wet_corr_length_m", self.wet_corr_length_m)),
+        )
 
     def as_dict(self) -> dict:
-        return asdict(self)
+        d = asdict(self)
+        d["truth"] = self.truth.as_dict()
+        d["detection_rates_per_s"] = list(self.detection_rates_per_s)
+        return d
 
     @classmethod
     def for_region(cls, region: RegionSettings, **overrides: Any) -> EvaluationSettings:
@@ -194,14 +287,17 @@ class Realization:
     t_arc: np.ndarray
     wet_share: float
     field: np.ndarray | None = None
+    state: np.ndarray | None = None
+    stream_root: int = HELD_OUT
 
 
 @dataclass
 class TerrainWorld:
     """Held-out realizations of a region's terrain: the DEM, the graph and the models.
 
-    Any object with the same :meth:`realize`, :meth:`detect`, ``link_flanks`` and
-    ``link_length_m`` can stand in for it (the tests drive hand-made networks so).
+    Any object with the same :meth:`realize`, :meth:`detect`, :meth:`map_times`,
+    ``link_flanks``, ``link_length_m`` and (for a sensing radius) ``cell_xy`` can stand in
+    for it (the tests drive hand-made networks so).
     """
 
     dem: Dem
@@ -215,7 +311,9 @@ class TerrainWorld:
     curvature: bool = True
     candidates: Candidates | None = None
     detection: Detection | None = None
+    truth: Truth = field(default_factory=Truth)
     _union_cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
+    _map_cache: dict = field(default_factory=dict, init=False, repr=False, compare=False)
     _lock: threading.Lock = field(
         default_factory=threading.Lock, init=False, repr=False, compare=False
     )
@@ -241,10 +339,47 @@ class TerrainWorld:
         y = np.concatenate([np.asarray(v, float) for v in ys])
         pad = 2 * max(self.dem.res)
         self.dem = self.dem.window((x.min() - pad, y.min() - pad, x.max() + pad, y.max() + pad))
+        # The window above is fixed by the region (its cells, the planner's observers and
+        # candidates), whatever the truth: the same realization index is the same terrain
+        # under every truth. The truth only changes what is drawn on it.
+        self.map_params = self.params
+        t = self.truth
+        self.true_member = (
+            MemberSettings(**{**asdict(self.member), **t.dem_error}) if t.dem_error else self.member
+        )
+        if t.speed_model:
+            base = {} if self.params is None else asdict(self.params)
+            self.params = ModelParams.from_config({**base, **t.speed_model})
+        self.extra_observers = self._extra_observers()
+
+    def _extra_observers(self) -> pd.DataFrame | None:
+        """Observers the truth adds and the planner does not know (fixed per region)."""
+        extra = self.truth.observers.extra
+        if not extra:
+            return None
+        from ugvplan.models.observers import load_observers
+
+        b = self.dem.bounds
+        known = self.observers if self.observers is not None else pd.DataFrame({"x": [], "y": []})
+        count = int(extra["count"])
+        spec = {**extra, "count": count + len(known)}
+        placed = load_observers(spec, self.dem, region_bounds=b)
+        if len(known):
+            d = np.hypot(
+                placed["x"].to_numpy()[:, None] - known["x"].to_numpy()[None, :],
+                placed["y"].to_numpy()[:, None] - known["y"].to_numpy()[None, :],
+            ).min(axis=1)
+            placed = placed[d > 2 * max(self.dem.res)]
+        return placed.head(count).reset_index(drop=True)
 
     @property
     def link_flanks(self) -> np.ndarray:
         return self.arrays.flanks
+
+    @property
+    def cell_xy(self) -> tuple[np.ndarray, np.ndarray]:
+        """Centroids of the cells (what the sensing radius is measured to)."""
+        return np.asarray(self.arrays.x), np.asarray(self.arrays.y)
 
     @property
     def link_length_m(self) -> np.ndarray:
@@ -257,14 +392,31 @@ class TerrainWorld:
     def realize_many(self, graphs: list, r: int, settings: EvaluationSettings) -> list[Realization]:
         """Realization ``r`` for several planning graphs of the region, the terrain and the
         speed of every maneuver any of them uses computed once."""
-        key = (HELD_OUT, int(r))
-        fld = self.member.field(self.dem, key)
+        key = (settings.stream_root, int(r))
+        fld = self.true_member.field(self.dem, key)
         a = self.arrays
-        z = self.member.at_points(self.dem, key, a.x, a.y, field=fld)
+        z = self.true_member.at_points(self.dem, key, a.x, a.y, field=fld)
         state = self._soil_state(r, settings)
-        terrain = member_terrain(
-            a, z, self.vehicle, self.soils, self.params, cell_state=state[None, :]
-        )
+        times = self._arc_times(graphs, z, state, self.params)
+        return [
+            Realization(
+                index=int(r),
+                t_arc=t_arc,
+                wet_share=float(state.mean()),
+                field=fld,
+                state=state,
+                stream_root=settings.stream_root,
+            )
+            for t_arc in times
+        ]
+
+    def _arc_times(
+        self, graphs: list, z: np.ndarray, state: np.ndarray, params: ModelParams | None
+    ) -> list[np.ndarray]:
+        """Per graph, the time of every planner arc on elevations ``z`` (at the cells) and
+        soil ``state`` (per cell, 0 dry / 1 wet)."""
+        a = self.arrays
+        terrain = member_terrain(a, z, self.vehicle, self.soils, params, cell_state=state[None, :])
         union, where = self._maneuvers_of(graphs)
         t_union = maneuver_times_of(terrain, a, union)
         dep, arr, _, _ = half_link_times_on(terrain)
@@ -275,10 +427,25 @@ class TerrainWorld:
             t_arc[arcs[KIND_MANEUVER]] = t_union[pos]
             t_arc[arcs[KIND_DEPART]] = dep[0][g.ref[arcs[KIND_DEPART]]]
             t_arc[arcs[KIND_ARRIVE]] = arr[0][g.ref[arcs[KIND_ARRIVE]]]
-            out.append(
-                Realization(index=int(r), t_arc=t_arc, wet_share=float(state.mean()), field=fld)
-            )
+            out.append(t_arc)
         return out
+
+    def map_times(self, graph: PlanningGraph, state: np.ndarray) -> np.ndarray:
+        """The time of every planner arc on the map's own DEM (no error) in soil ``state``,
+        with the planner's speed model: what a vehicle that knew the soil, but not the
+        DEM's error, would expect (``soil_clairvoyant``). Kept per (graph, soil)."""
+        key = (id(graph), state.tobytes())
+        hit = self._map_cache.get(key)
+        if hit is not None and hit[0] is graph:
+            return hit[1]  # type: ignore[no-any-return]
+        a = self.arrays
+        z = bilinear(self.dem.z, self.dem.transform, a.x, a.y)
+        t = self._arc_times([graph], z, state, self.map_params)[0]
+        with self._lock:
+            if len(self._map_cache) > 8:
+                self._map_cache.clear()
+            self._map_cache[key] = (graph, t)
+        return t
 
     def _maneuvers_of(self, graphs: list) -> tuple[np.ndarray, list[np.ndarray]]:
         """The maneuvers the planning graphs use (not those never passable in planning, nor
@@ -300,21 +467,39 @@ class TerrainWorld:
         return union, where
 
     def _soil_state(self, r: int, s: EvaluationSettings) -> np.ndarray:
+        """The soil of realization ``r`` per cell (0 dry, 1 wet): uniform soil stratified
+        over the stream (exactly the expected number of wet realizations, see
+        :class:`EvaluationSettings`), patchy soil a thresholded Gaussian field."""
         a = self.arrays
         n = a.x.size
-        rng = stream_rng(s.seed, (HELD_OUT, int(r), _SOIL))
-        if s.wetness == "uniform" or s.wet_probability in (0.0, 1.0):
-            wet = rng.random() < s.wet_probability
+        p, wetness, corr = s.soil
+        root = s.stream_root
+        if wetness == "uniform" or p in (0.0, 1.0):
+            u = stream_rng(s.seed, (root, _STRATA)).random()
+            wet = bool(stratified_wet(int(r) + 1, p, u)[int(r)])
             return np.full(n, 1 if wet else 0, dtype=np.int8)
         res = 0.5 * (self.dem.res[0] + self.dem.res[1])
         f = error_field(
-            self.dem.shape, res, 1.0, s.wet_corr_length_m, "gaussian", s.seed,
-            key=(HELD_OUT, int(r), _SOIL),
-        )  # fmt: skip
+            self.dem.shape, res, 1.0, corr, "gaussian", s.seed, key=(root, int(r), _SOIL)
+        )
         col, row = ~self.dem.transform @ (a.x, a.y)
         rr = np.clip(np.floor(row).astype(np.int64), 0, self.dem.shape[0] - 1)
         cc = np.clip(np.floor(col).astype(np.int64), 0, self.dem.shape[1] - 1)
-        return np.asarray(f[rr, cc] > norm.ppf(1.0 - s.wet_probability), dtype=np.int8)
+        return np.asarray(f[rr, cc] > norm.ppf(1.0 - p), dtype=np.int8)
+
+    def true_observers(self, r: int, settings: EvaluationSettings) -> pd.DataFrame | None:
+        """The fixed observers of realization ``r`` under the truth: the planner's, moved,
+        turned and thinned by their own stream, and the truth's extra observers."""
+        obs, t = self.observers, self.truth.observers
+        if obs is None or not t.changes_anything:
+            return obs
+        rng = stream_rng(settings.seed, (settings.stream_root, int(r), STREAM_TRUTH_OBSERVERS))
+        x0, y0, x1, y1 = self.dem.bounds
+        inset = max(self.dem.res)  # a pixel inside the window: on the DEM, never off it
+        moved = t.perturb(obs, rng, (x0 + inset, y0 + inset, x1 - inset, y1 - inset))
+        if self.extra_observers is not None and len(self.extra_observers):
+            moved = pd.concat([moved, self.extra_observers], ignore_index=True)
+        return moved
 
     def detect(
         self, real: Realization, cells: np.ndarray, settings: EvaluationSettings
@@ -322,10 +507,11 @@ class TerrainWorld:
         """Per cell, the probability that some observer detects the vehicle and the
         expected number of observers detecting it, on realization ``real``: the fixed
         observers and the realization's own draw of candidates."""
+        root = real.stream_root
+        fixed = self.true_observers(real.index, settings)
         observers = member_observers(
-            self.observers, self.candidates, settings.seed,
-            (HELD_OUT, real.index, STREAM_OBSERVERS),
-        )  # fmt: skip
+            fixed, self.candidates, settings.seed, (root, real.index, STREAM_OBSERVERS)
+        )
         assert real.field is not None
         _, p_det, n_det = exposure(
             self.dem.z + real.field, self.dem.transform, observers, self.arrays.x[cells],
@@ -343,6 +529,7 @@ class Run:
     backtracks: int = 0
     arrived: bool = False
     time_s: float = 0.0
+    fell_back: bool = False
 
 
 class Evaluator:
@@ -379,7 +566,22 @@ class Evaluator:
             "fastest_C_plus_D": plan.planner.route_to_goal(np.where(g.allowed, g.C + g.D, np.inf)),
         }
         self.last_resort = self._trees["fastest_C"]
+        # the planner's own cost of a single route: the priced cost plus the
+        # Spiess-Florian waiting term 1/F of the arc (what a hyperpath of one arc per node
+        # would charge)
+        with np.errstate(divide="ignore"):
+            wait = np.where(plan.F > 0, 1.0 / plan.F, np.inf)
+        self.priced = np.where(g.allowed, arc_costs(g, plan.options) + wait, np.inf)
+        self._trees["priced_route"] = plan.planner.route_to_goal(self.priced)
+        # the exposure price of a realized second: the objective of the objective oracle,
+        # and the cost of an arc sensed passable (its block price and wait are known)
+        self.exposure_factor = (1.0 + self.lam * np.asarray(g.p, dtype=np.float64)).astype(
+            np.float64
+        )
         self._pieces = _ArcPieces(g, world.link_flanks, world.link_length_m)
+        radius = settings.sensing_radius_m
+        cx, cy = world.cell_xy if radius > 0 else (np.zeros(0), np.zeros(0))
+        self.sensor = _Sensor(g, self.paths, np.asarray(cx), np.asarray(cy), radius)
 
     # ------------------------------------------------------------------ realizations
 
@@ -390,42 +592,41 @@ class Evaluator:
     # ------------------------------------------------------------------ strategies
 
     def drive(self, name: str, real: Realization, oracle_time: float) -> Run:
-        """Simulate one strategy (a name of :data:`STRATEGIES`) through a realization.
+        """Simulate one strategy (a name of :data:`DRIVEN`) through a realization.
 
-        At every node the vehicle senses the arcs leaving it (blocked ones are remembered);
-        when the strategy has no passable arc to take it re-plans from the node without
-        the arcs it knows are blocked; when the strategy's own re-plan finds no way on, it
-        takes for the rest of the run the fastest route on C over every arc passable in
-        some sample, the maneuvers the plan left out included (:class:`_Policy`); when no
-        route is left from the node (a dead end:
-        every way on is blocked, and maneuvers never turn back) it backs out along the
-        arc it came by, in the same realized time, avoids that arc from then on and
-        re-plans from there. The run fails when no route is left from the start or the
-        time exceeds ``max_time_factor`` × the oracle's.
+        At every node the vehicle senses the arcs leaving it and every arc whose crossed
+        cell lies within ``sensing_radius_m`` (:class:`_Sensor`); the blocked ones are
+        remembered. The strategy re-plans from the node, without the arcs it knows are
+        blocked, when it has no passable arc to take, when an arc of its plan ahead is
+        sensed blocked, and (``replanning_route``) when sensing changes the cost of an arc
+        by more than :data:`REPLAN_TOLERANCE`. When the strategy's own re-plan finds no
+        way on, it takes for the rest of the run the last resort (:data:`LAST_RESORT`, the
+        same for every strategy); when no route is left from the node (a dead end: every
+        way on is blocked, and maneuvers never turn back) it backs out along the arc it
+        came by, in the same realized time, avoids that arc from then on and re-plans from
+        there. The run fails when no route is left from the start or the time exceeds
+        ``max_time_factor`` × the oracle's.
         """
-        if name == "oracle":
-            return self._oracle(real)
         g, t = self.graph, real.t_arc
         budget = self.settings.max_time_factor * oracle_time
-        policy: _Policy
-        if name in ("hyperpath_adaptive", "hyperpath_by_P"):
-            rng = stream_rng(self.settings.seed, (HELD_OUT, real.index, _CHOICE))
-            policy = _HyperpathPolicy(self, by_p=name == "hyperpath_by_P", rng=rng)
-        else:
-            policy = _RoutePolicy(self, name)
+        policy = self._policy(name, real)
         run = Run()
         blocked = np.zeros(g.n_arcs, dtype=bool)
         trail: list[int] = []
         node = g.origin
         while node != g.destination:
-            out = self.paths.out_arcs(node)
-            blocked[out[~np.isfinite(t[out])]] = True
-            a = policy.next(node, t)
+            sensed = self.sensor.at(node)
+            hit = sensed[~np.isfinite(t[sensed])]
+            new = hit[~blocked[hit]]
+            blocked[new] = True
+            policy.sense(node, sensed, new, t)
+            a = policy.next(node, t, blocked)
             if a is None:
                 run.replans += 1
                 if policy.replan(node, blocked):
                     continue
                 if not trail:
+                    run.fell_back = policy.in_last_resort
                     return run  # no route left from the start
                 back = trail.pop()
                 blocked[back] = True
@@ -440,9 +641,39 @@ class Evaluator:
                 run.time_s += float(t[a])
                 node = int(g.head[a])
             if run.time_s > budget:
+                run.fell_back = policy.in_last_resort
                 return run
         run.arrived = True
+        run.fell_back = policy.in_last_resort
         return run
+
+    def _policy(self, name: str, real: Realization) -> _Policy:
+        if name in ("hyperpath_adaptive", "hyperpath_by_P"):
+            rng = stream_rng(self.settings.seed, (real.stream_root, real.index, _CHOICE))
+            return _HyperpathPolicy(self, by_p=name == "hyperpath_by_P", rng=rng)
+        if name == "replanning_route":
+            return _ReplanningPolicy(self)
+        if name == "soil_clairvoyant":
+            assert real.state is not None
+            # the map's times in the realization's soil, priced like a sensed arc
+            weight = self.world.map_times(self.graph, real.state) * self.exposure_factor
+            return _RoutePolicy(self, name, tree=self.planner.route_to_goal(weight))
+        return _RoutePolicy(self, name)
+
+    def _oracle_objective(self, real: Realization) -> Run:
+        """The route of least realized objective Σ t·(1 + λ·p): the bound of regret in
+        the planner's own terms."""
+        g = self.graph
+        cost, arcs, _ = self.paths.search(
+            real.t_arc * self.exposure_factor, g.origin, g.destination, heuristic=self.to_goal
+        )
+        if not np.isfinite(cost):
+            return Run()
+        return Run(
+            arcs=[int(a) for a in arcs],
+            arrived=True,
+            time_s=float(np.sum(real.t_arc[np.asarray(arcs, dtype=np.int64)])),
+        )
 
     def _oracle(self, real: Realization) -> Run:
         g = self.graph
@@ -486,33 +717,50 @@ class Evaluator:
         other.planner = self.planner.clone()
         return other
 
-    def _one(self, r: int, real: Realization | None = None) -> list[dict]:
-        """The rows of realization ``r``: one per strategy."""
+    def _one(
+        self, r: int, real: Realization | None = None, strategies: tuple = STRATEGIES
+    ) -> list[dict]:
+        """The rows of realization ``r``: one per strategy (the oracles always run)."""
         real = self.realization(r) if real is None else real
         oracle = self._oracle(real)
-        runs = {"oracle": oracle}
+        runs = {"oracle": oracle, "oracle_objective": self._oracle_objective(real)}
+        driven = [n for n in strategies if n in DRIVEN]
         if oracle.arrived:
-            for name in STRATEGIES[:-1]:
+            for name in driven:
                 runs[name] = self.drive(name, real, oracle.time_s)
         else:
-            runs.update({name: Run() for name in STRATEGIES[:-1]})
+            runs.update({name: Run() for name in driven})
         exposure = self._exposure(real, runs)
+        objective = {
+            name: float(np.sum(real.t_arc[idx] * self.exposure_factor[idx]))
+            for name, run in runs.items()
+            for idx in [np.asarray(run.arcs, dtype=np.int64)]
+        }
         rows = []
-        for name in STRATEGIES:
+        for name in [n for n in STRATEGIES if n in runs]:
             run = runs[name]
-            ex, obs_s, p_det = exposure[name]
+            ex, obs_s = exposure[name]
+            ok = run.arrived
             rows.append(
                 {
                     "realization": r,
                     "strategy": name,
-                    "arrived": run.arrived,
-                    "time_s": run.time_s if run.arrived else np.nan,
-                    "regret_s": run.time_s - oracle.time_s if run.arrived else np.nan,
-                    "exposure_s": ex if run.arrived else np.nan,
-                    "observer_seconds": obs_s if run.arrived else np.nan,
-                    "p_detected": p_det if run.arrived else np.nan,
+                    "arrived": ok,
+                    "time_s": run.time_s if ok else np.nan,
+                    "oracle_time_s": oracle.time_s if oracle.arrived else np.nan,
+                    "regret_s": run.time_s - oracle.time_s if ok else np.nan,
+                    "objective_s": objective[name] if ok else np.nan,
+                    "regret_objective_s": (
+                        objective[name] - objective["oracle_objective"]
+                        if ok and runs["oracle_objective"].arrived
+                        else np.nan
+                    ),
+                    "exposure_s": ex if ok else np.nan,
+                    "observer_seconds": obs_s if ok else np.nan,
+                    "in_view_share": ex / run.time_s if ok and run.time_s > 0 else np.nan,
                     "replans": run.replans,
                     "backtracks": run.backtracks,
+                    "fell_back": run.fell_back,
                     "steps": len(run.arcs),
                     "wet_share": real.wet_share,
                 }
@@ -520,13 +768,14 @@ class Evaluator:
         return rows
 
     def _exposure(self, real: Realization, runs: dict[str, Run]) -> dict[str, tuple]:
-        """Per run: seconds in view (weighted by detection), observer-seconds and the
-        probability of being detected at least once. Visibility is computed only for the
-        cells driven through (:meth:`TerrainWorld.detect`)."""
+        """Per run: seconds in view (weighted by detection) and observer-seconds Σ t·n (n
+        the expected number of observers detecting), from which P(detected) at a rate r
+        per observer-second is 1 − exp(−r·Σ t·n) (:func:`summarise`). Visibility is
+        computed only for the cells driven through (:meth:`TerrainWorld.detect`)."""
         arcs = np.unique(
             np.concatenate([np.asarray(r.arcs, dtype=np.int64) for r in runs.values()])
         )
-        out = {name: (0.0, 0.0, 0.0) for name in runs}
+        out = {name: (0.0, 0.0) for name in runs}
         if arcs.size == 0:
             return out
         cells, weights = self._pieces.of(arcs)
@@ -544,21 +793,13 @@ class Evaluator:
         n_in = np.maximum(nd_cell[:, 1], nd_cell[:, 2])
         n_out = np.maximum(nd_cell[:, 3], nd_cell[:, 4])
         obs_share = nd_cell[:, 0] * weights[:, 0] + n_in * weights[:, 1] + n_out * weights[:, 2]
-        p_arc = np.maximum(pd_cell[:, 0] * (weights[:, 0] > 0), np.maximum(p_in, p_out))
-        with np.errstate(divide="ignore"):
-            log_miss = np.log1p(-np.minimum(p_arc, 1.0))
         pos = {int(a): i for i, a in enumerate(arcs)}
         for name, run in runs.items():
             if not run.arcs:
                 continue
             idx = np.fromiter((pos[a] for a in run.arcs), dtype=np.int64, count=len(run.arcs))
             t = real.t_arc[np.asarray(run.arcs, dtype=np.int64)]
-            moving = t > 0
-            out[name] = (
-                float(np.sum(t * seen_share[idx])),
-                float(np.sum(t * obs_share[idx])),
-                float(1.0 - np.exp(np.sum(log_miss[idx][moving]))),
-            )
+            out[name] = (float(np.sum(t * seen_share[idx])), float(np.sum(t * obs_share[idx])))
         return out
 
 
@@ -619,7 +860,96 @@ def evaluate_together(
         table = pd.DataFrame([row for rows in per_r for row in rows])
         if len(table):
             table["strategy"] = pd.Categorical(table["strategy"], categories=STRATEGIES)
-        out.append((table, summarise(table, settings.seed)))
+        out.append(
+            (
+                table,
+                summarise(
+                    table, settings.seed, settings.max_time_factor, settings.detection_rates_per_s
+                ),
+            )
+        )
+    return out
+
+
+def heldout_tradeoff(plan: Plan, world: TerrainWorld, settings: EvaluationSettings) -> dict:
+    """The plan's trade-off sweep judged on held-out axes.
+
+    Each λ of ``plan.options.tradeoff_weights`` is planned again and its
+    ``hyperpath_adaptive`` strategy driven through ``tradeoff_realizations`` realizations
+    of the **validation** stream (never the reported test stream), beside the plan's
+    ``fastest_C`` and ``priced_route`` on the same realizations (paired).
+
+    Returns
+    -------
+    dict
+        ``points``: per λ the failure-counted mean time, the mean exposure (arrived runs),
+        their standard errors, the arrival rate and whether another λ is at least as good
+        on both axes and better on one (``dominated``); ``baselines``: the same for
+        ``fastest_C`` and ``priced_route``; ``realizations`` and ``stream``. Empty (no
+        ``points``) under the thesis model, without a sweep, or with
+        ``tradeoff_realizations: 0``.
+    """
+    from dataclasses import replace
+
+    from ugvplan.evaluation.statistics import failure_counted_time
+    from ugvplan.plan.planner import plan_graph
+
+    n = settings.tradeoff_realizations
+    out: dict = {"realizations": n, "stream": "validation", "points": [], "baselines": {}}
+    if n == 0 or plan.options.risk_model != "exposure" or not plan.options.tradeoff_weights:
+        return out
+    val = replace(settings, stream="validation", realizations=n)
+    evaluators: dict[float, Evaluator] = {}
+    for lam in sorted(plan.options.tradeoff_weights):
+        try:
+            p = plan_graph(plan.graph, replace(plan.options, exposure_weight=lam), sweep=False)
+        except InputError:
+            continue
+        evaluators[lam] = Evaluator(p, world, val)
+    base = Evaluator(plan, world, val)
+    rows: dict[object, list[dict]] = {lam: [] for lam in evaluators}
+    rows["baselines"] = []
+    for r in range(n):
+        real = world.realize(plan.graph, r, val)
+        rows["baselines"] += base._one(r, real, strategies=("fastest_C", "priced_route"))
+        for lam, ev in evaluators.items():
+            rows[lam] += ev._one(r, real, strategies=("hyperpath_adaptive",))
+
+    def point(table: pd.DataFrame, name: str) -> dict:
+        t = table[table["strategy"] == name]
+        fc = failure_counted_time(t, settings.max_time_factor).to_numpy(np.float64)
+        fc = fc[np.isfinite(fc)]
+        ex = t.loc[t["arrived"], "exposure_s"].to_numpy(np.float64)
+        return {
+            "time_failure_counted_mean_s": float(fc.mean()) if fc.size else None,
+            "time_failure_counted_mean_s_se": _se_mean(fc) if fc.size else None,
+            "exposure_mean_s": float(ex.mean()) if ex.size else None,
+            "exposure_mean_s_se": _se_mean(ex) if ex.size else None,
+            "arrived_fraction": float(t["arrived"].mean()) if len(t) else None,
+        }
+
+    points = []
+    for lam in evaluators:
+        pt = point(pd.DataFrame(rows[lam]), "hyperpath_adaptive")
+        points.append({"exposure_weight": lam, **pt})
+    for pt in points:
+        a, b = pt["time_failure_counted_mean_s"], pt["exposure_mean_s"]
+        pt["dominated"] = (
+            a is None
+            or b is None
+            or any(
+                q is not pt
+                and q["time_failure_counted_mean_s"] is not None
+                and q["exposure_mean_s"] is not None
+                and q["time_failure_counted_mean_s"] <= a
+                and q["exposure_mean_s"] <= b
+                and (q["time_failure_counted_mean_s"] < a or q["exposure_mean_s"] < b)
+                for q in points
+            )
+        )
+    table = pd.DataFrame(rows["baselines"])
+    out["points"] = points
+    out["baselines"] = {name: point(table, name) for name in ("fastest_C", "priced_route")}
     return out
 
 
@@ -627,9 +957,10 @@ class _Policy:
     """How a strategy picks its next arc and re-plans (see :meth:`Evaluator.drive`).
 
     A strategy whose own re-plan finds no way on falls back, for the rest of the run, to
-    the last resort: the fastest route on C over every arc passable in some sample (the
-    maneuvers the plan left out included), re-planned on the tree of such routes. The
-    subclasses say how the strategy picks its arcs (``_next``) and re-plans (``_replan``).
+    the last resort (:data:`LAST_RESORT`): the fastest route on C over every arc passable
+    in some sample (the maneuvers the plan left out included), re-planned on the tree of
+    such routes. The subclasses say how the strategy picks its arcs (``_next``), what it
+    makes of what it senses (``sense``) and how it re-plans (``_replan``).
     """
 
     def __init__(self, ev: Evaluator) -> None:
@@ -637,9 +968,21 @@ class _Policy:
         self.route = np.empty(0, np.int64)
         self.k = 0
         self.in_last_resort = False
+        self.stale = False
 
-    def next(self, node: int, t: np.ndarray) -> int | None:
+    def sense(self, node: int, sensed: np.ndarray, new_blocked: np.ndarray, t: np.ndarray) -> None:
+        """What the vehicle sensed at ``node``: every arc of ``sensed`` (realized times
+        ``t``), of which ``new_blocked`` were found blocked just now."""
+        if new_blocked.size and self.route.size > self.k:
+            ahead = self.route[self.k :]
+            if np.isin(new_blocked, ahead).any():
+                self.stale = True
+
+    def next(self, node: int, t: np.ndarray, blocked: np.ndarray) -> int | None:
         """The arc to take from ``node`` (passable now), or None to re-plan."""
+        if self.stale:
+            self.stale = False
+            return None
         return self._follow(node, t) if self.in_last_resort else self._next(node, t)
 
     def replan(self, node: int, blocked: np.ndarray) -> bool:
@@ -675,7 +1018,12 @@ class _Policy:
 
 
 class _HyperpathPolicy(_Policy):
-    """``hyperpath_adaptive`` (best realized cost + label) or ``hyperpath_by_P``."""
+    """``hyperpath_adaptive`` (best realized cost + label) or ``hyperpath_by_P``.
+
+    With a sensing radius, a block sensed ahead on an attractive arc that carries flow
+    (not one leaving the current node, which the choice at the node handles) makes the
+    hyperpath stale: its labels counted on that arc, so it is planned again.
+    """
 
     def __init__(self, ev: Evaluator, by_p: bool, rng: np.random.Generator) -> None:
         super().__init__(ev)
@@ -683,6 +1031,15 @@ class _HyperpathPolicy(_Policy):
         self.rng = rng
         self.res: HyperpathResult | None = ev.plan.result
         self.acc = _AcceptedArcs(ev.graph, self.res)
+
+    def sense(self, node: int, sensed: np.ndarray, new_blocked: np.ndarray, t: np.ndarray) -> None:
+        if self.in_last_resort:
+            super().sense(node, sensed, new_blocked, t)
+            return
+        if new_blocked.size and self.res is not None:
+            ahead = new_blocked[self.ev.graph.tail[new_blocked] != node]
+            if ahead.size and (self.res.accepted[ahead] & (self.res.P[ahead] > 0)).any():
+                self.stale = True
 
     def _next(self, node: int, t: np.ndarray) -> int | None:
         if self.res is None:
@@ -715,15 +1072,17 @@ class _HyperpathPolicy(_Policy):
 
 
 class _RoutePolicy(_Policy):
-    """A route followed blindly: ``most_likely_route``, ``fastest_C``, ``fastest_C_plus_D``.
+    """A route followed until it breaks: ``most_likely_route``, ``priced_route``,
+    ``soil_clairvoyant``, ``fastest_C``, ``fastest_C_plus_D``.
 
-    ``most_likely_route`` re-plans a hyperpath and takes its most likely route; the
-    baselines re-plan on their trees of cheapest routes to the goal.
+    ``most_likely_route`` re-plans a hyperpath and takes its most likely route; the others
+    re-plan on their trees of cheapest routes to the goal (``tree``: given, or the
+    evaluator's tree of that name).
     """
 
-    def __init__(self, ev: Evaluator, name: str) -> None:
+    def __init__(self, ev: Evaluator, name: str, tree: RoutesToGoal | None = None) -> None:
         super().__init__(ev)
-        self.tree = ev._trees.get(name)
+        self.tree = tree if tree is not None else ev._trees.get(name)
         if self.tree is None:
             self._set_route(ev.plan.route_arcs)
         else:
@@ -736,6 +1095,95 @@ class _RoutePolicy(_Policy):
         if res.status != "ok":
             return False
         return self._set_route(most_likely_route(self.ev.graph, res, origin=node))
+
+
+class _ReplanningPolicy(_Policy):
+    """``replanning_route``: the robotics baseline. A shortest route on the planner's
+    priced cost (plus the waiting term), whose map is updated with every sensed arc (its
+    realized time priced by its exposure, ``inf`` when blocked) and which plans again from
+    where it stands whenever a sensed arc of its route got costlier, or any sensed arc got
+    cheaper, by more than :data:`REPLAN_TOLERANCE` (an A* search with the straight-line
+    bound: exact, the same routes D* Lite would keep incrementally)."""
+
+    def __init__(self, ev: Evaluator) -> None:
+        super().__init__(ev)
+        self.weight = ev.priced.astype(np.float64, copy=True)
+        self.seen = np.zeros(ev.graph.n_arcs, dtype=bool)
+        self._set_route(ev._trees["priced_route"].route(ev.graph.origin))
+
+    def sense(self, node: int, sensed: np.ndarray, new_blocked: np.ndarray, t: np.ndarray) -> None:
+        if self.in_last_resort:
+            super().sense(node, sensed, new_blocked, t)
+            return
+        fresh = sensed[~self.seen[sensed]]
+        if fresh.size == 0:
+            return
+        self.seen[fresh] = True
+        old = self.weight[fresh]
+        new = t[fresh] * self.ev.exposure_factor[fresh]  # inf where blocked
+        self.weight[fresh] = new
+        tol = REPLAN_TOLERANCE
+        with np.errstate(invalid="ignore"):
+            cheaper = new < old * (1.0 - tol)
+            costlier = ~(new <= old * (1.0 + tol))
+        if cheaper.any():
+            self.stale = True
+        elif costlier.any() and self.route.size > self.k:
+            if np.isin(fresh[costlier], self.route[self.k :]).any():
+                self.stale = True
+
+    def _replan(self, node: int, blocked: np.ndarray) -> bool:
+        w = np.where(blocked, np.inf, self.weight)
+        return self._set_route(self.ev.planner.shortest(w, origin=node))
+
+
+class _Sensor:
+    """Which arcs the vehicle senses where it stands (``evaluation.sensing_radius_m``).
+
+    At node n (a hex link, or the start or goal) the vehicle senses the arcs leaving n and
+    every arc whose crossed cell (a maneuver's via cell; a departure's start cell, an
+    arrival's goal cell) lies within the radius of n's position (the link's midpoint). The
+    set depends on the node only, so it is computed once per node and kept.
+    """
+
+    def __init__(
+        self,
+        graph: PlanningGraph,
+        paths: Any,
+        cell_x: np.ndarray,
+        cell_y: np.ndarray,
+        radius_m: float,
+    ) -> None:
+        self.g = graph
+        self.paths = paths
+        self.radius = float(radius_m)
+        self._cache: dict[int, np.ndarray] = {}
+        self._lock = threading.Lock()
+        if self.radius > 0:
+            from scipy.spatial import cKDTree
+
+            self.tree = cKDTree(np.column_stack([cell_x, cell_y]))
+            cell = np.asarray(graph.via_cell, dtype=np.int64)
+            order = np.argsort(cell, kind="stable")
+            self.by_cell = order
+            self.starts = np.searchsorted(cell[order], np.arange(cell_x.size + 1))
+
+    def at(self, node: int) -> np.ndarray:
+        """The arcs sensed at ``node`` (sorted, unique)."""
+        hit = self._cache.get(node)
+        if hit is not None:
+            return hit
+        out = np.asarray(self.paths.out_arcs(node), dtype=np.int64)
+        if self.radius > 0:
+            cells = np.asarray(
+                self.tree.query_ball_point(self.g.link_xy[node], self.radius), dtype=np.int64
+            )
+            if cells.size:
+                parts = [self.by_cell[self.starts[c] : self.starts[c + 1]] for c in cells]
+                out = np.unique(np.concatenate([out, *parts]))
+        with self._lock:
+            self._cache[node] = out
+        return out
 
 
 class _AcceptedArcs:
@@ -825,46 +1273,78 @@ def _bootstrap_se(
     return float(np.std([stat(v[i]) for i in idx], ddof=1))
 
 
-def summarise(runs: pd.DataFrame, seed: int = 0) -> dict:
-    """The metrics of every strategy (module docstring), each with ``<name>_se``.
+def summarise(
+    runs: pd.DataFrame,
+    seed: int = 0,
+    max_time_factor: float = 5.0,
+    rates: tuple = (1 / 600, 1 / 300, 1 / 60, 1 / 30),
+) -> dict:
+    """The metrics of every strategy (module docstring), each with ``<name>_se``, and
+    under ``paired`` its paired comparisons against ``fastest_C`` and ``priced_route``
+    (:func:`ugvplan.evaluation.statistics.compare`).
 
-    Time, exposure, observer-seconds, ``p_seen`` and regret are over the arrived runs;
-    ``arrived_fraction`` and ``replans_mean`` over all runs. A metric without arrived runs
-    is ``None``.
+    Time, exposure, observer-seconds, P(detected), the in-view share and regret are over
+    the arrived runs; ``time_failure_counted_mean_s`` over the realizations where a route
+    exists (a failed run counts ``max_time_factor`` × the oracle's time);
+    ``arrived_fraction``, ``fell_back_fraction`` and ``replans_mean`` over all runs. A
+    metric without runs is ``None``.
     """
     out = {}
     rng = np.random.default_rng(seed)
+    fc = failure_counted_time(runs, max_time_factor) if len(runs) else pd.Series(dtype=float)
     for name in STRATEGIES:
         r = runs[runs["strategy"] == name] if len(runs) else runs
         n = len(r)
-        ok = r[r["arrived"]] if n else r
+        if n == 0:
+            continue
+        ok = r[r["arrived"]]
         m: dict = {"runs": n}
-        p = float(ok.shape[0] / n) if n else float("nan")
+        p = float(ok.shape[0] / n)
         m["arrived_fraction"] = p
-        m["arrived_fraction_se"] = math.sqrt(p * (1 - p) / n) if n else float("nan")
-        t = ok["time_s"].to_numpy(np.float64) if n else np.zeros(0)
+        m["arrived_fraction_se"] = math.sqrt(p * (1 - p) / n)
+        t = ok["time_s"].to_numpy(np.float64)
         for key, col in (
             ("time_mean_s", "time_s"),
             ("exposure_mean_s", "exposure_s"),
+            ("in_view_share_mean", "in_view_share"),
             ("observer_seconds_mean", "observer_seconds"),
             ("regret_mean_s", "regret_s"),
+            ("objective_mean_s", "objective_s"),
+            ("regret_objective_mean_s", "regret_objective_s"),
         ):
-            v = ok[col].to_numpy(np.float64) if n else np.zeros(0)
+            v = ok[col].to_numpy(np.float64) if col in ok else np.zeros(0)
+            v = v[np.isfinite(v)]
             m[key] = float(v.mean()) if v.size else None
             m[f"{key}_se"] = _se_mean(v) if v.size else None
+        f = fc[r.index].to_numpy(np.float64)
+        f = f[np.isfinite(f)]
+        m["time_failure_counted_mean_s"] = float(f.mean()) if f.size else None
+        m["time_failure_counted_mean_s_se"] = _se_mean(f) if f.size else None
         m["time_p95_s"] = float(np.percentile(t, 95)) if t.size else None
         m["time_p95_s_se"] = (
             _bootstrap_se(t, lambda v: np.percentile(v, 95), rng) if t.size else None
         )
         m["time_cvar90_s"] = _cvar(t) if t.size else None
         m["time_cvar90_s_se"] = _bootstrap_se(t, _cvar, rng) if t.size else None
-        seen = ok["p_detected"].to_numpy(np.float64) if n else np.zeros(0)
-        m["p_seen"] = float(seen.mean()) if seen.size else None
-        m["p_seen_se"] = _se_mean(seen) if seen.size else None
-        rp = r["replans"].to_numpy(np.float64) if n else np.zeros(0)
+        os_ = ok["observer_seconds"].to_numpy(np.float64)
+        m["p_detected"] = {}
+        for rate in rates:
+            pdet = 1.0 - np.exp(-rate * os_)
+            m["p_detected"][f"{rate:.6g}"] = {
+                "rate_per_s": rate,
+                "mean": float(pdet.mean()) if pdet.size else None,
+                "se": _se_mean(pdet) if pdet.size else None,
+            }
+        fb = r["fell_back"].to_numpy(np.float64) if "fell_back" in r else np.zeros(0)
+        m["fell_back_fraction"] = float(fb.mean()) if fb.size else None
+        rp = r["replans"].to_numpy(np.float64)
         m["replans_mean"] = float(rp.mean()) if rp.size else None
         m["replans_mean_se"] = _se_mean(rp) if rp.size else None
         out[name] = m
+    if len(runs):
+        for name, block in compare(runs, factor=max_time_factor, seed=seed).items():
+            if name in out:
+                out[name]["paired"] = block
     return out
 
 
@@ -1012,8 +1492,10 @@ def evaluate_plans(
     results = evaluate_together(evaluators, progress)
     out_dirs = out_dirs or plan_dirs
     metrics = {}
-    for name, (runs, m) in zip(plans, results, strict=True):
-        write_evaluation(runs, m, settings, out_dirs[name], f"{region_dir.name} / {name}")
+    for (name, plan), (runs, m) in zip(plans.items(), results, strict=True):
+        tradeoff = heldout_tradeoff(plan, world, settings)
+        tradeoff["in_sample"] = plan.tradeoff
+        write_evaluation(runs, m, settings, out_dirs[name], f"{region_dir.name} / {name}", tradeoff)
         metrics[name] = m
     return metrics
 
@@ -1051,7 +1533,12 @@ def log_metrics(metrics: dict, log: logging.Logger) -> None:
 
 
 def write_evaluation(
-    runs: pd.DataFrame, metrics: dict, settings: EvaluationSettings, out_dir: str | Path, title: str
+    runs: pd.DataFrame,
+    metrics: dict,
+    settings: EvaluationSettings,
+    out_dir: str | Path,
+    title: str,
+    tradeoff: dict | None = None,
 ) -> None:
     """Write ``evaluation.json``, ``evaluation.parquet`` and ``evaluation.png`` together.
 
@@ -1069,9 +1556,13 @@ def write_evaluation(
             {
                 "realizations": settings.realizations,
                 "seed": settings.seed,
+                "stream": settings.stream,
+                "truth": "the plan's own models" if settings.truth.is_plan else "overridden",
+                "last_resort": LAST_RESORT,
                 "settings": settings.as_dict(),
                 "strategies": metrics,
+                "tradeoff_heldout": tradeoff or {},
             },
             summary,
         )
-        evaluation_figure(runs, metrics, title, figure)
+        evaluation_figure(runs, metrics, title, figure, tradeoff)

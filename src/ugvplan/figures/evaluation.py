@@ -1,4 +1,5 @@
-"""Held-out evaluation figure: distributions of realized time and exposure per strategy."""
+"""Held-out evaluation figure: distributions of realized time and exposure per strategy,
+and the trade-off sweep on held-out axes."""
 
 from __future__ import annotations
 
@@ -19,8 +20,12 @@ STYLE = {
     "hyperpath_adaptive": dict(color="#1a9641", ls="-", lw=2.2),
     "hyperpath_by_P": dict(color="#a6d96a", ls="-", lw=1.6),
     "most_likely_route": dict(color="#2c7bb6", ls="-", lw=1.6),
+    "priced_route": dict(color="#5e3c99", ls="-.", lw=1.6),
+    "replanning_route": dict(color="#e66101", ls="-.", lw=1.6),
+    "soil_clairvoyant": dict(color="#777777", ls=":", lw=1.6),
     "fastest_C": dict(color="#d7191c", ls="--", lw=1.6),
     "fastest_C_plus_D": dict(color="#fdae61", ls="--", lw=1.6),
+    "oracle_objective": dict(color="#555555", ls=":", lw=1.0),
     "oracle": dict(color="black", ls=":", lw=1.4),
 }
 
@@ -33,10 +38,71 @@ def _ecdf(ax: Axes, values: np.ndarray, label: str, style: dict) -> None:
     ax.step(v, y, where="post", label=label, **style)
 
 
-def evaluation_figure(runs: pd.DataFrame, metrics: dict, title: str, out: str | Path) -> None:
+def _tradeoff_panel(ax: Axes, tradeoff: dict) -> None:
+    """Held-out time (failures counted) against held-out exposure per λ: the
+    non-dominated points joined, the dominated ones hollow, the baselines as markers, the
+    plan's own in-sample prediction as a second series."""
+    pts = [
+        p
+        for p in tradeoff.get("points", [])
+        if p["time_failure_counted_mean_s"] is not None and p["exposure_mean_s"] is not None
+    ]
+    green = str(STYLE["hyperpath_adaptive"]["color"])
+    if not pts:
+        ax.text(0.5, 0.5, "no trade-off sweep", ha="center", va="center", transform=ax.transAxes)
+        ax.set_axis_off()
+        return
+    front = sorted((p for p in pts if not p["dominated"]), key=lambda p: p["exposure_mean_s"])
+    ax.plot(
+        [p["exposure_mean_s"] for p in front],
+        [p["time_failure_counted_mean_s"] for p in front],
+        "-o", color=STYLE["hyperpath_adaptive"]["color"], label="held out, non-dominated",
+    )  # fmt: skip
+    dom = [p for p in pts if p["dominated"]]
+    if dom:
+        ax.scatter(
+            [p["exposure_mean_s"] for p in dom], [p["time_failure_counted_mean_s"] for p in dom],
+            facecolors="none", edgecolors=green,
+            label="held out, dominated",
+        )  # fmt: skip
+    for p in pts:
+        ax.annotate(
+            f"λ={p['exposure_weight']:g}", (p["exposure_mean_s"], p["time_failure_counted_mean_s"]),
+            fontsize=7, xytext=(3, 3), textcoords="offset points",
+        )  # fmt: skip
+    for name, b in tradeoff.get("baselines", {}).items():
+        if b["exposure_mean_s"] is None or b["time_failure_counted_mean_s"] is None:
+            continue
+        ax.plot(
+            b["exposure_mean_s"], b["time_failure_counted_mean_s"], "s",
+            color=STYLE[name]["color"], label=name,
+        )  # fmt: skip
+    ins = tradeoff.get("in_sample") or []
+    if ins:
+        ax.plot(
+            [p["expected_exposure_s"] for p in ins], [p["expected_time_s"] for p in ins],
+            ":x", color="#999999", label="the plan's own prediction (in sample)",
+        )  # fmt: skip
+    ax.set_xlabel("held-out exposure (s in view)")
+    ax.set_ylabel("held-out time, failures counted (s)")
+    ax.set_title(f"trade-off on {tradeoff.get('realizations', 0)} validation realizations",
+                 fontsize=9)  # fmt: skip
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+
+
+def evaluation_figure(
+    runs: pd.DataFrame,
+    metrics: dict,
+    title: str,
+    out: str | Path,
+    tradeoff: dict | None = None,
+) -> None:
     """Empirical CDFs of the realized time and exposure of each strategy (arrived runs),
-    with the arrival rate in the legend."""
-    fig, axes = plt.subplots(1, 2, figsize=(12.5, 5.0), layout="constrained")
+    with the arrival rate in the legend, and (with ``tradeoff``) the held-out trade-off."""
+    fig, axes = plt.subplots(1, 3, figsize=(18.0, 5.0), layout="constrained")
+    _tradeoff_panel(axes[2], tradeoff or {})
+    axes = axes[:2]
     for name, style in STYLE.items():
         if "strategy" not in runs:  # no realization: empty axes
             break
