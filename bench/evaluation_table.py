@@ -1,13 +1,21 @@
-"""The README's evaluation tables, from the ``evaluation.json`` files of a finished run.
+"""The README's evaluation tables, from the evaluation files of a finished run.
 
-Prints three Markdown tables: a headline per mission (``hyperpath_adaptive`` against the
-blind ``fastest_C`` and the ``oracle``), the same split by the realization's soil (dry or
-wet, from ``evaluation.parquet``), and the full table (every strategy and metric, each
-mean with its standard error).
+Every strategy drives the same realizations, so the comparisons are **paired**: per
+mission, ``hyperpath_adaptive`` minus each competitor (``fastest_C``, ``priced_route``,
+``replanning_route``) in failure-counted time (a failed run counts ``max_time_factor`` ×
+the oracle's time; realizations without any route are left out) and in exposure (over the
+realizations where both arrived), with paired standard errors, and McNemar's test on
+arrival; then, across missions, the mean of the per-mission ratios with its 95 % interval
+over missions (:mod:`ugvplan.evaluation.statistics`). Also a per-strategy table and the
+split by soil.
 
-Run after ``make run``::
+Run after ``make run`` (the test stream)::
 
     .venv/bin/python bench/evaluation_table.py [results]
+
+or on the folders ``bench/evaluation_truths.py`` writes::
+
+    .venv/bin/python bench/evaluation_table.py results --under truths/observers_100m
 """
 
 from __future__ import annotations
@@ -16,93 +24,170 @@ import argparse
 import json
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
-HEADLINE = ("hyperpath_adaptive", "fastest_C", "oracle")
+from ugvplan.evaluation.statistics import (
+    across_missions,
+    mcnemar,
+    paired,
+    with_derived_columns,
+)
+
+STRATEGY = "hyperpath_adaptive"
+COMPETITORS = ("fastest_C", "priced_route", "replanning_route")
+SUMMARY = (
+    "hyperpath_adaptive",
+    "most_likely_route",
+    "priced_route",
+    "replanning_route",
+    "soil_clairvoyant",
+    "fastest_C",
+    "oracle",
+)
 
 
-def _v(m: dict, key: str, digits: int = 1) -> str:
-    value = m.get(key)
-    if value is None:
-        return "–"
-    se = m.get(f"{key}_se")
-    text = f"{value:.{digits}f}"
-    return f"{text} ± {se:.{digits}f}" if se is not None else text
-
-
-def evaluations(results: Path) -> list[tuple[str, str, dict]]:
-    """(region, mission, evaluation.json) of every evaluated mission, sorted."""
+def evaluations(results: Path, under: str = "plans") -> list[tuple[str, str, dict, pd.DataFrame]]:
+    """(region, mission, evaluation.json, evaluation.parquet) of every evaluated mission
+    under ``results/<region>/<under>/<mission>/``, sorted."""
     out = []
-    for path in sorted(results.glob("*/plans/*/evaluation.json")):
-        out.append((path.parts[-4], path.parts[-2], json.loads(path.read_text())))
+    for path in sorted(results.glob(f"*/{under}/*/evaluation.json")):
+        region = path.relative_to(results).parts[0]
+        ev = json.loads(path.read_text())
+        runs = pd.read_parquet(path.with_suffix(".parquet"))
+        runs["strategy"] = runs["strategy"].astype(str)
+        out.append((region, path.parent.name, ev, runs))
     return out
 
 
-def headline(evals: list[tuple[str, str, dict]]) -> str:
+def _pm(value: float | None, se: float | None, digits: int = 1) -> str:
+    if value is None or not np.isfinite(value):
+        return "–"
+    if se is None or not np.isfinite(se):
+        return f"{value:+.{digits}f}"
+    return f"{value:+.{digits}f} ± {se:.{digits}f}"
+
+
+def _mean(v: pd.Series, digits: int = 0) -> str:
+    v = v.dropna()
+    return f"{v.mean():.{digits}f}" if len(v) else "–"
+
+
+def _stars(d: dict) -> str:
+    """A significance mark: the 95 % interval excludes 0."""
+    lo, hi = d.get("ci95_low"), d.get("ci95_high")
+    if lo is None or hi is None:
+        return ""
+    return " *" if lo > 0 or hi < 0 else ""
+
+
+def paired_table(evals: list, factor_of: dict) -> tuple[str, dict]:
+    """Per mission, the strategy minus each competitor (paired); and the per-mission
+    ratios for :func:`across_table`."""
     head = (
-        "| mission | realizations | arrived: hyperpath / fastest / oracle "
-        "| mean time, s: hyperpath / fastest / oracle "
-        "| mean exposure, s: hyperpath / fastest |\n|---|---|---|---|---|\n"
+        "| mission | realizations (with a route) | vs | arrived: hyperpath / other (McNemar p) "
+        "| failure-counted time, s: hyperpath − other | exposure, s: hyperpath − other "
+        "(both arrived) |\n|---|---|---|---|---|---|\n"
+    )
+    rows, ratios = [], {(c, k): [] for c in COMPETITORS for k in ("time", "exposure")}
+    for region, mission, _, runs in evals:
+        table = with_derived_columns(runs, factor_of[(region, mission)])
+        routes = int(runs.loc[runs.strategy == "oracle", "arrived"].sum())
+        n = runs["realization"].nunique()
+        for other in COMPETITORS:
+            if other not in set(runs.strategy):
+                continue
+            t = paired(table, STRATEGY, other, "failure_counted_time_s")
+            e = paired(table, STRATEGY, other, "exposure_s")
+            mc = mcnemar(table, STRATEGY, other)
+            a = runs.loc[runs.strategy == STRATEGY, "arrived"].mean()
+            b = runs.loc[runs.strategy == other, "arrived"].mean()
+            rows.append(
+                f"| `{region}/{mission}` | {n} ({routes}) | `{other}` "
+                f"| {a:.2f} / {b:.2f} (p = {mc['p_value']:.2g}) "
+                f"| {_pm(t['mean_difference'], t['se'])}{_stars(t)} "
+                f"| {_pm(e['mean_difference'], e['se'])}{_stars(e)} |"
+            )
+            ratios[(other, "time")].append(t["ratio"])
+            ratios[(other, "exposure")].append(e["ratio"])
+    note = "\n\n`*`: the paired 95 % interval excludes 0."
+    return head + "\n".join(rows) + note, ratios
+
+
+def across_table(ratios: dict) -> str:
+    head = (
+        "| hyperpath_adaptive against | missions | failure-counted time ratio (95 % CI) "
+        "| exposure ratio (95 % CI) |\n|---|---|---|---|\n"
     )
     rows = []
-    for region, mission, ev in evals:
+    for other in COMPETITORS:
+        t = across_missions(ratios[(other, "time")])
+        e = across_missions(ratios[(other, "exposure")])
+        if not t["n"]:
+            continue
+
+        def ci(a: dict) -> str:
+            if a["mean"] is None:
+                return "–"
+            if a["ci95_low"] is None:
+                return f"{a['mean']:.3f}"
+            return f"{a['mean']:.3f} ({a['ci95_low']:.3f}–{a['ci95_high']:.3f})"
+
+        rows.append(f"| `{other}` | {t['n']} | {ci(t)} | {ci(e)} |")
+    return head + "\n".join(rows)
+
+
+def strategy_table(evals: list) -> str:
+    head = (
+        "| mission | strategy | arrived | failure-counted time, s | time (arrived), s "
+        "| exposure, s | in view | P(detected), r = 1/60 s⁻¹ | fell back | re-plans |\n"
+        "|---|---|---|---|---|---|---|---|---|---|\n"
+    )
+    rows = []
+    for region, mission, ev, _ in evals:
         s = ev["strategies"]
-        arrived = " / ".join(f"{s[n]['arrived_fraction']:.2f}" for n in HEADLINE)
-        time = " / ".join(_v(s[n], "time_mean_s", 0) for n in HEADLINE)
-        exposure = " / ".join(_v(s[n], "exposure_mean_s", 0) for n in HEADLINE[:2])
-        rows.append(
-            f"| `{region}/{mission}` | {ev['realizations']} | {arrived} | {time} | {exposure} |"
-        )
-    return head + "\n".join(rows)
+        for name in SUMMARY:
+            m = s.get(name)
+            if m is None:
+                continue
+            pdet = m.get("p_detected", {}).get(f"{1 / 60:.6g}", {}).get("mean")
 
+            def f(key: str, digits: int = 1, m: dict = m) -> str:
+                v = m.get(key)
+                return "–" if v is None else f"{v:.{digits}f}"
 
-def by_soil(results: Path, evals: list[tuple[str, str, dict]]) -> str:
-    """Arrival, mean time and exposure, and re-plans per run of the headline strategies,
-    dry and wet (time and exposure over the runs that arrived).
-
-    A realization counts as wet when more than half of the cells the runs crossed were
-    wet (``wet_share`` > 0.5; with uniform wetness it is 0 or 1).
-    """
-    head = (
-        "| mission | soil | realizations | arrived: hyperpath / fastest / oracle "
-        "| mean time, s: hyperpath / fastest / oracle | mean exposure, s: hyperpath / fastest "
-        "| re-plans per run: hyperpath / fastest |\n|---|---|---|---|---|---|---|\n"
-    )
-    rows = []
-    for region, mission, _ in evals:
-        runs = pd.read_parquet(results / region / "plans" / mission / "evaluation.parquet")
-        runs = runs[runs.strategy.isin(HEADLINE)]
-        runs = runs.assign(soil=(runs.wet_share > 0.5).map({False: "dry", True: "wet"}))
-        for soil, g in runs.groupby("soil"):
-            s = {name: r for name, r in g.groupby("strategy")}
-            arrived = " / ".join(f"{s[n].arrived.mean():.2f}" for n in HEADLINE)
-            time = " / ".join(f"{s[n].time_s[s[n].arrived].mean():.0f}" for n in HEADLINE)
-            exposure = " / ".join(
-                f"{s[n].exposure_s[s[n].arrived].mean():.0f}" for n in HEADLINE[:2]
-            )
-            replans = " / ".join(f"{s[n].replans.mean():.1f}" for n in HEADLINE[:2])
             rows.append(
-                f"| `{region}/{mission}` | {soil} | {g.realization.nunique()} | {arrived} "
-                f"| {time} | {exposure} | {replans} |"
+                f"| `{region}/{mission}` | `{name}` | {f('arrived_fraction', 2)} "
+                f"| {f('time_failure_counted_mean_s')} | {f('time_mean_s')} "
+                f"| {f('exposure_mean_s')} | {f('in_view_share_mean', 2)} "
+                f"| {'–' if pdet is None else f'{pdet:.2f}'} | {f('fell_back_fraction', 2)} "
+                f"| {f('replans_mean', 2)} |"
             )
     return head + "\n".join(rows)
 
 
-def full(evals: list[tuple[str, str, dict]]) -> str:
+def soil_table(evals: list, factor_of: dict) -> str:
+    """Failure-counted time, exposure and re-plans of the headline strategies, dry and wet
+    (a realization is wet when more than half of the cells driven through were wet)."""
+    names = (STRATEGY, "priced_route", "replanning_route", "fastest_C", "oracle")
     head = (
-        "| mission | strategy | arrived | time mean, s | time p95, s | time CVaR90, s "
-        "| exposure mean, s | observer-s mean | p_seen | replans mean | regret mean, s |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "| mission | soil | realizations | failure-counted time, s: "
+        + " / ".join(names)
+        + " | re-plans per run: "
+        + " / ".join(names[:-1])
+        + " |\n|---|---|---|---|---|\n"
     )
     rows = []
-    for region, mission, ev in evals:
-        for name, m in ev["strategies"].items():
+    for region, mission, _, runs in evals:
+        table = with_derived_columns(runs, factor_of[(region, mission)])
+        table["soil"] = np.where(table.wet_share > 0.5, "wet", "dry")
+        for soil, g in table.groupby("soil"):
+            by = {n: r for n, r in g.groupby("strategy")}
+            time = " / ".join(_mean(by[n]["failure_counted_time_s"]) for n in names if n in by)
+            replans = " / ".join(_mean(by[n]["replans"], 1) for n in names[:-1] if n in by)
             rows.append(
-                f"| `{region}/{mission}` | `{name}` | {_v(m, 'arrived_fraction', 2)} "
-                f"| {_v(m, 'time_mean_s')} | {_v(m, 'time_p95_s')} | {_v(m, 'time_cvar90_s')} "
-                f"| {_v(m, 'exposure_mean_s')} | {_v(m, 'observer_seconds_mean')} "
-                f"| {_v(m, 'p_seen', 2)} | {_v(m, 'replans_mean', 2)} "
-                f"| {_v(m, 'regret_mean_s')} |"
+                f"| `{region}/{mission}` | {soil} | {g.realization.nunique()} | {time} "
+                f"| {replans} |"
             )
     return head + "\n".join(rows)
 
@@ -110,15 +195,26 @@ def full(evals: list[tuple[str, str, dict]]) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("results", nargs="?", default="results", type=Path)
+    ap.add_argument(
+        "--under", default="plans", help="the folder of the missions' evaluations in a region"
+    )
     args = ap.parse_args()
-    evals = evaluations(args.results)
+    evals = evaluations(args.results, args.under)
     if not evals:
-        raise SystemExit(f"no evaluation.json under {args.results}/*/plans/*: run `make run`")
-    print(headline(evals))
+        raise SystemExit(
+            f"no evaluation.json under {args.results}/*/{args.under}/*: run `make run`"
+        )
+    factor_of = {(r, m): ev["settings"]["max_time_factor"] for r, m, ev, _ in evals}
+    streams = sorted({ev.get("stream", "test") for _, _, ev, _ in evals})
+    print(f"stream(s): {', '.join(streams)}\n")
+    text, ratios = paired_table(evals, factor_of)
+    print(text)
     print()
-    print(by_soil(args.results, evals))
+    print(across_table(ratios))
     print()
-    print(full(evals))
+    print(strategy_table(evals))
+    print()
+    print(soil_table(evals, factor_of))
 
 
 if __name__ == "__main__":

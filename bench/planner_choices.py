@@ -1,8 +1,10 @@
-"""The held-out evaluation of planner choices on computed regions (how the defaults were
+"""The held-out evaluation of planner choices on computed regions (how the defaults are
 chosen).
 
 For each region and mission, plans with each variant of :data:`VARIANTS` and drives the
-strategies through the same held-out realizations; prints, per variant, the arrival rate,
+strategies through the same held-out realizations of the **validation** stream (never
+the test stream the README reports: the defaults cannot be tuned to the reported
+realizations); prints, per variant, the arrival rate,
 time (over the oracle's) and exposure (over the blind ``fastest_C``'s) of
 ``hyperpath_adaptive``, every mission weighing the same (:func:`choice_table`; a mission
 that a variant cannot plan is counted as such).
@@ -25,6 +27,7 @@ from ugvplan.evaluation.evaluate import EvaluationSettings, Evaluator, evaluate_
 from ugvplan.models.vehicle import load_vehicle
 from ugvplan.plan.mission import plan_region_mission, read_region
 from ugvplan.plan.planner import PlannerOptions
+from ugvplan.settings import RegionSettings
 
 #: name → planner options (the others at their defaults: risk_model exposure, p_any,
 #: block_probability with max_block_probability 0.5, delay floor 0.05 s).
@@ -107,13 +110,12 @@ def main() -> None:
     args = ap.parse_args()
     rows = []
     for region_dir in sorted(p for p in args.results.iterdir() if (p / "region.json").exists()):
-        region = json.loads((region_dir / "region.json").read_text())
+        region = RegionSettings.read(region_dir / "region.json")
         data = read_region(region_dir)
-        v_max = load_vehicle(region["vehicle"]).v_max_mps
+        v_max = load_vehicle(region.vehicle).v_max_mps
         world = load_world(region_dir, region)
-        settings = EvaluationSettings(
-            **{**region["evaluation"], "realizations": args.realizations},
-            seed=region["member"]["seed"],
+        settings = EvaluationSettings.for_region(
+            region, realizations=args.realizations, stream="validation"
         )
         for variant in args.variants:
             options = PlannerOptions.from_config(VARIANTS[variant])

@@ -107,7 +107,8 @@ def test_known_answer_on_a_hand_made_network():
     assert m["priced_route"]["time_mean_s"] == pytest.approx(23.0)
     # the re-planning route, at Y, senses a4 passable (cheaper than its price) and takes it
     assert m["replanning_route"]["time_mean_s"] == pytest.approx(22.0)  # 21 or 23
-    assert m["replanning_route"]["replans_mean"] == pytest.approx(1.0)  # at Y, every run
+    # ... re-planning only then: when a4 is blocked its route (a5) is still the cheapest
+    assert m["replanning_route"]["replans_mean"] == pytest.approx(0.5)
     # knowing the soil does not help here (the blocks are not the soil's): it drives like
     # fastest_C on the map's times
     assert m["soil_clairvoyant"]["time_mean_s"] == pytest.approx(55.0)

@@ -144,8 +144,13 @@ DRIVEN = tuple(s for s in STRATEGIES if s not in ORACLES)
 #: The fallback of every strategy whose own re-plan finds no way on: the fastest route on
 #: C over every arc of the map, without the arcs found blocked.
 LAST_RESORT = "fastest route on C over every arc, without the arcs found blocked"
-#: Relative change of a sensed arc's cost that makes ``replanning_route`` plan again.
+#: ``replanning_route`` plans again when its route may be this much (relative) costlier
+#: than the cheapest on the sensed map (:class:`_ReplanningPolicy`).
 REPLAN_TOLERANCE = 0.05
+#: Share of C below which a realized time is taken as a surprise by ``replanning_route``'s
+#: search bound: the bound is exact cost-to-go on κ·C·(1 + λ·p), admissible while every
+#: sensed time is at least κ·C (else the run's searches fall back to the straight line).
+LOWER_BOUND_SHARE = 0.9
 WETNESS = ("uniform", "patchy")
 #: Stream sub-keys of a realization: (HELD_OUT, r) DEM error, (HELD_OUT, r, k) others.
 _SOIL, _CHOICE = 2, 3
@@ -579,6 +584,7 @@ class Evaluator:
             np.float64
         )
         self._pieces = _ArcPieces(g, world.link_flanks, world.link_length_m)
+        self._replan_bound: np.ndarray | None = None
         radius = settings.sensing_radius_m
         cx, cy = world.cell_xy if radius > 0 else (np.zeros(0), np.zeros(0))
         self.sensor = _Sensor(g, self.paths, np.asarray(cx), np.asarray(cy), radius)
@@ -646,6 +652,15 @@ class Evaluator:
         run.arrived = True
         run.fell_back = policy.in_last_resort
         return run
+
+    def replan_bound(self) -> np.ndarray:
+        """Exact cost-to-go on κ·C·(1 + λ·p) (:data:`LOWER_BOUND_SHARE`), computed once:
+        ``replanning_route``'s search bound."""
+        if self._replan_bound is None:
+            w = LOWER_BOUND_SHARE * np.asarray(self.graph.C, np.float64) * self.exposure_factor
+            tree = self.planner.route_to_goal(w)
+            self._replan_bound = tree.to_goal_h
+        return self._replan_bound
 
     def _policy(self, name: str, real: Realization) -> _Policy:
         if name in ("hyperpath_adaptive", "hyperpath_by_P"):
@@ -1100,16 +1115,35 @@ class _RoutePolicy(_Policy):
 class _ReplanningPolicy(_Policy):
     """``replanning_route``: the robotics baseline. A shortest route on the planner's
     priced cost (plus the waiting term), whose map is updated with every sensed arc (its
-    realized time priced by its exposure, ``inf`` when blocked) and which plans again from
-    where it stands whenever a sensed arc of its route got costlier, or any sensed arc got
-    cheaper, by more than :data:`REPLAN_TOLERANCE` (an A* search with the straight-line
-    bound: exact, the same routes D* Lite would keep incrementally)."""
+    realized time priced by its exposure, ``inf`` when blocked), and which plans again
+    from where it stands as soon as its route may be more than :data:`REPLAN_TOLERANCE`
+    costlier than the cheapest route on the updated map.
+
+    The test is a bound, so no search is needed to make it: since the last plan, every
+    route from here got cheaper by at most Δ, the sum of the cost decreases of the arcs
+    sensed off the route (each arc is used once), while the route got costlier by the sum
+    of the increases on it. The route is thus within (increases + Δ) of the cheapest, and
+    the vehicle plans again when that exceeds the tolerance × the route's cost (at once
+    when an arc of the route is blocked). A plan is an A* search, exact on the map, guided
+    by the exact cost-to-go on κ·C·(1 + λ·p) (:data:`LOWER_BOUND_SHARE`; a lower bound of
+    every arc's map cost while no sensed time fell below κ·C, after which the run's
+    searches use the straight-line bound). D* Lite would repair the same routes
+    incrementally.
+    """
 
     def __init__(self, ev: Evaluator) -> None:
         super().__init__(ev)
         self.weight = ev.priced.astype(np.float64, copy=True)
         self.seen = np.zeros(ev.graph.n_arcs, dtype=bool)
+        self.bound_holds = True
         self._set_route(ev._trees["priced_route"].route(ev.graph.origin))
+        self.on_route = np.zeros(ev.graph.n_arcs, dtype=bool)
+        self._mark_route()
+
+    def _mark_route(self) -> None:
+        self.on_route[:] = False
+        self.on_route[self.route[self.k :]] = True
+        self.slack = 0.0  # increases on the route + decreases off it, since the plan
 
     def sense(self, node: int, sensed: np.ndarray, new_blocked: np.ndarray, t: np.ndarray) -> None:
         if self.in_last_resort:
@@ -1120,21 +1154,33 @@ class _ReplanningPolicy(_Policy):
             return
         self.seen[fresh] = True
         old = self.weight[fresh]
-        new = t[fresh] * self.ev.exposure_factor[fresh]  # inf where blocked
+        tf = t[fresh]
+        if self.bound_holds and (tf < LOWER_BOUND_SHARE * self.ev.graph.C[fresh]).any():
+            self.bound_holds = False  # faster than the bound allows: the straight line
+        new = tf * self.ev.exposure_factor[fresh]  # inf where blocked
         self.weight[fresh] = new
-        tol = REPLAN_TOLERANCE
-        with np.errstate(invalid="ignore"):
-            cheaper = new < old * (1.0 - tol)
-            costlier = ~(new <= old * (1.0 + tol))
-        if cheaper.any():
+        on = self.on_route[fresh]
+        if not np.isfinite(new[on]).all():
             self.stale = True
-        elif costlier.any() and self.route.size > self.k:
-            if np.isin(fresh[costlier], self.route[self.k :]).any():
-                self.stale = True
+            return
+        with np.errstate(invalid="ignore"):
+            up = np.maximum(new[on] - old[on], 0.0)
+            down = np.maximum(old[~on] - new[~on], 0.0)
+        self.slack += float(np.sum(up[np.isfinite(up)]) + np.sum(down[np.isfinite(down)]))
+        ahead = self.route[self.k :]
+        cost = float(np.sum(self.weight[ahead])) if ahead.size else 0.0
+        if self.slack > REPLAN_TOLERANCE * cost:
+            self.stale = True
 
     def _replan(self, node: int, blocked: np.ndarray) -> bool:
+        ev = self.ev
         w = np.where(blocked, np.inf, self.weight)
-        return self._set_route(self.ev.planner.shortest(w, origin=node))
+        g = ev.graph
+        h = ev.replan_bound() if self.bound_holds else ev.to_goal
+        cost, arcs, _ = ev.paths.search(w, node, g.destination, heuristic=h)
+        ok = self._set_route(arcs if np.isfinite(cost) else np.empty(0, np.int64))
+        self._mark_route()
+        return ok
 
 
 class _Sensor:
