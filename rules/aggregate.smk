@@ -7,6 +7,7 @@ rule aggregate_risk:
     input:
         visibility=batch_files("visibility.parquet"),
         draws=batch_files("observers.parquet"),
+        cells=out("grid", "cells.parquet"),
     output:
         risk=out("risk.parquet"),
         convergence=out("convergence.parquet"),
@@ -33,6 +34,7 @@ rule aggregate_risk:
 
 rule aggregate_costs:
     input:
+        unpack(grid_files),
         partials=batch_files("partial.parquet"),
         half_partials=batch_files("half_partial.parquet"),
     output:

@@ -148,13 +148,17 @@ def region_files():
 
 def _size(wildcards, input):
     """(cells, maneuvers) of a region: from the graph once tessellated, else estimated."""
+    import pyarrow as pa
     import pyarrow.parquet as pq
 
     if hasattr(input, "maneuvers") and os.path.exists(input.maneuvers):
-        return (
-            pq.read_metadata(input.cells).num_rows,
-            pq.read_metadata(input.maneuvers).num_rows,
-        )
+        try:
+            return (
+                pq.read_metadata(input.cells).num_rows,
+                pq.read_metadata(input.maneuvers).num_rows,
+            )
+        except (pa.ArrowException, OSError):
+            pass  # a broken graph file: estimate, and let the job name it
     t = settings(wildcards).tessellation
     return region_size(
         {"spacing_m": t.spacing_m, "connectivity": t.connectivity},

@@ -1,7 +1,5 @@
 """Rule region_maps: risk, speed, delay and impassable maps + layers.gpkg for QGIS."""
 
-import pandas as pd
-
 from ugvplan.figures.maps import (
     cell_cost_summary,
     delay_map,
@@ -9,7 +7,7 @@ from ugvplan.figures.maps import (
     risk_map,
     speed_map,
 )
-from ugvplan.io.files import write_layers
+from ugvplan.io.files import read_table, write_layers
 from ugvplan.io.raster import read_dem
 from ugvplan.settings import job_blocks
 from ugvplan.terrain.grid import read_graph_files
@@ -25,9 +23,13 @@ with rule_logging(snakemake.log[0], "ugvplan.figures") as log:
         columns={"links": ["length_m"], "maneuvers": ["in_link", "out_link", "via_cell"]},
     )
     cells = graph.cells
-    risk = pd.read_parquet(i.risk)
-    observers = pd.read_parquet(i.observers)
-    summary = cell_cost_summary(graph, pd.read_parquet(i.costs, columns=["C_s", "D_s", "p_block"]))
+    n, m = len(cells), len(graph.maneuvers)
+    risk = read_table(i.risk, require=["cell"], expect_rows=n, rows_of=f"the graph has {n:,} cells")
+    observers = read_table(i.observers)
+    costs = read_table(
+        i.costs, ["C_s", "D_s", "p_block"], expect_rows=m, rows_of=f"the graph has {m:,} maneuvers"
+    )
+    summary = cell_cost_summary(graph, costs)
     candidates = p.observers.load_candidates(dem, *i.candidates)
     risk_map(dem, cells, risk, observers, o.risk, p.planner.risk_measure, candidates)
     speed_map(dem, cells, summary, o.time)

@@ -1,8 +1,6 @@
 """Rule visibility: observers seeing (and detecting) each cell, for one member batch."""
 
-import pandas as pd
-
-from ugvplan.io.files import write_table
+from ugvplan.io.files import read_table, write_table
 from ugvplan.io.raster import read_dem
 from ugvplan.models.visibility import visibility_batch
 from ugvplan.settings import job_blocks
@@ -13,8 +11,8 @@ with rule_logging(snakemake.log[0], "ugvplan.models.visibility", threads=snakema
     dem = read_dem(i.dem)
     table, draws = visibility_batch(
         dem,
-        pd.read_parquet(i.cells, columns=["cell", "x", "y"]),
-        pd.read_parquet(i.observers),
+        read_table(i.cells, ["cell", "x", "y"]),
+        read_table(i.observers),
         p.members,
         p.member,
         target_height_m=p.visibility.target_height_m,

@@ -89,3 +89,35 @@ def test_several_files_are_renamed_only_when_all_are_written(tmp_path: Path) -> 
         tb.write_text("png")
     assert a.read_text() == "new" and b.read_text() == "png"
     assert sorted(p.name for p in tmp_path.rglob("*")) == ["a.json", "b.png", "sub"]
+
+
+def test_an_intermediate_table_is_checked_against_its_companions(tmp_path: Path) -> None:
+    """check_table / read_table / table_rows: one line naming the file, what is wrong and
+    the fix, for a file cut short, of another length, or with other columns."""
+    from ugvplan.errors import InputError
+    from ugvplan.io.files import check_table, read_table, table_rows
+
+    path = tmp_path / "t.parquet"
+    write_table(pd.DataFrame({"a": range(10), "b": 0.5}), path)
+    assert table_rows(path) == 10
+    assert read_table(path, ["a"], expect_rows=10).columns.tolist() == ["a"]
+    cut = tmp_path / "cut.parquet"
+    cut.write_bytes(path.read_bytes()[:40])
+    cases = [
+        (lambda: check_table(cut), cut, "not a Parquet file (truncated or corrupted: 40 bytes"),
+        (
+            lambda: read_table(path, expect_rows=12, rows_of="the graph has 12 cells"),
+            path,
+            "10 rows, the graph has 12 cells",
+        ),
+        (lambda: read_table(path, ["a", "c"]), path, "missing column c (it has a, b)"),
+        (lambda: table_rows(path, ["c", "d"]), path, "missing columns c, d"),
+        (lambda: read_table(path, require=["cell"]), path, "missing column cell"),
+        (lambda: check_table(tmp_path / "none.parquet"), tmp_path / "none.parquet", "not found"),
+    ]
+    for call, where, what in cases:
+        with pytest.raises(InputError) as err:
+            call()
+        msg = str(err.value)
+        assert msg.startswith(f"{where}: ") and what in msg and "\n" not in msg, msg
+        assert msg.endswith("delete it and re-run the workflow") or "not found" in msg

@@ -163,6 +163,68 @@ def test_merge_rejects_mismatched_and_repeated_batches(tmp_path):
         write_costs([], tmp_path / "out.parquet")
     assert not (tmp_path / "out.parquet").exists()
     bogus = tmp_path / "bogus.parquet"
-    pd.DataFrame({"x": [1]}).to_parquet(bogus)
+    pd.read_parquet(a).to_parquet(bogus)  # the columns, without the partial's metadata
     with pytest.raises(InputError, match="not a partial"):
         write_costs([bogus], tmp_path / "out.parquet")
+
+
+def _one_line_fix(err: pytest.ExceptionInfo, path) -> str:
+    msg = str(err.value)
+    assert msg.startswith(f"{path}: ") and "\n" not in msg
+    assert msg.endswith("; delete it and re-run the workflow")
+    return msg
+
+
+def test_a_broken_batch_is_named_with_its_fix(tmp_path):
+    """A batch cut short, one of another graph, one with other columns or written with
+    another number of samples per member: one line naming the file and the fix."""
+    t = np.ones((2, 5))
+    a = _partial(tmp_path, "a", t, [0])
+    b = _partial(tmp_path, "b", t, [1])
+    out = tmp_path / "out.parquet"
+    cut = tmp_path / "cut.parquet"
+    cut.write_bytes(b.read_bytes()[:200])  # the first bytes of a partial file
+    with pytest.raises(InputError) as err:
+        write_costs([a, cut], out)
+    assert "not a Parquet file (truncated or corrupted" in _one_line_fix(err, cut)
+    with pytest.raises(InputError) as err:
+        write_costs([a, b], out, n_maneuvers=6)
+    assert "5 rows, the graph has 6 maneuvers" in _one_line_fix(err, a)
+    other = tmp_path / "other.parquet"
+    pd.read_parquet(b).rename(columns={"n_inf": "count"}).to_parquet(other)
+    with pytest.raises(InputError) as err:
+        write_costs([a, other], out)
+    assert "missing column n_inf" in _one_line_fix(err, other)
+    c = _partial(tmp_path, "c", np.ones((4, 5)), [2])  # 4 samples for one member
+    with pytest.raises(InputError) as err:
+        write_costs([a, b, c], out)
+    assert "batch written with 4 samples per member, the others 2" in _one_line_fix(err, c)
+    assert not out.exists()
+    assert write_costs([a, b], out, n_maneuvers=5) == 5
+
+
+def test_a_half_link_batch_must_match_its_maneuver_batch(tmp_path):
+    from ugvplan.models.costs import write_half_costs
+    from ugvplan.models.travel_times import BatchPartials, write_batch
+
+    def batch(k, members, n_samples):
+        accs = []
+        for n in (5, 3, 3):
+            acc = TimeAccumulator.empty(n)
+            acc.add(np.ones((n_samples, n)), np.zeros((n_samples, n), np.int8))
+            accs.append(acc)
+        paths = (tmp_path / f"p{k}.parquet", tmp_path / f"h{k}.parquet")
+        write_batch(BatchPartials(*accs, members=members), *paths)
+        return paths
+
+    (p0, h0), (p1, h1) = batch(0, [0], 2), batch(1, [1], 2)
+    out = tmp_path / "half.parquet"
+    write_half_costs([h0, h1], out, n_links=3, maneuver_partials=[p0, p1])
+    assert len(pd.read_parquet(out)) == 3
+    with pytest.raises(InputError) as err:
+        write_half_costs([h0, h1], out, n_links=3, maneuver_partials=[p1, p0])
+    msg = _one_line_fix(err, h0)
+    assert "written for members 0 with 2 samples, its batch's p1.parquet for members 1" in msg
+    with pytest.raises(InputError) as err:
+        write_half_costs([h0, h1], out, n_links=4)
+    assert "3 rows, the graph has 4 links" in _one_line_fix(err, h0)

@@ -193,3 +193,59 @@ def test_the_schema_and_the_command_line_offer_the_measures_of_risk(capsys):
     with pytest.raises(SystemExit):
         parser.parse_args([*base, "--risk-measure", "p_max"])
     assert "invalid choice: 'p_max'" in capsys.readouterr().err
+
+
+def _batch_files(tmp_path, members, n_cells=6, n_obs=2, name=None):
+    """A member batch's visibility and observer draws, as the visibility job writes them."""
+    rng = np.random.default_rng(members[0])
+    k = len(members)
+    n_detect = rng.integers(0, n_obs + 1, (k, n_cells)).astype(np.float32)
+    vis = pd.DataFrame(
+        {
+            "member": np.repeat(np.asarray(members, np.int32), n_cells),
+            "cell": np.tile(np.arange(n_cells, dtype=np.int64), k),
+            "observers_seeing": n_detect.ravel().astype(np.int32),
+            "p_detect": (n_detect / n_obs).ravel(),
+            "n_detect": n_detect.ravel(),
+        }
+    )
+    draws = pd.DataFrame(
+        {"member": np.repeat(members, n_obs), "observer": np.tile(np.arange(n_obs), k)}
+    )
+    name = name or f"b{members[0]}"
+    paths = tmp_path / f"{name}_visibility.parquet", tmp_path / f"{name}_observers.parquet"
+    vis.to_parquet(paths[0], index=False)
+    draws.to_parquet(paths[1], index=False)
+    return paths
+
+
+def test_a_broken_visibility_batch_is_named_with_its_fix(tmp_path):
+    """Cut short, short but valid, other columns: one line naming the file and the fix."""
+    from ugvplan.models.risk import accumulate_batches
+
+    (v0, d0), (v1, d1) = _batch_files(tmp_path, [0, 1]), _batch_files(tmp_path, [2, 3])
+    acc, cells = accumulate_batches([v0, v1], [d0, d1], n_cells=6)
+    assert acc.n_members == 4 and cells.tolist() == list(range(6))
+
+    def fails(vis, draws, n_cells, path):
+        with pytest.raises(InputError) as err:
+            accumulate_batches(vis, draws, n_cells)
+        msg = str(err.value)
+        assert msg.startswith(f"{path}: ") and "\n" not in msg
+        assert msg.endswith("; delete it and re-run the workflow")
+        return msg
+
+    cut = tmp_path / "cut.parquet"
+    cut.write_bytes(v1.read_bytes()[:300])
+    assert "not a Parquet file" in fails([v0, cut], [d0, d1], 6, cut)
+    assert "12 rows, 2 members × the graph's 7 cells need 14" in fails([v0, v1], [d0, d1], 7, v0)
+    short = tmp_path / "short.parquet"
+    pd.read_parquet(v1).iloc[:-1].to_parquet(short)
+    msg = fails([v0, short], [d0, d1], None, short)
+    assert "11 rows, 2 members × the first batch's 6 cells need 12" in msg
+    other = tmp_path / "other.parquet"
+    pd.read_parquet(v1).drop(columns="n_detect").to_parquet(other)
+    assert "missing column n_detect" in fails([v0, other], [d0, d1], 6, other)
+    # batch 0's visibility given twice: the second beside batch 1's draws
+    msg = fails([v0, v0], [d0, d1], 6, v0)
+    assert "members [0, 1], but the observers file beside it drew for members [2, 3]" in msg

@@ -494,6 +494,36 @@ def test_a_copied_results_folder_is_planned_and_evaluated_from_its_new_place(
     assert mine == theirs
 
 
+def test_a_broken_intermediate_file_is_named_with_its_fix(run_dir: Path, tmp_path: Path) -> None:
+    """A member batch cut short stops the aggregation, and a cost table short of rows
+    (valid Parquet) stops the plan, each with one line naming the file and the fix, not
+    a traceback of Arrow or numpy; deleting the file and re-running mends the run."""
+    work = tmp_path / "w"
+    shutil.copytree(run_dir, work, symlinks=True)
+    tiny = work / "results" / "tiny"
+    partial = tiny / "members" / "b1" / "partial.parquet"
+    partial.write_bytes(partial.read_bytes()[:300])
+    proc = snakemake(work, str(tiny.relative_to(work) / "maneuver_costs.parquet"), check=False)
+    assert proc.returncode != 0
+    log = (tiny / "logs" / "aggregate_costs.log").read_text()
+    error = [x for x in log.splitlines() if x.startswith("ugvplan.errors.InputError: ")][-1]
+    assert error == (
+        f"ugvplan.errors.InputError: {partial.relative_to(work)}: not a Parquet file "
+        "(truncated or corrupted: 300 bytes); delete it and re-run the workflow"
+    )
+    partial.unlink()
+    snakemake(work, str(tiny.relative_to(work) / "maneuver_costs.parquet"))
+    costs = pd.read_parquet(tiny / "maneuver_costs.parquet")
+    n = len(costs)
+    costs.iloc[: n // 2].to_parquet(tiny / "maneuver_costs.parquet", index=False)
+    summary = tiny / "plans" / "across" / "summary.json"
+    proc = snakemake(work, str(summary.relative_to(work)), check=False)
+    assert proc.returncode != 0
+    out = proc.stdout + proc.stderr
+    assert f"maneuver_costs.parquet: {n // 2:,} rows, the graph has {n:,} maneuvers" in out
+    assert "broadcast" not in out
+
+
 def test_keep_member_times_is_opt_in(run_dir: Path) -> None:
     config = base_config()
     config["keep_member_times"] = True

@@ -18,6 +18,8 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from ugvplan.errors import InputError
+
 
 @contextlib.contextmanager
 def atomic_path(path: str | Path) -> Iterator[Path]:
@@ -81,14 +83,120 @@ def atomic_dir(path: str | Path) -> Iterator[Path]:
         shutil.rmtree(tmp, ignore_errors=True)
 
 
-def read_table(path: str | Path, columns: list[str] | None = None) -> pd.DataFrame:
-    """Read (some columns of) a Parquet table with the least memory.
+#: How a message about a broken intermediate file ends: the file is the workflow's own
+#: output, so the fix is always to let the workflow write it again.
+RERUN = "delete it and re-run the workflow"
+
+
+def check_table(
+    path: str | Path,
+    columns: Sequence[str] = (),
+    expect_rows: int | None = None,
+    rows_of: str | None = None,
+) -> pq.ParquetFile:
+    """Open an intermediate Parquet table and check it against its companions.
+
+    The one check of every file a job reads from an earlier job (member batches, cost
+    tables, risk, the graph tables): a file cut short by a full disk, a copy from another
+    run or a hand edit must stop the job with one line naming the file, what is wrong and
+    the fix (:data:`RERUN`), not with a traceback of Arrow or numpy.
+
+    Parameters
+    ----------
+    path : path
+        The file.
+    columns : sequence of str
+        Columns it must have.
+    expect_rows : int, optional
+        The number of rows its companions give it (e.g. the graph's maneuvers).
+    rows_of : str, optional
+        Where ``expect_rows`` comes from, for the message (``"the graph has 5,400
+        maneuvers"``); default ``"expected 5,400"``.
+
+    Returns
+    -------
+    pyarrow.parquet.ParquetFile
+        The open file (its schema, metadata and row groups are read from it).
+
+    Raises
+    ------
+    InputError
+        ``<file>: <what is wrong>; delete it and re-run the workflow``: missing, not a
+        Parquet file (truncated or corrupted), a missing column, another number of rows.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f"{path}: not found; run the workflow (or the command writing it)")
+    try:
+        pf = pq.ParquetFile(path)
+    except (pa.ArrowException, OSError) as exc:
+        size = path.stat().st_size
+        raise InputError(
+            f"{path}: not a Parquet file (truncated or corrupted: {size:,} bytes); {RERUN}"
+        ) from exc
+    names = pf.schema_arrow.names
+    missing = [c for c in columns if c not in names]
+    if missing:
+        pf.close()
+        what = "column" if len(missing) == 1 else "columns"
+        raise InputError(
+            f"{path}: missing {what} {', '.join(missing)} (it has {', '.join(names) or 'none'}); "
+            f"{RERUN}"
+        )
+    rows = pf.metadata.num_rows
+    if expect_rows is not None and rows != expect_rows:
+        pf.close()
+        raise InputError(
+            f"{path}: {rows:,} rows, {rows_of or f'expected {expect_rows:,}'}; {RERUN}"
+        )
+    return pf
+
+
+def table_rows(path: str | Path, columns: Sequence[str] = ()) -> int:
+    """The number of rows of a Parquet table (from its footer), checked as by
+    :func:`check_table`: what a job compares its other inputs against (the graph's
+    maneuvers, links or cells)."""
+    with check_table(path, columns) as pf:
+        return int(pf.metadata.num_rows)
+
+
+def read_table(
+    path: str | Path,
+    columns: list[str] | None = None,
+    *,
+    require: Sequence[str] = (),
+    expect_rows: int | None = None,
+    rows_of: str | None = None,
+) -> pd.DataFrame:
+    """Read (some columns of) a Parquet table with the least memory, checked first.
 
     Arrow's buffers are released column by column as pandas takes them over, and the
     memory pool hands the freed memory back, so a job reading a 10⁷-row table peaks at
     about the size of the columns it asked for.
+
+    Parameters
+    ----------
+    path : path
+        The file.
+    columns : list of str, optional
+        The columns to read (default all); each must be there.
+    require : sequence of str
+        Further columns that must be there (when reading them all).
+    expect_rows, rows_of
+        As in :func:`check_table`.
+
+    Raises
+    ------
+    InputError
+        As :func:`check_table`, or a file whose pages cannot be read.
     """
-    table = pq.read_table(path, columns=columns)
+    pf = check_table(path, [*(columns or []), *require], expect_rows, rows_of)
+    try:
+        table = pf.read(columns=columns)
+    except (pa.ArrowException, OSError) as exc:
+        raise InputError(f"{path}: cannot be read ({exc}); {RERUN}") from exc
+    finally:
+        pf.close()
     df: pd.DataFrame = table.to_pandas(self_destruct=True, split_blocks=True)
     del table
     pa.default_memory_pool().release_unused()

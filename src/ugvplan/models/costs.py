@@ -25,7 +25,9 @@ re-aggregating the travel times).
 from __future__ import annotations
 
 import json
+from collections import Counter
 from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -34,13 +36,14 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ugvplan.errors import InputError
-from ugvplan.io.files import atomic_path
+from ugvplan.io.files import RERUN, atomic_path, check_table
 from ugvplan.models.travel_times import (
     PARTIAL_COLUMNS,
     ROW_GROUP,
     TimeAccumulator,
     merge_arrays,
     partial_samples,
+    samples_in,
 )
 
 #: Key of the sample count in the Parquet schema metadata of the cost tables.
@@ -98,24 +101,79 @@ def all_sample_delay(D: np.ndarray, p_block: np.ndarray) -> np.ndarray:
     return np.where(np.asarray(p_block) > 0, np.inf, np.asarray(D, dtype=np.float64))
 
 
-def _check_batches(paths: Sequence[str | Path]) -> tuple[int, list[int]]:
+@dataclass
+class _Batch:
+    path: Path
+    file: pq.ParquetFile
+    n_samples: int
+    members: list[int]
+
+    @property
+    def per_member(self) -> float:
+        return self.n_samples / len(self.members) if self.members else 0.0
+
+
+def _open_batches(
+    paths: Sequence[str | Path],
+    columns: Sequence[str],
+    n_rows: int | None,
+    rows_are: str,
+) -> list[_Batch]:
+    """Open and check a stage's batch files against each other and the graph.
+
+    Each must be a Parquet file with ``columns`` and the partial metadata
+    (:func:`ugvplan.models.travel_times.samples_in`), hold ``n_rows`` rows (the graph's
+    ``rows_are``; without ``n_rows``, as many as the first batch), and have been written
+    with the same number of samples per member as the others; no member may be in two.
+    """
     if not paths:
         raise InputError("aggregation: no batch of travel times given")
-    total, members = 0, []
-    for p in paths:
-        n, m = partial_samples(p)
-        total += n
-        members += m
-    if len(set(members)) != len(members):
-        raise InputError(f"aggregation: a member appears in two batches ({sorted(members)})")
-    return total, members
+    batches: list[_Batch] = []
+    try:
+        for p in paths:
+            expect = n_rows
+            rows_of = f"the graph has {n_rows:,} {rows_are}" if n_rows is not None else None
+            if n_rows is None and batches:
+                expect = batches[0].file.metadata.num_rows
+                rows_of = (
+                    f"the first batch has {expect:,}; every batch must hold the same {rows_are}"
+                )
+            pf = check_table(p, columns, expect, rows_of)
+            try:
+                n, m = samples_in(pf.schema_arrow.metadata, p)
+            except InputError:
+                pf.close()
+                raise
+            batches.append(_Batch(Path(p), pf, n, m))
+        per_member = Counter(b.per_member for b in batches if b.members)
+        if len(per_member) > 1:
+            usual = per_member.most_common(1)[0][0]  # ties: the first batch's
+            odd = next(b for b in batches if b.members and b.per_member != usual)
+            raise InputError(
+                f"{odd.path}: batch written with {odd.per_member:g} samples per member, the "
+                f"others {usual:g}; {RERUN}"
+            )
+        members = [m for b in batches for m in b.members]
+        if len(set(members)) != len(members):
+            raise InputError(f"aggregation: a member appears in two batches ({sorted(members)})")
+    except InputError:
+        for b in batches:
+            b.file.close()
+        raise
+    return batches
+
+
+def _totals(batches: list[_Batch]) -> tuple[int, list[int]]:
+    return sum(b.n_samples for b in batches), [m for b in batches for m in b.members]
 
 
 def _metadata(n_samples: int, members: list[int]) -> dict:
     return {COSTS_META_KEY: json.dumps({"n_samples": n_samples, "members": members}).encode()}
 
 
-def write_costs(partial_paths: Sequence[str | Path], out_path: str | Path) -> int:
+def write_costs(
+    partial_paths: Sequence[str | Path], out_path: str | Path, n_maneuvers: int | None = None
+) -> int:
     """Merge the batches' maneuver partials into ``maneuver_costs.parquet``, streamed.
 
     Parameters
@@ -124,6 +182,9 @@ def write_costs(partial_paths: Sequence[str | Path], out_path: str | Path) -> in
         One partial file per batch (:func:`ugvplan.models.travel_times.write_partial`), in member
         order.
     out_path : path
+    n_maneuvers : int, optional
+        The graph's number of maneuvers, which every batch must have as rows (default:
+        as many as the first batch).
 
     Returns
     -------
@@ -133,18 +194,24 @@ def write_costs(partial_paths: Sequence[str | Path], out_path: str | Path) -> in
     Raises
     ------
     InputError
-        Files of different lengths, a member in two batches, more samples than the
-        counters hold.
+        A batch that is not a Parquet file, lacks a column or the partial metadata, has
+        another number of rows than the graph (or the first batch) or was written with
+        another number of samples per member than the others (naming it; the fix is to
+        delete it and re-run the workflow); a member in two batches.
     """
-    n_samples, members = _check_batches(partial_paths)
-    files = [pq.ParquetFile(p) for p in partial_paths]
-    n = files[0].metadata.num_rows
-    for p, f in zip(partial_paths, files, strict=True):
-        if f.metadata.num_rows != n:
-            raise InputError(
-                f"{p}: {f.metadata.num_rows} rows, the first batch has {n}; every batch must "
-                "time the same maneuvers (re-run the travel times)"
-            )
+    batches = _open_batches(partial_paths, PARTIAL_COLUMNS, n_maneuvers, "maneuvers")
+    n_samples, members = _totals(batches)
+    files = [b.file for b in batches]
+    try:
+        return _stream_costs(files, out_path, n_samples, members)
+    finally:
+        for f in files:
+            f.close()
+
+
+def _stream_costs(
+    files: list[pq.ParquetFile], out_path: str | Path, n_samples: int, members: list[int]
+) -> int:
     schema = None
     start = 0
     with atomic_path(out_path) as tmp:
@@ -207,14 +274,51 @@ def _merge_parts(parts: Iterable[pa.Table], prefix: str = "") -> TimeAccumulator
     return acc
 
 
-def write_half_costs(partial_paths: Sequence[str | Path], out_path: str | Path) -> None:
+def write_half_costs(
+    partial_paths: Sequence[str | Path],
+    out_path: str | Path,
+    n_links: int | None = None,
+    maneuver_partials: Sequence[str | Path] | None = None,
+) -> None:
     """Merge the batches' half-link partials into ``half_costs.parquet``.
 
     Columns ``link``, ``C_depart_s``, ``D_depart_s``, ``p_block_depart``, ``n_inf_depart``,
     ``limit_depart``, ``nogo_depart`` and the same for ``arrive`` (rules of the module doc).
+
+    Parameters
+    ----------
+    partial_paths : sequence of path
+        One half-link partial per batch, in member order.
+    out_path : path
+    n_links : int, optional
+        The graph's number of links: the rows of every batch.
+    maneuver_partials : sequence of path, optional
+        The maneuver partials of the same batches, in the same order: each half-link
+        partial must come from the same members and samples as its batch's.
+
+    Raises
+    ------
+    InputError
+        As :func:`write_costs`, and a half-link partial written for other members or
+        samples than its batch's maneuver partial.
     """
-    n_samples, members = _check_batches(partial_paths)
-    tables = [pq.read_table(p) for p in partial_paths]
+    columns = [f"{end}_{k}" for end in ("depart", "arrive") for k in PARTIAL_COLUMNS]
+    batches = _open_batches(partial_paths, columns, n_links, "links")
+    try:
+        if maneuver_partials is not None:
+            for b, other in zip(batches, maneuver_partials, strict=True):
+                n, m = partial_samples(other)
+                if (n, m) != (b.n_samples, b.members):
+                    raise InputError(
+                        f"{b.path}: written for members {_span(b.members)} with "
+                        f"{b.n_samples} samples, its batch's {Path(other).name} for members "
+                        f"{_span(m)} with {n}; {RERUN}"
+                    )
+        tables = [b.file.read() for b in batches]
+    finally:
+        for b in batches:
+            b.file.close()
+    n_samples, members = _totals(batches)
     cols: dict = {"link": np.arange(tables[0].num_rows, dtype=np.int32)}
     for end in ("depart", "arrive"):
         acc = _merge_parts(tables, prefix=f"{end}_")
@@ -227,8 +331,18 @@ def write_half_costs(partial_paths: Sequence[str | Path], out_path: str | Path) 
 
 def cost_samples(path: str | Path) -> tuple[int, list[int]]:
     """(number of samples, members) behind a cost table."""
-    meta = pq.read_schema(path).metadata or {}
+    with check_table(path) as pf:
+        meta = pf.schema_arrow.metadata or {}
     if COSTS_META_KEY not in meta:
-        raise InputError(f"{path}: not a cost table of the workflow (no {COSTS_META_KEY!r})")
+        raise InputError(
+            f"{path}: not a cost table of the workflow (no {COSTS_META_KEY!r}); {RERUN}"
+        )
     info = json.loads(meta[COSTS_META_KEY])
     return int(info["n_samples"]), list(info["members"])
+
+
+def _span(members: list[int]) -> str:
+    """Members as ``4..7`` (consecutive) or a list."""
+    if members and members == list(range(members[0], members[-1] + 1)):
+        return f"{members[0]}..{members[-1]}" if len(members) > 1 else str(members[0])
+    return str(members)

@@ -318,7 +318,9 @@ def convergence(
 
 
 def accumulate_batches(
-    visibility: Sequence[str | Path], draws: Sequence[str | Path]
+    visibility: Sequence[str | Path],
+    draws: Sequence[str | Path],
+    n_cells: int | None = None,
 ) -> tuple[RiskAccumulator, np.ndarray]:
     """Reduce the visibility tables of a region's member batches, one batch at a time
     (the memory of one batch, whatever the number of members).
@@ -330,6 +332,9 @@ def accumulate_batches(
         ``n_detect``, ``p_detect``).
     draws : sequence of path
         ``members/b<k>/observers.parquet``: the observers each member drew.
+    n_cells : int, optional
+        The graph's number of cells: each batch holds one row per member and cell
+        (default: the cells of the first batch).
 
     Returns
     -------
@@ -341,10 +346,15 @@ def accumulate_batches(
     Raises
     ------
     InputError
-        Batches drawn with different observer settings, out of member order, or covering
-        other cells (naming the file; the fix is to delete the members folder and re-run).
+        A batch file that is not a Parquet file, lacks a column, or holds another number
+        of rows than its members times the graph's cells; batches drawn with different
+        observer settings, out of member order, or covering other cells (naming the file;
+        the fix is to delete it, or the members folder, and re-run).
     """
-    all_draws = pd.concat([pd.read_parquet(f) for f in draws], ignore_index=True)
+    from ugvplan.io.files import RERUN, read_table
+
+    frames = [read_table(f, require=["member"]) for f in draws]
+    all_draws = pd.concat(frames, ignore_index=True)
     per_member = all_draws.groupby("member").size()
     if per_member.nunique() != 1:
         raise InputError(
@@ -356,10 +366,31 @@ def accumulate_batches(
     acc: RiskAccumulator | None = None
     cells = np.empty(0, dtype=np.int64)
     last = -1
-    for path in visibility:
-        vis = pd.read_parquet(path, columns=["member", "cell", "n_detect", "p_detect"])
-        n_detect = vis.pivot(index="member", columns="cell", values="n_detect").sort_index()
-        p_detect = vis.pivot(index="member", columns="cell", values="p_detect").sort_index()
+    for path, drawn in zip(visibility, frames, strict=True):
+        vis = read_table(path, ["member", "cell", "n_detect", "p_detect"])
+        members = np.unique(vis["member"].to_numpy())
+        if len(drawn) and not np.array_equal(members, np.unique(drawn["member"].to_numpy())):
+            raise InputError(
+                f"{path}: members {members.tolist()}, but the observers file beside it drew "
+                f"for members {np.unique(drawn['member'].to_numpy()).tolist()}; {RERUN}"
+            )
+        if n_cells is not None:
+            n, whose = n_cells, "the graph's "
+        elif acc is not None:
+            n, whose = cells.size, "the first batch's "
+        else:
+            n, whose = int(vis["cell"].nunique()), ""
+        k = members.size
+        if len(vis) != k * n:
+            raise InputError(
+                f"{path}: {len(vis):,} rows, {k} members × {whose}{n:,} cells need "
+                f"{k * n:,}; {RERUN}"
+            )
+        try:
+            n_detect = vis.pivot(index="member", columns="cell", values="n_detect").sort_index()
+            p_detect = vis.pivot(index="member", columns="cell", values="p_detect").sort_index()
+        except ValueError as exc:  # a (member, cell) pair given twice
+            raise InputError(f"{path}: a member has a cell twice ({exc}); {RERUN}") from exc
         del vis
         if n_detect.index.min() <= last:
             raise InputError(
@@ -370,7 +401,9 @@ def accumulate_batches(
         if acc is None:
             cells = n_detect.columns.to_numpy()
             acc = RiskAccumulator(cells.size, n_obs)
-        elif not (n_detect.columns.to_numpy() == cells).all():
+        elif not (
+            n_detect.columns.size == cells.size and (n_detect.columns.to_numpy() == cells).all()
+        ):
             raise InputError(
                 f"{path}: its members cover other cells than the first batch's; delete the "
                 "region's members folder and run the workflow again"
@@ -386,12 +419,14 @@ def write_risk(
     draws: Sequence[str | Path],
     risk_path: str | Path,
     convergence_path: str | Path,
+    n_cells: int | None = None,
 ) -> tuple[pd.DataFrame, pd.DataFrame, RiskAccumulator]:
-    """Aggregate the member batches (:func:`accumulate_batches`) and write the risk per
-    cell and the convergence table; returns both tables and the accumulator."""
+    """Aggregate the member batches (:func:`accumulate_batches`, ``n_cells`` the graph's
+    cells) and write the risk per cell and the convergence table; returns both tables and
+    the accumulator."""
     from ugvplan.io.files import write_table
 
-    acc, cells = accumulate_batches(visibility, draws)
+    acc, cells = accumulate_batches(visibility, draws, n_cells)
     risk = acc.risk()
     risk["cell"] = cells
     write_table(risk, risk_path)

@@ -38,7 +38,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ugvplan.errors import InputError
-from ugvplan.io.files import atomic_path
+from ugvplan.io.files import RERUN, atomic_path, check_table
 from ugvplan.io.raster import Dem
 from ugvplan.models.dem_error import MemberSettings
 from ugvplan.models.mobility import (
@@ -568,12 +568,33 @@ def write_partial(acc: TimeAccumulator, path: str | Path, members: Sequence[int]
 
 
 def partial_samples(path: str | Path) -> tuple[int, list[int]]:
-    """(number of samples, members) of a partial aggregate file."""
-    meta = pq.read_schema(path).metadata or {}
-    if META_KEY not in meta:
-        raise InputError(f"{path}: not a partial aggregate of travel times (no {META_KEY!r})")
-    info = json.loads(meta[META_KEY])
-    return int(info["n_samples"]), list(info["members"])
+    """(number of samples, members) of a partial aggregate file.
+
+    Raises
+    ------
+    InputError
+        Not a Parquet file, or not a partial aggregate (:func:`samples_in`).
+    """
+    with check_table(path) as pf:
+        return samples_in(pf.schema_arrow.metadata, path)
+
+
+def samples_in(meta: dict | None, path: str | Path) -> tuple[int, list[int]]:
+    """(number of samples, members) from the schema metadata of a partial file at ``path``.
+
+    Raises
+    ------
+    InputError
+        The metadata is absent or unreadable (naming the file and the fix).
+    """
+    try:
+        info = json.loads((meta or {})[META_KEY])
+        return int(info["n_samples"]), [int(m) for m in info["members"]]
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InputError(
+            f"{path}: not a partial aggregate of travel times (no readable {META_KEY!r} "
+            f"metadata); {RERUN}"
+        ) from exc
 
 
 def write_batch(partials: BatchPartials, maneuvers_path: str | Path, half_path: str | Path) -> None:

@@ -30,7 +30,7 @@ import pandas as pd
 import shapely
 
 from ugvplan.errors import InputError
-from ugvplan.io.files import read_table, write_json, write_layers, write_table
+from ugvplan.io.files import RERUN, check_table, read_table, write_json, write_layers, write_table
 from ugvplan.plan.planner import (
     Plan,
     PlannerOptions,
@@ -81,7 +81,10 @@ def read_region(paths: dict[str, str | Path] | str | Path) -> RegionData:
     Raises
     ------
     InputError
-        A file is missing (naming it and the fix) or lacks a column.
+        A file is missing (naming it and the fix), is not a Parquet file, lacks a
+        column, holds another number of rows than the graph has maneuvers, links or
+        cells, or the two cost tables come from different members (naming the file;
+        the fix is to delete it and re-run the workflow).
     """
     if not isinstance(paths, dict):
         base = Path(paths)
@@ -100,15 +103,41 @@ def read_region(paths: dict[str, str | Path] | str | Path) -> RegionData:
         geometry=False,
         columns={k: REGION_FILES[k][1] for k in grid},
     )
+    # each table holds one row per maneuver, link or cell of the graph
+    rows = {
+        "costs": (len(graph.maneuvers), "maneuvers"),
+        "half_costs": (len(graph.links), "links"),
+        "risk": (len(graph.cells), "cells"),
+    }
     frames = {}
-    for key, (_rel, cols) in REGION_FILES.items():
-        if key in grid:
-            continue
-        try:
-            frames[key] = read_table(paths[key], cols)
-        except (KeyError, ValueError, OSError) as exc:
-            raise InputError(f"{paths[key]}: cannot read the columns {cols} ({exc})") from exc
+    for key, (n, what) in rows.items():
+        frames[key] = read_table(
+            paths[key],
+            REGION_FILES[key][1],
+            require=["cell"] if key == "risk" else (),
+            expect_rows=n,
+            rows_of=f"the graph has {n:,} {what}",
+        )
+    _same_samples(paths["costs"], paths["half_costs"])
     return RegionData(graph=graph, **frames)
+
+
+def _same_samples(costs: str | Path, half_costs: str | Path) -> None:
+    """The two cost tables come from the same members (the aggregation writes both)."""
+    from ugvplan.models.costs import COSTS_META_KEY, cost_samples
+
+    have = []
+    for path in (costs, half_costs):
+        with check_table(path) as pf:
+            have.append(COSTS_META_KEY in (pf.schema_arrow.metadata or {}))
+    if not all(have):  # tables written by hand (tests, notebooks) carry no metadata
+        return
+    a, b = cost_samples(costs), cost_samples(half_costs)
+    if a != b:
+        raise InputError(
+            f"{half_costs}: aggregated from {b[0]} samples of {len(b[1])} members, "
+            f"{Path(costs).name} from {a[0]} of {len(a[1])}; {RERUN}"
+        )
 
 
 def plan_region_mission(

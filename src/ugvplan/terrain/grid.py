@@ -33,7 +33,7 @@ from scipy import ndimage
 from shapely.geometry.base import BaseGeometry
 
 from ugvplan.errors import InputError
-from ugvplan.io.files import read_table
+from ugvplan.io.files import check_table, read_table
 from ugvplan.io.raster import Dem, DemGrid, bilinear, read_dem
 from ugvplan.terrain import hexgrid
 from ugvplan.terrain.gradient import neighbour_table, plane_gradient
@@ -832,6 +832,14 @@ def read_graph_files(
             raise InputError(f"{path}: not found; run `ugvplan tessellate` first")
     columns = columns or {}
     where = paths["cells"].parent
+    # every table is a readable Parquet file with the columns asked for (optional link
+    # and maneuver columns aside), before anything is read
+    files = {}
+    for key, path in paths.items():
+        wanted = columns.get(key) or []
+        needed = wanted if key == "cells" else [c for c in wanted if c in GRAPH_CORE[key]]
+        with check_table(path, needed) as pf:
+            files[key] = (pf.schema_arrow.names, pf.schema_arrow.metadata or {})
     try:
         if geometry:
             cells = gpd.read_parquet(paths["cells"], columns=columns.get("cells"))
@@ -839,16 +847,17 @@ def read_graph_files(
         else:
             cols = columns.get("cells")
             if cols is None:
-                cols = [c for c in pq.read_schema(paths["cells"]).names if c != "geometry"]
+                cols = [c for c in files["cells"][0] if c != "geometry"]
             cells = read_table(paths["cells"], cols)
-            crs = _geoparquet_crs(pq.read_schema(paths["cells"]).metadata or {})
-        links = read_table(paths["links"], _present(paths["links"], columns.get("links")))
+            crs = _geoparquet_crs(files["cells"][1])
+        links = read_table(paths["links"], _present(files["links"][0], columns.get("links")))
         maneuvers = read_table(
-            paths["maneuvers"], _present(paths["maneuvers"], columns.get("maneuvers"))
+            paths["maneuvers"], _present(files["maneuvers"][0], columns.get("maneuvers"))
         )
-        raw = (pq.read_schema(paths["links"]).metadata or {}).get(META_KEY)
+        raw = files["links"][1].get(META_KEY)
     except (OSError, ValueError, pa.ArrowException) as exc:
         raise InputError(f"{where}: cannot read the graph ({exc})") from exc
+    check_companions(cells, links, maneuvers, paths)
     if raw is not None:
         meta = json.loads(raw)
     else:
@@ -885,12 +894,69 @@ def lattice_spacing(cells: pd.DataFrame) -> float:
     return float(y[i] / k[i])
 
 
-def _present(path: Path, columns: list[str] | None) -> list[str] | None:
+def _present(names: list[str], columns: list[str] | None) -> list[str] | None:
     """The requested columns that the file has (optional ones may be absent)."""
     if columns is None:
         return None
-    names = set(pq.read_schema(path).names)
-    return [c for c in columns if c in names]
+    return [c for c in columns if c in set(names)]
+
+
+#: The columns of the graph's tables that every graph has (the others, such as
+#: ``road_speed_mps``, a graph without roads may lack).
+GRAPH_CORE = {
+    "cells": ("cell", "q", "r", "x", "y"),
+    "links": ("link", "from_cell", "to_cell", "length_m", "ring", "flank_a", "flank_b"),
+    "maneuvers": ("maneuver", "in_link", "out_link", "via_cell", "turn_deg"),
+}
+
+
+def check_companions(
+    cells: pd.DataFrame,
+    links: pd.DataFrame,
+    maneuvers: pd.DataFrame,
+    paths: Mapping[str, Path],
+) -> None:
+    """Check that the graph's three tables belong together: ids are row numbers, and the
+    cells and links that links and maneuvers refer to exist (of the columns read).
+
+    Raises
+    ------
+    InputError
+        Naming the file, what is wrong, and the fix (the tables come from different
+        runs, or one was cut short: delete the grid folder and re-run the workflow).
+    """
+    fix = f"delete {paths['cells'].parent} and re-run the workflow"
+    for key, table, id_col in (
+        ("cells", cells, "cell"),
+        ("links", links, "link"),
+        ("maneuvers", maneuvers, "maneuver"),
+    ):
+        if id_col in table.columns:
+            ids = table[id_col].to_numpy()
+            bad = np.flatnonzero(ids != np.arange(ids.size))
+            if bad.size:
+                i = int(bad[0])
+                raise InputError(
+                    f"{paths[key]}: row {i:,} has {id_col} {int(ids[i]):,}; the ids must be "
+                    f"the row numbers; {fix}"
+                )
+    refs = (
+        (links, ("from_cell", "to_cell"), "links", "cells", len(cells), "cell"),
+        (maneuvers, ("in_link", "out_link"), "maneuvers", "links", len(links), "link"),
+        (maneuvers, ("via_cell",), "maneuvers", "cells", len(cells), "cell"),
+    )
+    for table, cols, key, other, n, what in refs:
+        for col in cols:
+            if col not in table.columns or not len(table):
+                continue
+            v = table[col].to_numpy()
+            lo, hi = int(v.min()), int(v.max())
+            if lo < 0 or hi >= n:
+                bad_id = hi if hi >= n else lo
+                raise InputError(
+                    f"{paths[other]}: {n:,} {other}, but {paths[key].name} refers to {what} "
+                    f"{bad_id:,} ({col}); {fix}"
+                )
 
 
 def _geoparquet_crs(meta: dict) -> Any:

@@ -1,0 +1,101 @@
+"""Reading a region's results for planning: every table is checked against the graph."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from conftest import region_costs, write_dem
+
+from ugvplan.errors import InputError
+from ugvplan.io.files import write_table
+from ugvplan.plan.mission import REGION_FILES, read_region
+from ugvplan.terrain.grid import tessellate, write_graph
+
+X0, Y0 = 500000.0, 4000000.0
+
+
+@pytest.fixture(scope="module")
+def region(tmp_path_factory, hmmwv, soils) -> Path:
+    """A results folder of a flat 60 m square at 10 m spacing (one member)."""
+    base = tmp_path_factory.mktemp("region")
+    write_dem(base / "flat.tif", np.full((60, 60), 100.0), x0=X0, y_top=Y0 + 60)
+    graph = tessellate(base / "flat.tif", spacing=10.0, soil="GF")
+    write_graph(graph, base / "grid")
+    costs, half = region_costs(graph, [graph.cells["z"].to_numpy()], hmmwv, soils)
+    write_table(costs, base / "maneuver_costs.parquet")
+    write_table(half, base / "half_costs.parquet")
+    n = len(graph.cells)
+    zero = np.zeros(n)
+    risk = pd.DataFrame({"cell": np.arange(n), "R": zero, "p_mean": zero, "p_any": zero})
+    write_table(risk, base / "risk.parquet")
+    return base
+
+
+def _copy(region: Path, tmp_path: Path) -> Path:
+    out = tmp_path / "r"
+    shutil.copytree(region, out)
+    return out
+
+
+def _fails(base: Path, key: str) -> str:
+    path = base / REGION_FILES[key][0]
+    with pytest.raises(InputError) as err:
+        read_region(base)
+    msg = str(err.value)
+    assert msg.startswith(f"{path}: ") and "\n" not in msg, msg
+    assert msg.endswith("; delete it and re-run the workflow") or "re-run the workflow" in msg
+    return msg
+
+
+def test_the_region_reads(region: Path) -> None:
+    data = read_region(region)
+    assert len(data.costs) == len(data.maneuvers) and len(data.risk) == len(data.cells)
+
+
+@pytest.mark.parametrize("key", ["costs", "half_costs", "risk", "maneuvers", "links"])
+def test_a_truncated_table_is_named_with_its_fix(region: Path, tmp_path: Path, key) -> None:
+    base = _copy(region, tmp_path)
+    path = base / REGION_FILES[key][0]
+    path.write_bytes(path.read_bytes()[:500])
+    assert "not a Parquet file (truncated or corrupted" in _fails(base, key)
+
+
+def test_a_short_cost_table_is_named_not_broadcast(region: Path, tmp_path: Path) -> None:
+    """A maneuver_costs.parquet of fewer rows than the graph's maneuvers (valid Parquet)
+    used to crash the plan with a numpy broadcast error."""
+    base = _copy(region, tmp_path)
+    n = len(pd.read_parquet(base / "grid" / "maneuvers.parquet"))
+    costs = pd.read_parquet(base / "maneuver_costs.parquet")
+    write_table(costs.iloc[: n - 7], base / "maneuver_costs.parquet")
+    msg = _fails(base, "costs")
+    assert f"{n - 7:,} rows, the graph has {n:,} maneuvers" in msg
+    write_table(costs, base / "maneuver_costs.parquet")
+    half = pd.read_parquet(base / "half_costs.parquet")
+    write_table(pd.concat([half, half.iloc[:3]]), base / "half_costs.parquet")
+    assert f"{len(half) + 3:,} rows, the graph has {len(half):,} links" in _fails(
+        base, "half_costs"
+    )
+
+
+def test_a_table_with_other_columns_is_named(region: Path, tmp_path: Path) -> None:
+    base = _copy(region, tmp_path)
+    costs = pd.read_parquet(base / "maneuver_costs.parquet").rename(columns={"D_s": "delay"})
+    write_table(costs, base / "maneuver_costs.parquet")
+    assert "missing column D_s" in _fails(base, "costs")
+    risk = pd.read_parquet(base / "risk.parquet").drop(columns="cell")
+    write_table(risk, base / "risk.parquet")
+    write_table(costs.rename(columns={"delay": "D_s"}), base / "maneuver_costs.parquet")
+    assert "missing column cell" in _fails(base, "risk")
+
+
+def test_graph_tables_of_different_runs_are_named(region: Path, tmp_path: Path) -> None:
+    base = _copy(region, tmp_path)
+    links = pd.read_parquet(base / "grid" / "links.parquet")
+    write_table(links.iloc[:-5], base / "grid" / "links.parquet")
+    msg = _fails(base, "links")
+    assert f"{len(links) - 5:,} links, but maneuvers.parquet refers to link" in msg
+    assert f"delete {base / 'grid'} and re-run the workflow" in msg
