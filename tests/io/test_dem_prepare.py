@@ -282,6 +282,26 @@ def test_all_nodata_leaves_no_output(tmp_path):
     assert not (tmp_path / "out.tif").exists()
 
 
+def test_an_implausible_elevation_stops_the_preparation(tmp_path):
+    """A tile with a 1e30 spike and a -32767 void it does not declare as nodata: the job
+    names the tile, the value and its pixel, and writes no DEM (the config check of a
+    DEM that is prepared by the job, with the same message)."""
+    geo = write_geo(tmp_path / "spike.tif", holes=[(40, 41, 70, 71)], nodata=1e30)
+    with rasterio.open(geo, "r+") as dst:
+        dst.nodata = None  # the spike is no longer declared as nodata
+    with pytest.raises(InputError) as err:
+        dp.prepare_dem([geo], tmp_path / "out.tif")
+    msg = str(err.value)
+    assert msg.startswith(f"{geo}: elevation 1e+30 m at pixel row 40, col 70 (x -118.15")
+    assert "outside the plausible [-500, 9000] m" in msg and "-a_nodata 1e+30" in msg
+    assert "\n" not in msg and not (tmp_path / "out.tif").exists()
+    void = write_geo(tmp_path / "void.tif", holes=[(0, 3, 0, NPIX)], nodata=-32767.0)
+    with rasterio.open(void, "r+") as dst:
+        dst.nodata = None
+    with pytest.raises(InputError, match=r"void\.tif: elevation -32767 m at pixel row 0, col 0"):
+        dp.prepare_dem([void], tmp_path / "out.tif")
+
+
 def test_metres_per_degree_and_rounding():
     m_lon, m_lat = dp.metres_per_degree(0.0)
     assert m_lon == pytest.approx(111_319.5, abs=1.0)

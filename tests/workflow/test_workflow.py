@@ -646,6 +646,38 @@ def test_the_config_check_rejects_a_start_the_tessellation_leaves_out(tmp_path: 
         _check(tmp_path, _start_outside_the_polygon)
 
 
+def _spike(region: dict, tmp_path: Path) -> None:
+    """The DEM with one pixel of 1e30 (an undeclared nodata value) inside the box."""
+    import rasterio
+    from conftest import write_dem
+
+    with rasterio.open(region["dem"]) as src:
+        z = src.read(1, masked=True).filled(np.nan)
+        t, crs = src.transform, src.crs
+    z[250, 200] = 1e30
+    region["dem"] = str(write_dem(tmp_path / "spike.tif", z, t.c, t.f, t.a, crs, -9999.0))
+
+
+def test_the_config_check_rejects_an_implausible_dem(tmp_path: Path) -> None:
+    """A 1e30 spike (slopes of 90°, impassable maneuvers all around) and a DEM error
+    larger than the region's relief (metres given in centimetres) stop the run before any
+    job, naming the key, the value and the fix."""
+    from ugvplan.errors import InputError
+
+    with pytest.raises(InputError) as err:
+        _check(tmp_path, _spike)
+    msg = str(err.value)
+    assert msg.startswith(f"config: regions.tiny.dem: {tmp_path / 'spike.tif'}: elevation 1e+30 m")
+    assert "at pixel row 250, col 200 (x " in msg and "[-500, 9000] m" in msg
+    assert "nodata value" in msg and "\n" not in msg
+    with pytest.raises(InputError) as err:
+        _check(tmp_path, lambda r, _: r["dem_error"].update(rmse_m=1e6))
+    msg = str(err.value)
+    assert msg.startswith("config: regions.tiny.dem_error.rmse_m = 1e+06 m is larger than")
+    assert "relief in the region (22.1 m" in msg and "in metres, not centimetres" in msg
+    _check(tmp_path, lambda r, _: r["dem_error"].update(rmse_m=20))  # below the relief
+
+
 def test_only_input_errors_become_user_errors(tmp_path: Path) -> None:
     """mission_error names the region and mission of an InputError and lets any other
     exception through as it is; rule_logging logs and re-raises both. No script raises or

@@ -36,7 +36,14 @@ from rasterio.windows import Window
 
 from ugvplan.errors import InputError
 from ugvplan.io.files import atomic_path
-from ugvplan.io.raster import DemGrid, check_projected, utm_epsg_for
+from ugvplan.io.raster import (
+    DemGrid,
+    Implausible,
+    check_projected,
+    implausible_elevations,
+    implausible_message,
+    utm_epsg_for,
+)
 
 _LOG = logging.getLogger(__name__)
 
@@ -394,21 +401,43 @@ def prepared_grid(
 # --------------------------------------------------------------------------- prepare
 
 
-def _nodata_fraction(path: Path, rows_per_strip: int = 1024) -> tuple[float, float, float]:
-    """(nodata fraction, min, max) of band 1, read in strips of rows."""
+def _nodata_fraction(
+    path: Path, rows_per_strip: int = 1024
+) -> tuple[float, float, float, Implausible | None]:
+    """(nodata fraction, min, max, the implausible elevations) of band 1, read in strips
+    of rows (nodata, declared or NaN, left out)."""
     n_bad = 0
     zmin, zmax = math.inf, -math.inf
+    found: Implausible | None = None
     with rasterio.open(path) as src:
         for r0 in range(0, src.height, rows_per_strip):
             h = min(rows_per_strip, src.height - r0)
-            a = src.read(1, window=Window(0, r0, src.width, h))
+            a = src.read(1, window=Window(0, r0, src.width, h), masked=True)
+            a = a.astype(np.float64).filled(np.nan)
             ok = np.isfinite(a)
             n_bad += int(a.size - ok.sum())
             if ok.any():
                 zmin = min(zmin, float(a[ok].min()))
                 zmax = max(zmax, float(a[ok].max()))
+            strip = implausible_elevations(a, r0)
+            if strip is not None:
+                count = strip.count + (found.count if found else 0)
+                first = found or strip
+                found = Implausible(count, first.value, first.row, first.col)
         total = src.width * src.height
-    return n_bad / total, zmin, zmax
+    return n_bad / total, zmin, zmax, found
+
+
+def _implausible_error(paths: list[Path], out: Path, found: Implausible, transform: Affine) -> str:
+    """The message of implausible elevations in a prepared DEM: at the first source tile
+    that holds them (the value the tile stores, which its nodata value may have to be),
+    else at the prepared DEM's pixel."""
+    for path in paths:
+        _, _, _, in_tile = _nodata_fraction(path)
+        if in_tile is not None:
+            with rasterio.open(path) as src:
+                return implausible_message(str(path), in_tile, src.transform)
+    return implausible_message(f"{out} (prepared from {paths[0]})", found, transform)
 
 
 def prepare_dem(
@@ -463,7 +492,9 @@ def prepare_dem(
     InputError
         A tile that is not a raster or has no CRS; tiles in different CRSs or with
         different pixel sizes (naming both); a ``dst_crs`` that is not projected in metres;
-        an output that holds no valid elevation.
+        an output that holds no valid elevation, or elevations outside
+        :data:`ugvplan.io.raster.Z_RANGE` (naming the tile, the value and its pixel; no
+        output is written).
     """
     log = log or _LOG
     paths = [Path(p) for p in paths]
@@ -522,12 +553,14 @@ def prepare_dem(
                         warp_mem_limit=WARP_MEM_MB,
                         num_threads=1,
                     )
-                frac, zmin, zmax = _nodata_fraction(tmp)
+                frac, zmin, zmax, implausible = _nodata_fraction(tmp)
                 if frac >= 1.0:
                     raise InputError(
                         f"{paths[0]}: the prepared DEM holds no valid elevation (all nodata); "
                         f"check the tiles' nodata value and CRS"
                     )
+                if implausible is not None:  # the check of the config, on the elevations
+                    raise InputError(_implausible_error(paths, out_path, implausible, transform))
     x1, y0 = transform @ (width, height)
     info = {
         "tiles": [str(p) for p in paths],

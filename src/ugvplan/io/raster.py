@@ -181,6 +181,68 @@ def read_dem(path: str | Path) -> Dem:
     return Dem(z=z, transform=transform, crs=crs, path=str(path))
 
 
+#: Plausible elevations on Earth's land, metres (the Dead Sea shore lies at −430 m, Mount
+#: Everest at 8,849 m): a value outside is a nodata value the file does not declare, or a
+#: corrupted pixel, which would give slopes of 90° and block the cells around it.
+Z_RANGE = (-500.0, 9000.0)
+
+
+@dataclass(frozen=True)
+class Implausible:
+    """The finite elevations of a grid outside :data:`Z_RANGE`: how many, and the first
+    (row-major) with its pixel."""
+
+    count: int
+    value: float
+    row: int
+    col: int
+
+
+def implausible_elevations(z: np.ndarray, row0: int = 0) -> Implausible | None:
+    """The elevations of ``z`` (NaN = nodata) outside :data:`Z_RANGE`, or None.
+
+    ``row0`` is the row of ``z[0]`` in the whole raster (for a strip of rows).
+    """
+    lo, hi = Z_RANGE
+    with np.errstate(invalid="ignore"):
+        if not z.size or (np.nanmin(z) >= lo and np.nanmax(z) <= hi):
+            return None  # all NaN (nanmin warns and gives NaN) or all plausible
+        bad = np.isfinite(z) & ((z < lo) | (z > hi))
+    if not bad.any():
+        return None
+    flat = int(np.flatnonzero(bad.ravel())[0])
+    r, c = divmod(flat, z.shape[1])
+    return Implausible(int(bad.sum()), float(z[r, c]), r + row0, c)
+
+
+def implausible_message(label: str, found: Implausible, transform: Affine) -> str:
+    """The one-line message of :func:`check_elevations` (also that of the ``prepare_dem``
+    job, whose ``label`` names the tiles)."""
+    x, y = transform @ (found.col + 0.5, found.row + 0.5)
+    lo, hi = Z_RANGE
+    more = f" (and {found.count - 1:,} more pixels)" if found.count > 1 else ""
+    return (
+        f"{label}: elevation {found.value:.6g} m at pixel row {found.row}, col {found.col} "
+        f"(x {x:.7g}, y {y:.7g}){more} is outside the plausible [{lo:g}, {hi:g}] m; if it "
+        f"marks missing data, set the DEM's nodata value (gdal_edit.py -a_nodata "
+        f"{found.value:.6g} <file>), else fix the file"
+    )
+
+
+def check_elevations(dem: Dem, label: str | None = None) -> None:
+    """Check that every elevation of ``dem`` is plausible (:data:`Z_RANGE`).
+
+    Raises
+    ------
+    InputError
+        Naming the DEM (or ``label``), the value, its pixel and map position, and the fix
+        (declare the nodata value, or fix the file).
+    """
+    found = implausible_elevations(dem.z)
+    if found is not None:
+        raise InputError(implausible_message(label or dem.path, found, dem.transform))
+
+
 def write_like(
     dem: Dem,
     array: np.ndarray,

@@ -17,11 +17,12 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
 import jsonschema
+import numpy as np
 import yaml
 from pyproj import CRS, Transformer
 
 from ugvplan.errors import InputError
-from ugvplan.io.raster import Dem, DemGrid, read_dem
+from ugvplan.io.raster import Dem, DemGrid, check_elevations, read_dem
 from ugvplan.models.dem_error import MemberSettings
 from ugvplan.models.vehicle import load_vehicle
 from ugvplan.settings import (
@@ -207,6 +208,8 @@ def check_region(
     except InputError as exc:
         where = "region_file" if "region_file" in region else "bounds"
         raise InputError(f"config: {at}.{where}: {exc}") from exc
+    if isinstance(dem, Dem):  # a DEM still to prepare: the prepare_dem job checks it
+        check_dem_values(name, region, dem, box)
     if region["spacing_m"] < 0.5 * max(dem.res):
         raise InputError(
             f"config: {at}.spacing_m = {region['spacing_m']} is finer than half the DEM "
@@ -315,6 +318,43 @@ def check_on_dem(settings: RegionSettings, dem: Dem, polygon: BaseGeometry | Non
         settings.observers.load_candidates(dem)
     except InputError as exc:
         raise InputError(f"config: {at}.observers: {exc}") from exc
+
+
+def check_dem_values(
+    name: str, region: dict, dem: Dem, box: tuple[float, float, float, float]
+) -> None:
+    """The DEM's elevations are plausible, and the DEM error smaller than the terrain.
+
+    An elevation outside :data:`ugvplan.io.raster.Z_RANGE` (an undeclared nodata value,
+    a corrupted pixel) would give slopes of 90° around it; a ``dem_error.rmse_m`` larger
+    than the relief of the region box (max − min elevation; often metres given in
+    centimetres) makes every member noise, and the run fails only at plan time. A DEM of
+    one elevation in the box (a synthetic plane) has no relief to compare with.
+
+    Raises
+    ------
+    InputError
+        Naming ``regions.<name>.dem`` (the value and its pixel) or
+        ``regions.<name>.dem_error.rmse_m`` (the relief), and the fix.
+    """
+    at = f"config: regions.{name}"
+    try:
+        check_elevations(dem)
+    except InputError as exc:
+        raise InputError(f"{at}.dem: {exc}") from exc
+    z = dem.window(box, pad=0).z
+    if not np.isfinite(z).any():
+        return  # all nodata: the check of the mission points names it
+    zmin, zmax = float(np.nanmin(z)), float(np.nanmax(z))
+    rmse = float(region["dem_error"]["rmse_m"])
+    relief = zmax - zmin
+    if relief > 0 and rmse > relief:
+        raise InputError(
+            f"{at}.dem_error.rmse_m = {rmse:g} m is larger than the DEM's relief in the "
+            f"region ({relief:.3g} m, from {zmin:.1f} to {zmax:.1f} m), so every member would "
+            "be noise rather than terrain; give the DEM's vertical RMSE in metres, not "
+            "centimetres or millimetres (about 0.1-0.3 m for lidar, 5-10 m for SRTM)"
+        )
 
 
 def dem_sources(region: dict, base: Path) -> list[Path]:
