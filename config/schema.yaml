@@ -105,7 +105,12 @@ $defs:
             default: null
             description: "correlation length of the error field; null = max(3 DEM pixels, spacing_m); 0 = independent per pixel (lowers visibility along grazing sight lines)"
           model: {enum: [exponential, gaussian, spherical], default: exponential}
-      members: {type: integer, minimum: 1, maximum: 10000, default: 40}
+      members:
+        type: integer
+        minimum: 1
+        maximum: 5000
+        default: 40
+        description: "Monte Carlo members (perturbed DEMs); at most 5000: more would run for days (a member costs about 26 s of line of sight and speed model on a 700 km² region, bench/scale.py: 36 core-hours for 5000), and the sampling error of a blocking probability is below 0.01 already"
       observers:
         type: object
         additionalProperties: false
@@ -191,7 +196,7 @@ $defs:
         default: {}
         description: "held-out evaluation of every mission's strategies (defaults in ugvplan.evaluation.evaluate.EvaluationSettings)"
         properties:
-          realizations: {type: integer, description: "held-out terrains per mission (0 = off)"}
+          realizations: {type: integer, maximum: 10000, description: "held-out terrains per mission (0 = off); at most 10000: more would run for days (a realization costs about 12 s on a 700 km² region, bench/scale.py: 33 core-hours per mission for 10000), and the sampling error of an arrival rate is below 0.005 already"}
           wet_probability: {type: number, description: "probability of wet soil (uniform) or wet share of the area (patchy), in [0, 1]"}
           wetness: {enum: [uniform, patchy]}
           wet_corr_length_m: {type: number, exclusiveMinimum: 0}

@@ -151,3 +151,16 @@ def test_tiles_are_not_prepared_at_parse_time(tmp_path: Path, monkeypatch) -> No
     dem = read_dem(tmp_path / "dem.tif")
     assert grid.transform == dem.transform and grid.shape == dem.shape
     assert grid.crs.equals(dem.crs)
+
+
+def test_the_schema_bounds_are_the_settings_bounds() -> None:
+    """members and evaluation.realizations are bounded against runs of days, in the schema
+    as in ugvplan.settings (which ugvplan evaluate --realizations reads)."""
+    from ugvplan.settings import MAX_MEMBERS, MAX_REALIZATIONS
+
+    region = yaml.safe_load((REPO / "config" / "schema.yaml").read_text())["$defs"]["region"]
+    props = region["properties"]
+    assert props["members"]["maximum"] == MAX_MEMBERS
+    assert props["evaluation"]["properties"]["realizations"]["maximum"] == MAX_REALIZATIONS
+    for key in (props["members"], props["evaluation"]["properties"]["realizations"]):
+        assert f"at most {key['maximum']}: more would run for days" in key["description"]

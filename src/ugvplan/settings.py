@@ -51,6 +51,17 @@ if TYPE_CHECKING:
 #: Version of the ``region.json`` layout (raised when a key changes meaning).
 SETTINGS_VERSION = 2
 
+#: Most Monte Carlo members of a region (the schema's ``members`` maximum): a member costs
+#: about 26 s of line of sight and speed model on a 700 km² region (``bench/scale.py``),
+#: so more would run for days, while the sampling error of a blocking probability is
+#: already below 0.01.
+MAX_MEMBERS = 5000
+#: Most held-out realizations per mission (the schema's ``evaluation.realizations``
+#: maximum and ``ugvplan evaluate --realizations``'): about 12 s each on a 700 km² region,
+#: so 10,000 take 33 core-hours, while the sampling error of an arrival rate is already
+#: below 0.005.
+MAX_REALIZATIONS = 10_000
+
 Point = tuple[float, float]
 
 

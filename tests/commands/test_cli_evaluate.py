@@ -73,6 +73,17 @@ def test_realizations_must_be_at_least_one(
     assert not out.exists()
 
 
+def test_realizations_are_bounded_as_in_the_config(
+    region: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "ev"
+    argv = [str(region), "--mission", "m", "--out", str(out), "--realizations", "10001"]
+    rc, err = _run(argv, capsys)
+    assert rc == 2 and len(err.strip().splitlines()) == 1
+    assert "--realizations 10001: give at most 10000 (about 12 s each" in err
+    assert not out.exists()
+
+
 def test_out_is_a_folder(region: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "ev.json"
     out.write_text("mine")

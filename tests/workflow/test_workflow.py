@@ -678,6 +678,29 @@ def test_the_config_check_rejects_an_implausible_dem(tmp_path: Path) -> None:
     _check(tmp_path, lambda r, _: r["dem_error"].update(rmse_m=20))  # below the relief
 
 
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (
+            lambda r, _: r.update(members=5001),
+            "config: regions.tiny.members = 5001: give at most 5000; more would run for days "
+            "(a member costs about 26 s",
+        ),
+        (
+            lambda r, _: r.update(evaluation={"realizations": 20000}),
+            "config: regions.tiny.evaluation.realizations = 20000: give at most 10000; more "
+            "would run for days (a realization costs about 12 s",
+        ),
+    ],
+)
+def test_the_config_check_bounds_runs_of_days(tmp_path: Path, change, message) -> None:
+    from ugvplan.errors import InputError
+
+    with pytest.raises(InputError) as err:
+        _check(tmp_path, change)
+    assert str(err.value).startswith(message) and "\n" not in str(err.value)
+
+
 def test_only_input_errors_become_user_errors(tmp_path: Path) -> None:
     """mission_error names the region and mission of an InputError and lets any other
     exception through as it is; rule_logging logs and re-raises both. No script raises or

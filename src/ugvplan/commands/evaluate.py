@@ -44,7 +44,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     which.add_argument("--mission", help="a mission the workflow planned (plans/<mission>)")
     which.add_argument("--plan", help="a plan folder written by `ugvplan plan`")
     p.add_argument(
-        "--realizations", type=int, help="held-out terrains, >= 1 (default the region's)"
+        "--realizations",
+        type=int,
+        help="held-out terrains, 1 to 10000 (default the region's)",
     )
     p.add_argument(
         "--dem",
@@ -69,10 +71,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the command; return the exit code."""
     from ugvplan.evaluation.evaluate import evaluate_plan
+    from ugvplan.settings import MAX_REALIZATIONS
 
     if args.realizations is not None and args.realizations < 1:
         raise InputError(
             f"--realizations {args.realizations}: give a number of held-out realizations >= 1"
+        )
+    if args.realizations is not None and args.realizations > MAX_REALIZATIONS:
+        raise InputError(
+            f"--realizations {args.realizations}: give at most {MAX_REALIZATIONS} (about 12 s "
+            f"each on a 700 km² region, so {MAX_REALIZATIONS} run for 33 core-hours, while "
+            "the sampling error of an arrival rate is already below 0.005)"
         )
     region = Path(args.region_dir)
     if not region.is_dir():

@@ -85,6 +85,13 @@ def _schema_message(error: jsonschema.ValidationError, schema: dict) -> str:
         return f"{where}: {error.message}"
     if error.validator in ("allOf", "anyOf", "not", "oneOf") and ".missions." in where:
         return f"{where}: give exactly one of start / start_lonlat and one of goal / goal_lonlat"
+    if error.validator == "maximum":
+        # a bound against runs of days: the schema's description says why ("...; at most
+        # N: why")
+        bound = f"at most {error.validator_value}"
+        text = str(cast(dict, error.schema).get("description", ""))
+        why = text.split(f"{bound}:", 1)[1].strip() if f"{bound}:" in text else ""
+        return f"{where} = {error.instance}: give {bound}" + (f"; {why}" if why else "")
     return f"{where}: {error.message}"
 
 
