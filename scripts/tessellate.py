@@ -6,6 +6,7 @@ from pathlib import Path
 from ugvplan.io.raster import read_dem
 from ugvplan.settings import job_blocks
 from ugvplan.terrain.grid import tessellate, write_graph
+from ugvplan.terrain.soilmap import SoilKeys
 from ugvplan.terrain.soils import SoilClasses
 from ugvplan.workflow.runtime import rule_logging
 
@@ -43,6 +44,8 @@ with rule_logging(snakemake.log[0], "ugvplan.terrain.grid") as log:
         road_tolerance_m=t.roads.get("tolerance_m") if t.roads else None,
         road_surface=t.roads.get("surface", "G") if t.roads else "G",
         log=log,
+        # soil messages name the region's keys, not the command line's flags
+        soil_keys=SoilKeys.config(snakemake.wildcards.region),
     )
     log.info(
         "%d cells, %d links, %d maneuvers", len(graph.cells), len(graph.links), len(graph.maneuvers)

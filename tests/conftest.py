@@ -163,3 +163,24 @@ def region_costs(graph, members_z, vehicle, soils, params=None):
     half = pd.DataFrame({**cost_columns(dep, dep.n_samples, "depart"),
                          **cost_columns(arr, arr.n_samples, "arrive")})  # fmt: skip
     return costs, half
+
+
+def computed_region(base: Path, vehicle, soils) -> Path:
+    """A results folder as the workflow leaves it (grid/, maneuver_costs, half_costs, risk)
+    of a flat 60 m square at 10 m spacing in UTM 11N (x 500,000..500,060, y 4,000,000..
+    4,000,060), one member: what ``read_region`` and ``ugvplan plan`` read."""
+    import pandas as pd
+
+    from ugvplan.io.files import write_table
+    from ugvplan.terrain.grid import tessellate, write_graph
+
+    write_dem(base / "flat.tif", np.full((60, 60), 100.0), y_top=4000060.0)
+    graph = tessellate(base / "flat.tif", spacing=10.0, soil="GF")
+    write_graph(graph, base / "grid")
+    costs, half = region_costs(graph, [graph.cells["z"].to_numpy()], vehicle, soils)
+    write_table(costs, base / "maneuver_costs.parquet")
+    write_table(half, base / "half_costs.parquet")
+    zero = np.zeros(len(graph.cells))
+    risk = pd.DataFrame({"cell": np.arange(zero.size), "R": zero, "p_mean": zero, "p_any": zero})
+    write_table(risk, base / "risk.parquet")
+    return base

@@ -8,31 +8,17 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from conftest import region_costs, write_dem
+from conftest import computed_region
 
 from ugvplan.errors import InputError
 from ugvplan.io.files import write_table
-from ugvplan.plan.mission import REGION_FILES, read_region
-from ugvplan.terrain.grid import tessellate, write_graph
-
-X0, Y0 = 500000.0, 4000000.0
+from ugvplan.plan.mission import REGION_FILES, plan_region_mission, read_region
 
 
 @pytest.fixture(scope="module")
 def region(tmp_path_factory, hmmwv, soils) -> Path:
     """A results folder of a flat 60 m square at 10 m spacing (one member)."""
-    base = tmp_path_factory.mktemp("region")
-    write_dem(base / "flat.tif", np.full((60, 60), 100.0), x0=X0, y_top=Y0 + 60)
-    graph = tessellate(base / "flat.tif", spacing=10.0, soil="GF")
-    write_graph(graph, base / "grid")
-    costs, half = region_costs(graph, [graph.cells["z"].to_numpy()], hmmwv, soils)
-    write_table(costs, base / "maneuver_costs.parquet")
-    write_table(half, base / "half_costs.parquet")
-    n = len(graph.cells)
-    zero = np.zeros(n)
-    risk = pd.DataFrame({"cell": np.arange(n), "R": zero, "p_mean": zero, "p_any": zero})
-    write_table(risk, base / "risk.parquet")
-    return base
+    return computed_region(tmp_path_factory.mktemp("region"), hmmwv, soils)
 
 
 def _copy(region: Path, tmp_path: Path) -> Path:
@@ -99,3 +85,9 @@ def test_graph_tables_of_different_runs_are_named(region: Path, tmp_path: Path) 
     msg = _fails(base, "links")
     assert f"{len(links) - 5:,} links, but maneuvers.parquet refers to link" in msg
     assert f"delete {base / 'grid'} and re-run the workflow" in msg
+
+
+def test_a_start_that_is_not_a_point_is_named(region: Path) -> None:
+    data = read_region(region)
+    with pytest.raises(InputError, match=r"^start: point \(inf, inf\) is not a finite point"):
+        plan_region_mission(data, (np.inf, np.inf), (500030.0, 4000030.0), 10.0)

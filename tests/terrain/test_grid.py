@@ -386,6 +386,9 @@ def test_locate_cell(plane_graph):
     assert (c.q[north], c.r[north]) == (c.q[i], c.r[i] + 1)
     with pytest.raises(InputError, match="outside the tessellated region"):
         locate_cell(g, X0 - 50.0, Y0 + 50.0)
+    # a point that did not transform (lon/lat that are not) is not "outside the region"
+    with pytest.raises(InputError, match=r"point \(inf, inf\) is not a finite point in the DEM"):
+        locate_cell(g, float("inf"), float("inf"))
 
 
 # ----------------------------------------------------------------------- soil

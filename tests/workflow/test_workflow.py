@@ -701,6 +701,111 @@ def test_the_config_check_bounds_runs_of_days(tmp_path: Path, change, message) -
     assert str(err.value).startswith(message) and "\n" not in str(err.value)
 
 
+def _lonlat(start: list[float]):
+    def change(region: dict, _tmp: Path) -> None:
+        mission = region["missions"]["across"]
+        mission.pop("start")
+        mission["start_lonlat"] = start
+
+    return change
+
+
+def _utm_missions_labelled_lonlat(region: dict, tmp_path: Path) -> None:
+    """A missions CSV of UTM x, y with missions_crs: EPSG:4326."""
+    csv = tmp_path / "missions.csv"
+    csv.write_text("name,start_x,start_y,goal_x,goal_y\nb,429395,5150595,429515,5150715\n")
+    region.pop("missions")
+    region["missions_file"] = str(csv)
+    region["missions_crs"] = "EPSG:4326"
+
+
+def _start(x: float, y: float, spacing: float = 10):
+    def change(region: dict, _tmp: Path) -> None:
+        region["spacing_m"] = spacing
+        region["missions"]["across"].update(start=[x, y], goal=[429480, 5150680])
+
+    return change
+
+
+UTM15 = "EPSG:26915 (NAD83 / UTM zone 15N)"
+
+
+@pytest.mark.parametrize(
+    ("change", "parts"),
+    [
+        (  # UTM numbers given as lon/lat
+            _lonlat([429395, 5150595]),
+            [
+                "config: regions.tiny.missions.across.start_lonlat = (429395, 5150595) is not "
+                "a longitude, latitude (|lon| <= 180, |lat| <= 90)",
+                f"if they are x, y in the DEM CRS {UTM15}, give them as start: [x, y] "
+                "(without _lonlat)",
+            ],
+        ),
+        (_lonlat([200, 95]), ["start_lonlat = (200, 95) is not a longitude, latitude"]),
+        (  # a lon/lat that UTM zone 15N cannot hold
+            _lonlat([0, 0]),
+            [f"start_lonlat = (0, 0) has no position in the DEM CRS {UTM15}"],
+        ),
+        (
+            _utm_missions_labelled_lonlat,
+            [
+                "config: regions.tiny.missions_file: ",
+                "read in EPSG:4326 as missions_crs says, but they look like metres, not "
+                "longitudes and latitudes: remove missions_crs (they are then read in the "
+                "DEM's CRS, EPSG:26915) or set it to their CRS",
+            ],
+        ),
+        (  # a spacing as large as the region
+            lambda r, _: r.update(spacing_m=500),
+            [
+                "config: regions.tiny.spacing_m = 500 is too coarse for the region: its box "
+                "(150 m × 150 m) holds 0 whole hexagon(s) of that spacing, a mission needs 2; "
+                "use spacing_m <= 51"
+            ],
+        ),
+        (  # a start 1 m inside the box: its hexagon reaches out of it
+            _start(429381, 5150581),
+            [
+                "config: regions.tiny.missions.across.start (429381.0, 5150581.0 in the DEM "
+                "CRS) is outside the tessellated region: the 10 m hexagon around it (centre "
+                "429384.1, 5150585.0) reaches out of the box",
+                "move the point at least 11 m further inside",
+            ],
+        ),
+        (
+            _start(429403.5, 5150700, spacing=40),
+            [
+                "the 40 m hexagon around it",
+                "move the point at least 23 m further inside, or use a finer spacing_m (at "
+                "most 20 fits the hexagon around this point)",
+            ],
+        ),
+    ],
+)
+def test_mission_point_messages_point_the_right_way(tmp_path: Path, change, parts) -> None:
+    """Coordinates that are not lon/lat, or a spacing too coarse for the region, used to
+    say "(inf, inf) / the start is outside the region; move it inside"."""
+    from ugvplan.errors import InputError
+
+    with pytest.raises(InputError) as err:
+        _check(tmp_path, change)
+    msg = str(err.value)
+    assert all(part in msg for part in parts), msg
+    assert "inf, inf in the DEM CRS" not in msg and "\n" not in msg
+
+
+def test_the_largest_spacing_fits_two_hexagons_wherever_the_box_lies() -> None:
+    from ugvplan.terrain.hexgrid import candidates_in_bbox
+    from ugvplan.workflow.config import MIN_HEXAGONS, largest_spacing
+
+    rng = np.random.default_rng(1)
+    for _ in range(2000):
+        (w, h), (x0, y0) = rng.uniform(10, 1000, 2), rng.uniform(-1e4, 1e4, 2)
+        s = largest_spacing(w, h)
+        assert candidates_in_bbox(x0, y0, x0 + w, y0 + h, s)[0].size >= MIN_HEXAGONS
+
+
 def test_only_input_errors_become_user_errors(tmp_path: Path) -> None:
     """mission_error names the region and mission of an InputError and lets any other
     exception through as it is; rule_logging logs and re-raises both. No script raises or

@@ -103,8 +103,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the command; return the exit code."""
-    from pyproj import Transformer
-
+    from ugvplan.io.missions_file import crs_label, lonlat_to_crs
     from ugvplan.models.vehicle import load_vehicle
     from ugvplan.plan.mission import MapBase, plan_and_write, read_region
     from ugvplan.plan.planner import PlannerOptions
@@ -118,8 +117,13 @@ def run(args: argparse.Namespace) -> int:
     data = read_region(base)
     start, goal = tuple(args.start), tuple(args.goal)
     if args.lonlat:
-        to_crs = Transformer.from_crs("EPSG:4326", data.crs, always_xy=True)
-        start, goal = to_crs.transform(*start), to_crs.transform(*goal)
+        if data.crs is None:
+            raise InputError(
+                f"{base}: the region's cells have no CRS; give --start and --goal as x, y"
+            )
+        fix = f"if they are x, y in the region's CRS {crs_label(data.crs)}, drop --lonlat"
+        start = lonlat_to_crs(args.start[0], args.start[1], data.crs, "--start", fix)
+        goal = lonlat_to_crs(args.goal[0], args.goal[1], data.crs, "--goal", fix)
     settings_path = base / "region.json"
     region = RegionSettings.read(settings_path) if settings_path.exists() else None
     vehicle_name = args.vehicle or (region.vehicle if region else None)

@@ -92,6 +92,7 @@ def _crs_hint(
     crs_key: str | None,
     path: Path | None,
     against: str,
+    dem_crs: CRS | None = None,
 ) -> str:
     """The likely cause of a layer off the DEM, and its fix, from where its CRS came from."""
     name = layer_crs.to_string()
@@ -128,6 +129,13 @@ def _crs_hint(
             f"its longitudes and latitudes lie off {against}: swapped columns, or another region?"
         )
     where = f" as {crs_key} says" if crs_key else ""
+    if metres and crs_key:
+        dem = f", {dem_crs.to_string()}" if dem_crs is not None else ""
+        return (
+            f"its coordinates were read in {name}{where}, but they look like metres, not "
+            f"longitudes and latitudes: remove {crs_key} (they are then read in the DEM's "
+            f"CRS{dem}) or set it to their CRS"
+        )
     return f"its coordinates were read in {name}{where}; is that the right CRS?"
 
 
@@ -142,6 +150,7 @@ def check_layer_extent(
     crs_key: str | None = None,
     path: Path | None = None,
     against: str = "the DEM",
+    dem_crs: CRS | None = None,
 ) -> None:
     """Check that a layer reprojected to the DEM's CRS lies, at least partly, on the DEM.
 
@@ -176,6 +185,8 @@ def check_layer_extent(
         The file, to tell a GeoJSON without a ``crs`` member from one labelled EPSG:4326.
     against : str, default "the DEM"
         What ``dem_bounds`` are, in the message.
+    dem_crs : pyproj.CRS, optional
+        The DEM's CRS, named when the fix is to read the layer in it.
 
     Raises
     ------
@@ -204,7 +215,7 @@ def check_layer_extent(
         else f"does not overlap {against} (in the DEM's CRS: {_show_bounds(bounds)})"
     )
     on = f"; {against} covers {_show_bounds(dem_bounds)}" if dem_bounds is not None else ""
-    hint = _crs_hint(layer_crs, layer_bounds, crs_origin, crs_key, path, against)
+    hint = _crs_hint(layer_crs, layer_bounds, crs_origin, crs_key, path, against, dem_crs)
     raise InputError(
         f"{label}: the {what} layer (bounds {_show_bounds(layer_bounds)} in {src}) "
         f"{found}{on}; {hint}"

@@ -17,6 +17,7 @@ check.
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Iterable
 from pathlib import Path
@@ -42,6 +43,52 @@ XY_COLUMNS = ("start_x", "start_y", "goal_x", "goal_y")
 LONLAT_COLUMNS = ("start_lon", "start_lat", "goal_lon", "goal_lat")
 
 Missions = dict[str, tuple[tuple[float, float], tuple[float, float]]]
+
+
+def crs_label(crs: CRS) -> str:
+    """How messages name a CRS: ``EPSG:26915 (NAD83 / UTM zone 15N)``, or its name."""
+    auth = crs.to_authority()
+    return f"{auth[0]}:{auth[1]} ({crs.name})" if auth else str(crs.name)
+
+
+def lonlat_to_crs(lon: float, lat: float, crs: CRS, field: str, fix: str) -> tuple[float, float]:
+    """One WGS 84 longitude, latitude in ``crs``, checked on the way.
+
+    Coordinates in a projected CRS given as lon/lat (``start_lonlat: [429395, 5150595]``,
+    ``ugvplan plan --lonlat`` with UTM numbers) transform to infinity, and a point at
+    infinity would be reported as outside the region: the message says instead that they
+    are not longitudes and latitudes.
+
+    Parameters
+    ----------
+    lon, lat : float
+        Degrees.
+    crs : pyproj.CRS
+        The DEM's CRS.
+    field : str
+        What the message names (``regions.r.missions.m.start_lonlat``, ``--start``).
+    fix : str
+        How to give the point otherwise (drop ``_lonlat``, drop ``--lonlat``).
+
+    Raises
+    ------
+    InputError
+        A value that is not finite, ``|lon| > 180``, ``|lat| > 90``, or a point with no
+        finite position in ``crs``.
+    """
+    shown = f"{field} = ({lon:.10g}, {lat:.10g})"
+    if not (math.isfinite(lon) and math.isfinite(lat)) or abs(lon) > 180 or abs(lat) > 90:
+        raise InputError(
+            f"{shown} is not a longitude, latitude (|lon| <= 180, |lat| <= 90): the "
+            f"coordinates are not lon/lat (projected, or swapped?); {fix}"
+        )
+    x, y = Transformer.from_crs("EPSG:4326", crs, always_xy=True).transform(lon, lat)
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise InputError(
+            f"{shown} has no position in the DEM CRS {crs_label(crs)} (it transforms to "
+            f"({x:g}, {y:g})): is it a longitude, latitude of this region? {fix}"
+        )
+    return float(x), float(y)
 
 
 def _check_names(path: Path, names: pd.Series, where: str) -> list[str]:
@@ -88,6 +135,7 @@ def _check_points(
     src: CRS,
     dem_bounds: Bounds | None,
     origin: str,
+    dem_crs: CRS | None = None,
 ) -> None:
     """The starts and goals ``xy`` (DEM CRS; ``raw`` in ``src``) checked against the DEM."""
     rx, ry = (np.asarray(v, dtype=np.float64) for v in raw)
@@ -97,8 +145,9 @@ def _check_points(
     x, y = (np.asarray(v, dtype=np.float64) for v in xy)
     pts = np.asarray(shapely.points(x, y), dtype=object)
     check_layer_extent(
-        pts, label, "missions", dem_bounds, src, raw_bounds, origin, "missions_crs", path
-    )
+        pts, label, "missions", dem_bounds, src, raw_bounds, origin, "missions_crs", path,
+        dem_crs=dem_crs,
+    )  # fmt: skip
 
 
 def _pack(
@@ -157,7 +206,8 @@ def _read_csv(path: Path, crs: CRS, default_crs: CRS | None, dem_bounds: Bounds 
             raise InputError(
                 f"{path}: longitudes must lie in [-180, 180] and latitudes in [-90, 90] "
                 f"(columns {', '.join(LONLAT_COLUMNS)}); swapped columns or projected "
-                f"coordinates? use start_x … goal_x for projected ones"
+                f"coordinates? use start_x … goal_x for projected ones (read in the DEM "
+                f"CRS {crs_label(crs)}, or in missions_crs)"
             )
         src = CRS.from_epsg(4326)
         sx, sy = _to_dem(values["start_lon"], values["start_lat"], src, crs)
@@ -173,7 +223,7 @@ def _read_csv(path: Path, crs: CRS, default_crs: CRS | None, dem_bounds: Bounds 
         )
         origin = "config" if default_crs is not None else "dem"
     xy = (np.concatenate([sx, gx]), np.concatenate([sy, gy]))
-    _check_points(path, str(path), xy, raw, src, dem_bounds, origin)
+    _check_points(path, str(path), xy, raw, src, dem_bounds, origin, crs)
     return _pack(names, sx, sy, gx, gy)
 
 

@@ -37,7 +37,7 @@ from ugvplan.io.files import check_table, read_table
 from ugvplan.io.raster import Dem, DemGrid, bilinear, read_dem
 from ugvplan.terrain import hexgrid
 from ugvplan.terrain.gradient import neighbour_table, plane_gradient
-from ugvplan.terrain.soilmap import assign_soil, is_path_like
+from ugvplan.terrain.soilmap import SoilKeys, assign_soil, is_path_like
 from ugvplan.terrain.soils import SoilClasses, load_soil_table
 
 _LOG = logging.getLogger(__name__)
@@ -482,6 +482,7 @@ def tessellate(
     road_tolerance_m: float | None = None,
     road_surface: str = "G",
     log: logging.Logger | None = None,
+    soil_keys: SoilKeys | None = None,
 ) -> TerrainGraph:
     """Tessellate a DEM region into a hexagonal terrain graph.
 
@@ -525,6 +526,9 @@ def tessellate(
         Soil class whose traction road links use (recorded with the graph).
     log : logging.Logger, optional
         Where the counts (kept and left-out cells, links, maneuvers) are logged.
+    soil_keys : SoilKeys, optional
+        How soil messages name the settings (:class:`ugvplan.terrain.soilmap.SoilKeys`:
+        the command-line flags by default, a region's keys in a workflow run).
 
     Returns
     -------
@@ -592,7 +596,7 @@ def tessellate(
     )
     gx, gy, gok = plane_gradient(x, y, z, nb)
     rough, npix = _roughness(d, index, x, y, z, spacing)
-    codes = assign_soil(x, y, d.crs, table, soil, soil_field, soil_codes)
+    codes = assign_soil(x, y, d.crs, table, soil, soil_field, soil_codes, soil_keys)
     maneuvers = _maneuvers(links, direction, out_table, connectivity, max_turn_deg)
     cell_no_go, road_classes = _areas_and_roads(
         links, x, y, geom, no_go, roads, road_tolerance_m or spacing / 2, table, road_surface, log
@@ -983,8 +987,18 @@ def locate_cell(graph_or_cells: TerrainGraph | pd.DataFrame, x: float, y: float)
     Raises
     ------
     InputError
-        The point is outside the tessellated cells.
+        The point is not finite (coordinates that did not transform, such as lon/lat
+        that are not), or is outside the tessellated cells.
     """
+    if not (np.isfinite(x) and np.isfinite(y)):
+        where = "the DEM CRS"
+        if isinstance(graph_or_cells, TerrainGraph) and graph_or_cells.crs is not None:
+            where += f" {graph_or_cells.crs.to_string()}"
+        raise InputError(
+            f"point ({x}, {y}) is not a finite point in {where}: its coordinates did not "
+            f"transform (given as longitude, latitude when they are not?); give x, y in "
+            f"{where}"
+        )
     if isinstance(graph_or_cells, TerrainGraph):
         cells, spacing = graph_or_cells.cells, graph_or_cells.spacing
     else:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Iterable
+from dataclasses import dataclass
 from pathlib import Path
 
 import geopandas as gpd
@@ -27,6 +28,22 @@ from ugvplan.terrain.soils import SoilClasses
 DEFAULT_SOIL = "ML"
 
 _RASTER_SUFFIXES = {".tif", ".tiff", ".vrt", ".img", ".asc"}
+
+
+@dataclass(frozen=True)
+class SoilKeys:
+    """How messages name the soil settings: the flags of ``ugvplan tessellate`` (the
+    default), or a region's configuration keys in a workflow run (:meth:`config`)."""
+
+    field: str = "--soil-field FIELD"
+    one_class: str = "--soil CLASS"
+    codes: str = "--soil-codes CODE=CLASS,..."
+
+    @classmethod
+    def config(cls, region: str) -> SoilKeys:
+        """The keys of ``regions.<region>.soil``."""
+        at = f"regions.{region}.soil"
+        return cls(field=f"{at}.field", one_class=f"{at}.class", codes=f"{at}.codes")
 
 
 def is_path_like(soil: object) -> bool:
@@ -49,6 +66,7 @@ def assign_soil(
     soil: str | Path | None = None,
     soil_field: str | None = None,
     soil_codes: dict | None = None,
+    keys: SoilKeys | None = None,
 ) -> np.ndarray:
     """Soil class code (index into ``table.classes``) of each centroid.
 
@@ -68,6 +86,9 @@ def assign_soil(
         Class column of a polygon layer.
     soil_codes : dict of int to str, optional
         Raster code → class id or USCS group. Default: code i is ``table.classes[i]``.
+    keys : SoilKeys, optional
+        How the messages name ``soil_field``, a single class and ``soil_codes``: the
+        command-line flags (default), or a region's configuration keys.
 
     Returns
     -------
@@ -92,9 +113,10 @@ def assign_soil(
         raise InputError(f"{path}: soil file not found")
     if path.stat().st_size == 0:
         raise InputError(f"{path}: the soil file is empty")
+    keys = keys or SoilKeys()
     if path.suffix.lower() in _RASTER_SUFFIXES:
-        return _from_raster(x, y, crs, table, path, soil_codes)
-    return _from_polygons(x, y, crs, table, path, soil_field)
+        return _from_raster(x, y, crs, table, path, soil_codes, keys)
+    return _from_polygons(x, y, crs, table, path, soil_field, keys)
 
 
 def _validated(table: SoilClasses, names: Iterable[object], path: Path) -> dict:
@@ -113,7 +135,13 @@ def _validated(table: SoilClasses, names: Iterable[object], path: Path) -> dict:
 
 
 def _from_polygons(
-    x: np.ndarray, y: np.ndarray, crs: CRS, table: SoilClasses, path: Path, field: str | None
+    x: np.ndarray,
+    y: np.ndarray,
+    crs: CRS,
+    table: SoilClasses,
+    path: Path,
+    field: str | None,
+    keys: SoilKeys,
 ) -> np.ndarray:
     try:
         layer = gpd.read_file(path)
@@ -121,7 +149,7 @@ def _from_polygons(
         raise InputError(f"{path}: cannot read the soil layer ({exc})") from exc
     if field is None:
         raise InputError(
-            f"{path}: name the soil class column with --soil-field (soil_field); "
+            f"{path}: name the soil class column with {keys.field}; "
             f"fields are {', '.join(c for c in layer.columns if c != 'geometry')}"
         )
     if field not in layer.columns:
@@ -132,7 +160,10 @@ def _from_polygons(
     if len(layer) == 0:
         raise InputError(f"{path}: the soil layer has no features")
     if layer.crs is None:
-        raise InputError(f"{path}: the soil layer has no CRS; assign one (e.g. ogr2ogr -a_srs)")
+        raise InputError(
+            f"{path}: the soil layer has no CRS; assign one (ogr2ogr -a_srs EPSG:… out.gpkg "
+            f"{path}), or give one class with {keys.one_class}"
+        )
     layer_crs = CRS.from_user_input(layer.crs)
     raw_bounds = tuple(layer[layer.geometry.notna() & ~layer.geometry.is_empty].total_bounds)
     layer = layer.to_crs(crs)
@@ -167,7 +198,7 @@ def _from_polygons(
         raise InputError(
             f"{path}: {int(missing.sum())} cell centroid(s) are not covered by the soil "
             f"layer (first at x={x[i]:.1f}, y={y[i]:.1f}); extend the layer or give one "
-            f"class with --soil CLASS"
+            f"class with {keys.one_class}"
         )
     values = layer[field].to_numpy(dtype=object)[which]
     null = pd.isna(values)
@@ -183,7 +214,13 @@ def _from_polygons(
 
 
 def _from_raster(
-    x: np.ndarray, y: np.ndarray, crs: CRS, table: SoilClasses, path: Path, soil_codes: dict | None
+    x: np.ndarray,
+    y: np.ndarray,
+    crs: CRS,
+    table: SoilClasses,
+    path: Path,
+    soil_codes: dict | None,
+    keys: SoilKeys,
 ) -> np.ndarray:
     try:
         with rasterio.open(path) as src:
@@ -194,7 +231,10 @@ def _from_raster(
     except rasterio.errors.RasterioIOError as exc:
         raise InputError(f"{path}: cannot read the soil raster ({exc})") from exc
     if src_crs is None:
-        raise InputError(f"{path}: the soil raster has no CRS; assign one with gdal_edit.py")
+        raise InputError(
+            f"{path}: the soil raster has no CRS; assign one (gdal_edit.py -a_srs EPSG:… "
+            f"{path}), or give one class with {keys.one_class}"
+        )
     src_crs = CRS.from_user_input(src_crs)
     if src_crs != crs:
         xx, yy = Transformer.from_crs(crs, src_crs, always_xy=True).transform(x, y)
@@ -207,13 +247,13 @@ def _from_raster(
     if outside.any():
         raise InputError(
             f"{path}: {int(outside.sum())} cell centroid(s) fall outside the soil raster; "
-            f"extend it or give one class with --soil CLASS"
+            f"extend it or give one class with {keys.one_class}"
         )
     values = band[row, col]
     if nodata is not None and (values == nodata).any():
         raise InputError(
             f"{path}: {int((values == nodata).sum())} cell centroid(s) fall on soil "
-            f"nodata; fill it or give one class with --soil CLASS"
+            f"nodata; fill it or give one class with {keys.one_class}"
         )
     if not np.issubdtype(values.dtype, np.integer):
         if not np.all(np.isfinite(values)) or not np.all(values == np.round(values)):
@@ -226,8 +266,7 @@ def _from_raster(
     for i, code in enumerate(uniq):
         if int(code) not in soil_codes:
             raise InputError(
-                f"{path}: soil code {int(code)} has no class; map it in soil_codes "
-                f"(--soil-codes CODE=CLASS,...)"
+                f"{path}: soil code {int(code)} has no class; map it with {keys.codes}"
             )
         name = str(soil_codes[int(code)])
         lut[i] = _validated(table, [name], path)[name]

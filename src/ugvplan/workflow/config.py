@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import difflib
 import hashlib
+import math
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -19,7 +20,7 @@ from typing import TYPE_CHECKING, Any, cast
 import jsonschema
 import numpy as np
 import yaml
-from pyproj import CRS, Transformer
+from pyproj import CRS
 
 from ugvplan.errors import InputError
 from ugvplan.io.raster import Dem, DemGrid, check_elevations, read_dem
@@ -32,7 +33,14 @@ from ugvplan.settings import (
     VisibilitySettings,
     freeze,
 )
-from ugvplan.terrain.hexgrid import axial_to_xy, hexagons, xy_to_axial
+from ugvplan.terrain.hexgrid import (
+    SQRT3,
+    axial_to_xy,
+    candidates_in_bbox,
+    hexagons,
+    hexagons_in_box,
+    xy_to_axial,
+)
 from ugvplan.terrain.soils import load_soil_table
 from ugvplan.workflow.resources import check_memory, memory_limit_mb
 
@@ -119,8 +127,16 @@ def mission_points(
     """Start and goal of every mission of a region, in the DEM CRS.
 
     ``start_lonlat`` / ``goal_lonlat`` are WGS 84 longitude, latitude.
+
+    Raises
+    ------
+    InputError
+        ``missions.<name>.<key>_lonlat`` that is not a longitude, latitude, or has no
+        position in the DEM CRS (:func:`ugvplan.io.missions_file.lonlat_to_crs`: the
+        coordinates are likely in the DEM CRS; the fix is to drop ``_lonlat``).
     """
-    to_dem = Transformer.from_crs("EPSG:4326", crs, always_xy=True)
+    from ugvplan.io.missions_file import crs_label, lonlat_to_crs
+
     out = {}
     for name, m in region.get("missions", {}).items():
         pts = []
@@ -129,8 +145,12 @@ def mission_points(
                 pts.append((float(m[key][0]), float(m[key][1])))
             else:
                 lon, lat = m[f"{key}_lonlat"]
-                east, north = to_dem.transform(lon, lat)
-                pts.append((float(east), float(north)))
+                fix = (
+                    f"if they are x, y in the DEM CRS {crs_label(crs)}, give them as "
+                    f"{key}: [x, y] (without _lonlat)"
+                )
+                field = f"missions.{name}.{key}_lonlat"
+                pts.append(lonlat_to_crs(float(lon), float(lat), crs, field, fix))
         out[name] = (pts[0], pts[1])
     return out
 
@@ -222,6 +242,7 @@ def check_region(
             f"config: {at}.spacing_m = {region['spacing_m']} is finer than half the DEM "
             f"resolution ({max(dem.res)} m); use at least {0.5 * max(dem.res)}"
         )
+    check_spacing_fits(name, float(region["spacing_m"]), box, 0.5 * max(dem.res))
     check_memory(name, region, box, memory_mb)
     warning = short_correlation_warning(name, region, max(dem.res))
     if warning:
@@ -251,7 +272,10 @@ def check_region(
     nogo_class = "file" not in soil and all(
         table.nogo[state][table.code(soil["class"])] for state in table.nogo
     )
-    missions = mission_points(region, dem.crs)
+    try:
+        missions = mission_points(region, dem.crs)
+    except InputError as exc:
+        raise InputError(f"config: {at}.{exc}") from exc
     batch = file_missions(name, region, dem.crs, base, dem.bounds)
     both = sorted(set(missions) & set(batch))
     if both:
@@ -306,6 +330,10 @@ def check_on_dem(settings: RegionSettings, dem: Dem, polygon: BaseGeometry | Non
         for label, (x, y) in (("start", start), ("goal", goal)):
             cell = kept_cell(dem, x, y, t.spacing_m, box, polygon)
             if cell is None:
+                field = _point_field(settings, mission, label)
+                coarse = _hexagon_sticks_out(x, y, t.spacing_m, box, 0.5 * max(dem.res))
+                if coarse:
+                    raise InputError(f"config: {field} ({x:.1f}, {y:.1f} in the DEM CRS) {coarse}")
                 inside = "the region_file polygon" if polygon is not None else "the box"
                 raise InputError(
                     f"config: {_point_field(settings, mission, label)} ({x:.1f}, {y:.1f} in "
@@ -362,6 +390,85 @@ def check_dem_values(
             "be noise rather than terrain; give the DEM's vertical RMSE in metres, not "
             "centimetres or millimetres (about 0.1-0.3 m for lidar, 5-10 m for SRTM)"
         )
+
+
+#: Whole hexagons a region box must hold for a mission (a start and a goal cell).
+MIN_HEXAGONS = 2
+
+
+def largest_spacing(width: float, height: float) -> float:
+    """The largest spacing whose lattice puts :data:`MIN_HEXAGONS` whole hexagons in a
+    ``width`` × ``height`` box wherever the box lies on the lattice.
+
+    A flat-top hexagon of spacing s is 2s/√3 wide and s high; its columns lie (√3/2)·s
+    apart, each shifted by s/2 from the next. Two hexagons fit in one column when the box
+    is at least 2s/√3 + (√3/2)·s wide and 3s high, or side by side in two columns when it
+    is 2s/√3 + √3·s wide and 2s high.
+    """
+    one_column = min(width / (2 / SQRT3 + SQRT3 / 2), height / 3)
+    two_columns = min(width / (2 / SQRT3 + SQRT3), height / 2)
+    return max(one_column, two_columns)
+
+
+def _round_down(value: float) -> float:
+    """``value`` rounded down to two significant figures (a spacing to suggest)."""
+    if value <= 0:
+        return 0.0
+    unit = 10.0 ** (math.floor(math.log10(value)) - 1)
+    return math.floor(value / unit) * unit
+
+
+def check_spacing_fits(
+    name: str, spacing: float, box: tuple[float, float, float, float], finest: float
+) -> None:
+    """The region box holds at least :data:`MIN_HEXAGONS` whole hexagons of ``spacing``.
+
+    A spacing as large as the region leaves no cell, and every mission point would be
+    reported outside the region; the fix is a finer ``spacing_m``.
+
+    Raises
+    ------
+    InputError
+        Naming ``regions.<name>.spacing_m``, the box and the largest spacing that fits.
+    """
+    n = candidates_in_bbox(*box, spacing)[0].size
+    if n >= MIN_HEXAGONS:
+        return
+    width, height = box[2] - box[0], box[3] - box[1]
+    fit = max(_round_down(largest_spacing(width, height)), finest)
+    raise InputError(
+        f"config: regions.{name}.spacing_m = {spacing:g} is too coarse for the region: its "
+        f"box ({width:.0f} m × {height:.0f} m) holds {n} whole hexagon(s) of that spacing, "
+        f"a mission needs {MIN_HEXAGONS}; use spacing_m <= {fit:g} (or a larger region)"
+    )
+
+
+def _hexagon_sticks_out(
+    x: float, y: float, spacing: float, box: tuple[float, float, float, float], finest: float
+) -> str | None:
+    """Why a point inside the box has no cell when its hexagon reaches out of the box
+    (the fix: move it inward, or a finer spacing), else None."""
+    x0, y0, x1, y1 = box
+    if not (x0 <= x <= x1 and y0 <= y <= y1):
+        return None
+    q, r = xy_to_axial([x], [y], spacing)
+    cx, cy = axial_to_xy(q, r, spacing)
+    if hexagons_in_box(cx, cy, spacing, box)[0]:
+        return None
+    # the hexagon holding a point reaches at most 2s/√3 from it in x and s in y
+    dx, dy = min(x - x0, x1 - x), min(y - y0, y1 - y)
+    need = max(2 * spacing / SQRT3 - dx, spacing - dy, 0.0)
+    fit = _round_down(min(dx * SQRT3 / 2, dy))
+    finer = (
+        f", or use a finer spacing_m (at most {fit:g} fits the hexagon around this point)"
+        if fit >= max(finest, spacing / 2)
+        else ""
+    )
+    return (
+        f"is outside the tessellated region: the {spacing:g} m hexagon around it (centre "
+        f"{cx[0]:.1f}, {cy[0]:.1f}) reaches out of the box {[round(v, 1) for v in box]}; "
+        f"move the point at least {math.ceil(need)} m further inside{finer}"
+    )
 
 
 def dem_sources(region: dict, base: Path) -> list[Path]:
