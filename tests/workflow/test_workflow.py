@@ -494,6 +494,36 @@ def test_a_copied_results_folder_is_planned_and_evaluated_from_its_new_place(
     assert mine == theirs
 
 
+def test_a_broken_intermediate_file_is_named_with_its_fix(run_dir: Path, tmp_path: Path) -> None:
+    """A member batch cut short stops the aggregation, and a cost table short of rows
+    (valid Parquet) stops the plan, each with one line naming the file and the fix, not
+    a traceback of Arrow or numpy; deleting the file and re-running mends the run."""
+    work = tmp_path / "w"
+    shutil.copytree(run_dir, work, symlinks=True)
+    tiny = work / "results" / "tiny"
+    partial = tiny / "members" / "b1" / "partial.parquet"
+    partial.write_bytes(partial.read_bytes()[:300])
+    proc = snakemake(work, str(tiny.relative_to(work) / "maneuver_costs.parquet"), check=False)
+    assert proc.returncode != 0
+    log = (tiny / "logs" / "aggregate_costs.log").read_text()
+    error = [x for x in log.splitlines() if x.startswith("ugvplan.errors.InputError: ")][-1]
+    assert error == (
+        f"ugvplan.errors.InputError: {partial.relative_to(work)}: not a Parquet file "
+        "(truncated or corrupted: 300 bytes); delete it and re-run the workflow"
+    )
+    partial.unlink()
+    snakemake(work, str(tiny.relative_to(work) / "maneuver_costs.parquet"))
+    costs = pd.read_parquet(tiny / "maneuver_costs.parquet")
+    n = len(costs)
+    costs.iloc[: n // 2].to_parquet(tiny / "maneuver_costs.parquet", index=False)
+    summary = tiny / "plans" / "across" / "summary.json"
+    proc = snakemake(work, str(summary.relative_to(work)), check=False)
+    assert proc.returncode != 0
+    out = proc.stdout + proc.stderr
+    assert f"maneuver_costs.parquet: {n // 2:,} rows, the graph has {n:,} maneuvers" in out
+    assert "broadcast" not in out
+
+
 def test_keep_member_times_is_opt_in(run_dir: Path) -> None:
     config = base_config()
     config["keep_member_times"] = True
@@ -614,6 +644,166 @@ def test_the_config_check_rejects_a_start_the_tessellation_leaves_out(tmp_path: 
         assert why in msg and "\n" not in msg
     with pytest.raises(InputError, match="inside the region_file polygon"):
         _check(tmp_path, _start_outside_the_polygon)
+
+
+def _spike(region: dict, tmp_path: Path) -> None:
+    """The DEM with one pixel of 1e30 (an undeclared nodata value) inside the box."""
+    import rasterio
+    from conftest import write_dem
+
+    with rasterio.open(region["dem"]) as src:
+        z = src.read(1, masked=True).filled(np.nan)
+        t, crs = src.transform, src.crs
+    z[250, 200] = 1e30
+    region["dem"] = str(write_dem(tmp_path / "spike.tif", z, t.c, t.f, t.a, crs, -9999.0))
+
+
+def test_the_config_check_rejects_an_implausible_dem(tmp_path: Path) -> None:
+    """A 1e30 spike (slopes of 90°, impassable maneuvers all around) and a DEM error
+    larger than the region's relief (metres given in centimetres) stop the run before any
+    job, naming the key, the value and the fix."""
+    from ugvplan.errors import InputError
+
+    with pytest.raises(InputError) as err:
+        _check(tmp_path, _spike)
+    msg = str(err.value)
+    assert msg.startswith(f"config: regions.tiny.dem: {tmp_path / 'spike.tif'}: elevation 1e+30 m")
+    assert "at pixel row 250, col 200 (x " in msg and "[-500, 9000] m" in msg
+    assert "nodata value" in msg and "\n" not in msg
+    with pytest.raises(InputError) as err:
+        _check(tmp_path, lambda r, _: r["dem_error"].update(rmse_m=1e6))
+    msg = str(err.value)
+    assert msg.startswith("config: regions.tiny.dem_error.rmse_m = 1e+06 m is larger than")
+    assert "relief in the region (22.1 m" in msg and "in metres, not centimetres" in msg
+    _check(tmp_path, lambda r, _: r["dem_error"].update(rmse_m=20))  # below the relief
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        (
+            lambda r, _: r.update(members=5001),
+            "config: regions.tiny.members = 5001: give at most 5000; more would run for days "
+            "(a member costs about 26 s",
+        ),
+        (
+            lambda r, _: r.update(evaluation={"realizations": 20000}),
+            "config: regions.tiny.evaluation.realizations = 20000: give at most 10000; more "
+            "would run for days (a realization costs about 12 s",
+        ),
+    ],
+)
+def test_the_config_check_bounds_runs_of_days(tmp_path: Path, change, message) -> None:
+    from ugvplan.errors import InputError
+
+    with pytest.raises(InputError) as err:
+        _check(tmp_path, change)
+    assert str(err.value).startswith(message) and "\n" not in str(err.value)
+
+
+def _lonlat(start: list[float]):
+    def change(region: dict, _tmp: Path) -> None:
+        mission = region["missions"]["across"]
+        mission.pop("start")
+        mission["start_lonlat"] = start
+
+    return change
+
+
+def _utm_missions_labelled_lonlat(region: dict, tmp_path: Path) -> None:
+    """A missions CSV of UTM x, y with missions_crs: EPSG:4326."""
+    csv = tmp_path / "missions.csv"
+    csv.write_text("name,start_x,start_y,goal_x,goal_y\nb,429395,5150595,429515,5150715\n")
+    region.pop("missions")
+    region["missions_file"] = str(csv)
+    region["missions_crs"] = "EPSG:4326"
+
+
+def _start(x: float, y: float, spacing: float = 10):
+    def change(region: dict, _tmp: Path) -> None:
+        region["spacing_m"] = spacing
+        region["missions"]["across"].update(start=[x, y], goal=[429480, 5150680])
+
+    return change
+
+
+UTM15 = "EPSG:26915 (NAD83 / UTM zone 15N)"
+
+
+@pytest.mark.parametrize(
+    ("change", "parts"),
+    [
+        (  # UTM numbers given as lon/lat
+            _lonlat([429395, 5150595]),
+            [
+                "config: regions.tiny.missions.across.start_lonlat = (429395, 5150595) is not "
+                "a longitude, latitude (|lon| <= 180, |lat| <= 90)",
+                f"if they are x, y in the DEM CRS {UTM15}, give them as start: [x, y] "
+                "(without _lonlat)",
+            ],
+        ),
+        (_lonlat([200, 95]), ["start_lonlat = (200, 95) is not a longitude, latitude"]),
+        (  # a lon/lat that UTM zone 15N cannot hold
+            _lonlat([0, 0]),
+            [f"start_lonlat = (0, 0) has no position in the DEM CRS {UTM15}"],
+        ),
+        (
+            _utm_missions_labelled_lonlat,
+            [
+                "config: regions.tiny.missions_file: ",
+                "read in EPSG:4326 as missions_crs says, but they look like metres, not "
+                "longitudes and latitudes: remove missions_crs (they are then read in the "
+                "DEM's CRS, EPSG:26915) or set it to their CRS",
+            ],
+        ),
+        (  # a spacing as large as the region
+            lambda r, _: r.update(spacing_m=500),
+            [
+                "config: regions.tiny.spacing_m = 500 is too coarse for the region: its box "
+                "(150 m × 150 m) holds 0 whole hexagon(s) of that spacing, a mission needs 2; "
+                "use spacing_m <= 51"
+            ],
+        ),
+        (  # a start 1 m inside the box: its hexagon reaches out of it
+            _start(429381, 5150581),
+            [
+                "config: regions.tiny.missions.across.start (429381.0, 5150581.0 in the DEM "
+                "CRS) is outside the tessellated region: the 10 m hexagon around it (centre "
+                "429384.1, 5150585.0) reaches out of the box",
+                "move the point at least 11 m further inside",
+            ],
+        ),
+        (
+            _start(429403.5, 5150700, spacing=40),
+            [
+                "the 40 m hexagon around it",
+                "move the point at least 23 m further inside, or use a finer spacing_m (at "
+                "most 20 fits the hexagon around this point)",
+            ],
+        ),
+    ],
+)
+def test_mission_point_messages_point_the_right_way(tmp_path: Path, change, parts) -> None:
+    """Coordinates that are not lon/lat, or a spacing too coarse for the region, used to
+    say "(inf, inf) / the start is outside the region; move it inside"."""
+    from ugvplan.errors import InputError
+
+    with pytest.raises(InputError) as err:
+        _check(tmp_path, change)
+    msg = str(err.value)
+    assert all(part in msg for part in parts), msg
+    assert "inf, inf in the DEM CRS" not in msg and "\n" not in msg
+
+
+def test_the_largest_spacing_fits_two_hexagons_wherever_the_box_lies() -> None:
+    from ugvplan.terrain.hexgrid import candidates_in_bbox
+    from ugvplan.workflow.config import MIN_HEXAGONS, largest_spacing
+
+    rng = np.random.default_rng(1)
+    for _ in range(2000):
+        (w, h), (x0, y0) = rng.uniform(10, 1000, 2), rng.uniform(-1e4, 1e4, 2)
+        s = largest_spacing(w, h)
+        assert candidates_in_bbox(x0, y0, x0 + w, y0 + h, s)[0].size >= MIN_HEXAGONS
 
 
 def test_only_input_errors_become_user_errors(tmp_path: Path) -> None:

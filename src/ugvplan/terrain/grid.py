@@ -33,11 +33,11 @@ from scipy import ndimage
 from shapely.geometry.base import BaseGeometry
 
 from ugvplan.errors import InputError
-from ugvplan.io.files import read_table
+from ugvplan.io.files import check_table, read_table
 from ugvplan.io.raster import Dem, DemGrid, bilinear, read_dem
 from ugvplan.terrain import hexgrid
 from ugvplan.terrain.gradient import neighbour_table, plane_gradient
-from ugvplan.terrain.soilmap import assign_soil, is_path_like
+from ugvplan.terrain.soilmap import SoilKeys, assign_soil, is_path_like
 from ugvplan.terrain.soils import SoilClasses, load_soil_table
 
 _LOG = logging.getLogger(__name__)
@@ -482,6 +482,7 @@ def tessellate(
     road_tolerance_m: float | None = None,
     road_surface: str = "G",
     log: logging.Logger | None = None,
+    soil_keys: SoilKeys | None = None,
 ) -> TerrainGraph:
     """Tessellate a DEM region into a hexagonal terrain graph.
 
@@ -525,6 +526,9 @@ def tessellate(
         Soil class whose traction road links use (recorded with the graph).
     log : logging.Logger, optional
         Where the counts (kept and left-out cells, links, maneuvers) are logged.
+    soil_keys : SoilKeys, optional
+        How soil messages name the settings (:class:`ugvplan.terrain.soilmap.SoilKeys`:
+        the command-line flags by default, a region's keys in a workflow run).
 
     Returns
     -------
@@ -592,7 +596,7 @@ def tessellate(
     )
     gx, gy, gok = plane_gradient(x, y, z, nb)
     rough, npix = _roughness(d, index, x, y, z, spacing)
-    codes = assign_soil(x, y, d.crs, table, soil, soil_field, soil_codes)
+    codes = assign_soil(x, y, d.crs, table, soil, soil_field, soil_codes, soil_keys)
     maneuvers = _maneuvers(links, direction, out_table, connectivity, max_turn_deg)
     cell_no_go, road_classes = _areas_and_roads(
         links, x, y, geom, no_go, roads, road_tolerance_m or spacing / 2, table, road_surface, log
@@ -832,6 +836,14 @@ def read_graph_files(
             raise InputError(f"{path}: not found; run `ugvplan tessellate` first")
     columns = columns or {}
     where = paths["cells"].parent
+    # every table is a readable Parquet file with the columns asked for (optional link
+    # and maneuver columns aside), before anything is read
+    files = {}
+    for key, path in paths.items():
+        wanted = columns.get(key) or []
+        needed = wanted if key == "cells" else [c for c in wanted if c in GRAPH_CORE[key]]
+        with check_table(path, needed) as pf:
+            files[key] = (pf.schema_arrow.names, pf.schema_arrow.metadata or {})
     try:
         if geometry:
             cells = gpd.read_parquet(paths["cells"], columns=columns.get("cells"))
@@ -839,16 +851,17 @@ def read_graph_files(
         else:
             cols = columns.get("cells")
             if cols is None:
-                cols = [c for c in pq.read_schema(paths["cells"]).names if c != "geometry"]
+                cols = [c for c in files["cells"][0] if c != "geometry"]
             cells = read_table(paths["cells"], cols)
-            crs = _geoparquet_crs(pq.read_schema(paths["cells"]).metadata or {})
-        links = read_table(paths["links"], _present(paths["links"], columns.get("links")))
+            crs = _geoparquet_crs(files["cells"][1])
+        links = read_table(paths["links"], _present(files["links"][0], columns.get("links")))
         maneuvers = read_table(
-            paths["maneuvers"], _present(paths["maneuvers"], columns.get("maneuvers"))
+            paths["maneuvers"], _present(files["maneuvers"][0], columns.get("maneuvers"))
         )
-        raw = (pq.read_schema(paths["links"]).metadata or {}).get(META_KEY)
+        raw = files["links"][1].get(META_KEY)
     except (OSError, ValueError, pa.ArrowException) as exc:
         raise InputError(f"{where}: cannot read the graph ({exc})") from exc
+    check_companions(cells, links, maneuvers, paths)
     if raw is not None:
         meta = json.loads(raw)
     else:
@@ -885,12 +898,69 @@ def lattice_spacing(cells: pd.DataFrame) -> float:
     return float(y[i] / k[i])
 
 
-def _present(path: Path, columns: list[str] | None) -> list[str] | None:
+def _present(names: list[str], columns: list[str] | None) -> list[str] | None:
     """The requested columns that the file has (optional ones may be absent)."""
     if columns is None:
         return None
-    names = set(pq.read_schema(path).names)
-    return [c for c in columns if c in names]
+    return [c for c in columns if c in set(names)]
+
+
+#: The columns of the graph's tables that every graph has (the others, such as
+#: ``road_speed_mps``, a graph without roads may lack).
+GRAPH_CORE = {
+    "cells": ("cell", "q", "r", "x", "y"),
+    "links": ("link", "from_cell", "to_cell", "length_m", "ring", "flank_a", "flank_b"),
+    "maneuvers": ("maneuver", "in_link", "out_link", "via_cell", "turn_deg"),
+}
+
+
+def check_companions(
+    cells: pd.DataFrame,
+    links: pd.DataFrame,
+    maneuvers: pd.DataFrame,
+    paths: Mapping[str, Path],
+) -> None:
+    """Check that the graph's three tables belong together: ids are row numbers, and the
+    cells and links that links and maneuvers refer to exist (of the columns read).
+
+    Raises
+    ------
+    InputError
+        Naming the file, what is wrong, and the fix (the tables come from different
+        runs, or one was cut short: delete the grid folder and re-run the workflow).
+    """
+    fix = f"delete {paths['cells'].parent} and re-run the workflow"
+    for key, table, id_col in (
+        ("cells", cells, "cell"),
+        ("links", links, "link"),
+        ("maneuvers", maneuvers, "maneuver"),
+    ):
+        if id_col in table.columns:
+            ids = table[id_col].to_numpy()
+            bad = np.flatnonzero(ids != np.arange(ids.size))
+            if bad.size:
+                i = int(bad[0])
+                raise InputError(
+                    f"{paths[key]}: row {i:,} has {id_col} {int(ids[i]):,}; the ids must be "
+                    f"the row numbers; {fix}"
+                )
+    refs = (
+        (links, ("from_cell", "to_cell"), "links", "cells", len(cells), "cell"),
+        (maneuvers, ("in_link", "out_link"), "maneuvers", "links", len(links), "link"),
+        (maneuvers, ("via_cell",), "maneuvers", "cells", len(cells), "cell"),
+    )
+    for table, cols, key, other, n, what in refs:
+        for col in cols:
+            if col not in table.columns or not len(table):
+                continue
+            v = table[col].to_numpy()
+            lo, hi = int(v.min()), int(v.max())
+            if lo < 0 or hi >= n:
+                bad_id = hi if hi >= n else lo
+                raise InputError(
+                    f"{paths[other]}: {n:,} {other}, but {paths[key].name} refers to {what} "
+                    f"{bad_id:,} ({col}); {fix}"
+                )
 
 
 def _geoparquet_crs(meta: dict) -> Any:
@@ -917,8 +987,18 @@ def locate_cell(graph_or_cells: TerrainGraph | pd.DataFrame, x: float, y: float)
     Raises
     ------
     InputError
-        The point is outside the tessellated cells.
+        The point is not finite (coordinates that did not transform, such as lon/lat
+        that are not), or is outside the tessellated cells.
     """
+    if not (np.isfinite(x) and np.isfinite(y)):
+        where = "the DEM CRS"
+        if isinstance(graph_or_cells, TerrainGraph) and graph_or_cells.crs is not None:
+            where += f" {graph_or_cells.crs.to_string()}"
+        raise InputError(
+            f"point ({x}, {y}) is not a finite point in {where}: its coordinates did not "
+            f"transform (given as longitude, latitude when they are not?); give x, y in "
+            f"{where}"
+        )
     if isinstance(graph_or_cells, TerrainGraph):
         cells, spacing = graph_or_cells.cells, graph_or_cells.spacing
     else:

@@ -11,17 +11,19 @@ from __future__ import annotations
 
 import difflib
 import hashlib
+import math
 import sys
 from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
 import jsonschema
+import numpy as np
 import yaml
-from pyproj import CRS, Transformer
+from pyproj import CRS
 
 from ugvplan.errors import InputError
-from ugvplan.io.raster import Dem, DemGrid, read_dem
+from ugvplan.io.raster import Dem, DemGrid, check_elevations, read_dem
 from ugvplan.models.dem_error import MemberSettings
 from ugvplan.models.vehicle import load_vehicle
 from ugvplan.settings import (
@@ -31,7 +33,14 @@ from ugvplan.settings import (
     VisibilitySettings,
     freeze,
 )
-from ugvplan.terrain.hexgrid import axial_to_xy, hexagons, xy_to_axial
+from ugvplan.terrain.hexgrid import (
+    SQRT3,
+    axial_to_xy,
+    candidates_in_bbox,
+    hexagons,
+    hexagons_in_box,
+    xy_to_axial,
+)
 from ugvplan.terrain.soils import load_soil_table
 from ugvplan.workflow.resources import check_memory, memory_limit_mb
 
@@ -84,6 +93,13 @@ def _schema_message(error: jsonschema.ValidationError, schema: dict) -> str:
         return f"{where}: {error.message}"
     if error.validator in ("allOf", "anyOf", "not", "oneOf") and ".missions." in where:
         return f"{where}: give exactly one of start / start_lonlat and one of goal / goal_lonlat"
+    if error.validator == "maximum":
+        # a bound against runs of days: the schema's description says why ("...; at most
+        # N: why")
+        bound = f"at most {error.validator_value}"
+        text = str(cast(dict, error.schema).get("description", ""))
+        why = text.split(f"{bound}:", 1)[1].strip() if f"{bound}:" in text else ""
+        return f"{where} = {error.instance}: give {bound}" + (f"; {why}" if why else "")
     return f"{where}: {error.message}"
 
 
@@ -111,8 +127,16 @@ def mission_points(
     """Start and goal of every mission of a region, in the DEM CRS.
 
     ``start_lonlat`` / ``goal_lonlat`` are WGS 84 longitude, latitude.
+
+    Raises
+    ------
+    InputError
+        ``missions.<name>.<key>_lonlat`` that is not a longitude, latitude, or has no
+        position in the DEM CRS (:func:`ugvplan.io.missions_file.lonlat_to_crs`: the
+        coordinates are likely in the DEM CRS; the fix is to drop ``_lonlat``).
     """
-    to_dem = Transformer.from_crs("EPSG:4326", crs, always_xy=True)
+    from ugvplan.io.missions_file import crs_label, lonlat_to_crs
+
     out = {}
     for name, m in region.get("missions", {}).items():
         pts = []
@@ -121,8 +145,12 @@ def mission_points(
                 pts.append((float(m[key][0]), float(m[key][1])))
             else:
                 lon, lat = m[f"{key}_lonlat"]
-                east, north = to_dem.transform(lon, lat)
-                pts.append((float(east), float(north)))
+                fix = (
+                    f"if they are x, y in the DEM CRS {crs_label(crs)}, give them as "
+                    f"{key}: [x, y] (without _lonlat)"
+                )
+                field = f"missions.{name}.{key}_lonlat"
+                pts.append(lonlat_to_crs(float(lon), float(lat), crs, field, fix))
         out[name] = (pts[0], pts[1])
     return out
 
@@ -207,11 +235,14 @@ def check_region(
     except InputError as exc:
         where = "region_file" if "region_file" in region else "bounds"
         raise InputError(f"config: {at}.{where}: {exc}") from exc
+    if isinstance(dem, Dem):  # a DEM still to prepare: the prepare_dem job checks it
+        check_dem_values(name, region, dem, box)
     if region["spacing_m"] < 0.5 * max(dem.res):
         raise InputError(
             f"config: {at}.spacing_m = {region['spacing_m']} is finer than half the DEM "
             f"resolution ({max(dem.res)} m); use at least {0.5 * max(dem.res)}"
         )
+    check_spacing_fits(name, float(region["spacing_m"]), box, 0.5 * max(dem.res))
     check_memory(name, region, box, memory_mb)
     warning = short_correlation_warning(name, region, max(dem.res))
     if warning:
@@ -241,7 +272,10 @@ def check_region(
     nogo_class = "file" not in soil and all(
         table.nogo[state][table.code(soil["class"])] for state in table.nogo
     )
-    missions = mission_points(region, dem.crs)
+    try:
+        missions = mission_points(region, dem.crs)
+    except InputError as exc:
+        raise InputError(f"config: {at}.{exc}") from exc
     batch = file_missions(name, region, dem.crs, base, dem.bounds)
     both = sorted(set(missions) & set(batch))
     if both:
@@ -296,6 +330,10 @@ def check_on_dem(settings: RegionSettings, dem: Dem, polygon: BaseGeometry | Non
         for label, (x, y) in (("start", start), ("goal", goal)):
             cell = kept_cell(dem, x, y, t.spacing_m, box, polygon)
             if cell is None:
+                field = _point_field(settings, mission, label)
+                coarse = _hexagon_sticks_out(x, y, t.spacing_m, box, 0.5 * max(dem.res))
+                if coarse:
+                    raise InputError(f"config: {field} ({x:.1f}, {y:.1f} in the DEM CRS) {coarse}")
                 inside = "the region_file polygon" if polygon is not None else "the box"
                 raise InputError(
                     f"config: {_point_field(settings, mission, label)} ({x:.1f}, {y:.1f} in "
@@ -315,6 +353,122 @@ def check_on_dem(settings: RegionSettings, dem: Dem, polygon: BaseGeometry | Non
         settings.observers.load_candidates(dem)
     except InputError as exc:
         raise InputError(f"config: {at}.observers: {exc}") from exc
+
+
+def check_dem_values(
+    name: str, region: dict, dem: Dem, box: tuple[float, float, float, float]
+) -> None:
+    """The DEM's elevations are plausible, and the DEM error smaller than the terrain.
+
+    An elevation outside :data:`ugvplan.io.raster.Z_RANGE` (an undeclared nodata value,
+    a corrupted pixel) would give slopes of 90° around it; a ``dem_error.rmse_m`` larger
+    than the relief of the region box (max − min elevation; often metres given in
+    centimetres) makes every member noise, and the run fails only at plan time. A DEM of
+    one elevation in the box (a synthetic plane) has no relief to compare with.
+
+    Raises
+    ------
+    InputError
+        Naming ``regions.<name>.dem`` (the value and its pixel) or
+        ``regions.<name>.dem_error.rmse_m`` (the relief), and the fix.
+    """
+    at = f"config: regions.{name}"
+    try:
+        check_elevations(dem)
+    except InputError as exc:
+        raise InputError(f"{at}.dem: {exc}") from exc
+    z = dem.window(box, pad=0).z
+    if not np.isfinite(z).any():
+        return  # all nodata: the check of the mission points names it
+    zmin, zmax = float(np.nanmin(z)), float(np.nanmax(z))
+    rmse = float(region["dem_error"]["rmse_m"])
+    relief = zmax - zmin
+    if relief > 0 and rmse > relief:
+        raise InputError(
+            f"{at}.dem_error.rmse_m = {rmse:g} m is larger than the DEM's relief in the "
+            f"region ({relief:.3g} m, from {zmin:.1f} to {zmax:.1f} m), so every member would "
+            "be noise rather than terrain; give the DEM's vertical RMSE in metres, not "
+            "centimetres or millimetres (about 0.1-0.3 m for lidar, 5-10 m for SRTM)"
+        )
+
+
+#: Whole hexagons a region box must hold for a mission (a start and a goal cell).
+MIN_HEXAGONS = 2
+
+
+def largest_spacing(width: float, height: float) -> float:
+    """The largest spacing whose lattice puts :data:`MIN_HEXAGONS` whole hexagons in a
+    ``width`` × ``height`` box wherever the box lies on the lattice.
+
+    A flat-top hexagon of spacing s is 2s/√3 wide and s high; its columns lie (√3/2)·s
+    apart, each shifted by s/2 from the next. Two hexagons fit in one column when the box
+    is at least 2s/√3 + (√3/2)·s wide and 3s high, or side by side in two columns when it
+    is 2s/√3 + √3·s wide and 2s high.
+    """
+    one_column = min(width / (2 / SQRT3 + SQRT3 / 2), height / 3)
+    two_columns = min(width / (2 / SQRT3 + SQRT3), height / 2)
+    return max(one_column, two_columns)
+
+
+def _round_down(value: float) -> float:
+    """``value`` rounded down to two significant figures (a spacing to suggest)."""
+    if value <= 0:
+        return 0.0
+    unit = 10.0 ** (math.floor(math.log10(value)) - 1)
+    return math.floor(value / unit) * unit
+
+
+def check_spacing_fits(
+    name: str, spacing: float, box: tuple[float, float, float, float], finest: float
+) -> None:
+    """The region box holds at least :data:`MIN_HEXAGONS` whole hexagons of ``spacing``.
+
+    A spacing as large as the region leaves no cell, and every mission point would be
+    reported outside the region; the fix is a finer ``spacing_m``.
+
+    Raises
+    ------
+    InputError
+        Naming ``regions.<name>.spacing_m``, the box and the largest spacing that fits.
+    """
+    n = candidates_in_bbox(*box, spacing)[0].size
+    if n >= MIN_HEXAGONS:
+        return
+    width, height = box[2] - box[0], box[3] - box[1]
+    fit = max(_round_down(largest_spacing(width, height)), finest)
+    raise InputError(
+        f"config: regions.{name}.spacing_m = {spacing:g} is too coarse for the region: its "
+        f"box ({width:.0f} m × {height:.0f} m) holds {n} whole hexagon(s) of that spacing, "
+        f"a mission needs {MIN_HEXAGONS}; use spacing_m <= {fit:g} (or a larger region)"
+    )
+
+
+def _hexagon_sticks_out(
+    x: float, y: float, spacing: float, box: tuple[float, float, float, float], finest: float
+) -> str | None:
+    """Why a point inside the box has no cell when its hexagon reaches out of the box
+    (the fix: move it inward, or a finer spacing), else None."""
+    x0, y0, x1, y1 = box
+    if not (x0 <= x <= x1 and y0 <= y <= y1):
+        return None
+    q, r = xy_to_axial([x], [y], spacing)
+    cx, cy = axial_to_xy(q, r, spacing)
+    if hexagons_in_box(cx, cy, spacing, box)[0]:
+        return None
+    # the hexagon holding a point reaches at most 2s/√3 from it in x and s in y
+    dx, dy = min(x - x0, x1 - x), min(y - y0, y1 - y)
+    need = max(2 * spacing / SQRT3 - dx, spacing - dy, 0.0)
+    fit = _round_down(min(dx * SQRT3 / 2, dy))
+    finer = (
+        f", or use a finer spacing_m (at most {fit:g} fits the hexagon around this point)"
+        if fit >= max(finest, spacing / 2)
+        else ""
+    )
+    return (
+        f"is outside the tessellated region: the {spacing:g} m hexagon around it (centre "
+        f"{cx[0]:.1f}, {cy[0]:.1f}) reaches out of the box {[round(v, 1) for v in box]}; "
+        f"move the point at least {math.ceil(need)} m further inside{finer}"
+    )
 
 
 def dem_sources(region: dict, base: Path) -> list[Path]:
