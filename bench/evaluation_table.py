@@ -140,7 +140,7 @@ def across_table(ratios: dict) -> str:
 def strategy_table(evals: list) -> str:
     head = (
         "| mission | strategy | arrived | failure-counted time, s | time (arrived), s "
-        "| exposure, s | in view | P(detected), r = 1/60 s⁻¹ | fell back | re-plans |\n"
+        "| exposure, s | in view | P(detected), r = 1/600 s⁻¹ | fell back | re-plans |\n"
         "|---|---|---|---|---|---|---|---|---|---|\n"
     )
     rows = []
@@ -150,7 +150,7 @@ def strategy_table(evals: list) -> str:
             m = s.get(name)
             if m is None:
                 continue
-            pdet = m.get("p_detected", {}).get(f"{1 / 60:.6g}", {}).get("mean")
+            pdet = m.get("p_detected", {}).get(f"{1 / 600:.6g}", {}).get("mean")
 
             def f(key: str, digits: int = 1, m: dict = m) -> str:
                 v = m.get(key)

@@ -128,7 +128,8 @@ def main() -> None:
                 except InputError:
                     failed.append(name)
             evs = [Evaluator(p, world, settings) for p in plans.values()]
-            for name, (runs, _) in zip(plans, evaluate_together(evs), strict=True):
+            done = evaluate_together(evs, strategies=("hyperpath_adaptive", "fastest_C"))
+            for name, (runs, _) in zip(plans, done, strict=True):
                 runs = runs.assign(region=region_dir.name, mission=name, variant=variant)
                 rows.append(runs)
             for name in failed:

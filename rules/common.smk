@@ -187,8 +187,12 @@ CODE = {
     "times": code_digest("ugvplan.models.travel_times"),
     "risk": code_digest("ugvplan.models.risk", "ugvplan.figures.convergence"),
     "costs": code_digest("ugvplan.models.costs"),
-    "plan": code_digest("ugvplan.plan", "ugvplan.figures.tradeoff", "ugvplan.figures.maps"),
-    "evaluate": code_digest("ugvplan.evaluation", "ugvplan.plan", "ugvplan.figures.evaluation"),
+    "plan": code_digest(
+        "ugvplan.plan", "ugvplan.figures.tradeoff", "ugvplan.figures.maps"
+    ),
+    "evaluate": code_digest(
+        "ugvplan.evaluation", "ugvplan.plan", "ugvplan.figures.evaluation"
+    ),
     "maps": code_digest("ugvplan.figures.maps"),
 }
 

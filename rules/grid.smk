@@ -84,6 +84,8 @@ rule region_settings:
     log:
         out("logs", "region_settings.log"),
     localrule: True
+    conda:
+        "../envs/ugvplan.yaml"
     params:
         settings=region_dict,
     script:

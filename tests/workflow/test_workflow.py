@@ -122,8 +122,17 @@ def test_every_output_exists_and_is_well_formed(run_dir: Path) -> None:
     assert (links["P"] > 0).all() and (links["P"] <= 1 + 1e-12).all()
 
     evaluation = json.loads((plan / "evaluation.json").read_text())
-    assert set(evaluation) == {"realizations", "seed", "settings", "strategies"}
+    assert set(evaluation) == {
+        "realizations", "seed", "stream", "truth", "last_resort", "settings", "strategies",
+        "tradeoff_heldout",
+    }  # fmt: skip
+    assert evaluation["stream"] == "test" and evaluation["truth"] == "the plan's own models"
     assert set(evaluation["strategies"]) == set(STRATEGIES)
+    paired = evaluation["strategies"]["hyperpath_adaptive"]["paired"]
+    assert set(paired) == {"fastest_C", "priced_route"}
+    held = evaluation["tradeoff_heldout"]
+    assert held["stream"] == "validation" and len(held["points"]) >= 2
+    assert any(not p["dominated"] for p in held["points"]) and held["in_sample"]
     runs = pd.read_parquet(plan / "evaluation.parquet")
     assert len(runs) == evaluation["realizations"] * len(STRATEGIES)
 

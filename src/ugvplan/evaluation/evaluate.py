@@ -819,14 +819,18 @@ class Evaluator:
 
 
 def evaluate_together(
-    evaluators: list[Evaluator], progress: Progress | None = None, workers: int | None = None
+    evaluators: list[Evaluator],
+    progress: Progress | None = None,
+    workers: int | None = None,
+    strategies: tuple = STRATEGIES,
 ) -> list[tuple[pd.DataFrame, dict]]:
     """Evaluate several plans of one region on the same realizations.
 
     Each realization's terrain (its DEM, soil, the speed of every maneuver any of the plans
     uses) is computed once and shared by the plans (:meth:`TerrainWorld.realize_many`);
     realizations run ``workers`` at a time in threads (see :meth:`Evaluator.evaluate`).
-    The evaluators must share their world and settings.
+    The evaluators must share their world and settings. ``strategies`` limits the
+    strategies driven (the oracles always run).
 
     Returns
     -------
@@ -842,9 +846,9 @@ def evaluate_together(
 
     def one(evs: list[Evaluator], r: int) -> list[list[dict]]:
         if len(evs) == 1:
-            return [evs[0]._one(r)]
+            return [evs[0]._one(r, strategies=strategies)]
         reals = world.realize_many([ev.graph for ev in evs], r, settings)
-        return [ev._one(r, real) for ev, real in zip(evs, reals, strict=True)]
+        return [ev._one(r, real, strategies) for ev, real in zip(evs, reals, strict=True)]
 
     if workers <= 1 or n <= 1:
         for r in range(n):
@@ -1540,7 +1544,8 @@ def evaluate_plans(
     metrics = {}
     for (name, plan), (runs, m) in zip(plans.items(), results, strict=True):
         tradeoff = heldout_tradeoff(plan, world, settings)
-        tradeoff["in_sample"] = plan.tradeoff
+        summary = json.loads((Path(plan_dirs[name]) / "summary.json").read_text())
+        tradeoff["in_sample"] = summary.get("tradeoff", [])
         write_evaluation(runs, m, settings, out_dirs[name], f"{region_dir.name} / {name}", tradeoff)
         metrics[name] = m
     return metrics
