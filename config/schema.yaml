@@ -8,8 +8,11 @@ required: [regions]
 properties:
   results:
     type: string
+    minLength: 1
+    pattern: "^[^{}]*$"
+    x-pattern-message: "the folder name has { or }, which Snakemake reads as wildcards; choose a name without braces (any other character works: spaces, quotes, $)"
     default: results
-    description: folder for all outputs
+    description: folder for all outputs; any name without { or } (relative to the working directory)
   root_seed:
     type: integer
     minimum: 0

@@ -253,6 +253,53 @@ def test_per_region_target_runs_only_that_region(tmp_path: Path) -> None:
     }
 
 
+def _listing(folder: Path, skip: Path) -> dict[str, tuple[int, int]]:
+    """Every file and folder under ``folder`` (but ``.snakemake/`` and ``skip``), a file
+    with its size and modification time."""
+    found = {}
+    for path in sorted(folder.rglob("*")):
+        rel = path.relative_to(folder)
+        if rel.parts[0] == ".snakemake" or path == skip or skip in path.parents:
+            continue
+        st = path.lstat()
+        found[str(rel)] = (st.st_size, st.st_mtime_ns) if path.is_file() else (0, 0)
+    return found
+
+
+def test_a_results_folder_with_shell_characters_is_only_a_name(tmp_path: Path) -> None:
+    """No rule hands a path to a shell: a ``results:`` folder with a space, a quote and
+    ``$(...)`` gets the outputs, and nothing else in the working directory changes (no
+    PWNED file, the decoy folders whose names a split path would hit are untouched)."""
+    results = tmp_path / "tmp" / "my res'ults $(touch PWNED)"
+    for decoy in ("tmp/my", "tmp/res'ults", "tmp/decoy"):
+        (tmp_path / decoy).mkdir(parents=True)
+        (tmp_path / decoy / "keep.txt").write_text("keep me\n")
+    config = base_config()
+    config["results"] = "tmp/my res'ults $(touch PWNED)"
+    write_config(tmp_path, config)
+    before = _listing(tmp_path, results)
+    snakemake(tmp_path)
+    assert (results / "tiny" / "missions.csv").exists()
+    assert (results / "tiny" / "plans" / "across" / "evaluation.png").exists()
+    assert _listing(tmp_path, results) == before
+    assert not list(tmp_path.rglob("PWNED")) and not (REPO / "PWNED").exists()
+    for decoy in ("tmp/my", "tmp/res'ults", "tmp/decoy"):
+        assert (tmp_path / decoy / "keep.txt").read_text() == "keep me\n"
+    assert planned_jobs(snakemake(tmp_path, "-n")) == {}
+
+
+def test_a_results_name_with_braces_is_refused(tmp_path: Path) -> None:
+    from ugvplan.errors import InputError
+    from ugvplan.workflow.config import check_schema
+
+    for bad, message in (("out/{region}", "{ or }"), ("", "should be non-empty")):
+        config = base_config()
+        config["results"] = bad
+        with pytest.raises(InputError, match="^config: results: ") as err:
+            check_schema(config, REPO / "config" / "schema.yaml")
+        assert message in str(err.value) and "\n" not in str(err.value)
+
+
 @pytest.mark.parametrize(
     ("change", "message"),
     [

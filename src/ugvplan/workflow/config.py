@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import difflib
 import hashlib
+import os
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -82,6 +83,8 @@ def _schema_message(error: jsonschema.ValidationError, schema: dict) -> str:
             return f"{where}: unknown key {', '.join(hints)}; known keys: {', '.join(known)}"
     if error.validator == "required":
         return f"{where}: {error.message}"
+    if error.validator == "pattern" and "x-pattern-message" in cast(dict, error.schema):
+        return f"{where}: {error.instance!r}: {cast(dict, error.schema)['x-pattern-message']}"
     if error.validator in ("allOf", "anyOf", "not", "oneOf") and ".missions." in where:
         return f"{where}: give exactly one of start / start_lonlat and one of goal / goal_lonlat"
     return f"{where}: {error.message}"
@@ -540,6 +543,9 @@ def check_config(
         defaults, resolved paths, ``bounds`` from ``bounds_lonlat``).
     """
     check_schema(config, schema_path)
+    # one spelling of the folder for the rules' patterns and the targets ("results/",
+    # "./results" and "results" name the same files)
+    config["results"] = os.path.normpath(config["results"])
     limit = memory_limit_mb(memory_mb)
     infos = {}
     for name, region in config["regions"].items():
