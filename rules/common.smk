@@ -2,6 +2,7 @@
 # resources. Every setting a rule reads comes from the region's RegionSettings (built once
 # by check_config in the Snakefile): `block(name)` passes one of its blocks as a tracked
 # parameter, and the job script turns it back into its typed object (job_blocks).
+import json
 import os
 
 from ugvplan.workflow.config import member_batches
@@ -89,9 +90,27 @@ def dem_file(wildcards):
 
 
 def mission_xy(wildcards):
-    """Start and goal of a mission in the DEM CRS."""
-    start, goal = settings(wildcards).missions[wildcards.mission]
-    return {"start": list(start), "goal": list(goal)}
+    """Start and goal of a mission in the DEM CRS; a mission of the missions file (planned
+    alone when a file of its folder was lost, see batch_repairs) is marked ``batch``."""
+    s = settings(wildcards)
+    if wildcards.mission in s.missions:
+        start, goal = s.missions[wildcards.mission]
+        return {"start": list(start), "goal": list(goal)}
+    start, goal = s.batch[wildcards.mission]
+    return {"start": list(start), "goal": list(goal), "batch": True}
+
+
+def batch_index(name):
+    """Input function: for a mission of the missions file, the batch index (``plans.json``
+    or ``evaluation.json``), so that rebuilding one of its files waits for plan_batch /
+    evaluate_batch when those run too; its age does not matter (ancient)."""
+
+    def files(wildcards):
+        if wildcards.mission in settings(wildcards).batch:
+            return [ancient(os.path.join(RESULTS, wildcards.region, "batch", name))]
+        return []
+
+    return files
 
 
 def batch_xy(wildcards):
@@ -189,22 +208,37 @@ CODE = {
 }
 
 
+# Snakemake rebuilds a deleted file only when a job that runs needs it: a file of an
+# up-to-date job's input (an evaluation.png under missions.csv) is not. So every output
+# of every job is a target of `all` itself.
+REGION_RULES = (
+    "tessellate",
+    "observers",
+    "region_settings",
+    "aggregate_risk",
+    "aggregate_costs",
+    "region_maps",
+    "missions_table",
+)
+BATCH_RULES = ("visibility", "travel_times")
+
+
+def rule_outputs(name, **wildcards):
+    """Every output of the jobs of rule ``name`` with these wildcards (values or lists)."""
+    return expand([str(f) for f in getattr(rules, name).output], **wildcards)
+
+
 def all_targets():
     targets = []
-    for region, r in REGIONS.items():
-        base = f"{RESULTS}/{region}"
-        targets += [
-            f"{base}/maps/risk.png",
-            f"{base}/maps/time.png",
-            f"{base}/maps/delay.png",
-            f"{base}/maps/impassable.png",
-            f"{base}/maps/convergence.png",
-            f"{base}/layers.gpkg",
-            f"{base}/missions.csv",
-        ]
-        if config["keep_member_times"]:
-            n = len(batches(region))
-            targets += [f"{base}/members/b{b}/times.parquet" for b in range(n)]
+    for region in REGIONS:
+        s = SETTINGS[region]
+        targets += [f for r in REGION_RULES for f in rule_outputs(r, region=region)]
+        if s.prepared:
+            targets += rule_outputs("prepare_dem", region=region)
+        member_rules = BATCH_RULES + (("member_times",) if config["keep_member_times"] else ())
+        n = range(len(batches(region)))
+        targets += [f for r in member_rules for f in rule_outputs(r, region=region, batch=n)]
+        targets += region_mission_files(region) + batch_repairs(region)
     return targets
 
 
@@ -213,20 +247,61 @@ def evaluated(region):
     return SETTINGS[region].evaluation.get("realizations", 1) != 0
 
 
-def mission_outputs(wildcards):
-    """Every output of every mission of a region (for missions.csv)."""
-    region = wildcards.region
-    base = f"{RESULTS}/{region}"
-    files = []
-    for mission in SETTINGS[region].missions:
-        files += [
-            f"{base}/plans/{mission}/summary.json",
-            f"{base}/plans/{mission}/map.png",
-        ]
-        if evaluated(region):
-            files.append(f"{base}/plans/{mission}/evaluation.json")
-    if SETTINGS[region].batch:
-        files.append(f"{base}/batch/plans.json")
-        if evaluated(region):
-            files.append(f"{base}/batch/evaluation.json")
+def mission_files(region, mission):
+    """Every file of a mission's folder: the plan's outputs and, when evaluated, the
+    evaluation's."""
+    files = rule_outputs("plan", region=region, mission=mission)
+    if evaluated(region):
+        files += rule_outputs("evaluate", region=region, mission=mission)
     return files
+
+
+def mission_outputs(wildcards):
+    """Input function: every output of every mission of a region (for missions.csv)."""
+    return region_mission_files(wildcards.region)
+
+
+def region_mission_files(region):
+    """Every file of the region's configured missions, and the batch indexes."""
+    files = [f for m in SETTINGS[region].missions for f in mission_files(region, m)]
+    if SETTINGS[region].batch:
+        files += rule_outputs("plan_batch", region=region)
+        if evaluated(region):
+            files += rule_outputs("evaluate_batch", region=region)
+    return files
+
+
+def _read_index(path):
+    """The ``missions`` of a batch index (empty when absent or unreadable)."""
+    try:
+        with open(path) as fh:
+            return json.load(fh)["missions"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return {}
+
+
+def batch_repairs(region):
+    """The lost files of the missions-file missions, to rebuild.
+
+    plan_batch writes the folders of all its missions in one job, and only its index
+    (batch/plans.json) is its declared output; the files of a mission it planned (status
+    ok in the index) that are missing now are asked of the per-mission rules, plan and
+    evaluate, which rebuild that mission alone (the same files: same planner, same
+    held-out realizations). Nothing is asked when the index is missing or lists other
+    missions than the missions file (plan_batch then re-plans them all), and nothing for
+    a mission that failed (its error is in the index)."""
+    s = SETTINGS[region]
+    base = os.path.join(RESULTS, region, "batch")
+    index = _read_index(os.path.join(base, "plans.json")) if s.batch else {}
+    if set(index) != set(s.batch):
+        return []
+    assessed = _read_index(os.path.join(base, "evaluation.json")) if evaluated(region) else {}
+    lost = []
+    for mission, entry in index.items():
+        if not isinstance(entry, dict) or entry.get("status") != "ok":
+            continue
+        files = rule_outputs("plan", region=region, mission=mission)
+        if isinstance(assessed.get(mission), dict) and assessed[mission].get("evaluated"):
+            files += rule_outputs("evaluate", region=region, mission=mission)
+        lost += [f for f in files if not os.path.exists(f)]
+    return lost

@@ -1,5 +1,7 @@
 # Stage 4: one hyperpath per mission with its time-exposure trade-off, its map, and the
-# held-out evaluation of its strategies.
+# held-out evaluation of its strategies. The missions of a missions file are planned and
+# evaluated in one job each (plan_batch, evaluate_batch); plan and evaluate rebuild a lost
+# file of one of them (batch_repairs in common.smk).
 
 
 rule plan:
@@ -8,6 +10,8 @@ rule plan:
         vehicle=setting("vehicle"),
         dem=dem_file,
         observers=out("observers.parquet"),
+        # a mission of the missions file is planned here only to rebuild a lost file
+        index=batch_index("plans.json"),
     output:
         hyperpath=out("plans", "{mission}", "hyperpath.parquet"),
         gpkg=out("plans", "{mission}", "hyperpath.gpkg"),
@@ -58,6 +62,7 @@ rule evaluate:
         observers=out("observers.parquet"),
         summary=out("plans", "{mission}", "summary.json"),
         hyperpath=out("plans", "{mission}", "hyperpath.parquet"),
+        index=batch_index("evaluation.json"),
     output:
         json=out("plans", "{mission}", "evaluation.json"),
         table=out("plans", "{mission}", "evaluation.parquet"),

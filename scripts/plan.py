@@ -20,7 +20,13 @@ with rule_logging(snakemake.log[0], "ugvplan.plan.planner", threads=snakemake.th
             vehicle,
             p.planner,
             Path(o.summary).parent,
-            extra={"region": w.region, "mission": w.mission, "vehicle": vehicle.name},
+            extra={
+                "region": w.region,
+                "mission": w.mission,
+                "vehicle": vehicle.name,
+                # a missions-file mission rebuilt alone: the summary plan_batch writes
+                **({"batch": True} if p.points.get("batch") else {}),
+            },
             base=MapBase.read(i.dem, i.cells, i.observers, data),
         )
     log.info(

@@ -146,6 +146,37 @@ def test_nothing_to_do_after_a_complete_run(run_dir: Path) -> None:
     assert planned_jobs(snakemake(run_dir, "-n")) == {}
 
 
+def _job_files(proc: subprocess.CompletedProcess, kind: str) -> set[str]:
+    """The ``input:`` or ``output:`` files of every job a dry run lists."""
+    lines = re.findall(rf"^\s+{kind}: (.*)$", proc.stdout + proc.stderr, flags=re.M)
+    return {f for line in lines for f in line.split(", ")}
+
+
+def test_every_output_is_a_target(run_dir: Path) -> None:
+    """Snakemake rebuilds a deleted file only when a job that runs needs it (an input of
+    an up-to-date job is not rebuilt): every output of every job is an input of `all`."""
+    proc = snakemake(run_dir, "-n", "--forceall")
+    text = proc.stdout + proc.stderr
+    targets = set(re.search(r"^(?:local)?rule all:\n\s+input: (.*)$", text, flags=re.M)[1].split(", "))
+    outputs = _job_files(proc, "output")
+    assert "results/tiny/plans/across/evaluation.png" in outputs
+    assert outputs - targets == set()
+
+
+def test_a_deleted_output_is_rebuilt(run_dir: Path) -> None:
+    plan = run_dir / "results" / "tiny" / "plans" / "across"
+    for name in ("evaluation.png", "routes.gpx"):
+        (plan / name).unlink()
+    assert planned_jobs(snakemake(run_dir, "-n")) == {
+        "plan": 1,
+        "evaluate": 1,
+        "missions_table": 1,
+    }
+    snakemake(run_dir)
+    assert (plan / "evaluation.png").exists() and (plan / "routes.gpx").exists()
+    assert planned_jobs(snakemake(run_dir, "-n")) == {}
+
+
 def _dry_run_with(run_dir: Path, change) -> dict[str, int]:
     config = base_config()
     change(config["regions"]["tiny"])
@@ -610,6 +641,22 @@ def test_real_world_inputs_and_a_batch_of_missions(tmp_path: Path) -> None:
     assert np.isfinite(links["road_speed_mps"]).any()
     way = pd.read_csv(res / "plans" / planned["mission"].iloc[0] / "waypoints.csv")
     assert list(way.columns) == ["x", "y", "heading_deg", "speed_mps", "time_s"]
+    assert planned_jobs(snakemake(tmp_path, "-n")) == {}
+
+    # a lost file of a batch mission is rebuilt by the per-mission rules, that mission
+    # alone, to the same contents
+    a, b = (res / "plans" / name for name in planned["mission"].iloc[:2])
+    summary = json.loads((a / "summary.json").read_text())
+    evaluation = json.loads((b / "evaluation.json").read_text())
+    (a / "map.png").unlink()
+    (b / "evaluation.png").unlink()
+    assert planned_jobs(snakemake(tmp_path, "-n")) == {"plan": 1, "evaluate": 1}
+    snakemake(tmp_path)
+    assert (a / "map.png").exists() and (b / "evaluation.png").exists()
+    again = json.loads((a / "summary.json").read_text())
+    assert again["batch"] is True and again["strategy"] == summary["strategy"]
+    assert json.loads((b / "evaluation.json").read_text()) == evaluation
+    assert planned_jobs(snakemake(tmp_path, "-n")) == {}
 
 
 # --------------------------------------------------------------------------- config checks
