@@ -2,11 +2,13 @@
 # times) -> risk and maneuver costs -> hyperpath per mission -> maps and report.
 # Run: `snakemake --cores 2` (every region of config/config.yaml) or a single target,
 # e.g. `snakemake --cores 2 results/mn_lidar/plans/sw_to_ne/map.png`.
+import sys
 from pathlib import Path
 
 from snakemake.utils import min_version, validate
 
 from ugvplan.workflow.config import check_config
+from ugvplan.workflow.folders import stale_warnings
 
 min_version("9.0")
 
@@ -23,6 +25,10 @@ SETTINGS = check_config(
     memory_mb=getattr(workflow.global_resources.get("mem_mb"), "value", None),
 )
 validate(config, "config/schema.yaml")
+
+# Plan folders of missions no longer configured: one warning line per region.
+for warning in stale_warnings(config["results"], SETTINGS):
+    print(f"warning: {warning}", file=sys.stderr)
 
 
 report: "report/workflow.rst"

@@ -177,6 +177,35 @@ def test_a_deleted_output_is_rebuilt(run_dir: Path) -> None:
     assert planned_jobs(snakemake(run_dir, "-n")) == {}
 
 
+def test_a_removed_mission_is_reported_and_cleaned(run_dir: Path) -> None:
+    """A plan folder of a mission no longer configured: one warning line at parse time
+    naming it and the command; `ugvplan clean` removes it (and nothing else)."""
+    import os
+
+    region = run_dir / "results" / "tiny"
+    stale = region / "plans" / "removed"
+    stale.mkdir()
+    (stale / "summary.json").write_text("{}\n")
+    past = (region / "missions.csv").stat().st_mtime - 60
+    os.utime(stale, (past, past))
+    proc = snakemake(run_dir, "-n")
+    lines = [line for line in proc.stderr.splitlines() if "removed/" in line]
+    assert lines == [
+        "warning: results/tiny/plans: 1 folder(s) of missions no longer in regions.tiny "
+        "(config or missions file): removed/; once this run has written missions.csv, "
+        "remove them with `ugvplan clean results/tiny` (--dry-run to list)"
+    ]
+    ugvplan = Path(sys.executable).parent / "ugvplan"
+    before = sorted(p for p in region.rglob("*") if stale not in (p, *p.parents))
+    done = subprocess.run(
+        [str(ugvplan), "clean", "results/tiny"], capture_output=True, text=True, cwd=run_dir
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines() == ["removed results/tiny/plans/removed/"]
+    assert not stale.exists() and sorted(region.rglob("*")) == before
+    assert "removed/" not in snakemake(run_dir, "-n").stderr
+
+
 def _dry_run_with(run_dir: Path, change) -> dict[str, int]:
     config = base_config()
     change(config["regions"]["tiny"])
