@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import subprocess
+import sys
 import time
 from pathlib import Path
 from types import SimpleNamespace
@@ -15,13 +17,14 @@ from ugvplan.workflow.folders import stale_plan_folders, stale_warning, stale_wa
 def _region(tmp_path: Path) -> Path:
     """A results folder of region r: missions a and b in missions.csv; plans of a, b and
     of the removed old and older; things clean must leave alone (a hidden leftover, a
-    file, a link to a folder outside, a folder outside plans/)."""
+    file, a link to a folder outside, a folder outside plans/, what a job still running
+    is writing)."""
     region = tmp_path / "results" / "r"
     plans = region / "plans"
     for name in ("a", "b", "old", "older"):
         (plans / name).mkdir(parents=True)
         (plans / name / "summary.json").write_text("{}\n")
-    (plans / ".old.part123").mkdir()
+    (plans / f".old.part{os.getppid()}").mkdir()  # a job still writing it
     (plans / "notes.txt").write_text("mine\n")
     outside = tmp_path / "outside"
     outside.mkdir()
@@ -44,20 +47,25 @@ def test_clean_removes_only_the_plan_folders_of_missions_no_longer_listed(
     tmp_path: Path, capsys
 ) -> None:
     region = _region(tmp_path)
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    (region / "plans" / f".b.part{dead.pid}").mkdir()  # a killed plan_batch's
     before = _left(region)
     assert main(["clean", str(region), "--dry-run"]) == 0
     out = capsys.readouterr().out
     assert out.splitlines() == [
         f"would remove {region}/plans/old/",
         f"would remove {region}/plans/older/",
+        f"would remove {region}/plans/.b.part{dead.pid}/ (left by a killed job)",
     ]
     assert _left(region) == before
     assert main(["clean", str(region)]) == 0
     assert capsys.readouterr().out.splitlines() == [
         f"removed {region}/plans/old/",
         f"removed {region}/plans/older/",
+        f"removed {region}/plans/.b.part{dead.pid}/ (left by a killed job)",
     ]
-    assert _left(region) == {"a", "b", ".old.part123", "notes.txt", "linked"}
+    assert _left(region) == {"a", "b", f".old.part{os.getppid()}", "notes.txt", "linked"}
     assert (tmp_path / "outside" / "precious.txt").read_text() == "keep\n"
     assert (region / "grid").is_dir() and (region / "missions.csv").exists()
     assert main(["clean", str(region)]) == 0

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -89,3 +90,57 @@ def test_several_files_are_renamed_only_when_all_are_written(tmp_path: Path) -> 
         tb.write_text("png")
     assert a.read_text() == "new" and b.read_text() == "png"
     assert sorted(p.name for p in tmp_path.rglob("*")) == ["a.json", "b.png", "sub"]
+
+
+def _dead_pid() -> int:
+    """The number of a process that has ended."""
+    proc = subprocess.Popen([sys.executable, "-c", "pass"])
+    proc.wait()
+    return proc.pid
+
+
+def test_the_next_writer_removes_what_a_killed_one_left(tmp_path: Path) -> None:
+    target = tmp_path / "maneuver_costs.parquet"
+    _killed_while_writing(target, "file")
+    assert [p.name.startswith(".maneuver_costs.part") for p in tmp_path.iterdir()] == [True]
+    write_table(pd.DataFrame({"cell": [0, 1]}), target)
+    assert [p.name for p in tmp_path.iterdir()] == ["maneuver_costs.parquet"]
+
+    folder = tmp_path / "m00"
+    _killed_while_writing(folder, "dir")
+    assert any(p.name.startswith(".m00.part") for p in tmp_path.iterdir())
+    with atomic_dir(folder) as tmp:
+        (tmp / "summary.json").write_text("{}")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m00", "maneuver_costs.parquet"]
+
+
+def test_only_leftovers_of_the_target_and_of_dead_processes_are_removed(tmp_path: Path) -> None:
+    from ugvplan.io.files import remove_leftovers
+
+    dead, alive = _dead_pid(), os.getppid()
+    gone = [
+        f".evaluation.part{dead}.parquet",
+        f"..evaluation.part{dead}.part{dead}.parquet",  # atomic_paths + write_table
+        f".plans.part{dead}",
+        f".plans.old{dead}",
+    ]
+    kept = [
+        f".evaluation.part{alive}.parquet",  # a writer still at work
+        f".evaluation.part{dead}.json",  # another target
+        f".other.part{dead}.parquet",
+        f".half_evaluation.part{dead}.parquet",
+        ".evaluation.partial.parquet",
+        "evaluation.parquet",
+    ]
+    for name in gone + kept:
+        if "plans" in name:
+            (tmp_path / name).mkdir()
+            (tmp_path / name / "summary.json").write_text("{}")
+        else:
+            (tmp_path / name).write_text("x")
+    assert sorted(p.name for p in remove_leftovers(tmp_path / "evaluation.parquet")) == sorted(
+        gone[:2]
+    )
+    assert sorted(p.name for p in remove_leftovers(tmp_path / "plans")) == sorted(gone[2:])
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(kept)
+    assert remove_leftovers(tmp_path / "missing" / "x.json") == []

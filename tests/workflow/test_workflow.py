@@ -164,9 +164,16 @@ def test_every_output_is_a_target(run_dir: Path) -> None:
 
 
 def test_a_deleted_output_is_rebuilt(run_dir: Path) -> None:
+    """A deleted file is rebuilt; the job rebuilding it removes what a killed writer of
+    the same file left (a hidden part file of a process no longer running)."""
     plan = run_dir / "results" / "tiny" / "plans" / "across"
     for name in ("evaluation.png", "routes.gpx"):
         (plan / name).unlink()
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    leftovers = [plan / f".routes.part{dead.pid}.gpx", plan / f".evaluation.part{dead.pid}.png"]
+    for leftover in leftovers:
+        leftover.write_text("half a file")
     assert planned_jobs(snakemake(run_dir, "-n")) == {
         "plan": 1,
         "evaluate": 1,
@@ -174,6 +181,7 @@ def test_a_deleted_output_is_rebuilt(run_dir: Path) -> None:
     }
     snakemake(run_dir)
     assert (plan / "evaluation.png").exists() and (plan / "routes.gpx").exists()
+    assert not [p for p in leftovers if p.exists()]
     assert planned_jobs(snakemake(run_dir, "-n")) == {}
 
 

@@ -10,19 +10,24 @@ time)::
 The region's missions are those of its ``missions.csv``, which the workflow's
 ``missions_table`` job rewrites at the end of every run: run the workflow after editing
 the missions, then clean. A plan folder newer than ``missions.csv`` is kept (a mission
-added since the table was written, or as old as it) and named. Only folders directly inside
-``results/<region>/plans/`` named like a mission are removed; links are never followed,
-and nothing outside ``plans/`` is touched.
+added since the table was written, or as old as it) and named. The hidden
+``.<mission>.part<pid>`` folders a killed job left in ``plans/`` go too (those of a
+process still running stay). Only folders directly inside ``results/<region>/plans/``
+are removed; links are never followed, and nothing outside ``plans/`` is touched.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import re
 import shutil
 from pathlib import Path
 
 from ugvplan.errors import InputError
+
+#: The temporary name of a plan folder being rewritten (:func:`ugvplan.io.files.atomic_dir`).
+LEFTOVER_FOLDER = re.compile(r"^\.([A-Za-z0-9_-]+)\.(?:part|old)\d+$")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -62,6 +67,7 @@ def current_missions(table: Path) -> set[str]:
 
 def run(args: argparse.Namespace) -> int:
     """Run the command; return the exit code."""
+    from ugvplan.io.files import remove_leftovers
     from ugvplan.workflow.folders import stale_plan_folders
 
     region: Path = args.region_dir
@@ -90,6 +96,12 @@ def run(args: argparse.Namespace) -> int:
             shutil.rmtree(folder)
         print(f"{verb} {folder}/")
         removed += 1
+    # what a killed plan_batch left of the folders it was rewriting (.<mission>.part<pid>)
+    targets = {m[1] for p in plans.glob(".*") if (m := LEFTOVER_FOLDER.match(p.name))}
+    for name in sorted(targets):
+        for leftover in remove_leftovers(plans / name, dry_run=args.dry_run):
+            print(f"{verb} {leftover}/ (left by a killed job)")
+            removed += 1
     if not removed:
         print(f"{plans}: no folder of a mission missing from missions.csv")
     return 0

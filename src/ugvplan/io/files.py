@@ -2,14 +2,20 @@
 
 Every writer goes to a temporary name beside the target and renames it at the end, so
 an interrupted job never leaves a half-written Parquet, GeoPackage, JSON or PNG behind.
+A job killed outright (SIGKILL: the OOM killer, a cluster's time limit) leaves its hidden
+temporary ``.<name>.part<pid><suffix>`` (or ``.<dir>.part<pid>``) behind; the next writer
+of the same target removes those of processes no longer running
+(:func:`remove_leftovers`).
 """
 
 from __future__ import annotations
 
 import contextlib
+import glob
 import json
 import math
 import os
+import re
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -19,11 +25,88 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 
+def _running(pid: int) -> bool:
+    """Whether a process ``pid`` runs on this machine (ours always does)."""
+    if pid == os.getpid():
+        return True
+    if pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # it runs, under another user
+        return True
+    except (OverflowError, ValueError):  # no process has such a number
+        return False
+    return True
+
+
+def remove_leftovers(path: str | Path, dry_run: bool = False) -> list[Path]:
+    """Remove what killed writers of ``path`` left beside it.
+
+    The temporary names of :func:`atomic_path` (``.<stem>.part<pid><suffix>``, with one
+    more dot and ``.part<pid>`` per nested writer) and of :func:`atomic_dir`
+    (``.<name>.part<pid>``, ``.<name>.old<pid>``) whose process no longer runs. Only one
+    job writes a target at a time (Snakemake sees to it), so a leftover of a process that
+    is not running here, even one of another machine of a cluster, is dead.
+
+    Parameters
+    ----------
+    path : path
+        The target (file or folder) about to be written.
+    dry_run : bool
+        Only list them.
+
+    Returns
+    -------
+    list of pathlib.Path
+        What was removed (or would be).
+    """
+    import shutil
+
+    path = Path(path)
+    if not path.parent.is_dir():
+        return []
+    stem, suffix = re.escape(path.stem), re.escape(path.suffix)
+    name = re.escape(path.name)
+    pattern = re.compile(
+        rf"(?P<dots>\.+){stem}(?P<pids>(?:\.part\d+)+){suffix}"
+        rf"|\.{name}\.(?:part|old)(?P<pid>\d+)"
+    )
+    removed = []
+    for sibling in path.parent.glob(f".*{glob.escape(path.stem)}*"):
+        m = pattern.fullmatch(sibling.name)
+        if m is None:
+            continue
+        if m["pid"] is not None:
+            pids = [int(m["pid"])]
+        else:
+            pids = [int(p) for p in re.findall(r"\d+", m["pids"])]
+            if len(pids) != len(m["dots"]):
+                continue
+        if any(_running(pid) for pid in pids):
+            continue
+        if dry_run:
+            pass
+        elif sibling.is_dir() and not sibling.is_symlink():
+            shutil.rmtree(sibling, ignore_errors=True)
+        else:
+            sibling.unlink(missing_ok=True)
+        removed.append(sibling)
+    return removed
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | Path) -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; rename it onto ``path`` on success."""
+    """Yield a temporary path beside ``path``; rename it onto ``path`` on success.
+
+    The leftovers of killed earlier writers of ``path`` are removed first
+    (:func:`remove_leftovers`).
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    remove_leftovers(path)
     tmp = path.with_name(f".{path.stem}.part{os.getpid()}{path.suffix}")
     if tmp.exists():
         tmp.unlink()
@@ -61,12 +144,14 @@ def atomic_dir(path: str | Path) -> Iterator[Path]:
     """Yield a temporary folder beside ``path``; it replaces ``path`` on success.
 
     A job writing several files of one output folder (a batch of missions) leaves either
-    the complete new folder or the old one, never a mix.
+    the complete new folder or the old one, never a mix. The leftovers of killed earlier
+    writers of ``path`` are removed first (:func:`remove_leftovers`).
     """
     import shutil
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    remove_leftovers(path)
     tmp = path.with_name(f".{path.name}.part{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir()
