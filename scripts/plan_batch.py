@@ -3,7 +3,7 @@
 import time
 from pathlib import Path
 
-from ugvplan.errors import InputError
+from ugvplan.errors import InputError, OutputError
 from ugvplan.io.files import atomic_dir, write_json
 from ugvplan.models.vehicle import load_vehicle
 from ugvplan.plan.mission import REGION_FILES, MapBase, plan_and_write, read_region
@@ -33,6 +33,8 @@ with rule_logging(snakemake.log[0], "ugvplan.plan.planner", threads=snakemake.th
                     extra,
                     base,
                 )
+            except OutputError:  # a full disk is no fault of the mission: stop the batch
+                raise
             except InputError as exc:  # one unplannable mission does not stop the batch
                 write_json({**extra, "status": "failed", "error": str(exc)}, tmp / "summary.json")
                 index[name] = {"status": "failed", "error": str(exc)}

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import errno
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -144,3 +146,111 @@ def test_only_leftovers_of_the_target_and_of_dead_processes_are_removed(tmp_path
     assert sorted(p.name for p in remove_leftovers(tmp_path / "plans")) == sorted(gone[2:])
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(kept)
     assert remove_leftovers(tmp_path / "missing" / "x.json") == []
+
+
+# --------------------------------------------------------------------------- a full disk
+
+
+def _full(*args, **kwargs):
+    raise OSError(errno.ENOSPC, "No space left on device")
+
+
+def test_a_full_disk_is_one_line_naming_the_file(tmp_path: Path, monkeypatch) -> None:
+    from ugvplan.errors import OutputError
+
+    target = tmp_path / "risk.parquet"
+    monkeypatch.setattr(pd.DataFrame, "to_parquet", _full)
+    with pytest.raises(OutputError) as err:
+        write_table(pd.DataFrame({"cell": [0]}), target)
+    message = str(err.value)
+    assert re.fullmatch(
+        rf"{re.escape(str(target))}: the disk is full \(No space left on device; \d+ MB free\); "
+        r"free space and re-run",
+        message,
+    ), message
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    "error",
+    [
+        "pyogrio.errors.DataSourceError('Failed to commit transaction')",  # GDAL, GeoPackage
+        "OSError('Error writing bytes to file. Detail: [errno 28] No space left on device')",
+        "RuntimeError('database or disk is full')",  # SQLite
+    ],
+)
+def test_what_gdal_arrow_and_sqlite_say_of_a_full_disk_is_one_line(
+    tmp_path: Path, monkeypatch, error: str
+) -> None:
+    import geopandas as gpd
+    import pyogrio
+    import shapely
+
+    from ugvplan.errors import OutputError
+    from ugvplan.io.files import write_layers
+
+    def fail(*args, **kwargs):
+        raise eval(error, {"pyogrio": pyogrio})
+
+    monkeypatch.setattr(gpd.GeoDataFrame, "to_file", fail)
+    target = tmp_path / "hyperpath.gpkg"
+    layer = gpd.GeoDataFrame(geometry=[shapely.Point(0, 0)], crs="EPSG:26915")
+    with pytest.raises(OutputError, match=r"hyperpath.gpkg: the disk is full \(.*free space and"):
+        write_layers({"start": layer}, target)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_full_disk_while_rewriting_a_folder_keeps_the_old_one(tmp_path: Path) -> None:
+    from ugvplan.errors import OutputError
+
+    target = tmp_path / "m00"
+    with atomic_dir(target) as tmp:
+        (tmp / "summary.json").write_text('{"old": true}')
+    with pytest.raises(OutputError, match="m00: the disk is full"), atomic_dir(target) as tmp:
+        (tmp / "map.png").write_text("half")
+        _full()
+    assert (target / "summary.json").read_text() == '{"old": true}'
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m00"]
+
+
+def test_an_unwritable_output_is_one_line_and_other_errors_pass(tmp_path: Path) -> None:
+    from ugvplan.errors import OutputError
+
+    target = tmp_path / "summary.json"
+    with pytest.raises(OutputError, match=r"summary.json: cannot write it \(Permission denied"):
+        with atomic_path(target) as tmp:
+            raise PermissionError(errno.EACCES, "Permission denied", str(tmp))
+    # an input that cannot be read elsewhere is not the output's fault
+    with pytest.raises(PermissionError), atomic_path(target):
+        raise PermissionError(errno.EACCES, "Permission denied", "/elsewhere/input.csv")
+    with pytest.raises(OSError) as err, atomic_path(target):
+        raise OSError(errno.EIO, "Input/output error")
+    assert type(err.value) is OSError
+
+
+def test_a_full_disk_names_the_targets_not_the_temporary_files(tmp_path: Path) -> None:
+    """A writer nested in atomic_paths (write_table into its temporary name) names the
+    target; an error of the block itself names every target, in one line."""
+    from ugvplan.errors import OutputError
+    from ugvplan.io.files import atomic_paths, write_json
+
+    names = ("evaluation.parquet", "evaluation.json")
+    targets = [tmp_path / "plans" / n for n in names]
+    with pytest.raises(OutputError) as err, atomic_paths(targets) as (table, summary):
+        write_json({}, summary)
+        with atomic_path(table):
+            _full()
+    assert str(err.value).startswith(f"{targets[0]}: the disk is full (")
+    with pytest.raises(OutputError) as err, atomic_paths(targets):
+        _full()
+    assert str(err.value).startswith(
+        f"{tmp_path / 'plans'}/{{evaluation.parquet, evaluation.json}}: the disk is full ("
+    )
+    with pytest.raises(OutputError) as err, atomic_dir(tmp_path / "m00") as folder:
+        write_json({}, folder / "summary.json")
+        with atomic_path(folder / "map.png"):
+            _full()
+    assert str(err.value).startswith(f"{tmp_path / 'm00' / 'map.png'}: the disk is full (")
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["plans"]
+    with atomic_paths([]) as none:
+        assert none == []

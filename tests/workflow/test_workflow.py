@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
 import subprocess
@@ -214,6 +215,47 @@ def test_a_removed_mission_is_reported_and_cleaned(run_dir: Path) -> None:
     assert "removed/" not in snakemake(run_dir, "-n").stderr
 
 
+FULL_DISK = """
+import errno, os
+if os.environ.get("UGVPLAN_TEST_FULL_DISK"):
+    import pandas
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    pandas.DataFrame.to_csv = full
+"""
+
+
+def test_a_full_disk_in_a_job_is_one_line(run_dir: Path, tmp_path: Path, monkeypatch) -> None:
+    """A job whose writer meets a full disk (simulated: missions.csv's to_csv raises
+    ENOSPC, through a sitecustomize) fails with one line naming the file and the fix, no
+    traceback, and no partial file; with space again the next run writes it."""
+    (tmp_path / "sitecustomize.py").write_text(FULL_DISK)
+    monkeypatch.setenv("PYTHONPATH", f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
+    monkeypatch.setenv("UGVPLAN_TEST_FULL_DISK", "1")
+    table = run_dir / "results" / "tiny" / "missions.csv"
+    table.unlink()
+    proc = snakemake(run_dir, check=False)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode != 0
+    errors = [line for line in out.splitlines() if line.startswith("ugvplan: error:")]
+    assert len(errors) == 1, out[-3000:]
+    assert re.fullmatch(
+        r"ugvplan: error: results/tiny/missions.csv: the disk is full \(No space left on "
+        r"device; \d+ MB free\); free space and re-run",
+        errors[0],
+    ), errors[0]
+    assert "Traceback" not in out
+    log = (run_dir / "results" / "tiny" / "logs" / "missions_table.log").read_text()
+    assert errors[0].removeprefix("ugvplan: error: ") in log and "Traceback" not in log
+    assert not table.exists() and not list(table.parent.glob(".missions*"))
+    monkeypatch.delenv("UGVPLAN_TEST_FULL_DISK")
+    assert planned_jobs(snakemake(run_dir, "-n")) == {"missions_table": 1}
+    snakemake(run_dir)
+    assert table.exists()
+
+
 def _dry_run_with(run_dir: Path, change) -> dict[str, int]:
     config = base_config()
     change(config["regions"]["tiny"])
@@ -407,6 +449,60 @@ def test_config_errors_stop_before_any_job(tmp_path: Path, change, message: str)
     assert proc.returncode != 0
     assert message in proc.stdout + proc.stderr
     assert not (tmp_path / "results").exists()
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
+def test_a_read_only_results_folder_is_one_line_before_any_job(tmp_path: Path) -> None:
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    config = base_config()
+    config["results"] = "locked/results"
+    write_config(tmp_path, config)
+    locked.chmod(0o555)
+    try:
+        proc = snakemake(tmp_path, "-n", check=False)
+    finally:
+        locked.chmod(0o755)
+    assert proc.returncode != 0
+    message = (
+        f"config: results: locked/results (to be created in {locked}): the folder is not "
+        "writable; make it writable"
+    )
+    assert message in proc.stdout + proc.stderr
+    assert "Traceback" not in proc.stdout + proc.stderr
+    assert not (locked / "results").exists()
+
+
+def test_the_results_folder_is_checked_for_writing(tmp_path: Path, monkeypatch) -> None:
+    """check_results_folder with os.access saying no (the tests run as root, whom
+    permissions do not stop): the folder, the parent it is to be made in, a folder in it."""
+    from ugvplan.errors import InputError
+    from ugvplan.workflow import config as cfg
+
+    monkeypatch.chdir(tmp_path)
+    denied: set[Path] = set()
+    real = os.access
+    monkeypatch.setattr(
+        cfg.os, "access", lambda p, mode: Path(p).absolute() not in denied and real(p, mode)
+    )
+    fix = "the folder is not writable; make it writable (chmod u+w) or set results: to a"
+    (tmp_path / "done" / "tiny" / "plans" / "across").mkdir(parents=True)
+    cfg.check_results_folder("done", ["tiny"])
+    cfg.check_results_folder("new/results", ["tiny"])
+    for folder, results, shown in (
+        (tmp_path, "new/results", f"new/results (to be created in {tmp_path})"),
+        (tmp_path / "done", "done", "done"),
+        (tmp_path / "done" / "tiny" / "plans" / "across", "done", "done/tiny/plans/across"),
+    ):
+        denied = {folder}
+        with pytest.raises(InputError) as err:
+            cfg.check_results_folder(results, ["tiny"])
+        assert str(err.value).startswith(f"config: results: {shown}: {fix}"), err.value
+        assert "\n" not in str(err.value)
+    denied = set()
+    (tmp_path / "a_file").write_text("")
+    with pytest.raises(InputError, match="a_file is a file, not a folder"):
+        cfg.check_results_folder("a_file/results", ["tiny"])
 
 
 def test_a_region_too_big_for_the_memory_is_refused_before_any_job(tmp_path: Path) -> None:
@@ -747,26 +843,36 @@ def test_the_config_check_rejects_a_start_the_tessellation_leaves_out(tmp_path: 
         _check(tmp_path, _start_outside_the_polygon)
 
 
-def test_only_input_errors_become_user_errors(tmp_path: Path) -> None:
-    """mission_error names the region and mission of an InputError and lets any other
-    exception through as it is; rule_logging logs and re-raises both. No script raises or
-    catches a plain ValueError (a bug must not pass for bad input)."""
+def test_only_input_errors_become_user_errors(tmp_path: Path, capsys) -> None:
+    """mission_error names the region and mission of an InputError (keeping its class)
+    and lets any other exception through as it is; rule_logging turns a user error into
+    one line (log and stderr) and exit code 2, and logs and re-raises a bug with its
+    traceback. No script raises or catches a plain ValueError (a bug must not pass for
+    bad input)."""
     import ast
 
-    from ugvplan.errors import InputError
+    from ugvplan.errors import InputError, OutputError
     from ugvplan.workflow.runtime import mission_error, rule_logging
 
     with pytest.raises(InputError, match=r"^region r, mission m: start: outside"):
         with mission_error("r", "m"):
             raise InputError("start: outside")
+    with pytest.raises(OutputError, match=r"^region r, mission m: x.json: the disk is full"):
+        with mission_error("r", "m"):
+            raise OutputError("x.json: the disk is full")
     with pytest.raises(ValueError, match=r"^a bug$") as err:
         with mission_error("r", "m"):
             raise ValueError("a bug")
     assert type(err.value) is ValueError
     log = tmp_path / "job.log"
-    with pytest.raises(InputError), rule_logging(log):
+    with pytest.raises(SystemExit) as stop, rule_logging(log):
         raise InputError("bad input")
-    assert "bad input" in log.read_text()
+    assert stop.value.code == 2
+    assert capsys.readouterr().err == "ugvplan: error: bad input\n"
+    assert "bad input" in log.read_text() and "Traceback" not in log.read_text()
+    with pytest.raises(ValueError), rule_logging(log):
+        raise ValueError("a bug")
+    assert "Traceback" in log.read_text() and capsys.readouterr().err == ""
     for script in sorted((REPO / "scripts").glob("*.py")):
         for node in ast.walk(ast.parse(script.read_text())):
             names = []

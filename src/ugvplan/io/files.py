@@ -11,6 +11,7 @@ of the same target removes those of processes no longer running
 from __future__ import annotations
 
 import contextlib
+import errno
 import glob
 import json
 import math
@@ -23,6 +24,8 @@ from typing import Any
 import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
+
+from ugvplan.errors import OutputError
 
 
 def _running(pid: int) -> bool:
@@ -97,22 +100,108 @@ def remove_leftovers(path: str | Path, dry_run: bool = False) -> list[Path]:
     return removed
 
 
+#: What GDAL, Arrow and SQLite say when the disk fills up under them (some raise no
+#: ``OSError`` with ``errno.ENOSPC``, only a message).
+DISK_FULL_MESSAGES = ("No space left on device", "Failed to commit transaction", "disk is full")
+#: Below this much free space (bytes), an I/O error of a writer is taken for a full disk:
+#: GDAL may report one as anything ("no such table: gpkg_contents" when the GeoPackage's
+#: first pages did not fit).
+LOW_SPACE = 16_000_000
+
+
+def _free_bytes(folder: Path) -> int | None:
+    import shutil
+
+    try:
+        return shutil.disk_usage(folder).free
+    except OSError:
+        return None
+
+
+def _free_space(folder: Path) -> str:
+    free = _free_bytes(folder)
+    return "free space unknown" if free is None else f"{free / 1e6:.0f} MB free"
+
+
+def _output_error(path: Path, exc: BaseException, shown: str) -> OutputError | None:
+    """The user error a failed write of ``path`` (named ``shown`` in the message) is, if
+    it is one: a full disk (by errno, by message, or an I/O error on a disk with next to
+    no space left), a folder that cannot be written."""
+    if isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT):
+        what = "the disk is full" if exc.errno == errno.ENOSPC else "the disk quota is used up"
+        return OutputError(
+            f"{shown}: {what} ({exc.strerror}; {_free_space(path.parent)}); free space and re-run"
+        )
+    message = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
+    said = any(m.lower() in message.lower() for m in DISK_FULL_MESSAGES)
+    # an I/O library's error (OSError: Arrow, rasterio; RuntimeError: pyogrio, GDAL) on a
+    # disk with next to no space left
+    io_error = isinstance(exc, OSError | RuntimeError)
+    free = _free_bytes(path.parent) if io_error and not said else None
+    if said or (free is not None and free < LOW_SPACE):
+        return OutputError(
+            f"{shown}: the disk is full ({type(exc).__name__}: {message[:120]}; "
+            f"{_free_space(path.parent)}); free space and re-run"
+        )
+    if isinstance(exc, OSError) and exc.errno in (errno.EACCES, errno.EPERM, errno.EROFS):
+        where = Path(exc.filename) if exc.filename else None
+        # the target, its temporary sibling or a folder on the way to it (not an input)
+        if where is not None and (where.parent == path.parent or where in path.parents):
+            return OutputError(
+                f"{shown}: cannot write it ({exc.strerror}); make {path.parent} writable "
+                "(or choose another results: folder) and re-run"
+            )
+    return None
+
+
+@contextlib.contextmanager
+def _as_output_errors(
+    path: Path, tmps: dict[Path, Path], shown: str | None = None
+) -> Iterator[None]:
+    """Turn a full disk or an unwritable folder while writing ``path`` into one line.
+
+    ``tmps`` maps the writer's temporary names to their targets: the error of a writer
+    nested in this one (that wrote into one of them) names the target instead.
+    """
+    try:
+        yield
+    except OutputError as exc:
+        for tmp, target in tmps.items():
+            if str(exc).startswith(str(tmp)):
+                raise OutputError(f"{target}{str(exc)[len(str(tmp)) :]}") from exc
+        raise
+    except Exception as exc:
+        error = _output_error(path, exc, shown or str(path))
+        if error is None:
+            raise
+        raise error from exc
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | Path) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; rename it onto ``path`` on success.
 
     The leftovers of killed earlier writers of ``path`` are removed first
     (:func:`remove_leftovers`).
+
+    Raises
+    ------
+    ugvplan.errors.OutputError
+        The disk is full (``ENOSPC``, or GDAL's / Arrow's words for it) or the folder
+        cannot be written: one line naming ``path`` and the fix, instead of the writer's
+        own error.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    remove_leftovers(path)
     tmp = path.with_name(f".{path.stem}.part{os.getpid()}{path.suffix}")
+    with _as_output_errors(path, {}):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        remove_leftovers(path)
     if tmp.exists():
         tmp.unlink()
     try:
-        yield tmp
-        tmp.replace(path)
+        with _as_output_errors(path, {tmp: path}):
+            yield tmp
+            tmp.replace(path)
     finally:
         if tmp.exists():
             tmp.unlink()
@@ -135,8 +224,21 @@ def atomic_paths(paths: Sequence[str | Path]) -> Iterator[list[Path]]:
     list of pathlib.Path
         One temporary path per target, in order.
     """
+    targets = [Path(p) for p in paths]
+    if not targets:
+        yield []
+        return
+    folders = {p.parent for p in targets}
+    shown = (
+        f"{targets[0].parent}/{{{', '.join(p.name for p in targets)}}}"
+        if len(targets) > 1 and len(folders) == 1
+        else ", ".join(map(str, targets))
+    )
     with contextlib.ExitStack() as stack:
-        yield [stack.enter_context(atomic_path(p)) for p in paths]
+        tmps = [stack.enter_context(atomic_path(p)) for p in targets]
+        # the error names every target: which one the disk filled up under is unknown
+        with _as_output_errors(targets[0], dict(zip(tmps, targets, strict=True)), shown):
+            yield tmps
 
 
 @contextlib.contextmanager
@@ -145,23 +247,26 @@ def atomic_dir(path: str | Path) -> Iterator[Path]:
 
     A job writing several files of one output folder (a batch of missions) leaves either
     the complete new folder or the old one, never a mix. The leftovers of killed earlier
-    writers of ``path`` are removed first (:func:`remove_leftovers`).
+    writers of ``path`` are removed first (:func:`remove_leftovers`); a full disk or an
+    unwritable folder is an :class:`~ugvplan.errors.OutputError` (see :func:`atomic_path`).
     """
     import shutil
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    remove_leftovers(path)
     tmp = path.with_name(f".{path.name}.part{os.getpid()}")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir()
+    with _as_output_errors(path, {}):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        remove_leftovers(path)
+        shutil.rmtree(tmp, ignore_errors=True)
+        tmp.mkdir()
     try:
-        yield tmp
-        old = path.with_name(f".{path.name}.old{os.getpid()}")
-        if path.exists():
-            path.replace(old)
-        tmp.replace(path)
-        shutil.rmtree(old, ignore_errors=True)
+        with _as_output_errors(path, {tmp: path}):
+            yield tmp
+            old = path.with_name(f".{path.name}.old{os.getpid()}")
+            if path.exists():
+                path.replace(old)
+            tmp.replace(path)
+            shutil.rmtree(old, ignore_errors=True)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 

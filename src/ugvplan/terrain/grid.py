@@ -13,9 +13,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
-import os
 import time
-import uuid
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,7 +31,7 @@ from scipy import ndimage
 from shapely.geometry.base import BaseGeometry
 
 from ugvplan.errors import InputError
-from ugvplan.io.files import read_table
+from ugvplan.io.files import atomic_paths, read_table
 from ugvplan.io.raster import Dem, DemGrid, bilinear, read_dem
 from ugvplan.terrain import hexgrid
 from ugvplan.terrain.gradient import neighbour_table, plane_gradient
@@ -756,13 +754,11 @@ def write_graph(graph: TerrainGraph, outdir: str | Path) -> None:
     Writes ``cells.parquet`` (GeoParquet with the CRS), ``links.parquet`` (the graph
     parameters in its schema metadata under ``ugvplan.terrain.grid``), ``maneuvers.parquet`` and
     ``cells.gpkg`` (layer ``cells``, for QGIS). Every file is first written under a
-    temporary name in ``outdir`` and renamed only when all are complete, so a failed
-    run leaves no partial file behind.
+    temporary name in ``outdir`` and renamed only when all are complete
+    (:func:`ugvplan.io.files.atomic_paths`), so a failed run leaves no partial file
+    behind.
     """
     outdir = Path(outdir)
-    outdir.mkdir(parents=True, exist_ok=True)
-    tag = f".tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
-    tmp = {name: outdir / f".{Path(name).stem}{tag}{Path(name).suffix}" for name in CELL_FILES}
     meta = {
         "spacing": graph.spacing,
         "connectivity": graph.connectivity,
@@ -770,7 +766,8 @@ def write_graph(graph: TerrainGraph, outdir: str | Path) -> None:
         "road_classes": list(graph.road_classes),
         "road_surface": graph.road_surface,
     }
-    try:
+    with atomic_paths([outdir / name for name in CELL_FILES]) as paths:
+        tmp = dict(zip(CELL_FILES, paths, strict=True))
         graph.cells.to_parquet(tmp["cells.parquet"], index=False)
         table = pa.Table.from_pandas(graph.links, preserve_index=False)
         schema_meta = dict(table.schema.metadata or {})
@@ -781,12 +778,6 @@ def write_graph(graph: TerrainGraph, outdir: str | Path) -> None:
             tmp["maneuvers.parquet"],
         )
         graph.cells.to_file(tmp["cells.gpkg"], driver="GPKG", layer="cells", engine="pyogrio")
-        for name in CELL_FILES:
-            os.replace(tmp[name], outdir / name)
-    finally:
-        for p in tmp.values():
-            if p.exists():
-                p.unlink()
 
 
 def read_graph(

@@ -513,6 +513,54 @@ def _exists(base: Path, value: str) -> bool:
     return (base / value).exists()
 
 
+def _nearest_existing(path: Path) -> Path:
+    """``path`` if it exists, else its nearest parent that does."""
+    for candidate in (path, *path.absolute().parents):
+        if candidate.exists() or candidate.is_symlink():
+            return candidate
+    return Path(path.anchor or "/")
+
+
+def check_results_folder(results: str | Path, regions: list[str]) -> None:
+    """Check that the workflow can write its outputs before any job runs.
+
+    The ``results:`` folder (while it does not exist, the nearest parent that does) and,
+    where they exist, each region's folder and the folders in it down to
+    ``plans/<mission>`` and ``members/b<batch>`` must be folders this user can write.
+
+    Parameters
+    ----------
+    results : path
+        The ``results:`` folder.
+    regions : list of str
+        The regions' names.
+
+    Raises
+    ------
+    InputError
+        Naming ``results:``, the folder and the fix, in one line.
+    """
+    results = Path(results)
+    fix = "make it writable (chmod u+w) or set results: to a folder you can write"
+    at = _nearest_existing(results)
+    shown = f"{results}" if at == results else f"{results} (to be created in {at})"
+    if not at.is_dir():
+        raise InputError(f"config: results: {shown}: {at} is a file, not a folder; {fix}")
+    folders = [at]
+    for region in regions if at == results else []:
+        top = results / region
+        if top.is_dir():
+            folders.append(top)
+            for sub in sorted(p for p in top.iterdir() if p.is_dir()):
+                folders.append(sub)
+                if sub.name in ("plans", "members"):
+                    folders += sorted(p for p in sub.iterdir() if p.is_dir())
+    for folder in folders:
+        if not os.access(folder, os.W_OK | os.X_OK):
+            where = shown if folder == at else str(folder)
+            raise InputError(f"config: results: {where}: the folder is not writable; {fix}")
+
+
 def check_config(
     config: dict,
     schema_path: str | Path,
@@ -546,6 +594,7 @@ def check_config(
     # one spelling of the folder for the rules' patterns and the targets ("results/",
     # "./results" and "results" name the same files)
     config["results"] = os.path.normpath(config["results"])
+    check_results_folder(config["results"], list(config["regions"]))
     limit = memory_limit_mb(memory_mb)
     infos = {}
     for name, region in config["regions"].items():

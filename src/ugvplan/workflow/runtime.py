@@ -18,11 +18,12 @@ from ugvplan.errors import InputError
 
 @contextlib.contextmanager
 def mission_error(region: str, mission: str) -> Iterator[None]:
-    """Prefix a user error (:class:`InputError`, nothing else) with the region and mission."""
+    """Prefix a user error (:class:`InputError` or a subclass, which it keeps; nothing
+    else) with the region and mission."""
     try:
         yield
     except InputError as exc:
-        raise InputError(f"region {region}, mission {mission}: {exc}") from exc
+        raise type(exc)(f"region {region}, mission {mission}: {exc}") from exc
 
 
 @contextlib.contextmanager
@@ -32,8 +33,10 @@ def rule_logging(
     """Send the ``ugvplan`` loggers to the rule's log file for the duration of a job.
 
     ``threads`` (the job's ``threads``) caps numba's thread pool, so that jobs running side
-    by side do not each start a thread per core. An exception is written to the log (with
-    its traceback) and re-raised, so the job fails and Snakemake removes its partial
+    by side do not each start a thread per core. A user error (:class:`InputError`: a bad
+    input, a full disk) is one line, in the log and on stderr, and the job exits with
+    code 2 (no traceback); any other exception is a bug: it is written to the log with its
+    traceback and re-raised. Either way the job fails and Snakemake removes its partial
     outputs.
     """
     if threads is not None:
@@ -55,6 +58,10 @@ def rule_logging(
     try:
         yield log
         log.info("done in %.2f s", time.perf_counter() - start)
+    except InputError as exc:
+        log.error("failed after %.2f s: %s", time.perf_counter() - start, exc)
+        print(f"ugvplan: error: {exc}", file=sys.stderr, flush=True)
+        raise SystemExit(2) from None
     except Exception:
         log.exception("failed after %.2f s", time.perf_counter() - start)
         raise
