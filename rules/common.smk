@@ -202,8 +202,12 @@ CODE = {
     "times": code_digest("ugvplan.models.travel_times"),
     "risk": code_digest("ugvplan.models.risk", "ugvplan.figures.convergence"),
     "costs": code_digest("ugvplan.models.costs"),
-    "plan": code_digest("ugvplan.plan", "ugvplan.figures.tradeoff", "ugvplan.figures.maps"),
-    "evaluate": code_digest("ugvplan.evaluation", "ugvplan.plan", "ugvplan.figures.evaluation"),
+    "plan": code_digest(
+        "ugvplan.plan", "ugvplan.figures.tradeoff", "ugvplan.figures.maps"
+    ),
+    "evaluate": code_digest(
+        "ugvplan.evaluation", "ugvplan.plan", "ugvplan.figures.evaluation"
+    ),
     "maps": code_digest("ugvplan.figures.maps"),
 }
 
@@ -235,9 +239,13 @@ def all_targets():
         targets += [f for r in REGION_RULES for f in rule_outputs(r, region=region)]
         if s.prepared:
             targets += rule_outputs("prepare_dem", region=region)
-        member_rules = BATCH_RULES + (("member_times",) if config["keep_member_times"] else ())
+        member_rules = BATCH_RULES + (
+            ("member_times",) if config["keep_member_times"] else ()
+        )
         n = range(len(batches(region)))
-        targets += [f for r in member_rules for f in rule_outputs(r, region=region, batch=n)]
+        targets += [
+            f for r in member_rules for f in rule_outputs(r, region=region, batch=n)
+        ]
         targets += region_mission_files(region) + batch_repairs(region)
     return targets
 
@@ -295,13 +303,17 @@ def batch_repairs(region):
     index = _read_index(os.path.join(base, "plans.json")) if s.batch else {}
     if set(index) != set(s.batch):
         return []
-    assessed = _read_index(os.path.join(base, "evaluation.json")) if evaluated(region) else {}
+    assessed = (
+        _read_index(os.path.join(base, "evaluation.json")) if evaluated(region) else {}
+    )
     lost = []
     for mission, entry in index.items():
         if not isinstance(entry, dict) or entry.get("status") != "ok":
             continue
         files = rule_outputs("plan", region=region, mission=mission)
-        if isinstance(assessed.get(mission), dict) and assessed[mission].get("evaluated"):
+        if isinstance(assessed.get(mission), dict) and assessed[mission].get(
+            "evaluated"
+        ):
             files += rule_outputs("evaluate", region=region, mission=mission)
         lost += [f for f in files if not os.path.exists(f)]
     return lost

@@ -9,7 +9,6 @@ import time
 from pathlib import Path
 from types import SimpleNamespace
 
-
 from ugvplan.cli import main
 from ugvplan.workflow.folders import stale_plan_folders, stale_warning, stale_warnings
 

@@ -158,7 +158,9 @@ def test_every_output_is_a_target(run_dir: Path) -> None:
     an up-to-date job is not rebuilt): every output of every job is an input of `all`."""
     proc = snakemake(run_dir, "-n", "--forceall")
     text = proc.stdout + proc.stderr
-    targets = set(re.search(r"^(?:local)?rule all:\n\s+input: (.*)$", text, flags=re.M)[1].split(", "))
+    targets = set(
+        re.search(r"^(?:local)?rule all:\n\s+input: (.*)$", text, flags=re.M)[1].split(", ")
+    )
     outputs = _job_files(proc, "output")
     assert "results/tiny/plans/across/evaluation.png" in outputs
     assert outputs - targets == set()
@@ -405,7 +407,7 @@ def test_a_results_name_with_braces_is_refused(tmp_path: Path) -> None:
     for bad, message in (("out/{region}", "{ or }"), ("", "should be non-empty")):
         config = base_config()
         config["results"] = bad
-        with pytest.raises(InputError, match="^config: results: ") as err:
+        with pytest.raises(InputError, match=r"^config: results: ") as err:
             check_schema(config, REPO / "config" / "schema.yaml")
         assert message in str(err.value) and "\n" not in str(err.value)
 

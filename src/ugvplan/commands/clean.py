@@ -41,7 +41,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "after removing missions, then clean. Folders newer than missions.csv are kept."
         ),
     )
-    p.add_argument("region_dir", type=Path, help="the region's results folder, e.g. results/mn_lidar")
+    p.add_argument(
+        "region_dir", type=Path, help="the region's results folder, e.g. results/mn_lidar"
+    )
     p.add_argument(
         "--dry-run", "-n", action="store_true", help="print what would be removed, remove nothing"
     )
@@ -76,8 +78,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"{region}: no such results folder; give results/<region>")
     if not table.is_file():
         raise InputError(
-            f"{table}: not found; run the workflow first (missions.csv lists the region's "
-            "missions)"
+            f"{table}: not found; run the workflow first (missions.csv lists the region's missions)"
         )
     plans = region / "plans"
     if plans.is_symlink():

@@ -86,10 +86,11 @@ def stale_warning(results: str | Path, region: str, missions: Iterable[str]) -> 
     if not stale:
         return None
     names = ", ".join(f"{p.name}/" for p in stale)
+    command = f"ugvplan clean {shlex.quote(str(region_dir))}"
     return (
         f"{region_dir}/plans: {len(stale)} folder(s) of missions no longer in "
         f"regions.{region} (config or missions file): {names}; once this run has written "
-        f"missions.csv, remove them with `ugvplan clean {shlex.quote(str(region_dir))}` (--dry-run to list)"
+        f"missions.csv, remove them with `{command}` (--dry-run to list)"
     )
 
 
@@ -109,7 +110,5 @@ def stale_warnings(results: str | Path, regions: Mapping[str, RegionSettings]) -
     list of str
         One line per region.
     """
-    lines = (
-        stale_warning(results, name, [*s.missions, *s.batch]) for name, s in regions.items()
-    )
+    lines = (stale_warning(results, name, [*s.missions, *s.batch]) for name, s in regions.items())
     return [line for line in lines if line]
