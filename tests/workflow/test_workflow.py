@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
 import subprocess
@@ -155,6 +156,117 @@ def test_nothing_to_do_after_a_complete_run(run_dir: Path) -> None:
     assert planned_jobs(snakemake(run_dir, "-n")) == {}
 
 
+def _job_files(proc: subprocess.CompletedProcess, kind: str) -> set[str]:
+    """The ``input:`` or ``output:`` files of every job a dry run lists."""
+    lines = re.findall(rf"^\s+{kind}: (.*)$", proc.stdout + proc.stderr, flags=re.M)
+    return {f for line in lines for f in line.split(", ")}
+
+
+def test_every_output_is_a_target(run_dir: Path) -> None:
+    """Snakemake rebuilds a deleted file only when a job that runs needs it (an input of
+    an up-to-date job is not rebuilt): every output of every job is an input of `all`."""
+    proc = snakemake(run_dir, "-n", "--forceall")
+    text = proc.stdout + proc.stderr
+    targets = set(
+        re.search(r"^(?:local)?rule all:\n\s+input: (.*)$", text, flags=re.M)[1].split(", ")
+    )
+    outputs = _job_files(proc, "output")
+    assert "results/tiny/plans/across/evaluation.png" in outputs
+    assert outputs - targets == set()
+
+
+def test_a_deleted_output_is_rebuilt(run_dir: Path) -> None:
+    """A deleted file is rebuilt; the job rebuilding it removes what a killed writer of
+    the same file left (a hidden part file of a process no longer running)."""
+    plan = run_dir / "results" / "tiny" / "plans" / "across"
+    for name in ("evaluation.png", "routes.gpx"):
+        (plan / name).unlink()
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    leftovers = [plan / f".routes.part{dead.pid}.gpx", plan / f".evaluation.part{dead.pid}.png"]
+    for leftover in leftovers:
+        leftover.write_text("half a file")
+    assert planned_jobs(snakemake(run_dir, "-n")) == {
+        "plan": 1,
+        "evaluate": 1,
+        "missions_table": 1,
+    }
+    snakemake(run_dir)
+    assert (plan / "evaluation.png").exists() and (plan / "routes.gpx").exists()
+    assert not [p for p in leftovers if p.exists()]
+    assert planned_jobs(snakemake(run_dir, "-n")) == {}
+
+
+def test_a_removed_mission_is_reported_and_cleaned(run_dir: Path) -> None:
+    """A plan folder of a mission no longer configured: one warning line at parse time
+    naming it and the command; `ugvplan clean` removes it (and nothing else)."""
+    import os
+
+    region = run_dir / "results" / "tiny"
+    stale = region / "plans" / "removed"
+    stale.mkdir()
+    (stale / "summary.json").write_text("{}\n")
+    past = (region / "missions.csv").stat().st_mtime - 60
+    os.utime(stale, (past, past))
+    proc = snakemake(run_dir, "-n")
+    lines = [line for line in proc.stderr.splitlines() if "removed/" in line]
+    assert lines == [
+        "warning: results/tiny/plans: 1 folder(s) of missions no longer in regions.tiny "
+        "(config or missions file): removed/; once this run has written missions.csv, "
+        "remove them with `ugvplan clean results/tiny` (--dry-run to list)"
+    ]
+    ugvplan = Path(sys.executable).parent / "ugvplan"
+    before = sorted(p for p in region.rglob("*") if stale not in (p, *p.parents))
+    done = subprocess.run(
+        [str(ugvplan), "clean", "results/tiny"], capture_output=True, text=True, cwd=run_dir
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines() == ["removed results/tiny/plans/removed/"]
+    assert not stale.exists() and sorted(region.rglob("*")) == before
+    assert "removed/" not in snakemake(run_dir, "-n").stderr
+
+
+FULL_DISK = """
+import errno, os
+if os.environ.get("UGVPLAN_TEST_FULL_DISK"):
+    import pandas
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    pandas.DataFrame.to_csv = full
+"""
+
+
+def test_a_full_disk_in_a_job_is_one_line(run_dir: Path, tmp_path: Path, monkeypatch) -> None:
+    """A job whose writer meets a full disk (simulated: missions.csv's to_csv raises
+    ENOSPC, through a sitecustomize) fails with one line naming the file and the fix, no
+    traceback, and no partial file; with space again the next run writes it."""
+    (tmp_path / "sitecustomize.py").write_text(FULL_DISK)
+    monkeypatch.setenv("PYTHONPATH", f"{tmp_path}{os.pathsep}{os.environ.get('PYTHONPATH', '')}")
+    monkeypatch.setenv("UGVPLAN_TEST_FULL_DISK", "1")
+    table = run_dir / "results" / "tiny" / "missions.csv"
+    table.unlink()
+    proc = snakemake(run_dir, check=False)
+    out = proc.stdout + proc.stderr
+    assert proc.returncode != 0
+    errors = [line for line in out.splitlines() if line.startswith("ugvplan: error:")]
+    assert len(errors) == 1, out[-3000:]
+    assert re.fullmatch(
+        r"ugvplan: error: results/tiny/missions.csv: the disk is full \(No space left on "
+        r"device; \d+ MB free\); free space and re-run",
+        errors[0],
+    ), errors[0]
+    assert "Traceback" not in out
+    log = (run_dir / "results" / "tiny" / "logs" / "missions_table.log").read_text()
+    assert errors[0].removeprefix("ugvplan: error: ") in log and "Traceback" not in log
+    assert not table.exists() and not list(table.parent.glob(".missions*"))
+    monkeypatch.delenv("UGVPLAN_TEST_FULL_DISK")
+    assert planned_jobs(snakemake(run_dir, "-n")) == {"missions_table": 1}
+    snakemake(run_dir)
+    assert table.exists()
+
+
 def _dry_run_with(run_dir: Path, change) -> dict[str, int]:
     config = base_config()
     change(config["regions"]["tiny"])
@@ -262,6 +374,53 @@ def test_per_region_target_runs_only_that_region(tmp_path: Path) -> None:
     }
 
 
+def _listing(folder: Path, skip: Path) -> dict[str, tuple[int, int]]:
+    """Every file and folder under ``folder`` (but ``.snakemake/`` and ``skip``), a file
+    with its size and modification time."""
+    found = {}
+    for path in sorted(folder.rglob("*")):
+        rel = path.relative_to(folder)
+        if rel.parts[0] == ".snakemake" or path == skip or skip in path.parents:
+            continue
+        st = path.lstat()
+        found[str(rel)] = (st.st_size, st.st_mtime_ns) if path.is_file() else (0, 0)
+    return found
+
+
+def test_a_results_folder_with_shell_characters_is_only_a_name(tmp_path: Path) -> None:
+    """No rule hands a path to a shell: a ``results:`` folder with a space, a quote and
+    ``$(...)`` gets the outputs, and nothing else in the working directory changes (no
+    PWNED file, the decoy folders whose names a split path would hit are untouched)."""
+    results = tmp_path / "tmp" / "my res'ults $(touch PWNED)"
+    for decoy in ("tmp/my", "tmp/res'ults", "tmp/decoy"):
+        (tmp_path / decoy).mkdir(parents=True)
+        (tmp_path / decoy / "keep.txt").write_text("keep me\n")
+    config = base_config()
+    config["results"] = "tmp/my res'ults $(touch PWNED)"
+    write_config(tmp_path, config)
+    before = _listing(tmp_path, results)
+    snakemake(tmp_path)
+    assert (results / "tiny" / "missions.csv").exists()
+    assert (results / "tiny" / "plans" / "across" / "evaluation.png").exists()
+    assert _listing(tmp_path, results) == before
+    assert not list(tmp_path.rglob("PWNED")) and not (REPO / "PWNED").exists()
+    for decoy in ("tmp/my", "tmp/res'ults", "tmp/decoy"):
+        assert (tmp_path / decoy / "keep.txt").read_text() == "keep me\n"
+    assert planned_jobs(snakemake(tmp_path, "-n")) == {}
+
+
+def test_a_results_name_with_braces_is_refused(tmp_path: Path) -> None:
+    from ugvplan.errors import InputError
+    from ugvplan.workflow.config import check_schema
+
+    for bad, message in (("out/{region}", "{ or }"), ("", "should be non-empty")):
+        config = base_config()
+        config["results"] = bad
+        with pytest.raises(InputError, match=r"^config: results: ") as err:
+            check_schema(config, REPO / "config" / "schema.yaml")
+        assert message in str(err.value) and "\n" not in str(err.value)
+
+
 @pytest.mark.parametrize(
     ("change", "message"),
     [
@@ -301,6 +460,60 @@ def test_config_errors_stop_before_any_job(tmp_path: Path, change, message: str)
     assert proc.returncode != 0
     assert message in proc.stdout + proc.stderr
     assert not (tmp_path / "results").exists()
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root writes into read-only folders")
+def test_a_read_only_results_folder_is_one_line_before_any_job(tmp_path: Path) -> None:
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    config = base_config()
+    config["results"] = "locked/results"
+    write_config(tmp_path, config)
+    locked.chmod(0o555)
+    try:
+        proc = snakemake(tmp_path, "-n", check=False)
+    finally:
+        locked.chmod(0o755)
+    assert proc.returncode != 0
+    message = (
+        f"config: results: locked/results (to be created in {locked}): the folder is not "
+        "writable; make it writable"
+    )
+    assert message in proc.stdout + proc.stderr
+    assert "Traceback" not in proc.stdout + proc.stderr
+    assert not (locked / "results").exists()
+
+
+def test_the_results_folder_is_checked_for_writing(tmp_path: Path, monkeypatch) -> None:
+    """check_results_folder with os.access saying no (the tests run as root, whom
+    permissions do not stop): the folder, the parent it is to be made in, a folder in it."""
+    from ugvplan.errors import InputError
+    from ugvplan.workflow import config as cfg
+
+    monkeypatch.chdir(tmp_path)
+    denied: set[Path] = set()
+    real = os.access
+    monkeypatch.setattr(
+        cfg.os, "access", lambda p, mode: Path(p).absolute() not in denied and real(p, mode)
+    )
+    fix = "the folder is not writable; make it writable (chmod u+w) or set results: to a"
+    (tmp_path / "done" / "tiny" / "plans" / "across").mkdir(parents=True)
+    cfg.check_results_folder("done", ["tiny"])
+    cfg.check_results_folder("new/results", ["tiny"])
+    for folder, results, shown in (
+        (tmp_path, "new/results", f"new/results (to be created in {tmp_path})"),
+        (tmp_path / "done", "done", "done"),
+        (tmp_path / "done" / "tiny" / "plans" / "across", "done", "done/tiny/plans/across"),
+    ):
+        denied = {folder}
+        with pytest.raises(InputError) as err:
+            cfg.check_results_folder(results, ["tiny"])
+        assert str(err.value).startswith(f"config: results: {shown}: {fix}"), err.value
+        assert "\n" not in str(err.value)
+    denied = set()
+    (tmp_path / "a_file").write_text("")
+    with pytest.raises(InputError, match="a_file is a file, not a folder"):
+        cfg.check_results_folder("a_file/results", ["tiny"])
 
 
 def test_a_region_too_big_for_the_memory_is_refused_before_any_job(tmp_path: Path) -> None:
@@ -602,6 +815,22 @@ def test_real_world_inputs_and_a_batch_of_missions(tmp_path: Path) -> None:
     assert np.isfinite(links["road_speed_mps"]).any()
     way = pd.read_csv(res / "plans" / planned["mission"].iloc[0] / "waypoints.csv")
     assert list(way.columns) == ["x", "y", "heading_deg", "speed_mps", "time_s"]
+    assert planned_jobs(snakemake(tmp_path, "-n")) == {}
+
+    # a lost file of a batch mission is rebuilt by the per-mission rules, that mission
+    # alone, to the same contents
+    a, b = (res / "plans" / name for name in planned["mission"].iloc[:2])
+    summary = json.loads((a / "summary.json").read_text())
+    evaluation = json.loads((b / "evaluation.json").read_text())
+    (a / "map.png").unlink()
+    (b / "evaluation.png").unlink()
+    assert planned_jobs(snakemake(tmp_path, "-n")) == {"plan": 1, "evaluate": 1}
+    snakemake(tmp_path)
+    assert (a / "map.png").exists() and (b / "evaluation.png").exists()
+    again = json.loads((a / "summary.json").read_text())
+    assert again["batch"] is True and again["strategy"] == summary["strategy"]
+    assert json.loads((b / "evaluation.json").read_text()) == evaluation
+    assert planned_jobs(snakemake(tmp_path, "-n")) == {}
 
 
 # --------------------------------------------------------------------------- config checks
@@ -815,26 +1044,36 @@ def test_the_largest_spacing_fits_two_hexagons_wherever_the_box_lies() -> None:
         assert candidates_in_bbox(x0, y0, x0 + w, y0 + h, s)[0].size >= MIN_HEXAGONS
 
 
-def test_only_input_errors_become_user_errors(tmp_path: Path) -> None:
-    """mission_error names the region and mission of an InputError and lets any other
-    exception through as it is; rule_logging logs and re-raises both. No script raises or
-    catches a plain ValueError (a bug must not pass for bad input)."""
+def test_only_input_errors_become_user_errors(tmp_path: Path, capsys) -> None:
+    """mission_error names the region and mission of an InputError (keeping its class)
+    and lets any other exception through as it is; rule_logging turns a user error into
+    one line (log and stderr) and exit code 2, and logs and re-raises a bug with its
+    traceback. No script raises or catches a plain ValueError (a bug must not pass for
+    bad input)."""
     import ast
 
-    from ugvplan.errors import InputError
+    from ugvplan.errors import InputError, OutputError
     from ugvplan.workflow.runtime import mission_error, rule_logging
 
     with pytest.raises(InputError, match=r"^region r, mission m: start: outside"):
         with mission_error("r", "m"):
             raise InputError("start: outside")
+    with pytest.raises(OutputError, match=r"^region r, mission m: x.json: the disk is full"):
+        with mission_error("r", "m"):
+            raise OutputError("x.json: the disk is full")
     with pytest.raises(ValueError, match=r"^a bug$") as err:
         with mission_error("r", "m"):
             raise ValueError("a bug")
     assert type(err.value) is ValueError
     log = tmp_path / "job.log"
-    with pytest.raises(InputError), rule_logging(log):
+    with pytest.raises(SystemExit) as stop, rule_logging(log):
         raise InputError("bad input")
-    assert "bad input" in log.read_text()
+    assert stop.value.code == 2
+    assert capsys.readouterr().err == "ugvplan: error: bad input\n"
+    assert "bad input" in log.read_text() and "Traceback" not in log.read_text()
+    with pytest.raises(ValueError), rule_logging(log):
+        raise ValueError("a bug")
+    assert "Traceback" in log.read_text() and capsys.readouterr().err == ""
     for script in sorted((REPO / "scripts").glob("*.py")):
         for node in ast.walk(ast.parse(script.read_text())):
             names = []
