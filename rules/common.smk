@@ -185,12 +185,14 @@ def _size(wildcards, input):
     )
 
 
-def mem_mb(rule):
-    """Resource function: the estimated peak memory of a job of ``rule`` (MB)."""
+def mem_mb(rule, batch=False):
+    """Resource function: the estimated peak memory of a job of ``rule`` (MB); with
+    ``batch``, a job holding every mission of the region's missions file at once."""
 
     def estimate(wildcards, input):
         cells, maneuvers = _size(wildcards, input)
-        return job_memory_mb(rule, maneuvers, cells)
+        missions = len(settings(wildcards).batch) if batch else 1
+        return job_memory_mb(rule, maneuvers, cells, missions)
 
     return estimate
 

@@ -135,7 +135,7 @@ rule evaluate_batch:
         "../envs/ugvplan.yaml"
     threads: EVALUATE_THREADS
     resources:
-        mem_mb=mem_mb("evaluate"),
+        mem_mb=mem_mb("evaluate", batch=True),
     params:
         code=CODE["evaluate"],
     script:

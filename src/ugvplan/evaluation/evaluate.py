@@ -918,21 +918,24 @@ def heldout_tradeoff(plan: Plan, world: TerrainWorld, settings: EvaluationSettin
     if n == 0 or plan.options.risk_model != "exposure" or not plan.options.tradeoff_weights:
         return out
     val = replace(settings, stream="validation", realizations=n)
-    evaluators: dict[float, Evaluator] = {}
+    # the realizations are drawn once and shared by every λ (the same graph); one λ's
+    # planner and evaluator at a time, so the memory is that of one plan
+    reals = [world.realize(plan.graph, r, val) for r in range(n)]
+    base = Evaluator(plan, world, val)
+    rows: dict[object, list[dict]] = {"baselines": []}
+    for r, real in enumerate(reals):
+        rows["baselines"] += base._one(r, real, strategies=("fastest_C", "priced_route"))
+    del base
     for lam in sorted(plan.options.tradeoff_weights):
         try:
             p = plan_graph(plan.graph, replace(plan.options, exposure_weight=lam), sweep=False)
         except InputError:
             continue
-        evaluators[lam] = Evaluator(p, world, val)
-    base = Evaluator(plan, world, val)
-    rows: dict[object, list[dict]] = {lam: [] for lam in evaluators}
-    rows["baselines"] = []
-    for r in range(n):
-        real = world.realize(plan.graph, r, val)
-        rows["baselines"] += base._one(r, real, strategies=("fastest_C", "priced_route"))
-        for lam, ev in evaluators.items():
-            rows[lam] += ev._one(r, real, strategies=("hyperpath_adaptive",))
+        ev = Evaluator(p, world, val)
+        rows[lam] = [
+            row for r, real in enumerate(reals) for row in ev._one(r, real, ("hyperpath_adaptive",))
+        ]
+        del ev, p
 
     def point(table: pd.DataFrame, name: str) -> dict:
         t = table[table["strategy"] == name]
@@ -947,10 +950,11 @@ def heldout_tradeoff(plan: Plan, world: TerrainWorld, settings: EvaluationSettin
             "arrived_fraction": float(t["arrived"].mean()) if len(t) else None,
         }
 
-    points = []
-    for lam in evaluators:
-        pt = point(pd.DataFrame(rows[lam]), "hyperpath_adaptive")
-        points.append({"exposure_weight": lam, **pt})
+    points = [
+        {"exposure_weight": key, **point(pd.DataFrame(rows[key]), "hyperpath_adaptive")}
+        for key in rows
+        if key != "baselines"
+    ]
     for pt in points:
         a, b = pt["time_failure_counted_mean_s"], pt["exposure_mean_s"]
         pt["dominated"] = (

@@ -23,15 +23,23 @@ JOB_MEMORY = {
     "aggregate_risk": (400, 0, 2300),
     "aggregate_costs": (900, 0, 0),
     "plan": (650, 125, 0),
-    "evaluate": (900, 200, 0),
+    "evaluate": (900, 300, 0),
     "region_maps": (1200, 58, 0),
 }
+#: Bytes per maneuver for each further mission a job holds at once (an evaluation batch
+#: keeps one evaluator per mission: its priced costs, trees, sensor and map times).
+#: Refitted with the judge's strategies on ``make run``'s evaluate jobs (Big Tujunga's
+#: batch of 4 missions on 0.64 M maneuvers peaked at 1.13 GB, the INL's single mission on
+#: 0.40 M at 0.71 GB); the tile's single-mission figure (74 M) was not re-measured.
+PER_EXTRA_MISSION = {"evaluate": 120}
 
 
-def job_memory_mb(rule: str, n_maneuvers: int, n_cells: int) -> int:
-    """Estimated peak memory of a job of ``rule`` on a region of that size, in MB."""
+def job_memory_mb(rule: str, n_maneuvers: int, n_cells: int, missions: int = 1) -> int:
+    """Estimated peak memory of a job of ``rule`` on a region of that size, holding
+    ``missions`` missions at once, in MB."""
     base, per_m, per_c = JOB_MEMORY.get(rule, (400, 0, 0))
-    return math.ceil(base + (per_m * n_maneuvers + per_c * n_cells) / 1e6)
+    extra = PER_EXTRA_MISSION.get(rule, 0) * max(missions - 1, 0)
+    return math.ceil(base + ((per_m + extra) * n_maneuvers + per_c * n_cells) / 1e6)
 
 
 def region_size(region: dict, box: tuple[float, float, float, float]) -> tuple[int, int]:
