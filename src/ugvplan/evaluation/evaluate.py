@@ -1,60 +1,39 @@
 """Held-out evaluation: drive each strategy through terrain realizations the planner never saw.
 
 A plan is judged by what a vehicle following it experiences, not by its own objective.
-Each **realization** ``r`` is a terrain drawn from the same error model as the planning
-members but from separate random streams (:data:`ugvplan.models.dem_error.HELD_OUT`): adding
-planning members never changes it, and it is never one of them.
+Each **realization** ``r`` is a terrain drawn from separate random streams
+(:data:`ugvplan.models.dem_error.HELD_OUT` for the reported **test** stream,
+:data:`HELD_OUT_VALIDATION` for the **validation** stream on which defaults are chosen):
+adding planning members never changes it, and it is never one of them. By default it is
+drawn from the planner's own models; ``evaluation.truth`` (:mod:`ugvplan.evaluation.truth`)
+draws it from others, on a DEM window fixed by the region so that realizations stay
+paired across truths.
 
-* Its DEM is the DEM plus the error field of stream ``(HELD_OUT, r)``.
-* Its soil is dry or wet: with ``wetness: uniform`` the whole region is wet with
-  probability ``wet_probability``; with ``wetness: patchy`` a spatially correlated Gaussian
-  field (stream ``(HELD_OUT, r, 2)``, correlation length ``wet_corr_length_m``) is wet where
-  it exceeds the quantile that leaves a share ``wet_probability`` of the area wet. Patchy
-  soil is a stress test beyond the planning model's two uniform states.
+* Its DEM is the DEM plus the error field of stream ``(S, r)``.
+* Its soil is dry or wet: uniform soil is stratified over the stream (exactly the expected
+  number of wet realizations); ``wetness: patchy`` thresholds a correlated Gaussian field.
 * Every planner arc has a realized travel time (the speed kernel on that terrain and soil;
-  ``inf`` where it is impassable) and every cell a realized visibility: the fixed
-  observers and the realization's own draw of candidate observers (stream ``(HELD_OUT, r,
-  STREAM_OBSERVERS)``) that see it on that terrain, the vehicle's height as target, each
-  detecting with the detection model's probability at its distance.
+  ``inf`` where it is impassable) and every cell a realized visibility.
 
-**Information model.** The vehicle carries the plan (the hyperpath's attractive arcs, their
-labels ``u`` and the planning costs). At a node it senses the realized times of the arcs
-leaving that node, including whether they are passable; it never senses being seen. A
-blocked arc is discovered at its start.
+**Information model.** The vehicle carries the plan. Where it stands it senses the
+realized time and passability of the arcs leaving its node and of every arc whose crossed
+cell lies within ``sensing_radius_m`` (:class:`_Sensor`); it never senses being seen.
 
-**Strategies** (:data:`STRATEGIES`), each simulated from start to goal:
+**Strategies** (:data:`STRATEGIES`): the hyperpath's (``hyperpath_adaptive``,
+``hyperpath_by_P``, ``most_likely_route``), the competitors (``priced_route``: one shortest
+route on the planner's priced cost with its waiting term; ``replanning_route``: that route
+re-planned on the sensed map; ``soil_clairvoyant``: planned knowing the soil), the blind
+baselines (``fastest_C``, ``fastest_C_plus_D``) and two oracles (``oracle`` on time,
+``oracle_objective`` on time plus the exposure price). A strategy re-plans when its plan
+breaks; when its own re-plan finds no way on it takes the last resort
+(:data:`LAST_RESORT`), the same for every strategy. A run that cannot arrive, or takes more
+than ``max_time_factor`` times the oracle's time, has failed.
 
-* ``hyperpath_adaptive`` — among the attractive arcs at the node that are passable now,
-  take the one minimising the realized cost of the arc plus the label of its head
-  (realized time · (1 + λ·p + β·p_block) + u under the exposure model, realized time ·
-  (1 + β·p_block) + u under the thesis model; λ the exposure weight, β the block price);
-* ``hyperpath_by_P`` — draw the next arc with probability ∝ P among the passable
-  attractive arcs (the Spiess–Florian reading of a hyperpath);
-* ``most_likely_route`` — the route of largest P, followed blindly;
-* ``fastest_C`` — the fastest route on C over every arc (what a planner ignoring the
-  uncertainty drives);
-* ``fastest_C_plus_D`` — the fastest route on C + D over the arcs the planner allows;
-* ``oracle`` — the fastest route on the realized times, with full knowledge: a lower bound
-  of every strategy's time in every realization.
-
-A strategy whose next arc is blocked (or, for the hyperpaths, whose attractive arcs are
-all blocked) **re-plans** from where it stands, with the planner's own costs and every arc
-it has found blocked removed; re-plans are counted. A run that cannot arrive (no route
-left) or would take more than ``max_time_factor`` times the oracle's time counts as
-failed, not as an infinite time.
-
-**Metrics** per strategy (:func:`summarise`), each with its standard error:
-``arrived_fraction``; over the arrived runs ``time_mean_s``, ``time_p95_s``,
-``time_cvar90_s`` (mean of the worst 10 %), ``exposure_mean_s`` (seconds in cells seen by
-at least one observer, weighted by the probability of detection), ``observer_seconds_mean``
-(seconds × expected observers detecting), ``p_seen`` (the probability of being detected at
-least once, each arc an independent chance; with certain detection the share of runs seen
-at all), ``regret_mean_s`` (time minus the oracle's); over all runs ``replans_mean``.
-Means have the standard error s/√n, fractions √(p(1−p)/n), the 95th percentile and the
-CVaR a bootstrap one.
-
-Time and exposure of an arc are split over its pieces as in the planner: the crossed cell,
-and for a ring-2 half its flanking edge (seen when either flanking cell is seen).
+**Metrics** (:func:`summarise`): arrival, the failure-counted time, time, exposure, the
+in-view share, P(detected) as a hazard over observer-seconds per detection rate, regret in
+time and in the objective, fallbacks and re-plans, each with its standard error, and the
+paired comparisons of :mod:`ugvplan.evaluation.statistics`. The model reference is
+``docs/models/evaluation.md``.
 """
 
 from __future__ import annotations
@@ -719,8 +698,9 @@ class Evaluator:
         -------
         runs : DataFrame
             One row per realization × strategy: ``realization, strategy, arrived,
-            time_s, regret_s, exposure_s, observer_seconds, p_detected, replans,
-            backtracks, steps, wet_share`` (NaN for failed runs).
+            time_s, oracle_time_s, regret_s, objective_s, regret_objective_s, exposure_s,
+            observer_seconds, in_view_share, replans, backtracks, fell_back, steps,
+            wet_share`` (NaN for failed runs).
         metrics : dict
             :func:`summarise` of the runs.
         """
