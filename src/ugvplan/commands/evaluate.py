@@ -19,6 +19,7 @@ import json
 from pathlib import Path
 
 from ugvplan.commands.outputs import add_force, check_out_folder
+from ugvplan.commands.progress import progress_bar
 from ugvplan.errors import InputError
 
 #: The files the command writes into ``--out``.
@@ -38,6 +39,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "so that the workflow's plans/<mission>/evaluation.* are never replaced "
             "unless --force is given."
         ),
+        epilog="A progress bar of the realizations is drawn on stderr when it is a terminal.",
     )
     p.add_argument("region_dir", help="the region's results folder, e.g. results/bigtujunga")
     which = p.add_mutually_exclusive_group(required=True)
@@ -163,7 +165,8 @@ def run(args: argparse.Namespace) -> int:
     if args.truth is not None:
         overrides["truth"] = read_truth(args.truth)
     try:
-        metrics = evaluate_plan(region, plan_dir, args.out, overrides, dem=args.dem)
+        with progress_bar(args.realizations, "realizations") as progress:
+            metrics = evaluate_plan(region, plan_dir, args.out, overrides, progress, args.dem)
     except InputError as exc:
         msg = str(exc)
         for key in overrides:
