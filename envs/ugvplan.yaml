@@ -16,7 +16,6 @@ dependencies:
   - pyproj >=3.6,<4
   - pyogrio >=0.8,<1
   - matplotlib-base >=3.8,<4
-  - joblib >=1.3,<2
   - jsonschema >=4.20,<5
   - pyyaml >=6.0,<7
   - tqdm >=4.66,<5
