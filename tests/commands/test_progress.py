@@ -27,7 +27,7 @@ _EVALUATE = textwrap.dedent(
     import ugvplan.evaluation.evaluate as ev
     from ugvplan.cli import main
 
-    def fake(region, plan, out, overrides, progress=None, dem=None):
+    def fake(region, plan, out, overrides, progress=None, dem=None, workers=None):
         for k in range(3):
             progress(k + 1, 3, 0.01)
         return {"fake": True}

@@ -57,6 +57,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "region.json names (relative to the region folder)",
     )
     p.add_argument("--seed", type=int, help="root seed of the realizations (default the region's)")
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=None,
+        help="realizations evaluated at once, in threads (default: the CPU count numba uses); "
+        "the result does not depend on it",
+    )
     p.add_argument("--wet-probability", type=float, help="probability of wet soil")
     p.add_argument("--wetness", choices=("uniform", "patchy"))
     p.add_argument(
@@ -122,6 +129,8 @@ def run(args: argparse.Namespace) -> int:
     from ugvplan.evaluation.evaluate import evaluate_plan
     from ugvplan.settings import MAX_REALIZATIONS
 
+    if args.jobs is not None and args.jobs < 1:
+        raise InputError(f"--jobs {args.jobs}: give a number of threads >= 1")
     if args.realizations is not None and args.realizations < 1:
         raise InputError(
             f"--realizations {args.realizations}: give a number of held-out realizations >= 1"
@@ -166,7 +175,9 @@ def run(args: argparse.Namespace) -> int:
         overrides["truth"] = read_truth(args.truth)
     try:
         with progress_bar(args.realizations, "realizations") as progress:
-            metrics = evaluate_plan(region, plan_dir, args.out, overrides, progress, args.dem)
+            metrics = evaluate_plan(
+                region, plan_dir, args.out, overrides, progress, args.dem, args.jobs
+            )
     except InputError as exc:
         msg = str(exc)
         for key in overrides:

@@ -1472,6 +1472,7 @@ def evaluate_plans(
     overrides: dict | None = None,
     progress: Progress | None = None,
     dem: str | Path | None = None,
+    workers: int | None = None,
 ) -> dict[str, dict]:
     """Evaluate plan folders of one computed region on shared realizations, and write each
     plan's ``evaluation.json``, ``evaluation.parquet`` and ``evaluation.png``.
@@ -1490,6 +1491,9 @@ def evaluate_plans(
         ``progress(done, total, seconds)`` after each realization.
     dem : path, optional
         The region's DEM (a rule's declared input); default the one ``region.json`` names.
+    workers : int, optional
+        Realizations evaluated at once, in threads (default numba's thread count: the
+        job's threads).
 
     Returns
     -------
@@ -1523,7 +1527,7 @@ def evaluate_plans(
     del data
     world = load_world(region_dir, region, dem)
     evaluators = [Evaluator(plan, world, settings) for plan in plans.values()]
-    results = evaluate_together(evaluators, progress)
+    results = evaluate_together(evaluators, progress, workers)
     out_dirs = out_dirs or plan_dirs
     metrics = {}
     for (name, plan), (runs, m) in zip(plans.items(), results, strict=True):
@@ -1542,12 +1546,14 @@ def evaluate_plan(
     overrides: dict | None = None,
     progress: Progress | None = None,
     dem: str | Path | None = None,
+    workers: int | None = None,
 ) -> dict:
     """Evaluate one plan folder (see :func:`evaluate_plans`); returns its metrics."""
     name = Path(plan_dir).name
-    return evaluate_plans(region_dir, {name: plan_dir}, {name: out_dir}, overrides, progress, dem)[
-        name
-    ]
+    one = evaluate_plans(
+        region_dir, {name: plan_dir}, {name: out_dir}, overrides, progress, dem, workers
+    )
+    return one[name]
 
 
 def log_metrics(metrics: dict, log: logging.Logger) -> None:
