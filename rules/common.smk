@@ -209,7 +209,10 @@ CODE = {
     "risk": code_digest("ugvplan.models.risk", "ugvplan.figures.convergence"),
     "costs": code_digest("ugvplan.models.costs"),
     "plan": code_digest(
-        "ugvplan.plan", "ugvplan.figures.tradeoff", "ugvplan.figures.maps"
+        "ugvplan.plan",
+        "ugvplan.figures.tradeoff",
+        "ugvplan.figures.maps",
+        "ugvplan.figures.profile",
     ),
     "evaluate": code_digest(
         "ugvplan.evaluation", "ugvplan.plan", "ugvplan.figures.evaluation"

@@ -30,6 +30,13 @@ rule plan:
             subcategory="Missions",
             labels={"mission": "{mission}", "figure": "trade-off"},
         ),
+        profile=report(
+            out("plans", "{mission}", "profile.png"),
+            caption="../report/profile.rst",
+            category="{region}",
+            subcategory="Missions",
+            labels={"mission": "{mission}", "figure": "profile"},
+        ),
         gpx=out("plans", "{mission}", "routes.gpx"),
         kml=out("plans", "{mission}", "routes.kml"),
         waypoints=out("plans", "{mission}", "waypoints.csv"),

@@ -83,7 +83,7 @@ def test_waypoints_of_an_l_shaped_route(tmp_path):
     # North 300 m in 30 s, then east 200 m in 40 s.
     route = ExportRoute("L", [[1000.0, 2000.0], [1000.0, 2300.0], [1200.0, 2300.0]], [0, 30, 70])
     wp = waypoints(route)
-    assert list(wp.columns) == ["x", "y", "heading_deg", "speed_mps", "time_s"]
+    assert list(wp.columns) == ["x", "y", "z", "heading_deg", "speed_mps", "time_s"]
     np.testing.assert_allclose(wp["heading_deg"], [0.0, 90.0, 90.0])
     np.testing.assert_allclose(wp["speed_mps"], [10.0, 5.0, 0.0])
     np.testing.assert_allclose(wp["time_s"], [0, 30, 70])
@@ -138,3 +138,41 @@ def test_writer_checks(tmp_path):
     with pytest.raises(InputError, match="duplicate route names 'a'"):
         write_kml([r, r], CRS, tmp_path / "x.kml")
     assert not list(tmp_path.iterdir())
+
+
+def test_gpx_carries_elevation_and_planned_times_from_the_epoch(tmp_path):
+    from ugvplan.io.route_export import GPX_EPOCH
+
+    a = routes()[0]
+    z = np.array([512.25, 514.5, np.nan, 520.0])
+    route = ExportRoute(a.name, a.xy, a.time_s, z=z)
+    write_gpx([route], CRS, tmp_path / "routes.gpx")
+    (rte,) = gpxpy.parse((tmp_path / "routes.gpx").read_text()).routes
+    assert [p.elevation for p in rte.points] == [512.25, 514.5, None, 520.0]
+    assert rte.points[0].time == GPX_EPOCH
+    got = [(p.time - GPX_EPOCH).total_seconds() for p in rte.points]
+    np.testing.assert_allclose(got, route.time_s, atol=1e-3)
+    # without z no <ele>
+    write_gpx([a], CRS, tmp_path / "plain.gpx")
+    assert "<ele>" not in (tmp_path / "plain.gpx").read_text()
+
+
+def test_waypoints_and_kml_carry_the_elevation(tmp_path):
+    a = routes()[0]
+    z = np.array([512.254, 514.5, 517.0, 520.0])
+    route = ExportRoute(a.name, a.xy, a.time_s, z=z)
+    write_waypoints_csv(route, tmp_path / "w.csv")
+    df = pd.read_csv(tmp_path / "w.csv")
+    assert list(df.columns) == ["x", "y", "z", "heading_deg", "speed_mps", "time_s"]
+    np.testing.assert_allclose(df["z"], z, atol=0.005)
+    assert waypoints(a)["z"].isna().all()
+    write_kml([route], CRS, tmp_path / "r.kml")
+    geom = pyogrio.read_dataframe(tmp_path / "r.kml").geometry.iloc[0]
+    assert geom.has_z
+    np.testing.assert_allclose(shapely.get_coordinates(geom, include_z=True)[:, 2], z)
+
+
+def test_a_z_of_the_wrong_length_is_named():
+    a = routes()[0]
+    with pytest.raises(InputError, match="z must have one value per vertex"):
+        ExportRoute(a.name, a.xy, a.time_s, z=[1.0, 2.0])

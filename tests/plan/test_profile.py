@@ -88,3 +88,38 @@ def test_no_route_is_an_empty_profile(planned) -> None:
     plan, data = planned
     df = route_profile(plan, data, tilted_dem(), np.empty(0, np.int64))
     assert df.empty and tuple(df.columns) == PROFILE_COLUMNS
+
+
+def test_a_plan_folder_with_a_dem_gets_elevations_and_its_profile(planned, tmp_path) -> None:
+    import gpxpy
+    import pandas as pd
+
+    from ugvplan.plan.mission import write_plan
+
+    plan, data = planned
+    dem = tilted_dem()
+    write_plan(plan, data, tmp_path, dem=dem)
+    assert (tmp_path / "profile.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    profile = route_profile(plan, data, dem, plan.route_arcs)
+    centres = profile[profile["cell"] >= 0]
+    way = pd.read_csv(tmp_path / "waypoints.csv")
+    np.testing.assert_allclose(way[["x", "y"]], centres[["x", "y"]], atol=1e-3)
+    np.testing.assert_allclose(way["z"], centres["elevation_m"], atol=0.005)
+    np.testing.assert_allclose(way["time_s"], centres["time_s"], atol=1e-3)
+    gpx = gpxpy.parse((tmp_path / "routes.gpx").read_text())
+    assert gpx.routes[0].name == "most_likely_route"
+    ele = [p.elevation for p in gpx.routes[0].points]
+    np.testing.assert_allclose(ele, centres["elevation_m"], atol=0.005)
+    for rte in gpx.routes:
+        assert all(p.elevation is not None and p.time is not None for p in rte.points)
+
+
+def test_a_plan_folder_without_a_dem_has_no_profile(planned, tmp_path) -> None:
+    import pandas as pd
+
+    from ugvplan.plan.mission import write_plan
+
+    plan, data = planned
+    write_plan(plan, data, tmp_path)
+    assert not (tmp_path / "profile.png").exists()
+    assert pd.read_csv(tmp_path / "waypoints.csv")["z"].isna().all()

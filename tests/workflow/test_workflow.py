@@ -140,6 +140,7 @@ def test_every_output_exists_and_is_well_formed(run_dir: Path) -> None:
     for png in [
         plan / "map.png",
         plan / "tradeoff.png",
+        plan / "profile.png",
         plan / "evaluation.png",
         *(
             res / "maps" / f"{n}.png"
@@ -807,14 +808,15 @@ def test_real_world_inputs_and_a_batch_of_missions(tmp_path: Path) -> None:
     for name in planned["mission"]:
         plan = res / "plans" / name
         for f in ("hyperpath.gpkg", "summary.json", "routes.gpx", "routes.kml", "waypoints.csv",
-                  "map.png", "evaluation.json"):  # fmt: skip
+                  "map.png", "profile.png", "evaluation.json"):  # fmt: skip
             assert (plan / f).exists(), (name, f)
     cells = gpd.read_parquet(res / "grid" / "cells.parquet")
     assert cells.crs.to_epsg() == 32611 and cells["no_go"].any()
     links = pd.read_parquet(res / "grid" / "links.parquet")
     assert np.isfinite(links["road_speed_mps"]).any()
     way = pd.read_csv(res / "plans" / planned["mission"].iloc[0] / "waypoints.csv")
-    assert list(way.columns) == ["x", "y", "heading_deg", "speed_mps", "time_s"]
+    assert list(way.columns) == ["x", "y", "z", "heading_deg", "speed_mps", "time_s"]
+    assert way["z"].notna().all()
     assert planned_jobs(snakemake(tmp_path, "-n")) == {}
 
     # a lost file of a batch mission is rebuilt by the per-mission rules, that mission

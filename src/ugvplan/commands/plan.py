@@ -28,6 +28,7 @@ OUTPUTS = (
     "summary.json",
     "tradeoff.png",
     "map.png",
+    "profile.png",
     "routes.gpx",
     "routes.kml",
     "waypoints.csv",
@@ -57,7 +58,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description=(
             "Reads a region's results folder (results/<region>: grid/, maneuver_costs, "
             "half_costs, risk) and writes hyperpath.parquet, hyperpath.gpkg, summary.json, "
-            "tradeoff.png and, with --dem, map.png into --out. Prints the summary's "
+            "routes.gpx, routes.kml, waypoints.csv, tradeoff.png and, with --dem, map.png and "
+            "profile.png (and elevations in the route exports) into --out. Prints the summary's "
             "strategy block as JSON. Options left out take the workflow's defaults."
         ),
     )
@@ -93,8 +95,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--heuristic", choices=("euclidean", "none"))
     p.add_argument(
         "--dem",
-        help="the region's DEM, to draw map.png; default the DEM region.json names (no map "
-        "without either)",
+        help="the region's DEM, to draw map.png and profile.png and give the route exports "
+        "elevations; default the DEM region.json names (neither without either)",
     )
     p.add_argument("--out", required=True, type=Path, help="output folder")
     add_force(p)

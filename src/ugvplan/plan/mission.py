@@ -13,8 +13,11 @@ A plan's folder holds:
   objective, the most-likely route and its probability, the baselines and the time–
   exposure trade-off;
 * ``routes.gpx``, ``routes.kml`` — the most-likely route and the two next likeliest, for
-  GPS units and mission planners; ``waypoints.csv`` — the most-likely route as waypoints
-  (x, y in the DEM CRS, heading, planned speed, cumulative time) for a navigation stack.
+  GPS units and mission planners (with the DEM's elevation and the planned times);
+  ``waypoints.csv`` — the most-likely route as waypoints (x, y in the DEM CRS, z, heading,
+  planned speed, cumulative time) for a navigation stack;
+* ``profile.png`` (with the DEM) — elevation, slope, planned speed, p_block, p and time
+  along the most-likely route and the baselines (:mod:`ugvplan.plan.profile`).
 """
 
 from __future__ import annotations
@@ -176,13 +179,17 @@ def _cell_line(cells_xy: np.ndarray, ids: npt.ArrayLike) -> shapely.LineString:
 EXPORT_ROUTES = 3
 
 
-def export_routes(plan: Plan, data: RegionData, k: int = EXPORT_ROUTES) -> list:
+def export_routes(
+    plan: Plan, data: RegionData, k: int = EXPORT_ROUTES, dem: Dem | None = None
+) -> list:
     """The ``k`` likeliest routes of a plan as :class:`ugvplan.io.route_export.ExportRoute`.
 
     A route's vertices are the start, the centres of the cells it crosses and the goal;
     the cumulative planned (undelayed) time at a cell centre splits each maneuver's C in
-    proportion to the length before and after the centre.
+    proportion to the length before and after the centre. With ``dem``, each vertex's
+    ``z`` is the DEM there (bilinear, as in :func:`ugvplan.plan.profile.route_profile`).
     """
+    from ugvplan.io.raster import bilinear
     from ugvplan.io.route_export import ExportRoute
     from ugvplan.plan.planner import likely_routes
 
@@ -209,12 +216,14 @@ def export_routes(plan: Plan, data: RegionData, k: int = EXPORT_ROUTES) -> list:
             times.append(elapsed)
         times[-1] = float(c.sum())
         name = "most_likely_route" if rank == 0 else f"alternative_{rank}"
+        xy = np.column_stack([x[cells], y[cells]])
         routes.append(
             ExportRoute(
                 name=name,
-                xy=np.column_stack([x[cells], y[cells]]),
+                xy=xy,
                 time_s=np.asarray(times),
                 description=f"driven with probability {prob:.3g} under the strategy",
+                z=None if dem is None else bilinear(dem.z, dem.transform, xy[:, 0], xy[:, 1]),
             )
         )
     return routes
@@ -252,9 +261,15 @@ def plan_layers(plan: Plan, data: RegionData) -> dict:
 
 
 def write_plan(
-    plan: Plan, data: RegionData, out_dir: str | Path, extra: dict | None = None
+    plan: Plan,
+    data: RegionData,
+    out_dir: str | Path,
+    extra: dict | None = None,
+    dem: Dem | None = None,
 ) -> dict[str, gpd.GeoDataFrame]:
-    """Write ``hyperpath.parquet``, ``hyperpath.gpkg`` and ``summary.json`` into ``out_dir``.
+    """Write ``hyperpath.parquet``, ``hyperpath.gpkg``, the route exports and
+    ``summary.json`` into ``out_dir``; with ``dem``, the exports carry its elevations and
+    ``profile.png`` is drawn.
 
     Returns
     -------
@@ -267,10 +282,15 @@ def write_plan(
     layers = plan_layers(plan, data)
     write_table(hyperpath_table(plan), out / "hyperpath.parquet")
     write_layers(layers, out / "hyperpath.gpkg")
-    routes = export_routes(plan, data)
+    routes = export_routes(plan, data, dem=dem)
     write_gpx(routes, data.crs, out / "routes.gpx")
     write_kml(routes, data.crs, out / "routes.kml")
     write_waypoints_csv(routes[0], out / "waypoints.csv")
+    if dem is not None:
+        from ugvplan.figures.profile import profile_figure
+        from ugvplan.plan.profile import route_profiles
+
+        profile_figure(route_profiles(plan, data, dem), out / "profile.png")
     write_json({**(extra or {}), **plan.summary}, out / "summary.json")
     return layers
 
@@ -316,7 +336,8 @@ def plan_and_write(
 ) -> dict:
     """Plan one mission and write everything a plan folder holds: the hyperpath, its
     layers, the route exports, ``summary.json`` (with ``planning_time_s``), the trade-off
-    figure and, with ``base``, the map. The one home of "plan a mission and write it", used
+    figure and, with ``base``, the map, the route profiles (``profile.png``) and the DEM's
+    elevations in the route exports. The one home of "plan a mission and write it", used
     by the ``plan`` and ``plan_batch`` rules and by ``ugvplan plan``.
 
     Parameters
@@ -332,7 +353,8 @@ def plan_and_write(
     extra : dict
         Keys put first in the summary (``region``, ``mission``, ``vehicle``, …).
     base : MapBase, optional
-        What the map draws besides the plan; without it no ``map.png`` is drawn.
+        What the map draws besides the plan, and the DEM; without it no ``map.png`` and
+        no ``profile.png`` are drawn and the exports carry no elevation.
 
     Returns
     -------
@@ -353,7 +375,7 @@ def plan_and_write(
     t0 = time.perf_counter()
     plan = plan_region_mission(data, start_xy, goal_xy, vehicle.v_max_mps, options)
     plan.summary["work"]["planning_time_s"] = time.perf_counter() - t0
-    layers = write_plan(plan, data, out, extra=extra)
+    layers = write_plan(plan, data, out, extra=extra, dem=None if base is None else base.dem)
     summary = {**extra, **plan.summary}
     tradeoff_figure(summary, out / "tradeoff.png")
     if base is not None:
