@@ -666,6 +666,26 @@ def test_evaluate_command_reproduces_the_workflow_evaluation(run_dir: Path, tmp_
     mine = json.loads((out / "evaluation.json").read_text())
     theirs = json.loads((region / "plans" / "across" / "evaluation.json").read_text())
     assert mine == theirs
+    # a truth unlike the plan (--truth): the same realizations, drawn from other models
+    truth = tmp_path / "truth.yaml"
+    truth.write_text("truth:\n  dem_error: {rmse_m: 1.5}\n  observers: {position_jitter_m: 30}\n")
+    runs = {}
+    for name, extra in (("plain", []), ("truth", ["--truth", str(truth)])):
+        cmd = [str(ugvplan), "evaluate", str(region), "--mission", "across",
+               "--realizations", "4", "--out", str(tmp_path / name), *extra]  # fmt: skip
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        assert proc.returncode == 0, proc.stderr
+        runs[name] = pd.read_parquet(tmp_path / name / "evaluation.parquet")
+    ev = json.loads((tmp_path / "truth" / "evaluation.json").read_text())
+    assert ev["truth"] == "overridden" and ev["settings"]["truth"]["dem_error"]["rmse_m"] == 1.5
+    o = [r[r.strategy == "oracle"]["time_s"].to_numpy() for r in runs.values()]
+    assert not np.allclose(o[0], o[1])  # the terrain is rougher
+    bad = subprocess.run(
+        [str(ugvplan), "evaluate", str(region), "--mission", "across", "--truth",
+         str(tmp_path / "none.yaml"), "--out", str(tmp_path / "bad2")],
+        capture_output=True, text=True,
+    )  # fmt: skip
+    assert bad.returncode == 2 and "--truth" in bad.stderr and "not found" in bad.stderr
     for args, message in (
         (["--mission", "nowhere"], "known missions: across"),
         (["--mission", "across", "--realizations", "-2"], "--realizations"),

@@ -1421,7 +1421,10 @@ def replan_from_summary(data: RegionData, summary_path: str | Path, v_max_mps: f
 
 
 def load_world(
-    region_dir: str | Path, settings: RegionSettings, dem: str | Path | None = None
+    region_dir: str | Path,
+    settings: RegionSettings,
+    dem: str | Path | None = None,
+    truth: Truth | None = None,
 ) -> TerrainWorld:
     """The terrain world of a computed region from its settings.
 
@@ -1433,6 +1436,9 @@ def load_world(
         The region's settings (:meth:`RegionSettings.read` of its ``region.json``).
     dem : path, optional
         The DEM to read (a rule's declared input); default the settings' DEM.
+    truth : Truth, optional
+        What the realizations are drawn from where it differs from the planner's models
+        (default: the planner's own).
     """
     from ugvplan.io.raster import read_dem
     from ugvplan.models.vehicle import load_vehicle
@@ -1462,6 +1468,7 @@ def load_world(
         curvature=settings.visibility.curvature,
         candidates=settings.observers.load_candidates(grid),
         detection=settings.observers.detection_model(),
+        truth=truth if truth is not None else Truth(),
     )
 
 
@@ -1525,7 +1532,7 @@ def evaluate_plans(
         for name, d in plan_dirs.items()
     }
     del data
-    world = load_world(region_dir, region, dem)
+    world = load_world(region_dir, region, dem, settings.truth)
     evaluators = [Evaluator(plan, world, settings) for plan in plans.values()]
     results = evaluate_together(evaluators, progress, workers)
     out_dirs = out_dirs or plan_dirs
