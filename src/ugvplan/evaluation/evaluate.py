@@ -480,7 +480,17 @@ class TerrainWorld:
         rng = stream_rng(settings.seed, (settings.stream_root, int(r), STREAM_TRUTH_OBSERVERS))
         x0, y0, x1, y1 = self.dem.bounds
         inset = max(self.dem.res)  # a pixel inside the window: on the DEM, never off it
-        moved = t.perturb(obs, rng, (x0 + inset, y0 + inset, x1 - inset, y1 - inset))
+        dem = self.dem
+
+        def on_ground(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+            col, row = ~dem.transform @ (x, y)
+            r = np.clip(np.floor(row).astype(np.int64), 0, dem.shape[0] - 1)
+            c = np.clip(np.floor(col).astype(np.int64), 0, dem.shape[1] - 1)
+            ok: np.ndarray = np.isfinite(dem.z[r, c])
+            return ok
+
+        window = (x0 + inset, y0 + inset, x1 - inset, y1 - inset)
+        moved = t.perturb(obs, rng, window, valid=on_ground)
         if self.extra_observers is not None and len(self.extra_observers):
             moved = pd.concat([moved, self.extra_observers], ignore_index=True)
         return moved

@@ -19,13 +19,14 @@ The DEM window the realizations are drawn on is fixed by the region (its cells, 
 planner's observers and candidate areas), never by the truth: the same realization index
 gives the same terrain under every truth, so strategies and truths stay paired. Moved or
 extra observers are kept inside that window (a position outside it is clipped onto its
-edge). Model reference: ``docs/models/evaluation.md`` (A truth unlike the plan).
+edge), and a moved observer that would stand on nodata stays where the planner thinks.
+Model reference: ``docs/models/evaluation.md`` (A truth unlike the plan).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -89,8 +90,12 @@ class ObserverTruth:
         observers: pd.DataFrame,
         rng: np.random.Generator,
         window: tuple[float, float, float, float],
+        valid: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
     ) -> pd.DataFrame:
-        """The true fixed observers of one realization (``rng``: its own stream)."""
+        """The true fixed observers of one realization (``rng``: its own stream).
+
+        A moved observer is kept inside ``window``; one that would stand where ``valid``
+        says there is no ground (DEM nodata) stays where the planner thinks it is."""
         obs = observers.copy()
         n = len(obs)
         if n == 0:
@@ -102,8 +107,13 @@ class ObserverTruth:
         dh = rng.normal(0.0, 1.0, n) * self.heading_jitter_deg
         keep = rng.random(n) >= self.drop_share
         x0, y0, x1, y1 = window
-        obs["x"] = np.clip(obs["x"].to_numpy(float) + dx, x0, x1)
-        obs["y"] = np.clip(obs["y"].to_numpy(float) + dy, y0, y1)
+        x = np.clip(obs["x"].to_numpy(float) + dx, x0, x1)
+        y = np.clip(obs["y"].to_numpy(float) + dy, y0, y1)
+        if valid is not None:
+            off = ~np.asarray(valid(x, y), dtype=bool)
+            x[off] = obs["x"].to_numpy(float)[off]
+            y[off] = obs["y"].to_numpy(float)[off]
+        obs["x"], obs["y"] = x, y
         if "azimuth_deg" in obs.columns:
             az = obs["azimuth_deg"].to_numpy(float)
             obs["azimuth_deg"] = np.where(np.isfinite(az), np.mod(az + dh, 360.0), az)
