@@ -749,11 +749,14 @@ def test_a_broken_intermediate_file_is_named_with_its_fix(run_dir: Path, tmp_pat
     proc = snakemake(work, str(tiny.relative_to(work) / "maneuver_costs.parquet"), check=False)
     assert proc.returncode != 0
     log = (tiny / "logs" / "aggregate_costs.log").read_text()
-    error = [x for x in log.splitlines() if x.startswith("ugvplan.errors.InputError: ")][-1]
-    assert error == (
-        f"ugvplan.errors.InputError: {partial.relative_to(work)}: not a Parquet file "
+    # a user error is one line in the log (rule_logging) and on stderr, no traceback
+    message = (
+        f"{partial.relative_to(work)}: not a Parquet file "
         "(truncated or corrupted: 300 bytes); delete it and re-run the workflow"
     )
+    assert [x for x in log.splitlines() if "ERROR" in x][-1].endswith(message)
+    assert f"ugvplan: error: {message}" in proc.stderr
+    assert "Traceback" not in log
     partial.unlink()
     snakemake(work, str(tiny.relative_to(work) / "maneuver_costs.parquet"))
     costs = pd.read_parquet(tiny / "maneuver_costs.parquet")
