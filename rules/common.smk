@@ -217,7 +217,7 @@ CODE = {
     "evaluate": code_digest(
         "ugvplan.evaluation", "ugvplan.plan", "ugvplan.figures.evaluation"
     ),
-    "maps": code_digest("ugvplan.figures.maps"),
+    "maps": code_digest("ugvplan.figures.maps", "ugvplan.io.cog"),
 }
 
 

@@ -1,4 +1,5 @@
-# Region maps for the report and a GeoPackage of per-cell results for QGIS.
+# Region maps for the report, a GeoPackage of per-cell results for QGIS and the same
+# results as Cloud-Optimized GeoTIFFs at the DEM's grid.
 
 
 rule region_maps:
@@ -35,6 +36,11 @@ rule region_maps:
             subcategory="Mobility",
         ),
         layers=out("layers.gpkg"),
+        risk_tif=out("maps", "risk.tif"),
+        speed_tif=out("maps", "speed.tif"),
+        delay_tif=out("maps", "delay.tif"),
+        p_block_tif=out("maps", "p_block.tif"),
+        status_tif=out("maps", "status.tif"),
     log:
         out("logs", "region_maps.log"),
     benchmark:

@@ -1,4 +1,7 @@
-"""Rule region_maps: risk, speed, delay and impassable maps + layers.gpkg for QGIS."""
+"""Rule region_maps: risk, speed, delay and impassable maps + layers.gpkg for QGIS + the
+per-cell rasters (maps/*.tif, Cloud-Optimized GeoTIFFs)."""
+
+from pathlib import Path
 
 from ugvplan.figures.maps import (
     cell_cost_summary,
@@ -7,6 +10,7 @@ from ugvplan.figures.maps import (
     risk_map,
     speed_map,
 )
+from ugvplan.io.cog import write_cell_rasters
 from ugvplan.io.files import read_table, write_layers
 from ugvplan.io.raster import read_dem
 from ugvplan.settings import job_blocks
@@ -40,4 +44,15 @@ with rule_logging(snakemake.log[0], "ugvplan.figures") as log:
         summary, on="cell", how="left"
     )
     write_layers({"cells": layer}, o.layers)
+    per_cell = risk.set_index("cell").reindex(cells["cell"])
+    rasters = {
+        "risk": per_cell[p.planner.risk_measure].to_numpy(float),
+        "speed": layer["speed_kmh"].to_numpy(float),
+        "delay": layer["delay_s"].to_numpy(float),
+        "p_block": layer["p_block"].to_numpy(float),
+        "status": layer["status"].to_numpy(),
+    }
+    folder = Path(o.risk_tif).parent
+    assert all(Path(o[f"{name}_tif"]) == folder / f"{name}.tif" for name in rasters)
+    write_cell_rasters(dem, cells, rasters, folder, spacing=graph.spacing)
     log.info("maps of %d cells written", len(cells))
