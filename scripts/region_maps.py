@@ -12,6 +12,7 @@ from ugvplan.figures.maps import (
 )
 from ugvplan.io.cog import write_cell_rasters
 from ugvplan.io.files import read_table, write_layers
+from ugvplan.io.qgis_styles import cell_styles
 from ugvplan.io.raster import read_dem
 from ugvplan.settings import job_blocks
 from ugvplan.terrain.grid import read_graph_files
@@ -43,7 +44,8 @@ with rule_logging(snakemake.log[0], "ugvplan.figures") as log:
     layer = cells.merge(risk.rename(columns={"R": "risk_R"}), on="cell", how="left").merge(
         summary, on="cell", how="left"
     )
-    write_layers({"cells": layer}, o.layers)
+    field = "risk_R" if p.planner.risk_measure == "R" else p.planner.risk_measure
+    write_layers({"cells": layer}, o.layers, styles={"cells": cell_styles(field)})
     per_cell = risk.set_index("cell").reindex(cells["cell"])
     rasters = {
         "risk": per_cell[p.planner.risk_measure].to_numpy(float),

@@ -397,11 +397,84 @@ def write_table(df: pd.DataFrame, path: str | Path) -> None:
         df.to_parquet(tmp, index=False)
 
 
-def write_layers(layers: dict, path: str | Path) -> None:
-    """Write several GeoDataFrames as the layers of one GeoPackage."""
+def write_layers(
+    layers: dict, path: str | Path, styles: dict[str, list[tuple[str, str, bool]]] | None = None
+) -> None:
+    """Write several GeoDataFrames as the layers of one GeoPackage.
+
+    Parameters
+    ----------
+    layers : dict
+        Layer name → GeoDataFrame.
+    path : path
+        The GeoPackage.
+    styles : dict, optional
+        Layer name → its QGIS styles ``(name, QML, default)`` (:mod:`ugvplan.io.qgis_styles`),
+        stored by :func:`add_layer_styles` before the file is renamed into place; styles of
+        layers not written are left out.
+    """
     with atomic_path(path) as tmp:
         for name, gdf in layers.items():
             gdf.to_file(tmp, layer=name, driver="GPKG", mode="a" if tmp.exists() else "w")
+        if styles and tmp.exists():
+            add_layer_styles(tmp, {k: v for k, v in styles.items() if k in layers})
+
+
+#: The ``layer_styles`` table as QGIS creates it in a GeoPackage.
+LAYER_STYLES_DDL = """CREATE TABLE IF NOT EXISTS layer_styles (
+    id INTEGER PRIMARY KEY AUTOINCREMENT, f_table_catalog TEXT(256), f_table_schema TEXT(256),
+    f_table_name TEXT(256), f_geometry_column TEXT(256), styleName TEXT(30), styleQML TEXT,
+    styleSLD TEXT, useAsDefault BOOLEAN, description TEXT, owner TEXT(30), ui TEXT(30),
+    update_time DATETIME DEFAULT (strftime('%Y-%m-%dT%H:%M:%fZ', 'now')))"""
+
+
+def add_layer_styles(gpkg: str | Path, styles: dict[str, list[tuple[str, str, bool]]]) -> None:
+    """Store QGIS styles in a GeoPackage's ``layer_styles`` table, which QGIS reads on open.
+
+    The table is registered in ``gpkg_contents`` as an attributes table (as QGIS does);
+    the styles a layer had are replaced. Write into the temporary file of
+    :func:`atomic_path` (:func:`write_layers` does), never into a finished output.
+
+    Parameters
+    ----------
+    gpkg : path
+        The GeoPackage, its layers written.
+    styles : dict
+        Layer name → ``(style name, QML, use as default)`` per style; at most one default.
+
+    Raises
+    ------
+    ValueError
+        A layer that is not in the GeoPackage, or with more than one default style.
+    """
+    import sqlite3
+
+    with contextlib.closing(sqlite3.connect(gpkg)) as db, db:
+        geometry = dict(
+            db.execute("SELECT table_name, column_name FROM gpkg_geometry_columns").fetchall()
+        )
+        for layer, entries in styles.items():
+            if layer not in geometry:
+                raise ValueError(f"{gpkg}: no layer {layer!r} to style")
+            if sum(bool(default) for _, _, default in entries) > 1:
+                raise ValueError(f"{layer}: more than one default style")
+        db.execute(LAYER_STYLES_DDL)
+        db.execute(
+            "INSERT OR IGNORE INTO gpkg_contents (table_name, data_type, identifier, description,"
+            " last_change) VALUES ('layer_styles', 'attributes', 'layer_styles', 'QGIS styles',"
+            " strftime('%Y-%m-%dT%H:%M:%fZ', 'now'))"
+        )
+        for layer, entries in styles.items():
+            db.execute("DELETE FROM layer_styles WHERE f_table_name = ?", (layer,))
+            db.executemany(
+                "INSERT INTO layer_styles (f_table_catalog, f_table_schema, f_table_name,"
+                " f_geometry_column, styleName, styleQML, styleSLD, useAsDefault, description,"
+                " owner, ui) VALUES ('', '', ?, ?, ?, ?, '', ?, ?, '', NULL)",
+                [
+                    (layer, geometry[layer], name, qml, int(default), f"ugvplan: {name}")
+                    for name, qml, default in entries
+                ],
+            )
 
 
 def _json_safe(value: Any) -> Any:

@@ -276,12 +276,13 @@ def write_plan(
     dict
         The GeoPackage layers (:func:`plan_layers`), e.g. for drawing the map.
     """
+    from ugvplan.io.qgis_styles import hyperpath_styles
     from ugvplan.io.route_export import write_gpx, write_kml, write_waypoints_csv
 
     out = Path(out_dir)
     layers = plan_layers(plan, data)
     write_table(hyperpath_table(plan), out / "hyperpath.parquet")
-    write_layers(layers, out / "hyperpath.gpkg")
+    write_layers(layers, out / "hyperpath.gpkg", styles=hyperpath_styles())
     routes = export_routes(plan, data, dem=dem)
     write_gpx(routes, data.crs, out / "routes.gpx")
     write_kml(routes, data.crs, out / "routes.kml")
