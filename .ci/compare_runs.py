@@ -2,10 +2,10 @@
 
 Usage: python .ci/compare_runs.py RESULTS_A RESULTS_B
 
-Every Parquet table must be equal (`DataFrame.equals`), every GeoTIFF band equal, every
-JSON document equal except for measured wall times, and every text export (CSV, GPX,
-KML) byte-identical. Logs, benchmarks and pictures are not compared. Exit 1 on the first
-list of differences, naming the files.
+Every Parquet table must be equal (`DataFrame.equals`), every GeoTIFF band equal (NaN,
+the float nodata, equal to NaN), every JSON document equal except for measured wall
+times, and every text export (CSV, GPX, KML) byte-identical. Logs, benchmarks and
+pictures are not compared. Exit 1 on the first list of differences, naming the files.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ import json
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import rasterio
 
@@ -51,7 +52,9 @@ def _equal(a: Path, b: Path) -> bool:
         )
     if a.suffix == ".tif":
         with rasterio.open(a) as ra, rasterio.open(b) as rb:
-            return ra.transform == rb.transform and (ra.read() == rb.read()).all()
+            xa, xb = ra.read(), rb.read()
+            nan = bool(np.issubdtype(xa.dtype, np.floating))  # NaN is the float nodata
+            return ra.transform == rb.transform and np.array_equal(xa, xb, equal_nan=nan)
     if a.suffix in TEXT_SUFFIXES:
         return a.read_bytes() == b.read_bytes()
     return True  # other formats (e.g. GeoPackage) carry write times; their tables are Parquet
