@@ -31,7 +31,7 @@ import json
 import os
 import shutil
 from collections.abc import Mapping
-from dataclasses import MISSING, asdict, dataclass, field, fields
+from dataclasses import MISSING, asdict, dataclass, field, fields, replace
 from pathlib import Path
 from types import SimpleNamespace
 from typing import TYPE_CHECKING, Any
@@ -493,10 +493,10 @@ class RegionSettings:
                 obs = self.observers
                 if obs.candidates is not None:
                     cand_file = _copy_input(obs.candidates.file, tmp, "candidates")
-                    obs = _replace(
-                        obs, candidates=_replace(obs.candidates, file=str(folder / cand_file))
+                    obs = replace(
+                        obs, candidates=replace(obs.candidates, file=str(folder / cand_file))
                     )
-            settings = _replace(
+            settings = replace(
                 self,
                 vehicle=str(folder / copies["vehicle"]),
                 soil_table=str(folder / copies["soil_table"]),
@@ -533,10 +533,10 @@ class RegionSettings:
 
         obs: ObserverSettings = s.observers
         if isinstance(obs.fixed, str):
-            obs = _replace(obs, fixed=ab(obs.fixed))
+            obs = replace(obs, fixed=ab(obs.fixed))
         if obs.candidates is not None:
-            obs = _replace(obs, candidates=_replace(obs.candidates, file=ab(obs.candidates.file)))
-        resolved: RegionSettings = _replace(
+            obs = replace(obs, candidates=replace(obs.candidates, file=ab(obs.candidates.file)))
+        resolved: RegionSettings = replace(
             s,
             dem=ab(s.dem),
             vehicle=ab(s.vehicle),
@@ -549,12 +549,6 @@ class RegionSettings:
             },
         )
         return resolved
-
-
-def _replace(obj: Any, **changes: Any) -> Any:
-    from dataclasses import replace
-
-    return replace(obj, **changes)
 
 
 def _copy_input(path: str, folder: Path, role: str) -> str:

@@ -664,29 +664,27 @@ class Evaluator:
             return _RoutePolicy(self, name, tree=self.planner.route_to_goal(weight))
         return _RoutePolicy(self, name)
 
+    def _cheapest(self, weight: np.ndarray) -> tuple[np.ndarray, float]:
+        """Arcs and cost of the cheapest route from the start to the goal on ``weight``
+        (an empty route and ``inf`` when there is none)."""
+        g = self.graph
+        cost, arcs, _ = self.paths.search(weight, g.origin, g.destination, heuristic=self.to_goal)
+        return np.asarray(arcs, dtype=np.int64), float(cost)
+
     def _oracle_objective(self, real: Realization) -> Run:
         """The route of least realized objective Σ t·(1 + λ·p): the bound of regret in
         the planner's own terms."""
-        g = self.graph
-        cost, arcs, _ = self.paths.search(
-            real.t_arc * self.exposure_factor, g.origin, g.destination, heuristic=self.to_goal
-        )
+        arcs, cost = self._cheapest(real.t_arc * self.exposure_factor)
         if not np.isfinite(cost):
             return Run()
-        return Run(
-            arcs=[int(a) for a in arcs],
-            arrived=True,
-            time_s=float(np.sum(real.t_arc[np.asarray(arcs, dtype=np.int64)])),
-        )
+        time_s = float(np.sum(real.t_arc[arcs]))
+        return Run(arcs=[int(a) for a in arcs], arrived=True, time_s=time_s)
 
     def _oracle(self, real: Realization) -> Run:
-        g = self.graph
-        cost, arcs, _ = self.paths.search(
-            real.t_arc, g.origin, g.destination, heuristic=self.to_goal
-        )
+        arcs, cost = self._cheapest(real.t_arc)
         if not np.isfinite(cost):
             return Run()
-        return Run(arcs=[int(a) for a in arcs], arrived=True, time_s=float(cost))
+        return Run(arcs=[int(a) for a in arcs], arrived=True, time_s=cost)
 
     # ------------------------------------------------------------------ evaluation
 
@@ -900,7 +898,6 @@ def heldout_tradeoff(plan: Plan, world: TerrainWorld, settings: EvaluationSettin
     """
     from dataclasses import replace
 
-    from ugvplan.evaluation.statistics import failure_counted_time
     from ugvplan.plan.planner import plan_graph
 
     n = settings.tradeoff_realizations
