@@ -4,6 +4,7 @@
 # parameter, and the job script turns it back into its typed object (job_blocks).
 import json
 import os
+from pathlib import Path
 
 from ugvplan.workflow.config import member_batches
 from ugvplan.workflow.digests import code_digest
@@ -60,6 +61,27 @@ def mission_sources(wildcards):
     }
 
 
+def shipped(path):
+    """An input path of the config as the rules declare it. Under
+    ``--default-storage-provider`` every input is read from the storage, like the results,
+    except the workflow's own tables (its ``config/`` folder: the schema's default vehicle
+    and soil table, which check_config resolves there): they come with the workflow, so
+    they are ``local()``. Without a storage provider, the path as it is."""
+    if isinstance(path, list | tuple):
+        return [shipped(p) for p in path]
+    if workflow.storage_settings.default_storage_provider is None:
+        return path
+    own = os.path.join(os.path.abspath(workflow.basedir), "config", "")
+    return local(path) if os.path.abspath(path).startswith(own) else path
+
+
+def input_setting(*path):
+    """Input function: a file (or files) of the region's settings (see :func:`setting`),
+    through :func:`shipped`."""
+    value = setting(*path)
+    return lambda wildcards: shipped(value(wildcards))
+
+
 def out(*parts):
     """A path under results/{region}/."""
     return os.path.join(RESULTS, "{region}", *parts)
@@ -87,7 +109,7 @@ def members_of(wildcards):
 
 def dem_file(wildcards):
     """The DEM that all jobs read (the prepared one for tiles or lon/lat, else the source)."""
-    return settings(wildcards).dem
+    return shipped(settings(wildcards).dem)
 
 
 def mission_xy(wildcards):
@@ -157,29 +179,65 @@ def batch_xy(wildcards):
     }
 
 
+def _optional(wildcards, role):
+    value = settings(wildcards).inputs.get(role)
+    if value is None:
+        return []
+    return list(value) if isinstance(value, tuple) else [value]
+
+
 def optional(role):
     """Input function: an optional input file of the region (absent -> no input); the
     roles are the keys of RegionSettings.inputs."""
-
-    def files(wildcards):
-        value = settings(wildcards).inputs.get(role)
-        if value is None:
-            return []
-        return list(value) if isinstance(value, tuple) else [value]
-
-    return files
+    return lambda wildcards: shipped(_optional(wildcards, role))
 
 
-def optional_candidates(wildcards):
-    """The candidate observers file of a region, if any."""
+def _candidates(wildcards):
     c = settings(wildcards).observers.candidates
     return [c.file] if c else []
 
 
-def observers_file(wildcards):
-    """The fixed observers file of a region, if any."""
+def optional_candidates(wildcards):
+    """The candidate observers file of a region, if any."""
+    return shipped(_candidates(wildcards))
+
+
+def _observers(wildcards):
     fixed = settings(wildcards).observers.fixed
     return [fixed] if isinstance(fixed, str) else []
+
+
+def observers_file(wildcards):
+    """The fixed observers file of a region, if any."""
+    return shipped(_observers(wildcards))
+
+
+def sidecars(*roles):
+    """Input function: the other files of the region's shapefile inputs (``.shx``,
+    ``.dbf``, ``.prj``, …), which the readers open next to the ``.shp``. They are declared
+    so that a job reads only its inputs, and a storage provider brings them with the
+    ``.shp``. The roles are those of :func:`optional`, ``candidates`` and ``observers``.
+    """
+
+    def files(wildcards):
+        paths = []
+        for role in roles:
+            if role == "candidates":
+                paths += _candidates(wildcards)
+            elif role == "observers":
+                paths += _observers(wildcards)
+            else:
+                paths += _optional(wildcards, role)
+        found = []
+        for p in paths:
+            shp = Path(p)
+            if shp.suffix.lower() == ".shp":
+                found += sorted(
+                    str(f) for f in shp.parent.glob(f"{shp.stem}.*") if f != shp
+                )
+        return shipped(found)
+
+    return files
 
 
 def grid_files(wildcards=None):
@@ -286,9 +344,23 @@ REGION_RULES = (
 BATCH_RULES = ("visibility", "travel_times")
 
 
+def unmapped(f):
+    """A rule's output pattern as the rule names it (``results/...``). Under
+    ``--default-storage-provider`` ``rules.NAME.output`` holds the files' local copies
+    (``.snakemake/storage/...``), which `all` would map into the storage a second time.
+    """
+    obj = getattr(f, "flags", {}).get("storage_object")
+    if obj is None:
+        return str(f)
+    prefix = workflow.storage_settings.default_storage_prefix or ""
+    if prefix and not prefix.endswith("/"):
+        prefix += "/"
+    return obj.query.removeprefix(prefix)
+
+
 def rule_outputs(name, **wildcards):
     """Every output of the jobs of rule ``name`` with these wildcards (values or lists)."""
-    return expand([str(f) for f in getattr(rules, name).output], **wildcards)
+    return expand([unmapped(f) for f in getattr(rules, name).output], **wildcards)
 
 
 def all_targets():

@@ -4,7 +4,7 @@
 
 rule prepare_dem:
     input:
-        setting("dem_sources"),
+        input_setting("dem_sources"),
     output:
         out("dem.tif"),
     log:
@@ -30,6 +30,7 @@ rule tessellate:
         region_file=optional("region_file"),
         no_go=optional("no_go"),
         roads=optional("roads_file"),
+        shapefile_parts=sidecars("soil_file", "region_file", "no_go", "roads_file"),
     output:
         cells=out("grid", "cells.parquet"),
         links=out("grid", "links.parquet"),
@@ -55,6 +56,7 @@ rule observers:
     input:
         dem=dem_file,
         file=observers_file,
+        shapefile_parts=sidecars("observers"),
     output:
         table=out("observers.parquet"),
         gpkg=out("observers.gpkg"),
@@ -75,9 +77,10 @@ rule observers:
 
 rule region_settings:
     input:
-        vehicle=setting("vehicle"),
-        soil_table=setting("soil_table"),
+        vehicle=input_setting("vehicle"),
+        soil_table=input_setting("soil_table"),
         candidates=optional_candidates,
+        shapefile_parts=sidecars("candidates"),
     output:
         settings=out("region.json"),
         inputs=directory(out("inputs")),

@@ -8,6 +8,7 @@ rule region_maps:
         dem=dem_file,
         risk=out("risk.parquet"),
         candidates=optional_candidates,
+        shapefile_parts=sidecars("candidates"),
         costs=out("maneuver_costs.parquet"),
         observers=out("observers.parquet"),
     output:
@@ -69,6 +70,7 @@ rule region_interactive_map:
         speed=out("maps", "speed.tif"),
         status=out("maps", "status.tif"),
         candidates=optional_candidates,
+        shapefile_parts=sidecars("candidates"),
     output:
         html=report(
             out("maps", "region.html"),

@@ -11,6 +11,7 @@ rule visibility:
         cells=out("grid", "cells.parquet"),
         observers=out("observers.parquet"),
         candidates=optional_candidates,
+        shapefile_parts=sidecars("candidates"),
     output:
         table=out("members", "b{batch}", "visibility.parquet"),
         draws=out("members", "b{batch}", "observers.parquet"),
@@ -39,8 +40,8 @@ rule travel_times:
     input:
         unpack(grid_files),
         dem=dem_file,
-        vehicle=setting("vehicle"),
-        soil_table=setting("soil_table"),
+        vehicle=input_setting("vehicle"),
+        soil_table=input_setting("soil_table"),
     output:
         partial=out("members", "b{batch}", "partial.parquet"),
         half_partial=out("members", "b{batch}", "half_partial.parquet"),
@@ -68,8 +69,8 @@ rule member_times:
     input:
         unpack(grid_files),
         dem=dem_file,
-        vehicle=setting("vehicle"),
-        soil_table=setting("soil_table"),
+        vehicle=input_setting("vehicle"),
+        soil_table=input_setting("soil_table"),
     output:
         out("members", "b{batch}", "times.parquet"),
     log:

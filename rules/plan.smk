@@ -8,7 +8,7 @@
 rule plan:
     input:
         **region_files(),
-        vehicle=setting("vehicle"),
+        vehicle=input_setting("vehicle"),
         dem=dem_file,
         observers=out("observers.parquet"),
         # a mission of the missions file is planned here only to rebuild a lost file
@@ -103,7 +103,7 @@ rule evaluate:
 rule plan_batch:
     input:
         **region_files(),
-        vehicle=setting("vehicle"),
+        vehicle=input_setting("vehicle"),
         dem=dem_file,
         observers=out("observers.parquet"),
     output:
