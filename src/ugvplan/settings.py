@@ -480,21 +480,29 @@ class RegionSettings:
             ) from exc
         return _from_dict(cls, d, where)  # type: ignore[no-any-return]
 
-    def write(self, path: str | Path, copy_inputs: bool = True) -> None:
+    def write(
+        self, path: str | Path, copy_inputs: bool = True, folder: str | Path | None = None
+    ) -> None:
         """Write ``region.json`` atomically, with paths relative to its folder and without
         the missions (see :meth:`to_dict`).
 
         With ``copy_inputs`` the vehicle profile, the soil table and the candidate areas
         are copied into ``inputs/`` beside it (they are small), and the JSON names the
         copies, so that the folder can be moved and still be evaluated.
+
+        ``folder`` is the region folder the paths are made relative to, where ``path`` is
+        written elsewhere (default its parent): under a Snakemake storage provider the job
+        writes a local copy (``.snakemake/storage/...``) of ``results/<region>/region.json``,
+        and the DEM must be named relative to ``results/<region>``, where the file is
+        stored, not to the copy.
         """
         from ugvplan.io.files import atomic_dir, write_json
 
         path = Path(path)
-        folder = path.parent
+        base = Path(folder) if folder is not None else path.parent
         settings = self
         if copy_inputs:
-            with atomic_dir(folder / "inputs") as tmp:
+            with atomic_dir(path.parent / "inputs") as tmp:
                 copies = {
                     "vehicle": _copy_input(self.vehicle, tmp, "vehicle"),
                     "soil_table": _copy_input(self.soil_table, tmp, "soil_table"),
@@ -503,15 +511,15 @@ class RegionSettings:
                 if obs.candidates is not None:
                     cand_file = _copy_input(obs.candidates.file, tmp, "candidates")
                     obs = replace(
-                        obs, candidates=replace(obs.candidates, file=str(folder / cand_file))
+                        obs, candidates=replace(obs.candidates, file=str(base / cand_file))
                     )
             settings = replace(
                 self,
-                vehicle=str(folder / copies["vehicle"]),
-                soil_table=str(folder / copies["soil_table"]),
+                vehicle=str(base / copies["vehicle"]),
+                soil_table=str(base / copies["soil_table"]),
                 observers=obs,
             )
-        write_json(settings.to_dict(base=folder, missions=False), path)
+        write_json(settings.to_dict(base=base, missions=False), path)
 
     @classmethod
     def read(cls, path: str | Path) -> RegionSettings:
