@@ -7,7 +7,7 @@ from pathlib import Path
 
 from snakemake.utils import min_version, validate
 
-from ugvplan.workflow.config import check_config
+from ugvplan.workflow.config import check_config, check_storage
 from ugvplan.workflow.folders import stale_warnings
 
 min_version("9.0")
@@ -25,6 +25,9 @@ SETTINGS = check_config(
     memory_mb=getattr(workflow.global_resources.get("mem_mb"), "value", None),
 )
 validate(config, "config/schema.yaml")
+# Without a shared file system (docs/cluster.md), what its jobs cannot exchange.
+if workflow.storage_settings.default_storage_provider is not None:
+    check_storage(SETTINGS)
 
 # Plan folders of missions no longer configured: one warning line per region.
 for warning in stale_warnings(config["results"], SETTINGS):

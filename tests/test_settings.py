@@ -20,7 +20,7 @@ from ugvplan.settings import (
     TessellationSettings,
     job_blocks,
 )
-from ugvplan.workflow.config import check_config
+from ugvplan.workflow.config import check_config, check_storage
 
 TEST_CONFIG = REPO / "config" / "test" / "config.yaml"
 
@@ -164,3 +164,17 @@ def test_the_schema_bounds_are_the_settings_bounds() -> None:
     assert props["evaluation"]["properties"]["realizations"]["maximum"] == MAX_REALIZATIONS
     for key in (props["members"], props["evaluation"]["properties"]["realizations"]):
         assert f"at most {key['maximum']}: more would run for days" in key["description"]
+
+
+def test_a_missions_file_is_refused_under_a_storage_provider(tmp_path: Path) -> None:
+    check_storage({"tiny": settings_of(tmp_path)})  # the configured missions travel
+
+    def with_file(region: dict) -> None:
+        missions = tmp_path / "missions.csv"
+        missions.write_text(
+            "name,start_x,start_y,goal_x,goal_y\nm1,429400,5150600,429500,5150700\n"
+        )
+        region["missions_file"] = str(missions)
+
+    with pytest.raises(InputError, match=r"regions\.tiny\.missions_file: .*shared file system"):
+        check_storage({"tiny": settings_of(tmp_path, with_file)})

@@ -14,7 +14,7 @@ import hashlib
 import math
 import os
 import sys
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
@@ -768,6 +768,28 @@ def check_config(
             name, region, Path(base), limit, config["results"], config["root_seed"]
         )
     return infos
+
+
+def check_storage(settings: Mapping[str, RegionSettings]) -> None:
+    """Refuse what a run through a storage provider (``--default-storage-provider``,
+    docs/cluster.md) cannot carry: the missions of a ``missions_file``. Their
+    ``plan_batch`` jobs write the mission folders (``plans/<mission>/``) beside their one
+    declared output, the group's index, and only declared outputs go to the storage, so
+    the evaluation and the maps of the group would not find them.
+
+    Raises
+    ------
+    InputError
+        Naming ``regions.<name>.missions_file`` and the fixes.
+    """
+    for name, s in settings.items():
+        if s.batch:
+            raise InputError(
+                f"config: regions.{name}.missions_file: a missions file needs a shared file "
+                "system (its jobs write the mission folders beside their declared outputs, "
+                "which a storage provider does not carry); run without "
+                f"--default-storage-provider, or list the missions under regions.{name}.missions"
+            )
 
 
 def target_height(region: dict) -> float:
