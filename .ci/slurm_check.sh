@@ -22,6 +22,8 @@ VENV="${VENV:-$REPO/.venv}"
 WORK="${WORK:-$(mktemp -d /tmp/ugvplan_slurm.XXXXXX)}"
 PLUGIN_DIR="${PLUGIN_DIR:-/tmp/ugvplan_slurm_plugin}"
 RUN_TIMEOUT="${RUN_TIMEOUT:-900}"
+# write_config, snakemake_in, local_run (the local run, reused by .ci/storage_check.sh)
+source "$REPO/.ci/runs.sh"
 
 skip() {
     echo "SLURM check skipped: $*"
@@ -105,42 +107,10 @@ EOF
     echo "SLURM is up: $(sinfo -h -o '%P %D node(s) %c CPUs %m MB %t')"
 }
 
-# The test config with its relative paths made absolute, written to $1/config.yaml.
-write_config() {
-    mkdir -p "$1"
-    "$VENV/bin/python" - "$REPO" "$1" <<'EOF'
-import sys
-from pathlib import Path
-
-import yaml
-
-repo, workdir = Path(sys.argv[1]), Path(sys.argv[2])
-config = yaml.safe_load((repo / "config/test/config.yaml").read_text())
-region = config["regions"]["tiny"]
-region["dem"] = str(repo / region["dem"])
-region["observers"]["file"] = str(repo / region["observers"]["file"])
-(workdir / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
-EOF
-}
-
-snakemake_in() {
-    local dir=$1
-    shift
-    (cd "$dir" && timeout "$RUN_TIMEOUT" "$VENV/bin/snakemake" --snakefile "$REPO/Snakefile" \
-        --directory "$dir" --configfile "$dir/config.yaml" --replace-workflow-config "$@")
-}
-
 run() {
     local t0 rc=0
-    write_config "$WORK/local"
+    local_run || return 1
     write_config "$WORK/slurm"
-    t0=$SECONDS
-    snakemake_in "$WORK/local" --cores 2 --quiet >"$WORK/local.log" 2>&1 || {
-        tail -30 "$WORK/local.log"
-        echo "the local run failed (log: $WORK/local.log)"
-        return 1
-    }
-    echo "local run: $((SECONDS - t0)) s"
     t0=$SECONDS
     PYTHONPATH="$PLUGIN_DIR${PYTHONPATH:+:$PYTHONPATH}" snakemake_in "$WORK/slurm" \
         --profile "$REPO/profiles/slurm" --cores "$(nproc)" --slurm-status-command squeue \
