@@ -38,22 +38,36 @@ $defs:
     items: {type: number}
     minItems: 2
     maxItems: 2
+  points:
+    type: array
+    minItems: 1
+    items: {$ref: "#/$defs/point"}
   mission:
     type: object
     additionalProperties: false
-    description: a start and a goal, each as [x, y] in the DEM CRS or as [lon, lat]
+    description: "a start and a goal, each as [x, y] in the DEM CRS or as [lon, lat] (the _lonlat keys); optionally via points driven through in order (one leg per stretch), and goal_any, several goals of which the plan reaches the cheapest, instead of goal"
     properties:
       start: {$ref: "#/$defs/point"}
       goal: {$ref: "#/$defs/point"}
       start_lonlat: {$ref: "#/$defs/point"}
       goal_lonlat: {$ref: "#/$defs/point"}
+      via: {$ref: "#/$defs/points", description: "[[x, y], ...] in the DEM CRS, driven through in this order"}
+      via_lonlat: {$ref: "#/$defs/points", description: "via points as [[lon, lat], ...]"}
+      goal_any: {$ref: "#/$defs/points", description: "[[x, y], ...]: plan to the cheapest of these goals (instead of goal)"}
+      goal_any_lonlat: {$ref: "#/$defs/points", description: "goal_any as [[lon, lat], ...]"}
     not:
       anyOf:
         - required: [goal, goal_lonlat]
         - required: [start, start_lonlat]
+        - required: [via, via_lonlat]
+        - required: [goal_any, goal_any_lonlat]
+        - required: [goal, goal_any]
+        - required: [goal, goal_any_lonlat]
+        - required: [goal_lonlat, goal_any]
+        - required: [goal_lonlat, goal_any_lonlat]
     allOf:
       - anyOf: [{required: [start]}, {required: [start_lonlat]}]
-      - anyOf: [{required: [goal]}, {required: [goal_lonlat]}]
+      - anyOf: [{required: [goal]}, {required: [goal_lonlat]}, {required: [goal_any]}, {required: [goal_any_lonlat]}]
   region:
     type: object
     additionalProperties: false

@@ -91,14 +91,13 @@ def dem_file(wildcards):
 
 
 def mission_xy(wildcards):
-    """Start and goal of a mission in the DEM CRS; a mission of the missions file (planned
-    alone when a file of its folder was lost, see batch_repairs) is marked ``batch``."""
+    """Start, via points and goal(s) of a mission in the DEM CRS (Mission.to_dict); a
+    mission of the missions file (planned alone when a file of its folder was lost, see
+    batch_repairs) is marked ``batch``."""
     s = settings(wildcards)
     if wildcards.mission in s.missions:
-        start, goal = s.missions[wildcards.mission]
-        return {"start": list(start), "goal": list(goal)}
-    start, goal = s.batch[wildcards.mission]
-    return {"start": list(start), "goal": list(goal), "batch": True}
+        return s.missions[wildcards.mission].to_dict()
+    return {**s.batch[wildcards.mission].to_dict(), "batch": True}
 
 
 def groups(region):
@@ -147,14 +146,11 @@ def batch_index(name):
 
 
 def batch_xy(wildcards):
-    """Start and goal of every mission of a group of the missions file, in the DEM CRS,
-    in file order: a job's params hold its own group's missions only, so changing a
-    mission re-runs its group alone."""
+    """Start, via points and goal of every mission of a group of the missions file, in
+    the DEM CRS, in file order: a job's params hold its own group's missions only, so
+    changing a mission re-runs its group alone."""
     batch = settings(wildcards).batch
-    return {
-        k: {"start": list(batch[k][0]), "goal": list(batch[k][1])}
-        for k in group_missions(wildcards)
-    }
+    return {k: batch[k].to_dict() for k in group_missions(wildcards)}
 
 
 def optional(role):
@@ -232,15 +228,27 @@ def _size(wildcards, input):
     )
 
 
+def _legs(wildcards, batch):
+    """The planning graphs a plan or evaluate job holds at once: one per leg of each of
+    its missions (a mission with via points has several legs)."""
+    s = settings(wildcards)
+    if batch:
+        return sum(len(s.batch[m].legs) for m in group_missions(wildcards))
+    if "mission" not in wildcards.keys():
+        return 1
+    m = s.missions.get(wildcards.mission) or s.batch[wildcards.mission]
+    return len(m.legs)
+
+
 def mem_mb(rule, batch=False):
     """Resource function: the estimated peak memory of a job of ``rule`` (MB); with
     ``batch``, a job holding every mission of its group of the missions file at once
-    (at most missions_per_job, whatever the file's size)."""
+    (at most missions_per_job, whatever the file's size). Each leg of a mission with via
+    points counts as a mission (one planning graph each)."""
 
     def estimate(wildcards, input):
         cells, maneuvers = _size(wildcards, input)
-        missions = len(group_missions(wildcards)) if batch else 1
-        return job_memory_mb(rule, maneuvers, cells, missions)
+        return job_memory_mb(rule, maneuvers, cells, _legs(wildcards, batch))
 
     return estimate
 

@@ -4,7 +4,7 @@ from pathlib import Path
 
 from ugvplan.models.vehicle import load_vehicle
 from ugvplan.plan.mission import REGION_FILES, MapBase, plan_and_write, read_region
-from ugvplan.settings import job_blocks
+from ugvplan.settings import Mission, job_blocks
 from ugvplan.workflow.runtime import mission_error, rule_logging
 
 w = snakemake.wildcards
@@ -15,8 +15,7 @@ with rule_logging(snakemake.log[0], "ugvplan.plan.planner", threads=snakemake.th
     with mission_error(w.region, w.mission):
         s = plan_and_write(
             data,
-            tuple(p.points["start"]),
-            tuple(p.points["goal"]),
+            Mission.from_dict(p.points),
             vehicle,
             p.planner,
             Path(o.summary).parent,

@@ -8,7 +8,7 @@ from ugvplan.errors import InputError, OutputError
 from ugvplan.io.files import atomic_dir, write_json
 from ugvplan.models.vehicle import load_vehicle
 from ugvplan.plan.mission import REGION_FILES, MapBase, plan_and_write, read_region
-from ugvplan.settings import job_blocks
+from ugvplan.settings import Mission, job_blocks
 from ugvplan.workflow.runtime import rule_logging
 
 w = snakemake.wildcards
@@ -26,8 +26,7 @@ with rule_logging(snakemake.log[0], "ugvplan.plan.planner", threads=snakemake.th
             try:
                 plan_and_write(
                     data,
-                    tuple(pts["start"]),
-                    tuple(pts["goal"]),
+                    Mission.from_dict(pts),
                     vehicle,
                     p.planner,
                     tmp,

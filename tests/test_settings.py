@@ -15,6 +15,7 @@ from ugvplan.errors import InputError
 from ugvplan.models.dem_error import MemberSettings
 from ugvplan.settings import (
     SETTINGS_VERSION,
+    Mission,
     ObserverSettings,
     RegionSettings,
     TessellationSettings,
@@ -43,7 +44,7 @@ def test_settings_are_typed_frozen_and_complete(tmp_path: Path) -> None:
     assert s.observers.fixed == "tests/data/tiny_observers.csv"
     assert s.observers.candidates is None and s.observers.detection["model"] == "none"
     assert s.visibility.target_height_m == pytest.approx(1.83)  # the HMMWV's
-    assert s.missions["across"] == ((429395.0, 5150595.0), (429515.0, 5150715.0))
+    assert s.missions["across"] == Mission((429395.0, 5150595.0), ((429515.0, 5150715.0),))
     from ugvplan.evaluation.evaluate import EvaluationSettings
 
     assert EvaluationSettings.for_region(s).realizations == 30

@@ -65,6 +65,74 @@ MAX_REALIZATIONS = 10_000
 Point = tuple[float, float]
 
 
+@dataclass(frozen=True)
+class Mission:
+    """Where a mission goes, in the DEM CRS: from ``start`` through the ``via`` points in
+    their order to the goal, or to the cheapest of several goals.
+
+    Attributes
+    ----------
+    start : (x, y)
+    goals : tuple of (x, y)
+        One goal (``goal``), or the candidates of ``goal_any``: the plan's last leg ends
+        at whichever of them the strategy reaches (a virtual destination behind them all).
+    via : tuple of (x, y)
+        Points driven through in order: one leg, and one hyperpath, per stretch between
+        two consecutive points.
+    """
+
+    start: Point
+    goals: tuple[Point, ...]
+    via: tuple[Point, ...] = ()
+
+    @property
+    def goal(self) -> Point:
+        """The goal (the first candidate of ``goal_any``)."""
+        return self.goals[0]
+
+    @property
+    def legs(self) -> list[tuple[Point, tuple[Point, ...]]]:
+        """(origin, goals) of each leg, in driving order: start → via 1 → … → goal(s)."""
+        stops = [self.start, *self.via]
+        ends = [(v,) for v in self.via] + [self.goals]
+        return list(zip(stops, ends, strict=True))
+
+    def labelled(self) -> list[tuple[str, Point]]:
+        """Every point with the config key that names it (``start``, ``via[0]``, ``goal``
+        or ``goal_any[1]``): what error messages cite."""
+        out = [("start", self.start)]
+        out += [(f"via[{k}]", p) for k, p in enumerate(self.via)]
+        if len(self.goals) == 1:
+            return [*out, ("goal", self.goal)]
+        return out + [(f"goal_any[{k}]", p) for k, p in enumerate(self.goals)]
+
+    def to_dict(self) -> dict:
+        """The plain form rules pass as ``params`` (``start``, ``goal`` or ``goal_any``,
+        and ``via`` when there are via points)."""
+        d: dict = {"start": list(self.start)}
+        if self.via:
+            d["via"] = [list(p) for p in self.via]
+        if len(self.goals) == 1:
+            d["goal"] = list(self.goal)
+        else:
+            d["goal_any"] = [list(p) for p in self.goals]
+        return d
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Mission:
+        """Inverse of :meth:`to_dict`."""
+
+        def pt(v: Any) -> Point:
+            return (float(v[0]), float(v[1]))
+
+        goals = [data["goal"]] if "goal" in data else list(data["goal_any"])
+        return cls(
+            start=pt(data["start"]),
+            goals=tuple(pt(g) for g in goals),
+            via=tuple(pt(v) for v in data.get("via", ())),
+        )
+
+
 def freeze(value: Any) -> Any:
     """Lists to tuples, recursively (mappings stay dicts: frozen dataclasses hold them)."""
     if isinstance(value, list | tuple):
@@ -80,6 +148,8 @@ def _plain(value: Any) -> Any:
         return [_plain(v) for v in value]
     if isinstance(value, Mapping):
         return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, Mission):
+        return value.to_dict()
     return value
 
 
@@ -369,7 +439,7 @@ class RegionSettings:
         The validated config blocks (see :meth:`model_params`, :meth:`planner_options`
         and :meth:`ugvplan.evaluation.evaluate.EvaluationSettings.for_region`).
     missions : dict
-        The ``missions`` of the config: name → (start, goal) in the DEM CRS.
+        The ``missions`` of the config: name → :class:`Mission` in the DEM CRS.
     batch : dict
         The missions of ``missions_file`` (planned in groups, :meth:`batch_groups`).
     missions_per_job : int
@@ -472,8 +542,8 @@ class RegionSettings:
             )
             d["observers"] = ObserverSettings.from_dict(d["observers"], f"{where}: observers")
             d["visibility"] = VisibilitySettings.from_dict(d["visibility"], f"{where}: visibility")
-            d["missions"] = {k: freeze(v) for k, v in d["missions"].items()}
-            d["batch"] = {k: freeze(v) for k, v in d["batch"].items()}
+            d["missions"] = {k: Mission.from_dict(v) for k, v in d["missions"].items()}
+            d["batch"] = {k: Mission.from_dict(v) for k, v in d["batch"].items()}
         except (KeyError, TypeError, AttributeError) as exc:
             raise InputError(
                 f"{where}: malformed settings ({exc!r}); delete it and run the workflow again"

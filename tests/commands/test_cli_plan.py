@@ -53,3 +53,26 @@ def test_the_same_points_as_x_y_plan(
     rc, err = _run([*argv, "--out", str(tmp_path / "p")], capsys)
     assert rc == 0, err
     assert (tmp_path / "p" / "summary.json").exists()
+
+
+def test_via_points_and_several_goals_from_the_command_line(
+    region: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import json
+
+    start = ["--start", "500010", "4000010"]
+    argv = [str(region), *start, "--via", "500030", "4000050", "--goal", "500050", "4000010"]
+    rc, err = _run([*argv, "--out", str(tmp_path / "via")], capsys)
+    assert rc == 0, err
+    s = json.loads((tmp_path / "via" / "summary.json").read_text())
+    assert s["via_xy"] == [[500030.0, 4000050.0]] and len(s["legs"]) == 2
+    goals = ["--goal", "500050", "4000050", "--goal", "500030", "4000020"]
+    rc, err = _run([str(region), *start, *goals, "--out", str(tmp_path / "any")], capsys)
+    assert rc == 0, err
+    s = json.loads((tmp_path / "any" / "summary.json").read_text())
+    assert s["goal_any_xy"] == [[500050.0, 4000050.0], [500030.0, 4000020.0]]
+    assert s["goal_xy"] == [500030.0, 4000020.0]  # the nearer one is the cheaper
+    rc, err = _run([*argv[:-3], "--via", "600000", "4000000", *argv[-3:],
+                    "--out", str(tmp_path / "bad")], capsys)  # fmt: skip
+    assert rc == 2 and "leg 2 (via[0] → via[1]): via[1]:" in err
+    assert not (tmp_path / "bad").exists()

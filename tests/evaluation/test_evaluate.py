@@ -626,3 +626,43 @@ def test_the_bayesian_update_by_hand():
     odds *= floor / ((1 - eps) / width + floor)
     assert b2 == pytest.approx(odds / (1 + odds))
     assert b2 < b
+
+
+def test_a_missions_legs_are_driven_one_after_the_other(lidar, hmmwv, soils):
+    """Via points: each leg is evaluated on the same realizations and the runs joined;
+    no route through the via point beats the direct oracle, and the joined figures are
+    the legs' sums."""
+    from ugvplan.evaluation.evaluate import evaluate_together
+    from ugvplan.plan.legs import join_leg_runs
+    from ugvplan.plan.mission import plan_legs, plan_region_mission
+    from ugvplan.settings import Mission
+
+    dem, graph, member, _ = lidar
+    x, y = graph.cells["x"].to_numpy(), graph.cells["y"].to_numpy()
+    costs, half = region_costs(graph, [member.at_points(dem, k, x, y) for k in range(4)],
+                               hmmwv, soils)  # fmt: skip
+    n = len(graph.cells)
+    risk = pd.DataFrame({"cell": np.arange(n), "R": 0.0, "p_mean": 0.0, "p_any": 0.0})
+    data = RegionData(graph, costs, half, risk)
+    options = PlannerOptions(tradeoff_weights=())
+    start, goal, via = (429395.0, 5150595.0), (429515.0, 5150715.0), (429505.0, 5150600.0)
+    direct = plan_region_mission(data, start, goal, hmmwv.v_max_mps, options)
+    legs = plan_legs(data, Mission(start, (goal,), via=(via,)), hmmwv.v_max_mps, options)
+    assert len(legs) == 2
+    observers = pd.DataFrame({"x": [429400.0], "y": [5150720.0], "height_m": [1.5]})
+    world = _world(lidar, hmmwv, soils, observers)
+    settings = EvaluationSettings(realizations=5, seed=3)
+    (d, _), (a, _), (b, _) = evaluate_together(
+        [Evaluator(p, world, settings) for p in (direct, *legs)], workers=1
+    )
+    joined = join_leg_runs([a, b])
+    key = ["realization", "strategy"]
+    j, a, b, d = (t.set_index(key).sort_index() for t in (joined, a, b, d))
+    assert (j["arrived"] == (a["arrived"] & b["arrived"])).all()
+    ok = j["arrived"]
+    np.testing.assert_allclose(j.loc[ok, "time_s"], (a["time_s"] + b["time_s"])[ok])
+    np.testing.assert_array_equal(j["replans"], a["replans"] + b["replans"])
+    oracle = j.xs("oracle", level="strategy")
+    assert (oracle["arrived"]).all()
+    assert (oracle["time_s"] >= d.xs("oracle", level="strategy")["time_s"] - 1e-9).all()
+    assert (j.loc[ok, "time_s"] >= j.loc[ok, "oracle_time_s"] - 1e-9).all()

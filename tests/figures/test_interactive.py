@@ -38,13 +38,13 @@ def region(tmp_path_factory, hmmwv, soils) -> Path:
     from ugvplan.io.raster import read_dem
     from ugvplan.plan.mission import plan_and_write, read_region
     from ugvplan.plan.planner import PlannerOptions
+    from ugvplan.settings import Mission
 
     base = computed_region(tmp_path_factory.mktemp("region"), hmmwv, soils)
     data = read_region(base)
     plan_and_write(
         data,
-        (500010.0, 4000010.0),
-        (500050.0, 4000050.0),
+        Mission(start=(500010.0, 4000010.0), goals=((500050.0, 4000050.0),)),
         hmmwv,
         PlannerOptions(),
         base / "plans" / "diag",

@@ -23,11 +23,12 @@ GOAL = np.c_[rng.uniform(394_300, 396_600, N), rng.uniform(3_797_400, 3_799_700,
 
 def check(missions, atol=1e-6):
     assert list(missions) == NAMES
-    got_s = np.array([missions[n][0] for n in NAMES])
-    got_g = np.array([missions[n][1] for n in NAMES])
+    got_s = np.array([missions[n].start for n in NAMES])
+    got_g = np.array([missions[n].goal for n in NAMES])
     np.testing.assert_allclose(got_s, START, atol=atol)
     np.testing.assert_allclose(got_g, GOAL, atol=atol)
-    assert all(isinstance(v, float) for m in missions.values() for p in m for v in p)
+    points = [p for m in missions.values() for _, p in m.labelled()]
+    assert all(isinstance(v, float) for p in points for v in p)
 
 
 def test_csv_with_xy_in_the_dem_crs(tmp_path):
@@ -61,12 +62,23 @@ def test_csv_with_lonlat(tmp_path):
 
 @pytest.mark.parametrize("suffix,crs", [(".geojson", "EPSG:4326"), (".gpkg", "EPSG:3857")])
 def test_line_layers(tmp_path, suffix, crs):
-    # Lines with a middle vertex: only the first and last count.
+    # Lines with middle vertices: the first is the start, the last the goal, the middle
+    # ones the via points in order (a vertex repeated in place counts once)
     mid = 0.5 * (START + GOAL) + 50
-    lines = shapely.linestrings(np.stack([START, mid, GOAL], axis=1))
+    mid2 = 0.25 * START + 0.75 * GOAL
+    lines = shapely.linestrings(np.stack([START, mid, mid, mid2, GOAL], axis=1))
     gdf = gpd.GeoDataFrame({"name": NAMES}, geometry=lines, crs=CRS).to_crs(crs)
     gdf.to_file(tmp_path / f"m{suffix}")
-    check(read_missions(tmp_path / f"m{suffix}", CRS), atol=1e-4)
+    missions = read_missions(tmp_path / f"m{suffix}", CRS)
+    check(missions, atol=1e-4)
+    for k, name in enumerate(NAMES):
+        np.testing.assert_allclose(missions[name].via, [mid[k], mid2[k]], atol=1e-4)
+    # a two-vertex line has none
+    two = gpd.GeoDataFrame(
+        {"name": NAMES}, geometry=shapely.linestrings(np.stack([START, GOAL], axis=1)), crs=CRS
+    )
+    two.to_file(tmp_path / f"two{suffix}")
+    assert all(m.via == () for m in read_missions(tmp_path / f"two{suffix}", CRS).values())
 
 
 def test_start_and_goal_point_layers(tmp_path):
@@ -85,7 +97,7 @@ def test_start_and_goal_point_layers(tmp_path):
 def test_the_shipped_missions_example():
     missions = read_missions(DATA / "missions" / "bigtujunga.csv", CRS)
     assert list(missions) == ["sw_to_ne", "nw_to_se", "w_to_e", "s_to_n"]
-    (sx, sy), (gx, gy) = missions["sw_to_ne"]
+    (sx, sy), (gx, gy) = missions["sw_to_ne"].start, missions["sw_to_ne"].goal
     assert abs(sx - 394_726) < 1 and abs(sy - 3_797_415) < 1
     assert abs(gx - 396_648) < 1 and abs(gy - 3_799_455) < 1
 

@@ -1345,3 +1345,82 @@ def test_short_correlation_warning_of_a_preset_names_the_source() -> None:
     assert short_correlation_warning("inl", region, 10.0) is None
     plain = {"dem_error": resolve_dem_error({"corr_length_m": 5})}
     assert "remove the key" in str(short_correlation_warning("inl", plain, 10.0))
+
+
+def _no_go_square(region: dict, tmp_path: Path) -> None:
+    """A no-go polygon around (429455, 5150655), the middle of the box."""
+    import geopandas as gpd
+    import shapely
+
+    path = tmp_path / "no_go.gpkg"
+    square = shapely.box(429445, 5150645, 429465, 5150665)
+    gpd.GeoDataFrame(geometry=[square], crs="EPSG:26915").to_file(path)
+    region["no_go"] = {"files": [str(path)]}
+
+
+@pytest.mark.parametrize(
+    "mission, match",
+    [
+        (
+            {"via": [[429000, 5150655]]},
+            r"regions\.tiny\.missions\.across\.via\[0\] \(429000\.0, 5150655\.0 .*outside the "
+            r"tessellated region.*move it inside",
+        ),
+        (
+            {"via": [[429455, 5150655]], "no_go": True},
+            r"regions\.tiny\.missions\.across\.via\[0\] \(429455\.0, 5150655\.0\) is in a no-go "
+            r"area of regions\.tiny\.no_go; move it out",
+        ),
+        ({"via": [[429395, 5150595]]}, r"across: start and via\[0\] are in the same 10 m cell"),
+        (
+            {"goal": None, "goal_any": []},
+            r"regions\.tiny\.missions\.across\.goal_any: is empty; give at least one",
+        ),
+        (
+            {"goal_any": [[429505, 5150700]]},
+            r"across: give exactly one of start / start_lonlat and one of goal / goal_lonlat / "
+            r"goal_any",
+        ),
+        (
+            {"goal": None, "goal_any": [[429515, 5150715], [429000, 5150715]]},
+            r"across\.goal_any\[1\] \(429000\.0, 5150715\.0 .*outside the tessellated region",
+        ),
+    ],
+)
+def test_via_points_and_several_goals_are_checked_like_the_start(
+    tmp_path: Path, mission: dict, match: str
+) -> None:
+    from ugvplan.errors import InputError
+
+    def change(region: dict, tmp: Path) -> None:
+        m = region["missions"]["across"]
+        for key, value in mission.items():
+            if key == "no_go":
+                _no_go_square(region, tmp)
+            elif value is None:
+                m.pop(key)
+            else:
+                m[key] = value
+
+    with pytest.raises(InputError, match=match) as err:
+        _check(tmp_path, change)
+    assert "\n" not in str(err.value)
+
+
+def test_a_mission_with_via_points_and_several_goals_passes_the_check(tmp_path: Path) -> None:
+    from ugvplan.settings import Mission
+    from ugvplan.workflow.config import check_config
+
+    config = base_config()
+    region = config["regions"]["tiny"]
+    region["missions"]["across"].pop("goal")
+    region["missions"]["across"].update(
+        via=[[429505, 5150600]], goal_any=[[429515, 5150715], [429400, 5150720]]
+    )
+    (settings,) = check_config(
+        config, REPO / "config" / "schema.yaml", base=tmp_path, fallback=REPO
+    ).values()
+    assert settings.missions["across"] == Mission(
+        (429395.0, 5150595.0), ((429515.0, 5150715.0), (429400.0, 5150720.0)),
+        via=((429505.0, 5150600.0),),
+    )  # fmt: skip

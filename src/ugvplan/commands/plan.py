@@ -5,6 +5,9 @@ on the same results without touching the config, e.g. while exploring in QGIS::
 
     ugvplan plan results/mn_lidar --start 429300 5150530 --goal 429600 5150840 --out plan1
 
+``--via X Y`` (repeated, in driving order) plans one leg per stretch; ``--goal`` given
+more than once plans to the cheapest of those goals (the config's ``goal_any``).
+
 Every planner option defaults to the value of :class:`ugvplan.plan.planner.PlannerOptions`
 (the workflow's defaults); ``ugvplan evaluate results/mn_lidar --plan plan1`` then drives
 the plan's strategies through held-out terrain.
@@ -65,9 +68,28 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("region_dir", help="the region's results folder, e.g. results/mn_lidar")
     p.add_argument("--start", nargs=2, type=float, metavar=("X", "Y"), required=True)
-    p.add_argument("--goal", nargs=2, type=float, metavar=("X", "Y"), required=True)
     p.add_argument(
-        "--lonlat", action="store_true", help="--start and --goal are WGS 84 longitude, latitude"
+        "--goal",
+        nargs=2,
+        type=float,
+        metavar=("X", "Y"),
+        action="append",
+        required=True,
+        help="the goal; given more than once, the plan goes to the cheapest of them",
+    )
+    p.add_argument(
+        "--via",
+        nargs=2,
+        type=float,
+        metavar=("X", "Y"),
+        action="append",
+        default=[],
+        help="a point to drive through (repeat for several, in driving order): one leg each",
+    )
+    p.add_argument(
+        "--lonlat",
+        action="store_true",
+        help="--start, --via and --goal are WGS 84 longitude, latitude",
     )
     p.add_argument(
         "--vehicle",
@@ -109,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
     from ugvplan.models.vehicle import load_vehicle
     from ugvplan.plan.mission import MapBase, plan_and_write, read_region
     from ugvplan.plan.planner import PlannerOptions
-    from ugvplan.settings import RegionSettings
+    from ugvplan.settings import Mission, RegionSettings
 
     base = Path(args.region_dir)
     out: Path = args.out
@@ -117,15 +139,22 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--out {out}: is a file; give a folder")
     check_out_folder(out, OUTPUTS, args.force)
     data = read_region(base)
-    start, goal = tuple(args.start), tuple(args.goal)
+    points = {"start": [args.start], "via": args.via, "goal": args.goal}
     if args.lonlat:
         if data.crs is None:
             raise InputError(
                 f"{base}: the region's cells have no CRS; give --start and --goal as x, y"
             )
         fix = f"if they are x, y in the region's CRS {crs_label(data.crs)}, drop --lonlat"
-        start = lonlat_to_crs(args.start[0], args.start[1], data.crs, "--start", fix)
-        goal = lonlat_to_crs(args.goal[0], args.goal[1], data.crs, "--goal", fix)
+        points = {
+            flag: [lonlat_to_crs(x, y, data.crs, f"--{flag}", fix) for x, y in given]
+            for flag, given in points.items()
+        }
+    mission = Mission(
+        start=tuple(points["start"][0]),
+        goals=tuple(tuple(g) for g in points["goal"]),
+        via=tuple(tuple(v) for v in points["via"]),
+    )
     settings_path = base / "region.json"
     region = RegionSettings.read(settings_path) if settings_path.exists() else None
     vehicle_name = args.vehicle or (region.vehicle if region else None)
@@ -146,7 +175,7 @@ def run(args: argparse.Namespace) -> int:
         "mission": out.name,
         "vehicle": vehicle.name,
     }
-    summary = plan_and_write(data, start, goal, vehicle, options, out, extra, map_base)
+    summary = plan_and_write(data, mission, vehicle, options, out, extra, map_base)
     printed = {
         "status": summary["status"],
         "sf_cost": summary["sf_cost"],

@@ -475,7 +475,7 @@ def run(args: argparse.Namespace) -> int:
         replaced = _old_regions(out)
         write_config(out, config)
         remove_replaced(out, replaced, name)
-    start, goal = settings.missions[MISSION]
+    start, goal = settings.missions[MISSION].start, settings.missions[MISSION].goal
     print(
         f"ugvplan run: region {name} ({out / 'config.yaml'}), start ({start[0]:.1f}, "
         f"{start[1]:.1f}), goal ({goal[0]:.1f}, {goal[1]:.1f}) in the DEM's CRS",

@@ -82,6 +82,7 @@ from ugvplan.models.travel_times import (
 )
 from ugvplan.models.vehicle import Vehicle
 from ugvplan.models.visibility import HMMWV_HEIGHT_M, exposure
+from ugvplan.plan.legs import join_leg_runs
 from ugvplan.plan.planner import (
     KIND_ARRIVE,
     KIND_DEPART,
@@ -894,13 +895,17 @@ def evaluate_together(
     return out
 
 
-def heldout_tradeoff(plan: Plan, world: TerrainWorld, settings: EvaluationSettings) -> dict:
+def heldout_tradeoff(
+    plan: Plan | list[Plan], world: TerrainWorld, settings: EvaluationSettings
+) -> dict:
     """The plan's trade-off sweep judged on held-out axes.
 
     Each λ of ``plan.options.tradeoff_weights`` is planned again and its
     ``hyperpath_adaptive`` strategy driven through ``tradeoff_realizations`` realizations
     of the **validation** stream (never the reported test stream), beside the plan's
-    ``fastest_C`` and ``priced_route`` on the same realizations (paired).
+    ``fastest_C`` and ``priced_route`` on the same realizations (paired). A mission's
+    legs (a list of plans) are each planned at the λ and their runs joined
+    (:func:`ugvplan.plan.legs.join_leg_runs`); a λ unplannable on some leg is left out.
 
     Returns
     -------
@@ -916,29 +921,42 @@ def heldout_tradeoff(plan: Plan, world: TerrainWorld, settings: EvaluationSettin
 
     from ugvplan.plan.planner import plan_graph
 
+    legs = [plan] if isinstance(plan, Plan) else plan
+    options = legs[0].options
     n = settings.tradeoff_realizations
     out: dict = {"realizations": n, "stream": "validation", "points": [], "baselines": {}}
-    if n == 0 or plan.options.risk_model != "exposure" or not plan.options.tradeoff_weights:
+    if n == 0 or options.risk_model != "exposure" or not options.tradeoff_weights:
         return out
     val = replace(settings, stream="validation", realizations=n)
-    # the realizations are drawn once and shared by every λ (the same graph); one λ's
-    # planner and evaluator at a time, so the memory is that of one plan
-    reals = [world.realize(plan.graph, r, val) for r in range(n)]
-    base = Evaluator(plan, world, val)
-    rows: dict[object, list[dict]] = {"baselines": []}
-    for r, real in enumerate(reals):
-        rows["baselines"] += base._one(r, real, strategies=("fastest_C", "priced_route"))
-    del base
-    for lam in sorted(plan.options.tradeoff_weights):
-        try:
-            p = plan_graph(plan.graph, replace(plan.options, exposure_weight=lam), sweep=False)
-        except InputError:
-            continue
-        ev = Evaluator(p, world, val)
-        rows[lam] = [
-            row for r, real in enumerate(reals) for row in ev._one(r, real, ("hyperpath_adaptive",))
-        ]
-        del ev, p
+    per_leg: list[dict[object, pd.DataFrame]] = []
+    for leg in legs:
+        # the realizations are drawn once and shared by every λ (the same graph); one
+        # λ's planner and evaluator at a time, so the memory is that of one plan
+        reals = [world.realize(leg.graph, r, val) for r in range(n)]
+        base = Evaluator(leg, world, val)
+        tables: dict[object, pd.DataFrame] = {"baselines": pd.DataFrame([
+            row for r, real in enumerate(reals)
+            for row in base._one(r, real, strategies=("fastest_C", "priced_route"))
+        ])}  # fmt: skip
+        del base
+        for lam in sorted(options.tradeoff_weights):
+            try:
+                p = plan_graph(leg.graph, replace(options, exposure_weight=lam), sweep=False)
+            except InputError:
+                continue
+            ev = Evaluator(p, world, val)
+            tables[lam] = pd.DataFrame([
+                row for r, real in enumerate(reals)
+                for row in ev._one(r, real, ("hyperpath_adaptive",))
+            ])  # fmt: skip
+            del ev, p
+        per_leg.append(tables)
+        del reals
+    rows = {
+        key: join_leg_runs([t[key] for t in per_leg])
+        for key in per_leg[0]
+        if all(key in t for t in per_leg)
+    }
 
     def point(table: pd.DataFrame, name: str) -> dict:
         t = table[table["strategy"] == name]
@@ -954,7 +972,7 @@ def heldout_tradeoff(plan: Plan, world: TerrainWorld, settings: EvaluationSettin
         }
 
     points = [
-        {"exposure_weight": key, **point(pd.DataFrame(rows[key]), "hyperpath_adaptive")}
+        {"exposure_weight": key, **point(rows[key], "hyperpath_adaptive")}
         for key in rows
         if key != "baselines"
     ]
@@ -973,7 +991,7 @@ def heldout_tradeoff(plan: Plan, world: TerrainWorld, settings: EvaluationSettin
                 for q in points
             )
         )
-    table = pd.DataFrame(rows["baselines"])
+    table = rows["baselines"]
     out["points"] = points
     out["baselines"] = {name: point(table, name) for name in ("fastest_C", "priced_route")}
     return out
@@ -1476,7 +1494,7 @@ class _ArcPieces:
         depart = g.kind[arcs] == KIND_DEPART
         arrive = g.kind[arcs] == KIND_ARRIVE
         cells[depart, 0] = g.start_cell
-        cells[arrive, 0] = g.goal_cell
+        cells[arrive, 0] = g.via_cell[arcs[arrive]]  # the goal it enters
         # the half of each link the arc covers: entry half = second half of its in-link
         # (maneuvers and arrivals), exit half = first half of its out-link (maneuvers,
         # departures)
@@ -1596,19 +1614,22 @@ def summarise(
 # --------------------------------------------------------------------------- files
 
 
-def replan_from_summary(data: RegionData, summary_path: str | Path, v_max_mps: float) -> Plan:
-    """Rebuild the plan that a ``summary.json`` describes, on the region's results.
+def replan_from_summary(data: RegionData, summary_path: str | Path, v_max_mps: float) -> list[Plan]:
+    """Rebuild the plan that a ``summary.json`` describes, on the region's results: one
+    plan per leg of the mission (:func:`ugvplan.plan.mission.plan_legs`).
 
     The planner is deterministic, so the same results and options give the same
-    hyperpath; the Spiess–Florian objective is compared with the stored one to make sure.
+    hyperpaths; each leg's Spiess–Florian objective is compared with the stored one to
+    make sure.
 
     Raises
     ------
     InputError
         The plan folder lacks its files, or the region's results changed since the plan.
     """
-    from ugvplan.plan.mission import plan_region_mission
+    from ugvplan.plan.mission import plan_legs
     from ugvplan.plan.planner import PlannerOptions
+    from ugvplan.settings import Mission
 
     summary_path = Path(summary_path)
     folder = summary_path.parent
@@ -1620,15 +1641,19 @@ def replan_from_summary(data: RegionData, summary_path: str | Path, v_max_mps: f
             )
     s = json.loads(summary_path.read_text())
     options = PlannerOptions.from_config(s["planner"])
-    plan = plan_region_mission(
-        data, tuple(s["start_xy"]), tuple(s["goal_xy"]), v_max_mps, options, sweep=False
+    goals = s["goal_any_xy"] if "goal_any_xy" in s else [s["goal_xy"]]
+    mission = Mission.from_dict(
+        {"start": s["start_xy"], "via": s.get("via_xy", []), "goal_any": goals}
     )
-    if not math.isclose(plan.result.origin_cost, s["sf_cost"], rel_tol=1e-9, abs_tol=1e-9):
-        raise InputError(
-            f"{folder}: the region's results changed since this plan was made (objective "
-            f"{plan.result.origin_cost:.6g} s, the plan says {s['sf_cost']:.6g} s); plan again"
-        )
-    return plan
+    legs = plan_legs(data, mission, v_max_mps, options, sweep=False)
+    stored = [leg["sf_cost"] for leg in s.get("legs", [s])]
+    for plan, sf_cost in zip(legs, stored, strict=True):
+        if not math.isclose(plan.result.origin_cost, sf_cost, rel_tol=1e-9, abs_tol=1e-9):
+            raise InputError(
+                f"{folder}: the region's results changed since this plan was made (objective "
+                f"{plan.result.origin_cost:.6g} s, the plan says {sf_cost:.6g} s); plan again"
+            )
+    return legs
 
 
 def load_world(
@@ -1744,12 +1769,16 @@ def evaluate_plans(
     }
     del data
     world = load_world(region_dir, region, dem, settings.truth)
-    evaluators = [Evaluator(plan, world, settings) for plan in plans.values()]
-    results = evaluate_together(evaluators, progress, workers)
+    # every leg of every mission on the same realizations, then each mission's legs
+    # joined into its runs (driven one after the other)
+    evaluators = [Evaluator(leg, world, settings) for legs in plans.values() for leg in legs]
+    tables = iter(runs for runs, _ in evaluate_together(evaluators, progress, workers))
     out_dirs = out_dirs or plan_dirs
     metrics = {}
-    for (name, plan), (runs, m) in zip(plans.items(), results, strict=True):
-        tradeoff = heldout_tradeoff(plan, world, settings)
+    for name, legs in plans.items():
+        runs = join_leg_runs([next(tables) for _ in legs])
+        m = summarise(runs, settings.seed, settings.max_time_factor, settings.detection_rates_per_s)
+        tradeoff = heldout_tradeoff(legs, world, settings)
         summary = json.loads((Path(plan_dirs[name]) / "summary.json").read_text())
         tradeoff["in_sample"] = summary.get("tradeoff", [])
         write_evaluation(runs, m, settings, out_dirs[name], f"{region_dir.name} / {name}", tradeoff)

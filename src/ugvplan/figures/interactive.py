@@ -61,7 +61,7 @@ RASTER_PIXELS = 900
 OBSERVER_COLOUR = "#1f4fff"
 CANDIDATE_COLOUR = "#0b6e4f"
 ROAD_COLOUR = "#8c510a"
-START_COLOUR, GOAL_COLOUR = "#1a9641", "#d7191c"
+START_COLOUR, VIA_COLOUR, GOAL_COLOUR = "#1a9641", "#fdae61", "#d7191c"
 #: The baselines of a plan folder's hyperpath.gpkg: label, colour, dash pattern.
 BASELINES = {
     "fastest_C": ("fastest on C (every arc)", "#00a0ff", "8 5"),
@@ -415,10 +415,14 @@ def link_labels(links: gpd.GeoDataFrame, hyperpath: pd.DataFrame | None) -> gpd.
                 "u": h["u_head_s"].to_numpy(np.float64),
             }
         )
-        g = df.groupby("link")
+        # a mission with via points: each leg's links with that leg's labels
+        keys = ["leg", "link"] if "leg" in h and "leg" in links else ["link"]
+        if len(keys) == 2:
+            df["leg"] = h["leg"].to_numpy()
+        g = df.groupby(keys)
         per = pd.DataFrame({"label_s": g["u"].first(), "wc": g["wc"].sum(), "w": g["w"].sum()})
         per["cost_s"] = np.where(per["w"] > 0, per["wc"] / per["w"].where(per["w"] > 0, 1), np.nan)
-        out = out.merge(per[["cost_s", "label_s"]], left_on="link", right_index=True, how="left")
+        out = out.merge(per[["cost_s", "label_s"]], left_on=keys, right_index=True, how="left")
     return out.sort_values("P", kind="stable").reset_index(drop=True)
 
 
@@ -779,16 +783,19 @@ def mission_map(
                 "label": "most-likely route" + (f" (driven with P = {prob:.2g})" if prob else ""),
             }
         )
-    for name, colour in (("start", START_COLOUR), ("goal", GOAL_COLOUR)):
+    for name, colour in (("start", START_COLOUR), ("via", VIA_COLOUR), ("goal", GOAL_COLOUR)):
         if name in layers and len(layers[name]):
             pt = layers[name].assign(point=name)
+            fields = [["cell", "cell"]]
+            if "probability" in pt:  # goal_any: where the strategy arrives
+                fields.append(["probability", "P(arrive here)"])
             specs.append(
                 _layer(
                     name.capitalize(),
                     "point",
                     pt,
                     {"color": colour, "radius": 8 if name == "goal" else 7},
-                    [["cell", "cell"]],
+                    fields,
                     popup_title="point",
                 )
             )
@@ -955,11 +962,13 @@ def write_mission_map(
     layers = {n: gpd.read_file(gpkg, layer=n) for n in names}
     summary = json.loads((folder / "summary.json").read_text())
     table = folder / "hyperpath.parquet"
-    hyperpath = (
-        pd.read_parquet(table, columns=["out_link", "P", "cost_s", "u_head_s"])
-        if table.exists()
-        else None
-    )
+    hyperpath = None
+    if table.exists():
+        import pyarrow.parquet as pq
+
+        # a mission with via points carries each arc's leg
+        leg = ["leg"] if "leg" in pq.read_schema(table).names else []
+        hyperpath = pd.read_parquet(table, columns=[*leg, "out_link", "P", "cost_s", "u_head_s"])
     gpx = folder / "routes.gpx"
     routes = gpd.read_file(gpx, layer="routes") if gpx.exists() else None
     spec = mission_map(

@@ -305,11 +305,14 @@ def hyperpath_map(
             label="hyperpath links (width, colour = P)",
         )
     )
-    for name, marker, colour in (("start", "o", "#1a9641"), ("goal", "*", "#d7191c")):
-        pt = layers[name].geometry.iloc[0]
+    points = (("start", "o", "#1a9641"), ("via", "D", "#fdae61"), ("goal", "*", "#d7191c"))
+    for name, marker, colour in points:
+        if name not in layers or not len(layers[name]):
+            continue
+        pts = layers[name].geometry
         ax.scatter(
-            [pt.x],
-            [pt.y],
+            pts.x,
+            pts.y,
             marker=marker,
             s=160 if marker == "*" else 90,
             c=colour,

@@ -6,7 +6,8 @@
   ``default_crs``, else the DEM's CRS) or ``start_lon, start_lat, goal_lon, goal_lat``
   (WGS 84 degrees);
 * a **line layer** (GeoPackage, GeoJSON, Shapefile, …) with a ``name`` field: each line
-  runs from the start (its first vertex) to the goal (its last vertex);
+  runs from the start (its first vertex) to the goal (its last vertex), through its
+  middle vertices as via points (one leg each, in order);
 * a **GeoPackage with two point layers** ``start`` and ``goal``, joined on ``name``.
 
 Vector layers may be in any CRS. The points must be finite in the DEM's CRS and, given the
@@ -32,6 +33,7 @@ from pyproj import CRS, Transformer
 
 from ugvplan.errors import InputError
 from ugvplan.io.layers import check_layer_extent, read_layers
+from ugvplan.settings import Mission
 
 if TYPE_CHECKING:
     import geopandas as gpd
@@ -42,7 +44,7 @@ NAME_RE = re.compile(r"^[A-Za-z0-9_-]+$")
 XY_COLUMNS = ("start_x", "start_y", "goal_x", "goal_y")
 LONLAT_COLUMNS = ("start_lon", "start_lat", "goal_lon", "goal_lat")
 
-Missions = dict[str, tuple[tuple[float, float], tuple[float, float]]]
+Missions = dict[str, Mission]
 
 
 def crs_label(crs: CRS) -> str:
@@ -158,7 +160,7 @@ def _pack(
     gy: Iterable[float],
 ) -> Missions:
     return {
-        n: ((float(a), float(b)), (float(c), float(d)))
+        n: Mission(start=(float(a), float(b)), goals=((float(c), float(d)),))
         for n, a, b, c, d in zip(names, sx, sy, gx, gy, strict=True)
     }
 
@@ -279,7 +281,15 @@ def _read_lines(
             f"{path}: mission {names[int(same[0])]!r} starts where it ends (the line's "
             f"first and last vertices coincide); draw it from the start to the goal"
         )
-    return _pack(names, s[:, 0], s[:, 1], g[:, 0], g[:, 1])
+    out = _pack(names, s[:, 0], s[:, 1], g[:, 0], g[:, 1])
+    for k, name in enumerate(names):
+        middle = coords[first[k] + 1 : last[k]]
+        # a vertex repeated in place (digitising does that) is no via point
+        keep = np.any(np.diff(coords[first[k] : last[k]], axis=0) != 0, axis=1)[: len(middle)]
+        via = tuple((float(x), float(y)) for x, y in middle[keep])
+        if via:
+            out[name] = Mission(start=out[name].start, goals=out[name].goals, via=via)
+    return out
 
 
 def _read_point_pairs(path: Path, layers: dict, crs: CRS, dem_bounds: Bounds | None) -> Missions:
@@ -343,8 +353,9 @@ def read_missions(
     Returns
     -------
     dict
-        ``{name: ((start_x, start_y), (goal_x, goal_y))}`` in ``crs``, in file order
-        (CSV, lines) or the order of the ``start`` layer.
+        ``{name: Mission}`` in ``crs`` (:class:`ugvplan.settings.Mission`; a line's
+        middle vertices are its via points), in file order (CSV, lines) or the order of
+        the ``start`` layer.
 
     Raises
     ------

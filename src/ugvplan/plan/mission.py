@@ -3,14 +3,17 @@
 A plan's folder holds:
 
 * ``hyperpath.parquet`` — the accepted planner arcs with P, C, D, p_block, p, cost, F and
-  the label of their head (see :func:`ugvplan.plan.planner.hyperpath_table`);
+  the label of their head (see :func:`ugvplan.plan.planner.hyperpath_table`; with via
+  points, every leg's, with its ``leg``);
 * ``hyperpath.gpkg`` — layers ``hyperpath_links`` (hex links with flow P > 0, as lines,
   with P and the P-weighted C, D, p_block, p of the step into them), ``most_likely_route``,
   ``alternatives`` (links with flow off that route), the baselines ``fastest_C``
   (on C over every arc), ``fastest_C_allowed`` (on C over the arcs the planner allows) and
   ``fastest_C_plus_D`` (on C + D, allowed arcs), the contingency ``route_if_dry`` and
   ``route_if_wet`` (each soil state's most likely route, with its ``advice``), ``start``
-  and ``goal``;
+  and ``goal`` (with ``goal_any``: every candidate goal and the ``probability`` that the
+  strategy arrives there), and for a mission with via points a ``via`` layer and a
+  ``leg`` column in the others (:mod:`ugvplan.plan.legs`);
 * ``summary.json`` — the strategy's expected time, delay and exposure, the Spiess–Florian
   objective, the most-likely route and its probability, the baselines, the time–
   exposure trade-off and the ``contingency`` (what to do when the soil turns out dry or
@@ -26,6 +29,7 @@ A plan's folder holds:
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, cast
@@ -42,6 +46,7 @@ from ugvplan.plan.planner import (
     Plan,
     PlannerOptions,
     RegionData,
+    goal_probabilities,
     hyperpath_table,
     link_flow,
     plan_mission,
@@ -50,8 +55,11 @@ from ugvplan.plan.planner import (
 from ugvplan.terrain.grid import locate_cell, read_graph_files
 
 if TYPE_CHECKING:
+    from collections.abc import Sequence
+
     from ugvplan.io.raster import Dem
     from ugvplan.models.vehicle import Vehicle
+    from ugvplan.settings import Mission, Point
 
 #: The files of a region's results folder that planning reads, and their columns.
 REGION_FILES = {
@@ -152,13 +160,17 @@ def _same_samples(costs: str | Path, half_costs: str | Path) -> None:
 
 def plan_region_mission(
     data: RegionData,
-    start_xy: tuple[float, float],
-    goal_xy: tuple[float, float],
+    start_xy: Point,
+    goal_xy: Point | Sequence[Point],
     v_max_mps: float,
     options: PlannerOptions | None = None,
     sweep: bool = True,
+    labels: tuple[str, str] = ("start", "goal"),
 ) -> Plan:
-    """Locate the start and goal cells and plan the mission.
+    """Locate the start and goal cells and plan the mission (one leg).
+
+    ``goal_xy`` is one point, or several (``goal_any``: the plan goes to the cheapest).
+    ``labels`` name the two ends in messages (``via[0]``, ``goal_any``).
 
     Raises
     ------
@@ -166,16 +178,68 @@ def plan_region_mission(
         A point outside the tessellated region (naming ``start`` or ``goal``), an
         impassable start/goal cell, or an unreachable goal.
     """
-    cells = {}
-    for label, (x, y) in (("start", start_xy), ("goal", goal_xy)):
+    several = np.ndim(goal_xy) == 2
+    given = np.asarray(goal_xy, dtype=np.float64).reshape(-1, 2)
+    goals: list[Point] = [(float(x), float(y)) for x, y in given]
+    ends: list[tuple[str, Point]] = [(labels[0], start_xy)] + [
+        (f"{labels[1]}[{k}]" if several else labels[1], g) for k, g in enumerate(goals)
+    ]
+    cells = []
+    for label, (x, y) in ends:
         try:
-            cells[label] = locate_cell(data.graph, x, y)
+            cells.append(locate_cell(data.graph, x, y))
         except InputError as exc:
             raise InputError(f"{label}: {exc}") from exc
-    plan = plan_mission(data, cells["start"], cells["goal"], v_max_mps, options, sweep=sweep)
-    plan.summary["start_xy"] = [float(v) for v in start_xy]
-    plan.summary["goal_xy"] = [float(v) for v in goal_xy]
+    plan = plan_mission(data, cells[0], cells[1:], v_max_mps, options, sweep=sweep)
+    s = plan.summary
+    s["start_xy"] = [float(v) for v in start_xy]
+    reached = cells[1:].index(s["goal_cell"])
+    s["goal_xy"] = [float(v) for v in goals[reached]]
+    if several:
+        # where the strategy arrives (goals in one cell share its probability)
+        arrive = goal_probabilities(plan.graph, plan.result)
+        s["goal_any_xy"] = [[float(v) for v in g] for g in goals]
+        s["goal_any"] = [
+            {"xy": [float(v) for v in g], "cell": c, "probability": arrive[c]}
+            for g, c in zip(goals, cells[1:], strict=True)
+        ]
     return plan
+
+
+def plan_legs(
+    data: RegionData,
+    mission: Mission,
+    v_max_mps: float,
+    options: PlannerOptions | None = None,
+    sweep: bool = True,
+) -> list[Plan]:
+    """Plan a mission leg by leg (:mod:`ugvplan.plan.legs`): one plan per stretch between
+    its start, via points and goal (one plan without via points), each summary's
+    ``work`` with its ``planning_time_s``.
+
+    Raises
+    ------
+    InputError
+        As :func:`plan_region_mission`, naming the point (``via[1]``, ``goal_any[0]``)
+        and, with via points, the leg.
+    """
+    names = ["start", *(f"via[{k}]" for k in range(len(mission.via)))]
+    last = "goal" if len(mission.goals) == 1 else "goal_any"
+    ends = [*names[1:], last]
+    plans = []
+    for k, ((origin, goals), a, b) in enumerate(zip(mission.legs, names, ends, strict=True)):
+        target = goals[0] if len(goals) == 1 and b != "goal_any" else goals
+        t0 = time.perf_counter()
+        try:
+            plans.append(
+                plan_region_mission(data, origin, target, v_max_mps, options, sweep, (a, b))
+            )
+            plans[-1].summary["work"]["planning_time_s"] = time.perf_counter() - t0
+        except InputError as exc:
+            if len(mission.legs) == 1:
+                raise
+            raise InputError(f"leg {k + 1} ({a} → {b}): {exc}") from exc
+    return plans
 
 
 def _cell_line(cells_xy: np.ndarray, ids: npt.ArrayLike) -> shapely.LineString:
@@ -200,7 +264,7 @@ def export_routes(
     """
     from ugvplan.io.raster import bilinear
     from ugvplan.io.route_export import ExportRoute
-    from ugvplan.plan.planner import PlanningGraph, likely_routes
+    from ugvplan.plan.planner import PlanningGraph, likely_routes, route_goal
 
     x, y = data.cells["x"].to_numpy(), data.cells["y"].to_numpy()
     llen = data.links["length_m"].to_numpy(np.float64)
@@ -216,7 +280,7 @@ def export_routes(
         c = g.C[arcs].astype(np.float64)
         before = np.where(t_in + t_out > 0, c * t_in / np.maximum(t_in + t_out, 1e-12), 0.0)
         # the vertex of arc i (its main cell) is reached after `before` of it
-        cells = [int(g.start_cell)] + [int(v) for v in g.via_cell[arcs[1:-1]]] + [int(g.goal_cell)]
+        cells = [int(g.start_cell), *(int(v) for v in g.via_cell[arcs[1:-1]]), route_goal(g, arcs)]
         times = [0.0]
         elapsed = 0.0
         for i in range(1, arcs.size):
@@ -284,42 +348,123 @@ def plan_layers(plan: Plan, data: RegionData) -> dict:
     for name, cell in (("start", plan.graph.start_cell), ("goal", plan.graph.goal_cell)):
         pt = s.get(f"{name}_xy", xy[cell])
         layers[name] = gpd.GeoDataFrame({"cell": [cell]}, geometry=[shapely.points(pt)], crs=crs)
+    if "goal_any" in s:  # every candidate goal, with the chance the strategy arrives there
+        goals = s["goal_any"]
+        layers["goal"] = gpd.GeoDataFrame(
+            {"cell": [g["cell"] for g in goals], "probability": [g["probability"] for g in goals]},
+            geometry=shapely.points([g["xy"] for g in goals]),
+            crs=crs,
+        )
     return layers
 
 
+def mission_layers(legs: Sequence[Plan], data: RegionData) -> dict:
+    """The GeoPackage layers of a mission: :func:`plan_layers` of its one leg, or of each
+    leg joined with a 1-based ``leg`` column (:func:`ugvplan.plan.legs.join_tables`), the
+    mission's ``start`` and ``goal`` and a ``via`` layer of its via points."""
+    per_leg = [plan_layers(p, data) for p in legs]
+    if len(per_leg) == 1:
+        return per_leg[0]
+    layers = {}
+    for name in dict.fromkeys(n for leg in per_leg for n in leg):
+        if name in ("start", "goal"):
+            continue
+        parts = [leg[name].assign(leg=k + 1) for k, leg in enumerate(per_leg) if name in leg]
+        frame = pd.concat(parts, ignore_index=True)
+        layers[name] = gpd.GeoDataFrame(
+            frame[["leg", *[c for c in frame.columns if c != "leg"]]], crs=data.crs
+        )
+    via = pd.concat([leg["start"] for leg in per_leg[1:]], ignore_index=True)
+    layers["start"] = per_leg[0]["start"]
+    layers["via"] = gpd.GeoDataFrame(via.assign(order=np.arange(1, len(via) + 1)), crs=data.crs)
+    layers["goal"] = per_leg[-1]["goal"]
+    return layers
+
+
+def mission_routes(legs: Sequence[Plan], data: RegionData, dem: Dem | None = None) -> list:
+    """:func:`export_routes` of a mission: of its one leg, or each route joined end to end
+    over the legs (the via point once; times carried on), for the routes every leg has."""
+    from ugvplan.io.route_export import ExportRoute
+
+    per_leg = [{r.name: r for r in export_routes(p, data, dem=dem)} for p in legs]
+    if len(per_leg) == 1:
+        return list(per_leg[0].values())
+    out = []
+    for name in [n for n in per_leg[0] if all(n in leg for leg in per_leg)]:
+        parts = [leg[name] for leg in per_leg]
+        xy, times, z = [parts[0].xy], [parts[0].time_s], [parts[0].z]
+        for part in parts[1:]:
+            xy.append(part.xy[1:])
+            times.append(part.time_s[1:] + times[-1][-1])
+            z.append(None if part.z is None else part.z[1:])
+        out.append(
+            ExportRoute(
+                name=name,
+                xy=np.concatenate(xy),
+                time_s=np.concatenate(times),
+                description="; ".join(f"leg {k + 1}: {p.description}" for k, p in enumerate(parts)),
+                z=None if any(v is None for v in z) else np.concatenate(z),
+            )
+        )
+    return out
+
+
+def mission_profiles(legs: Sequence[Plan], data: RegionData, dem: Dem) -> dict[str, pd.DataFrame]:
+    """:func:`ugvplan.plan.profile.route_profiles` of a mission: per route, the legs'
+    profiles end to end (distance and time carried on, a ``leg`` column)."""
+    from ugvplan.plan.profile import route_profiles
+
+    per_leg = [route_profiles(p, data, dem) for p in legs]
+    if len(per_leg) == 1:
+        return per_leg[0]
+    out = {}
+    for name in [n for n in per_leg[0] if all(n in leg for leg in per_leg)]:
+        parts, dist, time = [], 0.0, 0.0
+        for k, leg in enumerate(per_leg):
+            part = leg[name].assign(leg=k + 1)
+            part["distance_m"] += dist
+            part["time_s"] += time
+            dist, time = float(part["distance_m"].iloc[-1]), float(part["time_s"].iloc[-1])
+            parts.append(part if k == len(per_leg) - 1 else part.iloc[:-1])
+        out[name] = pd.concat(parts, ignore_index=True)
+    return out
+
+
 def write_plan(
-    plan: Plan,
+    plan: Plan | Sequence[Plan],
     data: RegionData,
     out_dir: str | Path,
     extra: dict | None = None,
     dem: Dem | None = None,
 ) -> dict[str, gpd.GeoDataFrame]:
     """Write ``hyperpath.parquet``, ``hyperpath.gpkg``, the route exports and
-    ``summary.json`` into ``out_dir``; with ``dem``, the exports carry its elevations and
-    ``profile.png`` is drawn.
+    ``summary.json`` of a plan, or of a mission's legs (:mod:`ugvplan.plan.legs`), into
+    ``out_dir``; with ``dem``, the exports carry its elevations and ``profile.png`` is
+    drawn.
 
     Returns
     -------
     dict
-        The GeoPackage layers (:func:`plan_layers`), e.g. for drawing the map.
+        The GeoPackage layers (:func:`mission_layers`), e.g. for drawing the map.
     """
     from ugvplan.io.qgis_styles import hyperpath_styles
     from ugvplan.io.route_export import write_gpx, write_kml, write_waypoints_csv
+    from ugvplan.plan.legs import join_tables, mission_summary
 
+    legs = [plan] if isinstance(plan, Plan) else list(plan)
     out = Path(out_dir)
-    layers = plan_layers(plan, data)
-    write_table(hyperpath_table(plan), out / "hyperpath.parquet")
+    layers = mission_layers(legs, data)
+    write_table(join_tables([hyperpath_table(p) for p in legs]), out / "hyperpath.parquet")
     write_layers(layers, out / "hyperpath.gpkg", styles=hyperpath_styles())
-    routes = export_routes(plan, data, dem=dem)
+    routes = mission_routes(legs, data, dem=dem)
     write_gpx(routes, data.crs, out / "routes.gpx")
     write_kml(routes, data.crs, out / "routes.kml")
     write_waypoints_csv(routes[0], out / "waypoints.csv")
     if dem is not None:
         from ugvplan.figures.profile import profile_figure
-        from ugvplan.plan.profile import route_profiles
 
-        profile_figure(route_profiles(plan, data, dem), out / "profile.png")
-    write_json({**(extra or {}), **plan.summary}, out / "summary.json")
+        profile_figure(mission_profiles(legs, data, dem), out / "profile.png")
+    write_json({**(extra or {}), **mission_summary(legs)}, out / "summary.json")
     return layers
 
 
@@ -354,25 +499,25 @@ class MapBase:
 
 def plan_and_write(
     data: RegionData,
-    start_xy: tuple[float, float],
-    goal_xy: tuple[float, float],
+    mission: Mission,
     vehicle: Vehicle,
     options: PlannerOptions,
     out_dir: str | Path,
     extra: dict,
     base: MapBase | None = None,
 ) -> dict:
-    """Plan one mission and write everything a plan folder holds: the hyperpath, its
-    layers, the route exports, ``summary.json`` (with ``planning_time_s``), the trade-off
-    figure and, with ``base``, the map, the route profiles (``profile.png``) and the DEM's
-    elevations in the route exports. The one home of "plan a mission and write it", used
-    by the ``plan`` and ``plan_batch`` rules and by ``ugvplan plan``.
+    """Plan one mission and write everything a plan folder holds: the hyperpath (one per
+    leg with via points), its layers, the route exports, ``summary.json`` (with
+    ``planning_time_s``), the trade-off figure and, with ``base``, the map, the route
+    profiles (``profile.png``) and the DEM's elevations in the route exports. The one
+    home of "plan a mission and write it", used by the ``plan`` and ``plan_batch`` rules
+    and by ``ugvplan plan``.
 
     Parameters
     ----------
     data : RegionData
-    start_xy, goal_xy : tuple of float
-        In the DEM CRS.
+    mission : Mission
+        Start, via points and goal (or goals) in the DEM CRS.
     vehicle : Vehicle
         Its top speed bounds the A* heuristic.
     options : PlannerOptions
@@ -392,19 +537,17 @@ def plan_and_write(
     Raises
     ------
     InputError
-        A point outside the region, an impassable start or goal, an unreachable goal.
+        A point outside the region, an impassable start or goal, an unreachable goal
+        (naming the point and the leg).
     """
-    import time
-
     from ugvplan.figures.maps import hyperpath_map
     from ugvplan.figures.tradeoff import tradeoff_figure
+    from ugvplan.plan.legs import mission_summary
 
     out = Path(out_dir)
-    t0 = time.perf_counter()
-    plan = plan_region_mission(data, start_xy, goal_xy, vehicle.v_max_mps, options)
-    plan.summary["work"]["planning_time_s"] = time.perf_counter() - t0
-    layers = write_plan(plan, data, out, extra=extra, dem=None if base is None else base.dem)
-    summary = {**extra, **plan.summary}
+    legs = plan_legs(data, mission, vehicle.v_max_mps, options)
+    layers = write_plan(legs, data, out, extra=extra, dem=None if base is None else base.dem)
+    summary = {**extra, **mission_summary(legs)}
     tradeoff_figure(summary, out / "tradeoff.png")
     if base is not None:
         hyperpath_map(

@@ -50,7 +50,7 @@ import copy
 import functools
 import logging
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from typing import TYPE_CHECKING
 
@@ -311,6 +311,11 @@ class PlanningGraph:
         Arcs the planner may use (the policy on sometimes-impassable maneuvers, and
         ``R_max < 1`` under the thesis model); the others get ``F = 0``.
     origin, destination, n_nodes, start_cell, goal_cell : int
+        ``goal_cell`` is the first of ``goal_cells``.
+    goal_cells : ndarray of int64
+        The cells whose entry arrives: one goal, or the candidates of ``goal_any`` (the
+        destination node is then a virtual goal behind them all; an arrival arc's
+        ``via_cell`` is the goal it enters).
     heuristic : ndarray of float64
         Per node, a lower bound of ``C`` from the start (0 = none).
     heuristic_kind : str
@@ -351,6 +356,13 @@ class PlanningGraph:
     h_scale: float = 0.0
     states: StateCosts | None = None
     wet_probability: float = 0.5
+    goal_cells: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    goal_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+
+    def __post_init__(self) -> None:
+        if self.goal_cells.size == 0:
+            self.goal_cells = np.array([self.goal_cell], np.int64)
+            self.goal_xy = self.link_xy[[self.destination]]
 
     @property
     def n_arcs(self) -> int:
@@ -364,8 +376,17 @@ class PlanningGraph:
         }
 
     def bound_from(self, node: int) -> np.ndarray:
-        """Straight-line lower bound of the time from ``node`` to every node."""
-        bound: np.ndarray = np.hypot(*(self.link_xy - self.link_xy[node]).T) * self.h_scale
+        """Straight-line lower bound of the time from ``node`` to every node (from the
+        destination: to the nearest of the goals)."""
+        xy = self.link_xy
+        if node == self.destination:
+            d = np.full(xy.shape[0], np.inf)
+            for gx, gy in self.goal_xy:
+                d = np.minimum(d, np.hypot(xy[:, 0] - gx, xy[:, 1] - gy))
+        else:
+            d = np.hypot(*(xy - xy[node]).T)
+            d[self.destination] = np.hypot(*(self.goal_xy - xy[node]).T).min()
+        bound: np.ndarray = d * self.h_scale
         return bound
 
     def in_state(self, state: int, options: PlannerOptions) -> PlanningGraph:
@@ -418,11 +439,11 @@ def build_planning_graph(
     data: RegionData,
     cell_risk: np.ndarray,
     start_cell: int,
-    goal_cell: int,
+    goal_cell: int | Sequence[int],
     v_max_mps: float,
     options: PlannerOptions | None = None,
 ) -> PlanningGraph:
-    """Assemble the planner's arcs for one mission.
+    """Assemble the planner's arcs for one mission (one leg).
 
     Parameters
     ----------
@@ -430,7 +451,10 @@ def build_planning_graph(
         The terrain graph and its costs (row i has id i).
     cell_risk : ndarray of float
         The risk measure per cell (``options.risk_measure``).
-    start_cell, goal_cell : int
+    start_cell : int
+    goal_cell : int or sequence of int
+        The goal, or several (``goal_any``): the arcs entering any of them arrive at
+        one virtual destination, so the hyperpath goes to the cheapest.
     v_max_mps : float
         Vehicle top speed, for the heuristic.
     options : PlannerOptions, optional
@@ -446,7 +470,11 @@ def build_planning_graph(
         outside [0, 1].
     """
     options = options or PlannerOptions()
-    if start_cell == goal_cell:
+    given = np.atleast_1d(np.asarray(goal_cell, dtype=np.int64))
+    goals = given[np.sort(np.unique(given, return_index=True)[1])]  # unique, in given order
+    if goals.size == 0:
+        raise InputError("no goal given; give a goal or at least one goal_any point")
+    if start_cell in goals:
         raise InputError("the start and the goal are in the same cell; move one of them")
     if options.risk_model == "thesis" and cell_risk.size and cell_risk.max() > 1:
         raise InputError(
@@ -464,12 +492,13 @@ def build_planning_graph(
     m_via = man["via_cell"].to_numpy()
     costs, hc = pooled_costs(data, options.wet_probability)
     mc = costs["C_s"]
-    keep = np.isfinite(mc) & (lt[m_in] != goal_cell)
+    # a vehicle entering a goal cell has arrived: no maneuver leaves it
+    keep = np.isfinite(mc) & ~np.isin(lt[m_in], goals)
     mid = np.flatnonzero(keep)
     c_dep = hc["C_depart_s"]
     c_arr = hc["C_arrive_s"]
     dep = np.flatnonzero((lf == start_cell) & np.isfinite(c_dep))
-    arr = np.flatnonzero((lt == goal_cell) & np.isfinite(c_arr))
+    arr = np.flatnonzero(np.isin(lt, goals) & np.isfinite(c_arr))
     if dep.size == 0:
         raise InputError(
             "the start cell is impassable: no link can leave it in any Monte Carlo sample "
@@ -514,8 +543,8 @@ def build_planning_graph(
     ref = cat(mid, dep, arr, np.int32 if max(n_links, mid.size) < 2**31 else np.int64)
     length = cat(l_in + l_out, 0.5 * llen[dep], 0.5 * llen[arr])
     from_cell = cat(lf[a_in], np.full(n_d, start_cell), lf[arr], np.int32)
-    via_cell = cat(m_via[mid], np.full(n_d, start_cell), np.full(n_a, goal_cell), np.int32)
-    to_cell = cat(lt[a_out], lt[dep], np.full(n_a, goal_cell), np.int32)
+    via_cell = cat(m_via[mid], np.full(n_d, start_cell), lt[arr], np.int32)
+    to_cell = cat(lt[a_out], lt[dep], lt[arr], np.int32)
     del a_in, a_out, l_in, l_out, rj, p_m, r_m
 
     allowed = _allowed(p_block, R_max, options)
@@ -527,7 +556,11 @@ def build_planning_graph(
     link_xy[:n_links, 0] = (x[lf] + x[lt]) / 2
     link_xy[:n_links, 1] = (y[lf] + y[lt]) / 2
     link_xy[origin] = (x[start_cell], y[start_cell])
-    link_xy[destination] = (x[goal_cell], y[goal_cell])
+    goal_xy = np.column_stack([x[goals], y[goals]])
+    # the virtual destination sits at the goal nearest the start: the straight-line bound
+    # from the start to it is then a lower bound to every goal
+    nearest = int(np.argmin(np.hypot(*(goal_xy - link_xy[origin]).T)))
+    link_xy[destination] = goal_xy[nearest]
     h = np.zeros(n_links + 2)
     kind_h = options.heuristic
     h_scale = H_SLACK / v_max_mps if kind_h == "euclidean" else 0.0
@@ -566,13 +599,15 @@ def build_planning_graph(
         destination=destination,
         n_nodes=n_links + 2,
         start_cell=int(start_cell),
-        goal_cell=int(goal_cell),
+        goal_cell=int(goals[0]),
         heuristic=h,
         link_xy=link_xy,
         heuristic_kind=kind_h,
         h_scale=h_scale,
         states=states,
         wet_probability=options.wet_probability,
+        goal_cells=goals,
+        goal_xy=goal_xy,
     )
 
 
@@ -723,6 +758,21 @@ def route_probability(graph: PlanningGraph, result: HyperpathResult, arcs: np.nd
     return float(np.exp(np.sum(np.log(np.maximum(share, 1e-300))))) if (share > 0).all() else 0.0
 
 
+def route_goal(graph: PlanningGraph, arcs: np.ndarray) -> int:
+    """The goal cell a route ends in (its arrival arc's cell; of several goals, the one
+    it reaches)."""
+    last = int(arcs[-1])
+    return int(graph.via_cell[last]) if graph.head[last] == graph.destination else graph.goal_cell
+
+
+def goal_probabilities(graph: PlanningGraph, result: HyperpathResult) -> dict[int, float]:
+    """Per goal cell, the probability that the strategy arrives there (Σ P of the
+    arrival arcs into it; they sum to 1)."""
+    arrive = np.flatnonzero((graph.head == graph.destination) & (result.P > 0))
+    cells = graph.via_cell[arrive]
+    return {int(c): float(result.P[arrive][cells == c].sum()) for c in graph.goal_cells}
+
+
 def route_stats(graph: PlanningGraph, arcs: np.ndarray) -> dict:
     """Length, times, risk and exposure of a route given as planner arc ids.
 
@@ -739,7 +789,7 @@ def route_stats(graph: PlanningGraph, arcs: np.ndarray) -> dict:
     if arcs.size == 0:
         return {}
     cells = [int(graph.start_cell)] + [int(c) for c in graph.to_cell[arcs[:-1]]]
-    cells.append(int(graph.goal_cell))
+    cells.append(route_goal(graph, arcs))
     cells = [c for i, c in enumerate(cells) if i == 0 or c != cells[i - 1]]
     pb = graph.p_block[arcs]
     return {
@@ -1086,17 +1136,20 @@ def most_likely_route(
 def plan_mission(
     data: RegionData,
     start_cell: int,
-    goal_cell: int,
+    goal_cell: int | Sequence[int],
     v_max_mps: float,
     options: PlannerOptions | None = None,
     sweep: bool = True,
 ) -> Plan:
-    """Plan one mission: hyperpath, most-likely route, trade-off sweep and baselines.
+    """Plan one mission (one leg): hyperpath, most-likely route, trade-off sweep and
+    baselines.
 
     Parameters
     ----------
     data : RegionData
-    start_cell, goal_cell : int
+    start_cell : int
+    goal_cell : int or sequence of int
+        The goal, or the candidates of ``goal_any`` (see :func:`build_planning_graph`).
     v_max_mps : float
     options : PlannerOptions, optional
     sweep : bool
@@ -1159,7 +1212,7 @@ def plan_graph(graph: PlanningGraph, options: PlannerOptions, sweep: bool = True
     plan.summary = {
         "status": result.status,
         "start_cell": int(graph.start_cell),
-        "goal_cell": int(graph.goal_cell),
+        "goal_cell": most_likely["cells"][-1],
         "planner": options.as_dict(),
         "sf_cost": float(result.origin_cost),
         "strategy": strategy_stats(graph, result, n_links),

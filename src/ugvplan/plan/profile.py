@@ -95,6 +95,8 @@ def route_profile(plan: Plan, data: RegionData, dem: Dem, arcs: np.ndarray) -> p
     xy_tail = node[g.tail[arcs]]
     xy_via = np.column_stack([cx[via], cy[via]])
     xy_head = node[g.head[arcs]]
+    arrive = g.head[arcs] == g.destination  # ends at the centre of the goal it enters
+    xy_head[arrive] = xy_via[arrive]
     l_in = np.where(manoeuvre, np.hypot(*(xy_via - xy_tail).T), 0.0)
     l_out = np.where(manoeuvre, np.hypot(*(xy_head - xy_via).T), np.hypot(*(xy_head - xy_tail).T))
     length = l_in + l_out
@@ -102,7 +104,7 @@ def route_profile(plan: Plan, data: RegionData, dem: Dem, arcs: np.ndarray) -> p
     with np.errstate(divide="ignore", invalid="ignore"):
         share = np.where(length > 0, c / length, 0.0)
     keep = np.column_stack([manoeuvre, np.ones_like(manoeuvre)]).ravel()
-    head_cell = np.where(g.head[arcs] == g.destination, g.goal_cell, -1)
+    head_cell = np.where(arrive, via, -1)
     pts = np.stack([xy_via, xy_head], axis=1).reshape(-1, 2)[keep]
     cells = np.column_stack([via, head_cell]).ravel()[keep]
     seg_l = np.column_stack([l_in, l_out]).ravel()[keep]

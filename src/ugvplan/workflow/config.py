@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import difflib
 import hashlib
+import itertools
 import math
 import os
 import sys
@@ -28,12 +29,16 @@ from ugvplan.io.raster import Dem, DemGrid, check_elevations, read_dem
 from ugvplan.models.dem_error import MemberSettings, resolve_dem_error
 from ugvplan.models.vehicle import load_vehicle
 from ugvplan.settings import (
+    Mission,
     ObserverSettings,
     RegionSettings,
     TessellationSettings,
     VisibilitySettings,
     freeze,
 )
+
+if TYPE_CHECKING:
+    from ugvplan.settings import Point
 from ugvplan.terrain.hexgrid import (
     SQRT3,
     axial_to_xy,
@@ -95,7 +100,12 @@ def _schema_message(error: jsonschema.ValidationError, schema: dict) -> str:
     if error.validator == "pattern" and "x-pattern-message" in cast(dict, error.schema):
         return f"{where}: {error.instance!r}: {cast(dict, error.schema)['x-pattern-message']}"
     if error.validator in ("allOf", "anyOf", "not", "oneOf") and ".missions." in where:
-        return f"{where}: give exactly one of start / start_lonlat and one of goal / goal_lonlat"
+        return (
+            f"{where}: give exactly one of start / start_lonlat and one of goal / "
+            "goal_lonlat / goal_any / goal_any_lonlat (via or via_lonlat optional)"
+        )
+    if error.validator == "minItems" and ".missions." in where and error.instance == []:
+        return f"{where}: is empty; give at least one [x, y] point, or drop the key"
     if error.validator == "maximum":
         # a bound against runs of days: the schema's description says why ("...; at most
         # N: why")
@@ -124,12 +134,11 @@ def check_schema(config: dict, schema_path: str | Path) -> dict:
     return config
 
 
-def mission_points(
-    region: dict, crs: CRS
-) -> dict[str, tuple[tuple[float, float], tuple[float, float]]]:
-    """Start and goal of every mission of a region, in the DEM CRS.
+def mission_points(region: dict, crs: CRS) -> dict[str, Mission]:
+    """Every mission of a region (start, via points, goal or goals) in the DEM CRS.
 
-    ``start_lonlat`` / ``goal_lonlat`` are WGS 84 longitude, latitude.
+    ``<key>_lonlat`` (``start_lonlat``, ``goal_lonlat``, ``via_lonlat``,
+    ``goal_any_lonlat``) are WGS 84 longitude, latitude.
 
     Raises
     ------
@@ -140,21 +149,32 @@ def mission_points(
     """
     from ugvplan.io.missions_file import crs_label, lonlat_to_crs
 
+    def points(name: str, m: dict, key: str, many: bool) -> list[Point]:
+        if key in m:
+            given = m[key] if many else [m[key]]
+            return [(float(p[0]), float(p[1])) for p in given]
+        if f"{key}_lonlat" not in m:
+            return []
+        given = m[f"{key}_lonlat"] if many else [m[f"{key}_lonlat"]]
+        form = "[[x, y], ...]" if many else "[x, y]"
+        fix = (
+            f"if they are x, y in the DEM CRS {crs_label(crs)}, give them as "
+            f"{key}: {form} (without _lonlat)"
+        )
+        out = []
+        for k, (lon, lat) in enumerate(given):
+            field = f"missions.{name}.{key}_lonlat" + (f"[{k}]" if many else "")
+            out.append(lonlat_to_crs(float(lon), float(lat), crs, field, fix))
+        return out
+
     out = {}
     for name, m in region.get("missions", {}).items():
-        pts = []
-        for key in ("start", "goal"):
-            if key in m:
-                pts.append((float(m[key][0]), float(m[key][1])))
-            else:
-                lon, lat = m[f"{key}_lonlat"]
-                fix = (
-                    f"if they are x, y in the DEM CRS {crs_label(crs)}, give them as "
-                    f"{key}: [x, y] (without _lonlat)"
-                )
-                field = f"missions.{name}.{key}_lonlat"
-                pts.append(lonlat_to_crs(float(lon), float(lat), crs, field, fix))
-        out[name] = (pts[0], pts[1])
+        goals = points(name, m, "goal", False) or points(name, m, "goal_any", True)
+        out[name] = Mission(
+            start=points(name, m, "start", False)[0],
+            goals=tuple(goals),
+            via=tuple(points(name, m, "via", True)),
+        )
     return out
 
 
@@ -295,8 +315,8 @@ def check_region(
     )
     if isinstance(dem, Dem):
         check_on_dem(settings, dem, polygon)
-    for mission, (start, goal) in {**missions, **batch}.items():
-        for label, (x, y) in (("start", start), ("goal", goal)):
+    for mission, m in {**missions, **batch}.items():
+        for label, (x, y) in m.labelled():
             field = _point_field(settings, mission, label)
             if no_go is not None and _in_area(x, y, region["spacing_m"], no_go):
                 raise InputError(
@@ -318,6 +338,24 @@ def _point_field(settings: RegionSettings, mission: str, label: str) -> str:
     return f"{at}.missions_file {settings.inputs['missions_file']}: mission {mission!r}, {label}"
 
 
+def _check_legs(where: str, cells: list[tuple[str, tuple[int, int]]], spacing_m: float) -> None:
+    """Consecutive points of a mission (start, via points, goal or any goal) in different
+    cells: a leg that starts in its goal's cell is no leg."""
+    ends = [c for c in cells if not c[0].startswith("goal_any")]
+    for (a, ca), (b, cb) in itertools.pairwise(ends):
+        if ca == cb:
+            raise InputError(
+                f"{where}: {a} and {b} are in the same {spacing_m} m cell; move them apart"
+            )
+    last = ends[-1]
+    for label, cell in cells:
+        if label.startswith("goal_any") and cell == last[1]:
+            raise InputError(
+                f"{where}: {label} is in the same {spacing_m} m cell as {last[0]} (the "
+                "last leg's origin); move it"
+            )
+
+
 def check_on_dem(settings: RegionSettings, dem: Dem, polygon: BaseGeometry | None = None) -> None:
     """The checks that read the DEM's elevations: every mission point on a kept cell, start
     and goal in different cells, the observers file and the candidates on the ground.
@@ -332,9 +370,9 @@ def check_on_dem(settings: RegionSettings, dem: Dem, polygon: BaseGeometry | Non
     at = f"regions.{settings.name}"
     t = settings.tessellation
     box = settings.box
-    for mission, (start, goal) in {**settings.missions, **settings.batch}.items():
-        cells = []
-        for label, (x, y) in (("start", start), ("goal", goal)):
+    for mission, m in {**settings.missions, **settings.batch}.items():
+        cells: dict[str, tuple[int, int]] = {}
+        for label, (x, y) in m.labelled():
             cell = kept_cell(dem, x, y, t.spacing_m, box, polygon)
             if cell is None:
                 field = _point_field(settings, mission, label)
@@ -348,12 +386,8 @@ def check_on_dem(settings: RegionSettings, dem: Dem, polygon: BaseGeometry | Non
                     f"around it must lie inside {inside} {[round(v, 1) for v in box]} and "
                     "touch no DEM nodata pixel); move it inside"
                 )
-            cells.append(cell)
-        if cells[0] == cells[1]:
-            raise InputError(
-                f"config: {at}.missions.{mission}: start and goal are in the same "
-                f"{t.spacing_m} m cell; move them apart"
-            )
+            cells[label] = cell
+        _check_legs(f"config: {at}.missions.{mission}", list(cells.items()), t.spacing_m)
     try:
         if isinstance(settings.observers.fixed, str):
             settings.observers.load_fixed(dem)
