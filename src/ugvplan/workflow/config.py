@@ -169,12 +169,11 @@ def mission_points(region: dict, crs: CRS) -> dict[str, Mission]:
 
     out = {}
     for name, m in region.get("missions", {}).items():
+        # in the mission's order, so that the first bad point is the one named
+        start = points(name, m, "start", False)[0]
+        via = points(name, m, "via", True)
         goals = points(name, m, "goal", False) or points(name, m, "goal_any", True)
-        out[name] = Mission(
-            start=points(name, m, "start", False)[0],
-            goals=tuple(goals),
-            via=tuple(points(name, m, "via", True)),
-        )
+        out[name] = Mission(start=start, goals=tuple(goals), via=tuple(via))
     return out
 
 
