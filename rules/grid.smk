@@ -91,5 +91,7 @@ rule region_settings:
         "../envs/ugvplan.yaml"
     params:
         settings=region_dict,
+        # where region.json is stored (under a storage provider not where the job writes)
+        folder=lambda w: os.path.join(RESULTS, w.region),
     script:
         "../scripts/region_settings.py"

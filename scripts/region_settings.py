@@ -5,7 +5,6 @@ The copies are made of the declared inputs (under a storage provider, their loca
 not the paths of the config), and the paths are made relative to results/<region> (where
 region.json is stored, which under a storage provider is not where the job writes it)."""
 
-import os
 from dataclasses import replace
 
 from ugvplan.settings import RegionSettings
@@ -19,6 +18,5 @@ with rule_logging(snakemake.log[0], "ugvplan.settings") as log:
         candidates = replace(observers.candidates, file=i.candidates[0])
         observers = replace(observers, candidates=candidates)
     settings = replace(settings, vehicle=i.vehicle, soil_table=i.soil_table, observers=observers)
-    folder = os.path.join(snakemake.config["results"], snakemake.wildcards.region)
-    settings.write(snakemake.output.settings, folder=folder)
+    settings.write(snakemake.output.settings, folder=snakemake.params.folder)
     log.info("wrote %s", snakemake.output.settings)
