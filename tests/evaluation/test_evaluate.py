@@ -666,3 +666,82 @@ def test_a_missions_legs_are_driven_one_after_the_other(lidar, hmmwv, soils):
     assert (oracle["arrived"]).all()
     assert (oracle["time_s"] >= d.xs("oracle", level="strategy")["time_s"] - 1e-9).all()
     assert (j.loc[ok, "time_s"] >= j.loc[ok, "oracle_time_s"] - 1e-9).all()
+
+
+class PatchyWorld(SoilWorld):
+    """The belief network's soil per cell: b1 crosses cell 0, b3 cell 1; cell 0 is wet
+    in every realization, cell 1 as ``far`` says: wet too when the cells lie together,
+    dry when they lie far apart (patches smaller than their distance)."""
+
+    def __init__(self, far: bool) -> None:
+        self.far = far
+        self.cell_xy = (np.array([0.0, 5000.0 if far else 0.0]), np.array([0.0, 0.0]))
+
+    def realize(self, graph, r, settings):
+        t = graph.C.astype(np.float64).copy()
+        t[1] = np.inf  # b1, in the wet cell 0
+        if not self.far:
+            t[3] = np.inf  # b3, in cell 1: wet with cell 0
+        state = np.array([1, 0 if self.far else 1], np.int8)
+        return Realization(index=r, t_arc=t, wet_share=float(state.mean()), state=state)
+
+
+@pytest.mark.parametrize("far", [False, True])
+def test_the_spatial_belief_learns_from_near_cells_only(far):
+    """One blocked arc says its cell is wet. Where the other wet-blocking arc lies in the
+    same patch, the spatial belief avoids it as the global belief does (40 s, the route
+    by V); where it lies far beyond the correlation length, only the global belief
+    generalises (and detours: 40 s), while the spatial belief keeps the prior there and
+    takes it (25 s), as the pooled hyperpath does."""
+    plan = belief_plan()
+    plan.graph.via_cell[:] = 0
+    plan.graph.via_cell[3] = 1
+    settings = EvaluationSettings(realizations=2, seed=2, wetness="patchy",
+                                  wet_corr_length_m=500.0, **NODE)  # fmt: skip
+    runs, _ = Evaluator(plan, PatchyWorld(far), settings).evaluate()
+    by = runs.set_index(["strategy", "realization"])
+    for r in (0, 1):
+        assert by.loc[("hyperpath_belief", r), "time_s"] == pytest.approx(40.0)
+        assert by.loc[("hyperpath_spatial", r), "time_s"] == pytest.approx(25.0 if far else 40.0)
+        assert by.loc[("hyperpath_adaptive", r), "time_s"] == pytest.approx(25.0 if far else 45.0)
+
+
+def test_the_spatial_belief_is_the_global_one_for_one_patch():
+    """With a correlation length far beyond the region, every cell's P(wet) is the
+    global belief's after the same arcs; at a cell far beyond it, the prior."""
+    from ugvplan.evaluation.evaluate import SoilBelief, SpatialSoilBelief
+    from ugvplan.plan.planner import StateCosts
+
+    rng = np.random.default_rng(5)
+    n = 12
+    C = rng.uniform(5, 20, (2, n))
+    D = rng.uniform(0.5, 4, (2, n))
+    pb = np.stack([np.zeros(n), rng.uniform(0, 0.8, n)])
+    states = StateCosts(C=C, D=D, p_block=pb, mean=C)
+    t = np.where(rng.random(n) < 0.3, np.inf, C[1] + 0.5 * D[1])
+    cells = rng.integers(0, 4, n)
+    x, y = np.array([0.0, 30.0, 60.0, 1e7]), np.zeros(4)
+    one = SpatialSoilBelief(states, 0.3, cells, x, y, corr_length_m=1e12)
+    far = SpatialSoilBelief(states, 0.3, cells, x, y, corr_length_m=10.0)
+    glob = SoilBelief(states, 0.3)
+    arcs = np.flatnonzero(cells < 3)
+    for part in np.array_split(arcs, 3):
+        one.update(part, t)
+        far.update(part, t)
+        b = glob.update(part, t)
+    np.testing.assert_allclose(one.wet_probability(np.arange(4)), b, rtol=1e-9)
+    assert far.wet_probability(np.array([3]))[0] == pytest.approx(0.3)
+
+
+def test_prices_under_a_certain_belief_are_that_states_own():
+    from ugvplan.evaluation.evaluate import price_under_belief
+
+    plan = belief_plan()
+    g, options = plan.graph, plan.options
+    for state, w in ((0, 0.0), (1, 1.0)):
+        priced = price_under_belief(g, options, np.full(g.n_arcs, w))
+        own = g.in_state(state, options)
+        for name in ("C", "D", "p_block", "allowed"):
+            np.testing.assert_array_equal(getattr(priced, name), getattr(own, name), err_msg=name)
+    half = price_under_belief(g, options, np.full(g.n_arcs, 0.5))
+    np.testing.assert_allclose(half.p_block, g.p_block)

@@ -48,7 +48,7 @@ import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor, as_completed
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -93,6 +93,7 @@ from ugvplan.plan.planner import (
     RegionData,
     RoutesToGoal,
     StateCosts,
+    allowed_arcs,
     arc_costs,
     most_likely_route,
 )
@@ -111,6 +112,7 @@ Progress = Callable[[int, int, float], object]
 #: exposure price), which know every realized time.
 STRATEGIES = (
     "hyperpath_belief",
+    "hyperpath_spatial",
     "hyperpath_adaptive",
     "hyperpath_by_P",
     "most_likely_route",
@@ -144,6 +146,11 @@ WETNESS = ("uniform", "patchy")
 #: a belief within ε of 0 or 1 is taken as certain.
 BELIEF_EPS = 0.01
 BELIEF_MARGIN = 0.02
+#: ``hyperpath_spatial`` (:class:`SpatialSoilBelief`) plans again when P(wet) on an arc
+#: carrying flow in its hyperpath has moved this much since the plan.
+SPATIAL_REPLAN_SHIFT = 0.5
+#: Evidence is spread to cells within this many correlation lengths (ρ = e^-9 beyond 3).
+SPATIAL_REACH = 3.0
 #: Stream sub-keys of a realization: (HELD_OUT, r) DEM error, (HELD_OUT, r, k) others.
 _SOIL, _CHOICE = 2, 3
 #: Bootstrap resamples for the standard errors of quantile metrics.
@@ -669,6 +676,8 @@ class Evaluator:
     def _policy(self, name: str, real: Realization) -> _Policy:
         if name == "hyperpath_belief":
             return _BeliefPolicy(self)
+        if name == "hyperpath_spatial":
+            return _SpatialBeliefPolicy(self)
         if name in ("hyperpath_adaptive", "hyperpath_by_P"):
             rng = stream_rng(self.settings.seed, (real.stream_root, real.index, _CHOICE))
             return _HyperpathPolicy(self, by_p=name == "hyperpath_by_P", rng=rng)
@@ -1153,6 +1162,12 @@ class SoilBelief:
     def log_likelihood(self, arcs: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Per state (rows dry, wet), log L of realized times ``t`` (``inf`` = blocked) on
         ``arcs``, summed over the arcs."""
+        out: np.ndarray = self.arc_log_likelihood(arcs, t).sum(axis=1)
+        return out
+
+    def arc_log_likelihood(self, arcs: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Per state (rows dry, wet) and arc (columns), log L of the realized time ``t``
+        (``inf`` = blocked) of each of ``arcs``."""
         st = self.states
         eps = BELIEF_EPS
         p = np.clip(st.p_block[:, arcs].astype(np.float64), eps, 1.0 - eps)
@@ -1167,9 +1182,8 @@ class SoilBelief:
             width = np.where(finite, hi - lo, 1.0)
             floor = eps / np.where(top > 0, top, 1.0)
             f = np.where(inside, (1.0 - eps) / width, 0.0) + floor
-            ll = np.where(blocked, np.log(p), np.log1p(-p) + np.log(f))
-        out: np.ndarray = ll.sum(axis=1)
-        return out
+            ll: np.ndarray = np.where(blocked, np.log(p), np.log1p(-p) + np.log(f))
+        return ll
 
     def update(self, arcs: np.ndarray, t: np.ndarray) -> float:
         """Fold in the arcs sensed for the first time among ``arcs`` (realized times ``t``
@@ -1293,6 +1307,201 @@ class _BeliefPolicy(_Policy):
         super().invalidate()
         self.res = [None] * len(self.res)
         self.acc = [None] * len(self.acc)
+
+
+class SpatialSoilBelief:
+    """The vehicle's belief P(wet) per cell for patchy soil (``docs/models/belief.md``).
+
+    Each sensed arc gives the log-likelihood ratio ℓ = log L_wet − log L_dry of what was
+    sensed (:meth:`SoilBelief.arc_log_likelihood`), located at the cell the arc crosses.
+    The log-odds of wet at a cell x is the prior's plus the evidence of every sensed cell
+    c weighed by the correlation of the soil field between them,
+    logit P(wet at x) = logit p + Σ_c ρ(|x − c|) ℓ_c, with ρ(h) = exp(−(h / L)²) the
+    correlation of the Gaussian field the patchy truth thresholds and L its correlation
+    length. At ρ = 1 everywhere (L → ∞: one soil state for the region) this is exactly
+    :class:`SoilBelief`'s update; at L → 0 every cell learns from itself only. In between
+    it is an approximation (evidence from one patch is not discounted for being
+    correlated), spread only within :data:`SPATIAL_REACH` correlation lengths.
+
+    Parameters
+    ----------
+    states : StateCosts
+        The planner's per-state costs.
+    prior : float
+        P(wet) of every cell before anything is sensed.
+    arc_cell : ndarray of int
+        Per arc, the cell it crosses (its ``via_cell``).
+    cell_x, cell_y : ndarray of float
+        Cell centres.
+    corr_length_m : float
+        L, the soil field's correlation length.
+    """
+
+    def __init__(
+        self,
+        states: StateCosts,
+        prior: float,
+        arc_cell: np.ndarray,
+        cell_x: np.ndarray,
+        cell_y: np.ndarray,
+        corr_length_m: float,
+    ) -> None:
+        self.likelihood = SoilBelief(states, prior)
+        self.prior = float(prior)
+        self.arc_cell = np.asarray(arc_cell, dtype=np.int64)
+        self.x, self.y = np.asarray(cell_x, np.float64), np.asarray(cell_y, np.float64)
+        self.corr = float(corr_length_m)
+        self.evidence = np.zeros(self.x.size)  # Σ ℓ of the arcs sensed in each cell
+        self.seen = np.zeros(states.C.shape[1], dtype=bool)
+
+    def update(self, arcs: np.ndarray, t: np.ndarray) -> None:
+        """Fold in the arcs sensed for the first time among ``arcs`` (realized times ``t``
+        of every arc)."""
+        fresh = arcs[~self.seen[arcs]]
+        self.seen[fresh] = True
+        if fresh.size == 0 or self.prior in (0.0, 1.0):
+            return
+        ll = self.likelihood.arc_log_likelihood(fresh, np.asarray(t[fresh], dtype=np.float64))
+        np.add.at(self.evidence, self.arc_cell[fresh], ll[1] - ll[0])
+
+    def wet_probability(self, cells: np.ndarray) -> np.ndarray:
+        """P(wet) at ``cells``."""
+        cells = np.asarray(cells, dtype=np.int64)
+        if self.prior in (0.0, 1.0):
+            return np.full(cells.size, self.prior)
+        logit = np.full(cells.size, math.log(self.prior) - math.log1p(-self.prior))
+        src = np.flatnonzero(self.evidence)
+        reach = SPATIAL_REACH * self.corr
+        for c in src:  # few sensed cells, many queried: one pass per sensed cell
+            d2 = (self.x[cells] - self.x[c]) ** 2 + (self.y[cells] - self.y[c]) ** 2
+            near = d2 <= reach * reach
+            logit[near] += np.exp(-d2[near] / (self.corr * self.corr)) * self.evidence[c]
+        with np.errstate(over="ignore"):
+            out: np.ndarray = 1.0 / (1.0 + np.exp(-np.clip(logit, -700, 700)))
+        return out
+
+    def arc_wet_probability(self, arcs: np.ndarray) -> np.ndarray:
+        """P(wet) at the cells ``arcs`` cross."""
+        cells = self.arc_cell[arcs]
+        if cells.size >= self.x.size:  # most arcs: every cell once
+            every: np.ndarray = self.wet_probability(np.arange(self.x.size))[cells]
+            return every
+        uniq, inv = np.unique(cells, return_inverse=True)
+        out: np.ndarray = self.wet_probability(uniq)[inv]
+        return out
+
+
+def price_under_belief(
+    graph: PlanningGraph, options: PlannerOptions, wet: np.ndarray
+) -> PlanningGraph:
+    """The planning graph's arcs priced with a P(wet) per arc: the blocking probability
+    (1 − w)·p_dry + w·p_wet, C and D over the states of weight above ε
+    (:data:`BELIEF_EPS`), the arcs the planner may use under them."""
+    st = graph.states
+    assert st is not None
+    w = np.where(wet <= BELIEF_EPS, 0.0, np.where(wet >= 1.0 - BELIEF_EPS, 1.0, wet))
+    p_block = ((1.0 - w) * st.p_block[0] + w * st.p_block[1]).astype(np.float32)
+    dry, wetw = w < 1.0, w > 0.0
+    with np.errstate(invalid="ignore"):
+        c_dry = np.where(dry, st.C[0], np.inf)
+        c_wet = np.where(wetw, st.C[1], np.inf)
+        C = np.minimum(c_dry, c_wet)
+        top = [np.where(m & np.isfinite(st.C[k]), st.C[k] + st.D[k], -np.inf)
+               for k, m in enumerate((dry, wetw))]  # fmt: skip
+        hi = np.maximum(*top)
+        D = np.where(np.isfinite(C), hi - C, np.inf).astype(np.float32)
+    passable = np.isfinite(C)
+    return replace(
+        graph,
+        # an arc impassable in the believed states keeps its pooled C for the search
+        # structures and is not allowed
+        C=np.where(passable, C, graph.C).astype(np.float32),
+        D=D,
+        p_block=p_block,
+        allowed=allowed_arcs(p_block, graph.R_max, options) & passable,
+    )
+
+
+class _SpatialBeliefPolicy(_Policy):
+    """``hyperpath_spatial``: a hyperpath re-priced under a belief over patchy soil.
+
+    The vehicle keeps P(wet) per cell (:class:`SpatialSoilBelief`, from the planner's
+    ``wet_probability`` and the evaluation's soil correlation length). It drives the
+    hyperpath as ``hyperpath_adaptive`` does, and plans it again from where it stands,
+    on the arcs priced under the belief (:func:`price_under_belief`; the preference
+    between arcs, the Spiess–Florian waiting term, stays the plan's), when P(wet) on an
+    arc carrying flow has moved by :data:`SPATIAL_REPLAN_SHIFT` since the last plan, when
+    a block is sensed ahead on such an arc, or when no arc of the hyperpath leaving its
+    node is passable. Without per-state costs it is ``hyperpath_adaptive``.
+    """
+
+    def __init__(self, ev: Evaluator) -> None:
+        super().__init__(ev)
+        g = ev.graph
+        self.res: HyperpathResult | None = ev.plan.result
+        self.acc = _AcceptedArcs(g, self.res)
+        self.factor = ev.cost_factor
+        self.belief: SpatialSoilBelief | None = None
+        if g.states is not None and ev.plan.states:
+            cx, cy = ev.world.cell_xy
+            corr = ev.settings.soil[2]
+            self.belief = SpatialSoilBelief(g.states, g.wet_probability, g.via_cell, cx, cy, corr)
+        self._mark_flow()
+
+    def _mark_flow(self) -> None:
+        """The arcs carrying flow in the current hyperpath and P(wet) on them now."""
+        res = self.res
+        self.flow = np.flatnonzero(res.accepted & (res.P > 0)) if res is not None else None
+        if self.belief is not None and self.flow is not None:
+            self.flow_wet = self.belief.arc_wet_probability(self.flow)
+
+    def sense(self, node: int, sensed: np.ndarray, new_blocked: np.ndarray, t: np.ndarray) -> None:
+        if self.in_last_resort:
+            super().sense(node, sensed, new_blocked, t)
+            return
+        res = self.res
+        if res is None:
+            return
+        if new_blocked.size:
+            ahead = new_blocked[self.ev.graph.tail[new_blocked] != node]
+            if ahead.size and (res.accepted[ahead] & (res.P[ahead] > 0)).any():
+                self.stale = True
+        if self.belief is not None and self.flow is not None and sensed.size:
+            self.belief.update(sensed, t)
+            now = self.belief.arc_wet_probability(self.flow)
+            if np.abs(now - self.flow_wet).max(initial=0.0) >= SPATIAL_REPLAN_SHIFT:
+                self.stale = True
+
+    def _next(self, node: int, t: np.ndarray) -> int | None:
+        if self.res is None:
+            return None
+        cand = self.acc.out(node)
+        ok = cand[np.isfinite(t[cand])]
+        if ok.size == 0:
+            return None
+        score = t[ok] * self.factor[ok] + self.res.u[self.ev.graph.head[ok]]
+        return int(ok[np.argmin(score)])
+
+    def _replan(self, node: int, blocked: np.ndarray) -> bool:
+        ev = self.ev
+        if self.belief is None:
+            res = ev.planner.hyperpath(origin=node, blocked=blocked)
+        else:
+            wet = self.belief.arc_wet_probability(np.arange(ev.graph.n_arcs))
+            g = price_under_belief(ev.graph, ev.plan.options, wet)
+            res = ev.planner.hyperpath_on(g, origin=node, blocked=blocked | ~g.allowed)
+            self.factor = _cost_factor(g, ev.plan.options)
+        if res.status != "ok":
+            self.res = None
+            return False
+        self.res = res
+        self.acc = _AcceptedArcs(ev.graph, res)
+        self._mark_flow()
+        return True
+
+    def invalidate(self) -> None:
+        super().invalidate()
+        self.res = None
 
 
 def _cost_factor(graph: PlanningGraph, options: PlannerOptions) -> np.ndarray:

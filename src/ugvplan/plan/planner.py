@@ -399,7 +399,7 @@ class PlanningGraph:
         st = self.states
         C = st.C[state]
         passable = np.isfinite(C)
-        allowed = _allowed(st.p_block[state], self.R_max, options) & passable
+        allowed = allowed_arcs(st.p_block[state], self.R_max, options) & passable
         return replace(
             self,
             C=np.where(passable, C, self.C).astype(np.float32),
@@ -411,7 +411,7 @@ class PlanningGraph:
         )
 
 
-def _allowed(p_block: np.ndarray, R_max: np.ndarray, options: PlannerOptions) -> np.ndarray:
+def allowed_arcs(p_block: np.ndarray, R_max: np.ndarray, options: PlannerOptions) -> np.ndarray:
     """The arcs the planner may use with these blocking probabilities (the policy on
     sometimes-impassable maneuvers; ``R_max < 1`` under the thesis model)."""
     if options.sometimes_impassable == "forbid":
@@ -547,7 +547,7 @@ def build_planning_graph(
     to_cell = cat(lt[a_out], lt[dep], lt[arr], np.int32)
     del a_in, a_out, l_in, l_out, rj, p_m, r_m
 
-    allowed = _allowed(p_block, R_max, options)
+    allowed = allowed_arcs(p_block, R_max, options)
     states = _state_costs(data, mid, dep, arr, cat)
 
     x = data.cells["x"].to_numpy(np.float64)
@@ -866,14 +866,34 @@ class Planner:
         ``origin`` (default the mission's), leaving out ``blocked`` arcs."""
         g = self.graph
         o = g.origin if origin is None else int(origin)
-        h = None
-        if g.heuristic_kind != "none":
-            h = g.heuristic if o == g.origin else g.bound_from(o)
-            h[o] = 0.0
         costs = None
         if weight is not None and self.options.risk_model == "exposure":
             costs = arc_costs(g, self.options, weight)
-        return self.hyperstar.run(o, g.destination, heuristic=h, costs=costs, blocked=blocked)
+        return self.hyperstar.run(
+            o, g.destination, heuristic=self._heuristic(o), costs=costs, blocked=blocked
+        )
+
+    def _heuristic(self, origin: int) -> np.ndarray | None:
+        """The A* bound of a search from ``origin`` (None without a heuristic)."""
+        g = self.graph
+        if g.heuristic_kind == "none":
+            return None
+        h = g.heuristic if origin == g.origin else g.bound_from(origin)
+        h[origin] = 0.0
+        return h
+
+    def hyperpath_on(
+        self, graph: PlanningGraph, origin: int | None = None, blocked: np.ndarray | None = None
+    ) -> HyperpathResult:
+        """The hyperpath on the costs of ``graph``, the same arcs priced otherwise (C, D,
+        p_block of another belief about the soil), from ``origin``, leaving out
+        ``blocked``. The search structures, and so the preference between arcs (the
+        Spiess–Florian waiting term), stay this planner's."""
+        o = self.graph.origin if origin is None else int(origin)
+        costs = arc_costs(graph, self.options)
+        return self.hyperstar.run(
+            o, graph.destination, heuristic=self._heuristic(o), costs=costs, blocked=blocked
+        )
 
     def route_to_goal(self, weight: np.ndarray) -> RoutesToGoal:
         """Cheapest routes from every node to the goal for ``weight`` (computed once), for
