@@ -12,7 +12,8 @@ the re-plans per run, and the peak RSS.
 
 Usage::
 
-    .venv/bin/python bench/tile_mission.py [--realizations 20] [--workdir DIR] [--skip-workflow]
+    .venv/bin/python bench/tile_mission.py [--realizations 20] [--workdir DIR]
+        [--skip-workflow] [--strategies ...] [--workers 1]
 """
 
 from __future__ import annotations
@@ -60,9 +61,11 @@ def run_workflow(workdir: Path) -> float:
     return time.perf_counter() - t0
 
 
-def evaluate(results: Path, realizations: int, workers: int = 2) -> pd.DataFrame:
-    """Every strategy through ``realizations`` test-stream realizations; one row per
-    realization and strategy, with the realization's wall time ``seconds``."""
+def evaluate(results: Path, realizations: int, strategies: tuple, workers: int = 1) -> pd.DataFrame:
+    """The ``strategies`` through ``realizations`` test-stream realizations; one row per
+    realization and strategy, with the realization's wall time ``seconds``. With one
+    worker the realizations run one after the other on the evaluator itself (no second
+    planner workspace: the least memory)."""
     from ugvplan.evaluation.evaluate import (
         EvaluationSettings,
         Evaluator,
@@ -90,11 +93,13 @@ def evaluate(results: Path, realizations: int, workers: int = 2) -> pd.DataFrame
     local = threading.local()
 
     def one(r: int) -> tuple[list[dict], float]:
-        if not hasattr(local, "ev"):
+        if workers == 1:
+            local.ev = base
+        elif not hasattr(local, "ev"):
             numba.set_num_threads(1)
             local.ev = base._clone()
         t = time.perf_counter()
-        rows = local.ev._one(r)
+        rows = local.ev._one(r, strategies=strategies)
         return rows, time.perf_counter() - t
 
     out = []
@@ -139,11 +144,16 @@ def main() -> None:
     ap.add_argument("--workdir", type=Path, default=REPO / "bench" / "out" / "tile_west_east")
     ap.add_argument("--skip-workflow", action="store_true",
                     help="the workdir's results are computed already")  # fmt: skip
+    ap.add_argument("--strategies", nargs="+", default=[s for s in SHOWN if s != "oracle"],
+                    help="the strategies driven (the oracles always run)")  # fmt: skip
+    ap.add_argument("--workers", type=int, default=1, help="realizations at once (threads)")
     args = ap.parse_args()
     if not args.skip_workflow:
         print(f"workflow (tile and plan): {run_workflow(args.workdir):.0f} s")
     t0 = time.perf_counter()
-    runs = evaluate(args.workdir / "results", args.realizations)
+    runs = evaluate(
+        args.workdir / "results", args.realizations, tuple(args.strategies), args.workers
+    )
     print(f"evaluation of {args.realizations} realizations: {time.perf_counter() - t0:.0f} s")
     runs.to_parquet(args.workdir / "runs.parquet")
     report(runs)
