@@ -115,16 +115,13 @@ def report_costs(results: Path, case: str, project: tuple[float, int]) -> None:
     print(projection(costs, *project))
 
 
-def run_case(case: str, workdir: Path, project: tuple[float, int]) -> None:
-    # from scratch: an end-to-end figure, not an update of an earlier run
-    for old in ("results", ".snakemake"):
-        shutil.rmtree(workdir / old, ignore_errors=True)
+def run_snakemake(workdir: Path, regions: dict, targets: list[str]) -> float:
+    """``snakemake --cores 2`` on a config of ``regions`` written into ``workdir`` (the
+    whole workflow, or ``targets``); the elapsed seconds. A failed run stops the script
+    with the end of its output."""
     workdir.mkdir(parents=True, exist_ok=True)
-    config = {"results": "results", "members_per_job": 20, "regions": {case: region(case)}}
+    config = {"results": "results", "members_per_job": 20, "regions": regions}
     (workdir / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
-    targets = []
-    if case == "members200":
-        targets = [f"results/{case}/maneuver_costs.parquet", f"results/{case}/risk.parquet"]
     cmd = [
         str(Path(sys.executable).parent / "snakemake"), *targets,
         "--snakefile", str(REPO / "Snakefile"), "--directory", str(workdir),
@@ -133,10 +130,21 @@ def run_case(case: str, workdir: Path, project: tuple[float, int]) -> None:
     ]  # fmt: skip
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, cwd=workdir, capture_output=True, text=True)
-    elapsed = time.perf_counter() - t0
     if proc.returncode != 0:
         print(proc.stdout[-3000:], proc.stderr[-3000:], file=sys.stderr)
-        raise SystemExit(f"{case}: snakemake failed")
+        raise SystemExit(f"{', '.join(regions)}: snakemake failed")
+    return time.perf_counter() - t0
+
+
+def run_case(case: str, workdir: Path, project: tuple[float, int]) -> None:
+    # from scratch: an end-to-end figure, not an update of an earlier run
+    for old in ("results", ".snakemake"):
+        shutil.rmtree(workdir / old, ignore_errors=True)
+    workdir.mkdir(parents=True, exist_ok=True)
+    targets = []
+    if case == "members200":
+        targets = [f"results/{case}/maneuver_costs.parquet", f"results/{case}/risk.parquet"]
+    elapsed = run_snakemake(workdir, {case: region(case)}, targets)
     results = workdir / "results"
     table = stage_table(results)
     print(f"\n== {case}: {elapsed:.0f} s end to end (snakemake --cores 2) ==")

@@ -1084,6 +1084,7 @@ class _HyperpathPolicy(_Policy):
         self.rng = rng
         self.res: HyperpathResult | None = ev.plan.result
         self.acc = _AcceptedArcs(ev.graph, self.res)
+        self.factor = ev.cost_factor  # the planner's price per second of each arc
 
     def sense(self, node: int, sensed: np.ndarray, new_blocked: np.ndarray, t: np.ndarray) -> None:
         if self.in_last_resort:
@@ -1107,7 +1108,7 @@ class _HyperpathPolicy(_Policy):
             w = self.res.P[ok]
             return int(ok[self.rng.choice(ok.size, p=w / w.sum())])
         g = self.ev.graph
-        score = t[ok] * self.ev.cost_factor[ok] + self.res.u[g.head[ok]]
+        score = t[ok] * self.factor[ok] + self.res.u[g.head[ok]]
         return int(ok[np.argmin(score)])
 
     def _replan(self, node: int, blocked: np.ndarray) -> bool:
@@ -1422,7 +1423,7 @@ def price_under_belief(
     )
 
 
-class _SpatialBeliefPolicy(_Policy):
+class _SpatialBeliefPolicy(_HyperpathPolicy):
     """``hyperpath_spatial``: a hyperpath re-priced under a belief over patchy soil.
 
     The vehicle keeps P(wet) per cell (:class:`SpatialSoilBelief`, from the planner's
@@ -1436,11 +1437,8 @@ class _SpatialBeliefPolicy(_Policy):
     """
 
     def __init__(self, ev: Evaluator) -> None:
-        super().__init__(ev)
+        super().__init__(ev, by_p=False, rng=np.random.default_rng(0))  # by_p: no draws
         g = ev.graph
-        self.res: HyperpathResult | None = ev.plan.result
-        self.acc = _AcceptedArcs(g, self.res)
-        self.factor = ev.cost_factor
         self.belief: SpatialSoilBelief | None = None
         if g.states is not None and ev.plan.states:
             cx, cy = ev.world.cell_xy
@@ -1456,41 +1454,23 @@ class _SpatialBeliefPolicy(_Policy):
             self.flow_wet = self.belief.arc_wet_probability(self.flow)
 
     def sense(self, node: int, sensed: np.ndarray, new_blocked: np.ndarray, t: np.ndarray) -> None:
-        if self.in_last_resort:
-            super().sense(node, sensed, new_blocked, t)
+        super().sense(node, sensed, new_blocked, t)
+        if self.in_last_resort or self.res is None:
             return
-        res = self.res
-        if res is None:
-            return
-        if new_blocked.size:
-            ahead = new_blocked[self.ev.graph.tail[new_blocked] != node]
-            if ahead.size and (res.accepted[ahead] & (res.P[ahead] > 0)).any():
-                self.stale = True
         if self.belief is not None and self.flow is not None and sensed.size:
             self.belief.update(sensed, t)
             now = self.belief.arc_wet_probability(self.flow)
             if np.abs(now - self.flow_wet).max(initial=0.0) >= SPATIAL_REPLAN_SHIFT:
                 self.stale = True
 
-    def _next(self, node: int, t: np.ndarray) -> int | None:
-        if self.res is None:
-            return None
-        cand = self.acc.out(node)
-        ok = cand[np.isfinite(t[cand])]
-        if ok.size == 0:
-            return None
-        score = t[ok] * self.factor[ok] + self.res.u[self.ev.graph.head[ok]]
-        return int(ok[np.argmin(score)])
-
     def _replan(self, node: int, blocked: np.ndarray) -> bool:
         ev = self.ev
         if self.belief is None:
-            res = ev.planner.hyperpath(origin=node, blocked=blocked)
-        else:
-            wet = self.belief.arc_wet_probability(np.arange(ev.graph.n_arcs))
-            g = price_under_belief(ev.graph, ev.plan.options, wet)
-            res = ev.planner.hyperpath_on(g, origin=node, blocked=blocked | ~g.allowed)
-            self.factor = _cost_factor(g, ev.plan.options)
+            return super()._replan(node, blocked)
+        wet = self.belief.arc_wet_probability(np.arange(ev.graph.n_arcs))
+        g = price_under_belief(ev.graph, ev.plan.options, wet)
+        res = ev.planner.hyperpath_on(g, origin=node, blocked=blocked | ~g.allowed)
+        self.factor = _cost_factor(g, ev.plan.options)
         if res.status != "ok":
             self.res = None
             return False
@@ -1498,10 +1478,6 @@ class _SpatialBeliefPolicy(_Policy):
         self.acc = _AcceptedArcs(ev.graph, res)
         self._mark_flow()
         return True
-
-    def invalidate(self) -> None:
-        super().invalidate()
-        self.res = None
 
 
 def _cost_factor(graph: PlanningGraph, options: PlannerOptions) -> np.ndarray:
@@ -1981,12 +1957,18 @@ def evaluate_plans(
     # every leg of every mission on the same realizations, then each mission's legs
     # joined into its runs (driven one after the other)
     evaluators = [Evaluator(leg, world, settings) for legs in plans.values() for leg in legs]
-    tables = iter(runs for runs, _ in evaluate_together(evaluators, progress, workers))
+    results = iter(evaluate_together(evaluators, progress, workers))
     out_dirs = out_dirs or plan_dirs
     metrics = {}
     for name, legs in plans.items():
-        runs = join_leg_runs([next(tables) for _ in legs])
-        m = summarise(runs, settings.seed, settings.max_time_factor, settings.detection_rates_per_s)
+        parts = [next(results) for _ in legs]
+        if len(parts) == 1:  # summarised already
+            runs, m = parts[0]
+        else:
+            runs = join_leg_runs([t for t, _ in parts])
+            m = summarise(
+                runs, settings.seed, settings.max_time_factor, settings.detection_rates_per_s
+            )
         tradeoff = heldout_tradeoff(legs, world, settings)
         summary = json.loads((Path(plan_dirs[name]) / "summary.json").read_text())
         tradeoff["in_sample"] = summary.get("tradeoff", [])
