@@ -100,6 +100,8 @@ from ugvplan.plan.planner import (
 from ugvplan.terrain.soils import SoilTable
 
 if TYPE_CHECKING:
+    from scipy.spatial import cKDTree
+
     from ugvplan.settings import RegionSettings
 
 log = logging.getLogger(__name__)
@@ -596,6 +598,17 @@ class Evaluator:
         radius = settings.sensing_radius_m
         cx, cy = world.cell_xy if radius > 0 else (np.zeros(0), np.zeros(0))
         self.sensor = _Sensor(g, self.paths, np.asarray(cx), np.asarray(cy), radius)
+        self._cell_tree: cKDTree | None = getattr(self.sensor, "tree", None)
+
+    @property
+    def cell_tree(self) -> cKDTree:
+        """A k-d tree of the cell centres (the sensor's, else built on first use)."""
+        if self._cell_tree is None:
+            from scipy.spatial import cKDTree
+
+            cx, cy = self.world.cell_xy
+            self._cell_tree = cKDTree(np.column_stack([np.asarray(cx), np.asarray(cy)]))
+        return self._cell_tree
 
     # ------------------------------------------------------------------ realizations
 
@@ -1336,6 +1349,16 @@ class SpatialSoilBelief:
         Cell centres.
     corr_length_m : float
         L, the soil field's correlation length.
+    tree : cKDTree, optional
+        A k-d tree of the cell centres (the evaluator's, shared by its realizations);
+        built here when not given.
+
+    Notes
+    -----
+    The log-odds field is kept for every cell and updated as evidence arrives: a sensed
+    cell's new ℓ is added once, weighed by ρ, to the cells within reach of it, so that a
+    query is a lookup and the cost of the belief grows with what is sensed, not with how
+    often it is asked.
     """
 
     def __init__(
@@ -1346,14 +1369,19 @@ class SpatialSoilBelief:
         cell_x: np.ndarray,
         cell_y: np.ndarray,
         corr_length_m: float,
+        tree: cKDTree | None = None,
     ) -> None:
         self.likelihood = SoilBelief(states, prior)
         self.prior = float(prior)
         self.arc_cell = np.asarray(arc_cell, dtype=np.int64)
         self.x, self.y = np.asarray(cell_x, np.float64), np.asarray(cell_y, np.float64)
         self.corr = float(corr_length_m)
-        self.evidence = np.zeros(self.x.size)  # Σ ℓ of the arcs sensed in each cell
+        self._tree = tree
         self.seen = np.zeros(states.C.shape[1], dtype=bool)
+        certain = self.prior in (0.0, 1.0)
+        self.logit = np.full(
+            self.x.size, 0.0 if certain else math.log(self.prior) - math.log1p(-self.prior)
+        )
 
     def update(self, arcs: np.ndarray, t: np.ndarray) -> None:
         """Fold in the arcs sensed for the first time among ``arcs`` (realized times ``t``
@@ -1363,33 +1391,34 @@ class SpatialSoilBelief:
         if fresh.size == 0 or self.prior in (0.0, 1.0):
             return
         ll = self.likelihood.arc_log_likelihood(fresh, np.asarray(t[fresh], dtype=np.float64))
-        np.add.at(self.evidence, self.arc_cell[fresh], ll[1] - ll[0])
+        cells, at = np.unique(self.arc_cell[fresh], return_inverse=True)
+        evidence = np.bincount(at, weights=ll[1] - ll[0], minlength=cells.size)
+        cells, evidence = cells[evidence != 0], evidence[evidence != 0]
+        if cells.size == 0:
+            return
+        if self._tree is None:
+            from scipy.spatial import cKDTree
+
+            self._tree = cKDTree(np.column_stack([self.x, self.y]))
+        reach = SPATIAL_REACH * self.corr
+        near = self._tree.query_ball_point(np.column_stack([self.x[cells], self.y[cells]]), reach)
+        for c, e, around in zip(cells, evidence, near, strict=True):
+            around = np.asarray(around, dtype=np.int64)
+            d2 = (self.x[around] - self.x[c]) ** 2 + (self.y[around] - self.y[c]) ** 2
+            self.logit[around] += np.exp(-d2 / (self.corr * self.corr)) * e
 
     def wet_probability(self, cells: np.ndarray) -> np.ndarray:
         """P(wet) at ``cells``."""
         cells = np.asarray(cells, dtype=np.int64)
         if self.prior in (0.0, 1.0):
             return np.full(cells.size, self.prior)
-        logit = np.full(cells.size, math.log(self.prior) - math.log1p(-self.prior))
-        src = np.flatnonzero(self.evidence)
-        reach = SPATIAL_REACH * self.corr
-        for c in src:  # few sensed cells, many queried: one pass per sensed cell
-            d2 = (self.x[cells] - self.x[c]) ** 2 + (self.y[cells] - self.y[c]) ** 2
-            near = d2 <= reach * reach
-            logit[near] += np.exp(-d2[near] / (self.corr * self.corr)) * self.evidence[c]
         with np.errstate(over="ignore"):
-            out: np.ndarray = 1.0 / (1.0 + np.exp(-np.clip(logit, -700, 700)))
+            out: np.ndarray = 1.0 / (1.0 + np.exp(-np.clip(self.logit[cells], -700, 700)))
         return out
 
     def arc_wet_probability(self, arcs: np.ndarray) -> np.ndarray:
         """P(wet) at the cells ``arcs`` cross."""
-        cells = self.arc_cell[arcs]
-        if cells.size >= self.x.size:  # most arcs: every cell once
-            every: np.ndarray = self.wet_probability(np.arange(self.x.size))[cells]
-            return every
-        uniq, inv = np.unique(cells, return_inverse=True)
-        out: np.ndarray = self.wet_probability(uniq)[inv]
-        return out
+        return self.wet_probability(self.arc_cell[arcs])
 
 
 def price_under_belief(
@@ -1443,7 +1472,9 @@ class _SpatialBeliefPolicy(_HyperpathPolicy):
         if g.states is not None and ev.plan.states:
             cx, cy = ev.world.cell_xy
             corr = ev.settings.soil[2]
-            self.belief = SpatialSoilBelief(g.states, g.wet_probability, g.via_cell, cx, cy, corr)
+            self.belief = SpatialSoilBelief(
+                g.states, g.wet_probability, g.via_cell, cx, cy, corr, tree=ev.cell_tree
+            )
         self._mark_flow()
 
     def _mark_flow(self) -> None:
