@@ -13,7 +13,7 @@ the re-plans per run, and the peak RSS.
 Usage::
 
     .venv/bin/python bench/tile_mission.py [--realizations 20] [--workdir DIR]
-        [--skip-workflow] [--strategies ...]
+        [--skip-workflow] [--strategies ...] [--only R ...]
 """
 
 from __future__ import annotations
@@ -41,10 +41,13 @@ def run_workflow(workdir: Path) -> float:
     return run_snakemake(workdir, {"tile": r}, targets)
 
 
-def evaluate(results: Path, realizations: int, strategies: tuple) -> pd.DataFrame:
-    """The ``strategies`` through ``realizations`` test-stream realizations, one after the
-    other on one evaluator (no second planner workspace: the least memory); one row per
-    realization and strategy, with the realization's wall time ``seconds``."""
+def evaluate(
+    results: Path, realizations: int, strategies: tuple, only: list[int] | None = None
+) -> pd.DataFrame:
+    """The ``strategies`` through ``realizations`` test-stream realizations (or the
+    realizations ``only``), one after the other on one evaluator (no second planner
+    workspace: the least memory); one row per realization and strategy, with the
+    realization's wall time ``seconds``."""
     from ugvplan.evaluation.evaluate import (
         EvaluationSettings,
         Evaluator,
@@ -70,7 +73,7 @@ def evaluate(results: Path, realizations: int, strategies: tuple) -> pd.DataFram
     world = load_world(region_dir, settings)
     base = Evaluator(plan, world, ev_settings)
     out = []
-    for r in range(realizations):
+    for r in only if only is not None else range(realizations):
         t = time.perf_counter()
         rows = base._one(r, strategies=strategies)
         seconds = time.perf_counter() - t
@@ -112,13 +115,18 @@ def main() -> None:
                     help="the workdir's results are computed already")  # fmt: skip
     ap.add_argument("--strategies", nargs="+", default=[s for s in SHOWN if s != "oracle"],
                     help="the strategies driven (the oracles always run)")  # fmt: skip
+    ap.add_argument("--only", type=int, nargs="+",
+                    help="drive these realizations only (0 ≤ r < --realizations)")  # fmt: skip
     args = ap.parse_args()
     if not args.skip_workflow:
         print(f"workflow (tile and plan): {run_workflow(args.workdir):.0f} s")
     t0 = time.perf_counter()
-    runs = evaluate(args.workdir / "results", args.realizations, tuple(args.strategies))
-    print(f"evaluation of {args.realizations} realizations: {time.perf_counter() - t0:.0f} s")
-    runs.to_parquet(args.workdir / "runs.parquet")
+    runs = evaluate(args.workdir / "results", args.realizations, tuple(args.strategies),
+                    args.only)  # fmt: skip
+    n = len(args.only) if args.only else args.realizations
+    print(f"evaluation of {n} realizations: {time.perf_counter() - t0:.0f} s")
+    if not args.only:
+        runs.to_parquet(args.workdir / "runs.parquet")
     report(runs)
 
 

@@ -706,6 +706,28 @@ def test_the_spatial_belief_learns_from_near_cells_only(far):
         assert by.loc[("hyperpath_adaptive", r), "time_s"] == pytest.approx(25.0 if far else 45.0)
 
 
+def test_the_spatial_belief_keeps_what_it_senses_without_a_hyperpath():
+    """After backing out of a dead end the vehicle holds no hyperpath; what it senses
+    there still moves its belief, and the next plan is priced under it."""
+    from ugvplan.evaluation.evaluate import _SpatialBeliefPolicy
+
+    plan = belief_plan()
+    settings = EvaluationSettings(realizations=1, seed=2, wetness="patchy",
+                                  wet_corr_length_m=500.0, **NODE)  # fmt: skip
+    ev = Evaluator(plan, PatchyWorld(far=False), settings)
+    policy = _SpatialBeliefPolicy(ev)
+    assert policy.belief is not None
+    policy.invalidate()
+    assert policy.res is None
+    t = plan.graph.C.astype(np.float64).copy()
+    t[1] = np.inf  # b1 blocked: wet
+    before = policy.belief.wet_probability(np.array([0]))[0]
+    policy.sense(X, np.array([1, 2, 5]), np.array([1]), t)
+    assert policy.belief.wet_probability(np.array([0]))[0] > before + 0.4
+    assert policy.replan(X, np.isinf(t))
+    assert policy.next(X, t, np.isinf(t)) == 5  # b3 blocks with b1: by V
+
+
 def test_the_spatial_belief_is_the_global_one_for_one_patch():
     """With a correlation length far beyond the region, every cell's P(wet) is the
     global belief's after the same arcs; at a cell far beyond it, the prior."""

@@ -1486,10 +1486,12 @@ class _SpatialBeliefPolicy(_HyperpathPolicy):
 
     def sense(self, node: int, sensed: np.ndarray, new_blocked: np.ndarray, t: np.ndarray) -> None:
         super().sense(node, sensed, new_blocked, t)
-        if self.in_last_resort or self.res is None:
+        if self.in_last_resort or self.belief is None or not sensed.size:
             return
-        if self.belief is not None and self.flow is not None and sensed.size:
-            self.belief.update(sensed, t)
+        # the evidence is kept even where no hyperpath is held (after backing out of a
+        # dead end): the next plan is priced under it
+        self.belief.update(sensed, t)
+        if self.res is not None and self.flow is not None:
             now = self.belief.arc_wet_probability(self.flow)
             if np.abs(now - self.flow_wet).max(initial=0.0) >= SPATIAL_REPLAN_SHIFT:
                 self.stale = True
