@@ -7,8 +7,9 @@ mission (``evaluation.realizations: 0``, so that its evaluation job does not run
 script then drives the strategies through the held-out realizations itself, one after the
 other, and prints per realization its soil (wet share), its
 wall time and per strategy whether it arrived, its time and its re-plans; then per
-strategy over the wet realizations in which the oracle arrives: the share that arrives and
-the re-plans per run, and the peak RSS.
+strategy over the wet realizations in which the oracle arrives: the share that arrives,
+the re-plans per run and the share that fell back to the last resort (the strategy's own
+re-plan found no way on), and the peak RSS.
 
 Usage::
 
@@ -90,7 +91,7 @@ def report(runs: pd.DataFrame) -> None:
     runs = runs[runs["strategy"].isin(SHOWN)].copy()
     runs["wet"] = runs["wet_share"] > 0.5
     wide = runs.pivot_table(index=["realization", "wet", "seconds"], columns="strategy",
-                            values=["arrived", "replans"], observed=True)  # fmt: skip
+                            values=["arrived", "replans", "fell_back"], observed=True)  # fmt: skip
     print(wide.to_string())
     oracle = runs[runs.strategy == "oracle"].set_index("realization")["arrived"]
     wet = runs[runs.wet & runs.realization.map(oracle)]
@@ -98,8 +99,9 @@ def report(runs: pd.DataFrame) -> None:
     print(f"\nwet realizations in which the oracle arrives: {n}")
     if n:
         summary = wet.groupby("strategy", observed=True).agg(
-            arrived=("arrived", "mean"), replans=("replans", "mean")
-        )
+            arrived=("arrived", "mean"), replans=("replans", "mean"),
+            fell_back=("fell_back", "mean"),
+        )  # fmt: skip
         print(summary.loc[[s for s in SHOWN if s in summary.index]].round(2).to_string())
     secs = runs.drop_duplicates("realization").groupby("wet")["seconds"].agg(["min", "max"])
     print("\nrealization wall time (s) by soil:\n" + secs.round(1).to_string())

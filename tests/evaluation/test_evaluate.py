@@ -755,15 +755,22 @@ def test_the_spatial_belief_is_the_global_one_for_one_patch():
     assert far.wet_probability(np.array([3]))[0] == pytest.approx(0.3)
 
 
-def test_prices_under_a_certain_belief_are_that_states_own():
-    from ugvplan.evaluation.evaluate import price_under_belief
-
+def test_prices_under_a_belief_by_hand():
+    """A certain belief gives the state's own costs (its blocked arcs not allowed); an
+    even one the pooled blocking probability, the least C and the largest C + D."""
     plan = belief_plan()
     g, options = plan.graph, plan.options
-    for state, w in ((0, 0.0), (1, 1.0)):
-        priced = price_under_belief(g, options, np.full(g.n_arcs, w))
-        own = g.in_state(state, options)
-        for name in ("C", "D", "p_block", "allowed"):
-            np.testing.assert_array_equal(getattr(priced, name), getattr(own, name), err_msg=name)
-    half = price_under_belief(g, options, np.full(g.n_arcs, 0.5))
+    st = g.states
+    for state, w in ((0, 0.0), (1, 0.995)):  # within ε of 1: certain
+        priced = g.under_belief(np.full(g.n_arcs, w), options)
+        own = np.isfinite(st.C[state])
+        np.testing.assert_array_equal(priced.C[own], st.C[state][own].astype(np.float32))
+        np.testing.assert_array_equal(priced.D[own], st.D[state][own].astype(np.float32))
+        np.testing.assert_array_equal(priced.p_block, st.p_block[state])
+        np.testing.assert_array_equal(priced.allowed, own)
+        assert g.in_state(state, options).wet_probability == state
+    half = g.under_belief(np.full(g.n_arcs, 0.5), options)
     np.testing.assert_allclose(half.p_block, g.p_block)
+    np.testing.assert_allclose(half.C, B_C)  # the dry C: the least
+    np.testing.assert_allclose(half.D, 0.1, rtol=1e-6)  # wet blocks: the dry spread only
+    assert half.allowed.all()

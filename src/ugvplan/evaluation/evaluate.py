@@ -84,6 +84,7 @@ from ugvplan.models.vehicle import Vehicle
 from ugvplan.models.visibility import HMMWV_HEIGHT_M, exposure
 from ugvplan.plan.legs import join_leg_runs
 from ugvplan.plan.planner import (
+    BELIEF_EPS,
     KIND_ARRIVE,
     KIND_DEPART,
     KIND_MANEUVER,
@@ -93,7 +94,6 @@ from ugvplan.plan.planner import (
     RegionData,
     RoutesToGoal,
     StateCosts,
-    allowed_arcs,
     arc_costs,
     most_likely_route,
 )
@@ -145,8 +145,7 @@ WETNESS = ("uniform", "patchy")
 #: probability is kept within [ε, 1 − ε]; a passable time is a mixture of (1 − ε) × uniform
 #: on the state's range [C·(1 − κ), (C + D)·(1 + κ)] and ε × uniform on [0, the larger
 #: state's (C + D)·(1 + κ)] (a time neither state explains says nothing about the state);
-#: a belief within ε of 0 or 1 is taken as certain.
-BELIEF_EPS = 0.01
+#: a belief within ε of 0 or 1 is taken as certain (``BELIEF_EPS``, the planner's).
 BELIEF_MARGIN = 0.02
 #: ``hyperpath_spatial`` (:class:`SpatialSoilBelief`) plans again when P(wet) on an arc
 #: carrying flow in its hyperpath has moved this much since the plan.
@@ -939,7 +938,6 @@ def heldout_tradeoff(
         ``points``) under the thesis model, without a sweep, or with
         ``tradeoff_realizations: 0``.
     """
-    from dataclasses import replace
 
     from ugvplan.plan.planner import plan_graph
 
@@ -1421,44 +1419,13 @@ class SpatialSoilBelief:
         return self.wet_probability(self.arc_cell[arcs])
 
 
-def price_under_belief(
-    graph: PlanningGraph, options: PlannerOptions, wet: np.ndarray
-) -> PlanningGraph:
-    """The planning graph's arcs priced with a P(wet) per arc: the blocking probability
-    (1 − w)·p_dry + w·p_wet, C and D over the states of weight above ε
-    (:data:`BELIEF_EPS`), the arcs the planner may use under them."""
-    st = graph.states
-    assert st is not None
-    w = np.where(wet <= BELIEF_EPS, 0.0, np.where(wet >= 1.0 - BELIEF_EPS, 1.0, wet))
-    p_block = ((1.0 - w) * st.p_block[0] + w * st.p_block[1]).astype(np.float32)
-    dry, wetw = w < 1.0, w > 0.0
-    with np.errstate(invalid="ignore"):
-        c_dry = np.where(dry, st.C[0], np.inf)
-        c_wet = np.where(wetw, st.C[1], np.inf)
-        C = np.minimum(c_dry, c_wet)
-        top = [np.where(m & np.isfinite(st.C[k]), st.C[k] + st.D[k], -np.inf)
-               for k, m in enumerate((dry, wetw))]  # fmt: skip
-        hi = np.maximum(*top)
-        D = np.where(np.isfinite(C), hi - C, np.inf).astype(np.float32)
-    passable = np.isfinite(C)
-    return replace(
-        graph,
-        # an arc impassable in the believed states keeps its pooled C for the search
-        # structures and is not allowed
-        C=np.where(passable, C, graph.C).astype(np.float32),
-        D=D,
-        p_block=p_block,
-        allowed=allowed_arcs(p_block, graph.R_max, options) & passable,
-    )
-
-
 class _SpatialBeliefPolicy(_HyperpathPolicy):
     """``hyperpath_spatial``: a hyperpath re-priced under a belief over patchy soil.
 
     The vehicle keeps P(wet) per cell (:class:`SpatialSoilBelief`, from the planner's
     ``wet_probability`` and the evaluation's soil correlation length). It drives the
     hyperpath as ``hyperpath_adaptive`` does, and plans it again from where it stands,
-    on the arcs priced under the belief (:func:`price_under_belief`; the preference
+    on the arcs priced under the belief (:meth:`PlanningGraph.under_belief`; the preference
     between arcs, the Spiess–Florian waiting term, stays the plan's), when P(wet) on an
     arc carrying flow has moved by :data:`SPATIAL_REPLAN_SHIFT` since the last plan, when
     a block is sensed ahead on such an arc, or when no arc of the hyperpath leaving its
@@ -1501,7 +1468,7 @@ class _SpatialBeliefPolicy(_HyperpathPolicy):
         if self.belief is None:
             return super()._replan(node, blocked)
         wet = self.belief.arc_wet_probability(np.arange(ev.graph.n_arcs))
-        g = price_under_belief(ev.graph, ev.plan.options, wet)
+        g = ev.graph.under_belief(wet, ev.plan.options)
         res = ev.planner.hyperpath_on(g, origin=node, blocked=blocked | ~g.allowed)
         self.factor = _cost_factor(g, ev.plan.options)
         if res.status != "ok":

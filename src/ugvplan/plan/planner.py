@@ -82,6 +82,9 @@ DEFAULT_SWEEP = (0.0, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0)
 
 #: Relative slack on the heuristic so that float32 costs can never make it exceed a cost.
 H_SLACK = 1.0 - 1e-6
+#: A belief P(wet) within ε of 0 or 1 is taken as certain (:meth:`PlanningGraph.under_belief`,
+#: and the evaluation's beliefs over the soil).
+BELIEF_EPS = 0.01
 
 
 @dataclass(frozen=True)
@@ -391,23 +394,46 @@ class PlanningGraph:
 
     def in_state(self, state: int, options: PlannerOptions) -> PlanningGraph:
         """The same arcs with the costs of soil state ``state`` (0 dry, 1 wet): what the
-        planner plans on once it knows the soil. Arcs impassable in every sample of the
-        state are not allowed (their C is kept finite, the pooled one, for the search
-        structures; they are never used). Arrays it does not change are shared."""
+        planner plans on once it knows the soil (:meth:`under_belief` at a certain
+        belief)."""
+        if self.states is None:
+            return self
+        certain = self.under_belief(np.full(self.n_arcs, float(state)), options)
+        return replace(certain, states=None, wet_probability=float(state))
+
+    def under_belief(self, wet: np.ndarray, options: PlannerOptions) -> PlanningGraph:
+        """The same arcs priced under a P(wet) per arc ``wet``: the blocking probability
+        (1 − w)·p_dry + w·p_wet, C the least and C + D the largest over the states of
+        weight above ε (:data:`BELIEF_EPS`: a weight within ε of 0 or 1 is taken as
+        certain; a belief certain of one state everywhere gives exactly that state's
+        costs), and the arcs the planner may use under them.
+        Arcs impassable in every believed state are not allowed (their C is kept finite,
+        the pooled one, for the search structures; they are never used). Arrays it does
+        not change are shared."""
         if self.states is None:
             return self
         st = self.states
-        C = st.C[state]
-        passable = np.isfinite(C)
-        allowed = allowed_arcs(st.p_block[state], self.R_max, options) & passable
+        w = np.where(wet <= BELIEF_EPS, 0.0, np.where(wet >= 1.0 - BELIEF_EPS, 1.0, wet))
+        dry, wetw = w < 1.0, w > 0.0
+        if not wetw.any() or not dry.any():  # one state everywhere: that state's own arrays
+            s = int(wetw.any())
+            C, D, p_block = st.C[s], st.D[s], st.p_block[s]
+            passable = np.isfinite(C)
+            D = np.where(passable, D, np.inf)
+        else:
+            p_block = ((1.0 - w) * st.p_block[0] + w * st.p_block[1]).astype(np.float32)
+            with np.errstate(invalid="ignore"):
+                C = np.minimum(np.where(dry, st.C[0], np.inf), np.where(wetw, st.C[1], np.inf))
+                top = [np.where(m & np.isfinite(st.C[k]), st.C[k] + st.D[k], -np.inf)
+                       for k, m in enumerate((dry, wetw))]  # fmt: skip
+                passable = np.isfinite(C)
+                D = np.where(passable, np.maximum(*top) - C, np.inf)
         return replace(
             self,
             C=np.where(passable, C, self.C).astype(np.float32),
-            D=np.where(passable, st.D[state], np.inf).astype(np.float32),
-            p_block=st.p_block[state],
-            allowed=allowed,
-            states=None,
-            wet_probability=float(state),
+            D=np.asarray(D).astype(np.float32),
+            p_block=p_block,
+            allowed=allowed_arcs(p_block, self.R_max, options) & passable,
         )
 
 
