@@ -302,6 +302,5 @@ $defs:
       missions_per_job:
         type: integer
         minimum: 1
-        default: 50
-        description: "missions of missions_file planned (and evaluated, mapped) by one job: the file's missions in their order, in groups of at most this many (batch/g<group>/); the groups run in parallel on a cluster"
+        description: "missions of missions_file planned (and evaluated, mapped) by one job: the file's missions in their order, in groups of at most this many (batch/g<group>/); the groups run in parallel on a cluster. Default: 50, or fewer when a job of 50 would not fit in the memory a job may use"
       missions_crs: {type: string, description: "CRS of the x/y columns of a missions CSV (default the DEM CRS)"}

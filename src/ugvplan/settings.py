@@ -406,6 +406,11 @@ def job_blocks(params: Any) -> SimpleNamespace:
 
 # --------------------------------------------------------------------------- region
 
+#: ``missions_per_job`` when the config does not set it: a missions file of up to this
+#: many stays one job. It does not depend on the machine: every parse of the workflow (a
+#: cluster job's too) must group the missions alike.
+MISSIONS_PER_JOB = 50
+
 
 @dataclass(frozen=True)
 class RegionSettings:
@@ -468,7 +473,7 @@ class RegionSettings:
     missions: dict = field(default_factory=dict)
     batch: dict = field(default_factory=dict)
     inputs: dict = field(default_factory=dict)
-    missions_per_job: int = 50
+    missions_per_job: int = MISSIONS_PER_JOB
 
     # ------------------------------------------------------------------ typed blocks
 

@@ -549,6 +549,29 @@ def test_a_region_too_big_for_the_memory_is_refused_before_any_job(tmp_path: Pat
     assert snakemake(tmp_path, "-n", "--resources", "mem_mb=4000").returncode == 0
 
 
+def test_missions_per_job_that_cannot_fit_is_refused_with_what_fits() -> None:
+    """On the 100 km² square at 30 m (about 10.8 M maneuvers), a job of a missions file
+    holding k missions needs the memory model's estimate for k; more than the limit is
+    refused naming the key and the largest k that fits, which passes."""
+    from ugvplan.errors import InputError
+    from ugvplan.workflow.resources import check_missions_per_job, job_memory_mb, region_size
+
+    region = {"spacing_m": 30.0, "connectivity": 12}
+    box = (0.0, 0.0, 10_000.0, 10_000.0)
+    cells, maneuvers = region_size(region, box)
+    limit = 25_300.0
+    fits = max(k for k in range(1, 51) if job_memory_mb("evaluate", maneuvers, cells, k) <= limit)
+    assert 1 < fits < 5
+    check_missions_per_job("sq", region, box, limit, fits, given=True)
+    with pytest.raises(InputError) as err:
+        check_missions_per_job("sq", region, box, limit, 50, given=False)
+    msg = str(err.value)
+    assert msg.startswith("config: regions.sq.missions_per_job = 50 (the default): ")
+    assert f"set missions_per_job: {fits} or less" in msg and "25.3 GB" in msg
+    with pytest.raises(InputError, match=r"missions_per_job = 5: .* holding 5 missions"):
+        check_missions_per_job("sq", region, box, limit, 5, given=True)
+
+
 def test_code_digest_follows_package_edits(tmp_path: Path, monkeypatch) -> None:
     from ugvplan.workflow import digests
 

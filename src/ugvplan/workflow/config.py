@@ -29,6 +29,7 @@ from ugvplan.io.raster import Dem, DemGrid, check_elevations, read_dem
 from ugvplan.models.dem_error import MemberSettings, resolve_dem_error
 from ugvplan.models.vehicle import load_vehicle
 from ugvplan.settings import (
+    MISSIONS_PER_JOB,
     Mission,
     ObserverSettings,
     RegionSettings,
@@ -48,7 +49,11 @@ from ugvplan.terrain.hexgrid import (
     xy_to_axial,
 )
 from ugvplan.terrain.soils import load_soil_table
-from ugvplan.workflow.resources import check_memory, memory_limit_mb
+from ugvplan.workflow.resources import (
+    check_memory,
+    check_missions_per_job,
+    memory_limit_mb,
+)
 
 if TYPE_CHECKING:
     from shapely.geometry.base import BaseGeometry
@@ -303,6 +308,11 @@ def check_region(
     except InputError as exc:
         raise InputError(f"config: {at}.{exc}") from exc
     batch = file_missions(name, region, dem.crs, base, dem.bounds)
+    per_job_given = "missions_per_job" in region
+    region.setdefault("missions_per_job", MISSIONS_PER_JOB)
+    if batch:  # a job holds at most the file's missions
+        per_job = min(int(region["missions_per_job"]), len(batch))
+        check_missions_per_job(name, region, box, memory_mb, per_job, per_job_given)
     both = sorted(set(missions) & set(batch))
     if both:
         raise InputError(

@@ -45,6 +45,48 @@ def job_memory_mb(rule: str, n_maneuvers: int, n_cells: int, missions: int = 1) 
     return math.ceil(base + ((per_m + extra) * n_maneuvers + per_c * n_cells) / 1e6)
 
 
+#: The rules whose job holds a whole group of a missions file at once.
+GROUP_RULES = ("plan", "evaluate")
+
+
+def check_missions_per_job(
+    name: str,
+    region: dict,
+    box: tuple[float, float, float, float],
+    limit_mb: float,
+    per_job: int,
+    given: bool,
+) -> None:
+    """Refuse a ``missions_per_job`` whose plan or evaluation job, holding that many
+    missions at once, would need more memory than ``limit_mb`` (a job Snakemake could
+    never schedule, or one that would run out of memory).
+
+    Raises
+    ------
+    InputError
+        Naming ``regions.<name>.missions_per_job``, the estimate and the largest number
+        of missions per job that fits.
+    """
+    cells, maneuvers = region_size(region, box)
+
+    def need(k: int) -> int:
+        return max(job_memory_mb(rule, maneuvers, cells, k) for rule in GROUP_RULES)
+
+    if need(per_job) <= limit_mb:
+        return
+    fits = 1
+    while need(fits + 1) <= limit_mb:
+        fits += 1
+    value = f"{per_job}" if given else f"{per_job} (the default)"
+    raise InputError(
+        f"config: regions.{name}.missions_per_job = {value}: a plan or evaluation job "
+        f"holding {per_job} missions of about {maneuvers:,} maneuvers each needs "
+        f"~{need(per_job) / 1000:.1f} GB, more than the {limit_mb / 1000:.1f} GB a job may "
+        f"use; set missions_per_job: {fits} or less, or give the jobs more memory "
+        "(--resources mem_mb=...)"
+    )
+
+
 def region_size(region: dict, box: tuple[float, float, float, float]) -> tuple[int, int]:
     """Estimated (cells, maneuvers) of a region before tessellation: the box's hexagons and
     about 12 links × 7 maneuvers per cell (fewer at the edges)."""
