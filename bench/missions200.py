@@ -18,11 +18,14 @@ maneuvers, 40 members), runs ``snakemake --cores 2`` on it in a temporary folder
   region stages.
 
 It takes hours on 2 cores (the evaluation drives every mission through the held-out
-realizations); ``-n`` only builds the workflow's DAG and prints its job counts.
+realizations: about 300 s of job time per mission, one evaluation job at a time; 200
+missions are about 17 h); ``-n`` only builds the workflow's DAG and prints its job counts.
+Stopped early, the benchmark files of the jobs that finished under ``--workdir`` still give
+the per-mission job times.
 
 Usage::
 
-    .venv/bin/python bench/missions200.py [-n] [--per-job 5] [--realizations 20]
+    .venv/bin/python bench/missions200.py [-n] [--per-job 2] [--realizations 20]
         [--missions 200] [--workdir DIR]
 """
 
@@ -125,11 +128,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("-n", "--dry-run", action="store_true", help="build the DAG only")
     ap.add_argument("--missions", type=int, default=200)
-    ap.add_argument("--per-job", type=int, default=5, help="missions_per_job")
+    ap.add_argument("--per-job", type=int, default=2,
+                    help="missions_per_job (on 25 GB at most 3 fit on the square)")  # fmt: skip
     ap.add_argument("--realizations", type=int, default=20, help="held-out realizations")
     ap.add_argument("--workdir", type=Path, default=None, help="default a temporary folder")
     args = ap.parse_args()
-    workdir = args.workdir or Path(tempfile.mkdtemp(prefix=f"{CASE}-"))
+    workdir = (args.workdir or Path(tempfile.mkdtemp(prefix=f"{CASE}-"))).resolve()
     r = write_config(workdir, args.missions, args.per_job, args.realizations)
     cells, maneuvers = region_size({"spacing_m": r["spacing_m"], "connectivity": 12}, tuple(SQUARE))
     mem = job_memory_mb("evaluate", maneuvers, cells, min(args.per_job, args.missions))

@@ -30,11 +30,12 @@ JOB_MEMORY = {
 #: keeps one evaluator per mission: its priced costs, trees, sensor and map times, and the
 #: two soil states' planners of ``hyperpath_belief``; a planning batch the last plan while
 #: the next is made); a missions file's job holds its group, at most ``missions_per_job``
-#: missions. Refitted with the per-state costs on ``make run`` (Big Tujunga's batch of 4
-#: missions on 0.64 M maneuvers: evaluation 2.23 GB, planning 0.84 GB; the INL's single
-#: mission on 0.40 M: 0.95 GB and 0.60 GB), raised by 15 %; the tile (74 M) was not
-#: re-measured.
-PER_EXTRA_MISSION = {"evaluate": 680, "plan": 80}
+#: missions. Refitted on the 100 km² square's missions file (``bench/missions200.py
+#: --missions 40 --per-job 2``: 10.59 M maneuvers, groups of 2 missions: planning up to
+#: 4.39 GB, evaluation 12.29 GB), raised by 15 %; they also cover ``make run``'s groups
+#: (Big Tujunga's 4 missions on 0.64 M maneuvers: evaluation 2.39 GB, planning 0.84 GB).
+#: The tile (74 M) was not re-measured.
+PER_EXTRA_MISSION = {"evaluate": 890, "plan": 260}
 
 
 def job_memory_mb(rule: str, n_maneuvers: int, n_cells: int, missions: int = 1) -> int:
