@@ -1,6 +1,7 @@
 """Benchmark: where an evaluation's time goes, per strategy, on one mission of a finished run.
 
-Re-plans the mission from its ``summary.json`` as the evaluation does, then drives every
+Re-plans the mission from its ``summary.json`` as the evaluation does
+(:func:`ugvplan.evaluation.evaluate.mission_evaluators`), then drives every
 strategy through the first ``--realizations`` test-stream realizations one after the other
 (one thread) and prints, per strategy, the seconds spent driving it, its re-plans and the
 seconds per re-plan (the drive's time over its re-plans, so a bound: the drive's steps are
@@ -18,16 +19,7 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from ugvplan.evaluation.evaluate import (
-    DRIVEN,
-    EvaluationSettings,
-    Evaluator,
-    load_world,
-    replan_from_summary,
-)
-from ugvplan.models.vehicle import load_vehicle
-from ugvplan.plan.mission import read_region
-from ugvplan.settings import RegionSettings
+from ugvplan.evaluation.evaluate import DRIVEN, mission_evaluators
 
 
 def main() -> None:
@@ -36,32 +28,31 @@ def main() -> None:
     ap.add_argument("mission")
     ap.add_argument("--realizations", type=int, default=10)
     args = ap.parse_args()
-    settings = RegionSettings.read(args.region / "region.json")
-    ev_settings = EvaluationSettings.for_region(settings, realizations=args.realizations)
-    (plan,) = replan_from_summary(
-        read_region(args.region),
-        args.region / "plans" / args.mission / "summary.json",
-        load_vehicle(settings.vehicle).v_max_mps,
-    )
-    ev = Evaluator(plan, load_world(args.region, settings), ev_settings)
+    _, by_mission = mission_evaluators(
+        args.region, {args.mission: args.region / "plans" / args.mission},
+        {"realizations": args.realizations},
+    )  # fmt: skip
+    legs = by_mission[args.mission]
     seconds: Counter[str] = Counter()
     replans: Counter[str] = Counter()
-    for r in range(args.realizations):
-        t = time.perf_counter()
-        real = ev.realization(r)
-        oracle = ev._oracle(real)
-        ev._oracle_objective(real)
-        seconds["(realizations and oracles)"] += time.perf_counter() - t
-        if not oracle.arrived:
-            continue
-        for name in DRIVEN:
+    for ev in legs:  # a mission with via points: its legs, one after the other
+        for r in range(args.realizations):
             t = time.perf_counter()
-            run = ev.drive(name, real, oracle.time_s)
-            seconds[name] += time.perf_counter() - t
-            replans[name] += run.replans
+            real = ev.realization(r)
+            oracle = ev._oracle(real)
+            ev._oracle_objective(real)
+            seconds["(realizations and oracles)"] += time.perf_counter() - t
+            if not oracle.arrived:
+                continue
+            for name in DRIVEN:
+                t = time.perf_counter()
+                run = ev.drive(name, real, oracle.time_s)
+                seconds[name] += time.perf_counter() - t
+                replans[name] += run.replans
+    n_arcs = sum(ev.graph.n_arcs for ev in legs)
     total = sum(seconds.values())
     print(f"{args.region.name}/{args.mission}, {args.realizations} realizations, "
-          f"{plan.graph.n_arcs:,} arcs: {total:.1f} s")  # fmt: skip
+          f"{n_arcs:,} arcs: {total:.1f} s")  # fmt: skip
     print(f"{'strategy':28s} {'s':>7s} {'share':>6s} {'re-plans':>9s} {'s per re-plan':>14s}")
     for name, s in seconds.most_common():
         n = replans[name]

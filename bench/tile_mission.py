@@ -49,30 +49,17 @@ def evaluate(
     realizations ``only``), one after the other on one evaluator (no second planner
     workspace: the least memory); one row per realization and strategy, with the
     realization's wall time ``seconds``."""
-    from ugvplan.evaluation.evaluate import (
-        EvaluationSettings,
-        Evaluator,
-        load_world,
-        replan_from_summary,
-    )
-    from ugvplan.models.vehicle import load_vehicle
-    from ugvplan.plan.mission import read_region
-    from ugvplan.settings import RegionSettings
+    from ugvplan.evaluation.evaluate import mission_evaluators
 
     region_dir = results / "tile"
-    settings = RegionSettings.read(region_dir / "region.json")
-    ev_settings = EvaluationSettings.for_region(settings, realizations=realizations)
-    data = read_region(region_dir)
     t0 = time.perf_counter()
-    (plan,) = replan_from_summary(
-        data, region_dir / "plans" / "west_east" / "summary.json",
-        load_vehicle(settings.vehicle).v_max_mps,
+    _, by_mission = mission_evaluators(
+        region_dir, {"west_east": region_dir / "plans" / "west_east"},
+        {"realizations": realizations},
     )  # fmt: skip
-    print(f"re-planned the mission in {time.perf_counter() - t0:.1f} s "
-          f"({plan.graph.n_arcs:,} arcs)")  # fmt: skip
-    del data
-    world = load_world(region_dir, settings)
-    base = Evaluator(plan, world, ev_settings)
+    (base,) = by_mission["west_east"]
+    print(f"re-planned the mission and loaded its world in {time.perf_counter() - t0:.1f} s "
+          f"({base.graph.n_arcs:,} arcs)")  # fmt: skip
     out = []
     for r in only if only is not None else range(realizations):
         t = time.perf_counter()

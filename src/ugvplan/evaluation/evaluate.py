@@ -1893,6 +1893,51 @@ def load_world(
     )
 
 
+def mission_evaluators(
+    region_dir: str | Path,
+    plan_dirs: dict[str, str | Path],
+    overrides: dict | None = None,
+    dem: str | Path | None = None,
+) -> tuple[EvaluationSettings, dict[str, list[Evaluator]]]:
+    """The evaluation settings of a computed region and, per plan folder, one
+    :class:`Evaluator` per leg: each leg re-planned exactly from the folder's
+    ``summary.json``, all on one terrain world of held-out realizations (what
+    :func:`evaluate_plans` drives; the benchmarks drive them too).
+
+    Parameters are those of :func:`evaluate_plans`.
+
+    Raises
+    ------
+    InputError
+        ``realizations`` 0, a missing folder or file, a bad setting.
+    """
+    from ugvplan.models.vehicle import load_vehicle
+    from ugvplan.plan.mission import read_region
+    from ugvplan.settings import RegionSettings
+
+    region_dir = Path(region_dir)
+    region = RegionSettings.read(region_dir / "region.json")
+    settings = EvaluationSettings.for_region(region, **(overrides or {}))
+    if settings.realizations == 0:
+        # 0 is the config's "do not evaluate": the workflow never gets here with it
+        raise InputError(
+            "evaluation.realizations = 0: nothing to evaluate; give a number of held-out "
+            "realizations >= 1"
+        )
+    data = read_region(region_dir)
+    v_max = load_vehicle(region.vehicle).v_max_mps
+    plans = {
+        name: replan_from_summary(data, Path(d) / "summary.json", v_max)
+        for name, d in plan_dirs.items()
+    }
+    del data  # before the world: the region's tables are the largest part
+    world = load_world(region_dir, region, dem, settings.truth)
+    by_mission = {
+        name: [Evaluator(leg, world, settings) for leg in legs] for name, legs in plans.items()
+    }
+    return settings, by_mission
+
+
 def evaluate_plans(
     region_dir: str | Path,
     plan_dirs: dict[str, str | Path],
@@ -1933,34 +1978,17 @@ def evaluate_plans(
     InputError
         A missing folder or file (named, with the fix), a bad setting.
     """
-    from ugvplan.models.vehicle import load_vehicle
-    from ugvplan.plan.mission import read_region
-    from ugvplan.settings import RegionSettings
-
     region_dir = Path(region_dir)
-    region = RegionSettings.read(region_dir / "region.json")
-    settings = EvaluationSettings.for_region(region, **(overrides or {}))
-    if settings.realizations == 0:
-        # 0 is the config's "do not evaluate": the workflow never gets here with it
-        raise InputError(
-            "evaluation.realizations = 0: nothing to evaluate; give a number of held-out "
-            "realizations >= 1"
-        )
-    data = read_region(region_dir)
-    v_max = load_vehicle(region.vehicle).v_max_mps
-    plans = {
-        name: replan_from_summary(data, Path(d) / "summary.json", v_max)
-        for name, d in plan_dirs.items()
-    }
-    del data
-    world = load_world(region_dir, region, dem, settings.truth)
+    settings, by_mission = mission_evaluators(region_dir, plan_dirs, overrides, dem)
     # every leg of every mission on the same realizations, then each mission's legs
     # joined into its runs (driven one after the other)
-    evaluators = [Evaluator(leg, world, settings) for legs in plans.values() for leg in legs]
+    evaluators = [ev for legs in by_mission.values() for ev in legs]
     results = iter(evaluate_together(evaluators, progress, workers))
     out_dirs = out_dirs or plan_dirs
     metrics = {}
-    for name, legs in plans.items():
+    for name, leg_evaluators in by_mission.items():
+        legs = [ev.plan for ev in leg_evaluators]
+        world = leg_evaluators[0].world
         parts = [next(results) for _ in legs]
         if len(parts) == 1:  # summarised already
             runs, m = parts[0]

@@ -431,7 +431,7 @@ class PlanningGraph:
         return replace(
             self,
             C=np.where(passable, C, self.C).astype(np.float32),
-            D=np.asarray(D).astype(np.float32),
+            D=D.astype(np.float32),
             p_block=p_block,
             allowed=allowed_arcs(p_block, self.R_max, options) & passable,
         )
