@@ -182,10 +182,12 @@ def link_preference(
         out_scalar = True
     else:
         out_scalar = False
-    F = F.copy()
-    F[np.broadcast_to(D == _INF, F.shape)] = 0.0
-    F[np.broadcast_to(R >= 1.0, F.shape)] = 0.0
-    return F[0] if out_scalar else F
+    out: np.ndarray = F.copy()
+    out[np.broadcast_to(D == _INF, out.shape)] = 0.0
+    out[np.broadcast_to(R >= 1.0, out.shape)] = 0.0
+    if out_scalar:
+        return float(out[0])
+    return out
 
 
 def _link_name(k: int, tail: np.ndarray, head: np.ndarray, labels: Sequence[Any] | None) -> str:

@@ -75,10 +75,12 @@ def correlation(
         return np.asarray(h == 0, dtype=np.float64)
     u = h / corr_length_m
     if model == "exponential":
-        return np.exp(-u)
-    if model == "gaussian":
-        return np.exp(-(u**2))
-    return np.where(u < 1.0, 1.0 - 1.5 * u + 0.5 * u**3, 0.0)
+        rho = np.exp(-u)
+    elif model == "gaussian":
+        rho = np.exp(-(u**2))
+    else:
+        rho = np.where(u < 1.0, 1.0 - 1.5 * u + 0.5 * u**3, 0.0)
+    return np.asarray(rho, dtype=np.float64)
 
 
 #: Sub-stream of a planning member that draws its observers (``(member, STREAM_OBSERVERS)``).
