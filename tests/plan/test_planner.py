@@ -158,6 +158,34 @@ def test_heuristic_is_consistent_and_changes_nothing(terrain) -> None:
     assert with_h.result.links_scanned <= without.result.links_scanned
 
 
+def test_replan_bound_is_consistent_and_changes_no_replan(terrain) -> None:
+    """The re-plans' landmark bound (the larger of the straight line and the times from
+    the start and to the goal): 0 at the node, at least the straight line, consistent on
+    every arc for the least C of any soil state, and a re-plan with it from the middle
+    of the route is the re-plan with the straight line alone, with fewer scans."""
+    risk = _risk(terrain[0], np.random.default_rng(1).uniform(0, 0.9, len(terrain[0].cells)))
+    plan = _plan(terrain, (X0 + 20, Y0 + 130), (X0 + 130, Y0 + 20), risk)
+    g, planner = plan.graph, plan.planner
+    assert g.states is not None
+    node = int(g.tail[plan.route_arcs[len(plan.route_arcs) // 2]])
+    h = planner.replan_bound(node)
+    line = g.bound_from(node)
+    line[node] = 0.0
+    assert h[node] == 0.0 and np.all(h >= line) and np.all(np.isfinite(h))
+    least = np.minimum(g.C, g.states.C.min(axis=0)).astype(np.float64)
+    ok = np.isfinite(least)
+    assert np.all(h[g.head[ok]] <= h[g.tail[ok]] + least[ok])
+    assert np.any(h > line + 1.0)  # the terrain tells more than the straight line
+    wet = planner.in_state(1)
+    assert wet.landmarks() is planner.landmarks()  # computed once, shared
+    for p in (planner, wet):
+        guided = p.hyperstar.run(node, g.destination, heuristic=p._heuristic(node))
+        plain = p.hyperstar.run(node, g.destination, heuristic=line)
+        assert guided.origin_cost == plain.origin_cost
+        np.testing.assert_array_equal(guided.P, plain.P)
+        assert guided.links_scanned < plain.links_scanned
+
+
 def test_strategy_bounds(terrain) -> None:
     plan = _plan(terrain, (X0 + 25, Y0 + 25), (X0 + 125, Y0 + 120))
     s = plan.summary

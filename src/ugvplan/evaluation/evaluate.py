@@ -59,6 +59,7 @@ import pandas as pd
 import shapely
 from scipy.stats import norm
 
+from ugvplan.engine.dstar import RouteRepair
 from ugvplan.engine.hyperstar import HyperpathResult
 from ugvplan.errors import InputError
 from ugvplan.evaluation.statistics import compare, failure_counted_time, stratified_wet
@@ -136,10 +137,6 @@ LAST_RESORT = "fastest route on C over every arc, without the arcs found blocked
 #: ``replanning_route`` plans again when its route may be this much (relative) costlier
 #: than the cheapest on the sensed map (:class:`_ReplanningPolicy`).
 REPLAN_TOLERANCE = 0.05
-#: Share of C below which a realized time is taken as a surprise by ``replanning_route``'s
-#: search bound: the bound is exact cost-to-go on κ·C·(1 + λ·p), admissible while every
-#: sensed time is at least κ·C (else the run's searches fall back to the straight line).
-LOWER_BOUND_SHARE = 0.9
 WETNESS = ("uniform", "patchy")
 #: ``hyperpath_belief``'s likelihood model (:class:`SoilBelief`): every blocking
 #: probability is kept within [ε, 1 − ε]; a passable time is a mixture of (1 − ε) × uniform
@@ -593,7 +590,6 @@ class Evaluator:
             np.float64
         )
         self._pieces = _ArcPieces(g, world.link_flanks, world.link_length_m)
-        self._replan_bound: np.ndarray | None = None
         radius = settings.sensing_radius_m
         cx, cy = world.cell_xy if radius > 0 else (np.zeros(0), np.zeros(0))
         self.sensor = _Sensor(g, self.paths, np.asarray(cx), np.asarray(cy), radius)
@@ -675,15 +671,6 @@ class Evaluator:
         run.arrived = True
         run.fell_back = policy.in_last_resort
         return run
-
-    def replan_bound(self) -> np.ndarray:
-        """Exact cost-to-go on κ·C·(1 + λ·p) (:data:`LOWER_BOUND_SHARE`), computed once:
-        ``replanning_route``'s search bound."""
-        if self._replan_bound is None:
-            w = LOWER_BOUND_SHARE * np.asarray(self.graph.C, np.float64) * self.exposure_factor
-            tree = self.planner.route_to_goal(w)
-            self._replan_bound = tree.to_goal_h
-        return self._replan_bound
 
     def _policy(self, name: str, real: Realization) -> _Policy:
         if name == "hyperpath_belief":
@@ -1483,7 +1470,8 @@ class _SpatialBeliefPolicy(_HyperpathPolicy):
 def _cost_factor(graph: PlanningGraph, options: PlannerOptions) -> np.ndarray:
     """The planner's cost per second of each arc (``arc_costs / C``; 1 where C = 0)."""
     with np.errstate(divide="ignore", invalid="ignore"):
-        f = (arc_costs(graph, options) / np.where(graph.C > 0, graph.C, 1)).astype(np.float32)
+        f: np.ndarray = arc_costs(graph, options) / np.where(graph.C > 0, graph.C, 1)
+        f = f.astype(np.float32)
     f[graph.C <= 0] = 1.0
     return f
 
@@ -1526,21 +1514,22 @@ class _ReplanningPolicy(_Policy):
     sensed off the route (each arc is used once), while the route got costlier by the sum
     of the increases on it. The route is thus within (increases + Δ) of the cheapest, and
     the vehicle plans again when that exceeds the tolerance × the route's cost (at once
-    when an arc of the route is blocked). A plan is an A* search, exact on the map, guided
-    by the exact cost-to-go on κ·C·(1 + λ·p) (:data:`LOWER_BOUND_SHARE`; a lower bound of
-    every arc's map cost while no sensed time fell below κ·C, after which the run's
-    searches use the straight-line bound). D* Lite would repair the same routes
-    incrementally.
+    when an arc of the route is blocked). A plan is the cheapest route on the map, exact;
+    it is repaired by D* Lite (:class:`ugvplan.engine.dstar.RouteRepair`) from the tree
+    of cheapest routes it started with and the arcs sensed or found blocked since the last
+    plan, instead of a search afresh.
     """
 
     def __init__(self, ev: Evaluator) -> None:
         super().__init__(ev)
         self.weight = ev.priced.astype(np.float64, copy=True)
         self.seen = np.zeros(ev.graph.n_arcs, dtype=bool)
-        self.bound_holds = True
         self._set_route(ev._trees["priced_route"].route(ev.graph.origin))
         self.on_route = np.zeros(ev.graph.n_arcs, dtype=bool)
         self._mark_route()
+        self._repair: RouteRepair | None = None  # built on the first re-plan
+        self._sensed: list[np.ndarray] = []  # arcs sensed since the last re-plan
+        self._known_blocked = np.zeros(ev.graph.n_arcs, dtype=bool)  # as the repair knows
 
     def _mark_route(self) -> None:
         self.on_route[:] = False
@@ -1555,11 +1544,9 @@ class _ReplanningPolicy(_Policy):
         if fresh.size == 0:
             return
         self.seen[fresh] = True
+        self._sensed.append(fresh)
         old = self.weight[fresh]
-        tf = t[fresh]
-        if self.bound_holds and (tf < LOWER_BOUND_SHARE * self.ev.graph.C[fresh]).any():
-            self.bound_holds = False  # faster than the bound allows: the straight line
-        new = tf * self.ev.exposure_factor[fresh]  # inf where blocked
+        new = t[fresh] * self.ev.exposure_factor[fresh]  # inf where blocked
         self.weight[fresh] = new
         on = self.on_route[fresh]
         if not np.isfinite(new[on]).all():
@@ -1576,10 +1563,21 @@ class _ReplanningPolicy(_Policy):
 
     def _replan(self, node: int, blocked: np.ndarray) -> bool:
         ev = self.ev
-        w = np.where(blocked, np.inf, self.weight)
         g = ev.graph
-        h = ev.replan_bound() if self.bound_holds else ev.to_goal
-        cost, arcs, _ = ev.paths.search(w, node, g.destination, heuristic=h)
+        if self._repair is None:
+            tree = ev._trees["priced_route"]
+            self._repair = RouteRepair(
+                ev.paths, ev.planner.backward_paths, tree.weight, tree.to_goal,
+                g.destination, g.link_xy, g.h_scale,
+            )  # fmt: skip
+        # what changed since the last plan: the arcs sensed, and those found blocked
+        # (sensed blocked, or backed out of)
+        newly = np.flatnonzero(blocked & ~self._known_blocked)
+        self._known_blocked[newly] = True
+        changed = np.unique(np.concatenate([*self._sensed, newly]))
+        self._sensed = []
+        w = np.where(self._known_blocked[changed], np.inf, self.weight[changed])
+        cost, arcs = self._repair.route(node, changed, w)
         ok = self._set_route(arcs if np.isfinite(cost) else np.empty(0, np.int64))
         self._mark_route()
         return ok

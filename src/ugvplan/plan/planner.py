@@ -50,6 +50,7 @@ import copy
 import functools
 import logging
 import math
+import threading
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from typing import TYPE_CHECKING
@@ -697,7 +698,8 @@ def arc_costs(
     if options.risk_model == "thesis":
         return graph.C * (1.0 + beta * graph.p_block) if beta else graph.C
     lam = options.exposure_weight if weight is None else float(weight)
-    return graph.C * (1.0 + lam * graph.p + beta * graph.p_block)
+    cost: np.ndarray = graph.C * (1.0 + lam * graph.p + beta * graph.p_block)
+    return cost
 
 
 def waiting_time(D: np.ndarray, options: PlannerOptions) -> np.ndarray:
@@ -852,6 +854,10 @@ class Planner:
         self._backward: ShortestPaths | None = None
         self._states: dict[int, Planner] = {}
         self._base: Planner | None = None  # a state's planner: the adjacency is the base's
+        # the re-plans' landmark bounds (:meth:`landmarks`), computed once and shared by
+        # every clone (a holder that copy.copy shares)
+        self._landmarks: list[tuple[np.ndarray, np.ndarray]] = []
+        self._landmarks_lock = threading.Lock()
 
     def clone(self) -> Planner:
         """A planner sharing this one's graph and search structures, with a workspace of
@@ -900,12 +906,63 @@ class Planner:
         )
 
     def _heuristic(self, origin: int) -> np.ndarray | None:
-        """The A* bound of a search from ``origin`` (None without a heuristic)."""
+        """The A* bound of a search from ``origin`` (None without a heuristic): from the
+        start the straight-line bound; from any other node (the evaluation's re-plans) the
+        larger of the straight-line and the landmark bounds (:meth:`replan_bound`)."""
         g = self.graph
         if g.heuristic_kind == "none":
             return None
-        h = g.heuristic if origin == g.origin else g.bound_from(origin)
-        h[origin] = 0.0
+        if origin == g.origin:
+            h = g.heuristic
+            h[origin] = 0.0
+            return h
+        return self.replan_bound(origin)
+
+    def landmarks(self) -> tuple[np.ndarray, np.ndarray]:
+        """The least undelayed time from the start to every node and from every node to
+        the goal, over every arc at the least C of any soil state (``inf`` where there is
+        no way): the landmarks of :meth:`replan_bound`. Two searches, run once for the
+        planner, its states and its clones."""
+        base = self._base if self._base is not None else self
+        with base._landmarks_lock:
+            if not base._landmarks:
+                g = base.graph
+                c = np.asarray(g.C, np.float64)
+                if g.states is not None:
+                    c = np.fmin(c, np.min(g.states.C, axis=0).astype(np.float64))
+                c = np.where(np.isfinite(c), c, np.inf)
+                from_start, _ = base.paths.tree(c, g.origin)
+                to_goal, _ = base.backward_paths.tree(c, g.destination)
+                base._landmarks.append((from_start, to_goal))
+        return base._landmarks[0]
+
+    def replan_bound(self, node: int) -> np.ndarray:
+        """A consistent lower bound of the undelayed time from ``node`` to every node:
+        the largest of the straight-line bound, ``d_s(v) − d_s(node)`` and ``d_g(node) −
+        d_g(v)`` (``d_s``, ``d_g``: the :meth:`landmarks`, times from the start and to
+        the goal), each a bound by the triangle inequality on the least C, so on every
+        cost the planner searches (a soil state's, a belief's, without arcs found
+        blocked: all at least that C). The straight line alone ignores the terrain; the
+        landmarks know it, so a re-plan's search settles fewer nodes, with exactly the
+        same result (``docs/models/planner.md``, The heuristic)."""
+        g = self.graph
+        from_start, to_goal = self.landmarks()
+        node = int(node)
+        h = g.bound_from(node)
+        with np.errstate(invalid="ignore"):
+            # a node that cannot reach the goal adds no bound (-inf)
+            left = H_SLACK * (to_goal[node] - to_goal) if np.isfinite(to_goal[node]) else None
+            if left is not None:
+                np.maximum(h, np.where(np.isnan(left), -np.inf, left), out=h)
+            if np.isfinite(from_start[node]):
+                ahead = H_SLACK * (from_start - from_start[node])
+                reached = np.isfinite(ahead)
+                np.maximum(h, np.where(reached, ahead, -np.inf), out=h)
+                # nodes the start cannot reach cannot be reached from here either: any
+                # value bounds them, and the largest keeps the bound consistent on every
+                # arc (an arc from such a node may lead to one that is reached)
+                h[~reached] = h[reached].max()
+        h[node] = 0.0
         return h
 
     def hyperpath_on(

@@ -1,0 +1,309 @@
+"""D* Lite: cheapest routes to one goal, repaired as arc weights change (Koenig & Likhachev 2002).
+
+The evaluation's ``replanning_route`` plans again from where the vehicle stands each time
+what it senses makes its route possibly too costly; every plan is the cheapest route to
+the goal on the map as sensed so far. Searching afresh costs a search over much of the
+region every time. D* Lite keeps the cost to the goal ``g`` of every node from one plan
+to the next and, when arcs change weight, repairs only the nodes whose cost changes and
+that can matter to the vehicle's node (those whose key, cost plus a lower bound of the
+way from the vehicle, is below the vehicle's own): the same cheapest cost, for a small
+part of the work.
+
+The search runs backward from the goal (``g`` and ``rhs`` are costs *to* the goal, the
+vehicle's node is the start and moves), with the straight-line lower bound of the time
+from the start as heuristic and the key modifier ``km`` of the algorithm's final version
+(Koenig & Likhachev 2002, Figure 4), so that the queue need not be re-keyed when the start
+moves. It starts from an exact tree of costs to the goal (every node consistent, the queue
+empty): the first repair costs only what changed since.
+
+Model reference: ``docs/models/evaluation.md`` (Re-planning that reuses its work).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from ugvplan.engine.shortest import ShortestPaths
+from ugvplan.errors import InputError
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _less(a1, a2, b1, b2):  # type: ignore[no-untyped-def]
+    return a1 < b1 or (a1 == b1 and a2 < b2)
+
+
+@nb.njit(cache=True, nogil=True)
+def _heap_up(hn, k1, k2, pos, p):  # type: ignore[no-untyped-def]
+    node, x1, x2 = hn[p], k1[p], k2[p]
+    while p > 0:
+        q = (p - 1) // 2
+        if not _less(x1, x2, k1[q], k2[q]):
+            break
+        hn[p], k1[p], k2[p] = hn[q], k1[q], k2[q]
+        pos[hn[p]] = p
+        p = q
+    hn[p], k1[p], k2[p] = node, x1, x2
+    pos[node] = p
+
+
+@nb.njit(cache=True, nogil=True)
+def _heap_down(hn, k1, k2, pos, p, size):  # type: ignore[no-untyped-def]
+    node, x1, x2 = hn[p], k1[p], k2[p]
+    while True:
+        c = 2 * p + 1
+        if c >= size:
+            break
+        if c + 1 < size and _less(k1[c + 1], k2[c + 1], k1[c], k2[c]):
+            c += 1
+        if not _less(k1[c], k2[c], x1, x2):
+            break
+        hn[p], k1[p], k2[p] = hn[c], k1[c], k2[c]
+        pos[hn[p]] = p
+        p = c
+    hn[p], k1[p], k2[p] = node, x1, x2
+    pos[node] = p
+
+
+@nb.njit(cache=True, nogil=True)
+def _heap_remove(hn, k1, k2, pos, size, node):  # type: ignore[no-untyped-def]
+    """Remove ``node`` from the heap; the new size."""
+    p = pos[node]
+    pos[node] = -1
+    size -= 1
+    if p == size:
+        return size
+    hn[p], k1[p], k2[p] = hn[size], k1[size], k2[size]
+    pos[hn[p]] = p
+    q = (p - 1) // 2
+    if p > 0 and _less(k1[p], k2[p], k1[q], k2[q]):
+        _heap_up(hn, k1, k2, pos, p)
+    else:
+        _heap_down(hn, k1, k2, pos, p, size)
+    return size
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _h(xy, scale, start, s):  # type: ignore[no-untyped-def]
+    return math.hypot(xy[s, 0] - xy[start, 0], xy[s, 1] - xy[start, 1]) * scale
+
+
+@nb.njit(cache=True, nogil=True)
+def _update_vertex(u, g, rhs, hn, k1, k2, pos, size, xy, scale, start, km):  # type: ignore[no-untyped-def]
+    """Queue ``u`` with its key when it is inconsistent, take it out when it is not; the
+    new heap size."""
+    if g[u] != rhs[u]:
+        m = min(g[u], rhs[u])
+        x1 = m + _h(xy, scale, start, u) + km
+        if pos[u] >= 0:
+            p = pos[u]
+            old1, old2 = k1[p], k2[p]
+            k1[p], k2[p] = x1, m
+            if _less(x1, m, old1, old2):
+                _heap_up(hn, k1, k2, pos, p)
+            else:
+                _heap_down(hn, k1, k2, pos, p, size)
+        else:
+            hn[size], k1[size], k2[size] = u, x1, m
+            pos[u] = size
+            size += 1
+            _heap_up(hn, k1, k2, pos, size - 1)
+    elif pos[u] >= 0:
+        size = _heap_remove(hn, k1, k2, pos, size, u)
+    return size
+
+
+@nb.njit(cache=True, nogil=True)
+def _best_out(u, g, w, fptr, farcs, head):  # type: ignore[no-untyped-def]
+    """min over the arcs a leaving u of w[a] + g[head[a]], and the first arc reaching it."""
+    best = np.inf
+    arc = -1
+    for k in range(fptr[u], fptr[u + 1]):
+        a = farcs[k]
+        v = w[a] + g[head[a]]
+        if v < best:
+            best = v
+            arc = a
+    return best, arc
+
+
+@nb.njit(cache=True, nogil=True)
+def _repair(  # type: ignore[no-untyped-def]
+    changed, new_w, w, g, rhs, fptr, farcs, head, bptr, barcs, tail, goal, start, km,
+    hn, k1, k2, pos, size, xy, scale,
+):  # fmt: skip
+    """Set the weights of the ``changed`` arcs, then ComputeShortestPath until the start
+    is consistent and no queued key is below its own. Returns (heap size, nodes
+    expanded)."""
+    for i in range(changed.size):
+        a = changed[i]
+        old = w[a]
+        w[a] = new_w[i]
+        u = tail[a]
+        if u == goal:
+            continue
+        v = head[a]
+        if new_w[i] < old:
+            c = new_w[i] + g[v]
+            if c < rhs[u]:
+                rhs[u] = c
+        elif rhs[u] == old + g[v]:
+            rhs[u], _ = _best_out(u, g, w, fptr, farcs, head)
+        size = _update_vertex(u, g, rhs, hn, k1, k2, pos, size, xy, scale, start, km)
+    expanded = 0
+    while size > 0:
+        m = min(g[start], rhs[start])
+        s1 = m + km  # the start's key: h(start, start) = 0
+        if not (_less(k1[0], k2[0], s1, m) or rhs[start] > g[start]):
+            break
+        u = hn[0]
+        o1, o2 = k1[0], k2[0]
+        mu = min(g[u], rhs[u])
+        n1 = mu + _h(xy, scale, start, u) + km
+        expanded += 1
+        if _less(o1, o2, n1, mu):
+            k1[0], k2[0] = n1, mu
+            _heap_down(hn, k1, k2, pos, 0, size)
+        elif g[u] > rhs[u]:
+            g[u] = rhs[u]
+            size = _heap_remove(hn, k1, k2, pos, size, u)
+            for k in range(bptr[u], bptr[u + 1]):
+                a = barcs[k]
+                s = tail[a]
+                if s == goal:
+                    continue
+                c = w[a] + g[u]
+                if c < rhs[s]:
+                    rhs[s] = c
+                    size = _update_vertex(s, g, rhs, hn, k1, k2, pos, size, xy, scale, start, km)
+        else:
+            g_old = g[u]
+            g[u] = np.inf
+            for k in range(bptr[u], bptr[u + 1]):
+                a = barcs[k]
+                s = tail[a]
+                if s == goal:
+                    continue
+                if rhs[s] == w[a] + g_old:
+                    rhs[s], _ = _best_out(s, g, w, fptr, farcs, head)
+                size = _update_vertex(s, g, rhs, hn, k1, k2, pos, size, xy, scale, start, km)
+            # rhs[u] does not depend on g[u] (no arc loops): u is queued again if it can
+            # still reach the goal
+            size = _update_vertex(u, g, rhs, hn, k1, k2, pos, size, xy, scale, start, km)
+    return size, expanded
+
+
+@nb.njit(cache=True, nogil=True)
+def _extract(start, goal, g, w, fptr, farcs, head, out):  # type: ignore[no-untyped-def]
+    """The arcs of the route from ``start`` down the costs to the goal; their number (-1
+    when the route breaks off)."""
+    n = 0
+    s = start
+    while s != goal:
+        if n >= out.size:
+            return -1
+        best, a = _best_out(s, g, w, fptr, farcs, head)
+        if a < 0 or not (best < np.inf):
+            return -1
+        out[n] = a
+        n += 1
+        s = head[a]
+    return n
+
+
+class RouteRepair:
+    """Cheapest routes to one goal on weights that change, repaired by D* Lite.
+
+    Parameters
+    ----------
+    forward, backward : ShortestPaths
+        The adjacency of the arcs and of the reversed arcs (the planner's).
+    weight : ndarray of float, shape (n_arcs,)
+        The weights the search starts from (``inf`` = unusable).
+    to_goal : ndarray of float, shape (n_nodes,)
+        The exact cost of every node to ``goal`` on ``weight`` (``inf`` where none), e.g.
+        from :meth:`ShortestPaths.tree` on the reversed arcs.
+    goal : int
+    xy : ndarray of float, shape (n_nodes, 2)
+        Node positions, for the heuristic.
+    scale : float
+        Seconds per metre of straight line: ``scale`` × the distance between two nodes
+        must be at most the cheapest weight between them, under every weight given
+        (0: no heuristic, plain Dijkstra order).
+
+    Raises
+    ------
+    InputError
+        Shapes that do not match the arcs or nodes.
+    """
+
+    def __init__(
+        self,
+        forward: ShortestPaths,
+        backward: ShortestPaths,
+        weight: np.ndarray,
+        to_goal: np.ndarray,
+        goal: int,
+        xy: np.ndarray,
+        scale: float,
+    ) -> None:
+        n, m = forward.n_nodes, forward.n_arcs
+        if weight.shape != (m,) or to_goal.shape != (n,) or xy.shape != (n, 2):
+            raise InputError(
+                f"route repair: need {m} weights, {n} costs to the goal and {n} positions"
+            )
+        self.forward, self.backward = forward, backward
+        self.w = np.array(weight, dtype=np.float64)
+        self.g = np.array(to_goal, dtype=np.float64)
+        self.rhs = self.g.copy()
+        self.goal = int(goal)
+        self.xy = np.ascontiguousarray(xy, dtype=np.float64)
+        self.scale = float(scale)
+        self._hn = np.empty(n, dtype=np.int64)
+        self._k1 = np.empty(n)
+        self._k2 = np.empty(n)
+        self._pos = np.full(n, -1, dtype=np.int64)
+        self._size = 0
+        self._km = 0.0
+        self._last: int | None = None
+        #: Nodes expanded by the repairs so far (the work measure).
+        self.expanded = 0
+
+    def route(
+        self, start: int, changed: np.ndarray, new_weight: np.ndarray
+    ) -> tuple[float, np.ndarray]:
+        """The cheapest route from ``start`` to the goal after the arcs ``changed`` take
+        the weights ``new_weight`` (both shape (k,); each arc once).
+
+        Returns
+        -------
+        cost : float
+            ``inf`` when no route is left.
+        arcs : ndarray of int64
+            The route's arcs in order (empty when none).
+        """
+        start = int(start)
+        if self._last is not None and start != self._last:
+            self._km += math.hypot(*(self.xy[start] - self.xy[self._last])) * self.scale
+        self._last = start
+        f, b = self.forward, self.backward
+        self._size, work = _repair(
+            np.ascontiguousarray(changed, dtype=np.int64),
+            np.ascontiguousarray(new_weight, dtype=np.float64),
+            self.w, self.g, self.rhs, f._ptr, f._arcs, f.head, b._ptr, b._arcs, f.tail,
+            self.goal, start, self._km, self._hn, self._k1, self._k2, self._pos,
+            self._size, self.xy, self.scale,
+        )  # fmt: skip
+        self.expanded += int(work)
+        # the start may be left over-consistent (g above rhs): rhs, the cheapest way on
+        # through its successors, whose costs are exact, is its cost
+        cost = float(self.rhs[start]) if start != self.goal else 0.0
+        if not np.isfinite(cost):
+            return np.inf, np.empty(0, dtype=np.int64)
+        out = np.empty(self.forward.n_nodes, dtype=np.int64)
+        k = _extract(start, self.goal, self.g, self.w, f._ptr, f._arcs, f.head, out)
+        if k < 0:
+            return np.inf, np.empty(0, dtype=np.int64)
+        return cost, out[:k].copy()
