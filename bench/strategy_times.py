@@ -5,16 +5,21 @@ Re-plans the mission from its ``summary.json`` as the evaluation does
 strategy through the first ``--realizations`` test-stream realizations one after the other
 (one thread) and prints, per strategy, the seconds spent driving it, its re-plans and the
 seconds per re-plan (the drive's time over its re-plans, so a bound: the drive's steps are
-in it too); and the seconds spent drawing the realizations and planning the oracles.
+in it too); the seconds spent drawing the realizations and planning the oracles; and the
+peak memory of the process (what one evaluation worker holds). With
+``--per-realization`` it prints first, per realization, its soil (wet share) and per
+strategy its re-plans and seconds.
 
 Run after ``make run``::
 
     .venv/bin/python bench/strategy_times.py results/bigtujunga s_to_n [--realizations 10]
+        [--per-realization]
 """
 
 from __future__ import annotations
 
 import argparse
+import resource
 import time
 from collections import Counter
 from pathlib import Path
@@ -27,6 +32,8 @@ def main() -> None:
     ap.add_argument("region", type=Path, help="a region's results folder")
     ap.add_argument("mission")
     ap.add_argument("--realizations", type=int, default=10)
+    ap.add_argument("--per-realization", action="store_true",
+                    help="print each realization's re-plans and seconds per strategy")  # fmt: skip
     args = ap.parse_args()
     _, by_mission = mission_evaluators(
         args.region, {args.mission: args.region / "plans" / args.mission},
@@ -43,12 +50,19 @@ def main() -> None:
             ev._oracle_objective(real)
             seconds["(realizations and oracles)"] += time.perf_counter() - t
             if not oracle.arrived:
+                if args.per_realization:
+                    print(f"realization {r} (wet share {real.wet_share:.2f}): no route")
                 continue
+            row = []
             for name in DRIVEN:
                 t = time.perf_counter()
                 run = ev.drive(name, real, oracle.time_s)
-                seconds[name] += time.perf_counter() - t
+                dt = time.perf_counter() - t
+                seconds[name] += dt
                 replans[name] += run.replans
+                row.append(f"{name} {run.replans} in {dt:.2f} s")
+            if args.per_realization:
+                print(f"realization {r} (wet share {real.wet_share:.2f}): " + "; ".join(row))
     n_arcs = sum(ev.graph.n_arcs for ev in legs)
     total = sum(seconds.values())
     print(f"{args.region.name}/{args.mission}, {args.realizations} realizations, "
@@ -58,6 +72,8 @@ def main() -> None:
         n = replans[name]
         per = f"{s / n:14.3f}" if n else f"{'':14s}"
         print(f"{name:28s} {s:7.2f} {s / total:6.1%} {n:9d} {per}")
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6
+    print(f"peak RSS of this process: {peak:.2f} GB")
 
 
 if __name__ == "__main__":

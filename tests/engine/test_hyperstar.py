@@ -445,3 +445,40 @@ def test_invariants_with_special_values(seed):
     guided = g.run(o, d, heuristic="dijkstra")
     assert guided.origin_cost == pytest.approx(plain.origin_cost, rel=1e-12)
     np.testing.assert_allclose(guided.P, plain.P, atol=1e-12)
+
+
+def test_graphs_sharing_a_workspace_give_their_own_results() -> None:
+    """Two graphs of the same links with other costs and preferences (one with a fifth of
+    its links unusable, one with more usable links than the other), queried in turn in
+    one workspace, give exactly what each gives in a workspace of its own."""
+    tail, head, C, R, D, xy = geometric_grid(12, 9, seed=7)
+    n = 12 * 9
+    rng = np.random.default_rng(8)
+    F1 = link_preference(R, D)
+    F1[rng.random(F1.size) < 0.2] = 0.0  # fewer usable links than the second graph
+    F2 = link_preference(rng.uniform(0, 0.9, C.size), rng.uniform(0.05, 3.0, C.size))
+    C2 = C * rng.uniform(1.0, 2.0, C.size)
+    alone1 = HyperstarGraph.from_preference(tail, head, C, F1, n)
+    alone2 = HyperstarGraph.from_preference(tail, head, C2, F2, n)
+    shared1 = HyperstarGraph.from_preference(tail, head, C, F1, n)
+    shared2 = HyperstarGraph.from_preference(tail, head, C2, F2, n, share_with=shared1)
+    assert shared2._ws is shared1._ws and shared1._ws.mu >= np.count_nonzero(F2 > 0)
+    blocked = rng.random(C.size) < 0.05
+    for origin in (0, 17, 40, 77):
+        h = euclid_heuristic(xy, origin)
+        for kw in ({}, {"blocked": blocked}):
+            for alone, shared in ((alone1, shared1), (alone2, shared2), (alone1, shared1)):
+                a = alone.run(origin, n - 1, heuristic=h, **kw)
+                b = shared.run(origin, n - 1, heuristic=h, **kw)
+                assert a.origin_cost == b.origin_cost
+                np.testing.assert_array_equal(a.P, b.P)
+                np.testing.assert_array_equal(a.accepted, b.accepted)
+                np.testing.assert_array_equal(a.route_links, b.route_links)
+
+
+def test_a_workspace_is_shared_only_by_graphs_of_the_same_links() -> None:
+    tail, head, C, R, D, _ = geometric_grid(4, 3, seed=1)
+    g = HyperstarGraph(tail, head, C, R, D)
+    other = HyperstarGraph(tail[:-1], head[:-1], C[:-1], R[:-1], D[:-1], n_nodes=12)
+    with pytest.raises(InputError, match="same nodes and links"):
+        other.share_workspace(g)

@@ -186,6 +186,27 @@ def test_replan_bound_is_consistent_and_changes_no_replan(terrain) -> None:
         assert guided.links_scanned < plain.links_scanned
 
 
+def test_soil_states_search_in_their_planners_workspace(terrain) -> None:
+    """A planner's soil-state planners search in its workspace (one workspace's memory),
+    a clone's in the clone's, and the hyperpaths are those of a planner of their own."""
+    plan = _plan(terrain, (X0 + 20, Y0 + 130), (X0 + 130, Y0 + 20))
+    planner = plan.planner
+    clone = planner.clone()
+    for s in (0, 1):
+        assert planner.in_state(s).hyperstar._ws is planner.hyperstar._ws
+        assert clone.in_state(s).hyperstar._ws is clone.hyperstar._ws
+        assert clone.hyperstar._ws is not planner.hyperstar._ws
+    node = int(plan.graph.tail[plan.route_arcs[2]])
+    for s in (0, 1):
+        own = type(planner)(planner.graph.in_state(s, planner.options), planner.options)
+        want = own.hyperpath(origin=node)
+        for p in (planner, clone):
+            planner.hyperpath(origin=node)  # the shared workspace used in between
+            got = p.in_state(s).hyperpath(origin=node)
+            assert got.origin_cost == want.origin_cost
+            np.testing.assert_array_equal(got.P, want.P)
+
+
 def test_strategy_bounds(terrain) -> None:
     plan = _plan(terrain, (X0 + 25, Y0 + 25), (X0 + 125, Y0 + 120))
     s = plan.summary

@@ -270,6 +270,43 @@ def _validate_links(
 # --------------------------------------------------------------------------------------------
 
 
+class _Workspace:
+    """The arrays a query works in: per node, and per usable link (``order``, ``sk``,
+    ``hlist``). On entry to a query ``f = 0``, ``state = 0``, ``pos = -1`` and ``best =
+    -1`` everywhere, and the kernel restores that for the nodes it touched; the link-sized
+    arrays are written for a node before they are read, so their content between queries
+    does not matter: one workspace can serve several graphs
+    (:meth:`HyperstarGraph.share_workspace`)."""
+
+    def __init__(self, n: int, mu: int, idx: np.dtype) -> None:
+        self.n = n
+        self.idx = idx
+        self._links(mu)
+        self.f = np.zeros(n, dtype=np.float64)
+        self.ptr = np.zeros(n, dtype=np.int64)
+        self.state = np.zeros(n, dtype=np.int8)
+        self.hn = np.zeros(n, dtype=np.int64)
+        self.hk = np.zeros(n, dtype=np.float64)
+        self.pos = np.full(n, -1, dtype=np.int64)
+        self.touched = np.zeros(n, dtype=np.int64)
+        self.best = np.full(n, -1, dtype=np.int64)
+        self.route_nodes = np.zeros(n + 1, dtype=np.int64)
+        self.route_links = np.zeros(n + 1, dtype=np.int64)
+        self.zero_h = np.zeros(n, dtype=np.float64)
+        self.no_block = np.zeros(1, dtype=np.bool_)
+
+    def _links(self, mu: int) -> None:
+        self.mu = mu
+        self.order = np.zeros(mu, dtype=self.idx)
+        self.sk = np.zeros(mu, dtype=np.float64)
+        self.hlist = np.zeros(max(mu, 1), dtype=self.idx)
+
+    def fit(self, mu: int) -> None:
+        """Grow the link-sized arrays to ``mu`` links (their content is not kept)."""
+        if mu > self.mu:
+            self._links(mu)
+
+
 class HyperstarGraph:
     """A validated network ready for many Hyperstar queries.
 
@@ -333,6 +370,7 @@ class HyperstarGraph:
         C: npt.ArrayLike,
         F: npt.ArrayLike,
         n_nodes: int,
+        share_with: HyperstarGraph | None = None,
     ) -> HyperstarGraph:
         """A graph from costs and a link preference given directly.
 
@@ -345,6 +383,8 @@ class HyperstarGraph:
         F : ndarray of float
             Link preference per link, ``>= 0``; ``0`` = never used, ``inf`` = no waiting.
         n_nodes : int
+        share_with : HyperstarGraph, optional
+            Run in that graph's workspace (:meth:`share_workspace`) instead of one's own.
 
         Raises
         ------
@@ -375,7 +415,7 @@ class HyperstarGraph:
         g.R = None
         g.D = None
         g.w_risk = g.w_delay = float("nan")
-        g._setup(tail, head, c, f, int(n_nodes), None)
+        g._setup(tail, head, c, f, int(n_nodes), None, share_with)
         return g
 
     def _setup(
@@ -386,6 +426,7 @@ class HyperstarGraph:
         F: npt.ArrayLike,
         n: int,
         node_labels: Sequence[Any] | None,
+        share_with: HyperstarGraph | None = None,
     ) -> None:
         self.n_nodes: int = n
         self.n_links: int = int(t.shape[0])
@@ -404,28 +445,33 @@ class HyperstarGraph:
         self._in_ptr = np.zeros(n + 1, dtype=np.int64)
         np.cumsum(counts, out=self._in_ptr[1:])
         self._labels = node_labels
-        self._new_workspace()
+        if share_with is None:
+            self._new_workspace()
+        else:
+            self.share_workspace(share_with)
 
     def _new_workspace(self) -> None:
         """The arrays each query works in (reset per touched node by the kernel)."""
-        n = self.n_nodes
-        idx = self._in_idx.dtype
-        mu = self._in_idx.shape[0]
-        self._order = self._in_idx.copy()
-        self._sk = np.zeros(mu, dtype=np.float64)
-        self._f = np.zeros(n, dtype=np.float64)
-        self._ptr = np.zeros(n, dtype=np.int64)
-        self._state = np.zeros(n, dtype=np.int8)
-        self._hn = np.zeros(n, dtype=np.int64)
-        self._hk = np.zeros(n, dtype=np.float64)
-        self._pos = np.full(n, -1, dtype=np.int64)
-        self._hlist = np.zeros(max(mu, 1), dtype=idx)
-        self._touched = np.zeros(n, dtype=np.int64)
-        self._best = np.full(n, -1, dtype=np.int64)
-        self._route_nodes = np.zeros(n + 1, dtype=np.int64)
-        self._route_links = np.zeros(n + 1, dtype=np.int64)
-        self._zero_h = np.zeros(n, dtype=np.float64)
-        self._no_block = np.zeros(1, dtype=np.bool_)
+        self._ws = _Workspace(self.n_nodes, self._in_idx.shape[0], self._in_idx.dtype)
+
+    def share_workspace(self, other: HyperstarGraph) -> None:
+        """Run this graph's queries in ``other``'s workspace from now on.
+
+        For graphs of the same nodes and links that one thread queries one after the other
+        (a planner's soil states): a query leaves the workspace as it found it, and its
+        link-sized arrays are rewritten for every node it labels before they are read, so
+        the results are exactly those of a workspace of one's own, for one workspace's
+        memory. The shared arrays grow to fit both graphs' usable links.
+
+        Raises
+        ------
+        ugvplan.errors.InputError
+            ``other`` has other nodes or links.
+        """
+        if other.n_nodes != self.n_nodes or other.n_links != self.n_links:
+            raise InputError("share_workspace: the graphs must have the same nodes and links")
+        other._ws.fit(self._in_idx.shape[0])
+        self._ws = other._ws
 
     def clone(self) -> HyperstarGraph:
         """A graph sharing this one's (read-only) links and search structure with a
@@ -482,10 +528,10 @@ class HyperstarGraph:
 
     def _heuristic(self, heuristic: npt.ArrayLike | str | None, origin: int) -> np.ndarray:
         if heuristic is None:
-            return self._zero_h
+            return self._ws.zero_h
         if isinstance(heuristic, str):
             if heuristic == "none":
-                return self._zero_h
+                return self._ws.zero_h
             if heuristic == "dijkstra":
                 return self.undelayed_distance(origin)
             raise InputError(f"heuristic {heuristic!r}: use an array, None, 'none' or 'dijkstra'")
@@ -549,7 +595,8 @@ class HyperstarGraph:
                 k = _first_bad(bad)
                 raise InputError(f"costs[{k}] = {C[k]!r} must be finite and >= 0")
         use_blocked = blocked is not None
-        blk = self._no_block
+        ws = self._ws
+        blk = ws.no_block
         if use_blocked:
             blk = np.ascontiguousarray(blocked, dtype=np.bool_)
             if blk.shape != (m,):
@@ -559,39 +606,14 @@ class HyperstarGraph:
         P = np.zeros(m)
         acc = np.zeros(m, dtype=np.bool_)
         scanned, n_route = _hyperstar_kernel(
-            o,
-            d,
-            h,
-            self._in_ptr,
-            self._in_idx,
-            self.tail,
-            self.head,
-            C,
-            self.F,
-            blk,
-            use_blocked,
-            u,
-            y,
-            P,
-            acc,
-            self._order,
-            self._sk,
-            self._f,
-            self._ptr,
-            self._state,
-            self._hn,
-            self._hk,
-            self._pos,
-            self._hlist,
-            self._touched,
-            self._best,
-            self._route_nodes,
-            self._route_links,
-        )
+            o, d, h, self._in_ptr, self._in_idx, self.tail, self.head, C, self.F, blk,
+            use_blocked, u, y, P, acc, ws.order, ws.sk, ws.f, ws.ptr, ws.state, ws.hn, ws.hk,
+            ws.pos, ws.hlist, ws.touched, ws.best, ws.route_nodes, ws.route_links,
+        )  # fmt: skip
         origin_cost = float(u[o])
         status = "ok" if np.isfinite(origin_cost) else "unreachable"
-        route_nodes = self._route_nodes[:n_route].copy()
-        route_links = self._route_links[: max(n_route - 1, 0)].copy()
+        route_nodes = ws.route_nodes[:n_route].copy()
+        route_links = ws.route_links[: max(n_route - 1, 0)].copy()
         return HyperpathResult(
             status=status,
             origin_cost=origin_cost,

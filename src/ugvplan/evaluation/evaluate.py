@@ -1611,7 +1611,7 @@ class _Sensor:
             self.tree = cKDTree(np.column_stack([cell_x, cell_y]))
             cell = np.asarray(graph.via_cell, dtype=np.int64)
             order = np.argsort(cell, kind="stable")
-            self.by_cell = order
+            self.by_cell = order.astype(np.int32 if order.size < 2**31 else np.int64)
             self.starts = np.searchsorted(cell[order], np.arange(cell_x.size + 1))
 
     def at(self, node: int) -> np.ndarray:

@@ -843,17 +843,22 @@ class Planner:
     evaluation's re-plans) reuses the search structures.
     """
 
-    def __init__(self, graph: PlanningGraph, options: PlannerOptions) -> None:
+    def __init__(
+        self, graph: PlanningGraph, options: PlannerOptions, base: Planner | None = None
+    ) -> None:
         self.graph = graph
         self.options = options
         self.F = preference(graph, options)
-        self.hyperstar = HyperstarGraph.from_preference(
-            graph.tail, graph.head, arc_costs(graph, options), self.F, graph.n_nodes
-        )
+        # a soil state's planner searches in its base's workspace (one thread queries
+        # both one after the other): the same results, one workspace's memory
+        self.hyperstar: HyperstarGraph = HyperstarGraph.from_preference(
+            graph.tail, graph.head, arc_costs(graph, options), self.F, graph.n_nodes,
+            share_with=base.hyperstar if base is not None else None,
+        )  # fmt: skip
         self._paths: ShortestPaths | None = None
         self._backward: ShortestPaths | None = None
         self._states: dict[int, Planner] = {}
-        self._base: Planner | None = None  # a state's planner: the adjacency is the base's
+        self._base = base  # a state's planner: the adjacency and workspace are the base's
         # the re-plans' landmark bounds (:meth:`landmarks`), computed once and shared by
         # every clone (a holder that copy.copy shares)
         self._landmarks: list[tuple[np.ndarray, np.ndarray]] = []
@@ -864,7 +869,12 @@ class Planner:
         its own (for another thread)."""
         other = copy.copy(self)
         other.hyperstar = self.hyperstar.clone()
-        other._states = {s: p.clone() for s, p in self._states.items()}
+        other._states = {}
+        for s, p in self._states.items():
+            state = copy.copy(p)
+            state.hyperstar = copy.copy(p.hyperstar)
+            state.hyperstar.share_workspace(other.hyperstar)
+            other._states[s] = state
         return other
 
     def in_state(self, state: int) -> Planner:
@@ -874,8 +884,7 @@ class Planner:
             return self
         hit = self._states.get(state)
         if hit is None:
-            hit = Planner(self.graph.in_state(state, self.options), self.options)
-            hit._base = self
+            hit = Planner(self.graph.in_state(state, self.options), self.options, base=self)
             self._states[state] = hit
         return hit
 
