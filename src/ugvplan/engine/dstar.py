@@ -135,8 +135,7 @@ def _repair(  # type: ignore[no-untyped-def]
     hn, k1, k2, pos, size, xy, scale,
 ):  # fmt: skip
     """Set the weights of the ``changed`` arcs, then ComputeShortestPath until the start
-    is consistent and no queued key is below its own. Returns (heap size, nodes
-    expanded)."""
+    is consistent and no queued key is below its own. Returns the heap size."""
     for i in range(changed.size):
         a = changed[i]
         old = w[a]
@@ -152,7 +151,6 @@ def _repair(  # type: ignore[no-untyped-def]
         elif rhs[u] == old + g[v]:
             rhs[u], _ = _best_out(u, g, w, fptr, farcs, head)
         size = _update_vertex(u, g, rhs, hn, k1, k2, pos, size, xy, scale, start, km)
-    expanded = 0
     while size > 0:
         m = min(g[start], rhs[start])
         s1 = m + km  # the start's key: h(start, start) = 0
@@ -162,7 +160,6 @@ def _repair(  # type: ignore[no-untyped-def]
         o1, o2 = k1[0], k2[0]
         mu = min(g[u], rhs[u])
         n1 = mu + _h(xy, scale, start, u) + km
-        expanded += 1
         if _less(o1, o2, n1, mu):
             k1[0], k2[0] = n1, mu
             _heap_down(hn, k1, k2, pos, 0, size)
@@ -192,7 +189,7 @@ def _repair(  # type: ignore[no-untyped-def]
             # rhs[u] does not depend on g[u] (no arc loops): u is queued again if it can
             # still reach the goal
             size = _update_vertex(u, g, rhs, hn, k1, k2, pos, size, xy, scale, start, km)
-    return size, expanded
+    return size
 
 
 @nb.njit(cache=True, nogil=True)
@@ -268,8 +265,6 @@ class RouteRepair:
         self._size = 0
         self._km = 0.0
         self._last: int | None = None
-        #: Nodes expanded by the repairs so far (the work measure).
-        self.expanded = 0
 
     def route(
         self, start: int, changed: np.ndarray, new_weight: np.ndarray
@@ -286,17 +281,16 @@ class RouteRepair:
         """
         start = int(start)
         if self._last is not None and start != self._last:
-            self._km += math.hypot(*(self.xy[start] - self.xy[self._last])) * self.scale
+            self._km += _h(self.xy, self.scale, self._last, start)
         self._last = start
         f, b = self.forward, self.backward
-        self._size, work = _repair(
+        self._size = _repair(
             np.ascontiguousarray(changed, dtype=np.int64),
             np.ascontiguousarray(new_weight, dtype=np.float64),
             self.w, self.g, self.rhs, f._ptr, f._arcs, f.head, b._ptr, b._arcs, f.tail,
             self.goal, start, self._km, self._hn, self._k1, self._k2, self._pos,
             self._size, self.xy, self.scale,
         )  # fmt: skip
-        self.expanded += int(work)
         # the start may be left over-consistent (g above rhs): rhs, the cheapest way on
         # through its successors, whose costs are exact, is its cost
         cost = float(self.rhs[start]) if start != self.goal else 0.0

@@ -279,7 +279,6 @@ class _Workspace:
     (:meth:`HyperstarGraph.share_workspace`)."""
 
     def __init__(self, n: int, mu: int, idx: np.dtype) -> None:
-        self.n = n
         self.idx = idx
         self._links(mu)
         self.f = np.zeros(n, dtype=np.float64)

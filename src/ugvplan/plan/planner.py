@@ -939,7 +939,6 @@ class Planner:
                 c = np.asarray(g.C, np.float64)
                 if g.states is not None:
                     c = np.fmin(c, np.min(g.states.C, axis=0).astype(np.float64))
-                c = np.where(np.isfinite(c), c, np.inf)
                 from_start, _ = base.paths.tree(c, g.origin)
                 to_goal, _ = base.backward_paths.tree(c, g.destination)
                 base._landmarks.append((from_start, to_goal))
@@ -958,19 +957,17 @@ class Planner:
         from_start, to_goal = self.landmarks()
         node = int(node)
         h = g.bound_from(node)
-        with np.errstate(invalid="ignore"):
-            # a node that cannot reach the goal adds no bound (-inf)
-            left = H_SLACK * (to_goal[node] - to_goal) if np.isfinite(to_goal[node]) else None
-            if left is not None:
-                np.maximum(h, np.where(np.isnan(left), -np.inf, left), out=h)
-            if np.isfinite(from_start[node]):
-                ahead = H_SLACK * (from_start - from_start[node])
-                reached = np.isfinite(ahead)
-                np.maximum(h, np.where(reached, ahead, -np.inf), out=h)
-                # nodes the start cannot reach cannot be reached from here either: any
-                # value bounds them, and the largest keeps the bound consistent on every
-                # arc (an arc from such a node may lead to one that is reached)
-                h[~reached] = h[reached].max()
+        if np.isfinite(to_goal[node]):
+            # -inf (no bound) at a node that cannot reach the goal
+            np.maximum(h, H_SLACK * (to_goal[node] - to_goal), out=h)
+        if np.isfinite(from_start[node]):
+            ahead = H_SLACK * (from_start - from_start[node])
+            reached = np.isfinite(ahead)
+            np.maximum(h, np.where(reached, ahead, -np.inf), out=h)
+            # nodes the start cannot reach cannot be reached from here either: any value
+            # bounds them, and the largest keeps the bound consistent on every arc (an arc
+            # from such a node may lead to one that is reached)
+            h[~reached] = h[reached].max()
         h[node] = 0.0
         return h
 
