@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -24,6 +26,7 @@ from ugvplan.plan.planner import (
     PlannerOptions,
     PlanningGraph,
     RegionData,
+    allowed_arcs,
     plan_graph,
     plan_mission,
 )
@@ -753,6 +756,50 @@ def test_the_spatial_belief_is_the_global_one_for_one_patch():
         b = glob.update(part, t)
     np.testing.assert_allclose(one.wet_probability(np.arange(4)), b, rtol=1e-9)
     assert far.wet_probability(np.array([3]))[0] == pytest.approx(0.3)
+
+
+def test_prices_under_a_mixed_belief_as_the_formula_says():
+    """Pricing under a belief that mixes the states (one pass over the arcs) against the
+    formula written out in arrays: every weight on either side of ε, arcs impassable
+    dry, wet or in both states; exactly equal, float32 rounding included."""
+    from ugvplan.plan.planner import BELIEF_EPS, StateCosts
+
+    plan = belief_plan()
+    options = plan.options
+    rng = np.random.default_rng(11)
+    n = 4000
+    C = rng.uniform(1, 50, (2, n)).astype(np.float32)
+    D = rng.uniform(0, 9, (2, n)).astype(np.float32)
+    C[0, rng.random(n) < 0.2] = np.inf
+    C[1, rng.random(n) < 0.3] = np.inf
+    D[~np.isfinite(C)] = np.inf
+    pb = np.where(np.isfinite(C), rng.uniform(0, 0.6, (2, n)), 1.0).astype(np.float32)
+    pooled = np.fmin(C[0], C[1])
+    pooled[~np.isfinite(pooled)] = 7.0
+    states = StateCosts(C=C, D=D, p_block=pb, mean=C)
+    g = replace(plan.graph, C=pooled, D=np.zeros(n, np.float32), p_block=pb.mean(axis=0),
+                p=rng.uniform(0, 1, n).astype(np.float32), R_max=np.zeros(n, np.float32),
+                allowed=np.ones(n, bool), states=states)  # fmt: skip
+    eps = BELIEF_EPS
+    wet = rng.choice([0.0, eps / 2, eps, 0.3, 0.5, 0.9, 1 - eps, 1 - eps / 2, 1.0], n)
+    wet[: n // 2] = rng.uniform(0, 1, n // 2)
+    priced = g.under_belief(wet, options)
+
+    w = np.where(wet <= eps, 0.0, np.where(wet >= 1 - eps, 1.0, wet))
+    dry, wetw = w < 1, w > 0
+    p_block = ((1 - w) * pb[0] + w * pb[1]).astype(np.float32)
+    with np.errstate(invalid="ignore"):
+        least = np.minimum(np.where(dry, C[0], np.inf), np.where(wetw, C[1], np.inf))
+        top = [np.where(m & np.isfinite(C[k]), C[k] + D[k], -np.inf)
+               for k, m in enumerate((dry, wetw))]  # fmt: skip
+    passable = np.isfinite(least)
+    assert passable.any() and not passable.all()
+    np.testing.assert_array_equal(priced.C, np.where(passable, least, pooled))
+    np.testing.assert_array_equal(priced.D, np.where(passable, np.maximum(*top) - least, np.inf))
+    np.testing.assert_array_equal(priced.p_block, p_block)
+    allowed = allowed_arcs(p_block, g.R_max, options) & passable
+    np.testing.assert_array_equal(priced.allowed, allowed)
+    assert priced.C.dtype == priced.D.dtype == priced.p_block.dtype == np.float32
 
 
 def test_prices_under_a_belief_by_hand():

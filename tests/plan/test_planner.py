@@ -12,6 +12,7 @@ from conftest import region_costs, write_dem
 
 from ugvplan.errors import InputError
 from ugvplan.plan.planner import (
+    H_SLACK,
     KIND_ARRIVE,
     KIND_DEPART,
     PlannerOptions,
@@ -176,6 +177,19 @@ def test_replan_bound_is_consistent_and_changes_no_replan(terrain) -> None:
     ok = np.isfinite(least)
     assert np.all(h[g.head[ok]] <= h[g.tail[ok]] + least[ok])
     assert np.any(h > line + 1.0)  # the terrain tells more than the straight line
+    # the compiled passes equal the bound written out in arrays, to the last bit
+    xy, slack = g.link_xy, H_SLACK
+    straight = np.hypot(*(xy - xy[node]).T)
+    straight[g.destination] = np.hypot(*(g.goal_xy - xy[node]).T).min()
+    np.testing.assert_array_equal(g.bound_from(node), straight * g.h_scale)
+    d_s, d_g = planner.landmarks()
+    want = np.maximum(straight * g.h_scale, slack * (d_g[node] - d_g))
+    ahead = slack * (d_s - d_s[node])
+    reached = np.isfinite(ahead)
+    want = np.maximum(want, np.where(reached, ahead, -np.inf))
+    want[~reached] = want[reached].max()
+    want[node] = 0.0
+    np.testing.assert_array_equal(h, want)
     wet = planner.in_state(1)
     assert wet.landmarks() is planner.landmarks()  # computed once, shared
     for p in (planner, wet):

@@ -1401,8 +1401,11 @@ class SpatialSoilBelief:
             out: np.ndarray = 1.0 / (1.0 + np.exp(-np.clip(self.logit[cells], -700, 700)))
         return out
 
-    def arc_wet_probability(self, arcs: np.ndarray) -> np.ndarray:
-        """P(wet) at the cells ``arcs`` cross."""
+    def arc_wet_probability(self, arcs: np.ndarray | None = None) -> np.ndarray:
+        """P(wet) at the cells ``arcs`` cross (every arc's when None: computed per cell,
+        then looked up)."""
+        if arcs is None:
+            return self.wet_probability(np.arange(self.x.size))[self.arc_cell]
         return self.wet_probability(self.arc_cell[arcs])
 
 
@@ -1454,10 +1457,10 @@ class _SpatialBeliefPolicy(_HyperpathPolicy):
         ev = self.ev
         if self.belief is None:
             return super()._replan(node, blocked)
-        wet = self.belief.arc_wet_probability(np.arange(ev.graph.n_arcs))
-        g = ev.graph.under_belief(wet, ev.plan.options)
-        res = ev.planner.hyperpath_on(g, origin=node, blocked=blocked | ~g.allowed)
-        self.factor = _cost_factor(g, ev.plan.options)
+        g = ev.graph.under_belief(self.belief.arc_wet_probability(), ev.plan.options)
+        costs = arc_costs(g, ev.plan.options)
+        res = ev.planner.hyperpath_on(g, origin=node, blocked=blocked | ~g.allowed, costs=costs)
+        self.factor = _cost_factor(g, ev.plan.options, costs)
         if res.status != "ok":
             self.res = None
             return False
@@ -1467,10 +1470,15 @@ class _SpatialBeliefPolicy(_HyperpathPolicy):
         return True
 
 
-def _cost_factor(graph: PlanningGraph, options: PlannerOptions) -> np.ndarray:
-    """The planner's cost per second of each arc (``arc_costs / C``; 1 where C = 0)."""
+def _cost_factor(
+    graph: PlanningGraph, options: PlannerOptions, costs: np.ndarray | None = None
+) -> np.ndarray:
+    """The planner's cost per second of each arc (``arc_costs / C``, from ``costs`` when
+    given; 1 where C = 0)."""
+    if costs is None:
+        costs = arc_costs(graph, options)
     with np.errstate(divide="ignore", invalid="ignore"):
-        f: np.ndarray = arc_costs(graph, options) / np.where(graph.C > 0, graph.C, 1)
+        f: np.ndarray = costs / np.where(graph.C > 0, graph.C, 1)
         f = f.astype(np.float32)
     f[graph.C <= 0] = 1.0
     return f

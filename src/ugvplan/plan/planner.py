@@ -388,8 +388,10 @@ class PlanningGraph:
             for gx, gy in self.goal_xy:
                 d = np.minimum(d, np.hypot(xy[:, 0] - gx, xy[:, 1] - gy))
         else:
-            d = np.hypot(*(xy - xy[node]).T)
-            d[self.destination] = np.hypot(*(self.goal_xy - xy[node]).T).min()
+            line: np.ndarray = _straight_line_bound(
+                xy, int(node), self.destination, self.goal_xy, self.h_scale
+            )
+            return line
         bound: np.ndarray = d * self.h_scale
         return bound
 
@@ -414,28 +416,119 @@ class PlanningGraph:
         if self.states is None:
             return self
         st = self.states
-        w = np.where(wet <= BELIEF_EPS, 0.0, np.where(wet >= 1.0 - BELIEF_EPS, 1.0, wet))
-        dry, wetw = w < 1.0, w > 0.0
-        if not wetw.any() or not dry.any():  # one state everywhere: that state's own arrays
-            s = int(wetw.any())
+        wet = np.asarray(wet, dtype=np.float64)
+        some_wet = bool((wet > BELIEF_EPS).any())
+        if not some_wet or not (wet < 1.0 - BELIEF_EPS).any():
+            # one state everywhere: that state's own arrays
+            s = int(some_wet)
             C, D, p_block = st.C[s], st.D[s], st.p_block[s]
             passable = np.isfinite(C)
             D = np.where(passable, D, np.inf)
-        else:
-            p_block = ((1.0 - w) * st.p_block[0] + w * st.p_block[1]).astype(np.float32)
-            with np.errstate(invalid="ignore"):
-                C = np.minimum(np.where(dry, st.C[0], np.inf), np.where(wetw, st.C[1], np.inf))
-                top = [np.where(m & np.isfinite(st.C[k]), st.C[k] + st.D[k], -np.inf)
-                       for k, m in enumerate((dry, wetw))]  # fmt: skip
-                passable = np.isfinite(C)
-                D = np.where(passable, np.maximum(*top) - C, np.inf)
+            C = np.where(passable, C, self.C).astype(np.float32)
+        else:  # one pass over the arcs (a re-plan under a spatial belief prices them all)
+            C, D, p_block, passable = _price_under_belief(
+                wet, BELIEF_EPS, st.C, st.D, st.p_block, self.C
+            )
         return replace(
             self,
-            C=np.where(passable, C, self.C).astype(np.float32),
+            C=C,
             D=D.astype(np.float32),
             p_block=p_block,
             allowed=allowed_arcs(p_block, self.R_max, options) & passable,
         )
+
+
+@nb.njit(cache=True, nogil=True)
+def _straight_line_bound(xy, node, dest, goal_xy, scale):  # type: ignore[no-untyped-def]
+    """:meth:`PlanningGraph.bound_from` a node other than the destination: ``scale`` times
+    the distance from it to every node (to the destination: to the nearest goal)."""
+    x0, y0 = xy[node, 0], xy[node, 1]
+    out = np.empty(xy.shape[0])
+    for v in range(xy.shape[0]):
+        out[v] = math.hypot(xy[v, 0] - x0, xy[v, 1] - y0) * scale
+    near = np.inf
+    for k in range(goal_xy.shape[0]):
+        near = min(near, math.hypot(goal_xy[k, 0] - x0, goal_xy[k, 1] - y0))
+    out[dest] = near * scale
+    return out
+
+
+@nb.njit(cache=True, nogil=True)
+def _raise_to_landmarks(h, node, slack, from_start, to_goal):  # type: ignore[no-untyped-def]
+    """:meth:`Planner.replan_bound`: raise the bound ``h`` from ``node`` to ``slack`` times
+    ``d_g(node) − d_g(v)`` and ``d_s(v) − d_s(node)`` where those are known, then give
+    every node the start cannot reach the largest value and ``node`` itself 0."""
+    n = h.size
+    g0, s0 = to_goal[node], from_start[node]
+    use_goal, use_start = g0 < np.inf, s0 < np.inf
+    top = -np.inf
+    for v in range(n):
+        if use_goal:  # -inf (no bound) at a node that cannot reach the goal
+            b = slack * (g0 - to_goal[v])
+            if b > h[v]:
+                h[v] = b
+        if use_start and from_start[v] < np.inf:
+            b = slack * (from_start[v] - s0)
+            if b > h[v]:
+                h[v] = b
+            if h[v] > top:
+                top = h[v]
+    if use_start:
+        # nodes the start cannot reach cannot be reached from here either: any value
+        # bounds them, and the largest keeps the bound consistent on every arc (an arc
+        # from such a node may lead to one that is reached)
+        for v in range(n):
+            if not from_start[v] < np.inf:
+                h[v] = top
+    h[node] = 0.0
+
+
+@nb.njit(cache=True, nogil=True)
+def _price_under_belief(wet, eps, C, D, p_block, C_pooled):  # type: ignore[no-untyped-def]
+    """:meth:`PlanningGraph.under_belief` where the belief mixes the states: per arc, the
+    weight w of wet (``wet``, 0 within ``eps`` of 0 and 1 within ``eps`` of 1), the
+    blocking probability (1 − w)·p_dry + w·p_wet, C the least and C + D the largest over
+    the states of weight above 0, each rounded once to float32 as the same expressions
+    in numpy arrays are (C + D is summed in the input's precision). An arc impassable in
+    every such state keeps its pooled C, an ``inf`` D and is not passable.
+
+    Returns
+    -------
+    (C, D, p_block, passable)
+    """
+    n = wet.size
+    inf = np.inf
+    C_out = np.empty(n, np.float32)
+    D_out = np.empty(n, np.float32)
+    p_out = np.empty(n, np.float32)
+    passable = np.empty(n, np.bool_)
+    for a in range(n):
+        wa = wet[a]
+        if wa <= eps:
+            wa = 0.0
+        elif wa >= 1.0 - eps:
+            wa = 1.0
+        p_out[a] = (1.0 - wa) * np.float64(p_block[0, a]) + wa * np.float64(p_block[1, a])
+        c = inf
+        top = -inf
+        for k in range(2):
+            if (wa < 1.0) if k == 0 else (wa > 0.0):
+                ck = C[k, a]
+                if ck < c:
+                    c = ck
+                if ck < inf:
+                    t = ck + D[k, a]  # in the input's precision, as numpy sums it
+                    if t > top:
+                        top = t
+        if c < inf:
+            C_out[a] = c
+            D_out[a] = top - c  # exact float32 values: one rounding, as in float32
+            passable[a] = True
+        else:
+            C_out[a] = C_pooled[a]
+            D_out[a] = inf
+            passable[a] = False
+    return C_out, D_out, p_out, passable
 
 
 def allowed_arcs(p_block: np.ndarray, R_max: np.ndarray, options: PlannerOptions) -> np.ndarray:
@@ -957,29 +1050,24 @@ class Planner:
         from_start, to_goal = self.landmarks()
         node = int(node)
         h = g.bound_from(node)
-        if np.isfinite(to_goal[node]):
-            # -inf (no bound) at a node that cannot reach the goal
-            np.maximum(h, H_SLACK * (to_goal[node] - to_goal), out=h)
-        if np.isfinite(from_start[node]):
-            ahead = H_SLACK * (from_start - from_start[node])
-            reached = np.isfinite(ahead)
-            np.maximum(h, np.where(reached, ahead, -np.inf), out=h)
-            # nodes the start cannot reach cannot be reached from here either: any value
-            # bounds them, and the largest keeps the bound consistent on every arc (an arc
-            # from such a node may lead to one that is reached)
-            h[~reached] = h[reached].max()
-        h[node] = 0.0
+        _raise_to_landmarks(h, node, H_SLACK, from_start, to_goal)
         return h
 
     def hyperpath_on(
-        self, graph: PlanningGraph, origin: int | None = None, blocked: np.ndarray | None = None
+        self,
+        graph: PlanningGraph,
+        origin: int | None = None,
+        blocked: np.ndarray | None = None,
+        costs: np.ndarray | None = None,
     ) -> HyperpathResult:
         """The hyperpath on the costs of ``graph``, the same arcs priced otherwise (C, D,
         p_block of another belief about the soil), from ``origin``, leaving out
-        ``blocked``. The search structures, and so the preference between arcs (the
-        Spiess–Florian waiting term), stay this planner's."""
+        ``blocked``; ``costs`` are its :func:`arc_costs` when the caller has them. The
+        search structures, and so the preference between arcs (the Spiess–Florian
+        waiting term), stay this planner's."""
         o = self.graph.origin if origin is None else int(origin)
-        costs = arc_costs(graph, self.options)
+        if costs is None:
+            costs = arc_costs(graph, self.options)
         return self.hyperstar.run(
             o, graph.destination, heuristic=self._heuristic(o), costs=costs, blocked=blocked
         )
