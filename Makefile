@@ -16,8 +16,9 @@ $(BIN)/ugvplan: pyproject.toml
 run: $(BIN)/ugvplan
 	$(BIN)/snakemake --cores $(CORES)
 
+# the tests in $(CORES) processes (pytest-xdist), each taking the next test as it is free
 test: $(BIN)/ugvplan
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n $(CORES) --dist worksteal
 
 lint: $(BIN)/ugvplan
 	$(BIN)/ruff check .

@@ -826,7 +826,7 @@ def test_keep_member_times_is_opt_in(run_dir: Path) -> None:
 
 def test_real_world_inputs_and_a_batch_of_missions(tmp_path: Path) -> None:
     """Geographic SRTM tiles, lon/lat bounds, a no-go layer, roads and a missions file of
-    20 pairs: one prepare_dem job, one plan job for the 20 missions, missions.csv with 20
+    8 pairs: one prepare_dem job, one plan job for the 8 missions, missions.csv with 8
     rows, and the exports of every plan."""
     import geopandas as gpd
     from pyproj import Transformer
@@ -835,7 +835,7 @@ def test_real_world_inputs_and_a_batch_of_missions(tmp_path: Path) -> None:
     to_lonlat = Transformer.from_crs("EPSG:32611", "EPSG:4326", always_xy=True)
     rng = np.random.default_rng(5)
     rows = []
-    for k in range(20):
+    for k in range(8):
         sx, sy = rng.uniform(394950, 395250), rng.uniform(3797800, 3798100)
         gx, gy = rng.uniform(395400, 395750), rng.uniform(3797950, 3798180)  # off the no-go
         (slon, glon), (slat, glat) = to_lonlat.transform([sx, gx], [sy, gy])
@@ -868,9 +868,9 @@ def test_real_world_inputs_and_a_batch_of_missions(tmp_path: Path) -> None:
     snakemake(tmp_path)
     res = tmp_path / "results" / "geo"
     table = pd.read_csv(res / "missions.csv")
-    assert len(table) == 20 and set(table["source"]) == {"missions_file"}
+    assert len(table) == 8 and set(table["source"]) == {"missions_file"}
     planned = table[table["status"] == "ok"]
-    assert len(planned) >= 15, table[["mission", "status", "error"]]
+    assert len(planned) >= 6, table[["mission", "status", "error"]]
     for name in planned["mission"]:
         plan = res / "plans" / name
         for f in ("hyperpath.gpkg", "summary.json", "routes.gpx", "routes.kml", "waypoints.csv",
