@@ -482,3 +482,28 @@ def test_a_workspace_is_shared_only_by_graphs_of_the_same_links() -> None:
     other = HyperstarGraph(tail[:-1], head[:-1], C[:-1], R[:-1], D[:-1], n_nodes=12)
     with pytest.raises(InputError, match="same nodes and links"):
         other.share_workspace(g)
+
+
+def test_a_graph_with_other_costs_is_the_graph_built_with_them() -> None:
+    """``with_costs``: the same links, preference and workspace with other costs give
+    exactly the graph built afresh with those costs; bad costs are named."""
+    tail, head, C, R, D, xy = geometric_grid(10, 8, seed=3)
+    n = 10 * 8
+    F = link_preference(R, D)
+    g = HyperstarGraph.from_preference(tail, head, C, F, n)
+    C2 = C * np.random.default_rng(4).uniform(1.0, 3.0, C.size)
+    other = g.with_costs(C2)
+    fresh = HyperstarGraph.from_preference(tail, head, C2, F, n)
+    assert other._ws is g._ws and other._in_idx is g._in_idx
+    for origin in (0, 33):
+        h = euclid_heuristic(xy, origin)
+        for a, b in ((other, fresh), (g, HyperstarGraph.from_preference(tail, head, C, F, n))):
+            x, y = a.run(origin, n - 1, heuristic=h), b.run(origin, n - 1, heuristic=h)
+            assert x.origin_cost == y.origin_cost
+            np.testing.assert_array_equal(x.P, y.P)
+    bad = C2.copy()
+    bad[5] = np.inf
+    with pytest.raises(InputError, match=r"link 5 \(5 -> 6\): C = inf is invalid"):
+        g.with_costs(bad)
+    with pytest.raises(InputError, match="one value per link"):
+        g.with_costs(C2[:-1])

@@ -200,6 +200,35 @@ def test_replan_bound_is_consistent_and_changes_no_replan(terrain) -> None:
         assert guided.links_scanned < plain.links_scanned
 
 
+def test_a_planner_at_another_weight_plans_as_one_built_afresh(terrain) -> None:
+    """``Planner.at_weight``: the hyperpaths of a planner built afresh at that weight, from
+    the start and from the middle of the route with arcs left out, on the same search
+    structures; the planner it came from is unchanged."""
+    from ugvplan.plan.planner import Planner
+
+    risk = _risk(terrain[0], np.random.default_rng(4).uniform(0, 0.9, len(terrain[0].cells)))
+    plan = _plan(terrain, (X0 + 20, Y0 + 130), (X0 + 130, Y0 + 20), risk)
+    planner, g = plan.planner, plan.graph
+    node = int(g.tail[plan.route_arcs[len(plan.route_arcs) // 2]])
+    blocked = np.zeros(g.n_arcs, bool)
+    blocked[plan.route_arcs[len(plan.route_arcs) // 2 :]] = True
+    before = planner.hyperpath()
+    for lam in (0.0, 4.0):
+        at = planner.at_weight(lam)
+        fresh = Planner(g, dataclasses.replace(plan.options, exposure_weight=lam))
+        assert at.options == fresh.options
+        assert at.hyperstar._in_idx is planner.hyperstar._in_idx
+        assert at.hyperstar._ws is planner.hyperstar._ws
+        for kw in ({}, {"origin": node, "blocked": blocked}):
+            got, want = at.hyperpath(**kw), fresh.hyperpath(**kw)
+            assert got.origin_cost == want.origin_cost
+            np.testing.assert_array_equal(got.P, want.P)
+        assert at.hyperpath().origin_cost != before.origin_cost
+    again = planner.hyperpath()
+    assert again.origin_cost == before.origin_cost
+    np.testing.assert_array_equal(again.P, before.P)
+
+
 def test_soil_states_search_in_their_planners_workspace(terrain) -> None:
     """A planner's soil-state planners search in its workspace (one workspace's memory),
     a clone's in the clone's, and the hyperpaths are those of a planner of their own."""

@@ -472,6 +472,28 @@ class HyperstarGraph:
         other._ws.fit(self._in_idx.shape[0])
         self._ws = other._ws
 
+    def with_costs(self, C: npt.ArrayLike) -> HyperstarGraph:
+        """The same links, preference, search structure and workspace with the costs
+        ``C`` (finite, ``>= 0``): another weighing of the same arcs (a trade-off weight),
+        queried in the same thread as this graph, for the memory of one cost array.
+
+        Raises
+        ------
+        ugvplan.errors.InputError
+            Naming the first offending link.
+        """
+        c = np.ascontiguousarray(C, dtype=np.float64)
+        if c.shape != (self.n_links,):
+            raise InputError(f"C must have one value per link ({self.n_links})")
+        bad = ~np.isfinite(c) | (c < 0)
+        if bad.any():
+            k = _first_bad(bad)
+            where = _link_name(k, self.tail, self.head, None)
+            raise InputError(f"{where}: C = {float(c[k])!r} is invalid (give a finite cost >= 0)")
+        g = copy.copy(self)
+        g.C = c
+        return g
+
     def clone(self) -> HyperstarGraph:
         """A graph sharing this one's (read-only) links and search structure with a
         workspace of its own, for queries in another thread."""

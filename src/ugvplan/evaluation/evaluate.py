@@ -947,8 +947,11 @@ def heldout_tradeoff(
         ])}  # fmt: skip
         del base
         for lam in sorted(options.tradeoff_weights):
+            # the leg's planner at λ: its search structures, no soil-state plans (the
+            # strategy judged does not use them)
+            at = leg.planner.at_weight(lam)
             try:
-                p = plan_graph(leg.graph, replace(options, exposure_weight=lam), sweep=False)
+                p = plan_graph(leg.graph, at.options, sweep=False, planner=at, states=False)
             except InputError:
                 continue
             ev = Evaluator(p, world, val)
@@ -956,7 +959,7 @@ def heldout_tradeoff(
                 row for r, real in enumerate(reals)
                 for row in ev._one(r, real, ("hyperpath_adaptive",))
             ])  # fmt: skip
-            del ev, p
+            del ev, p, at
         per_leg.append(tables)
         del reals
     rows = {

@@ -970,6 +970,20 @@ class Planner:
             other._states[s] = state
         return other
 
+    def at_weight(self, weight: float) -> Planner:
+        """This planner at exposure weight ``weight``: the same graph, preference and
+        search structures (the Hyperstar adjacency and workspace, the shortest-path
+        engines, the landmarks), the costs at that weight. What a trade-off weight is
+        judged with (:func:`ugvplan.evaluation.evaluate.heldout_tradeoff`): its
+        hyperpaths are exactly those of a planner built afresh at that weight, for the
+        memory of one cost array. It shares this planner's workspace, so the two are
+        queried in one thread."""
+        other = copy.copy(self)
+        other.options = replace(self.options, exposure_weight=float(weight))
+        other.hyperstar = self.hyperstar.with_costs(arc_costs(self.graph, other.options))
+        other._states = {}
+        return other
+
     def in_state(self, state: int) -> Planner:
         """The planner of the same arcs in soil state ``state`` (0 dry, 1 wet;
         :meth:`PlanningGraph.in_state`), built once; it shares this planner's adjacency."""
@@ -1373,15 +1387,35 @@ def plan_mission(
     return plan
 
 
-def plan_graph(graph: PlanningGraph, options: PlannerOptions, sweep: bool = True) -> Plan:
+def plan_graph(
+    graph: PlanningGraph,
+    options: PlannerOptions,
+    sweep: bool = True,
+    planner: Planner | None = None,
+    states: bool = True,
+) -> Plan:
     """Plan on an assembled planning graph (see :func:`plan_mission`).
+
+    Parameters
+    ----------
+    graph : PlanningGraph
+    options : PlannerOptions
+    sweep : bool
+        Plan the trade-off sweep too.
+    planner : Planner, optional
+        The planner of ``graph`` and ``options`` to plan with (e.g. one planner's
+        :meth:`Planner.at_weight`); default one built here.
+    states : bool
+        Plan the soil states' hyperpaths and the contingency too (when the graph has
+        per-state costs).
 
     Raises
     ------
     InputError
         The goal is unreachable from the start (naming what cuts them).
     """
-    planner = Planner(graph, options)
+    if planner is None:
+        planner = Planner(graph, options)
     result = planner.hyperpath()
     if result.status != "ok":
         raise InputError(f"the goal is unreachable from the start: {_why_unreachable(planner)}")
@@ -1424,7 +1458,7 @@ def plan_graph(graph: PlanningGraph, options: PlannerOptions, sweep: bool = True
             "heuristic": graph.heuristic_kind,
         },
     }
-    plan.states = state_plans(planner)
+    plan.states = state_plans(planner) if states else {}
     if plan.states:
         plan.summary["contingency"] = contingency(plan)
     return plan
