@@ -482,17 +482,24 @@ class HyperstarGraph:
         ugvplan.errors.InputError
             Naming the first offending link.
         """
-        c = np.ascontiguousarray(C, dtype=np.float64)
+        g = copy.copy(self)
+        g.C = self._checked_costs(C, "C")
+        return g
+
+    def _checked_costs(self, costs: npt.ArrayLike, name: str) -> np.ndarray:
+        """``costs`` as float64, one finite value ``>= 0`` per link; else an error naming
+        the first offending link as ``name``."""
+        c = np.ascontiguousarray(costs, dtype=np.float64)
         if c.shape != (self.n_links,):
-            raise InputError(f"C must have one value per link ({self.n_links})")
+            raise InputError(f"{name} must have one value per link ({self.n_links})")
         bad = ~np.isfinite(c) | (c < 0)
         if bad.any():
             k = _first_bad(bad)
-            where = _link_name(k, self.tail, self.head, None)
-            raise InputError(f"{where}: C = {float(c[k])!r} is invalid (give a finite cost >= 0)")
-        g = copy.copy(self)
-        g.C = c
-        return g
+            where = _link_name(k, self.tail, self.head, self._labels)
+            raise InputError(
+                f"{where}: {name} = {float(c[k])!r} is invalid (give a finite cost >= 0)"
+            )
+        return c
 
     def clone(self) -> HyperstarGraph:
         """A graph sharing this one's (read-only) links and search structure with a
@@ -606,15 +613,7 @@ class HyperstarGraph:
         d = self._node("destination", destination)
         h = self._heuristic(heuristic, o)
         n, m = self.n_nodes, self.n_links
-        C = self.C
-        if costs is not None:
-            C = np.ascontiguousarray(costs, dtype=np.float64)
-            if C.shape != (m,):
-                raise InputError(f"costs must have one value per link ({m})")
-            bad = ~np.isfinite(C) | (C < 0)
-            if bad.any():
-                k = _first_bad(bad)
-                raise InputError(f"costs[{k}] = {C[k]!r} must be finite and >= 0")
+        C = self.C if costs is None else self._checked_costs(costs, "costs")
         use_blocked = blocked is not None
         ws = self._ws
         blk = ws.no_block
