@@ -15,8 +15,11 @@ from ugvplan.models.costs import write_costs, write_half_costs
 from ugvplan.models.dem_error import MemberSettings
 from ugvplan.models.mobility import FIRST_NOGO, LIMIT_CODES, ModelParams
 from ugvplan.models.travel_times import (
+    GraphArrays,
     TimeAccumulator,
     batch_partials,
+    iter_maneuver_times,
+    member_terrain,
     member_times,
     times_table,
     write_batch,
@@ -216,7 +219,7 @@ def lidar():
 def _aggregate(tmp_path, dem, g, settings, batches, hmmwv, soils, tag):
     parts, halves = [], []
     for b, members in enumerate(batches):
-        bp = batch_partials(dem, g, members, settings, hmmwv, soils, chunk=997)
+        bp = batch_partials(dem, g, members, settings, hmmwv, soils)
         p, h = tmp_path / f"{tag}_p{b}.parquet", tmp_path / f"{tag}_h{b}.parquet"
         write_batch(bp, p, h)
         parts.append(p)
@@ -251,6 +254,29 @@ def test_partials_are_bit_identical_whatever_the_batch_size(tmp_path, lidar, hmm
     )
     assert np.isposinf(a["D_s"].to_numpy()[~passes]).all()
     assert not a.isna().any().any() and not ah.isna().any().any()
+
+
+def test_maneuver_times_folded_as_computed_equal_the_table_folded(lidar, hmmwv, soils):
+    """The fused fold (no table of times) and the table of times folded in chunks give
+    the same partials to the last bit, over several members."""
+    dem, g, settings = lidar
+    arrays = GraphArrays.from_graph(g, soils)
+    fused = TimeAccumulator.empty(arrays.n_maneuvers)
+    tabled = TimeAccumulator.empty(arrays.n_maneuvers)
+    for k in range(3):
+        z = settings.at_points(dem, k, arrays.x, arrays.y)
+        terrain = member_terrain(arrays, z, hmmwv, soils)
+        blocked = fused.add_maneuver_times(terrain, arrays)
+        n_inf = 0
+        for a, _b, t, code in iter_maneuver_times(terrain, arrays, chunk=997):
+            tabled.add(t, code, offset=a, samples=t.shape[0] if a == 0 else 0)
+            n_inf += int(np.isinf(t[0]).sum())
+        assert blocked == n_inf > 0
+    assert fused.n_samples == tabled.n_samples == 6
+    for name in ("t_min", "t_max", "t_sum", "n_inf", "limit", "nogo"):
+        np.testing.assert_array_equal(getattr(fused, name), getattr(tabled, name), err_msg=name)
+    with pytest.raises(InputError, match="do not fold"):
+        TimeAccumulator.empty(arrays.n_maneuvers - 1).add_maneuver_times(terrain, arrays)
 
 
 def test_adding_members_adds_batches_only(tmp_path, lidar, hmmwv, soils):

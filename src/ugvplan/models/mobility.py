@@ -178,6 +178,10 @@ class ModelParams:
         return cls(**block)
 
 
+# Columns of TerrainState.geo: a link's horizontal length, and half its length along the
+# slope.
+_G_LENGTH, _G_HALF = range(2)
+
 # Layout of the packed parameter vector handed to the kernels.
 _P_VMAX, _P_PWR, _P_W, _P_GMAX, _P_SMAX, _P_DOWN, _P_KS, _P_SLIP = range(8)
 _P_KLAT, _P_K, _P_ACAP, _P_DSTOP, _P_TR, _P_RMIN, _P_TAU, _P_SSF = range(8, 16)
@@ -286,15 +290,36 @@ def _straight(gr, side, mu, fr, soil_nogo, p, vmax):  # type: ignore[no-untyped-
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
+def _arc_radius(beta, t_t):  # type: ignore[no-untyped-def]
+    """Radius of the turning arc of a heading change ``beta`` > 0 (radians) on tangent
+    length ``t_t``; 0 for a pivot turn (β = 180°, or no tangent length)."""
+    tb = math.tan(0.5 * beta)
+    return t_t / tb if tb < 1e15 else 0.0
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
 def _turn(v, code, a_lat, tcode, beta, t_t, p):  # type: ignore[no-untyped-def]
     """Apply the turn of heading change ``beta`` (radians) on tangent length ``t_t`` to a
     half-segment's straight limits (see :func:`_straight`): (speed, code)."""
     if code >= FIRST_NOGO or beta <= 0.0:
         return v, code
-    tb = math.tan(0.5 * beta)
-    radius = t_t / tb if tb < 1e15 else 0.0
-    # a zero-radius arc (β = 180°, or no tangent length) is a pivot turn: v_turn = 0,
-    # not a steady-state speed, so NO-GO even when R_min = 0 (skid steer)
+    return _turn_on_arc(v, code, a_lat, tcode, _arc_radius(beta, t_t), p)
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _turned(v, code, a_lat, tcode, turning, radius, p):  # type: ignore[no-untyped-def]
+    """:func:`_turn` with the arc's radius computed once (``turning``: β > 0)."""
+    if code >= FIRST_NOGO or not turning:
+        return v, code
+    return _turn_on_arc(v, code, a_lat, tcode, radius, p)
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _turn_on_arc(v, code, a_lat, tcode, radius, p):  # type: ignore[no-untyped-def]
+    """The turn limit on an arc of ``radius`` (:func:`_arc_radius`) applied to a passable
+    half-segment's straight limits: (speed, code)."""
+    # a zero-radius arc is a pivot turn: v_turn = 0, not a steady-state speed, so NO-GO
+    # even when R_min = 0 (skid steer)
     if radius < p[_P_RMIN] or not radius > 0.0:
         return 0.0, NOGO_TURN_KINEMATIC
     if a_lat <= 0.0:
@@ -480,31 +505,32 @@ def _link_kernel(  # type: ignore[no-untyped-def]
 ):  # fmt: skip
     """Per link and state row, the straight limits of its two halves and of its flank piece.
 
-    ``half[k, r, m]`` for k = 0 the first half of link m (in its from-cell) and k = 1 the
+    ``half[m, k, r]`` for k = 0 the first half of link m (in its from-cell) and k = 1 the
     second (in its to-cell): speed ``v``, code ``c``, lateral acceleration ``a`` and its
-    code ``t``. ``flank_v, flank_c``: straight travel along a ring-2 link's middle third
-    on the slower of its two flanking cells (NO-GO when either is; ``inf`` for ring 1 and
-    for road links, which carry their own surface). A link crossing a no-go area is
+    code ``t``; link-major, so that a maneuver finds a link's pieces side by side.
+    ``flank_v, flank_c``: straight travel along a ring-2 link's middle third on the slower
+    of its two flanking cells (NO-GO when either is; ``inf`` for ring 1 and for road
+    links, which carry their own surface). A link crossing a no-go area is
     ``NOGO_AREA`` throughout. Every maneuver through a cell reuses these; only its turn
     is its own.
     """
     n = l_from.size
     n_rows = states.shape[0]
-    v = np.empty((2, n_rows, n))
-    c = np.empty((2, n_rows, n), dtype=np.int8)
-    a_lat = np.empty((2, n_rows, n))
-    t = np.empty((2, n_rows, n), dtype=np.int8)
-    flank_v = np.full((n_rows, n), np.inf)
-    flank_c = np.full((n_rows, n), PASSABLE, dtype=np.int8)
+    v = np.empty((n, 2, n_rows))
+    c = np.empty((n, 2, n_rows), dtype=np.int8)
+    a_lat = np.empty((n, 2, n_rows))
+    t = np.empty((n, 2, n_rows), dtype=np.int8)
+    flank_v = np.full((n, n_rows), np.inf)
+    flank_c = np.full((n, n_rows), PASSABLE, dtype=np.int8)
     for m in nb.prange(n):
         g = grade[m]
         if no_go[m]:
             for k in range(2):
                 for r in range(n_rows):
-                    v[k, r, m] = 0.0
-                    c[k, r, m] = NOGO_AREA
-                    a_lat[k, r, m] = 0.0
-                    t[k, r, m] = NOGO_AREA
+                    v[m, k, r] = 0.0
+                    c[m, k, r] = NOGO_AREA
+                    a_lat[m, k, r] = 0.0
+                    t[m, k, r] = NOGO_AREA
             continue
         rv = road_v[m]
         for k in range(2):
@@ -514,10 +540,10 @@ def _link_kernel(  # type: ignore[no-untyped-def]
                     cell, states[r, cell], g, ux[m], uy[m], gx, gy, soil, cell_code,
                     mu_tab, fr_tab, p, rv, road_mu, road_fr,
                 )  # fmt: skip
-                v[k, r, m] = vv
-                c[k, r, m] = cc
-                a_lat[k, r, m] = aa
-                t[k, r, m] = tt
+                v[m, k, r] = vv
+                c[m, k, r] = cc
+                a_lat[m, k, r] = aa
+                t[m, k, r] = tt
         fa = flanks[m, 0]
         if fa < 0 or rv > 0.0:
             continue
@@ -531,7 +557,7 @@ def _link_kernel(  # type: ignore[no-untyped-def]
                 fb, states[r, fb], g, ux[m], uy[m], gx, gy, soil, cell_code, mu_tab, fr_tab,
                 p, 0.0, road_mu, road_fr,
             )  # fmt: skip
-            flank_v[r, m], flank_c[r, m] = _slower(va, ca, vb, cb)
+            flank_v[m, r], flank_c[m, r] = _slower(va, ca, vb, cb)
     return v, c, a_lat, t, flank_v, flank_c
 
 
@@ -563,64 +589,76 @@ def _whole_link_time(length, v0, c0, v1, c1, v_flank, c_flank, flank):  # type: 
     return _half_time(length, v, c, v_flank, c_flank, flank)
 
 
+@nb.njit(cache=True, nogil=True, inline="always")
+def maneuver_arc(m, in_link, out_link, turn_deg, geo, flanks, p):  # type: ignore[no-untyped-def]
+    """The soil-state independent part of maneuver ``m`` (i→j→k): its links ``a`` (i→j)
+    and ``b`` (j→k), whether it turns, the radius of its turning arc, the lengths of its
+    two halves along the slope and whether they are ring-2 (have a flank piece).
+
+    Computed once per maneuver for all its samples (:func:`maneuver_sample`)."""
+    a = in_link[m]
+    b = out_link[m]
+    beta = math.radians(turn_deg[m])
+    turning = beta > 0.0
+    t_t = p[_P_TAU] * 0.5 * min(geo[a, _G_LENGTH], geo[b, _G_LENGTH])
+    radius = _arc_radius(beta, t_t) if turning else 0.0
+    return (
+        a,
+        b,
+        turning,
+        radius,
+        geo[a, _G_HALF],
+        geo[b, _G_HALF],
+        flanks[a, 0] >= 0,
+        flanks[b, 0] >= 0,
+    )
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def maneuver_sample(  # type: ignore[no-untyped-def]
+    r, a, b, turning, radius, len_in, len_out, fl_in, fl_out, hv, hc, ha, ht, v_flank,
+    c_flank, p, exit_link,
+):  # fmt: skip
+    """Time and code of a maneuver (its :func:`maneuver_arc`) in soil-state row ``r``:
+    the second half of its entry link and the first half of its exit link, both in cell j,
+    with the turn; ``exit_link``: the whole exit link at the slower of j (with the turn)
+    and k. The one rule of a maneuver's time, for every kernel that times maneuvers."""
+    # the exit link's first half (in j, from-cell of b), with the turn
+    v_out, c_out = _turned(hv[b, 0, r], hc[b, 0, r], ha[b, 0, r], ht[b, 0, r], turning, radius, p)
+    if exit_link:
+        # ... and its second half in k, straight
+        return _whole_link_time(
+            2.0 * len_out, v_out, c_out, hv[b, 1, r], hc[b, 1, r], v_flank[b, r],
+            c_flank[b, r], fl_out,
+        )  # fmt: skip
+    # the entry link's second half (in j, to-cell of a), with the turn
+    v_in, c_in = _turned(hv[a, 1, r], hc[a, 1, r], ha[a, 1, r], ht[a, 1, r], turning, radius, p)
+    t1, k1 = _half_time(len_in, v_in, c_in, v_flank[a, r], c_flank[a, r], fl_in)
+    t2, k2 = _half_time(len_out, v_out, c_out, v_flank[b, r], c_flank[b, r], fl_out)
+    if k1 >= FIRST_NOGO or k2 >= FIRST_NOGO:
+        return np.inf, _worse(k1, k2)
+    # the limit of the slower half
+    return t1 + t2, k1 if len_in / t1 <= len_out / t2 else k2
+
+
 @nb.njit(cache=True, parallel=True, nogil=True)
 def _maneuver_kernel(  # type: ignore[no-untyped-def]
-    in_link,
-    out_link,
-    turn_deg,
-    geo,
-    flanks,
-    hv,
-    hc,
-    ha,
-    ht,
-    v_flank,
-    c_flank,
-    p,
-    exit_link,
-    n_rows,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Time and code of each maneuver i→j→k: the second half of its entry link and the
-    first half of its exit link, both in cell j, with the turn; ``exit_link``: the whole
-    exit link at the slower of j (with the turn) and k."""
+    in_link, out_link, turn_deg, geo, flanks, hv, hc, ha, ht, v_flank, c_flank, p,
+    exit_link, n_rows,
+) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """Time and code of each maneuver in each soil-state row (:func:`maneuver_sample`)."""
     n = in_link.size
     t = np.empty((n_rows, n), dtype=np.float64)
     code = np.empty((n_rows, n), dtype=np.int8)
-    tau = p[_P_TAU]
     for m in nb.prange(n):
-        a = in_link[m]
-        b = out_link[m]
-        beta = math.radians(turn_deg[m])
-        l_in = geo[a, 0]
-        g_in = geo[a, 1]
-        l_out = geo[b, 0]
-        g_out = geo[b, 1]
-        t_t = tau * 0.5 * min(l_in, l_out)
-        len_in = 0.5 * l_in * math.sqrt(1.0 + g_in * g_in)
-        len_out = 0.5 * l_out * math.sqrt(1.0 + g_out * g_out)
-        fl_in = flanks[a, 0] >= 0
-        fl_out = flanks[b, 0] >= 0
+        a, b, turning, radius, len_in, len_out, fl_in, fl_out = maneuver_arc(
+            m, in_link, out_link, turn_deg, geo, flanks, p
+        )
         for r in range(n_rows):
-            # the exit link's first half (in j, from-cell of b), with the turn
-            v_out, c_out = _turn(hv[0, r, b], hc[0, r, b], ha[0, r, b], ht[0, r, b], beta, t_t, p)
-            if exit_link:
-                # ... and its second half in k, straight
-                t[r, m], code[r, m] = _whole_link_time(
-                    2.0 * len_out, v_out, c_out, hv[1, r, b], hc[1, r, b], v_flank[r, b],
-                    c_flank[r, b], fl_out,
-                )  # fmt: skip
-                continue
-            # the entry link's second half (in j, to-cell of a), with the turn
-            v_in, c_in = _turn(hv[1, r, a], hc[1, r, a], ha[1, r, a], ht[1, r, a], beta, t_t, p)
-            t1, k1 = _half_time(len_in, v_in, c_in, v_flank[r, a], c_flank[r, a], fl_in)
-            t2, k2 = _half_time(len_out, v_out, c_out, v_flank[r, b], c_flank[r, b], fl_out)
-            if k1 >= FIRST_NOGO or k2 >= FIRST_NOGO:
-                t[r, m] = np.inf
-                code[r, m] = _worse(k1, k2)
-            else:
-                t[r, m] = t1 + t2
-                # the limit of the slower half
-                code[r, m] = k1 if len_in / t1 <= len_out / t2 else k2
+            t[r, m], code[r, m] = maneuver_sample(
+                r, a, b, turning, radius, len_in, len_out, fl_in, fl_out, hv, hc, ha, ht,
+                v_flank, c_flank, p, exit_link,
+            )  # fmt: skip
     return t, code
 
 
@@ -637,16 +675,15 @@ def _half_link_kernel(  # type: ignore[no-untyped-def]
     dep_c = np.empty((n_rows, n), dtype=np.int8)
     arr_c = np.empty((n_rows, n), dtype=np.int8)
     for m in nb.prange(n):
-        g = geo[m, 1]
-        half_len = 0.5 * geo[m, 0] * math.sqrt(1.0 + g * g)
+        half_len = geo[m, _G_HALF]
         fl = flanks[m, 0] >= 0
         for r in range(n_rows):
-            v0 = hv[0, r, m]
-            cs0 = hc[0, r, m]
-            v1 = hv[1, r, m]
-            cs1 = hc[1, r, m]
-            vf = v_flank[r, m]
-            cf = c_flank[r, m]
+            v0 = hv[m, 0, r]
+            cs0 = hc[m, 0, r]
+            v1 = hv[m, 1, r]
+            cs1 = hc[m, 1, r]
+            vf = v_flank[m, r]
+            cf = c_flank[m, r]
             if exit_link:
                 dep[r, m], dep_c[r, m] = _whole_link_time(
                     2.0 * half_len, v0, cs0, v1, cs1, vf, cf, fl
@@ -773,18 +810,18 @@ class TerrainState:
 
     Attributes
     ----------
-    geo : ndarray of float64, shape (n_links, 4)
-        Per link: horizontal length, grade (rise / length), unit vector x, y.
+    geo : ndarray of float64, shape (n_links, 2)
+        Per link: horizontal length, and half its length along the slope (a half-link's).
     l_from, l_to : ndarray of int
         Link end cells.
     flanks : ndarray of int, shape (n_links, 2)
         Flanking cells of ring-2 links, -1 for ring-1 links.
     n_rows : int
         Soil-state rows (2 for the planning samples: all dry, all wet).
-    halves : tuple of ndarray, shape (2, n_rows, n_links)
+    halves : tuple of ndarray, shape (n_links, 2, n_rows)
         ``(v, code, a_lat, turn code)`` of the straight limits of each link's first half
         (in its from-cell) and second half (in its to-cell), per row.
-    v_flank, c_flank : ndarray, shape (n_rows, n_links)
+    v_flank, c_flank : ndarray, shape (n_links, n_rows)
         Straight speed and code along each ring-2 link's flanking edge (``inf`` for ring 1).
     params : ndarray of float64
         The packed vehicle and model parameters.
@@ -801,6 +838,18 @@ class TerrainState:
     c_flank: np.ndarray
     params: np.ndarray
     exit_link: bool
+
+    def link_tables(self) -> tuple[
+        np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+        np.ndarray, np.ndarray, bool, int,
+    ]:  # fmt: skip
+        """The arguments after the maneuver table of every kernel that times maneuvers
+        (:func:`maneuver_arc`, :func:`maneuver_sample`): ``geo, flanks``, the four half
+        tables, ``v_flank, c_flank, params, exit_link, n_rows``."""
+        return (
+            self.geo, self.flanks, *self.halves, self.v_flank, self.c_flank, self.params,
+            self.exit_link, self.n_rows,
+        )  # fmt: skip
 
 
 def terrain_state(
@@ -881,11 +930,10 @@ def terrain_state(
         links.l_from, links.l_to, grade, links.ux, links.uy, links.flanks, links.no_go,
         links.road_speed_mps, road_mu, road_fr, *cells, packed, states,
     )  # fmt: skip
-    geo = np.empty((grade.size, 4))
-    geo[:, 0] = links.length_m
-    geo[:, 1] = grade
-    geo[:, 2] = links.ux
-    geo[:, 3] = links.uy
+    geo = np.empty((grade.size, 2))
+    geo[:, _G_LENGTH] = links.length_m
+    # half a link's length along the slope: each maneuver drives two such halves
+    geo[:, _G_HALF] = 0.5 * links.length_m * np.sqrt(1.0 + grade * grade)
     return TerrainState(
         geo=geo,
         l_from=links.l_from,
@@ -911,37 +959,43 @@ def maneuver_times_on(
     """Travel time of maneuvers on a prepared terrain (see :func:`maneuver_times`).
 
     ``check=False`` skips the id and angle validation (for chunks of a table already
-    validated once).
+    validated once, :func:`check_maneuvers`).
     """
     in_link = np.asarray(in_link)
     out_link = np.asarray(out_link)
-    via_cell = np.asarray(via_cell)
     turn = np.asarray(turn_deg)
     if check:
-        lf, lt = terrain.l_from, terrain.l_to
-        _check_ids("maneuvers.in_link", in_link, lf.size, "links")
-        _check_ids("maneuvers.out_link", out_link, lf.size, "links")
-        if not (np.array_equal(lt[in_link], via_cell) and np.array_equal(lf[out_link], via_cell)):
-            raise InputError(
-                "maneuvers: via_cell must be the to_cell of in_link and the from_cell of out_link"
-            )
-        bad = ~(np.isfinite(turn) & (turn >= 0) & (turn <= 180))
-        if bad.any():
-            i = int(np.flatnonzero(bad)[0])
-            raise InputError(f"maneuvers.turn_deg = {turn[i]!r} at maneuver {i}; give 0..180")
-    return _maneuver_kernel(
-        in_link,
-        out_link,
-        turn,
-        terrain.geo,
-        terrain.flanks,
-        *terrain.halves,
-        terrain.v_flank,
-        terrain.c_flank,
-        terrain.params,
-        terrain.exit_link,
-        terrain.n_rows,
-    )
+        check_maneuvers(terrain, in_link, out_link, via_cell, turn)
+    return _maneuver_kernel(in_link, out_link, turn, *terrain.link_tables())
+
+
+def check_maneuvers(
+    terrain: TerrainState,
+    in_link: np.ndarray,
+    out_link: np.ndarray,
+    via_cell: np.ndarray,
+    turn_deg: np.ndarray,
+) -> None:
+    """Check a maneuver table against the terrain's links before a kernel reads it.
+
+    Raises
+    ------
+    InputError
+        A link id out of range, a ``via_cell`` that is not where the two links meet, or a
+        ``turn_deg`` outside 0..180.
+    """
+    lf, lt = terrain.l_from, terrain.l_to
+    _check_ids("maneuvers.in_link", in_link, lf.size, "links")
+    _check_ids("maneuvers.out_link", out_link, lf.size, "links")
+    if not (np.array_equal(lt[in_link], via_cell) and np.array_equal(lf[out_link], via_cell)):
+        raise InputError(
+            "maneuvers: via_cell must be the to_cell of in_link and the from_cell of out_link"
+        )
+    turn = np.asarray(turn_deg)
+    bad = ~(np.isfinite(turn) & (turn >= 0) & (turn <= 180))
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise InputError(f"maneuvers.turn_deg = {turn[i]!r} at maneuver {i}; give 0..180")
 
 
 def half_link_times_on(

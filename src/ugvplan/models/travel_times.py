@@ -49,8 +49,11 @@ from ugvplan.models.mobility import (
     LinkGeometry,
     ModelParams,
     TerrainState,
+    check_maneuvers,
     half_link_times_on,
     link_geometry,
+    maneuver_arc,
+    maneuver_sample,
     maneuver_times_on,
     terrain_state,
 )
@@ -373,6 +376,28 @@ def member_times(
 # --------------------------------------------------------------------------- partials
 
 
+@nb.njit(cache=True, inline="always")
+def _fold(v, code, s, j, t_min, t_max, t_sum, n_inf, limit, nogo):  # type: ignore[no-untyped-def]
+    """Fold one sample (time ``v``, limiting or NO-GO ``code``) of soil state ``s`` into
+    the partials of row ``j``; returns 1 for a NaN or -inf time (a kernel contract
+    violation, not folded), else 0. The one rule of the partial aggregates."""
+    if v == np.inf:
+        n_inf[s, j] += 1
+        if nogo[s, j] < 0:
+            nogo[s, j] = code
+        return 0
+    if not (v == v) or v == -np.inf:
+        return 1
+    v32 = np.float32(v)
+    t_sum[s, j] += v32
+    if v32 < t_min[s, j]:
+        t_min[s, j] = v32
+        limit[s, j] = code
+    if v32 > t_max[s, j]:
+        t_max[s, j] = v32
+    return 0
+
+
 @nb.njit(cache=True, parallel=True)
 def _accumulate(t, code, offset, t_min, t_max, t_sum, n_inf, limit, nogo):  # type: ignore[no-untyped-def]
     """Fold samples ``t[r, i]`` (rows in sample order: row r is in state r % 2) into the
@@ -383,32 +408,39 @@ def _accumulate(t, code, offset, t_min, t_max, t_sum, n_inf, limit, nogo):  # ty
     n_rows, n = t.shape
     bad = 0
     for i in nb.prange(n):
-        j = offset + i
-        for s in range(2):
-            lo = t_min[s, j]
-            hi = t_max[s, j]
-            total = t_sum[s, j]
-            for r in range(s, n_rows, 2):
-                v = t[r, i]
-                if v == np.inf:
-                    n_inf[s, j] += 1
-                    if nogo[s, j] < 0:
-                        nogo[s, j] = code[r, i]
-                    continue
-                if not (v == v) or v == -np.inf:
-                    bad += 1
-                    continue
-                v32 = np.float32(v)
-                total += v32
-                if v32 < lo:
-                    lo = v32
-                    limit[s, j] = code[r, i]
-                if v32 > hi:
-                    hi = v32
-            t_min[s, j] = lo
-            t_max[s, j] = hi
-            t_sum[s, j] = total
+        for r in range(n_rows):
+            bad += _fold(
+                t[r, i], code[r, i], r % 2, offset + i, t_min, t_max, t_sum, n_inf, limit, nogo
+            )
     return bad
+
+
+@nb.njit(cache=True, parallel=True, nogil=True)
+def _fold_maneuver_times(  # type: ignore[no-untyped-def]
+    in_link, out_link, turn_deg, geo, flanks, hv, hc, ha, ht, v_flank, c_flank, p,
+    exit_link, n_rows, t_min, t_max, t_sum, n_inf, limit, nogo,
+):  # fmt: skip
+    """Time every maneuver in each soil-state row (:func:`maneuver_sample`) and fold the
+    samples into the partials as they come, without a table of times.
+
+    Returns the NaN or -inf times met (a kernel contract violation) and the maneuvers
+    impassable in the first row.
+    """
+    bad = 0
+    blocked = 0
+    for m in nb.prange(in_link.size):
+        a, b, turning, radius, len_in, len_out, fl_in, fl_out = maneuver_arc(
+            m, in_link, out_link, turn_deg, geo, flanks, p
+        )
+        for r in range(n_rows):
+            t, code = maneuver_sample(
+                r, a, b, turning, radius, len_in, len_out, fl_in, fl_out, hv, hc, ha, ht,
+                v_flank, c_flank, p, exit_link,
+            )  # fmt: skip
+            bad += _fold(t, code, r % 2, m, t_min, t_max, t_sum, n_inf, limit, nogo)
+            if r == 0 and t == np.inf:
+                blocked += 1
+    return bad, blocked
 
 
 @dataclass
@@ -485,6 +517,29 @@ class TimeAccumulator:
         self.n_samples += t.shape[0] if samples is None else samples
         self._check_count()
 
+    def add_maneuver_times(self, terrain: TerrainState, arrays: GraphArrays) -> int:
+        """Time every maneuver of ``arrays`` on ``terrain`` and fold the samples in as they
+        come (one per soil-state row, in (dry, wet) pairs), with no table of times: the
+        same partials as :meth:`add` of :func:`iter_maneuver_times`'s chunks.
+
+        Returns the number of maneuvers impassable in the terrain's first row. The table
+        is not checked again (:func:`ugvplan.models.mobility.check_maneuvers`).
+        """
+        if len(self) != arrays.n_maneuvers or terrain.n_rows % len(STATES):
+            raise InputError(
+                f"{arrays.n_maneuvers} maneuvers in {terrain.n_rows} rows do not fold into "
+                f"partials of {len(self)} maneuvers in (dry, wet) pairs"
+            )
+        bad, blocked = _fold_maneuver_times(
+            arrays.in_link, arrays.out_link, arrays.turn_deg, *terrain.link_tables(),
+            self.t_min, self.t_max, self.t_sum, self.n_inf, self.limit, self.nogo,
+        )  # fmt: skip
+        if bad:
+            raise InputError("travel times contain NaN or -inf; impassable must be +inf")
+        self.n_samples += terrain.n_rows
+        self._check_count()
+        return int(blocked)
+
     def _check_count(self) -> None:
         if self.samples_per_state > MAX_SAMPLES:
             raise InputError(
@@ -550,14 +605,14 @@ def batch_partials(
     vehicle: Vehicle,
     soils: SoilTable,
     params: ModelParams | None = None,
-    chunk: int = CHUNK,
 ) -> BatchPartials:
     """Time every maneuver and half-link on each member of a batch and reduce them.
 
     The member's elevation at a centroid is the bilinear DEM plus the error of the
-    containing pixel (:meth:`ugvplan.models.dem_error.MemberSettings.at_points`). Working memory
-    is the graph's arrays, the partials (40 bytes per maneuver: 20 per state) and one chunk
-    of times.
+    containing pixel (:meth:`ugvplan.models.dem_error.MemberSettings.at_points`). The
+    maneuvers' times are folded into the partials as they are computed
+    (:meth:`TimeAccumulator.add_maneuver_times`), so working memory is the graph's arrays,
+    the partials (40 bytes per maneuver: 20 per state) and one member's link tables.
     """
     arrays = GraphArrays.from_graph(graph, soils)
     man = TimeAccumulator.empty(arrays.n_maneuvers)
@@ -567,12 +622,11 @@ def batch_partials(
         t0 = time.perf_counter()
         z = settings.at_points(dem, k, arrays.x, arrays.y)
         terrain = member_terrain(arrays, z, vehicle, soils, params)
-        n_inf_dry = 0
-        for a, _b, t, code in iter_maneuver_times(terrain, arrays, chunk):
-            man.add(t, code, offset=a, samples=t.shape[0] if a == 0 else 0)
-            n_inf_dry += int(np.count_nonzero(np.isinf(t[0])))
-        if arrays.n_maneuvers == 0:
-            man.n_samples += terrain.n_rows
+        if i == 0:
+            check_maneuvers(
+                terrain, arrays.in_link, arrays.out_link, arrays.via_cell, arrays.turn_deg
+            )
+        n_inf_dry = man.add_maneuver_times(terrain, arrays)
         d, r, d_c, r_c = half_link_times_on(terrain)
         dep.add(d, d_c)
         arr.add(r, r_c)
