@@ -220,7 +220,7 @@ def pack_params(vehicle: Vehicle, params: ModelParams | None = None) -> np.ndarr
     return out
 
 
-@nb.njit(cache=True, nogil=True)
+@nb.njit(cache=True, nogil=True, inline="always")
 def _straight(gr, side, mu, fr, soil_nogo, p, vmax):  # type: ignore[no-untyped-def]
     """The limits of a half-segment that do not depend on a turn.
 
