@@ -21,7 +21,16 @@ from ugvplan.commands import viewshed as viewshed_cmd
 from ugvplan.errors import InputError
 from ugvplan.io.raster import Dem, read_dem, write_like
 from ugvplan.models.observers import load_observers
-from ugvplan.models.visibility import EARTH_DIAMETER_M, observers_seeing, viewshed
+from ugvplan.models.visibility import (
+    EARTH_DIAMETER_M,
+    GDAL_CURVATURE_COEFF,
+    TILE,
+    _expose_targets,
+    _k,
+    observers_seeing,
+    tile_max,
+    viewshed,
+)
 
 TUJUNGA = DATA / "bigtujunga_srtm30m_utm11.tif"
 LIDAR = DATA / "mn_lidar_dem_1m.tif"
@@ -170,6 +179,64 @@ def test_r2_agrees_with_r3_for_ground_targets_on_lidar(rc):
     assert (r2 == r3).mean() >= 0.99
     # deterministic whatever the thread schedule
     assert np.array_equal(r2, viewshed(dem.z, dem.transform, x, y, 2.0, 0.0, method="r2"))
+
+
+def test_tile_max_is_the_highest_elevation_of_each_tile():
+    rng = np.random.default_rng(3)
+    z = rng.normal(100.0, 30.0, (3 * TILE + 5, 2 * TILE + 1))
+    z[TILE + 2, 3] = np.nan
+    got = tile_max(z)
+    assert got.shape == (4, 3)
+    for i in range(4):
+        for j in range(3):
+            tile = z[i * TILE : (i + 1) * TILE, j * TILE : (j + 1) * TILE]
+            if i == 1 and j == 0:
+                assert np.isnan(got[i, j])  # a nodata pixel: never a bound
+            else:
+                assert got[i, j] == tile.max()
+
+
+def _all_seen(z, zmax, orc, eye_m, target_m, curvature):
+    """Counts of one all-round observer at pixel ``orc`` over every pixel of ``z``."""
+    rows, cols = np.mgrid[0 : z.shape[0], 0 : z.shape[1]]
+    counts = np.zeros(z.size, dtype=np.int32)
+    k = _k(curvature, GDAL_CURVATURE_COEFF)
+    _expose_targets(
+        z, zmax, float(orc[1]), float(orc[0]), z[orc] + eye_m, cols.ravel().astype(float),
+        rows.ravel().astype(float), (z + target_m).ravel(), 30.0, 30.0, k, np.inf, 0.0, 1.0,
+        -1.0, 0, 1.0, 1.0, counts, np.zeros(z.size), np.zeros(z.size),
+    )  # fmt: skip
+    return counts
+
+
+@pytest.mark.parametrize(
+    ("path", "orc", "eye_m", "target_m", "curvature"),
+    [
+        (TUJUNGA, (300, 600), 2.0, 1.83, True),
+        (TUJUNGA, (120, 200), 2.0, 0.0, False),
+        (LIDAR, (200, 200), 2.0, 0.0, True),
+        (None, (40, 60), 0.0, 0.0, False),  # flat ground, eye and target on it: grazing
+        (None, (10, 10), 2.0, 1.83, True),  # with nodata holes
+    ],
+)
+def test_passing_over_clear_stretches_changes_no_line_of_sight(
+    path, orc, eye_m, target_m, curvature
+):
+    """A ray's stretches whose tiles lie below the line are passed over at once; the same
+    targets are seen as when every sample is tested (tiles of +inf)."""
+    if path is None:
+        z = np.zeros((90, 130))
+        if orc == (10, 10):
+            z = np.random.default_rng(1).normal(0.0, 2.0, z.shape).cumsum(0)
+            z[30:33, 40:90] = np.nan
+    else:
+        z = read_dem(path).z[:400, :700].astype(np.float64)
+    zmax = tile_max(z)
+    every_sample = np.full_like(zmax, np.inf)
+    fast = _all_seen(z, zmax, orc, eye_m, target_m, curvature)
+    slow = _all_seen(z, every_sample, orc, eye_m, target_m, curvature)
+    np.testing.assert_array_equal(fast, slow)
+    assert 0 < fast.sum() < fast.size or path is None
 
 
 def test_bad_observers_are_named():

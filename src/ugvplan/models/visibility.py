@@ -70,15 +70,74 @@ HMMWV_HEIGHT_M = 1.83
 _R2_MARGIN_M = 0.1
 
 
+#: Side, in DEM pixels, of the tiles whose highest elevation lets a line of sight skip a
+#: stretch of its ray at once (:func:`tile_max`, :func:`_los`).
+TILE = 8
+#: A stretch of fewer samples than this is walked sample by sample.
+_MIN_STRETCH = 4
+
+
+@nb.njit(cache=True)
+def tile_max(z):  # type: ignore[no-untyped-def]
+    """The highest elevation of each :data:`TILE` × :data:`TILE` tile of ``z`` (NaN for a
+    tile with a nodata pixel): the bound :func:`_los` tests stretches of a ray against."""
+    nrows, ncols = z.shape
+    out = np.full(((nrows + TILE - 1) // TILE, (ncols + TILE - 1) // TILE), -np.inf)
+    for r in range(nrows):
+        for c in range(ncols):
+            v = z[r, c]
+            i = r // TILE
+            j = c // TILE
+            if not (v == v):
+                out[i, j] = np.nan
+            elif v > out[i, j]:  # False once the tile is NaN: it stays NaN
+                out[i, j] = v
+    return out
+
+
 @nb.njit(cache=True, inline="always")
-def _los(z, oc, orow, zo, tc, tr, ztop, rx, ry, k):  # type: ignore[no-untyped-def]
+def _stretch_clear(zmax, nrows, ta, tb, ra, rb, tile, major_is_col, zo, s, kd2):  # type: ignore[no-untyped-def]
+    """True if no sample of a stretch of a ray can rise above the line of sight.
+
+    The stretch runs in one tile column (``major_is_col``; one tile row otherwise) of
+    index ``tile``, from minor coordinate ``ra`` at line fraction ``ta`` to ``rb`` at
+    ``tb``; its samples read the pixels between ``floor(min(ra, rb))`` and
+    ``floor(max(ra, rb)) + 1``. The ground under them is at most the highest elevation of
+    the tiles holding those pixels, the line (``zo + t (s + kd2 t)``, convex in t) at
+    least its minimum over [ta, tb]. Clear only with a margin (1 µm plus 1e-9 of the
+    height) far above the rounding of either side, so that a stretch declared clear is
+    one in which every sample's own test passes; a nodata tile is never clear.
+    """
+    lo = int(np.floor(min(ra, rb)))
+    hi = int(np.floor(max(ra, rb))) + 1
+    lo = min(max(lo, 0), nrows - 1)
+    hi = min(max(hi, 0), nrows - 1)
+    top = -np.inf
+    for i in range(lo // TILE, hi // TILE + 1):
+        v = zmax[tile, i] if not major_is_col else zmax[i, tile]
+        if not (v <= top):  # NaN, or higher
+            top = v
+    t0 = min(ta, tb)
+    t1 = max(ta, tb)
+    line = min(zo + t0 * (s + kd2 * t0), zo + t1 * (s + kd2 * t1))
+    if kd2 > 0.0:
+        tv = -s / (2.0 * kd2)
+        if t0 < tv < t1:
+            line = zo + tv * (s + kd2 * tv)
+    return top < line - (1e-6 + 1e-9 * abs(line))
+
+
+@nb.njit(cache=True, inline="always")
+def _los(z, zmax, oc, orow, zo, tc, tr, ztop, rx, ry, k):  # type: ignore[no-untyped-def]
     """True if the target at pixel (tc, tr) with top elevation ztop is seen from the eye.
 
     Pixel coordinates have cell centres at integers. ``k`` = cc / D_earth (0: flat). The
     ray is walked from the target back towards the eye: the answer is the same (no
     sample may rise above the line), but a hidden target is most often hidden by the
-    ground near it, so the walk stops sooner (on the 100 km² square, 20 observers on
-    high ground: 0.65× the time of walking out from the eye).
+    ground near it, so the walk stops sooner. The samples are taken a tile column (or
+    row) at a time: a stretch whose tiles (``zmax``, :func:`tile_max`) all lie below the
+    line is passed over at once (:func:`_stretch_clear`), the others are tested sample
+    by sample; ``zmax`` of ``+inf`` tests every sample.
     """
     nrows, ncols = z.shape
     dx = tc - oc
@@ -103,20 +162,33 @@ def _los(z, oc, orow, zo, tc, tr, ztop, rx, ry, k):  # type: ignore[no-untyped-d
             step = -1
         n = (c1 - c0) * step + 1
         c = c1
-        for _ in range(n):
-            t = (c - oc) * inv
-            r = orow + (c - oc) * slope
-            r0 = int(np.floor(r))
-            if r0 < 0:
-                zt = z[0, c]
-            elif r0 >= nrows - 1:
-                zt = z[nrows - 1, c]
-            else:
-                f = r - r0
-                zt = z[r0, c] + f * (z[r0 + 1, c] - z[r0, c])
-            if zt > zo + t * (s + kd2 * t):
-                return False
-            c -= step
+        while n > 0:
+            # the samples left in this tile column, walking back towards the eye
+            edge = (c // TILE) * TILE if step > 0 else (c // TILE) * TILE + TILE - 1
+            m = min(n, (c - edge) * step + 1)
+            n -= m
+            if m >= _MIN_STRETCH:
+                c_end = c - step * (m - 1)
+                if _stretch_clear(
+                    zmax, nrows, (c - oc) * inv, (c_end - oc) * inv, orow + (c - oc) * slope,
+                    orow + (c_end - oc) * slope, c // TILE, True, zo, s, kd2,
+                ):  # fmt: skip
+                    c = c_end - step
+                    continue
+            for _ in range(m):
+                t = (c - oc) * inv
+                r = orow + (c - oc) * slope
+                r0 = int(np.floor(r))
+                if r0 < 0:
+                    zt = z[0, c]
+                elif r0 >= nrows - 1:
+                    zt = z[nrows - 1, c]
+                else:
+                    f = r - r0
+                    zt = z[r0, c] + f * (z[r0 + 1, c] - z[r0, c])
+                if zt > zo + t * (s + kd2 * t):
+                    return False
+                c -= step
     else:
         slope = dx / dy
         inv = 1.0 / dy
@@ -130,26 +202,39 @@ def _los(z, oc, orow, zo, tc, tr, ztop, rx, ry, k):  # type: ignore[no-untyped-d
             step = -1
         n = (r1_ - r0_) * step + 1
         rr = r1_
-        for _ in range(n):
-            t = (rr - orow) * inv
-            cpos = oc + (rr - orow) * slope
-            cc0 = int(np.floor(cpos))
-            if cc0 < 0:
-                zt = z[rr, 0]
-            elif cc0 >= ncols - 1:
-                zt = z[rr, ncols - 1]
-            else:
-                f = cpos - cc0
-                zt = z[rr, cc0] + f * (z[rr, cc0 + 1] - z[rr, cc0])
-            if zt > zo + t * (s + kd2 * t):
-                return False
-            rr -= step
+        while n > 0:
+            edge = (rr // TILE) * TILE if step > 0 else (rr // TILE) * TILE + TILE - 1
+            m = min(n, (rr - edge) * step + 1)
+            n -= m
+            if m >= _MIN_STRETCH:
+                r_end = rr - step * (m - 1)
+                if _stretch_clear(
+                    zmax, ncols, (rr - orow) * inv, (r_end - orow) * inv,
+                    oc + (rr - orow) * slope, oc + (r_end - orow) * slope, rr // TILE, False,
+                    zo, s, kd2,
+                ):  # fmt: skip
+                    rr = r_end - step
+                    continue
+            for _ in range(m):
+                t = (rr - orow) * inv
+                cpos = oc + (rr - orow) * slope
+                cc0 = int(np.floor(cpos))
+                if cc0 < 0:
+                    zt = z[rr, 0]
+                elif cc0 >= ncols - 1:
+                    zt = z[rr, ncols - 1]
+                else:
+                    f = cpos - cc0
+                    zt = z[rr, cc0] + f * (z[rr, cc0 + 1] - z[rr, cc0])
+                if zt > zo + t * (s + kd2 * t):
+                    return False
+                rr -= step
     return True
 
 
 @nb.njit(cache=True, parallel=True, nogil=True)
 def _expose_targets(  # type: ignore[no-untyped-def]
-    z, oc, orow, zo, tcol, trow, ztop, rx, ry, k, max_d2, ux, uy, cos_half, det, d50, slope,
+    z, zmax, oc, orow, zo, tcol, trow, ztop, rx, ry, k, max_d2, ux, uy, cos_half, det, d50, slope,
     counts, log_miss, n_det,
 ):  # fmt: skip
     """Add one observer's line of sight and detection to every target.
@@ -176,7 +261,7 @@ def _expose_targets(  # type: ignore[no-untyped-def]
             # rows grow southward: north = -dy; boundaries included (1e-9 relative slack)
             if dx * ux - dy * uy < (cos_half - 1e-9) * dist:
                 continue
-        if _los(z, oc, orow, zo, tcol[i], trow[i], ztop[i], rx, ry, k):
+        if _los(z, zmax, oc, orow, zo, tcol[i], trow[i], ztop[i], rx, ry, k):
             counts[i] += 1
             if det == 0:
                 log_miss[i] = -np.inf
@@ -190,6 +275,7 @@ def _expose_targets(  # type: ignore[no-untyped-def]
 @nb.njit(cache=True, parallel=True)
 def _viewshed_raster(z, oc, orow, zo, th, rx, ry, k, max_d2, out):  # type: ignore[no-untyped-def]
     nrows, ncols = z.shape
+    zmax = tile_max(z)
     for r in nb.prange(nrows):
         for c in range(ncols):
             zc = z[r, c]
@@ -201,7 +287,7 @@ def _viewshed_raster(z, oc, orow, zo, th, rx, ry, k, max_d2, out):  # type: igno
             if dx * dx + dy * dy > max_d2:
                 out[r, c] = 0
                 continue
-            if _los(z, oc, orow, zo, float(c), float(r), zc + th, rx, ry, k):
+            if _los(z, zmax, oc, orow, zo, float(c), float(r), zc + th, rx, ry, k):
                 out[r, c] = 1
             else:
                 out[r, c] = 0
@@ -294,6 +380,7 @@ def _viewshed_r2(z, oc, orow, zo, th, rx, ry, k, max_d2, out):  # type: ignore[n
     nrows, ncols = z.shape
     n_ray = 2 * (nrows + ncols)
     hid = np.zeros((nrows, ncols), dtype=np.uint8)
+    zmax = tile_max(z)
     for i in nb.prange(n_ray):
         if i < ncols:
             ec, er = float(i), 0.0
@@ -311,7 +398,7 @@ def _viewshed_r2(z, oc, orow, zo, th, rx, ry, k, max_d2, out):  # type: ignore[n
     for r in nb.prange(nrows):
         for c in range(ncols):
             if out[r, c] == 1 and hid[r, c] == 1:
-                if _los(z, oc, orow, zo, float(c), float(r), z[r, c] + th, rx, ry, k):
+                if _los(z, zmax, oc, orow, zo, float(c), float(r), z[r, c] + th, rx, ry, k):
                     out[r, c] = 1
                 else:
                     out[r, c] = 0
@@ -479,9 +566,10 @@ def exposure(
     counts = np.zeros(tx.size, dtype=np.int32)
     log_miss = np.zeros(tx.size, dtype=np.float64)
     n_det = np.zeros(tx.size, dtype=np.float64)
+    zmax = tile_max(z)
     for j in range(n_obs):
         _expose_targets(
-            z, ocol[j], orow[j], og[j] + o["h"][j], tcol, trow, ztop, rx, ry, k,
+            z, zmax, ocol[j], orow[j], og[j] + o["h"][j], tcol, trow, ztop, rx, ry, k,
             o["max_d2"][j], o["ux"][j], o["uy"][j], o["cos_half"][j], code, d50, slope,
             counts, log_miss, n_det,
         )  # fmt: skip
