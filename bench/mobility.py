@@ -4,9 +4,10 @@ partial aggregates of a member batch.
 A synthetic 12-connected hex graph of a 100 km² region at 30 m spacing
 (:func:`ugvplan.terrain.grid.lattice_graph`: ~128 k cells, ~1.5 M links, ~10.6 M maneuvers with
 |β| ≤ 90°), random smooth terrain and random soils. Prints the time of one member's
-travel times (gradients, the per-link limits, every maneuver and half-link, both soil
-states) and of folding them into the batch's partial aggregates, plus the peak memory of
-the process. Goal: < 10 s per member.
+travel times as a ``travel_times`` job computes them (gradients, the per-link limits,
+every maneuver and half-link in both soil states, folded into the batch's partial
+aggregates as they are computed), on one thread (as a job with ``threads: 1``) and on all
+of numba's, plus the peak memory of the process. Goal: < 10 s per member.
 
 Run: ``.venv/bin/python bench/mobility.py [--side-km 10] [--repeat 3]``
 """
@@ -17,13 +18,14 @@ import argparse
 import resource
 import time
 
+import numba
 import numpy as np
 
-from ugvplan.models.mobility import LIMIT_NAMES
+from ugvplan.models.mobility import LIMIT_NAMES, half_link_times_on
 from ugvplan.models.travel_times import (
     GraphArrays,
     TimeAccumulator,
-    iter_maneuver_times,
+    maneuver_times_chunked,
     member_terrain,
 )
 from ugvplan.models.vehicle import load_vehicle
@@ -41,17 +43,26 @@ def terrain(x: np.ndarray, y: np.ndarray, seed: int = 0) -> np.ndarray:
     return z + rng.normal(0, 0.3, x.size)
 
 
-def one_member(arrays, z, vehicle, soils, acc) -> tuple[float, float, np.ndarray]:
-    """(seconds for the times, seconds to fold them, dry codes) of one member."""
+def one_member(arrays, z, vehicle, soils, partials) -> float:
+    """Seconds for one member as a ``travel_times`` job times it: its terrain, every
+    maneuver in both soil states folded into the batch partials as computed, the
+    half-links."""
+    man, dep, arr = partials
     t0 = time.perf_counter()
     terrain_ = member_terrain(arrays, z, vehicle, soils)
-    chunks = list(iter_maneuver_times(terrain_, arrays, check=False))
-    t1 = time.perf_counter()
-    for a, _b, t, code in chunks:
-        acc.add(t, code, offset=a, samples=2 if a == 0 else 0)
-    t2 = time.perf_counter()
-    dry = np.concatenate([c[0] for _, _, _, c in chunks])
-    return t1 - t0, t2 - t1, dry
+    man.add_maneuver_times(terrain_, arrays)
+    d, r, d_c, r_c = half_link_times_on(terrain_)
+    dep.add(d, d_c)
+    arr.add(r, r_c)
+    return time.perf_counter() - t0
+
+
+def empty_partials(arrays) -> tuple[TimeAccumulator, TimeAccumulator, TimeAccumulator]:
+    return (
+        TimeAccumulator.empty(arrays.n_maneuvers),
+        TimeAccumulator.empty(arrays.n_links),
+        TimeAccumulator.empty(arrays.n_links),
+    )
 
 
 def main() -> None:
@@ -74,19 +85,24 @@ def main() -> None:
     )
     small = lattice_graph(*square_lattice(200.0, 30.0), 30.0)  # compile / load the kernels
     sa = GraphArrays.from_graph(small, soils)
-    one_member(sa, np.zeros(sa.x.size), vehicle, soils, TimeAccumulator.empty(sa.n_maneuvers))
-    acc = TimeAccumulator.empty(n)
-    times, folds = [], []
-    for _ in range(args.repeat):
-        t, f, dry = one_member(arrays, z, vehicle, soils, acc)
-        times.append(t)
-        folds.append(f)
-    best = min(times)
-    print(
-        f"one member: {best:.2f} s for {n:,} maneuvers x 2 states (+ {arrays.n_links:,} "
-        f"half-links), {2 * n / best / 1e6:.1f} M evaluations/s; folded into the batch "
-        f"partials in {min(folds):.2f} s"
+    one_member(sa, np.zeros(sa.x.size), vehicle, soils, empty_partials(sa))
+    partials = empty_partials(arrays)
+    best = {}
+    for threads in sorted({1, numba.config.NUMBA_NUM_THREADS}):
+        numba.set_num_threads(threads)
+        best[threads] = min(
+            one_member(arrays, z, vehicle, soils, partials) for _ in range(args.repeat)
+        )
+    figures = ", ".join(
+        f"{t} thread{'s' * (t > 1)} {s:.2f} s ({2 * n / s / 1e6:.1f} M maneuver-states/s)"
+        for t, s in best.items()
     )
+    print(
+        f"one member, {n:,} maneuvers x 2 states (+ {arrays.n_links:,} half-links) folded "
+        f"into the batch partials as a travel_times job does: {figures}"
+    )
+    _, dry = maneuver_times_chunked(member_terrain(arrays, z, vehicle, soils), arrays)
+    dry = dry[0]
     codes, counts = np.unique(dry, return_counts=True)
     share = ", ".join(f"{LIMIT_NAMES[c]} {k / n:.1%}" for c, k in zip(codes, counts, strict=True))
     print(f"dry limits: {share}")

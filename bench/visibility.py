@@ -114,6 +114,7 @@ def _cli(path: Path, x: float, y: float, out: Path) -> None:
         str(HMMWV_HEIGHT_M),
         "--out",
         str(out),
+        "--force",  # timed more than once: the command keeps an existing file otherwise
     ]
     subprocess.run(cmd, check=True, capture_output=True)
 
