@@ -96,25 +96,23 @@ def tile_max(z):  # type: ignore[no-untyped-def]
 
 
 @nb.njit(cache=True, inline="always")
-def _stretch_clear(zmax, nrows, ta, tb, ra, rb, tile, major_is_col, zo, s, kd2):  # type: ignore[no-untyped-def]
+def _stretch_clear(zmax, n_minor, ta, tb, na, nb_, tile, zo, s, kd2):  # type: ignore[no-untyped-def]
     """True if no sample of a stretch of a ray can rise above the line of sight.
 
-    The stretch runs in one tile column (``major_is_col``; one tile row otherwise) of
-    index ``tile``, from minor coordinate ``ra`` at line fraction ``ta`` to ``rb`` at
-    ``tb``; its samples read the pixels between ``floor(min(ra, rb))`` and
-    ``floor(max(ra, rb)) + 1``. The ground under them is at most the highest elevation of
-    the tiles holding those pixels, the line (``zo + t (s + kd2 t)``, convex in t) at
+    In :func:`_walk`'s axes (``zmax[minor tile, major tile]``): the stretch runs in major
+    tile ``tile``, from minor coordinate ``na`` at line fraction ``ta`` to ``nb_`` at
+    ``tb``; its samples read the pixels between ``floor(min(na, nb_))`` and
+    ``floor(max(na, nb_)) + 1``. The ground under them is at most the highest elevation
+    of the tiles holding those pixels, the line (``zo + t (s + kd2 t)``, convex in t) at
     least its minimum over [ta, tb]. Clear only with a margin (1 µm plus 1e-9 of the
     height) far above the rounding of either side, so that a stretch declared clear is
     one in which every sample's own test passes; a nodata tile is never clear.
     """
-    lo = int(np.floor(min(ra, rb)))
-    hi = int(np.floor(max(ra, rb))) + 1
-    lo = min(max(lo, 0), nrows - 1)
-    hi = min(max(hi, 0), nrows - 1)
+    lo = min(max(int(np.floor(min(na, nb_))), 0), n_minor - 1)
+    hi = min(max(int(np.floor(max(na, nb_))) + 1, 0), n_minor - 1)
     top = -np.inf
     for i in range(lo // TILE, hi // TILE + 1):
-        v = zmax[tile, i] if not major_is_col else zmax[i, tile]
+        v = zmax[i, tile]
         if not (v <= top):  # NaN, or higher
             top = v
     t0 = min(ta, tb)
@@ -128,18 +126,75 @@ def _stretch_clear(zmax, nrows, ta, tb, ra, rb, tile, major_is_col, zo, s, kd2):
 
 
 @nb.njit(cache=True, inline="always")
+def _ground_at(zm, minor, major):  # type: ignore[no-untyped-def]
+    """The ground a sight line meets at pixel column ``major`` of ``zm[minor, major]``
+    (the DEM, or its transpose for a line that runs more along the rows), at minor
+    coordinate ``minor``: linear between the two pixels that straddle it, clamped to the
+    first or last one at the raster's edge."""
+    n_minor = zm.shape[0]
+    r0 = int(np.floor(minor))
+    if r0 < 0:
+        return zm[0, major]
+    if r0 >= n_minor - 1:
+        return zm[n_minor - 1, major]
+    f = minor - r0
+    return zm[r0, major] + f * (zm[r0 + 1, major] - zm[r0, major])
+
+
+@nb.njit(cache=True, inline="always")
+def _walk(zm, zmaxm, om, on, zo, d, tm, slope, s, kd2):  # type: ignore[no-untyped-def]
+    """:func:`_los`'s walk along the ray's major axis, in the axes ``zm[minor, major]``
+    (the DEM itself for a ray that runs more along the columns than the rows, its
+    transpose otherwise; ``zmaxm`` the same of :func:`tile_max`): ``om, on`` the eye's
+    major and minor pixel coordinates, ``tm`` the target's major one, ``d`` = ``tm - om``
+    (non-zero), ``slope`` the minor change per major step. False at the first sample
+    above the line ``zo + t (s + kd2 t)``."""
+    n_minor = zm.shape[0]
+    inv = 1.0 / d
+    if d > 0:
+        m0 = int(np.floor(om)) + 1
+        m1 = int(np.ceil(tm)) - 1
+        step = 1
+    else:
+        m0 = int(np.ceil(om)) - 1
+        m1 = int(np.floor(tm)) + 1
+        step = -1
+    n = (m1 - m0) * step + 1
+    c = m1
+    while n > 0:
+        # the samples left in this major tile, walking back towards the eye
+        edge = (c // TILE) * TILE if step > 0 else (c // TILE) * TILE + TILE - 1
+        m = min(n, (c - edge) * step + 1)
+        n -= m
+        if m >= _MIN_STRETCH:
+            c_end = c - step * (m - 1)
+            if _stretch_clear(
+                zmaxm, n_minor, (c - om) * inv, (c_end - om) * inv, on + (c - om) * slope,
+                on + (c_end - om) * slope, c // TILE, zo, s, kd2,
+            ):  # fmt: skip
+                c = c_end - step
+                continue
+        for _ in range(m):
+            t = (c - om) * inv
+            if _ground_at(zm, on + (c - om) * slope, c) > zo + t * (s + kd2 * t):
+                return False
+            c -= step
+    return True
+
+
+@nb.njit(cache=True, inline="always")
 def _los(z, zmax, oc, orow, zo, tc, tr, ztop, rx, ry, k):  # type: ignore[no-untyped-def]
     """True if the target at pixel (tc, tr) with top elevation ztop is seen from the eye.
 
     Pixel coordinates have cell centres at integers. ``k`` = cc / D_earth (0: flat). The
-    ray is walked from the target back towards the eye: the answer is the same (no
-    sample may rise above the line), but a hidden target is most often hidden by the
-    ground near it, so the walk stops sooner. The samples are taken a tile column (or
-    row) at a time: a stretch whose tiles (``zmax``, :func:`tile_max`) all lie below the
-    line is passed over at once (:func:`_stretch_clear`), the others are tested sample
-    by sample; ``zmax`` of ``+inf`` tests every sample.
+    sight line is stepped along its major axis (:func:`_walk`) from the target back
+    towards the eye: the answer is the same (no sample may rise above the line), but a
+    hidden target is most often hidden by the ground near it, so the walk stops sooner.
+    The samples are taken a tile at a time: a stretch whose tiles (``zmax``,
+    :func:`tile_max`) all lie below the line is passed over at once
+    (:func:`_stretch_clear`), the others are tested sample by sample; ``zmax`` of
+    ``+inf`` tests every sample.
     """
-    nrows, ncols = z.shape
     dx = tc - oc
     dy = tr - orow
     d2 = (dx * rx) ** 2 + (dy * ry) ** 2
@@ -150,86 +205,8 @@ def _los(z, zmax, oc, orow, zo, tc, tr, ztop, rx, ry, k):  # type: ignore[no-unt
     if abs(dx) >= abs(dy):
         if dx == 0.0:
             return True
-        slope = dy / dx
-        inv = 1.0 / dx
-        if dx > 0:
-            c0 = int(np.floor(oc)) + 1
-            c1 = int(np.ceil(tc)) - 1
-            step = 1
-        else:
-            c0 = int(np.ceil(oc)) - 1
-            c1 = int(np.floor(tc)) + 1
-            step = -1
-        n = (c1 - c0) * step + 1
-        c = c1
-        while n > 0:
-            # the samples left in this tile column, walking back towards the eye
-            edge = (c // TILE) * TILE if step > 0 else (c // TILE) * TILE + TILE - 1
-            m = min(n, (c - edge) * step + 1)
-            n -= m
-            if m >= _MIN_STRETCH:
-                c_end = c - step * (m - 1)
-                if _stretch_clear(
-                    zmax, nrows, (c - oc) * inv, (c_end - oc) * inv, orow + (c - oc) * slope,
-                    orow + (c_end - oc) * slope, c // TILE, True, zo, s, kd2,
-                ):  # fmt: skip
-                    c = c_end - step
-                    continue
-            for _ in range(m):
-                t = (c - oc) * inv
-                r = orow + (c - oc) * slope
-                r0 = int(np.floor(r))
-                if r0 < 0:
-                    zt = z[0, c]
-                elif r0 >= nrows - 1:
-                    zt = z[nrows - 1, c]
-                else:
-                    f = r - r0
-                    zt = z[r0, c] + f * (z[r0 + 1, c] - z[r0, c])
-                if zt > zo + t * (s + kd2 * t):
-                    return False
-                c -= step
-    else:
-        slope = dx / dy
-        inv = 1.0 / dy
-        if dy > 0:
-            r0_ = int(np.floor(orow)) + 1
-            r1_ = int(np.ceil(tr)) - 1
-            step = 1
-        else:
-            r0_ = int(np.ceil(orow)) - 1
-            r1_ = int(np.floor(tr)) + 1
-            step = -1
-        n = (r1_ - r0_) * step + 1
-        rr = r1_
-        while n > 0:
-            edge = (rr // TILE) * TILE if step > 0 else (rr // TILE) * TILE + TILE - 1
-            m = min(n, (rr - edge) * step + 1)
-            n -= m
-            if m >= _MIN_STRETCH:
-                r_end = rr - step * (m - 1)
-                if _stretch_clear(
-                    zmax, ncols, (rr - orow) * inv, (r_end - orow) * inv,
-                    oc + (rr - orow) * slope, oc + (r_end - orow) * slope, rr // TILE, False,
-                    zo, s, kd2,
-                ):  # fmt: skip
-                    rr = r_end - step
-                    continue
-            for _ in range(m):
-                t = (rr - orow) * inv
-                cpos = oc + (rr - orow) * slope
-                cc0 = int(np.floor(cpos))
-                if cc0 < 0:
-                    zt = z[rr, 0]
-                elif cc0 >= ncols - 1:
-                    zt = z[rr, ncols - 1]
-                else:
-                    f = cpos - cc0
-                    zt = z[rr, cc0] + f * (z[rr, cc0 + 1] - z[rr, cc0])
-                if zt > zo + t * (s + kd2 * t):
-                    return False
-                rr -= step
-    return True
+        return _walk(z, zmax, oc, orow, zo, dx, tc, dy / dx, s, kd2)
+    return _walk(z.T, zmax.T, orow, oc, zo, dy, tr, dx / dy, s, kd2)
 
 
 @nb.njit(cache=True, parallel=True, nogil=True)
@@ -322,28 +299,9 @@ def _r2_ray(z, oc, orow, zo, th, rx, ry, k, max_d2, ec, er, out, hid):  # type: 
     while u <= span + 1e-9:
         px = oc + u * sx
         py = orow + u * sy
-        if xmajor:
-            c = int(np.rint(px))
-            r0 = int(np.floor(py))
-            if r0 < 0:
-                zt = z[0, c]
-            elif r0 >= nrows - 1:
-                zt = z[nrows - 1, c]
-            else:
-                f = py - r0
-                zt = z[r0, c] + f * (z[r0 + 1, c] - z[r0, c])
-            r = int(np.rint(py))
-        else:
-            r = int(np.rint(py))
-            c0 = int(np.floor(px))
-            if c0 < 0:
-                zt = z[r, 0]
-            elif c0 >= ncols - 1:
-                zt = z[r, ncols - 1]
-            else:
-                f = px - c0
-                zt = z[r, c0] + f * (z[r, c0 + 1] - z[r, c0])
-            c = int(np.rint(px))
+        c = int(np.rint(px))
+        r = int(np.rint(py))
+        zt = _ground_at(z, py, c) if xmajor else _ground_at(z.T, px, r)
         if r < 0:
             r = 0
         elif r > nrows - 1:
