@@ -142,43 +142,63 @@ def _ground_at(zm, minor, major):  # type: ignore[no-untyped-def]
 
 
 @nb.njit(cache=True, inline="always")
+def _stretch_seen(zm, zmaxm, c, step, m, om, on, zo, inv, slope, s, kd2):  # type: ignore[no-untyped-def]
+    """False if one of the ``m`` samples at major pixel columns ``c, c + step, …`` (one
+    tile's worth) rises above the line; passed over at once when its tiles lie below it
+    (:func:`_stretch_clear`)."""
+    if m >= _MIN_STRETCH:
+        c_end = c + step * (m - 1)
+        if _stretch_clear(
+            zmaxm, zm.shape[0], (c - om) * inv, (c_end - om) * inv, on + (c - om) * slope,
+            on + (c_end - om) * slope, c // TILE, zo, s, kd2,
+        ):  # fmt: skip
+            return True
+    for _ in range(m):
+        t = (c - om) * inv
+        if _ground_at(zm, on + (c - om) * slope, c) > zo + t * (s + kd2 * t):
+            return False
+        c += step
+    return True
+
+
+@nb.njit(cache=True, inline="always")
 def _walk(zm, zmaxm, om, on, zo, d, tm, slope, s, kd2):  # type: ignore[no-untyped-def]
     """:func:`_los`'s walk along the ray's major axis, in the axes ``zm[minor, major]``
     (the DEM itself for a ray that runs more along the columns than the rows, its
     transpose otherwise; ``zmaxm`` the same of :func:`tile_max`): ``om, on`` the eye's
     major and minor pixel coordinates, ``tm`` the target's major one, ``d`` = ``tm - om``
     (non-zero), ``slope`` the minor change per major step. False at the first sample
-    above the line ``zo + t (s + kd2 t)``."""
-    n_minor = zm.shape[0]
+    above the line ``zo + t (s + kd2 t)`` found.
+
+    The samples are taken a tile at a time from both ends in turn, the target's end
+    first: a target is most often hidden by the ground near it or near the eye, and the
+    walk stops at the first blocker it meets."""
     inv = 1.0 / d
     if d > 0:
-        m0 = int(np.floor(om)) + 1
-        m1 = int(np.ceil(tm)) - 1
+        front = int(np.floor(om)) + 1
+        back = int(np.ceil(tm)) - 1
         step = 1
     else:
-        m0 = int(np.ceil(om)) - 1
-        m1 = int(np.floor(tm)) + 1
+        front = int(np.ceil(om)) - 1
+        back = int(np.floor(tm)) + 1
         step = -1
-    n = (m1 - m0) * step + 1
-    c = m1
+    n = (back - front) * step + 1
+    from_back = True
     while n > 0:
-        # the samples left in this major tile, walking back towards the eye
-        edge = (c // TILE) * TILE if step > 0 else (c // TILE) * TILE + TILE - 1
-        m = min(n, (c - edge) * step + 1)
-        n -= m
-        if m >= _MIN_STRETCH:
-            c_end = c - step * (m - 1)
-            if _stretch_clear(
-                zmaxm, n_minor, (c - om) * inv, (c_end - om) * inv, on + (c - om) * slope,
-                on + (c_end - om) * slope, c // TILE, zo, s, kd2,
-            ):  # fmt: skip
-                c = c_end - step
-                continue
-        for _ in range(m):
-            t = (c - om) * inv
-            if _ground_at(zm, on + (c - om) * slope, c) > zo + t * (s + kd2 * t):
+        if from_back:  # towards the eye, to the edge of the back sample's tile
+            edge = (back // TILE) * TILE if step > 0 else (back // TILE) * TILE + TILE - 1
+            m = min(n, (back - edge) * step + 1)
+            if not _stretch_seen(zm, zmaxm, back, -step, m, om, on, zo, inv, slope, s, kd2):
                 return False
-            c -= step
+            back -= step * m
+        else:  # towards the target, to the edge of the front sample's tile
+            edge = (front // TILE) * TILE + TILE - 1 if step > 0 else (front // TILE) * TILE
+            m = min(n, (edge - front) * step + 1)
+            if not _stretch_seen(zm, zmaxm, front, step, m, om, on, zo, inv, slope, s, kd2):
+                return False
+            front += step * m
+        n -= m
+        from_back = not from_back
     return True
 
 
