@@ -696,6 +696,82 @@ def _half_link_kernel(  # type: ignore[no-untyped-def]
     return dep, arr, dep_c, arr_c
 
 
+# --------------------------------------------------------------------------- partials
+# The kernels that fold samples into the partial aggregates of
+# ugvplan.models.travel_times.TimeAccumulator live here, beside the maneuver rule that the
+# fused one inlines: numba's cache=True recompiles a cached kernel only when the file that
+# defines it changes, so a kernel that inlined a helper of another file would keep that
+# helper's old code after an edit.
+
+
+@nb.njit(cache=True, inline="always")
+def fold_sample(v, code, s, j, t_min, t_max, t_sum, n_inf, limit, nogo):  # type: ignore[no-untyped-def]
+    """Fold one sample (time ``v``, limiting or NO-GO ``code``) of soil state ``s`` into
+    the partials of row ``j``; returns 1 for a NaN or -inf time (a kernel contract
+    violation, not folded), else 0. The one rule of the partial aggregates
+    (:class:`ugvplan.models.travel_times.TimeAccumulator`)."""
+    if v == np.inf:
+        n_inf[s, j] += 1
+        if nogo[s, j] < 0:
+            nogo[s, j] = code
+        return 0
+    if not (v == v) or v == -np.inf:
+        return 1
+    v32 = np.float32(v)
+    t_sum[s, j] += v32
+    if v32 < t_min[s, j]:
+        t_min[s, j] = v32
+        limit[s, j] = code
+    if v32 > t_max[s, j]:
+        t_max[s, j] = v32
+    return 0
+
+
+@nb.njit(cache=True, parallel=True)
+def accumulate_samples(t, code, offset, t_min, t_max, t_sum, n_inf, limit, nogo):  # type: ignore[no-untyped-def]
+    """Fold samples ``t[r, i]`` (rows in sample order: row r is in state r % 2) into the
+    partials ``[state, offset + i]``.
+
+    Returns the number of NaN or -inf times met (a kernel contract violation).
+    """
+    n_rows, n = t.shape
+    bad = 0
+    for i in nb.prange(n):
+        for r in range(n_rows):
+            bad += fold_sample(
+                t[r, i], code[r, i], r % 2, offset + i, t_min, t_max, t_sum, n_inf, limit, nogo
+            )
+    return bad
+
+
+@nb.njit(cache=True, parallel=True, nogil=True)
+def fold_maneuver_times(  # type: ignore[no-untyped-def]
+    in_link, out_link, turn_deg, geo, flanks, hv, hc, ha, ht, v_flank, c_flank, p,
+    exit_link, n_rows, t_min, t_max, t_sum, n_inf, limit, nogo,
+):  # fmt: skip
+    """Time every maneuver in each soil-state row (:func:`maneuver_sample`) and fold the
+    samples into the partials as they come, without a table of times.
+
+    Returns the NaN or -inf times met (a kernel contract violation) and the maneuvers
+    impassable in the first row.
+    """
+    bad = 0
+    blocked = 0
+    for m in nb.prange(in_link.size):
+        a, b, turning, radius, len_in, len_out, fl_in, fl_out = maneuver_arc(
+            m, in_link, out_link, turn_deg, geo, flanks, p
+        )
+        for r in range(n_rows):
+            t, code = maneuver_sample(
+                r, a, b, turning, radius, len_in, len_out, fl_in, fl_out, hv, hc, ha, ht,
+                v_flank, c_flank, p, exit_link,
+            )  # fmt: skip
+            bad += fold_sample(t, code, r % 2, m, t_min, t_max, t_sum, n_inf, limit, nogo)
+            if r == 0 and t == np.inf:
+                blocked += 1
+    return bad, blocked
+
+
 @dataclass(frozen=True)
 class LinkGeometry:
     """The member-independent geometry of the links, validated once (:func:`link_geometry`).

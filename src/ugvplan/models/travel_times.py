@@ -35,7 +35,6 @@ from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numba as nb
 import numpy as np
 import pandas as pd
 import pyarrow as pa
@@ -49,11 +48,11 @@ from ugvplan.models.mobility import (
     LinkGeometry,
     ModelParams,
     TerrainState,
+    accumulate_samples,
     check_maneuvers,
+    fold_maneuver_times,
     half_link_times_on,
     link_geometry,
-    maneuver_arc,
-    maneuver_sample,
     maneuver_times_on,
     terrain_state,
 )
@@ -376,73 +375,6 @@ def member_times(
 # --------------------------------------------------------------------------- partials
 
 
-@nb.njit(cache=True, inline="always")
-def _fold(v, code, s, j, t_min, t_max, t_sum, n_inf, limit, nogo):  # type: ignore[no-untyped-def]
-    """Fold one sample (time ``v``, limiting or NO-GO ``code``) of soil state ``s`` into
-    the partials of row ``j``; returns 1 for a NaN or -inf time (a kernel contract
-    violation, not folded), else 0. The one rule of the partial aggregates."""
-    if v == np.inf:
-        n_inf[s, j] += 1
-        if nogo[s, j] < 0:
-            nogo[s, j] = code
-        return 0
-    if not (v == v) or v == -np.inf:
-        return 1
-    v32 = np.float32(v)
-    t_sum[s, j] += v32
-    if v32 < t_min[s, j]:
-        t_min[s, j] = v32
-        limit[s, j] = code
-    if v32 > t_max[s, j]:
-        t_max[s, j] = v32
-    return 0
-
-
-@nb.njit(cache=True, parallel=True)
-def _accumulate(t, code, offset, t_min, t_max, t_sum, n_inf, limit, nogo):  # type: ignore[no-untyped-def]
-    """Fold samples ``t[r, i]`` (rows in sample order: row r is in state r % 2) into the
-    partials ``[state, offset + i]``.
-
-    Returns the number of NaN or -inf times met (a kernel contract violation).
-    """
-    n_rows, n = t.shape
-    bad = 0
-    for i in nb.prange(n):
-        for r in range(n_rows):
-            bad += _fold(
-                t[r, i], code[r, i], r % 2, offset + i, t_min, t_max, t_sum, n_inf, limit, nogo
-            )
-    return bad
-
-
-@nb.njit(cache=True, parallel=True, nogil=True)
-def _fold_maneuver_times(  # type: ignore[no-untyped-def]
-    in_link, out_link, turn_deg, geo, flanks, hv, hc, ha, ht, v_flank, c_flank, p,
-    exit_link, n_rows, t_min, t_max, t_sum, n_inf, limit, nogo,
-):  # fmt: skip
-    """Time every maneuver in each soil-state row (:func:`maneuver_sample`) and fold the
-    samples into the partials as they come, without a table of times.
-
-    Returns the NaN or -inf times met (a kernel contract violation) and the maneuvers
-    impassable in the first row.
-    """
-    bad = 0
-    blocked = 0
-    for m in nb.prange(in_link.size):
-        a, b, turning, radius, len_in, len_out, fl_in, fl_out = maneuver_arc(
-            m, in_link, out_link, turn_deg, geo, flanks, p
-        )
-        for r in range(n_rows):
-            t, code = maneuver_sample(
-                r, a, b, turning, radius, len_in, len_out, fl_in, fl_out, hv, hc, ha, ht,
-                v_flank, c_flank, p, exit_link,
-            )  # fmt: skip
-            bad += _fold(t, code, r % 2, m, t_min, t_max, t_sum, n_inf, limit, nogo)
-            if r == 0 and t == np.inf:
-                blocked += 1
-    return bad, blocked
-
-
 @dataclass
 class TimeAccumulator:
     """Partial aggregates of the travel times of ``n`` maneuvers (or half-links), per soil
@@ -508,7 +440,7 @@ class TimeAccumulator:
             raise InputError(
                 f"{t.shape[0]} samples: the samples of a member come in (dry, wet) pairs"
             )
-        bad = _accumulate(
+        bad = accumulate_samples(
             t, code, offset, self.t_min, self.t_max, self.t_sum, self.n_inf, self.limit,
             self.nogo,
         )  # fmt: skip
@@ -530,7 +462,7 @@ class TimeAccumulator:
                 f"{arrays.n_maneuvers} maneuvers in {terrain.n_rows} rows do not fold into "
                 f"partials of {len(self)} maneuvers in (dry, wet) pairs"
             )
-        bad, blocked = _fold_maneuver_times(
+        bad, blocked = fold_maneuver_times(
             arrays.in_link, arrays.out_link, arrays.turn_deg, *terrain.link_tables(),
             self.t_min, self.t_max, self.t_sum, self.n_inf, self.limit, self.nogo,
         )  # fmt: skip
