@@ -298,26 +298,12 @@ def _arc_radius(beta, t_t):  # type: ignore[no-untyped-def]
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
-def _turn(v, code, a_lat, tcode, beta, t_t, p):  # type: ignore[no-untyped-def]
-    """Apply the turn of heading change ``beta`` (radians) on tangent length ``t_t`` to a
-    half-segment's straight limits (see :func:`_straight`): (speed, code)."""
-    if code >= FIRST_NOGO or beta <= 0.0:
-        return v, code
-    return _turn_on_arc(v, code, a_lat, tcode, _arc_radius(beta, t_t), p)
-
-
-@nb.njit(cache=True, nogil=True, inline="always")
-def _turned(v, code, a_lat, tcode, turning, radius, p):  # type: ignore[no-untyped-def]
-    """:func:`_turn` with the arc's radius computed once (``turning``: β > 0)."""
+def _turn(v, code, a_lat, tcode, turning, radius, p):  # type: ignore[no-untyped-def]
+    """Apply a turn (``turning``: heading change β > 0) on an arc of ``radius``
+    (:func:`_arc_radius`, computed once per maneuver) to a half-segment's straight limits
+    (see :func:`_straight`): (speed, code)."""
     if code >= FIRST_NOGO or not turning:
         return v, code
-    return _turn_on_arc(v, code, a_lat, tcode, radius, p)
-
-
-@nb.njit(cache=True, nogil=True, inline="always")
-def _turn_on_arc(v, code, a_lat, tcode, radius, p):  # type: ignore[no-untyped-def]
-    """The turn limit on an arc of ``radius`` (:func:`_arc_radius`) applied to a passable
-    half-segment's straight limits: (speed, code)."""
     # a zero-radius arc is a pivot turn: v_turn = 0, not a steady-state speed, so NO-GO
     # even when R_min = 0 (skid steer)
     if radius < p[_P_RMIN] or not radius > 0.0:
@@ -334,7 +320,8 @@ def _turn_on_arc(v, code, a_lat, tcode, radius, p):  # type: ignore[no-untyped-d
 def _half(gr, side, beta, t_t, mu, fr, soil_nogo, p):  # type: ignore[no-untyped-def]
     """One half-segment: (speed m/s, limiting code); speed 0 when NO-GO."""
     v, code, a_lat, tcode = _straight(gr, side, mu, fr, soil_nogo, p, p[_P_VMAX])
-    return _turn(v, code, a_lat, tcode, beta, t_t, p)
+    turning = beta > 0.0
+    return _turn(v, code, a_lat, tcode, turning, _arc_radius(beta, t_t) if turning else 0.0, p)
 
 
 @nb.njit(cache=True, parallel=True)
@@ -624,7 +611,7 @@ def maneuver_sample(  # type: ignore[no-untyped-def]
     with the turn; ``exit_link``: the whole exit link at the slower of j (with the turn)
     and k. The one rule of a maneuver's time, for every kernel that times maneuvers."""
     # the exit link's first half (in j, from-cell of b), with the turn
-    v_out, c_out = _turned(hv[b, 0, r], hc[b, 0, r], ha[b, 0, r], ht[b, 0, r], turning, radius, p)
+    v_out, c_out = _turn(hv[b, 0, r], hc[b, 0, r], ha[b, 0, r], ht[b, 0, r], turning, radius, p)
     if exit_link:
         # ... and its second half in k, straight
         return _whole_link_time(
@@ -632,7 +619,7 @@ def maneuver_sample(  # type: ignore[no-untyped-def]
             c_flank[b, r], fl_out,
         )  # fmt: skip
     # the entry link's second half (in j, to-cell of a), with the turn
-    v_in, c_in = _turned(hv[a, 1, r], hc[a, 1, r], ha[a, 1, r], ht[a, 1, r], turning, radius, p)
+    v_in, c_in = _turn(hv[a, 1, r], hc[a, 1, r], ha[a, 1, r], ht[a, 1, r], turning, radius, p)
     t1, k1 = _half_time(len_in, v_in, c_in, v_flank[a, r], c_flank[a, r], fl_in)
     t2, k2 = _half_time(len_out, v_out, c_out, v_flank[b, r], c_flank[b, r], fl_out)
     if k1 >= FIRST_NOGO or k2 >= FIRST_NOGO:
