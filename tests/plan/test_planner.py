@@ -19,6 +19,7 @@ from ugvplan.plan.planner import (
     RegionData,
     build_planning_graph,
     hyperpath_table,
+    least_arc_costs,
     likely_routes,
     link_flow,
     most_likely_route,
@@ -160,23 +161,32 @@ def test_heuristic_is_consistent_and_changes_nothing(terrain) -> None:
 
 
 def test_replan_bound_is_consistent_and_changes_no_replan(terrain) -> None:
-    """The re-plans' landmark bound (the larger of the straight line and the times from
-    the start and to the goal): 0 at the node, at least the straight line, consistent on
-    every arc for the least C of any soil state, and a re-plan with it from the middle
-    of the route is the re-plan with the straight line alone, with fewer scans."""
+    """The re-plans' landmark bound (the larger of the straight line and the least costs
+    from the start and to the goal): 0 at the node, at least the straight line,
+    consistent on every arc for the least cost of any soil state at the planner's
+    weight, and a re-plan with it from the middle of the route is the re-plan with the
+    straight line alone, with fewer scans: in either soil state, and at a smaller
+    exposure weight (whose landmarks are its own)."""
     risk = _risk(terrain[0], np.random.default_rng(1).uniform(0, 0.9, len(terrain[0].cells)))
     plan = _plan(terrain, (X0 + 20, Y0 + 130), (X0 + 130, Y0 + 20), risk)
     g, planner = plan.graph, plan.planner
-    assert g.states is not None
+    assert g.states is not None and planner.options.exposure_weight > 0
     node = int(g.tail[plan.route_arcs[len(plan.route_arcs) // 2]])
     h = planner.replan_bound(node)
     line = g.bound_from(node)
     line[node] = 0.0
     assert h[node] == 0.0 and np.all(h >= line) and np.all(np.isfinite(h))
-    least = np.minimum(g.C, g.states.C.min(axis=0)).astype(np.float64)
+    lam, beta = planner.options.exposure_weight, planner.options.block_price
+    least_c = np.minimum(g.C, g.states.C.min(axis=0))
+    least_p = np.minimum(g.p_block, g.states.p_block.min(axis=0))
+    least = (least_c * (1 + lam * g.p + beta * least_p)).astype(np.float64)
+    np.testing.assert_array_equal(least_arc_costs(g, planner.options, lam), least)
     ok = np.isfinite(least)
     assert np.all(h[g.head[ok]] <= h[g.tail[ok]] + least[ok])
     assert np.any(h > line + 1.0)  # the terrain tells more than the straight line
+    # the exposure tells more than the least time: the bound at weight 0 is lower
+    assert np.all(planner.replan_bound(node, 0.0) <= h)
+    assert np.any(planner.replan_bound(node, 0.0) < h - 1.0)
     # the compiled passes equal the bound written out in arrays, to the last bit
     xy, slack = g.link_xy, H_SLACK
     straight = np.hypot(*(xy - xy[node]).T)
@@ -190,14 +200,20 @@ def test_replan_bound_is_consistent_and_changes_no_replan(terrain) -> None:
     want[~reached] = want[reached].max()
     want[node] = 0.0
     np.testing.assert_array_equal(h, want)
-    wet = planner.in_state(1)
+    wet, low = planner.in_state(1), planner.at_weight(0.0)
     assert wet.landmarks() is planner.landmarks()  # computed once, shared
-    for p in (planner, wet):
+    assert low.landmarks() is planner.landmarks(0.0) is not planner.landmarks()
+    for p in (planner, wet, low):
         guided = p.hyperstar.run(node, g.destination, heuristic=p._heuristic(node))
         plain = p.hyperstar.run(node, g.destination, heuristic=line)
         assert guided.origin_cost == plain.origin_cost
         np.testing.assert_array_equal(guided.P, plain.P)
         assert guided.links_scanned < plain.links_scanned
+    # a search at a smaller weight than the planner's is bounded at that weight
+    guided = planner.hyperpath(weight=0.0, origin=node)
+    plain = low.hyperstar.run(node, g.destination, heuristic=line)
+    assert guided.origin_cost == plain.origin_cost
+    np.testing.assert_array_equal(guided.P, plain.P)
 
 
 def test_a_planner_at_another_weight_plans_as_one_built_afresh(terrain) -> None:

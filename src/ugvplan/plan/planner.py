@@ -795,6 +795,22 @@ def arc_costs(
     return cost
 
 
+def least_arc_costs(graph: PlanningGraph, options: PlannerOptions, weight: float) -> np.ndarray:
+    """The least :func:`arc_costs` at exposure weight ``weight`` an arc can have in any
+    plan of ``graph`` (float64, ``inf`` where it is impassable in every state): its costs
+    at the least C and the least blocking probability of the pooled costs and of every
+    soil state. Every belief prices an arc at least there (:meth:`PlanningGraph.under_belief`:
+    C the least of the believed states, p_block a mixture of theirs), and a larger weight
+    only adds exposure, so this bounds every cost searched at ``weight`` or above
+    (float32 rounding is monotone, so the bound holds to the last bit)."""
+    C, p_block = graph.C, graph.p_block
+    if graph.states is not None:
+        C = np.fmin(C, graph.states.C.min(axis=0))
+        p_block = np.fmin(p_block, graph.states.p_block.min(axis=0))
+    least = replace(graph, C=C, p_block=p_block)
+    return np.asarray(arc_costs(least, options, weight), dtype=np.float64)
+
+
 def waiting_time(D: np.ndarray, options: PlannerOptions) -> np.ndarray:
     """The Spiess–Florian waiting term ``W(D)`` of an arc, in seconds (module docstring)."""
     d = np.maximum(np.asarray(D, dtype=np.float64), options.delay_floor_s)
@@ -954,7 +970,7 @@ class Planner:
         self._base = base  # a state's planner: the adjacency and workspace are the base's
         # the re-plans' landmark bounds (:meth:`landmarks`), computed once and shared by
         # every clone (a holder that copy.copy shares)
-        self._landmarks: list[tuple[np.ndarray, np.ndarray]] = []
+        self._landmarks: dict[float, tuple[np.ndarray, np.ndarray]] = {}
         self._landmarks_lock = threading.Lock()
 
     def clone(self) -> Planner:
@@ -1018,13 +1034,14 @@ class Planner:
         if weight is not None and self.options.risk_model == "exposure":
             costs = arc_costs(g, self.options, weight)
         return self.hyperstar.run(
-            o, g.destination, heuristic=self._heuristic(o), costs=costs, blocked=blocked
+            o, g.destination, heuristic=self._heuristic(o, weight), costs=costs, blocked=blocked
         )
 
-    def _heuristic(self, origin: int) -> np.ndarray | None:
-        """The A* bound of a search from ``origin`` (None without a heuristic): from the
-        start the straight-line bound; from any other node (the evaluation's re-plans) the
-        larger of the straight-line and the landmark bounds (:meth:`replan_bound`)."""
+    def _heuristic(self, origin: int, weight: float | None = None) -> np.ndarray | None:
+        """The A* bound of a search from ``origin`` on the costs at exposure weight
+        ``weight`` (default the options'; None without a heuristic): from the start the
+        straight-line bound; from any other node (the evaluation's re-plans) the larger of
+        the straight-line and the landmark bounds (:meth:`replan_bound`)."""
         g = self.graph
         if g.heuristic_kind == "none":
             return None
@@ -1032,36 +1049,47 @@ class Planner:
             h = g.heuristic
             h[origin] = 0.0
             return h
-        return self.replan_bound(origin)
+        return self.replan_bound(origin, weight)
 
-    def landmarks(self) -> tuple[np.ndarray, np.ndarray]:
-        """The least undelayed time from the start to every node and from every node to
-        the goal, over every arc at the least C of any soil state (``inf`` where there is
-        no way): the landmarks of :meth:`replan_bound`. Two searches, run once for the
-        planner, its states and its clones."""
+    def landmarks(self, weight: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The least planner cost at exposure weight ``weight`` (default the options')
+        from the start to every node and from every node to the goal, over every arc at
+        the least C and the least blocking probability of any soil state (``inf`` where
+        there is no way): the landmarks of :meth:`replan_bound`. Two searches per weight,
+        run once for the planner, its states, its clones and its other weights
+        (:meth:`at_weight`)."""
         base = self._base if self._base is not None else self
+        w = self._weight(weight)
         with base._landmarks_lock:
-            if not base._landmarks:
+            hit = base._landmarks.get(w)
+            if hit is None:
                 g = base.graph
-                c = np.asarray(g.C, np.float64)
-                if g.states is not None:
-                    c = np.fmin(c, np.min(g.states.C, axis=0).astype(np.float64))
-                from_start, _ = base.paths.tree(c, g.origin)
-                to_goal, _ = base.backward_paths.tree(c, g.destination)
-                base._landmarks.append((from_start, to_goal))
-        return base._landmarks[0]
+                cost = least_arc_costs(g, self.options, w)
+                from_start, _ = base.paths.tree(cost, g.origin)
+                to_goal, _ = base.backward_paths.tree(cost, g.destination)
+                hit = base._landmarks[w] = (from_start, to_goal)
+        return hit
 
-    def replan_bound(self, node: int) -> np.ndarray:
-        """A consistent lower bound of the undelayed time from ``node`` to every node:
-        the largest of the straight-line bound, ``d_s(v) − d_s(node)`` and ``d_g(node) −
-        d_g(v)`` (``d_s``, ``d_g``: the :meth:`landmarks`, times from the start and to
-        the goal), each a bound by the triangle inequality on the least C, so on every
-        cost the planner searches (a soil state's, a belief's, without arcs found
-        blocked: all at least that C). The straight line alone ignores the terrain; the
-        landmarks know it, so a re-plan's search settles fewer nodes, with exactly the
-        same result (``docs/models/planner.md``, The heuristic)."""
+    def _weight(self, weight: float | None) -> float:
+        """The exposure weight the costs of a search are at (0 under the thesis model,
+        whose costs have none)."""
+        if self.options.risk_model != "exposure":
+            return 0.0
+        return float(self.options.exposure_weight if weight is None else weight)
+
+    def replan_bound(self, node: int, weight: float | None = None) -> np.ndarray:
+        """A consistent lower bound of the planner cost at exposure weight ``weight``
+        (default the options') from ``node`` to every node: the largest of the
+        straight-line bound, ``d_s(v) − d_s(node)`` and ``d_g(node) − d_g(v)`` (``d_s``,
+        ``d_g``: the :meth:`landmarks` at that weight, least costs from the start and to
+        the goal), each a bound by the triangle inequality on the least cost of every arc,
+        so on every cost the planner searches at that weight or a larger one (a soil
+        state's, a belief's, without arcs found blocked: all at least that cost). The
+        straight line alone ignores the terrain and the exposure; the landmarks know both,
+        so a re-plan's search settles fewer nodes, with exactly the same result
+        (``docs/models/planner.md``, The heuristic)."""
         g = self.graph
-        from_start, to_goal = self.landmarks()
+        from_start, to_goal = self.landmarks(weight)
         node = int(node)
         h = g.bound_from(node)
         _raise_to_landmarks(h, node, H_SLACK, from_start, to_goal)
