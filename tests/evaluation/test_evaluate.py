@@ -802,6 +802,46 @@ def test_prices_under_a_mixed_belief_as_the_formula_says():
     assert priced.C.dtype == priced.D.dtype == priced.p_block.dtype == np.float32
 
 
+def test_prices_updated_where_the_belief_changed_equal_prices_afresh():
+    """:class:`BeliefPrices` re-priced arc by arc where the belief moved equals the arcs
+    priced afresh (:meth:`PlanningGraph.under_belief` and :func:`arc_costs`) to the last
+    bit, after each of a run of updates: small patches, a belief made certain everywhere
+    (the state's own arrays) and mixed again."""
+    from ugvplan.plan.planner import BeliefPrices, StateCosts, arc_costs
+
+    plan = belief_plan()
+    options = plan.options
+    rng = np.random.default_rng(12)
+    n = 3000
+    C = rng.uniform(1, 50, (2, n)).astype(np.float32)
+    D = rng.uniform(0, 9, (2, n)).astype(np.float32)
+    C[1, rng.random(n) < 0.3] = np.inf
+    D[~np.isfinite(C)] = np.inf
+    pb = np.where(np.isfinite(C), rng.uniform(0, 0.8, (2, n)), 1.0).astype(np.float32)
+    states = StateCosts(C=C, D=D, p_block=pb, mean=C)
+    g = replace(plan.graph, C=np.fmin(C[0], C[1]), D=np.zeros(n, np.float32),
+                p_block=pb.mean(axis=0), p=rng.uniform(0, 1, n).astype(np.float32),
+                R_max=np.zeros(n, np.float32), allowed=np.ones(n, bool), states=states)  # fmt: skip
+    wet = np.full(n, 0.5)
+    prices = BeliefPrices(g, options, wet)
+    states_before = (C.copy(), D.copy(), pb.copy())
+    for step in range(8):
+        if step == 4:
+            arcs = np.arange(n)
+            wet[:] = 0.0  # certain: dry everywhere
+        else:
+            arcs = rng.choice(n, 300, replace=False)
+            wet[arcs] = rng.uniform(0, 1, arcs.size)
+        done = prices.update(arcs, wet[arcs])
+        assert isinstance(done, slice) == (step in (4, 5))  # to and from certainty
+        fresh = g.under_belief(wet, options)
+        for name in ("C", "D", "p_block", "allowed"):
+            np.testing.assert_array_equal(getattr(prices.graph, name), getattr(fresh, name))
+        np.testing.assert_array_equal(prices.costs, arc_costs(fresh, options))
+    for before, now in zip(states_before, (C, D, pb), strict=True):
+        np.testing.assert_array_equal(before, now)  # the states' own arrays untouched
+
+
 def test_prices_under_a_belief_by_hand():
     """A certain belief gives the state's own costs (its blocked arcs not allowed); an
     even one the pooled blocking probability, the least C and the largest C + D."""

@@ -89,8 +89,8 @@ from ugvplan.plan.planner import (
     KIND_ARRIVE,
     KIND_DEPART,
     KIND_MANEUVER,
+    BeliefPrices,
     Plan,
-    PlannerOptions,
     PlanningGraph,
     RegionData,
     RoutesToGoal,
@@ -568,7 +568,7 @@ class Evaluator:
         self.paths = plan.planner.paths
         self.lam = plan.options.exposure_weight if plan.options.risk_model == "exposure" else 0.0
         # realized-cost multiplier per arc, consistent with the planner's costs
-        self.cost_factor = _cost_factor(g, plan.options)
+        self.cost_factor = _cost_factor(g.C, arc_costs(g, plan.options))
         self.to_goal = g.bound_from(g.destination) if g.h_scale > 0 else None
         # the blind baselines re-plan on trees of cheapest routes to the goal; the fastest
         # on C over every arc is also every strategy's last resort (:class:`_Policy`)
@@ -1232,7 +1232,9 @@ class _BeliefPolicy(_Policy):
         else:
             self.planners = [ev.planner.in_state(s) for s in (0, 1)]
             self.res = [plan.states[n].result if n in plan.states else None for n in ("dry", "wet")]
-            self.factors = [_cost_factor(p.graph, plan.options) for p in self.planners]
+            self.factors = [
+                _cost_factor(p.graph.C, arc_costs(p.graph, plan.options)) for p in self.planners
+            ]
         self.acc: list[_AcceptedArcs | None] = [
             _AcceptedArcs(g, r) if r is not None else None for r in self.res
         ]
@@ -1370,6 +1372,7 @@ class SpatialSoilBelief:
         self.logit = np.full(
             self.x.size, 0.0 if certain else math.log(self.prior) - math.log1p(-self.prior)
         )
+        self._changed = np.ones(self.x.size, dtype=bool)  # cells changed since asked
 
     def update(self, arcs: np.ndarray, t: np.ndarray) -> None:
         """Fold in the arcs sensed for the first time among ``arcs`` (realized times ``t``
@@ -1394,6 +1397,7 @@ class SpatialSoilBelief:
             around = np.asarray(around, dtype=np.int64)
             d2 = (self.x[around] - self.x[c]) ** 2 + (self.y[around] - self.y[c]) ** 2
             self.logit[around] += np.exp(-d2 / (self.corr * self.corr)) * e
+            self._changed[around] = True
 
     def wet_probability(self, cells: np.ndarray) -> np.ndarray:
         """P(wet) at ``cells``."""
@@ -1403,6 +1407,13 @@ class SpatialSoilBelief:
         with np.errstate(over="ignore"):
             out: np.ndarray = 1.0 / (1.0 + np.exp(-np.clip(self.logit[cells], -700, 700)))
         return out
+
+    def changed_arcs(self) -> np.ndarray:
+        """The arcs whose P(wet) may have changed since the last call (every arc on the
+        first)."""
+        arcs = np.flatnonzero(self._changed[self.arc_cell])
+        self._changed[:] = False
+        return arcs
 
     def arc_wet_probability(self, arcs: np.ndarray | None = None) -> np.ndarray:
         """P(wet) at the cells ``arcs`` cross (every arc's when None: computed per cell,
@@ -1429,6 +1440,7 @@ class _SpatialBeliefPolicy(_HyperpathPolicy):
         super().__init__(ev, by_p=False, rng=np.random.default_rng(0))  # by_p: no draws
         g = ev.graph
         self.belief: SpatialSoilBelief | None = None
+        self.prices: BeliefPrices | None = None  # the arcs priced under it (first re-plan)
         if g.states is not None and ev.plan.states:
             cx, cy = ev.world.cell_xy
             corr = ev.settings.soil[2]
@@ -1456,14 +1468,31 @@ class _SpatialBeliefPolicy(_HyperpathPolicy):
             if np.abs(now - self.flow_wet).max(initial=0.0) >= SPATIAL_REPLAN_SHIFT:
                 self.stale = True
 
+    def _priced(self) -> BeliefPrices:
+        """The arcs priced under the belief now, and their cost per second
+        (``self.factor``): priced afresh on the first plan, then again only where the
+        belief changed since."""
+        belief = self.belief
+        assert belief is not None
+        arcs = belief.changed_arcs()
+        if self.prices is None:
+            options = self.ev.plan.options
+            self.prices = BeliefPrices(self.ev.graph, options, belief.arc_wet_probability())
+            self.factor = _cost_factor(self.prices.graph.C, self.prices.costs)
+        elif arcs.size:
+            done = self.prices.update(arcs, belief.arc_wet_probability(arcs))
+            self.factor[done] = _cost_factor(self.prices.graph.C[done], self.prices.costs[done])
+        return self.prices
+
     def _replan(self, node: int, blocked: np.ndarray) -> bool:
         ev = self.ev
         if self.belief is None:
             return super()._replan(node, blocked)
-        g = ev.graph.under_belief(self.belief.arc_wet_probability(), ev.plan.options)
-        costs = arc_costs(g, ev.plan.options)
-        res = ev.planner.hyperpath_on(g, origin=node, blocked=blocked | ~g.allowed, costs=costs)
-        self.factor = _cost_factor(g, ev.plan.options, costs)
+        prices = self._priced()
+        g = prices.graph
+        res = ev.planner.hyperpath_on(
+            g, origin=node, blocked=blocked | ~g.allowed, costs=prices.costs
+        )
         if res.status != "ok":
             self.res = None
             return False
@@ -1473,17 +1502,14 @@ class _SpatialBeliefPolicy(_HyperpathPolicy):
         return True
 
 
-def _cost_factor(
-    graph: PlanningGraph, options: PlannerOptions, costs: np.ndarray | None = None
-) -> np.ndarray:
-    """The planner's cost per second of each arc (``arc_costs / C``, from ``costs`` when
-    given; 1 where C = 0)."""
-    if costs is None:
-        costs = arc_costs(graph, options)
+def _cost_factor(C: np.ndarray, costs: np.ndarray) -> np.ndarray:
+    """The planner's cost per second of arcs of undelayed time ``C`` and planner costs
+    ``costs`` (``costs / C``; 1 where C = 0), float32; element by element, so the same
+    on any subset of arcs."""
     with np.errstate(divide="ignore", invalid="ignore"):
-        f: np.ndarray = costs / np.where(graph.C > 0, graph.C, 1)
+        f: np.ndarray = costs / np.where(C > 0, C, 1)
         f = f.astype(np.float32)
-    f[graph.C <= 0] = 1.0
+    f[C <= 0] = 1.0
     return f
 
 

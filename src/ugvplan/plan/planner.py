@@ -418,7 +418,7 @@ class PlanningGraph:
         st = self.states
         wet = np.asarray(wet, dtype=np.float64)
         some_wet = bool((wet > BELIEF_EPS).any())
-        if not some_wet or not (wet < 1.0 - BELIEF_EPS).any():
+        if not _mixes_states(wet):
             # one state everywhere: that state's own arrays
             s = int(some_wet)
             C, D, p_block = st.C[s], st.D[s], st.p_block[s]
@@ -436,6 +436,66 @@ class PlanningGraph:
             p_block=p_block,
             allowed=allowed_arcs(p_block, self.R_max, options) & passable,
         )
+
+
+def _mixes_states(wet: np.ndarray) -> bool:
+    """Whether a belief P(wet) per arc weighs both soil states somewhere
+    (:meth:`PlanningGraph.under_belief` prices it arc by arc; else it gives the one
+    state's own arrays)."""
+    return bool((wet > BELIEF_EPS).any()) and bool((wet < 1.0 - BELIEF_EPS).any())
+
+
+class BeliefPrices:
+    """The prices of a planning graph's arcs under a belief P(wet) per arc that changes
+    in places (the evaluation's spatial belief): ``graph``, the arcs priced as
+    :meth:`PlanningGraph.under_belief` prices them (C, D, p_block, the allowed arcs), and
+    ``costs``, their :func:`arc_costs`, to the last bit. :meth:`update` re-prices only the
+    arcs whose belief changed.
+
+    Parameters
+    ----------
+    graph : PlanningGraph
+        A graph with per-state costs.
+    options : PlannerOptions
+        The planner's options (its exposure weight and policy on blocking).
+    wet : ndarray of float
+        P(wet) per arc.
+    """
+
+    def __init__(self, graph: PlanningGraph, options: PlannerOptions, wet: np.ndarray) -> None:
+        if graph.states is None:
+            raise ValueError("prices under a belief need a graph with per-state costs")
+        self.base = graph
+        self.options = options
+        self.wet = np.array(wet, dtype=np.float64)
+        self._price_all()
+
+    def _price_all(self) -> None:
+        g = self.base.under_belief(self.wet, self.options)
+        # arrays of its own, as update writes into them (under_belief shares some)
+        self.graph = replace(
+            g, C=g.C.copy(), D=g.D.copy(), p_block=g.p_block.copy(), allowed=g.allowed.copy()
+        )
+        self.costs = np.array(arc_costs(self.graph, self.options))
+        self._mixed = _mixes_states(self.wet)
+
+    def update(self, arcs: np.ndarray, wet: np.ndarray) -> np.ndarray | slice:
+        """Set P(wet) of ``arcs`` to ``wet`` and price them again; every arc when the
+        belief starts or stops weighing both states (under_belief prices a certain belief
+        by the state's own arrays). Returns the arcs priced (``slice(None)``: all)."""
+        self.wet[arcs] = wet
+        if not (self._mixed and _mixes_states(self.wet)):
+            self._price_all()
+            return slice(None)
+        b, st, g = self.base, self.base.states, self.graph
+        assert st is not None
+        C, D, p_block, passable = _price_under_belief(
+            self.wet[arcs], BELIEF_EPS, st.C[:, arcs], st.D[:, arcs], st.p_block[:, arcs], b.C[arcs]
+        )
+        g.C[arcs], g.D[arcs], g.p_block[arcs] = C, D, p_block
+        g.allowed[arcs] = allowed_arcs(p_block, b.R_max[arcs], self.options) & passable
+        self.costs[arcs] = priced_costs(C, b.p[arcs], p_block, self.options)
+        return arcs
 
 
 @nb.njit(cache=True, nogil=True)
@@ -787,11 +847,23 @@ def arc_costs(
 ) -> np.ndarray:
     """Planner cost per arc: ``C · (1 + λ · p + β · p_block)`` (exposure model; λ the
     exposure weight, β the block price) or ``C · (1 + β · p_block)`` (thesis)."""
+    return priced_costs(graph.C, graph.p, graph.p_block, options, weight)
+
+
+def priced_costs(
+    C: np.ndarray,
+    p: np.ndarray,
+    p_block: np.ndarray,
+    options: PlannerOptions,
+    weight: float | None = None,
+) -> np.ndarray:
+    """:func:`arc_costs` of arcs given by their C, exposure p and p_block (any subset of
+    a graph's arcs: the same values, element by element)."""
     beta = options.block_price
     if options.risk_model == "thesis":
-        return graph.C * (1.0 + beta * graph.p_block) if beta else graph.C
+        return C * (1.0 + beta * p_block) if beta else C
     lam = options.exposure_weight if weight is None else float(weight)
-    cost: np.ndarray = graph.C * (1.0 + lam * graph.p + beta * graph.p_block)
+    cost: np.ndarray = C * (1.0 + lam * p + beta * p_block)
     return cost
 
 
@@ -807,8 +879,7 @@ def least_arc_costs(graph: PlanningGraph, options: PlannerOptions, weight: float
     if graph.states is not None:
         C = np.fmin(C, graph.states.C.min(axis=0))
         p_block = np.fmin(p_block, graph.states.p_block.min(axis=0))
-    least = replace(graph, C=C, p_block=p_block)
-    return np.asarray(arc_costs(least, options, weight), dtype=np.float64)
+    return np.asarray(priced_costs(C, graph.p, p_block, options, weight), dtype=np.float64)
 
 
 def waiting_time(D: np.ndarray, options: PlannerOptions) -> np.ndarray:
