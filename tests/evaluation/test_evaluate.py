@@ -227,6 +227,42 @@ def test_terrain_evaluation_is_reproducible_and_bounded(lidar, hmmwv, soils):
     assert not np.allclose(c["time_s"].to_numpy(), a["time_s"].to_numpy(), equal_nan=True)
 
 
+def test_an_evaluator_sharing_with_another_drives_as_one_of_its_own(lidar, hmmwv, soils):
+    """The held-out trade-off's evaluator of a λ: its plan with the graph's baseline
+    routes handed over equals the plan searching them, and its evaluator built ``like``
+    the plan's (sharing the trees on C and C + D, the sensor and the arc pieces) and
+    handed each realization's oracle gives the rows of an evaluator of its own, the
+    objective oracle's aside (and the regret it gives)."""
+    observers = pd.DataFrame({"x": [429400.0], "y": [5150720.0], "height_m": [1.5]})
+    world = _world(lidar, hmmwv, soils, observers)
+    settings = EvaluationSettings(realizations=4, seed=3)
+    plan = lidar[3]
+    base = Evaluator(plan, world, settings)
+    at = plan.planner.at_weight(4.0)
+    searched = plan_graph(plan.graph, at.options, sweep=False, planner=at, states=False)
+    handed = plan_graph(plan.graph, at.options, sweep=False, planner=at, states=False,
+                        baselines=plan.baselines)  # fmt: skip
+    assert handed.summary == searched.summary
+    own = Evaluator(searched, world, settings)
+    shared = Evaluator(handed, world, settings, like=base)
+    assert shared.tree("fastest_C") is base.tree("fastest_C") is shared.last_resort
+    assert shared.tree("priced_route") is not base.tree("priced_route")
+    assert shared.tree("most_likely_route") is None
+    for r in range(4):
+        real = own.realization(r)
+        want = pd.DataFrame(own._one(r, real))
+        got = pd.DataFrame(shared._one(r, real, oracle=base._oracle(real)))
+        want = want[want["strategy"] != "oracle_objective"].reset_index(drop=True)
+        assert want["arrived"].any()
+        pd.testing.assert_frame_equal(
+            got.drop(columns="regret_objective_s"), want.drop(columns="regret_objective_s")
+        )
+        assert got["regret_objective_s"].isna().all()
+    with pytest.raises(ValueError, match="same graph"):
+        Evaluator(plan_graph(replace(plan.graph), plan.options, sweep=False), world,
+                  settings, like=base)  # fmt: skip
+
+
 def test_exposure_is_zero_with_observers_that_see_nothing(lidar, hmmwv, soils):
     blind = pd.DataFrame({"x": [429270.0], "y": [5150500.0], "height_m": [1.5],
                           "max_range_m": [5.0]})  # fmt: skip

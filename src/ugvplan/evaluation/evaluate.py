@@ -558,7 +558,13 @@ class Evaluator:
     settings : EvaluationSettings
     """
 
-    def __init__(self, plan: Plan, world: TerrainWorld, settings: EvaluationSettings) -> None:
+    def __init__(
+        self,
+        plan: Plan,
+        world: TerrainWorld,
+        settings: EvaluationSettings,
+        like: Evaluator | None = None,
+    ) -> None:
         self.plan = plan
         self.world = world
         self.settings = settings
@@ -569,31 +575,83 @@ class Evaluator:
         self.lam = plan.options.exposure_weight if plan.options.risk_model == "exposure" else 0.0
         # realized-cost multiplier per arc, consistent with the planner's costs
         self.cost_factor = _cost_factor(g.C, arc_costs(g, plan.options))
-        self.to_goal = g.bound_from(g.destination) if g.h_scale > 0 else None
-        # the blind baselines re-plan on trees of cheapest routes to the goal; the fastest
-        # on C over every arc is also every strategy's last resort (:class:`_Policy`)
-        self._trees = {
-            "fastest_C": plan.planner.route_to_goal(g.C),
-            "fastest_C_plus_D": plan.planner.route_to_goal(np.where(g.allowed, g.C + g.D, np.inf)),
-        }
-        self.last_resort = self._trees["fastest_C"]
         # the planner's own cost of a single route: the priced cost plus the
         # Spiess-Florian waiting term 1/F of the arc (what a hyperpath of one arc per node
         # would charge)
         with np.errstate(divide="ignore"):
             wait = np.where(plan.F > 0, 1.0 / plan.F, np.inf)
         self.priced = np.where(g.allowed, arc_costs(g, plan.options) + wait, np.inf)
-        self._trees["priced_route"] = plan.planner.route_to_goal(self.priced)
         # the exposure price of a realized second: the objective of the objective oracle,
         # and the cost of an arc sensed passable (its block price and wait are known)
         self.exposure_factor = (1.0 + self.lam * np.asarray(g.p, dtype=np.float64)).astype(
             np.float64
         )
-        self._pieces = _ArcPieces(g, world.link_flanks, world.link_length_m)
-        radius = settings.sensing_radius_m
-        cx, cy = world.cell_xy if radius > 0 else (np.zeros(0), np.zeros(0))
-        self.sensor = _Sensor(g, self.paths, np.asarray(cx), np.asarray(cy), radius)
+        # the route strategies re-plan on trees of cheapest routes to the goal, built on
+        # first use (:meth:`tree`); the trees on C and C + D and what else depends on the
+        # graph alone are shared with ``like``, an evaluator of another plan of the graph
+        self._trees: dict[str, RoutesToGoal] = {}
+        self._lock: threading.Lock
+        self._graph_trees: dict[str, RoutesToGoal]
+        self.to_goal: np.ndarray | None
+        self._pieces: _ArcPieces
+        self.sensor: _Sensor
+        if like is not None:
+            if like.graph is not g:
+                raise ValueError("an evaluator shares only with one of the same graph")
+            self._lock = like._lock
+            self._graph_trees = like._graph_trees
+            self.to_goal = like.to_goal
+            self._pieces = like._pieces
+            self.sensor = like.sensor
+        else:
+            self._lock = threading.Lock()
+            self._graph_trees = {}
+            self.to_goal = g.bound_from(g.destination) if g.h_scale > 0 else None
+            self._pieces = _ArcPieces(g, world.link_flanks, world.link_length_m)
+            radius = settings.sensing_radius_m
+            cx, cy = world.cell_xy if radius > 0 else (np.zeros(0), np.zeros(0))
+            self.sensor = _Sensor(g, self.paths, np.asarray(cx), np.asarray(cy), radius)
         self._cell_tree: cKDTree | None = getattr(self.sensor, "tree", None)
+
+    #: The trees of :meth:`tree` that depend on the graph alone (not on the plan's λ).
+    GRAPH_TREES = ("fastest_C", "fastest_C_plus_D")
+
+    def tree(self, name: str) -> RoutesToGoal | None:
+        """The tree of cheapest routes to the goal that route strategy ``name`` re-plans
+        on (None for one without: ``most_likely_route``), built on first use and shared
+        by this evaluator's clones: ``fastest_C`` on C over every arc (also every
+        strategy's last resort, :class:`_Policy`), ``fastest_C_plus_D`` on C + D over the
+        arcs the planner allows, ``priced_route`` on the priced cost."""
+        if name not in (*self.GRAPH_TREES, "priced_route"):
+            return None
+        trees = self._graph_trees if name in self.GRAPH_TREES else self._trees
+        with self._lock:
+            hit = trees.get(name)
+            if hit is None:
+                g = self.graph
+                if name == "fastest_C":
+                    weight = g.C
+                elif name == "fastest_C_plus_D":
+                    weight = np.where(g.allowed, g.C + g.D, np.inf)
+                else:
+                    weight = self.priced
+                hit = trees[name] = self.planner.route_to_goal(weight)
+        return hit
+
+    @property
+    def priced_tree(self) -> RoutesToGoal:
+        """The tree of cheapest priced routes (``priced_route``'s, and where
+        ``replanning_route`` starts)."""
+        tree = self.tree("priced_route")
+        assert tree is not None
+        return tree
+
+    @property
+    def last_resort(self) -> RoutesToGoal:
+        """The tree every strategy falls back to (:data:`LAST_RESORT`)."""
+        tree = self.tree("fastest_C")
+        assert tree is not None
+        return tree
 
     @property
     def cell_tree(self) -> cKDTree:
@@ -746,12 +804,22 @@ class Evaluator:
         return other
 
     def _one(
-        self, r: int, real: Realization | None = None, strategies: tuple = STRATEGIES
+        self,
+        r: int,
+        real: Realization | None = None,
+        strategies: tuple = STRATEGIES,
+        oracle: Run | None = None,
     ) -> list[dict]:
-        """The rows of realization ``r``: one per strategy (the oracles always run)."""
+        """The rows of realization ``r``: one per strategy and the oracles'. Given the
+        realization's ``oracle`` run (the same for every plan of the graph), it is not
+        searched again, and the objective oracle is left out (its row, and the
+        ``regret_objective_s`` it gives, with it)."""
         real = self.realization(r) if real is None else real
-        oracle = self._oracle(real)
-        runs = {"oracle": oracle, "oracle_objective": self._oracle_objective(real)}
+        if oracle is None:
+            oracle = self._oracle(real)
+            runs = {"oracle": oracle, "oracle_objective": self._oracle_objective(real)}
+        else:
+            runs = {"oracle": oracle}
         driven = [n for n in strategies if n in DRIVEN]
         if oracle.arrived:
             for name in driven:
@@ -780,7 +848,7 @@ class Evaluator:
                     "objective_s": objective[name] if ok else np.nan,
                     "regret_objective_s": (
                         objective[name] - objective["oracle_objective"]
-                        if ok and runs["oracle_objective"].arrived
+                        if ok and "oracle_objective" in runs and runs["oracle_objective"].arrived
                         else np.nan
                     ),
                     "exposure_s": ex if ok else np.nan,
@@ -941,27 +1009,32 @@ def heldout_tradeoff(
         # λ's planner and evaluator at a time, so the memory is that of one plan
         reals = [world.realize(leg.graph, r, val) for r in range(n)]
         base = Evaluator(leg, world, val)
+        # the oracle of a realization is the same for every λ (the same graph); the
+        # objective oracle, which depends on λ, judges no point and is not searched
+        oracles = [base._oracle(real) for real in reals]
         tables: dict[object, pd.DataFrame] = {"baselines": pd.DataFrame([
-            row for r, real in enumerate(reals)
-            for row in base._one(r, real, strategies=("fastest_C", "priced_route"))
+            row for r, (real, oracle) in enumerate(zip(reals, oracles, strict=True))
+            for row in base._one(r, real, ("fastest_C", "priced_route"), oracle)
         ])}  # fmt: skip
-        del base
         for lam in sorted(options.tradeoff_weights):
             # the leg's planner at λ: its search structures, no soil-state plans (the
-            # strategy judged does not use them)
+            # strategy judged does not use them), the baseline routes of the graph
             at = leg.planner.at_weight(lam)
             try:
-                p = plan_graph(leg.graph, at.options, sweep=False, planner=at, states=False)
+                p = plan_graph(
+                    leg.graph, at.options, sweep=False, planner=at, states=False,
+                    baselines=leg.baselines,
+                )  # fmt: skip
             except InputError:
                 continue
-            ev = Evaluator(p, world, val)
+            ev = Evaluator(p, world, val, like=base)
             tables[lam] = pd.DataFrame([
-                row for r, real in enumerate(reals)
-                for row in ev._one(r, real, ("hyperpath_adaptive",))
+                row for r, (real, oracle) in enumerate(zip(reals, oracles, strict=True))
+                for row in ev._one(r, real, ("hyperpath_adaptive",), oracle)
             ])  # fmt: skip
             del ev, p, at
         per_leg.append(tables)
-        del reals
+        del reals, base, oracles
     rows = {
         key: join_leg_runs([t[key] for t in per_leg])
         for key in per_leg[0]
@@ -1524,7 +1597,7 @@ class _RoutePolicy(_Policy):
 
     def __init__(self, ev: Evaluator, name: str, tree: RoutesToGoal | None = None) -> None:
         super().__init__(ev)
-        self.tree = tree if tree is not None else ev._trees.get(name)
+        self.tree = tree if tree is not None else ev.tree(name)
         if self.tree is None:
             self._set_route(ev.plan.route_arcs)
         else:
@@ -1561,7 +1634,7 @@ class _ReplanningPolicy(_Policy):
         super().__init__(ev)
         self.weight = ev.priced.astype(np.float64, copy=True)
         self.seen = np.zeros(ev.graph.n_arcs, dtype=bool)
-        self._set_route(ev._trees["priced_route"].route(ev.graph.origin))
+        self._set_route(ev.priced_tree.route(ev.graph.origin))
         self.on_route = np.zeros(ev.graph.n_arcs, dtype=bool)
         self._mark_route()
         self._repair: RouteRepair | None = None  # built on the first re-plan
@@ -1602,7 +1675,7 @@ class _ReplanningPolicy(_Policy):
         ev = self.ev
         g = ev.graph
         if self._repair is None:
-            tree = ev._trees["priced_route"]
+            tree = ev.priced_tree
             self._repair = RouteRepair(
                 ev.paths, ev.planner.backward_paths, tree.weight, tree.to_goal,
                 g.destination, g.link_xy, g.h_scale,

@@ -1492,6 +1492,7 @@ def plan_graph(
     sweep: bool = True,
     planner: Planner | None = None,
     states: bool = True,
+    baselines: dict[str, np.ndarray] | None = None,
 ) -> Plan:
     """Plan on an assembled planning graph (see :func:`plan_mission`).
 
@@ -1507,6 +1508,9 @@ def plan_graph(
     states : bool
         Plan the soil states' hyperpaths and the contingency too (when the graph has
         per-state costs).
+    baselines : dict, optional
+        The baseline routes of ``graph`` (``Plan.baselines`` of another plan of it: they
+        depend on the graph alone), instead of searching them again.
 
     Raises
     ------
@@ -1519,12 +1523,13 @@ def plan_graph(
     if result.status != "ok":
         raise InputError(f"the goal is unreachable from the start: {_why_unreachable(planner)}")
     route = most_likely_route(graph, result)
-    allowed_C = np.where(graph.allowed, graph.C, np.inf)
-    baselines = {
-        "fastest_C_allowed": planner.shortest(allowed_C),
-        "fastest_C_plus_D": planner.shortest(allowed_C + graph.D),
-        "fastest_C": planner.shortest(graph.C),
-    }
+    if baselines is None:
+        allowed_C = np.where(graph.allowed, graph.C, np.inf)
+        baselines = {
+            "fastest_C_allowed": planner.shortest(allowed_C),
+            "fastest_C_plus_D": planner.shortest(allowed_C + graph.D),
+            "fastest_C": planner.shortest(graph.C),
+        }
     n_links = graph.n_nodes - 2
     chosen = {options.exposure_weight: result} if options.risk_model == "exposure" else {}
     tradeoff = tradeoff_sweep(planner, n_links, chosen) if sweep else []
