@@ -794,28 +794,47 @@ def test_the_spatial_belief_is_the_global_one_for_one_patch():
     assert far.wet_probability(np.array([3]))[0] == pytest.approx(0.3)
 
 
+def _random_states_graph(
+    graph: PlanningGraph,
+    rng: np.random.Generator,
+    n: int,
+    dry_impassable: float,
+    max_p_block: float,
+) -> PlanningGraph:
+    """``graph`` made of ``n`` arcs with random per-state costs: C in [1, 50] s and D in
+    [0, 9] s per state, a share ``dry_impassable`` of the arcs impassable dry and 0.3 wet
+    (D and p_block then inf and 1), p_block up to ``max_p_block``, random exposure; the
+    pooled C the least of the states' (7 s where both are impassable)."""
+    from ugvplan.plan.planner import StateCosts
+
+    C = rng.uniform(1, 50, (2, n)).astype(np.float32)
+    D = rng.uniform(0, 9, (2, n)).astype(np.float32)
+    if dry_impassable:
+        C[0, rng.random(n) < dry_impassable] = np.inf
+    C[1, rng.random(n) < 0.3] = np.inf
+    D[~np.isfinite(C)] = np.inf
+    pb = np.where(np.isfinite(C), rng.uniform(0, max_p_block, (2, n)), 1.0).astype(np.float32)
+    pooled = np.fmin(C[0], C[1])
+    pooled[~np.isfinite(pooled)] = 7.0
+    states = StateCosts(C=C, D=D, p_block=pb, mean=C)
+    return replace(graph, C=pooled, D=np.zeros(n, np.float32), p_block=pb.mean(axis=0),
+                   p=rng.uniform(0, 1, n).astype(np.float32), R_max=np.zeros(n, np.float32),
+                   allowed=np.ones(n, bool), states=states)  # fmt: skip
+
+
 def test_prices_under_a_mixed_belief_as_the_formula_says():
     """Pricing under a belief that mixes the states (one pass over the arcs) against the
     formula written out in arrays: every weight on either side of ε, arcs impassable
     dry, wet or in both states; exactly equal, float32 rounding included."""
-    from ugvplan.plan.planner import BELIEF_EPS, StateCosts
+    from ugvplan.plan.planner import BELIEF_EPS
 
     plan = belief_plan()
     options = plan.options
     rng = np.random.default_rng(11)
     n = 4000
-    C = rng.uniform(1, 50, (2, n)).astype(np.float32)
-    D = rng.uniform(0, 9, (2, n)).astype(np.float32)
-    C[0, rng.random(n) < 0.2] = np.inf
-    C[1, rng.random(n) < 0.3] = np.inf
-    D[~np.isfinite(C)] = np.inf
-    pb = np.where(np.isfinite(C), rng.uniform(0, 0.6, (2, n)), 1.0).astype(np.float32)
-    pooled = np.fmin(C[0], C[1])
-    pooled[~np.isfinite(pooled)] = 7.0
-    states = StateCosts(C=C, D=D, p_block=pb, mean=C)
-    g = replace(plan.graph, C=pooled, D=np.zeros(n, np.float32), p_block=pb.mean(axis=0),
-                p=rng.uniform(0, 1, n).astype(np.float32), R_max=np.zeros(n, np.float32),
-                allowed=np.ones(n, bool), states=states)  # fmt: skip
+    g = _random_states_graph(plan.graph, rng, n, dry_impassable=0.2, max_p_block=0.6)
+    assert g.states is not None
+    C, D, pb, pooled = g.states.C, g.states.D, g.states.p_block, g.C
     eps = BELIEF_EPS
     wet = rng.choice([0.0, eps / 2, eps, 0.3, 0.5, 0.9, 1 - eps, 1 - eps / 2, 1.0], n)
     wet[: n // 2] = rng.uniform(0, 1, n // 2)
@@ -843,21 +862,15 @@ def test_prices_updated_where_the_belief_changed_equal_prices_afresh():
     priced afresh (:meth:`PlanningGraph.under_belief` and :func:`arc_costs`) to the last
     bit, after each of a run of updates: small patches, a belief made certain everywhere
     (the state's own arrays) and mixed again."""
-    from ugvplan.plan.planner import BeliefPrices, StateCosts, arc_costs
+    from ugvplan.plan.planner import BeliefPrices, arc_costs
 
     plan = belief_plan()
     options = plan.options
     rng = np.random.default_rng(12)
     n = 3000
-    C = rng.uniform(1, 50, (2, n)).astype(np.float32)
-    D = rng.uniform(0, 9, (2, n)).astype(np.float32)
-    C[1, rng.random(n) < 0.3] = np.inf
-    D[~np.isfinite(C)] = np.inf
-    pb = np.where(np.isfinite(C), rng.uniform(0, 0.8, (2, n)), 1.0).astype(np.float32)
-    states = StateCosts(C=C, D=D, p_block=pb, mean=C)
-    g = replace(plan.graph, C=np.fmin(C[0], C[1]), D=np.zeros(n, np.float32),
-                p_block=pb.mean(axis=0), p=rng.uniform(0, 1, n).astype(np.float32),
-                R_max=np.zeros(n, np.float32), allowed=np.ones(n, bool), states=states)  # fmt: skip
+    g = _random_states_graph(plan.graph, rng, n, dry_impassable=0.0, max_p_block=0.8)
+    assert g.states is not None
+    C, D, pb = g.states.C, g.states.D, g.states.p_block
     wet = np.full(n, 0.5)
     prices = BeliefPrices(g, options, wet)
     states_before = (C.copy(), D.copy(), pb.copy())

@@ -556,6 +556,10 @@ class Evaluator:
     world : TerrainWorld
         Where the realizations come from.
     settings : EvaluationSettings
+    like : Evaluator, optional
+        An evaluator of another plan of the same graph (the held-out trade-off's λ)
+        whose graph-only parts this one shares: the trees of routes on C and C + D, the
+        sensor, the arc pieces and the bound to the goal.
     """
 
     def __init__(
