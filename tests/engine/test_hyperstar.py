@@ -507,3 +507,42 @@ def test_a_graph_with_other_costs_is_the_graph_built_with_them() -> None:
         g.with_costs(bad)
     with pytest.raises(InputError, match="one value per link"):
         g.with_costs(C2[:-1])
+
+
+def test_float32_costs_are_searched_as_their_float64_copies() -> None:
+    """Costs held as float32 (the planner's) are kept as they are, not copied to
+    float64, and every query gives, bit for bit, what their float64 copy gives: in the
+    graph, per query, with a heuristic and with blocked links; the shortest paths on
+    float32 weights likewise."""
+    from ugvplan.engine.shortest import ShortestPaths
+
+    tail, head, C, R, D, xy = geometric_grid(11, 9, seed=5)
+    n = 11 * 9
+    F = link_preference(R, D)
+    c32 = (C * np.random.default_rng(6).uniform(1.0, 2.0, C.size)).astype(np.float32)
+    g32 = HyperstarGraph.from_preference(tail, head, c32, F, n)
+    g64 = HyperstarGraph.from_preference(tail, head, c32.astype(np.float64), F, n)
+    assert g32.C is c32 and g64.C.dtype == np.float64
+    blocked = np.random.default_rng(7).random(C.size) < 0.05
+    for origin in (0, 23, 50):
+        h = euclid_heuristic(xy, origin)
+        for kw in ({}, {"blocked": blocked}, {"costs": c32[::-1].copy()}):
+            k64 = {k: v.astype(np.float64) if k == "costs" else v for k, v in kw.items()}
+            a, b = (
+                g32.run(origin, n - 1, heuristic=h, **kw),
+                g64.run(origin, n - 1, heuristic=h, **k64),
+            )
+            assert a.origin_cost == b.origin_cost
+            np.testing.assert_array_equal(a.u, b.u)
+            np.testing.assert_array_equal(a.P, b.P)
+            np.testing.assert_array_equal(a.accepted, b.accepted)
+    np.testing.assert_array_equal(g32.undelayed_distance(3), g64.undelayed_distance(3))
+    paths = ShortestPaths(tail, head, n)
+    for origin in (0, 40):
+        x, y = paths.search(c32, origin, n - 1), paths.search(c32.astype(np.float64), origin, n - 1)
+        assert x[0] == y[0]
+        np.testing.assert_array_equal(x[1], y[1])
+        for got, want in zip(
+            paths.tree(c32, origin), paths.tree(c32.astype(np.float64), origin), strict=True
+        ):
+            np.testing.assert_array_equal(got, want)

@@ -261,6 +261,16 @@ def test_an_evaluator_sharing_with_another_drives_as_one_of_its_own(lidar, hmmwv
     with pytest.raises(ValueError, match="same graph"):
         Evaluator(plan_graph(replace(plan.graph), plan.options, sweep=False), world,
                   settings, like=base)  # fmt: skip
+    # the plan's evaluator on the validation stream (the trade-off's) drives as one of
+    # its own on that stream, its trees shared; other settings are refused
+    val = replace(settings, stream="validation", realizations=2)
+    on_val = base.on_stream(val)
+    assert on_val.tree("priced_route") is base.tree("priced_route")
+    fresh = Evaluator(plan, world, val)
+    for r in range(2):
+        pd.testing.assert_frame_equal(pd.DataFrame(on_val._one(r)), pd.DataFrame(fresh._one(r)))
+    with pytest.raises(ValueError, match="another stream"):
+        base.on_stream(replace(settings, seed=4))
 
 
 def test_exposure_is_zero_with_observers_that_see_nothing(lidar, hmmwv, soils):

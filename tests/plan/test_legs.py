@@ -13,8 +13,14 @@ from conftest import computed_region
 
 from ugvplan.errors import InputError
 from ugvplan.plan.legs import join_leg_runs, join_routes
-from ugvplan.plan.mission import plan_and_write, plan_legs, plan_region_mission, read_region
-from ugvplan.plan.planner import PlannerOptions
+from ugvplan.plan.mission import (
+    leg_graphs,
+    plan_and_write,
+    plan_legs,
+    plan_region_mission,
+    read_region,
+)
+from ugvplan.plan.planner import PlannerOptions, plan_graph
 from ugvplan.settings import Mission
 from ugvplan.terrain.grid import locate_cell
 
@@ -103,6 +109,28 @@ def test_leg_errors_name_the_point_and_the_leg(region, hmmwv):
         plan_legs(data, Mission(START, (NEAR, (0.0, 0.0))), hmmwv.v_max_mps)
     with pytest.raises(InputError, match="same cell"):
         plan_legs(data, Mission(START, (END,), via=(START,)), hmmwv.v_max_mps)
+
+
+def test_the_graphs_of_the_legs_plan_as_the_legs_do_and_name_their_errors(region, hmmwv):
+    """``leg_graphs`` builds the graphs that ``plan_legs`` plans (what the evaluation plans
+    after dropping the region's tables): the same hyperpaths, bit for bit, and the same
+    errors for what is known before planning."""
+    data = read_region(region)
+    options = PlannerOptions(tradeoff_weights=())
+    for mission in (Mission(START, (END,), via=(TOP,)), Mission(START, (NEAR, FAR))):
+        planned = plan_legs(data, mission, hmmwv.v_max_mps, options, sweep=False)
+        graphs = leg_graphs(data, mission, hmmwv.v_max_mps, options)
+        assert len(graphs) == len(planned)
+        for plan, graph in zip(planned, graphs, strict=True):
+            again = plan_graph(graph, options, sweep=False)
+            assert again.result.origin_cost == plan.result.origin_cost
+            np.testing.assert_array_equal(again.result.P, plan.result.P)
+            np.testing.assert_array_equal(again.route_arcs, plan.route_arcs)
+    outside = Mission(start=START, goals=(END,), via=(TOP, (600000.0, 4000000.0)))
+    with pytest.raises(InputError, match=r"^leg 2 \(via\[0\] → via\[1\]\): via\[1\]: "):
+        leg_graphs(data, outside, hmmwv.v_max_mps, options)
+    with pytest.raises(InputError, match=r"^goal_any\[1\]: "):
+        leg_graphs(data, Mission(START, (NEAR, (0.0, 0.0))), hmmwv.v_max_mps, options)
 
 
 def test_join_routes_by_hand():

@@ -729,11 +729,18 @@ def test_evaluate_command_reproduces_the_workflow_evaluation(run_dir: Path, tmp_
         capture_output=True, text=True,
     )  # fmt: skip
     assert bad.returncode == 2 and "--truth" in bad.stderr and "not found" in bad.stderr
+    # a plan whose objective the region's results no longer give (re-planned exactly)
+    stale = tmp_path / "stale"
+    shutil.copytree(region / "plans" / "across", stale)
+    summary = json.loads((stale / "summary.json").read_text())
+    summary["sf_cost"] += 1.0
+    (stale / "summary.json").write_text(json.dumps(summary))
     for args, message in (
         (["--mission", "nowhere"], "known missions: across"),
         (["--mission", "across", "--realizations", "-2"], "--realizations"),
         (["--mission", "across", "--wet-probability", "1.5"], "--wet-probability"),
         (["--plan", str(tmp_path)], "no hyperpath.parquet"),
+        (["--plan", str(stale)], "changed since this plan was made"),
     ):
         bad = tmp_path / "bad"
         proc = subprocess.run(

@@ -46,6 +46,7 @@ import numpy as np
 import numpy.typing as npt
 import pandas as pd
 
+from ugvplan.engine import index_dtype, search_floats
 from ugvplan.engine.kernels import _hyperstar_kernel
 from ugvplan.errors import InputError
 
@@ -378,7 +379,8 @@ class HyperstarGraph:
         tail, head : ndarray of int
             Node indices (int32 is kept as is: no copy for large graphs).
         C : ndarray of float
-            Cost per link, finite and ``>= 0``.
+            Cost per link, finite and ``>= 0`` (float32 is kept as is, see
+            :func:`ugvplan.engine.search_floats`).
         F : ndarray of float
             Link preference per link, ``>= 0``; ``0`` = never used, ``inf`` = no waiting.
         n_nodes : int
@@ -399,7 +401,7 @@ class HyperstarGraph:
             if m and (a.min() < 0 or a.max() >= n_nodes):
                 k = _first_bad((a < 0) | (a >= n_nodes))
                 raise InputError(f"link {k}: {name} = {a[k]} is not a node in 0..{n_nodes - 1}")
-        c = np.ascontiguousarray(C, dtype=np.float64)
+        c = search_floats(C)  # float32 costs kept as they are: the same labels
         f = np.ascontiguousarray(F, dtype=np.float64)
         for name, a, bad in (
             ("C", c, ~np.isfinite(c) | (c < 0)),
@@ -438,7 +440,7 @@ class HyperstarGraph:
         usable = np.flatnonzero(F > 0)
         # CSC over the usable links: in-links of each node, by increasing link index
         order = np.argsort(hd[usable], kind="stable")
-        idx = np.int32 if self.n_links < 2**31 else np.int64
+        idx = index_dtype(self.n_links)
         self._in_idx = usable[order].astype(idx)
         counts = np.bincount(hd[usable], minlength=n)
         self._in_ptr = np.zeros(n + 1, dtype=np.int64)
@@ -487,9 +489,10 @@ class HyperstarGraph:
         return g
 
     def _checked_costs(self, costs: npt.ArrayLike, name: str) -> np.ndarray:
-        """``costs`` as float64, one finite value ``>= 0`` per link; else an error naming
-        the first offending link as ``name``."""
-        c = np.ascontiguousarray(costs, dtype=np.float64)
+        """``costs`` as float (float32 kept, see :func:`ugvplan.engine.search_floats`), one
+        finite value ``>= 0`` per link; else an error naming the first offending link as
+        ``name``."""
+        c = search_floats(costs)
         if c.shape != (self.n_links,):
             raise InputError(f"{name} must have one value per link ({self.n_links})")
         bad = ~np.isfinite(c) | (c < 0)
@@ -540,7 +543,7 @@ class HyperstarGraph:
 
         o = self._node("origin", origin)
         use = self.F > 0
-        t, hd, c = self.tail[use], self.head[use], self.C[use]
+        t, hd, c = self.tail[use], self.head[use], self.C[use].astype(np.float64)
         order = np.lexsort((c, hd, t))
         t, hd, c = t[order], hd[order], c[order]
         first = np.ones(t.size, dtype=bool)

@@ -19,6 +19,7 @@ import numba as nb
 import numpy as np
 import numpy.typing as npt
 
+from ugvplan.engine import index_dtype, search_floats
 from ugvplan.engine.kernels import _search
 from ugvplan.errors import InputError
 
@@ -69,7 +70,7 @@ class ShortestPaths:
         self.tail = tail
         self.head = head
         order = np.argsort(tail, kind="stable")
-        idx = np.int32 if tail.size < 2**31 else np.int64
+        idx = index_dtype(tail.size)
         self._arcs = order.astype(idx)
         counts = np.bincount(tail, minlength=self.n_nodes)
         self._ptr = np.zeros(self.n_nodes + 1, dtype=np.int64)
@@ -78,7 +79,7 @@ class ShortestPaths:
         self._no_block = np.zeros(1, dtype=np.bool_)
 
     def _weight(self, weight: np.ndarray) -> np.ndarray:
-        weight = np.ascontiguousarray(weight, dtype=np.float64)
+        weight = search_floats(weight)
         if weight.shape != (self.n_arcs,):
             raise InputError(f"shortest paths: need one weight per arc ({self.n_arcs})")
         return weight

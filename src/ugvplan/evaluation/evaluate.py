@@ -59,11 +59,13 @@ import pandas as pd
 import shapely
 from scipy.stats import norm
 
+from ugvplan.engine import index_dtype
 from ugvplan.engine.dstar import RouteRepair
 from ugvplan.engine.hyperstar import HyperpathResult
 from ugvplan.errors import InputError
 from ugvplan.evaluation.statistics import compare, failure_counted_time, stratified_wet
 from ugvplan.evaluation.truth import STREAM_TRUTH_OBSERVERS, Truth
+from ugvplan.io.files import release_table_memory
 from ugvplan.io.raster import Dem, bilinear
 from ugvplan.models.dem_error import (
     HELD_OUT,
@@ -91,6 +93,7 @@ from ugvplan.plan.planner import (
     KIND_MANEUVER,
     BeliefPrices,
     Plan,
+    PlannerOptions,
     PlanningGraph,
     RegionData,
     RoutesToGoal,
@@ -103,7 +106,7 @@ from ugvplan.terrain.soils import SoilTable
 if TYPE_CHECKING:
     from scipy.spatial import cKDTree
 
-    from ugvplan.settings import RegionSettings
+    from ugvplan.settings import Mission, RegionSettings
 
 log = logging.getLogger(__name__)
 
@@ -295,6 +298,14 @@ class Realization:
     stream_root: int = HELD_OUT
 
 
+@numba.njit(cache=True, nogil=True)
+def _put_taken(out, at, values, where):  # type: ignore[no-untyped-def]
+    """``out[at] = values[where]`` without the temporary ``values[where]`` (an array over
+    every maneuver arc of a realization, on a big region a third of a gigabyte)."""
+    for k in range(at.size):
+        out[at[k]] = values[where[k]]
+
+
 @dataclass
 class TerrainWorld:
     """Held-out realizations of a region's terrain: the DEM, the graph and the models.
@@ -428,7 +439,7 @@ class TerrainWorld:
         for g, pos in zip(graphs, where, strict=True):
             arcs = g.arcs_by_kind
             t_arc = np.empty(g.n_arcs)
-            t_arc[arcs[KIND_MANEUVER]] = t_union[pos]
+            _put_taken(t_arc, arcs[KIND_MANEUVER], t_union, pos)
             t_arc[arcs[KIND_DEPART]] = dep[0][g.ref[arcs[KIND_DEPART]]]
             t_arc[arcs[KIND_ARRIVE]] = arr[0][g.ref[arcs[KIND_ARRIVE]]]
             out.append(t_arc)
@@ -465,7 +476,7 @@ class TerrainWorld:
         refs = [g.ref[g.arcs_by_kind[KIND_MANEUVER]] for g in graphs]
         s = np.sort(np.concatenate(refs))
         union = s[np.concatenate(([True], s[1:] != s[:-1]))] if s.size else s
-        where = [np.searchsorted(union, ref) for ref in refs]
+        where = [np.searchsorted(union, ref).astype(index_dtype(union.size)) for ref in refs]
         with self._lock:
             self._union_cache[key] = (list(graphs), union, where)
         return union, where
@@ -578,18 +589,20 @@ class Evaluator:
         self.paths = plan.planner.paths
         self.lam = plan.options.exposure_weight if plan.options.risk_model == "exposure" else 0.0
         # realized-cost multiplier per arc, consistent with the planner's costs
-        self.cost_factor = _cost_factor(g.C, arc_costs(g, plan.options))
+        costs = arc_costs(g, plan.options)
+        self.cost_factor = _cost_factor(g.C, costs)
         # the planner's own cost of a single route: the priced cost plus the
         # Spiess-Florian waiting term 1/F of the arc (what a hyperpath of one arc per node
-        # would charge)
-        with np.errstate(divide="ignore"):
-            wait = np.where(plan.F > 0, 1.0 / plan.F, np.inf)
-        self.priced = np.where(g.allowed, arc_costs(g, plan.options) + wait, np.inf)
+        # would charge), in one array (the evaluation's memory is counted in arcs)
+        self.priced = np.divide(1.0, plan.F, out=np.full(g.n_arcs, np.inf), where=plan.F > 0)
+        self.priced += costs
+        self.priced[~g.allowed] = np.inf
+        del costs
         # the exposure price of a realized second: the objective of the objective oracle,
         # and the cost of an arc sensed passable (its block price and wait are known)
-        self.exposure_factor = (1.0 + self.lam * np.asarray(g.p, dtype=np.float64)).astype(
-            np.float64
-        )
+        self.exposure_factor = g.p.astype(np.float64)
+        self.exposure_factor *= self.lam
+        self.exposure_factor += 1.0
         # the route strategies re-plan on trees of cheapest routes to the goal, built on
         # first use (:meth:`tree`); the trees on C and C + D and what else depends on the
         # graph alone are shared with ``like``, an evaluator of another plan of the graph
@@ -801,6 +814,23 @@ class Evaluator:
         """
         return evaluate_together([self], progress, workers)[0]
 
+    def on_stream(self, settings: EvaluationSettings) -> Evaluator:
+        """This evaluator on ``settings`` that differ from its own in the stream and the
+        number of realizations only (the held-out trade-off's validation stream): its
+        trees, arrays and planner shared, so it is queried in this one's thread.
+
+        Raises
+        ------
+        ValueError
+            ``settings`` differ in anything else.
+        """
+        mine = self.settings
+        if replace(settings, stream=mine.stream, realizations=mine.realizations) != mine:
+            raise ValueError("another stream of the same evaluation settings only")
+        other = copy.copy(self)
+        other.settings = settings
+        return other
+
     def _clone(self) -> Evaluator:
         """An evaluator sharing everything read-only, with a planner workspace of its own."""
         other = copy.copy(self)
@@ -975,17 +1005,17 @@ def evaluate_together(
     return out
 
 
-def heldout_tradeoff(
-    plan: Plan | list[Plan], world: TerrainWorld, settings: EvaluationSettings
-) -> dict:
-    """The plan's trade-off sweep judged on held-out axes.
+def heldout_tradeoff(evaluators: Evaluator | list[Evaluator]) -> dict:
+    """The trade-off sweep of an evaluator's plan judged on held-out axes.
 
-    Each λ of ``plan.options.tradeoff_weights`` is planned again and its
+    Each λ of the plan's ``tradeoff_weights`` is planned again and its
     ``hyperpath_adaptive`` strategy driven through ``tradeoff_realizations`` realizations
     of the **validation** stream (never the reported test stream), beside the plan's
     ``fastest_C`` and ``priced_route`` on the same realizations (paired). A mission's
-    legs (a list of plans) are each planned at the λ and their runs joined
-    (:func:`ugvplan.plan.legs.join_leg_runs`); a λ unplannable on some leg is left out.
+    legs (a list of evaluators, one per leg) are each planned at the λ and their runs
+    joined (:func:`ugvplan.plan.legs.join_leg_runs`); a λ unplannable on some leg is left
+    out. The plan's evaluators lend their trees and arrays (:meth:`Evaluator.on_stream`),
+    and are queried in this thread.
 
     Returns
     -------
@@ -1000,19 +1030,21 @@ def heldout_tradeoff(
 
     from ugvplan.plan.planner import plan_graph
 
-    legs = [plan] if isinstance(plan, Plan) else plan
-    options = legs[0].options
+    leg_evaluators = [evaluators] if isinstance(evaluators, Evaluator) else evaluators
+    settings = leg_evaluators[0].settings
+    options = leg_evaluators[0].plan.options
     n = settings.tradeoff_realizations
     out: dict = {"realizations": n, "stream": "validation", "points": [], "baselines": {}}
     if n == 0 or options.risk_model != "exposure" or not options.tradeoff_weights:
         return out
     val = replace(settings, stream="validation", realizations=n)
     per_leg: list[dict[object, pd.DataFrame]] = []
-    for leg in legs:
+    for leg_ev in leg_evaluators:
+        leg, world = leg_ev.plan, leg_ev.world
         # the realizations are drawn once and shared by every λ (the same graph); one
         # λ's planner and evaluator at a time, so the memory is that of one plan
         reals = [world.realize(leg.graph, r, val) for r in range(n)]
-        base = Evaluator(leg, world, val)
+        base = leg_ev.on_stream(val)
         # the oracle of a realization is the same for every λ (the same graph); the
         # objective oracle, which depends on λ, judges no point and is not searched
         oracles = [base._oracle(real) for real in reals]
@@ -1190,6 +1222,7 @@ class _HyperpathPolicy(_Policy):
         return int(ok[np.argmin(score)])
 
     def _replan(self, node: int, blocked: np.ndarray) -> bool:
+        self.res = None  # let go of the last hyperpath (arrays over every arc) first
         res = self.ev.planner.hyperpath(origin=node, blocked=blocked)
         if res.status != "ok":
             self.res = None
@@ -1440,7 +1473,7 @@ class SpatialSoilBelief:
     ) -> None:
         self.likelihood = SoilBelief(states, prior)
         self.prior = float(prior)
-        self.arc_cell = np.asarray(arc_cell, dtype=np.int64)
+        self.arc_cell = np.asarray(arc_cell)  # the graph's own via_cell (int32)
         self.x, self.y = np.asarray(cell_x, np.float64), np.asarray(cell_y, np.float64)
         self.corr = float(corr_length_m)
         self._tree = tree
@@ -1496,7 +1529,8 @@ class SpatialSoilBelief:
         """P(wet) at the cells ``arcs`` cross (every arc's when None: computed per cell,
         then looked up)."""
         if arcs is None:
-            return self.wet_probability(np.arange(self.x.size))[self.arc_cell]
+            every: np.ndarray = self.wet_probability(np.arange(self.x.size))[self.arc_cell]
+            return every
         return self.wet_probability(self.arc_cell[arcs])
 
 
@@ -1567,6 +1601,7 @@ class _SpatialBeliefPolicy(_HyperpathPolicy):
             return super()._replan(node, blocked)
         prices = self._priced()
         g = prices.graph
+        self.res = None  # let go of the last hyperpath (arrays over every arc) first
         res = ev.planner.hyperpath_on(
             g, origin=node, blocked=blocked | ~g.allowed, costs=prices.costs
         )
@@ -1725,7 +1760,7 @@ class _Sensor:
             self.tree = cKDTree(np.column_stack([cell_x, cell_y]))
             cell = np.asarray(graph.via_cell, dtype=np.int64)
             order = np.argsort(cell, kind="stable")
-            self.by_cell = order.astype(np.int32 if order.size < 2**31 else np.int64)
+            self.by_cell = order.astype(index_dtype(order.size))
             self.starts = np.searchsorted(cell[order], np.arange(cell_x.size + 1))
 
     def at(self, node: int) -> np.ndarray:
@@ -1911,6 +1946,74 @@ def summarise(
 # --------------------------------------------------------------------------- files
 
 
+@dataclass(frozen=True)
+class PlanSummary:
+    """What a plan folder's ``summary.json`` says its plan was made from: the mission,
+    the planner's options and each leg's Spiess–Florian objective (``sf_costs``), to
+    re-plan it exactly (:func:`replan_from_summary`)."""
+
+    folder: Path
+    mission: Mission
+    options: PlannerOptions
+    sf_costs: list[float]
+
+    @classmethod
+    def read(cls, summary_path: str | Path) -> PlanSummary:
+        """Read a plan folder's ``summary.json``.
+
+        Raises
+        ------
+        InputError
+            The folder lacks ``hyperpath.parquet`` or ``summary.json``.
+        """
+        from ugvplan.settings import Mission
+
+        summary_path = Path(summary_path)
+        folder = summary_path.parent
+        for name in ("hyperpath.parquet", "summary.json"):
+            if not (folder / name).exists():
+                raise InputError(
+                    f"{folder}: no {name}; give a plan folder written by `ugvplan plan` or "
+                    "the workflow (results/<region>/plans/<mission>)"
+                )
+        s = json.loads(summary_path.read_text())
+        goals = s["goal_any_xy"] if "goal_any_xy" in s else [s["goal_xy"]]
+        mission = Mission.from_dict(
+            {"start": s["start_xy"], "via": s.get("via_xy", []), "goal_any": goals}
+        )
+        options = PlannerOptions.from_config(s["planner"])
+        return cls(folder, mission, options, [leg["sf_cost"] for leg in s.get("legs", [s])])
+
+    def graphs(self, data: RegionData, v_max_mps: float) -> list[PlanningGraph]:
+        """The planning graph of each leg (:func:`ugvplan.plan.mission.leg_graphs`)."""
+        from ugvplan.plan.mission import leg_graphs
+
+        return leg_graphs(data, self.mission, v_max_mps, self.options)
+
+    def replan(self, graphs: list[PlanningGraph]) -> list[Plan]:
+        """The plan of each leg on its graph (:meth:`graphs`), checked against the
+        stored objective.
+
+        Raises
+        ------
+        InputError
+            The region's results changed since the plan (another objective).
+        """
+        from ugvplan.plan.planner import plan_graph
+
+        legs = []
+        for graph, sf_cost in zip(graphs, self.sf_costs, strict=True):
+            plan = plan_graph(graph, self.options, sweep=False)
+            if not math.isclose(plan.result.origin_cost, sf_cost, rel_tol=1e-9, abs_tol=1e-9):
+                raise InputError(
+                    f"{self.folder}: the region's results changed since this plan was made "
+                    f"(objective {plan.result.origin_cost:.6g} s, the plan says "
+                    f"{sf_cost:.6g} s); plan again"
+                )
+            legs.append(plan)
+        return legs
+
+
 def replan_from_summary(data: RegionData, summary_path: str | Path, v_max_mps: float) -> list[Plan]:
     """Rebuild the plan that a ``summary.json`` describes, on the region's results: one
     plan per leg of the mission (:func:`ugvplan.plan.mission.plan_legs`).
@@ -1924,33 +2027,8 @@ def replan_from_summary(data: RegionData, summary_path: str | Path, v_max_mps: f
     InputError
         The plan folder lacks its files, or the region's results changed since the plan.
     """
-    from ugvplan.plan.mission import plan_legs
-    from ugvplan.plan.planner import PlannerOptions
-    from ugvplan.settings import Mission
-
-    summary_path = Path(summary_path)
-    folder = summary_path.parent
-    for name in ("hyperpath.parquet", "summary.json"):
-        if not (folder / name).exists():
-            raise InputError(
-                f"{folder}: no {name}; give a plan folder written by `ugvplan plan` or the "
-                "workflow (results/<region>/plans/<mission>)"
-            )
-    s = json.loads(summary_path.read_text())
-    options = PlannerOptions.from_config(s["planner"])
-    goals = s["goal_any_xy"] if "goal_any_xy" in s else [s["goal_xy"]]
-    mission = Mission.from_dict(
-        {"start": s["start_xy"], "via": s.get("via_xy", []), "goal_any": goals}
-    )
-    legs = plan_legs(data, mission, v_max_mps, options, sweep=False)
-    stored = [leg["sf_cost"] for leg in s.get("legs", [s])]
-    for plan, sf_cost in zip(legs, stored, strict=True):
-        if not math.isclose(plan.result.origin_cost, sf_cost, rel_tol=1e-9, abs_tol=1e-9):
-            raise InputError(
-                f"{folder}: the region's results changed since this plan was made (objective "
-                f"{plan.result.origin_cost:.6g} s, the plan says {sf_cost:.6g} s); plan again"
-            )
-    return legs
+    summary = PlanSummary.read(summary_path)
+    return summary.replan(summary.graphs(data, v_max_mps))
 
 
 def load_world(
@@ -2036,13 +2114,15 @@ def mission_evaluators(
             "evaluation.realizations = 0: nothing to evaluate; give a number of held-out "
             "realizations >= 1"
         )
+    summaries = {name: PlanSummary.read(Path(d) / "summary.json") for name, d in plan_dirs.items()}
     data = read_region(region_dir)
     v_max = load_vehicle(region.vehicle).v_max_mps
-    plans = {
-        name: replan_from_summary(data, Path(d) / "summary.json", v_max)
-        for name, d in plan_dirs.items()
-    }
-    del data  # before the world: the region's tables are the largest part
+    graphs = {name: s.graphs(data, v_max) for name, s in summaries.items()}
+    # the region's tables are the largest part of the memory, and planning needs only the
+    # graphs: dropped before planning and before the world is read
+    del data
+    release_table_memory()
+    plans = {name: summaries[name].replan(graphs.pop(name)) for name in summaries}
     world = load_world(region_dir, region, dem, settings.truth)
     by_mission = {
         name: [Evaluator(leg, world, settings) for leg in legs] for name, legs in plans.items()
@@ -2092,6 +2172,9 @@ def evaluate_plans(
     """
     region_dir = Path(region_dir)
     settings, by_mission = mission_evaluators(region_dir, plan_dirs, overrides, dem)
+    # each mission's held-out trade-off first, in this thread: its validation
+    # realizations are held at once, so it runs before the threads' workspaces exist
+    tradeoffs = {name: heldout_tradeoff(legs) for name, legs in by_mission.items()}
     # every leg of every mission on the same realizations, then each mission's legs
     # joined into its runs (driven one after the other)
     evaluators = [ev for legs in by_mission.values() for ev in legs]
@@ -2099,9 +2182,7 @@ def evaluate_plans(
     out_dirs = out_dirs or plan_dirs
     metrics = {}
     for name, leg_evaluators in by_mission.items():
-        legs = [ev.plan for ev in leg_evaluators]
-        world = leg_evaluators[0].world
-        parts = [next(results) for _ in legs]
+        parts = [next(results) for _ in leg_evaluators]
         if len(parts) == 1:  # summarised already
             runs, m = parts[0]
         else:
@@ -2109,7 +2190,7 @@ def evaluate_plans(
             m = summarise(
                 runs, settings.seed, settings.max_time_factor, settings.detection_rates_per_s
             )
-        tradeoff = heldout_tradeoff(legs, world, settings)
+        tradeoff = tradeoffs[name]
         summary = json.loads((Path(plan_dirs[name]) / "summary.json").read_text())
         tradeoff["in_sample"] = summary.get("tradeoff", [])
         write_evaluation(runs, m, settings, out_dirs[name], f"{region_dir.name} / {name}", tradeoff)

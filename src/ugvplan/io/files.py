@@ -348,6 +348,13 @@ def table_rows(path: str | Path, columns: Sequence[str] = ()) -> int:
         return int(pf.metadata.num_rows)
 
 
+def release_table_memory() -> None:
+    """Hand the memory of the tables freed so far back to the system: Arrow keeps what
+    its tables freed in its own pool (for the next table) otherwise, so a job that reads
+    big tables, drops them and goes on to other work would hold their memory to the end."""
+    pa.default_memory_pool().release_unused()
+
+
 def read_table(
     path: str | Path,
     columns: list[str] | None = None,

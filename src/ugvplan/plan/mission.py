@@ -45,10 +45,12 @@ from ugvplan.io.files import RERUN, check_table, read_table, write_json, write_l
 from ugvplan.plan.planner import (
     Plan,
     PlannerOptions,
+    PlanningGraph,
     RegionData,
     goal_probabilities,
     hyperpath_table,
     link_flow,
+    mission_graph,
     plan_mission,
     state_costs_read,
 )
@@ -158,6 +160,36 @@ def _same_samples(costs: str | Path, half_costs: str | Path) -> None:
         )
 
 
+def _leg_cells(
+    data: RegionData,
+    start_xy: Point,
+    goal_xy: Point | Sequence[Point],
+    labels: tuple[str, str],
+) -> tuple[list[int], list[Point], bool]:
+    """The cells of a leg's start and goal(s) (``goal_xy`` one point, or several for
+    ``goal_any``), the goal points, and whether there are several; ``labels`` name the
+    two ends in messages.
+
+    Raises
+    ------
+    InputError
+        A point outside the tessellated region, naming it.
+    """
+    several = np.ndim(goal_xy) == 2
+    given = np.asarray(goal_xy, dtype=np.float64).reshape(-1, 2)
+    goals: list[Point] = [(float(x), float(y)) for x, y in given]
+    ends: list[tuple[str, Point]] = [(labels[0], start_xy)] + [
+        (f"{labels[1]}[{k}]" if several else labels[1], g) for k, g in enumerate(goals)
+    ]
+    cells = []
+    for label, (x, y) in ends:
+        try:
+            cells.append(locate_cell(data.graph, x, y))
+        except InputError as exc:
+            raise InputError(f"{label}: {exc}") from exc
+    return cells, goals, several
+
+
 def plan_region_mission(
     data: RegionData,
     start_xy: Point,
@@ -178,18 +210,7 @@ def plan_region_mission(
         A point outside the tessellated region (naming ``start`` or ``goal``), an
         impassable start/goal cell, or an unreachable goal.
     """
-    several = np.ndim(goal_xy) == 2
-    given = np.asarray(goal_xy, dtype=np.float64).reshape(-1, 2)
-    goals: list[Point] = [(float(x), float(y)) for x, y in given]
-    ends: list[tuple[str, Point]] = [(labels[0], start_xy)] + [
-        (f"{labels[1]}[{k}]" if several else labels[1], g) for k, g in enumerate(goals)
-    ]
-    cells = []
-    for label, (x, y) in ends:
-        try:
-            cells.append(locate_cell(data.graph, x, y))
-        except InputError as exc:
-            raise InputError(f"{label}: {exc}") from exc
+    cells, goals, several = _leg_cells(data, start_xy, goal_xy, labels)
     plan = plan_mission(data, cells[0], cells[1:], v_max_mps, options, sweep=sweep)
     s = plan.summary
     s["start_xy"] = [float(v) for v in start_xy]
@@ -204,6 +225,21 @@ def plan_region_mission(
             for g, c in zip(goals, cells[1:], strict=True)
         ]
     return plan
+
+
+def _legs(mission: Mission) -> list[tuple[str, Point, Point | list[Point], tuple[str, str]]]:
+    """Per leg of ``mission``: its name in messages (``leg 2 (via[0] → goal)``, empty for
+    a mission of one leg), its start, its goal (several for ``goal_any``) and the names
+    of its two ends."""
+    names = ["start", *(f"via[{k}]" for k in range(len(mission.via)))]
+    last = "goal" if len(mission.goals) == 1 else "goal_any"
+    ends = [*names[1:], last]
+    one = len(mission.legs) == 1
+    return [
+        ("" if one else f"leg {k + 1} ({a} → {b})", origin,
+         goals[0] if len(goals) == 1 and b != "goal_any" else list(goals), (a, b))
+        for k, ((origin, goals), a, b) in enumerate(zip(mission.legs, names, ends, strict=True))
+    ]  # fmt: skip
 
 
 def plan_legs(
@@ -223,23 +259,46 @@ def plan_legs(
         As :func:`plan_region_mission`, naming the point (``via[1]``, ``goal_any[0]``)
         and, with via points, the leg.
     """
-    names = ["start", *(f"via[{k}]" for k in range(len(mission.via)))]
-    last = "goal" if len(mission.goals) == 1 else "goal_any"
-    ends = [*names[1:], last]
     plans = []
-    for k, ((origin, goals), a, b) in enumerate(zip(mission.legs, names, ends, strict=True)):
-        target = goals[0] if len(goals) == 1 and b != "goal_any" else goals
+    for name, origin, target, labels in _legs(mission):
         t0 = time.perf_counter()
         try:
             plans.append(
-                plan_region_mission(data, origin, target, v_max_mps, options, sweep, (a, b))
+                plan_region_mission(data, origin, target, v_max_mps, options, sweep, labels)
             )
-            plans[-1].summary["work"]["planning_time_s"] = time.perf_counter() - t0
         except InputError as exc:
-            if len(mission.legs) == 1:
+            if not name:
                 raise
-            raise InputError(f"leg {k + 1} ({a} → {b}): {exc}") from exc
+            raise InputError(f"{name}: {exc}") from exc
+        plans[-1].summary["work"]["planning_time_s"] = time.perf_counter() - t0
     return plans
+
+
+def leg_graphs(
+    data: RegionData, mission: Mission, v_max_mps: float, options: PlannerOptions
+) -> list[PlanningGraph]:
+    """The planning graph of each leg of ``mission``, the graphs that :func:`plan_legs`
+    plans (:func:`ugvplan.plan.planner.plan_graph` plans each as it does, bar the
+    summary's road shares and points). Once they are built, the region's tables are no
+    longer needed: the evaluation drops them before planning, its largest saving on a
+    big region.
+
+    Raises
+    ------
+    InputError
+        As :func:`plan_legs`, for what is known before planning (a point outside the
+        region, an impassable start or goal).
+    """
+    graphs = []
+    for name, origin, target, labels in _legs(mission):
+        try:
+            cells, _, _ = _leg_cells(data, origin, target, labels)
+            graphs.append(mission_graph(data, cells[0], cells[1:], v_max_mps, options))
+        except InputError as exc:
+            if not name:
+                raise
+            raise InputError(f"{name}: {exc}") from exc
+    return graphs
 
 
 def _cell_line(cells_xy: np.ndarray, ids: npt.ArrayLike) -> shapely.LineString:
@@ -264,7 +323,7 @@ def export_routes(
     """
     from ugvplan.io.raster import bilinear
     from ugvplan.io.route_export import ExportRoute
-    from ugvplan.plan.planner import PlanningGraph, likely_routes, route_goal
+    from ugvplan.plan.planner import likely_routes, route_goal
 
     x, y = data.cells["x"].to_numpy(), data.cells["y"].to_numpy()
     llen = data.links["length_m"].to_numpy(np.float64)

@@ -60,6 +60,7 @@ import numpy as np
 import numpy.typing as npt
 import pandas as pd
 
+from ugvplan.engine import index_dtype
 from ugvplan.engine.hyperstar import HyperpathResult, HyperstarGraph
 from ugvplan.engine.shortest import ShortestPaths
 from ugvplan.errors import InputError
@@ -374,9 +375,11 @@ class PlanningGraph:
 
     @functools.cached_property
     def arcs_by_kind(self) -> dict[int, np.ndarray]:
-        """Arc positions of each kind (:data:`KIND_MANEUVER`, …)."""
+        """Arc positions of each kind (:data:`KIND_MANEUVER`, …), int32 below 2³¹ arcs."""
+        dtype = index_dtype(self.n_arcs)
         return {
-            k: np.flatnonzero(self.kind == k) for k in (KIND_MANEUVER, KIND_DEPART, KIND_ARRIVE)
+            k: np.flatnonzero(self.kind == k).astype(dtype)
+            for k in (KIND_MANEUVER, KIND_DEPART, KIND_ARRIVE)
         }
 
     def bound_from(self, node: int) -> np.ndarray:
@@ -720,7 +723,7 @@ def build_planning_graph(
 
     kind = cat(np.full(n_m, KIND_MANEUVER), np.full(n_d, KIND_DEPART),
                np.full(n_a, KIND_ARRIVE), np.int8)  # fmt: skip
-    ref = cat(mid, dep, arr, np.int32 if max(n_links, mid.size) < 2**31 else np.int64)
+    ref = cat(mid, dep, arr, index_dtype(max(n_links, mid.size)))
     length = cat(l_in + l_out, 0.5 * llen[dep], 0.5 * llen[arr])
     from_cell = cat(lf[a_in], np.full(n_d, start_cell), lf[arr], np.int32)
     via_cell = cat(m_via[mid], np.full(n_d, start_cell), lt[arr], np.int32)
@@ -1226,7 +1229,8 @@ class RoutesToGoal:
     def __init__(self, planner: Planner, weight: np.ndarray) -> None:
         g = planner.graph
         self.graph = g
-        self.weight = np.asarray(weight, dtype=np.float64)
+        # float32 weights (C, C + D) are kept as they are: the search adds them in float64
+        self.weight = weight if weight.dtype == np.float32 else np.asarray(weight, np.float64)
         self.paths = planner.paths
         self.to_goal, self.next_arc = planner.backward_paths.tree(self.weight, g.destination)
         self.to_goal_h = np.where(np.isfinite(self.to_goal), self.to_goal, 0.0)
@@ -1443,6 +1447,26 @@ def most_likely_route(
     return np.asarray(route[::-1], dtype=np.int64)
 
 
+def mission_graph(
+    data: RegionData,
+    start_cell: int,
+    goal_cell: int | Sequence[int],
+    v_max_mps: float,
+    options: PlannerOptions,
+) -> PlanningGraph:
+    """The planning graph of a mission from ``start_cell`` to ``goal_cell`` (or the
+    candidates of ``goal_any``), with the risk measure ``options`` name: what
+    :func:`plan_mission` plans (:func:`build_planning_graph`).
+
+    Raises
+    ------
+    InputError
+        As :func:`build_planning_graph`.
+    """
+    cell_risk = data.cell_risk(options.risk_measure)
+    return build_planning_graph(data, cell_risk, start_cell, goal_cell, v_max_mps, options)
+
+
 def plan_mission(
     data: RegionData,
     start_cell: int,
@@ -1475,8 +1499,7 @@ def plan_mission(
         Start or goal impassable, or the goal unreachable from the start.
     """
     options = options or PlannerOptions()
-    cell_risk = data.cell_risk(options.risk_measure)
-    graph = build_planning_graph(data, cell_risk, start_cell, goal_cell, v_max_mps, options)
+    graph = mission_graph(data, start_cell, goal_cell, v_max_mps, options)
     plan = plan_graph(graph, options, sweep)
     s = plan.summary
     s["most_likely_route"]["road_share"] = road_share(graph, data.links, plan.route_arcs)
@@ -1719,7 +1742,7 @@ def hyperpath_table(plan: Plan) -> pd.DataFrame:
             "D_s": g.D[sel],
             "p_block": g.p_block[sel],
             "p_seen": g.p[sel],
-            "cost_s": plan.planner.hyperstar.C[sel],
+            "cost_s": plan.planner.hyperstar.C[sel].astype(np.float64),
             "F": plan.F[sel],
             "u_head_s": res.u[g.head[sel]],
             "accepted": res.accepted[sel],
