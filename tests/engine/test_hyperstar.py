@@ -546,3 +546,22 @@ def test_float32_costs_are_searched_as_their_float64_copies() -> None:
             paths.tree(c32, origin), paths.tree(c32.astype(np.float64), origin), strict=True
         ):
             np.testing.assert_array_equal(got, want)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_grouped_positions_are_the_stable_argsort(seed) -> None:
+    """The adjacency's counting sort gives the order of a stable argsort (keys with no
+    position included, a mask or none), its group starts those of a bincount, int32."""
+    from ugvplan.engine.shortest import grouped_positions
+
+    rng = np.random.default_rng(seed)
+    keys = rng.integers(0, 40, 5000).astype(np.int32)
+    keys[keys == 7] = 8  # an empty group
+    for where in (None, rng.random(keys.size) < 0.6):
+        pos, starts = grouped_positions(keys, 45, where)
+        sel = np.arange(keys.size) if where is None else np.flatnonzero(where)
+        want = sel[np.argsort(keys[sel], kind="stable")]
+        assert pos.dtype == np.int32
+        np.testing.assert_array_equal(pos, want)
+        np.testing.assert_array_equal(np.diff(starts), np.bincount(keys[sel], minlength=45))
+        assert starts[0] == 0 and starts[7] == starts[8]

@@ -46,8 +46,9 @@ import numpy as np
 import numpy.typing as npt
 import pandas as pd
 
-from ugvplan.engine import index_dtype, search_floats
+from ugvplan.engine import search_floats
 from ugvplan.engine.kernels import _hyperstar_kernel
+from ugvplan.engine.shortest import grouped_positions
 from ugvplan.errors import InputError
 
 __all__ = [
@@ -437,14 +438,8 @@ class HyperstarGraph:
         F = np.ascontiguousarray(F, dtype=np.float64)
         F.setflags(write=False)
         self.F: np.ndarray = F
-        usable = np.flatnonzero(F > 0)
         # CSC over the usable links: in-links of each node, by increasing link index
-        order = np.argsort(hd[usable], kind="stable")
-        idx = index_dtype(self.n_links)
-        self._in_idx = usable[order].astype(idx)
-        counts = np.bincount(hd[usable], minlength=n)
-        self._in_ptr = np.zeros(n + 1, dtype=np.int64)
-        np.cumsum(counts, out=self._in_ptr[1:])
+        self._in_idx, self._in_ptr = grouped_positions(hd, n, where=F > 0)
         self._labels = node_labels
         if share_with is None:
             self._new_workspace()

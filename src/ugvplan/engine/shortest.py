@@ -41,6 +41,59 @@ def _trace(pred, tail, origin, dest, out):  # type: ignore[no-untyped-def]
     return n
 
 
+@nb.njit(cache=True, nogil=True)
+def _group_starts(keys, use, use_all, n):  # type: ignore[no-untyped-def]
+    """Start of each key's group among the used positions (``n + 1`` values)."""
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    for i in range(keys.size):
+        if use_all or use[i]:
+            ptr[keys[i] + 1] += 1
+    for k in range(n):
+        ptr[k + 1] += ptr[k]
+    return ptr
+
+
+@nb.njit(cache=True, nogil=True)
+def _group_fill(keys, use, use_all, ptr, out):  # type: ignore[no-untyped-def]
+    """Each used position ``i`` into its key's group, in increasing order."""
+    nxt = ptr[:-1].copy()
+    for i in range(keys.size):
+        if use_all or use[i]:
+            k = keys[i]
+            out[nxt[k]] = i
+            nxt[k] += 1
+
+
+def grouped_positions(
+    keys: np.ndarray, n: int, where: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """The positions of ``keys`` (each in ``0 .. n - 1``) grouped by key, each group in
+    increasing order, and where each group starts: the adjacency of a graph by its tails
+    (or heads). The order of ``np.argsort(keys, kind="stable")`` by a counting sort, in
+    one pass and without its int64 temporaries: the positions come as int32 below 2³¹.
+
+    Parameters
+    ----------
+    keys : ndarray of int
+    n : int
+        Number of keys.
+    where : ndarray of bool, optional
+        Only these positions (default all).
+
+    Returns
+    -------
+    positions : ndarray of int32 (int64 from 2³¹ elements)
+    starts : ndarray of int64, shape (n + 1,)
+        Group ``k`` is ``positions[starts[k]:starts[k + 1]]``.
+    """
+    use_all = where is None
+    use = np.zeros(1, dtype=np.bool_) if where is None else np.ascontiguousarray(where, np.bool_)
+    ptr = _group_starts(keys, use, use_all, int(n))
+    out = np.empty(int(ptr[-1]), dtype=index_dtype(keys.size))
+    _group_fill(keys, use, use_all, ptr, out)
+    return out, ptr
+
+
 class ShortestPaths:
     """Forward adjacency of a directed arc set, for many shortest-path queries.
 
@@ -69,12 +122,7 @@ class ShortestPaths:
         self.n_arcs = int(tail.size)
         self.tail = tail
         self.head = head
-        order = np.argsort(tail, kind="stable")
-        idx = index_dtype(tail.size)
-        self._arcs = order.astype(idx)
-        counts = np.bincount(tail, minlength=self.n_nodes)
-        self._ptr = np.zeros(self.n_nodes + 1, dtype=np.int64)
-        np.cumsum(counts, out=self._ptr[1:])
+        self._arcs, self._ptr = grouped_positions(tail, self.n_nodes)
         self._zero_h = np.zeros(self.n_nodes)
         self._no_block = np.zeros(1, dtype=np.bool_)
 
