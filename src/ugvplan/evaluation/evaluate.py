@@ -62,6 +62,7 @@ from scipy.stats import norm
 from ugvplan.engine import index_dtype
 from ugvplan.engine.dstar import RouteRepair
 from ugvplan.engine.hyperstar import HyperpathResult
+from ugvplan.engine.shortest import grouped_positions
 from ugvplan.errors import InputError
 from ugvplan.evaluation.statistics import compare, failure_counted_time, stratified_wet
 from ugvplan.evaluation.truth import STREAM_TRUTH_OBSERVERS, Truth
@@ -1758,10 +1759,8 @@ class _Sensor:
             from scipy.spatial import cKDTree
 
             self.tree = cKDTree(np.column_stack([cell_x, cell_y]))
-            cell = np.asarray(graph.via_cell, dtype=np.int64)
-            order = np.argsort(cell, kind="stable")
-            self.by_cell = order.astype(index_dtype(order.size))
-            self.starts = np.searchsorted(cell[order], np.arange(cell_x.size + 1))
+            # the arcs by crossed cell: cell c's are by_cell[starts[c]:starts[c + 1]]
+            self.by_cell, self.starts = grouped_positions(graph.via_cell, cell_x.size)
 
     def at(self, node: int) -> np.ndarray:
         """The arcs sensed at ``node`` (sorted, unique)."""
