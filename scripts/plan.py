@@ -27,6 +27,7 @@ with rule_logging(snakemake.log[0], "ugvplan.plan.planner", threads=snakemake.th
                 **({"batch": True} if p.points.get("batch") else {}),
             },
             base=MapBase.read(i.dem, i.cells, i.observers, data),
+            release_tables=True,  # one mission: the tables go once its graphs are built
         )
     log.info(
         "expected time %.1f s, exposure %.1f s, %d links with flow, planned with its "

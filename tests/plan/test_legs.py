@@ -133,6 +133,31 @@ def test_the_graphs_of_the_legs_plan_as_the_legs_do_and_name_their_errors(region
         leg_graphs(data, Mission(START, (NEAR, (0.0, 0.0))), hmmwv.v_max_mps, options)
 
 
+def test_released_tables_plan_the_same_and_refuse_another_graph(region, hmmwv, tmp_path):
+    """A caller planning one mission may drop the region's maneuver tables once its
+    graphs are built: the same plans and written plan; a graph built afterwards is an
+    error, and the cells, links and risk are left for writing."""
+    mission = Mission(START, (END,), via=(TOP,))
+    kept = plan_and_write(read_region(region), mission, hmmwv, PlannerOptions(),
+                          tmp_path / "kept", {"mission": "m"})  # fmt: skip
+    data = read_region(region)
+    n_cells = len(data.cells)
+    released = plan_and_write(data, mission, hmmwv, PlannerOptions(), tmp_path / "released",
+                              {"mission": "m"}, release_tables=True)  # fmt: skip
+    for s in (kept, released):
+        for part in (s, *s["legs"]):
+            part["work"].pop("planning_time_s")
+    assert released == kept
+    for name in ("hyperpath.parquet", "waypoints.csv"):
+        assert (tmp_path / "kept" / name).read_bytes() == (
+            tmp_path / "released" / name
+        ).read_bytes()
+    assert data.arc_tables_released and len(data.costs) == len(data.maneuvers) == 0
+    assert len(data.cells) == n_cells and len(data.risk) == n_cells
+    with pytest.raises(RuntimeError, match="read the region again"):
+        plan_legs(data, Mission(START, (END,)), hmmwv.v_max_mps)
+
+
 def test_join_routes_by_hand():
     a = {
         "cells": [1, 2, 3],

@@ -175,7 +175,9 @@ def run(args: argparse.Namespace) -> int:
         "mission": out.name,
         "vehicle": vehicle.name,
     }
-    summary = plan_and_write(data, mission, vehicle, options, out, extra, map_base)
+    summary = plan_and_write(
+        data, mission, vehicle, options, out, extra, map_base, release_tables=True
+    )
     printed = {
         "status": summary["status"],
         "sf_cost": summary["sf_cost"],

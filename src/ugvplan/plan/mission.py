@@ -52,6 +52,7 @@ from ugvplan.plan.planner import (
     link_flow,
     mission_graph,
     plan_mission,
+    plan_on_graph,
     state_costs_read,
 )
 from ugvplan.terrain.grid import locate_cell, read_graph_files
@@ -139,7 +140,9 @@ def read_region(paths: dict[str, str | Path] | str | Path) -> RegionData:
             rows_of=f"the graph has {n:,} {what}",
         )
     _same_samples(paths["costs"], paths["half_costs"])
-    return RegionData(graph=graph, **frames)
+    return RegionData(
+        graph=graph, costs=frames["costs"], half_costs=frames["half_costs"], risk=frames["risk"]
+    )
 
 
 def _same_samples(costs: str | Path, half_costs: str | Path) -> None:
@@ -212,6 +215,16 @@ def plan_region_mission(
     """
     cells, goals, several = _leg_cells(data, start_xy, goal_xy, labels)
     plan = plan_mission(data, cells[0], cells[1:], v_max_mps, options, sweep=sweep)
+    _summarise_points(plan, start_xy, cells, goals, several)
+    return plan
+
+
+def _summarise_points(
+    plan: Plan, start_xy: Point, cells: list[int], goals: list[Point], several: bool
+) -> None:
+    """Put a leg's points in its summary: ``start_xy``, the ``goal_xy`` reached and, with
+    several goals (``goal_any``), each one's probability of being where the strategy
+    arrives."""
     s = plan.summary
     s["start_xy"] = [float(v) for v in start_xy]
     reached = cells[1:].index(s["goal_cell"])
@@ -224,7 +237,6 @@ def plan_region_mission(
             {"xy": [float(v) for v in g], "cell": c, "probability": arrive[c]}
             for g, c in zip(goals, cells[1:], strict=True)
         ]
-    return plan
 
 
 def _legs(mission: Mission) -> list[tuple[str, Point, Point | list[Point], tuple[str, str]]]:
@@ -242,16 +254,55 @@ def _legs(mission: Mission) -> list[tuple[str, Point, Point | list[Point], tuple
     ]  # fmt: skip
 
 
+@dataclass
+class _Leg:
+    """A leg of a mission as planning goes through it: its name in messages (empty for a
+    mission of one leg), its start, its end cells and goals, and its planning graph."""
+
+    name: str
+    origin: Point
+    cells: list[int]
+    goals: list[Point]
+    several: bool
+    graph: PlanningGraph
+    seconds: float
+
+
+def _leg_graphs(
+    data: RegionData, mission: Mission, v_max_mps: float, options: PlannerOptions
+) -> list[_Leg]:
+    """Every leg of ``mission`` with its planning graph (errors name the point and, with
+    via points, the leg)."""
+    out = []
+    for name, origin, target, labels in _legs(mission):
+        t0 = time.perf_counter()
+        try:
+            cells, goals, several = _leg_cells(data, origin, target, labels)
+            graph = mission_graph(data, cells[0], cells[1:], v_max_mps, options)
+        except InputError as exc:
+            if not name:
+                raise
+            raise InputError(f"{name}: {exc}") from exc
+        out.append(_Leg(name, origin, cells, goals, several, graph, time.perf_counter() - t0))
+    return out
+
+
 def plan_legs(
     data: RegionData,
     mission: Mission,
     v_max_mps: float,
     options: PlannerOptions | None = None,
     sweep: bool = True,
+    release_tables: bool = False,
 ) -> list[Plan]:
     """Plan a mission leg by leg (:mod:`ugvplan.plan.legs`): one plan per stretch between
     its start, via points and goal (one plan without via points), each summary's
-    ``work`` with its ``planning_time_s``.
+    ``work`` with its ``planning_time_s`` (its graph built and planned).
+
+    Every leg's graph is built first; with ``release_tables`` the region's maneuver
+    tables are then dropped from ``data`` (:meth:`RegionData.release_arc_tables`) before
+    any leg is planned: for a caller that plans this one mission from ``data`` (on a
+    big region they are the largest part of the memory).
 
     Raises
     ------
@@ -259,18 +310,22 @@ def plan_legs(
         As :func:`plan_region_mission`, naming the point (``via[1]``, ``goal_any[0]``)
         and, with via points, the leg.
     """
+    options = options or PlannerOptions()
+    legs = _leg_graphs(data, mission, v_max_mps, options)
+    if release_tables:
+        data.release_arc_tables()
     plans = []
-    for name, origin, target, labels in _legs(mission):
+    for leg in legs:
         t0 = time.perf_counter()
         try:
-            plans.append(
-                plan_region_mission(data, origin, target, v_max_mps, options, sweep, labels)
-            )
+            plan = plan_on_graph(leg.graph, data.links, options, sweep)
         except InputError as exc:
-            if not name:
+            if not leg.name:
                 raise
-            raise InputError(f"{name}: {exc}") from exc
-        plans[-1].summary["work"]["planning_time_s"] = time.perf_counter() - t0
+            raise InputError(f"{leg.name}: {exc}") from exc
+        _summarise_points(plan, leg.origin, leg.cells, leg.goals, leg.several)
+        plan.summary["work"]["planning_time_s"] = leg.seconds + time.perf_counter() - t0
+        plans.append(plan)
     return plans
 
 
@@ -289,16 +344,7 @@ def leg_graphs(
         As :func:`plan_legs`, for what is known before planning (a point outside the
         region, an impassable start or goal).
     """
-    graphs = []
-    for name, origin, target, labels in _legs(mission):
-        try:
-            cells, _, _ = _leg_cells(data, origin, target, labels)
-            graphs.append(mission_graph(data, cells[0], cells[1:], v_max_mps, options))
-        except InputError as exc:
-            if not name:
-                raise
-            raise InputError(f"{name}: {exc}") from exc
-    return graphs
+    return [leg.graph for leg in _leg_graphs(data, mission, v_max_mps, options)]
 
 
 def _cell_line(cells_xy: np.ndarray, ids: npt.ArrayLike) -> shapely.LineString:
@@ -564,6 +610,7 @@ def plan_and_write(
     out_dir: str | Path,
     extra: dict,
     base: MapBase | None = None,
+    release_tables: bool = False,
 ) -> dict:
     """Plan one mission and write everything a plan folder holds: the hyperpath (one per
     leg with via points), its layers, the route exports, ``summary.json`` (with
@@ -587,6 +634,10 @@ def plan_and_write(
     base : MapBase, optional
         What the map draws besides the plan, and the DEM; without it no ``map.png`` and
         no ``profile.png`` are drawn and the exports carry no elevation.
+    release_tables : bool
+        Drop the region's maneuver tables from ``data`` once the mission's graphs are
+        built (:func:`plan_legs`): for a caller that plans this one mission (the ``plan``
+        rule, ``ugvplan plan``), whose memory on a big region they are the largest part of.
 
     Returns
     -------
@@ -604,7 +655,7 @@ def plan_and_write(
     from ugvplan.plan.legs import mission_summary
 
     out = Path(out_dir)
-    legs = plan_legs(data, mission, vehicle.v_max_mps, options)
+    legs = plan_legs(data, mission, vehicle.v_max_mps, options, release_tables=release_tables)
     layers = write_plan(legs, data, out, extra=extra, dem=None if base is None else base.dem)
     summary = {**extra, **mission_summary(legs)}
     tradeoff_figure(summary, out / "tradeoff.png")

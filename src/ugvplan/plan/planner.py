@@ -223,6 +223,21 @@ class RegionData:
     costs: pd.DataFrame
     half_costs: pd.DataFrame
     risk: pd.DataFrame
+    #: Set by :meth:`release_arc_tables`.
+    arc_tables_released: bool = False
+
+    def release_arc_tables(self) -> None:
+        """Drop what only building planning graphs reads (the costs of every maneuver and
+        terminal half-link, the maneuver table), the largest part of a region's data,
+        once every graph the caller needs is built; what is left (cells, links, risk)
+        serves writing the plans. Building a graph afterwards is an error."""
+        from ugvplan.io.files import release_table_memory
+
+        self.costs = self.costs.iloc[:0].copy()
+        self.half_costs = self.half_costs.iloc[:0].copy()
+        self.graph = replace(self.graph, maneuvers=self.graph.maneuvers.iloc[:0].copy())
+        self.arc_tables_released = True
+        release_table_memory()
 
     @property
     def cells(self) -> pd.DataFrame:
@@ -652,6 +667,11 @@ def build_planning_graph(
         Start and goal in one cell, an impassable start or goal cell, a thesis-model risk
         outside [0, 1].
     """
+    if data.arc_tables_released:
+        raise RuntimeError(
+            "the region's maneuver tables were released once its planning graphs were "
+            "built (RegionData.release_arc_tables); read the region again to build another"
+        )
     options = options or PlannerOptions()
     given = np.atleast_1d(np.asarray(goal_cell, dtype=np.int64))
     goals = given[np.sort(np.unique(given, return_index=True)[1])]  # unique, in given order
@@ -1500,12 +1520,26 @@ def plan_mission(
     """
     options = options or PlannerOptions()
     graph = mission_graph(data, start_cell, goal_cell, v_max_mps, options)
+    return plan_on_graph(graph, data.links, options, sweep)
+
+
+def plan_on_graph(
+    graph: PlanningGraph, links: pd.DataFrame, options: PlannerOptions, sweep: bool = True
+) -> Plan:
+    """:func:`plan_mission` on a graph built before (:func:`mission_graph`): the plan
+    and its summary, with the road share of its routes (from the region's ``links``).
+
+    Raises
+    ------
+    InputError
+        The goal is unreachable from the start.
+    """
     plan = plan_graph(graph, options, sweep)
     s = plan.summary
-    s["most_likely_route"]["road_share"] = road_share(graph, data.links, plan.route_arcs)
+    s["most_likely_route"]["road_share"] = road_share(graph, links, plan.route_arcs)
     for name, arcs in plan.baselines.items():
         if s["baselines"][name]:
-            s["baselines"][name]["road_share"] = road_share(graph, data.links, arcs)
+            s["baselines"][name]["road_share"] = road_share(graph, links, arcs)
     return plan
 
 
