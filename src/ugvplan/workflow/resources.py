@@ -15,6 +15,9 @@ from ugvplan.errors import InputError
 #: per plan and evaluation job), then raised by 10–20 % so that every measured job fits.
 #: The cost merge streams row groups, so its memory does not grow with the maneuvers (it
 #: grew from 0.45 to 0.78 GB from 2 to 10 member batches on the 100 km² square).
+#: ``plan`` was refitted on the tile's plan job once it dropped the region's tables
+#: before planning: 11.26 GB on 74.2 M maneuvers (16.5 GB before, above the previous
+#: estimate of 9.9 GB).
 JOB_MEMORY = {
     "tessellate": (800, 70, 0),
     "visibility": (500, 0, 650),
@@ -22,7 +25,7 @@ JOB_MEMORY = {
     "member_times": (550, 140, 0),
     "aggregate_risk": (400, 0, 2300),
     "aggregate_costs": (900, 0, 0),
-    "plan": (650, 125, 0),
+    "plan": (650, 160, 0),
     "evaluate": (900, 300, 0),
     "region_maps": (1200, 58, 0),
 }
