@@ -30,6 +30,7 @@ A plan's folder holds:
 from __future__ import annotations
 
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, cast
@@ -58,7 +59,7 @@ from ugvplan.plan.planner import (
 from ugvplan.terrain.grid import locate_cell, read_graph_files
 
 if TYPE_CHECKING:
-    from collections.abc import Sequence
+    from collections.abc import Iterator, Sequence
 
     from ugvplan.io.raster import Dem
     from ugvplan.models.vehicle import Vehicle
@@ -254,6 +255,18 @@ def _legs(mission: Mission) -> list[tuple[str, Point, Point | list[Point], tuple
     ]  # fmt: skip
 
 
+@contextmanager
+def _naming_leg(name: str) -> Iterator[None]:
+    """Input errors within name the leg ``name`` (as they are for a mission of one leg,
+    whose name is empty)."""
+    try:
+        yield
+    except InputError as exc:
+        if not name:
+            raise
+        raise InputError(f"{name}: {exc}") from exc
+
+
 @dataclass
 class _Leg:
     """A leg of a mission as planning goes through it: its name in messages (empty for a
@@ -276,13 +289,9 @@ def _leg_graphs(
     out = []
     for name, origin, target, labels in _legs(mission):
         t0 = time.perf_counter()
-        try:
+        with _naming_leg(name):
             cells, goals, several = _leg_cells(data, origin, target, labels)
             graph = mission_graph(data, cells[0], cells[1:], v_max_mps, options)
-        except InputError as exc:
-            if not name:
-                raise
-            raise InputError(f"{name}: {exc}") from exc
         out.append(_Leg(name, origin, cells, goals, several, graph, time.perf_counter() - t0))
     return out
 
@@ -317,12 +326,8 @@ def plan_legs(
     plans = []
     for leg in legs:
         t0 = time.perf_counter()
-        try:
+        with _naming_leg(leg.name):
             plan = plan_on_graph(leg.graph, data.links, options, sweep)
-        except InputError as exc:
-            if not leg.name:
-                raise
-            raise InputError(f"{leg.name}: {exc}") from exc
         _summarise_points(plan, leg.origin, leg.cells, leg.goals, leg.several)
         plan.summary["work"]["planning_time_s"] = leg.seconds + time.perf_counter() - t0
         plans.append(plan)

@@ -60,7 +60,7 @@ import numpy as np
 import numpy.typing as npt
 import pandas as pd
 
-from ugvplan.engine import index_dtype
+from ugvplan.engine import index_dtype, search_floats
 from ugvplan.engine.hyperstar import HyperpathResult, HyperstarGraph
 from ugvplan.engine.shortest import ShortestPaths
 from ugvplan.errors import InputError
@@ -1250,7 +1250,7 @@ class RoutesToGoal:
         g = planner.graph
         self.graph = g
         # float32 weights (C, C + D) are kept as they are: the search adds them in float64
-        self.weight = weight if weight.dtype == np.float32 else np.asarray(weight, np.float64)
+        self.weight = search_floats(weight)
         self.paths = planner.paths
         self.to_goal, self.next_arc = planner.backward_paths.tree(self.weight, g.destination)
         self.to_goal_h = np.where(np.isfinite(self.to_goal), self.to_goal, 0.0)
