@@ -23,6 +23,7 @@ from ugvplan.models.travel_times import GraphArrays
 from ugvplan.plan.planner import (
     KIND_ARRIVE,
     KIND_DEPART,
+    KIND_MANEUVER,
     PlannerOptions,
     PlanningGraph,
     RegionData,
@@ -225,6 +226,32 @@ def test_terrain_evaluation_is_reproducible_and_bounded(lidar, hmmwv, soils):
     other = EvaluationSettings(realizations=6, seed=12, wetness="patchy")
     c, _ = Evaluator(lidar[3], world, other).evaluate()
     assert not np.allclose(c["time_s"].to_numpy(), a["time_s"].to_numpy(), equal_nan=True)
+
+
+def test_a_world_of_the_plans_maneuvers_only_drives_as_the_whole_one(lidar, hmmwv, soils):
+    """The evaluation's world keeps only the maneuvers its graphs use: the same runs, bit
+    for bit, and a graph asking for another maneuver is refused by name."""
+    dem, graph, member, plan = lidar
+    observers = pd.DataFrame({"x": [429400.0], "y": [5150720.0], "height_m": [1.5]})
+    g = plan.graph
+    used = g.ref[g.arcs_by_kind[KIND_MANEUVER]]
+    assert 0 < np.unique(used).size < len(graph.maneuvers)
+    whole = _world(lidar, hmmwv, soils, observers)
+    arrays = GraphArrays.from_graph(graph, soils, maneuvers=used[::-1])
+    np.testing.assert_array_equal(arrays.maneuver_ids, np.unique(used))
+    assert arrays.n_maneuvers == np.unique(used).size
+    kept = TerrainWorld(dem=dem, arrays=arrays, member=member, vehicle=hmmwv, soils=soils,
+                        observers=observers)  # fmt: skip
+    settings = EvaluationSettings(realizations=4, seed=5, wetness="patchy")
+    a, ma = Evaluator(plan, whole, settings).evaluate(workers=1)
+    b, mb = Evaluator(plan, kept, settings).evaluate(workers=1)
+    pd.testing.assert_frame_equal(a, b)
+    assert ma == mb
+    missing = np.setdiff1d(np.arange(len(graph.maneuvers)), used)[:1]
+    with pytest.raises(ValueError, match=f"maneuver {missing[0]} is not among"):
+        arrays.maneuver_rows(np.concatenate([np.unique(used)[:3], missing]))
+    with pytest.raises(ValueError, match="outside"):
+        GraphArrays.from_graph(graph, soils, maneuvers=np.array([len(graph.maneuvers)]))
 
 
 def test_an_evaluator_sharing_with_another_drives_as_one_of_its_own(lidar, hmmwv, soils):

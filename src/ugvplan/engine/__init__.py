@@ -22,3 +22,10 @@ def search_floats(a: object) -> np.ndarray:
     arr = np.asarray(a)
     dtype = arr.dtype if arr.dtype in (np.float32, np.float64) else np.float64
     return np.ascontiguousarray(arr, dtype=dtype)
+
+
+def sorted_unique(a: np.ndarray) -> np.ndarray:
+    """The distinct values of ``a``, sorted: ``np.unique`` by a sort (with millions of
+    distinct ids, numpy 2.4's hash-based ``np.unique`` is ~25× slower than a sort)."""
+    s = np.sort(a)
+    return s[np.concatenate(([True], s[1:] != s[:-1]))] if s.size else s

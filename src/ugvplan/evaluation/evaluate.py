@@ -59,7 +59,7 @@ import pandas as pd
 import shapely
 from scipy.stats import norm
 
-from ugvplan.engine import index_dtype
+from ugvplan.engine import index_dtype, sorted_unique
 from ugvplan.engine.dstar import RouteRepair
 from ugvplan.engine.hyperstar import HyperpathResult
 from ugvplan.engine.shortest import grouped_positions
@@ -433,8 +433,8 @@ class TerrainWorld:
         soil ``state`` (per cell, 0 dry / 1 wet)."""
         a = self.arrays
         terrain = member_terrain(a, z, self.vehicle, self.soils, params, cell_state=state[None, :])
-        union, where = self._maneuvers_of(graphs)
-        t_union = maneuver_times_of(terrain, a, union)
+        rows, where = self._maneuvers_of(graphs)
+        t_union = maneuver_times_of(terrain, a, rows)
         dep, arr, _, _ = half_link_times_on(terrain)
         out = []
         for g, pos in zip(graphs, where, strict=True):
@@ -464,23 +464,22 @@ class TerrainWorld:
         return t
 
     def _maneuvers_of(self, graphs: list) -> tuple[np.ndarray, list[np.ndarray]]:
-        """The maneuvers the planning graphs use (not those never passable in planning, nor
-        through the goal), each once and sorted, and per graph where its maneuver arcs are
-        in that list. The same for every realization, so computed once per set of graphs
-        (``np.unique`` is avoided: with millions of distinct ids, numpy 2.4's hash-based
-        unique is ~25× slower than a sort)."""
+        """The rows in the world's arrays of the maneuvers the planning graphs use (not
+        those never passable in planning, nor through the goal), each once in id order, and
+        per graph where its maneuver arcs are in that list. The same for every
+        realization, so computed once per set of graphs."""
         key = tuple(id(g) for g in graphs)
         with self._lock:
             hit = self._union_cache.get(key)
             if hit is not None and all(a is b for a, b in zip(hit[0], graphs, strict=True)):
                 return hit[1], hit[2]
         refs = [g.ref[g.arcs_by_kind[KIND_MANEUVER]] for g in graphs]
-        s = np.sort(np.concatenate(refs))
-        union = s[np.concatenate(([True], s[1:] != s[:-1]))] if s.size else s
+        union = sorted_unique(np.concatenate(refs))
         where = [np.searchsorted(union, ref).astype(index_dtype(union.size)) for ref in refs]
+        rows = self.arrays.maneuver_rows(union)
         with self._lock:
-            self._union_cache[key] = (list(graphs), union, where)
-        return union, where
+            self._union_cache[key] = (list(graphs), rows, where)
+        return rows, where
 
     def _soil_state(self, r: int, s: EvaluationSettings) -> np.ndarray:
         """The soil of realization ``r`` per cell (0 dry, 1 wet): uniform soil stratified
@@ -2035,6 +2034,7 @@ def load_world(
     settings: RegionSettings,
     dem: str | Path | None = None,
     truth: Truth | None = None,
+    maneuvers: np.ndarray | None = None,
 ) -> TerrainWorld:
     """The terrain world of a computed region from its settings.
 
@@ -2049,6 +2049,9 @@ def load_world(
     truth : Truth, optional
         What the realizations are drawn from where it differs from the planner's models
         (default: the planner's own).
+    maneuvers : ndarray of int, optional
+        The maneuvers the world will time (the planning graphs' maneuver arcs' ``ref``;
+        :meth:`GraphArrays.from_graph`); default all of the region's.
     """
     from ugvplan.io.raster import read_dem
     from ugvplan.models.vehicle import load_vehicle
@@ -2064,11 +2067,15 @@ def load_world(
         )
     grid = read_dem(dem_path)
     soils = load_soil_table(settings.soil_table)
+    arrays = GraphArrays.from_graph(
+        read_graph(region_dir / "grid", geometry=False, columns=GRAPH_COLUMNS), soils, maneuvers
+    )
+    # the columns left out or copied were Arrow's memory (on the whole tile 0.8 GB
+    # with every maneuver kept, 1.2 GB with the mission's)
+    release_table_memory()
     return TerrainWorld(
         dem=grid,
-        arrays=GraphArrays.from_graph(
-            read_graph(region_dir / "grid", geometry=False, columns=GRAPH_COLUMNS), soils
-        ),
+        arrays=arrays,
         member=settings.member,
         vehicle=load_vehicle(settings.vehicle),
         soils=soils,
@@ -2122,7 +2129,17 @@ def mission_evaluators(
     del data
     release_table_memory()
     plans = {name: summaries[name].replan(graphs.pop(name)) for name in summaries}
-    world = load_world(region_dir, region, dem, settings.truth)
+    # the world's arrays over the maneuvers the graphs use only (on the whole tile 44 M
+    # of 74 M)
+    maneuvers = np.concatenate(
+        [
+            leg.graph.ref[leg.graph.arcs_by_kind[KIND_MANEUVER]]
+            for legs in plans.values()
+            for leg in legs
+        ]
+    )
+    world = load_world(region_dir, region, dem, settings.truth, maneuvers=maneuvers)
+    del maneuvers
     by_mission = {
         name: [Evaluator(leg, world, settings) for leg in legs] for name, legs in plans.items()
     }

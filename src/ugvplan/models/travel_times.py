@@ -40,6 +40,7 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from ugvplan.engine import index_dtype, sorted_unique
 from ugvplan.errors import InputError
 from ugvplan.io.files import RERUN, atomic_path, check_table
 from ugvplan.io.raster import Dem
@@ -131,7 +132,9 @@ def soil_codes(cells: pd.DataFrame, soils: SoilTable) -> np.ndarray:
 class GraphArrays:
     """The columns of the terrain graph that the speed kernel reads, as numpy arrays.
 
-    Built once per job by :meth:`from_graph`; ids must equal row numbers.
+    Built once per job by :meth:`from_graph`; ids must equal row numbers. Restricted to
+    some maneuvers (``maneuver_ids``), row ``k`` of the maneuver columns is maneuver
+    ``maneuver_ids[k]``; look rows up with :meth:`maneuver_rows`.
     """
 
     x: np.ndarray
@@ -146,10 +149,23 @@ class GraphArrays:
     via_cell: np.ndarray
     turn_deg: np.ndarray
     neighbours: np.ndarray = field(repr=False)
+    maneuver_ids: np.ndarray | None = field(default=None, repr=False)
 
     @classmethod
-    def from_graph(cls, graph: TerrainGraph, soils: SoilTable) -> GraphArrays:
-        """Validate the graph's ids and extract the kernel's columns."""
+    def from_graph(
+        cls, graph: TerrainGraph, soils: SoilTable, maneuvers: np.ndarray | None = None
+    ) -> GraphArrays:
+        """Validate the graph's ids and extract the kernel's columns.
+
+        Parameters
+        ----------
+        graph : TerrainGraph
+        soils : SoilTable
+        maneuvers : ndarray of int, optional
+            Keep only these maneuvers (ids, any order, repeats allowed): what a job that
+            times a planner's arcs needs, on a big region a fraction of the maneuvers.
+            Default all.
+        """
         for df, key, what in (
             (graph.cells, "cell", "cells"),
             (graph.links, "link", "links"),
@@ -177,6 +193,18 @@ class GraphArrays:
         y = _column(cells, "y", "cells").astype(np.float64)
         link_no_go = links["no_go"].to_numpy(bool) if "no_go" in links.columns else None
         road = links["road_speed_mps"].to_numpy() if "road_speed_mps" in links.columns else None
+        columns = {k: _column(man, k, "maneuvers") for k in ("in_link", "out_link", "via_cell")}
+        columns["turn_deg"] = _column(man, "turn_deg", "maneuvers")
+        kept = None
+        if maneuvers is not None:
+            kept = sorted_unique(np.asarray(maneuvers))
+            if kept.size and (kept[0] < 0 or kept[-1] >= len(man)):
+                raise ValueError(
+                    f"maneuvers to keep: ids {kept[0]}..{kept[-1]} outside 0..{len(man) - 1}"
+                )
+            kept = kept.astype(index_dtype(len(man)))
+            # fresh arrays: the table's column block is let go
+            columns = {k: v[kept] for k, v in columns.items()}
         return cls(
             x=x,
             y=y,
@@ -189,16 +217,35 @@ class GraphArrays:
                 else np.zeros(x.size, bool)
             ),
             road_surface=getattr(graph, "road_surface", "G"),
-            in_link=_column(man, "in_link", "maneuvers"),
-            out_link=_column(man, "out_link", "maneuvers"),
-            via_cell=_column(man, "via_cell", "maneuvers"),
-            turn_deg=_column(man, "turn_deg", "maneuvers"),
+            **columns,
             neighbours=neighbour_table(lf[ring1], lt[ring1], n_cells),
+            maneuver_ids=kept,
         )
 
     @property
     def n_maneuvers(self) -> int:
+        """Rows of the maneuver columns (the maneuvers kept)."""
         return int(self.in_link.size)
+
+    def maneuver_rows(self, ids: np.ndarray) -> np.ndarray:
+        """The rows of maneuvers ``ids`` in the maneuver columns.
+
+        Raises
+        ------
+        ValueError
+            A maneuver the arrays were not restricted to (:meth:`from_graph`).
+        """
+        if self.maneuver_ids is None:
+            return ids
+        rows = np.searchsorted(self.maneuver_ids, ids)
+        inside = rows < self.maneuver_ids.size
+        if not (inside.all() and (self.maneuver_ids[rows] == ids).all()):
+            missing = ids[~inside] if not inside.all() else ids[self.maneuver_ids[rows] != ids]
+            raise ValueError(
+                f"maneuver {int(missing[0])} is not among the {self.maneuver_ids.size} the "
+                "terrain arrays were restricted to; build them with every graph's maneuvers"
+            )
+        return rows.astype(index_dtype(self.maneuver_ids.size))
 
     @property
     def n_links(self) -> int:

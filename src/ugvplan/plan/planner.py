@@ -442,7 +442,7 @@ class PlanningGraph:
             C, D, p_block = st.C[s], st.D[s], st.p_block[s]
             passable = np.isfinite(C)
             D = np.where(passable, D, np.inf)
-            C = np.where(passable, C, self.C).astype(np.float32)
+            C = np.where(passable, C, self.C).astype(np.float32, copy=False)
         else:  # one pass over the arcs (a re-plan under a spatial belief prices them all)
             C, D, p_block, passable = _price_under_belief(
                 wet, BELIEF_EPS, st.C, st.D, st.p_block, self.C
@@ -450,7 +450,7 @@ class PlanningGraph:
         return replace(
             self,
             C=C,
-            D=D.astype(np.float32),
+            D=D.astype(np.float32, copy=False),
             p_block=p_block,
             allowed=allowed_arcs(p_block, self.R_max, options) & passable,
         )
@@ -489,12 +489,22 @@ class BeliefPrices:
         self._price_all()
 
     def _price_all(self) -> None:
-        g = self.base.under_belief(self.wet, self.options)
-        # arrays of its own, as update writes into them (under_belief shares some)
+        b = self.base
+        g = b.under_belief(self.wet, self.options)
+        # arrays of its own, as update writes into them: a copy of those under_belief
+        # shares with the base graph (the rest are new; on a big graph a copy of each
+        # would be tens of megabytes per thread)
+        assert b.states is not None
+        shared = (b.C, b.D, b.p_block, b.allowed, b.states.C, b.states.D, b.states.p_block)
+
+        def own(a: np.ndarray) -> np.ndarray:
+            return a.copy() if any(np.may_share_memory(a, s) for s in shared) else a
+
         self.graph = replace(
-            g, C=g.C.copy(), D=g.D.copy(), p_block=g.p_block.copy(), allowed=g.allowed.copy()
+            g, C=own(g.C), D=own(g.D), p_block=own(g.p_block), allowed=own(g.allowed)
         )
-        self.costs = np.array(arc_costs(self.graph, self.options))
+        costs = arc_costs(self.graph, self.options)
+        self.costs = costs.copy() if np.may_share_memory(costs, self.graph.C) else costs
         self._mixed = _mixes_states(self.wet)
 
     def update(self, arcs: np.ndarray, wet: np.ndarray) -> np.ndarray | slice:
