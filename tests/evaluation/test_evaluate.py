@@ -16,6 +16,7 @@ from ugvplan.evaluation.evaluate import (
     Evaluator,
     Realization,
     TerrainWorld,
+    heldout_tradeoff,
 )
 from ugvplan.io.raster import read_dem
 from ugvplan.models.dem_error import HELD_OUT, MemberSettings
@@ -298,6 +299,24 @@ def test_an_evaluator_sharing_with_another_drives_as_one_of_its_own(lidar, hmmwv
         pd.testing.assert_frame_equal(pd.DataFrame(on_val._one(r)), pd.DataFrame(fresh._one(r)))
     with pytest.raises(ValueError, match="another stream"):
         base.on_stream(replace(settings, seed=4))
+
+
+def test_the_held_out_tradeoff_in_groups_is_the_tradeoff_at_once(lidar, hmmwv, soils, monkeypatch):
+    """The trade-off holds its validation realizations in groups that fit
+    (``TRADEOFF_HELD_BYTES``), each λ planned again per group: the same points and
+    baselines as with every realization held at once."""
+    import ugvplan.evaluation.evaluate as evaluate
+
+    plan = lidar[3]
+    observers = pd.DataFrame({"x": [429400.0], "y": [5150720.0], "height_m": [1.5]})
+    world = _world(lidar, hmmwv, soils, observers)
+    swept = plan_graph(plan.graph, replace(plan.options, tradeoff_weights=(0.0, 4.0)), sweep=False)
+    settings = EvaluationSettings(realizations=2, seed=3, tradeoff_realizations=5)
+    whole = heldout_tradeoff(Evaluator(swept, world, settings))
+    assert [pt["exposure_weight"] for pt in whole["points"]] == [0.0, 4.0]
+    assert whole["baselines"]["priced_route"]["arrived_fraction"] > 0
+    monkeypatch.setattr(evaluate, "TRADEOFF_HELD_BYTES", 2 * 8 * swept.graph.n_arcs)
+    assert heldout_tradeoff(Evaluator(swept, world, settings)) == whole  # groups of 2, 2, 1
 
 
 def test_exposure_is_zero_with_observers_that_see_nothing(lidar, hmmwv, soils):

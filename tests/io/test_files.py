@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import errno
 import os
+import platform
 import re
 import signal
 import subprocess
@@ -286,3 +287,43 @@ def test_a_full_disk_names_the_targets_not_the_temporary_files(tmp_path: Path) -
     assert sorted(p.name for p in tmp_path.rglob("*")) == ["plans"]
     with atomic_paths([]) as none:
         assert none == []
+
+
+_FREED_AT_ONCE = """
+import os, sys
+import numpy as np
+from ugvplan.io.files import free_large_arrays_at_once
+
+def rss():
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+
+if sys.argv[1] == "fixed":
+    assert free_large_arrays_at_once()
+big = np.ones(2**21)  # 16 MB, mapped; freeing it raises glibc's threshold to 16 MB
+del big
+arrays = [np.ones(2**20) for _ in range(12)]  # 12 arrays of 8 MB, then one small one
+keep = np.ones(1000)
+before = rss()
+del arrays
+print((before - rss()) / 2**20)
+"""
+
+
+@pytest.mark.skipif(
+    not sys.platform.startswith("linux") or platform.libc_ver()[0] != "glibc",
+    reason="glibc's malloc only",
+)
+def test_large_arrays_go_back_to_the_system_when_freed():
+    """With the threshold fixed, 8 MB arrays freed after a 16 MB one go back to the
+    system (96 MB); with glibc's dynamic threshold they stay in its heap."""
+
+    def freed_mb(mode: str) -> float:
+        out = subprocess.run(
+            [sys.executable, "-c", _FREED_AT_ONCE, mode], capture_output=True, text=True,
+            check=True,
+        )  # fmt: skip
+        return float(out.stdout)
+
+    assert freed_mb("fixed") >= 90
+    assert freed_mb("default") < 20

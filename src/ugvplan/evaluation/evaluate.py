@@ -66,7 +66,7 @@ from ugvplan.engine.shortest import grouped_positions
 from ugvplan.errors import InputError
 from ugvplan.evaluation.statistics import compare, failure_counted_time, stratified_wet
 from ugvplan.evaluation.truth import STREAM_TRUTH_OBSERVERS, Truth
-from ugvplan.io.files import release_table_memory
+from ugvplan.io.files import free_large_arrays_at_once, release_table_memory
 from ugvplan.io.raster import Dem, bilinear
 from ugvplan.models.dem_error import (
     HELD_OUT,
@@ -157,6 +157,10 @@ SPATIAL_REACH = 3.0
 _SOIL, _CHOICE = 2, 3
 #: Bootstrap resamples for the standard errors of quantile metrics.
 BOOTSTRAP = 200
+#: Most bytes of realized arc times the held-out trade-off holds at once: its
+#: realizations are taken in groups that fit (on the 100 km² square 11 of the 20, 47 MB
+#: each), each λ planned again per group.
+TRADEOFF_HELD_BYTES = 512 * 2**20
 
 
 #: The realization streams: ``test`` is reported, ``validation`` is for choosing defaults
@@ -1041,36 +1045,45 @@ def heldout_tradeoff(evaluators: Evaluator | list[Evaluator]) -> dict:
     per_leg: list[dict[object, pd.DataFrame]] = []
     for leg_ev in leg_evaluators:
         leg, world = leg_ev.plan, leg_ev.world
-        # the realizations are drawn once and shared by every λ (the same graph); one
-        # λ's planner and evaluator at a time, so the memory is that of one plan
-        reals = [world.realize(leg.graph, r, val) for r in range(n)]
         base = leg_ev.on_stream(val)
-        # the oracle of a realization is the same for every λ (the same graph); the
-        # objective oracle, which depends on λ, judges no point and is not searched
-        oracles = [base._oracle(real) for real in reals]
-        tables: dict[object, pd.DataFrame] = {"baselines": pd.DataFrame([
-            row for r, (real, oracle) in enumerate(zip(reals, oracles, strict=True))
-            for row in base._one(r, real, ("fastest_C", "priced_route"), oracle)
-        ])}  # fmt: skip
-        for lam in sorted(options.tradeoff_weights):
-            # the leg's planner at λ: its search structures, no soil-state plans (the
-            # strategy judged does not use them), the baseline routes of the graph
-            at = leg.planner.at_weight(lam)
-            try:
-                p = plan_graph(
-                    leg.graph, at.options, sweep=False, planner=at, states=False,
-                    baselines=leg.baselines,
+        rows_of: dict[object, list[dict]] = {"baselines": []}
+        unplannable: set[float] = set()
+        # the realizations are drawn once per group and shared by every λ (the same
+        # graph); one λ's planner and evaluator at a time, so the memory is that of one
+        # plan and a group's realizations
+        group = max(1, TRADEOFF_HELD_BYTES // (8 * leg.graph.n_arcs))
+        for first in range(0, n, group):
+            indices = range(first, min(n, first + group))
+            reals = [world.realize(leg.graph, r, val) for r in indices]
+            # the oracle of a realization is the same for every λ (the same graph); the
+            # objective oracle, which depends on λ, judges no point and is not searched
+            oracles = [base._oracle(real) for real in reals]
+            rows_of["baselines"] += [
+                row for r, real, oracle in zip(indices, reals, oracles, strict=True)
+                for row in base._one(r, real, ("fastest_C", "priced_route"), oracle)
+            ]  # fmt: skip
+            for lam in sorted(set(options.tradeoff_weights) - unplannable):
+                # the leg's planner at λ: its search structures, no soil-state plans
+                # (the strategy judged does not use them), the baseline routes of the
+                # graph; the planner is deterministic, so every group gets the same plan
+                at = leg.planner.at_weight(lam)
+                try:
+                    p = plan_graph(
+                        leg.graph, at.options, sweep=False, planner=at, states=False,
+                        baselines=leg.baselines,
+                    )  # fmt: skip
+                except InputError:
+                    unplannable.add(lam)
+                    continue
+                ev = Evaluator(p, world, val, like=base)
+                rows_of.setdefault(lam, []).extend(
+                    row for r, real, oracle in zip(indices, reals, oracles, strict=True)
+                    for row in ev._one(r, real, ("hyperpath_adaptive",), oracle)
                 )  # fmt: skip
-            except InputError:
-                continue
-            ev = Evaluator(p, world, val, like=base)
-            tables[lam] = pd.DataFrame([
-                row for r, (real, oracle) in enumerate(zip(reals, oracles, strict=True))
-                for row in ev._one(r, real, ("hyperpath_adaptive",), oracle)
-            ])  # fmt: skip
-            del ev, p, at
-        per_leg.append(tables)
-        del reals, base, oracles
+                del ev, p, at
+            del reals, oracles
+        per_leg.append({key: pd.DataFrame(rows) for key, rows in rows_of.items()})
+        del base
     rows = {
         key: join_leg_runs([t[key] for t in per_leg])
         for key in per_leg[0]
@@ -2187,6 +2200,9 @@ def evaluate_plans(
         A missing folder or file (named, with the fix), a bad setting.
     """
     region_dir = Path(region_dir)
+    # the threads' arrays of a few megabytes go back to the system when freed (a job's
+    # setting: the evaluation is what runs in it)
+    free_large_arrays_at_once()
     settings, by_mission = mission_evaluators(region_dir, plan_dirs, overrides, dem)
     # each mission's held-out trade-off first, in this thread: its validation
     # realizations are held at once, so it runs before the threads' workspaces exist

@@ -348,6 +348,39 @@ def table_rows(path: str | Path, columns: Sequence[str] = ()) -> int:
         return int(pf.metadata.num_rows)
 
 
+#: Size from which the C heap maps an allocation of its own (glibc's ``M_MMAP_THRESHOLD``),
+#: set by :func:`free_large_arrays_at_once`.
+LARGE_ALLOCATION_BYTES = 4 * 2**20
+_M_MMAP_THRESHOLD = -3  # glibc's mallopt parameter
+
+
+def free_large_arrays_at_once() -> bool:
+    """Have every allocation of :data:`LARGE_ALLOCATION_BYTES` or more mapped on its own,
+    so that it goes back to the system as soon as it is freed.
+
+    glibc's malloc raises this threshold (from 128 kB up to 32 MB) each time a mapped
+    block is freed, so after the first big array, arrays of a few megabytes (per node of
+    a big graph, per arc of a small one) come from its heap, which keeps what they free:
+    in the 100 km² square's evaluation, 0.4–0.6 GB while the threads drive. Fixing the
+    threshold keeps it where it is. The setting is the process's, from the call on.
+
+    Returns
+    -------
+    bool
+        Whether it was set (False where the C library is not glibc).
+    """
+    import ctypes
+    import ctypes.util
+
+    name = ctypes.util.find_library("c")
+    try:
+        libc = ctypes.CDLL(name)
+        mallopt = libc.mallopt
+    except (OSError, AttributeError, TypeError):
+        return False
+    return bool(mallopt(_M_MMAP_THRESHOLD, LARGE_ALLOCATION_BYTES))
+
+
 def release_table_memory() -> None:
     """Hand the memory of the tables freed so far back to the system: Arrow keeps what
     its tables freed in its own pool (for the next table) otherwise, so a job that reads
