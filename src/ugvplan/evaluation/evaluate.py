@@ -2204,8 +2204,9 @@ def evaluate_plans(
     # setting: the evaluation is what runs in it)
     free_large_arrays_at_once()
     settings, by_mission = mission_evaluators(region_dir, plan_dirs, overrides, dem)
-    # each mission's held-out trade-off first, in this thread: its validation
-    # realizations are held at once, so it runs before the threads' workspaces exist
+    # each mission's held-out trade-off first, in this thread: it holds its validation
+    # realizations (in groups of TRADEOFF_HELD_BYTES), so it runs before the threads'
+    # workspaces exist
     tradeoffs = {name: heldout_tradeoff(legs) for name, legs in by_mission.items()}
     # every leg of every mission on the same realizations, then each mission's legs
     # joined into its runs (driven one after the other)
