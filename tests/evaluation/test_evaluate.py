@@ -24,7 +24,6 @@ from ugvplan.models.travel_times import GraphArrays
 from ugvplan.plan.planner import (
     KIND_ARRIVE,
     KIND_DEPART,
-    KIND_MANEUVER,
     PlannerOptions,
     PlanningGraph,
     RegionData,
@@ -235,7 +234,7 @@ def test_a_world_of_the_plans_maneuvers_only_drives_as_the_whole_one(lidar, hmmw
     dem, graph, member, plan = lidar
     observers = pd.DataFrame({"x": [429400.0], "y": [5150720.0], "height_m": [1.5]})
     g = plan.graph
-    used = g.ref[g.arcs_by_kind[KIND_MANEUVER]]
+    used = g.maneuver_ids
     assert 0 < np.unique(used).size < len(graph.maneuvers)
     whole = _world(lidar, hmmwv, soils, observers)
     arrays = GraphArrays.from_graph(graph, soils, maneuvers=used[::-1])

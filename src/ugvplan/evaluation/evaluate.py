@@ -477,7 +477,7 @@ class TerrainWorld:
             hit = self._union_cache.get(key)
             if hit is not None and all(a is b for a, b in zip(hit[0], graphs, strict=True)):
                 return hit[1], hit[2]
-        refs = [g.ref[g.arcs_by_kind[KIND_MANEUVER]] for g in graphs]
+        refs = [g.maneuver_ids for g in graphs]
         union = sorted_unique(np.concatenate(refs))
         where = [np.searchsorted(union, ref).astype(index_dtype(union.size)) for ref in refs]
         rows = self.arrays.maneuver_rows(union)
@@ -2144,13 +2144,7 @@ def mission_evaluators(
     plans = {name: summaries[name].replan(graphs.pop(name)) for name in summaries}
     # the world's arrays over the maneuvers the graphs use only (on the whole tile 44 M
     # of 74 M)
-    maneuvers = np.concatenate(
-        [
-            leg.graph.ref[leg.graph.arcs_by_kind[KIND_MANEUVER]]
-            for legs in plans.values()
-            for leg in legs
-        ]
-    )
+    maneuvers = np.concatenate([leg.graph.maneuver_ids for legs in plans.values() for leg in legs])
     world = load_world(region_dir, region, dem, settings.truth, maneuvers=maneuvers)
     del maneuvers
     by_mission = {

@@ -397,6 +397,13 @@ class PlanningGraph:
             for k in (KIND_MANEUVER, KIND_DEPART, KIND_ARRIVE)
         }
 
+    @property
+    def maneuver_ids(self) -> np.ndarray:
+        """The region's maneuver behind each maneuver arc, in :attr:`arcs_by_kind` order
+        (a new array each time: on a big graph tens of millions of ids)."""
+        ids: np.ndarray = self.ref[self.arcs_by_kind[KIND_MANEUVER]]
+        return ids
+
     def bound_from(self, node: int) -> np.ndarray:
         """Straight-line lower bound of the time from ``node`` to every node (from the
         destination: to the nearest of the goals)."""
