@@ -631,6 +631,15 @@ def test_code_digest_follows_package_edits(tmp_path: Path, monkeypatch) -> None:
     grid = digest("ugvplan.terrain")
     edit("evaluation/evaluate.py")
     assert digest("ugvplan.terrain") == grid
+    # ... but one in its `else:` is; and a module's imports follow its text, also when it
+    # changes within one process (the parsed imports are kept per text, not per file)
+    (pkg / "terrain" / "extra.py").write_text(
+        "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    pass\nelse:\n"
+        "    from ugvplan.evaluation.evaluate import STRATEGIES\n"
+    )
+    grid = digest("ugvplan.terrain")
+    edit("evaluation/evaluate.py")
+    assert digest("ugvplan.terrain") != grid
 
 
 def test_a_job_script_loads_no_config_machinery() -> None:

@@ -4,6 +4,7 @@ exactly the rules that use it (Snakemake itself only tracks the rule's own scrip
 from __future__ import annotations
 
 import ast
+import functools
 import hashlib
 from pathlib import Path
 
@@ -11,35 +12,38 @@ from pathlib import Path
 PACKAGE_DIR = Path(__file__).resolve().parent.parent
 
 
-def _type_checking_only(tree: ast.AST) -> set[int]:
-    """Ids of the nodes under ``if TYPE_CHECKING:`` (imports for the type checker only)."""
-    skip: set[int] = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.If) and (
-            (isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING")
-            or (isinstance(node.test, ast.Attribute) and node.test.attr == "TYPE_CHECKING")
-        ):
-            for child in node.body:
-                skip.update(id(n) for n in ast.walk(child))
-    return skip
+def _is_type_checking(node: ast.AST) -> bool:
+    """Whether ``node`` is ``if TYPE_CHECKING:`` (imports for the type checker only)."""
+    return isinstance(node, ast.If) and (
+        (isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING")
+        or (isinstance(node.test, ast.Attribute) and node.test.attr == "TYPE_CHECKING")
+    )
 
 
-def _imports(path: Path) -> set[str]:
+def _imports(path: Path) -> frozenset[str]:
     """The ``ugvplan`` modules a file imports at run time (at the top or in a function;
-    not the imports under ``if TYPE_CHECKING:``)."""
-    tree = ast.parse(path.read_text())
-    skip = _type_checking_only(tree)
+    not the imports under ``if TYPE_CHECKING:``, whose ``else:`` branch counts)."""
+    return _imports_in(path.read_text())
+
+
+@functools.cache
+def _imports_in(source: str) -> frozenset[str]:
+    """:func:`_imports` of a module's source, parsed once per process for the same text
+    (the Snakefile asks for the digests of several rules, which share most modules)."""
     names = set()
-    for node in ast.walk(tree):
-        if id(node) in skip:
-            continue
+    todo: list[ast.AST] = [ast.parse(source)]
+    while todo:
+        node = todo.pop()
         if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("ugvplan"):
             names.add(node.module)
-            for alias in node.names:
-                names.add(f"{node.module}.{alias.name}")
+            names.update(f"{node.module}.{alias.name}" for alias in node.names)
         elif isinstance(node, ast.Import):
             names.update(a.name for a in node.names if a.name.startswith("ugvplan"))
-    return names
+        elif _is_type_checking(node):
+            todo.extend(node.orelse)
+            continue
+        todo.extend(ast.iter_child_nodes(node))
+    return frozenset(names)
 
 
 def _module_files(name: str) -> list[Path]:
