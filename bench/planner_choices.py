@@ -23,7 +23,8 @@ from pathlib import Path
 import pandas as pd
 
 from ugvplan.errors import InputError
-from ugvplan.evaluation.evaluate import EvaluationSettings, Evaluator, evaluate_together, load_world
+from ugvplan.evaluation.evaluate import Evaluator, evaluate_together, load_world
+from ugvplan.evaluation.settings import EvaluationSettings
 from ugvplan.models.vehicle import load_vehicle
 from ugvplan.plan.mission import plan_region_mission, read_region
 from ugvplan.plan.planner import PlannerOptions

@@ -25,6 +25,7 @@ from pathlib import Path
 import pandas as pd
 
 import ugvplan.evaluation.evaluate as evaluate
+from ugvplan.evaluation.settings import EvaluationSettings
 from ugvplan.evaluation.statistics import FAILURE_COUNTED, paired, with_derived_columns
 from ugvplan.evaluation.truth import Truth
 from ugvplan.models.vehicle import load_vehicle
@@ -39,7 +40,7 @@ def runs_of(region_dir: Path, realizations: int, truth: dict, shifts: list[float
     """Per mission, one runs table of the baselines and of each threshold's strategy
     (named ``spatial@<shift>``), on the same validation realizations."""
     region = RegionSettings.read(region_dir / "region.json")
-    settings = evaluate.EvaluationSettings.for_region(
+    settings = EvaluationSettings.for_region(
         region, stream="validation", realizations=realizations, truth=Truth.from_config(truth)
     )
     data = read_region(region_dir)

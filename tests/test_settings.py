@@ -45,7 +45,7 @@ def test_settings_are_typed_frozen_and_complete(tmp_path: Path) -> None:
     assert s.observers.candidates is None and s.observers.detection["model"] == "none"
     assert s.visibility.target_height_m == pytest.approx(1.83)  # the HMMWV's
     assert s.missions["across"] == Mission((429395.0, 5150595.0), ((429515.0, 5150715.0),))
-    from ugvplan.evaluation.evaluate import EvaluationSettings
+    from ugvplan.evaluation.settings import EvaluationSettings
 
     assert EvaluationSettings.for_region(s).realizations == 30
     assert EvaluationSettings.for_region(s, realizations=3).seed == s.member.seed

@@ -13,7 +13,7 @@ its own ``to_dict`` / ``from_dict``:
 * the ``speed_model``, ``planner`` and ``evaluation`` blocks, kept as their validated
   mappings and turned into :class:`ugvplan.models.mobility.ModelParams`,
   :class:`ugvplan.plan.planner.PlannerOptions` (the methods of the same names) and
-  :class:`ugvplan.evaluation.evaluate.EvaluationSettings` (its ``for_region``: the
+  :class:`ugvplan.evaluation.settings.EvaluationSettings` (its ``for_region``: the
   evaluation stands above the settings, which know nothing of it).
 
 A rule passes the blocks it depends on as ``params`` (plain dicts, so that Snakemake
@@ -442,7 +442,7 @@ class RegionSettings:
         The blocks (see their classes).
     speed_model, planner, evaluation : dict
         The validated config blocks (see :meth:`model_params`, :meth:`planner_options`
-        and :meth:`ugvplan.evaluation.evaluate.EvaluationSettings.for_region`).
+        and :meth:`ugvplan.evaluation.settings.EvaluationSettings.for_region`).
     missions : dict
         The ``missions`` of the config: name → :class:`Mission` in the DEM CRS.
     batch : dict

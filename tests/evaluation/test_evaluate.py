@@ -12,12 +12,12 @@ from conftest import DATA, REPO, region_costs
 from ugvplan.errors import InputError
 from ugvplan.evaluation.evaluate import (
     STRATEGIES,
-    EvaluationSettings,
     Evaluator,
     Realization,
     TerrainWorld,
     heldout_tradeoff,
 )
+from ugvplan.evaluation.settings import EvaluationSettings
 from ugvplan.io.raster import read_dem
 from ugvplan.models.dem_error import HELD_OUT, MemberSettings
 from ugvplan.models.travel_times import GraphArrays

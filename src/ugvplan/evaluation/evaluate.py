@@ -3,11 +3,11 @@
 A plan is judged by what a vehicle following it experiences, not by its own objective.
 Each **realization** ``r`` is a terrain drawn from separate random streams
 (:data:`ugvplan.models.dem_error.HELD_OUT` for the reported **test** stream,
-:data:`HELD_OUT_VALIDATION` for the **validation** stream on which defaults are chosen):
-adding planning members never changes it, and it is never one of them. By default it is
-drawn from the planner's own models; ``evaluation.truth`` (:mod:`ugvplan.evaluation.truth`)
-draws it from others, on a DEM window fixed by the region so that realizations stay
-paired across truths.
+:data:`~ugvplan.evaluation.settings.HELD_OUT_VALIDATION` for the **validation** stream on
+which defaults are chosen): adding planning members never changes it, and it is never one of
+them. By default it is drawn from the planner's own models; ``evaluation.truth``
+(:mod:`ugvplan.evaluation.truth`) draws it from others, on a DEM window fixed by the region
+so that realizations stay paired across truths.
 
 * Its DEM is the DEM plus the error field of stream ``(S, r)``.
 * Its soil is dry or wet: uniform soil is stratified over the stream (exactly the expected
@@ -64,6 +64,7 @@ from ugvplan.engine.dstar import RouteRepair
 from ugvplan.engine.hyperstar import HyperpathResult
 from ugvplan.engine.shortest import grouped_positions
 from ugvplan.errors import InputError
+from ugvplan.evaluation.settings import EvaluationSettings
 from ugvplan.evaluation.statistics import compare, failure_counted_time, stratified_wet
 from ugvplan.evaluation.truth import STREAM_TRUTH_OBSERVERS, Truth
 from ugvplan.io.files import free_large_arrays_at_once, release_table_memory
@@ -141,7 +142,6 @@ LAST_RESORT = "fastest route on C over every arc, without the arcs found blocked
 #: ``replanning_route`` plans again when its route may be this much (relative) costlier
 #: than the cheapest on the sensed map (:class:`_ReplanningPolicy`).
 REPLAN_TOLERANCE = 0.05
-WETNESS = ("uniform", "patchy")
 #: ``hyperpath_belief``'s likelihood model (:class:`SoilBelief`): every blocking
 #: probability is kept within [ε, 1 − ε]; a passable time is a mixture of (1 − ε) × uniform
 #: on the state's range [C·(1 − κ), (C + D)·(1 + κ)] and ε × uniform on [0, the larger
@@ -155,139 +155,14 @@ SPATIAL_REPLAN_SHIFT = 0.5
 SPATIAL_REACH = 3.0
 #: Stream sub-keys of a realization: (HELD_OUT, r) DEM error, (HELD_OUT, r, k) others.
 _SOIL, _CHOICE = 2, 3
+#: Spawn key of the soil strata offset of a stream (no realization index reaches it).
+_STRATA = 2**32
 #: Bootstrap resamples for the standard errors of quantile metrics.
 BOOTSTRAP = 200
 #: Most bytes of realized arc times the held-out trade-off holds at once: its
 #: realizations are taken in groups that fit (on the 100 km² square 11 of the 20, 47 MB
 #: each), each λ planned again per group.
 TRADEOFF_HELD_BYTES = 512 * 2**20
-
-
-#: The realization streams: ``test`` is reported, ``validation`` is for choosing defaults
-#: (``bench/planner_choices.py``); they share no realization.
-STREAMS = ("test", "validation")
-#: Root key of the validation stream's realizations (the test stream's is HELD_OUT).
-HELD_OUT_VALIDATION = 0x56414C49
-#: Spawn key of the soil strata offset of a stream (no realization index reaches it).
-_STRATA = 2**32
-
-
-@dataclass(frozen=True)
-class EvaluationSettings:
-    """The ``evaluation`` block of a region's configuration.
-
-    Attributes
-    ----------
-    realizations : int
-        Held-out terrains per mission (0 = no evaluation).
-    wet_probability : float
-        Probability that the soil is wet (uniform), or the wet share of the area (patchy).
-        Uniform soil is stratified: among the first n realizations exactly
-        ⌊n·p + u⌋ − ⌊u⌋ are wet (n·p when it is an integer), u one uniform offset of the
-        stream (:func:`ugvplan.evaluation.statistics.stratified_wet`).
-    wetness : {"uniform", "patchy"}
-    wet_corr_length_m : float
-        Correlation length of the patchy wet field.
-    max_time_factor : float
-        A run slower than this many times the oracle's time has failed; a failed run
-        counts as this many times the oracle's time in the failure-counted time.
-    seed : int
-        Root of the realizations' streams (the region's seed).
-    sensing_radius_m : float
-        The vehicle learns the realized time and passability of every maneuver whose
-        crossed cell lies within this distance of where it stands (and always those
-        leaving its node); 0 = the arcs leaving its node only.
-    detection_rates_per_s : tuple of float
-        Detection rates r per observer-second at which P(detected) = 1 − exp(−r·Σ t·n)
-        is reported.
-    stream : {"test", "validation"}
-        Which realization stream is drawn.
-    tradeoff_realizations : int
-        Realizations of the validation stream on which each λ of the plan's trade-off
-        sweep is evaluated (0 = not evaluated).
-    truth : Truth
-        What the realizations are drawn from where it differs from the planner's models
-        (:mod:`ugvplan.evaluation.truth`).
-    """
-
-    realizations: int = 100
-    wet_probability: float = 0.5
-    wetness: str = "uniform"
-    wet_corr_length_m: float = 500.0
-    max_time_factor: float = 5.0
-    seed: int = 0
-    sensing_radius_m: float = 50.0
-    detection_rates_per_s: tuple = (1 / 600, 1 / 300, 1 / 60, 1 / 30)
-    stream: str = "test"
-    tradeoff_realizations: int = 20
-    truth: Truth = field(default_factory=Truth)
-
-    def __post_init__(self) -> None:
-        def bad(key: str, why: str) -> InputError:
-            return InputError(f"evaluation.{key} = {getattr(self, key)!r}: {why}")
-
-        for key in ("realizations", "tradeoff_realizations"):
-            r = getattr(self, key)
-            if isinstance(r, bool) or not isinstance(r, int | np.integer) or r < 0:
-                raise bad(key, "give an integer >= 0 (0 turns it off)")
-        if not (0.0 <= self.wet_probability <= 1.0):
-            raise bad("wet_probability", "give a probability in [0, 1]")
-        if self.wetness not in WETNESS:
-            raise bad("wetness", "use 'uniform' or 'patchy'")
-        if not (math.isfinite(self.wet_corr_length_m) and self.wet_corr_length_m > 0):
-            raise bad("wet_corr_length_m", "give a correlation length in metres > 0")
-        if not (math.isfinite(self.max_time_factor) and self.max_time_factor > 1):
-            raise bad("max_time_factor", "give a factor > 1 of the oracle's time")
-        radius = self.sensing_radius_m
-        if (
-            isinstance(radius, bool)
-            or not isinstance(radius, int | float)
-            or not (math.isfinite(radius) and radius >= 0)
-        ):
-            raise bad("sensing_radius_m", "give a distance in metres >= 0 (0: the node only)")
-        rates = self.detection_rates_per_s
-        if isinstance(rates, int | float):
-            rates = (rates,)
-        rates = tuple(rates)
-        if not rates or not all(
-            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and v > 0
-            for v in rates
-        ):
-            raise bad("detection_rates_per_s", "give a list of rates per observer-second > 0")
-        object.__setattr__(self, "detection_rates_per_s", tuple(float(v) for v in rates))
-        if self.stream not in STREAMS:
-            raise bad("stream", "use 'test' (reported) or 'validation' (for choosing)")
-        if not isinstance(self.truth, Truth):
-            object.__setattr__(self, "truth", Truth.from_config(self.truth))
-
-    @property
-    def stream_root(self) -> int:
-        """The first spawn key of this stream's realizations."""
-        return HELD_OUT if self.stream == "test" else HELD_OUT_VALIDATION
-
-    @property
-    def soil(self) -> tuple[float, str, float]:
-        """The realizations' (wet_probability, wetness, wet_corr_length_m): the truth's
-        where it gives them."""
-        t = self.truth.soil
-        return (
-            float(t.get("wet_probability", self.wet_probability)),
-            str(t.get("wetness", self.wetness)),
-            float(t.get("wet_corr_length_m", self.wet_corr_length_m)),
-        )
-
-    def as_dict(self) -> dict:
-        d = asdict(self)
-        d["truth"] = self.truth.as_dict()
-        d["detection_rates_per_s"] = list(self.detection_rates_per_s)
-        return d
-
-    @classmethod
-    def for_region(cls, region: RegionSettings, **overrides: Any) -> EvaluationSettings:
-        """The region's ``evaluation`` block with the region's seed (and ``overrides``)."""
-        prior = region.planner_options().wet_probability
-        block = {"wet_probability": prior, **region.evaluation}
-        return cls(**{**block, "seed": region.member.seed, **overrides})
 
 
 @dataclass

@@ -608,7 +608,7 @@ def _in_area(x: float, y: float, spacing: float, area: BaseGeometry) -> bool:
 def check_blocks(name: str, region: dict) -> None:
     """Build the region's planner, evaluation and speed-model settings once, so that a bad
     value stops the run before any job with ``regions.<name>.<block>.<key>`` and the fix."""
-    from ugvplan.evaluation.evaluate import EvaluationSettings
+    from ugvplan.evaluation.settings import EvaluationSettings
     from ugvplan.models.detection import Detection
     from ugvplan.models.mobility import ModelParams
     from ugvplan.plan.planner import PlannerOptions

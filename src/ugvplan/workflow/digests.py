@@ -12,11 +12,11 @@ from pathlib import Path
 PACKAGE_DIR = Path(__file__).resolve().parent.parent
 
 
-def _is_type_checking(node: ast.AST) -> bool:
+def _is_type_checking(node: ast.If) -> bool:
     """Whether ``node`` is ``if TYPE_CHECKING:`` (imports for the type checker only)."""
-    return isinstance(node, ast.If) and (
-        (isinstance(node.test, ast.Name) and node.test.id == "TYPE_CHECKING")
-        or (isinstance(node.test, ast.Attribute) and node.test.attr == "TYPE_CHECKING")
+    test = node.test
+    return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
+        isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"
     )
 
 
@@ -39,7 +39,7 @@ def _imports_in(source: str) -> frozenset[str]:
             names.update(f"{node.module}.{alias.name}" for alias in node.names)
         elif isinstance(node, ast.Import):
             names.update(a.name for a in node.names if a.name.startswith("ugvplan"))
-        elif _is_type_checking(node):
+        elif isinstance(node, ast.If) and _is_type_checking(node):
             todo.extend(node.orelse)
             continue
         todo.extend(ast.iter_child_nodes(node))
