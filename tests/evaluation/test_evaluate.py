@@ -913,37 +913,50 @@ def test_prices_under_a_mixed_belief_as_the_formula_says():
 
 
 def test_prices_updated_where_the_belief_changed_equal_prices_afresh():
-    """:class:`BeliefPrices` re-priced arc by arc where the belief moved equals the arcs
-    priced afresh (:meth:`PlanningGraph.under_belief` and :func:`arc_costs`) to the last
-    bit, after each of a run of updates: small patches, a belief made certain everywhere
-    (the state's own arrays) and mixed again."""
-    from ugvplan.plan.planner import BeliefPrices, arc_costs
+    """:class:`BeliefPrices` re-priced where the belief of a place moved equals the arcs
+    priced afresh at their places' P(wet) (:meth:`PlanningGraph.under_belief` and
+    :func:`arc_costs`) to the last bit, after each of a run of updates: small patches, a
+    belief made certain everywhere (the state's own arrays) and mixed again; so do the
+    costs per second of any arcs; a place no arc is priced at weighs nothing."""
+    from ugvplan.plan.planner import BeliefPrices, arc_costs, cost_factor
 
     plan = belief_plan()
     options = plan.options
     rng = np.random.default_rng(12)
-    n = 3000
+    n, places = 3000, 401
     g = _random_states_graph(plan.graph, rng, n, dry_impassable=0.0, max_p_block=0.8)
     assert g.states is not None
     C, D, pb = g.states.C, g.states.D, g.states.p_block
-    wet = np.full(n, 0.5)
-    prices = BeliefPrices(g, options, wet)
+    place = rng.integers(0, places - 1, n)  # the last place: no arc
+    wet = np.full(places, 0.5)
+    prices = BeliefPrices(g, options, wet, place)
     states_before = (C.copy(), D.copy(), pb.copy())
-    for step in range(8):
+    for step in range(9):
         if step == 4:
-            arcs = np.arange(n)
-            wet[:] = 0.0  # certain: dry everywhere
+            moved = np.arange(places - 1)
+            wet[moved] = 0.0  # certain: dry everywhere an arc is priced ...
+        elif step == 5:
+            moved = np.array([places - 1])
+            wet[moved] = 0.5  # ... and still so: the place without arcs does not count
         else:
-            arcs = rng.choice(n, 300, replace=False)
-            wet[arcs] = rng.uniform(0, 1, arcs.size)
-        done = prices.update(arcs, wet[arcs])
-        assert isinstance(done, slice) == (step in (4, 5))  # to and from certainty
-        fresh = g.under_belief(wet, options)
+            moved = rng.choice(places, 40, replace=False)
+            wet[moved] = rng.uniform(0, 1, moved.size)
+        done = prices.update(moved, wet[moved])
+        assert isinstance(done, slice) == (step in (4, 5, 6))  # to, at and from certainty
+        if not isinstance(done, slice):
+            np.testing.assert_array_equal(done, np.flatnonzero(np.isin(place, moved)))
+        fresh = g.under_belief(wet[place], options)
         for name in ("C", "D", "p_block", "allowed"):
             np.testing.assert_array_equal(getattr(prices.graph, name), getattr(fresh, name))
-        np.testing.assert_array_equal(prices.costs, arc_costs(fresh, options))
+        costs = arc_costs(fresh, options)
+        np.testing.assert_array_equal(prices.costs, costs)
+        some = rng.choice(n, 50, replace=False)
+        every = cost_factor(fresh.C, costs)
+        np.testing.assert_array_equal(prices.cost_factor(some), every[some])
     for before, now in zip(states_before, (C, D, pb), strict=True):
         np.testing.assert_array_equal(before, now)  # the states' own arrays untouched
+    with pytest.raises(ValueError, match="one index per arc"):
+        BeliefPrices(g, options, wet, place[:-1])
 
 
 def test_prices_under_a_belief_by_hand():

@@ -101,6 +101,7 @@ from ugvplan.plan.planner import (
     RoutesToGoal,
     StateCosts,
     arc_costs,
+    cost_factor,
     most_likely_route,
 )
 from ugvplan.terrain.soils import SoilTable
@@ -469,7 +470,7 @@ class Evaluator:
         self.lam = plan.options.exposure_weight if plan.options.risk_model == "exposure" else 0.0
         # realized-cost multiplier per arc, consistent with the planner's costs
         costs = arc_costs(g, plan.options)
-        self.cost_factor = _cost_factor(g.C, costs)
+        self.cost_factor = cost_factor(g.C, costs)
         # the planner's own cost of a single route: the priced cost plus the
         # Spiess-Florian waiting term 1/F of the arc (what a hyperpath of one arc per node
         # would charge), in one array (the evaluation's memory is counted in arcs)
@@ -1082,7 +1083,6 @@ class _HyperpathPolicy(_Policy):
         self.rng = rng
         self.res: HyperpathResult | None = ev.plan.result
         self.acc = _AcceptedArcs(ev.graph, self.res)
-        self.factor = ev.cost_factor  # the planner's price per second of each arc
 
     def sense(self, node: int, sensed: np.ndarray, new_blocked: np.ndarray, t: np.ndarray) -> None:
         if self.in_last_resort:
@@ -1106,8 +1106,13 @@ class _HyperpathPolicy(_Policy):
             w = self.res.P[ok]
             return int(ok[self.rng.choice(ok.size, p=w / w.sum())])
         g = self.ev.graph
-        score = t[ok] * self.factor[ok] + self.res.u[g.head[ok]]
+        score = t[ok] * self._cost_factor(ok) + self.res.u[g.head[ok]]
         return int(ok[np.argmin(score)])
+
+    def _cost_factor(self, arcs: np.ndarray) -> np.ndarray:
+        """The price per second of ``arcs`` the hyperpath was planned on."""
+        factor: np.ndarray = self.ev.cost_factor[arcs]
+        return factor
 
     def _replan(self, node: int, blocked: np.ndarray) -> bool:
         self.res = None  # let go of the last hyperpath (arrays over every arc) first
@@ -1231,7 +1236,7 @@ class _BeliefPolicy(_Policy):
             self.planners = [ev.planner.in_state(s) for s in (0, 1)]
             self.res = [plan.states[n].result if n in plan.states else None for n in ("dry", "wet")]
             self.factors = [
-                _cost_factor(p.graph.C, arc_costs(p.graph, plan.options)) for p in self.planners
+                cost_factor(p.graph.C, arc_costs(p.graph, plan.options)) for p in self.planners
             ]
         self.acc: list[_AcceptedArcs | None] = [
             _AcceptedArcs(g, r) if r is not None else None for r in self.res
@@ -1406,12 +1411,12 @@ class SpatialSoilBelief:
             out: np.ndarray = 1.0 / (1.0 + np.exp(-np.clip(self.logit[cells], -700, 700)))
         return out
 
-    def changed_arcs(self) -> np.ndarray:
-        """The arcs whose P(wet) may have changed since the last call (every arc on the
+    def changed_cells(self) -> np.ndarray:
+        """The cells whose P(wet) may have changed since the last call (every cell on the
         first)."""
-        arcs = np.flatnonzero(self._changed[self.arc_cell])
+        cells = np.flatnonzero(self._changed)
         self._changed[:] = False
-        return arcs
+        return cells
 
     def arc_wet_probability(self, arcs: np.ndarray | None = None) -> np.ndarray:
         """P(wet) at the cells ``arcs`` cross (every arc's when None: computed per cell,
@@ -1468,20 +1473,22 @@ class _SpatialBeliefPolicy(_HyperpathPolicy):
                 self.stale = True
 
     def _priced(self) -> BeliefPrices:
-        """The arcs priced under the belief now, and their cost per second
-        (``self.factor``): priced afresh on the first plan, then again only where the
-        belief changed since."""
+        """The arcs priced under the belief now: priced afresh on the first plan, then
+        again only where the belief changed since."""
         belief = self.belief
         assert belief is not None
-        arcs = belief.changed_arcs()
+        cells = belief.changed_cells()
         if self.prices is None:
-            options = self.ev.plan.options
-            self.prices = BeliefPrices(self.ev.graph, options, belief.arc_wet_probability())
-            self.factor = _cost_factor(self.prices.graph.C, self.prices.costs)
-        elif arcs.size:
-            done = self.prices.update(arcs, belief.arc_wet_probability(arcs))
-            self.factor[done] = _cost_factor(self.prices.graph.C[done], self.prices.costs[done])
+            wet = belief.wet_probability(np.arange(belief.x.size))
+            self.prices = BeliefPrices(self.ev.graph, self.ev.plan.options, wet, belief.arc_cell)
+        elif cells.size:
+            self.prices.update(cells, belief.wet_probability(cells))
         return self.prices
+
+    def _cost_factor(self, arcs: np.ndarray) -> np.ndarray:
+        if self.prices is None:  # the plan's own hyperpath
+            return super()._cost_factor(arcs)
+        return self.prices.cost_factor(arcs)
 
     def _replan(self, node: int, blocked: np.ndarray) -> bool:
         ev = self.ev
@@ -1500,17 +1507,6 @@ class _SpatialBeliefPolicy(_HyperpathPolicy):
         self.acc = _AcceptedArcs(ev.graph, res)
         self._mark_flow()
         return True
-
-
-def _cost_factor(C: np.ndarray, costs: np.ndarray) -> np.ndarray:
-    """The planner's cost per second of arcs of undelayed time ``C`` and planner costs
-    ``costs`` (``costs / C``; 1 where C = 0), float32; element by element, so the same
-    on any subset of arcs."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        f: np.ndarray = costs / np.where(C > 0, C, 1)
-        f = f.astype(np.float32)
-    f[C <= 0] = 1.0
-    return f
 
 
 class _RoutePolicy(_Policy):

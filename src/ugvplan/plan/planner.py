@@ -471,11 +471,11 @@ def _mixes_states(wet: np.ndarray) -> bool:
 
 
 class BeliefPrices:
-    """The prices of a planning graph's arcs under a belief P(wet) per arc that changes
-    in places (the evaluation's spatial belief): ``graph``, the arcs priced as
-    :meth:`PlanningGraph.under_belief` prices them (C, D, p_block, the allowed arcs), and
-    ``costs``, their :func:`arc_costs`, to the last bit. :meth:`update` re-prices only the
-    arcs whose belief changed.
+    """The prices of a planning graph's arcs under a belief P(wet) per place that changes
+    in places (the evaluation's spatial belief, per cell): ``graph``, the arcs priced as
+    :meth:`PlanningGraph.under_belief` prices them at their place's P(wet) (C, D, p_block,
+    the allowed arcs), and ``costs``, their :func:`arc_costs`, to the last bit.
+    :meth:`update` re-prices only the arcs whose place's belief changed.
 
     Parameters
     ----------
@@ -484,20 +484,32 @@ class BeliefPrices:
     options : PlannerOptions
         The planner's options (its exposure weight and policy on blocking).
     wet : ndarray of float
-        P(wet) per arc.
+        P(wet) per place (copied).
+    place : ndarray of int
+        Per arc, the index into ``wet`` of its place (the cell it crosses: the graph's
+        ``via_cell``; ``arange(n_arcs)`` for a belief per arc). The belief is kept per
+        place, not per arc: on a big graph that is tens of megabytes less per thread.
     """
 
-    def __init__(self, graph: PlanningGraph, options: PlannerOptions, wet: np.ndarray) -> None:
+    def __init__(
+        self, graph: PlanningGraph, options: PlannerOptions, wet: np.ndarray, place: np.ndarray
+    ) -> None:
         if graph.states is None:
             raise ValueError("prices under a belief need a graph with per-state costs")
         self.base = graph
         self.options = options
         self.wet = np.array(wet, dtype=np.float64)
+        self.place = np.asarray(place)
+        if self.place.shape != graph.C.shape:
+            raise ValueError(f"place must give one index per arc ({graph.C.size})")
+        # the places some arc is priced at: whether the belief mixes the states is asked
+        # of them only (what under_belief sees)
+        self._priced_places = np.flatnonzero(np.bincount(self.place, minlength=self.wet.size))
         self._price_all()
 
     def _price_all(self) -> None:
         b = self.base
-        g = b.under_belief(self.wet, self.options)
+        g = b.under_belief(self.wet[self.place], self.options)
         # arrays of its own, as update writes into them: a copy of those under_belief
         # shares with the base graph (the rest are new; on a big graph a copy of each
         # would be tens of megabytes per thread)
@@ -512,25 +524,53 @@ class BeliefPrices:
         )
         costs = arc_costs(self.graph, self.options)
         self.costs = costs.copy() if np.may_share_memory(costs, self.graph.C) else costs
-        self._mixed = _mixes_states(self.wet)
+        self._mixed = self._mixes()
 
-    def update(self, arcs: np.ndarray, wet: np.ndarray) -> np.ndarray | slice:
-        """Set P(wet) of ``arcs`` to ``wet`` and price them again; every arc when the
-        belief starts or stops weighing both states (under_belief prices a certain belief
-        by the state's own arrays). Returns the arcs priced (``slice(None)``: all)."""
-        self.wet[arcs] = wet
-        if not (self._mixed and _mixes_states(self.wet)):
+    def _mixes(self) -> bool:
+        return _mixes_states(self.wet[self._priced_places])
+
+    def update(self, places: np.ndarray, wet: np.ndarray) -> np.ndarray | slice:
+        """Set P(wet) of ``places`` to ``wet`` and price their arcs again; every arc when
+        the belief starts or stops weighing both states (under_belief prices a certain
+        belief by the state's own arrays). Returns the arcs priced (``slice(None)``:
+        all)."""
+        self.wet[places] = wet
+        if not (self._mixed and self._mixes()):
             self._price_all()
             return slice(None)
+        moved = np.zeros(self.wet.size, dtype=bool)
+        moved[places] = True
+        arcs = np.flatnonzero(moved[self.place])
         b, st, g = self.base, self.base.states, self.graph
         assert st is not None
         C, D, p_block, passable = _price_under_belief(
-            self.wet[arcs], BELIEF_EPS, st.C[:, arcs], st.D[:, arcs], st.p_block[:, arcs], b.C[arcs]
+            self.wet[self.place[arcs]],
+            BELIEF_EPS,
+            st.C[:, arcs],
+            st.D[:, arcs],
+            st.p_block[:, arcs],
+            b.C[arcs],
         )
         g.C[arcs], g.D[arcs], g.p_block[arcs] = C, D, p_block
         g.allowed[arcs] = allowed_arcs(p_block, b.R_max[arcs], self.options) & passable
         self.costs[arcs] = priced_costs(C, b.p[arcs], p_block, self.options)
         return arcs
+
+    def cost_factor(self, arcs: np.ndarray) -> np.ndarray:
+        """:func:`cost_factor` of ``arcs`` under the belief now, computed for the arcs
+        asked (not held for every arc)."""
+        return cost_factor(self.graph.C[arcs], self.costs[arcs])
+
+
+def cost_factor(C: np.ndarray, costs: np.ndarray) -> np.ndarray:
+    """The planner's cost per second of arcs of undelayed time ``C`` and planner costs
+    ``costs`` (``costs / C``; 1 where C = 0), float32; element by element, so the same
+    on any subset of arcs."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f: np.ndarray = costs / np.where(C > 0, C, 1)
+        f = f.astype(np.float32)
+    f[C <= 0] = 1.0
+    return f
 
 
 @nb.njit(cache=True, nogil=True)
