@@ -26,6 +26,25 @@ SOILS = load_soil_table()
 HMMWV = load_vehicle()
 
 
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The longest tests first (marked ``long``: a workflow run of minutes), then the other
+    end-to-end runs (marked ``workflow``), then the rest; each module's tests stay
+    together, so that a module's fixtures are set up once per worker. ``pytest -n 2
+    --dist worksteal`` starts the long runs early and fills the other worker with the
+    short tests (it steals from the end of a queue), instead of ending on a long run while
+    the other worker idles."""
+    modules_with_long = {item.module for item in items if item.get_closest_marker("long")}
+    order = {id(item): k for k, item in enumerate(items)}
+    items.sort(
+        key=lambda item: (
+            item.module not in modules_with_long,
+            item.get_closest_marker("workflow") is None,
+            item.get_closest_marker("long") is None,
+            order[id(item)],
+        )
+    )
+
+
 def probe_import(
     module: str, sys_path: Sequence[str | Path] = (), timeout: float = 120.0
 ) -> str | None:

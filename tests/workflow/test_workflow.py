@@ -408,6 +408,7 @@ def _listing(folder: Path, skip: Path) -> dict[str, tuple[int, int]]:
     return found
 
 
+@pytest.mark.long
 def test_a_results_folder_with_shell_characters_is_only_a_name(tmp_path: Path) -> None:
     """No rule hands a path to a shell: a ``results:`` folder with a space, a quote and
     ``$(...)`` gets the outputs, and nothing else in the working directory changes (no
@@ -705,6 +706,7 @@ def test_plan_command_reproduces_the_workflow_plan(run_dir: Path, tmp_path: Path
     assert not (tmp_path / "bad").exists()
 
 
+@pytest.mark.long
 def test_evaluate_command_reproduces_the_workflow_evaluation(run_dir: Path, tmp_path: Path) -> None:
     ugvplan = Path(sys.executable).parent / "ugvplan"
     region = run_dir / "results" / "tiny"
@@ -840,6 +842,7 @@ def test_keep_member_times_is_opt_in(run_dir: Path) -> None:
     assert jobs == {"member_times": 2}
 
 
+@pytest.mark.long
 def test_real_world_inputs_and_a_batch_of_missions(tmp_path: Path) -> None:
     """Geographic SRTM tiles, lon/lat bounds, a no-go layer, roads and a missions file of
     8 pairs: one prepare_dem job, one plan job for the 8 missions, missions.csv with 8
@@ -970,6 +973,7 @@ def _mission_contents(res: Path) -> dict:
     return out
 
 
+@pytest.mark.long
 def test_missions_per_job_groups_the_missions_file(tmp_path: Path) -> None:
     """3 missions in groups of 2: 2 plan, 2 evaluate and 2 map jobs, each asking the
     memory of its own group; changing one mission re-runs its group only; a lost file is
