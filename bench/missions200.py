@@ -18,8 +18,11 @@ maneuvers, 40 members), runs ``snakemake --cores 2`` on it in a temporary folder
   region stages.
 
 It takes hours on 2 cores (the evaluation drives every mission through the held-out
-realizations: about 300 s of job time per mission, one evaluation job at a time; 200
-missions are about 17 h); ``-n`` only builds the workflow's DAG and prints its job counts.
+realizations: about 100 s of job time per planned mission with 20 realizations, one
+evaluation job at a time; 200 missions are about 6 h); ``-n`` only builds the workflow's
+DAG and prints its job counts. Missions that do not plan (a start or goal cut off by
+impassable ground) are listed as failed in ``missions.csv`` and are not evaluated: the
+evaluation and map times are per planned mission, each group job's peak RSS is printed.
 Stopped early, the benchmark files of the jobs that finished under ``--workdir`` still give
 the per-mission job times.
 
@@ -89,28 +92,40 @@ def write_config(workdir: Path, n: int, per_job: int, realizations: int) -> dict
     return r
 
 
-def job_seconds(results: Path) -> pd.Series:
-    """Summed wall time (s) per rule, from results/<case>/benchmarks/*.tsv."""
-    rows = {}
+def job_seconds(results: Path) -> pd.DataFrame:
+    """Per rule, the summed wall time (``s``) and the largest peak RSS of one job
+    (``max_rss``, MB), from results/<case>/benchmarks/*.tsv."""
+    rows: dict[str, dict[str, float]] = {}
     for tsv in sorted((results / CASE / "benchmarks").glob("*.tsv")):
         rule = re.sub(r"_(g|b)\d+$", "", tsv.stem)
         rule = re.sub(r"^(plan|evaluate|interactive_map)_(?!batch).*", r"\1", rule)
-        s = float(pd.read_csv(tsv, sep="\t")["s"].iloc[-1])
-        rows[rule] = rows.get(rule, 0.0) + s
+        last = pd.read_csv(tsv, sep="\t").iloc[-1]
+        row = rows.setdefault(rule, {"s": 0.0, "max_rss": 0.0})
+        row["s"] += float(last["s"])
+        row["max_rss"] = max(row["max_rss"], float(last["max_rss"]))
     if not rows:
         raise SystemExit(f"no benchmark files under {results / CASE}")
-    return pd.Series(rows).sort_index()
+    return pd.DataFrame(rows).T.sort_index()
 
 
 def report(results: Path, elapsed: float, n: int, per_job: int) -> None:
-    seconds = job_seconds(results)
-    group = seconds.reindex(list(GROUP_RULES)).fillna(0.0)
-    per_mission = group / n
-    once = seconds.drop(list(GROUP_RULES), errors="ignore")
-    print(f"\n== {CASE}: {n} missions in groups of {per_job}: {elapsed:.0f} s wall time "
-          "(snakemake --cores 2) ==")  # fmt: skip
-    print("job time per mission (s):")
-    print(per_mission.to_string(float_format=lambda v: f"{v:.2f}"))
+    """Print the job time per mission of the group jobs and the projection. A mission
+    that does not plan (its start or goal cut off) is not evaluated or mapped: the
+    evaluation and map times are per planned mission."""
+    jobs = job_seconds(results)
+    table = results / CASE / "missions.csv"
+    planned = int((pd.read_csv(table)["status"] == "ok").sum()) if table.exists() else n
+    group = jobs.reindex(list(GROUP_RULES)).fillna(0.0)
+    per_mission = group["s"] / pd.Series(
+        {"plan_batch": n, "evaluate_batch": planned, "interactive_maps_batch": planned}
+    ).clip(lower=1)
+    once = jobs["s"].drop(list(GROUP_RULES), errors="ignore")
+    print(f"\n== {CASE}: {n} missions ({planned} planned) in groups of {per_job}: "
+          f"{elapsed:.0f} s wall time (snakemake --cores 2) ==")  # fmt: skip
+    print("job time per mission (s; evaluation and maps per planned mission), "
+          "largest job (MB):")  # fmt: skip
+    for rule in GROUP_RULES:
+        print(f"  {rule:24s} {per_mission[rule]:8.2f} s   {group.loc[rule, 'max_rss']:8.0f} MB")
     print(f"  total {per_mission.sum():.2f} s per mission")
     print(f"region stages (once): {once.sum():.0f} s of job time")
     missions, nodes = PROJECT
