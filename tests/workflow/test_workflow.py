@@ -13,6 +13,7 @@ from pathlib import Path
 import geopandas as gpd
 import numpy as np
 import pandas as pd
+import pyarrow.parquet as pq
 import pyogrio
 import pytest
 import yaml
@@ -561,16 +562,23 @@ def test_missions_per_job_that_cannot_fit_is_refused_with_what_fits() -> None:
     box = (0.0, 0.0, 10_000.0, 10_000.0)
     cells, maneuvers = region_size(region, box)
     limit = 25_300.0
-    fits = max(k for k in range(1, 51) if job_memory_mb("evaluate", maneuvers, cells, k) <= limit)
-    assert 1 < fits < 5
+
+    def need(k: int) -> int:
+        return max(job_memory_mb(rule, maneuvers, cells, k) for rule in ("plan", "evaluate"))
+
+    fits = max(k for k in range(1, 51) if need(k) <= limit)
+    # the square's missions file measured 6.8 GB for an evaluation job of 3 missions
+    # (bench/missions200.py): 3 fit with room, 50 (the default) do not
+    assert 3 < fits < 50
     check_missions_per_job("sq", region, box, limit, fits, given=True)
     with pytest.raises(InputError) as err:
         check_missions_per_job("sq", region, box, limit, 50, given=False)
     msg = str(err.value)
     assert msg.startswith("config: regions.sq.missions_per_job = 50 (the default): ")
     assert f"set missions_per_job: {fits} or less" in msg and "25.3 GB" in msg
-    with pytest.raises(InputError, match=r"missions_per_job = 5: .* holding 5 missions"):
-        check_missions_per_job("sq", region, box, limit, 5, given=True)
+    over = fits + 1
+    with pytest.raises(InputError, match=rf"missions_per_job = {over}: .* holding {over} missions"):
+        check_missions_per_job("sq", region, box, limit, over, given=True)
 
 
 def test_code_digest_follows_package_edits(tmp_path: Path, monkeypatch) -> None:
@@ -1031,7 +1039,19 @@ def test_missions_per_job_groups_the_missions_file(tmp_path: Path) -> None:
         "missions_table": 1,
     }
     (big,) = _mem_mb(dry, "evaluate_batch")
-    assert max(small) < big and len(small) == 2
+    # each group asks the memory of its own missions: in the first dry run (sizes
+    # estimated before the graph exists) the group of 2 more than the group of 1; now
+    # (sizes read from the graph) the group of 3 the estimate for 3
+    assert len(small) == 2 and small[0] > small[1]
+    from ugvplan.workflow.resources import job_memory_mb
+
+    cells = pq.read_metadata(res / "grid" / "cells.parquet").num_rows
+    maneuvers = pq.read_metadata(res / "grid" / "maneuvers.parquet").num_rows
+    assert (
+        big
+        == job_memory_mb("evaluate", maneuvers, cells, 3)
+        > job_memory_mb("evaluate", maneuvers, cells, 2)
+    )
     snakemake(tmp_path)
     listed = json.loads((res / "batch" / "g0" / "evaluation.json").read_text())["missions"]
     assert list(listed) == [m[0] for m in GROUPED]

@@ -34,11 +34,14 @@ JOB_MEMORY = {
 #: two soil states' planners of ``hyperpath_belief``; a planning batch the last plan while
 #: the next is made); a missions file's job holds its group, at most ``missions_per_job``
 #: missions. Refitted on the 100 km² square's missions file (``bench/missions200.py
-#: --missions 40 --per-job 2``: 10.59 M maneuvers, groups of 2 missions: planning up to
-#: 4.39 GB, evaluation 12.29 GB), raised by 15 %; they also cover ``make run``'s groups
-#: (Big Tujunga's 4 missions on 0.64 M maneuvers: evaluation 2.39 GB, planning 0.84 GB).
-#: The tile (74 M) was not re-measured.
-PER_EXTRA_MISSION = {"evaluate": 890, "plan": 260}
+#: --missions 6 --per-job 3``: 10.78 M maneuvers; an evaluation job of 1 mission 2,888 MB,
+#: of 3 missions 6,817 MB, so 185 bytes per maneuver per further mission; planning 2.35-2.6
+#: GB for 1 mission, 2.92 GB for 3, at most 27 bytes), raised by 15-20 % for the evaluation
+#: and doubled for the planning (one measured group each); they also cover ``make run``'s
+#: groups (Big Tujunga's 4 missions on 0.64 M maneuvers: evaluation 1.27 GB, planning 0.77
+#: GB). The previous fit (890 and 260 bytes, on groups of 2 taking 12.3 and 4.4 GB) was
+#: measured before the evaluation and planning held less. The tile (74 M) was not measured.
+PER_EXTRA_MISSION = {"evaluate": 220, "plan": 60}
 
 
 def job_memory_mb(rule: str, n_maneuvers: int, n_cells: int, missions: int = 1) -> int:
