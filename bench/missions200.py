@@ -144,7 +144,7 @@ def main() -> None:
     ap.add_argument("-n", "--dry-run", action="store_true", help="build the DAG only")
     ap.add_argument("--missions", type=int, default=200)
     ap.add_argument("--per-job", type=int, default=2,
-                    help="missions_per_job (on 25 GB at most 3 fit on the square)")  # fmt: skip
+                    help="missions_per_job (on 25 GB at most 9 fit on the square)")  # fmt: skip
     ap.add_argument("--realizations", type=int, default=20, help="held-out realizations")
     ap.add_argument("--workdir", type=Path, default=None, help="default a temporary folder")
     args = ap.parse_args()
