@@ -1418,12 +1418,8 @@ class SpatialSoilBelief:
         self._changed[:] = False
         return cells
 
-    def arc_wet_probability(self, arcs: np.ndarray | None = None) -> np.ndarray:
-        """P(wet) at the cells ``arcs`` cross (every arc's when None: computed per cell,
-        then looked up)."""
-        if arcs is None:
-            every: np.ndarray = self.wet_probability(np.arange(self.x.size))[self.arc_cell]
-            return every
+    def arc_wet_probability(self, arcs: np.ndarray) -> np.ndarray:
+        """P(wet) at the cells ``arcs`` cross."""
         return self.wet_probability(self.arc_cell[arcs])
 
 
