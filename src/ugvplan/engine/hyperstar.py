@@ -47,13 +47,14 @@ import numpy.typing as npt
 import pandas as pd
 
 from ugvplan.engine import search_floats
-from ugvplan.engine.kernels import _hyperstar_kernel
+from ugvplan.engine.kernels import _hyperstar_kernel, _hyperstar_repair_kernel
 from ugvplan.engine.shortest import grouped_positions
 from ugvplan.errors import InputError
 
 __all__ = [
     "HyperpathResult",
     "HyperstarGraph",
+    "SearchMemory",
     "hyperpath_frame",
     "hyperstar",
     "link_preference",
@@ -100,6 +101,9 @@ class HyperpathResult:
         int64 link indices of that route.
     links_scanned : int
         Number of links the label-setting pass scanned (the work measure).
+    search : SearchMemory or None
+        What :meth:`HyperstarGraph.repair` needs to reuse this query's labels; kept when
+        the query asked for it (``keep_search``).
     """
 
     status: str
@@ -112,6 +116,33 @@ class HyperpathResult:
     route_nodes: np.ndarray
     route_links: np.ndarray
     links_scanned: int
+    search: SearchMemory | None = None
+
+
+@dataclass(frozen=True)
+class SearchMemory:
+    """The part of a query that a later query on the same graph can reuse
+    (:meth:`HyperstarGraph.repair`).
+
+    Attributes
+    ----------
+    destination : int
+        The query's destination.
+    u : numpy.ndarray
+        Its labels (the result's array, not a copy).
+    final : numpy.ndarray
+        bool per node: its label ``u`` is final (the Spiess–Florian label on the query's
+        costs): ``u + h`` is below the least key the label setting left on its heap
+        (every link of a smaller key was scanned; ``h`` the query's heuristic).
+    accepted_order : numpy.ndarray
+        The links accepted by the label-setting pass, in the order of acceptance (before
+        the loading pass drops the links of a node with a ``D = 0`` link).
+    """
+
+    destination: int
+    u: np.ndarray
+    final: np.ndarray
+    accepted_order: np.ndarray
 
 
 # --------------------------------------------------------------------------------------------
@@ -274,10 +305,10 @@ def _validate_links(
 
 class _Workspace:
     """The arrays a query works in: per node, and per usable link (``order``, ``sk``,
-    ``hlist``). On entry to a query ``f = 0``, ``state = 0``, ``pos = -1`` and ``best =
-    -1`` everywhere, and the kernel restores that for the nodes it touched; the link-sized
-    arrays are written for a node before they are read, so their content between queries
-    does not matter: one workspace can serve several graphs
+    ``hlist``). On entry to a query ``f = 0``, ``state = 0``, ``pos = -1``, ``best = -1``
+    and ``frozen = False`` everywhere, and the kernel restores that for the nodes it
+    touched; the link-sized arrays are written for a node before they are read, so their
+    content between queries does not matter: one workspace can serve several graphs
     (:meth:`HyperstarGraph.share_workspace`)."""
 
     def __init__(self, n: int, mu: int, idx: np.dtype) -> None:
@@ -291,6 +322,7 @@ class _Workspace:
         self.pos = np.full(n, -1, dtype=np.int64)
         self.touched = np.zeros(n, dtype=np.int64)
         self.best = np.full(n, -1, dtype=np.int64)
+        self.frozen = np.zeros(n, dtype=np.bool_)
         self.route_nodes = np.zeros(n + 1, dtype=np.int64)
         self.route_links = np.zeros(n + 1, dtype=np.int64)
         self.zero_h = np.zeros(n, dtype=np.float64)
@@ -582,6 +614,7 @@ class HyperstarGraph:
         heuristic: npt.ArrayLike | str | None = None,
         costs: np.ndarray | None = None,
         blocked: np.ndarray | None = None,
+        keep_search: bool = False,
     ) -> HyperpathResult:
         """Compute the hyperpath from ``origin`` to ``destination``.
 
@@ -602,6 +635,9 @@ class HyperstarGraph:
             the heuristic must bound these costs), e.g. one value of a trade-off sweep.
         blocked : ndarray of bool, optional
             Links to leave out of this query (e.g. maneuvers found blocked).
+        keep_search : bool, optional
+            Keep what :meth:`repair` needs to reuse this query's labels in the result's
+            ``search`` (a bool per node and the accepted links).
 
         Returns
         -------
@@ -609,6 +645,107 @@ class HyperstarGraph:
         """
         o = self._node("origin", origin)
         d = self._node("destination", destination)
+        return self._query(o, d, heuristic, costs, blocked, keep_search)
+
+    def repair(
+        self,
+        previous: SearchMemory,
+        origin: int,
+        changed: np.ndarray,
+        cost_floor: np.ndarray,
+        label_floor: np.ndarray,
+        heuristic: npt.ArrayLike | str | None = None,
+        costs: np.ndarray | None = None,
+        blocked: np.ndarray | None = None,
+    ) -> HyperpathResult:
+        """The hyperpath from ``origin`` to the destination of a previous query after
+        some links' costs or blocking changed, reusing its final labels that no changed
+        link can reach: the hyperpath :meth:`run` gives with the same arguments.
+
+        A label ``u_i`` of the Spiess–Florian label setting depends only on the links
+        whose ``c_a + u_head`` is below ``u_i``. With ``m`` the least of ``c_a + u_head``
+        over the changed links (``c_a`` the least of its old and new cost, ``u_head`` its
+        final label or a lower bound of it), every label below ``m`` is the same before
+        and after the change, and so are its node's accepted links. The query keeps the
+        final ones of those, passes over their out-links and searches the rest from the
+        border of that set (``docs/models/hyperstar.md``, Re-planning that reuses its
+        labels). The result keeps its search for the next repair.
+
+        Parameters
+        ----------
+        previous : SearchMemory
+            The ``search`` of a query on this graph (same link preferences) run with
+            ``keep_search`` (or of a repair).
+        origin : int
+            The new origin.
+        changed : ndarray of int
+            The links whose cost or blocking differs between ``previous``'s query and
+            this one (repeats allowed). A link left out makes the result wrong: the
+            caller's responsibility.
+        cost_floor : ndarray of float
+            Per entry of ``changed``, at most the link's cost in either query.
+        label_floor : ndarray of float
+            Per node, a lower bound of its label (the expected cost to the destination)
+            in ``previous``'s query, e.g. the least cost to the destination over the
+            least cost of every link (``inf`` where no way leads there).
+        heuristic, costs, blocked
+            As in :meth:`run`, for the new query.
+
+        Returns
+        -------
+        HyperpathResult
+            With its ``search`` kept. The same labels of the nodes on the hyperpath, the
+            same accepted links at them and the same links with flow, bit for bit; the
+            flow ``P`` to rounding (a node's inflow is summed in another order). When
+            nothing can be reused (the destination's own label changes) the search is
+            :meth:`run`'s.
+
+        Raises
+        ------
+        ugvplan.errors.InputError
+            ``previous`` is not a :class:`SearchMemory` of this graph, or the arrays do not
+            fit.
+        """
+        memory = previous
+        if not isinstance(memory, SearchMemory) or memory.final.shape != (self.n_nodes,):
+            raise InputError(
+                "repair: previous must be the search of a query on this graph run with "
+                "keep_search=True"
+            )
+        o = self._node("origin", origin)
+        d = memory.destination
+        changed = np.asarray(changed, dtype=np.int64)
+        floor = np.asarray(cost_floor, dtype=np.float64)
+        lower = np.asarray(label_floor, dtype=np.float64)
+        if floor.shape != changed.shape:
+            raise InputError("repair: cost_floor must give one value per changed link")
+        if lower.shape != (self.n_nodes,):
+            raise InputError(f"repair: label_floor must give one value per node ({self.n_nodes})")
+        if changed.size and (changed.min() < 0 or changed.max() >= self.n_links):
+            raise InputError(f"repair: changed links must be in 0..{self.n_links - 1}")
+        used = self.F[changed] > 0  # a link of no preference is never searched
+        changed, floor = changed[used], floor[used]
+        below = _INF
+        if changed.size:
+            heads = self.head[changed]
+            label = np.where(memory.final[heads], memory.u[heads], lower[heads])
+            below = float(np.min(label + floor))
+        if not below > 0.0:
+            return self._query(o, d, heuristic, costs, blocked, True)
+        return self._query(o, d, heuristic, costs, blocked, True, (previous, below))
+
+    def _query(
+        self,
+        o: int,
+        d: int,
+        heuristic: npt.ArrayLike | str | None,
+        costs: np.ndarray | None,
+        blocked: np.ndarray | None,
+        keep_search: bool,
+        reuse: tuple[SearchMemory, float] | None = None,
+    ) -> HyperpathResult:
+        """One query: fresh, or reusing ``reuse = (previous, below)``'s labels below
+        ``below`` (:meth:`repair`)."""
         h = self._heuristic(heuristic, o)
         n, m = self.n_nodes, self.n_links
         C = self.C if costs is None else self._checked_costs(costs, "costs")
@@ -623,11 +760,26 @@ class HyperstarGraph:
         y = np.zeros(n)
         P = np.zeros(m)
         acc = np.zeros(m, dtype=np.bool_)
-        scanned, n_route = _hyperstar_kernel(
+        args = (
             o, d, h, self._in_ptr, self._in_idx, self.tail, self.head, C, self.F, blk,
             use_blocked, u, y, P, acc, ws.order, ws.sk, ws.f, ws.ptr, ws.state, ws.hn, ws.hk,
-            ws.pos, ws.hlist, ws.touched, ws.best, ws.route_nodes, ws.route_links,
+            ws.pos, ws.hlist, ws.touched, ws.best, ws.frozen, ws.route_nodes, ws.route_links,
         )  # fmt: skip
+        keep = None
+        if reuse is None:
+            scanned, n_route, n_accepted, stop_key = _hyperstar_kernel(*args)
+        else:
+            memory, below = reuse
+            keep = memory.final & (memory.u < below)
+            scanned, n_route, n_accepted, stop_key = _hyperstar_repair_kernel(
+                *args, memory.u, keep, memory.accepted_order
+            )
+        search = None
+        if keep_search:
+            final = u + h < stop_key if np.isfinite(stop_key) else np.isfinite(u)
+            if keep is not None:
+                final |= keep
+            search = SearchMemory(d, u, final, ws.hlist[:n_accepted].copy())
         origin_cost = float(u[o])
         status = "ok" if np.isfinite(origin_cost) else "unreachable"
         route_nodes = ws.route_nodes[:n_route].copy()
@@ -643,6 +795,7 @@ class HyperstarGraph:
             route_nodes=route_nodes,
             route_links=route_links,
             links_scanned=int(scanned),
+            search=search,
         )
 
 

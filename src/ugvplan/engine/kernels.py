@@ -102,74 +102,26 @@ def _sort_in_links(order, sk, in_idx, s, e, tail, C, h):  # type: ignore[no-unty
 
 
 @nb.njit(cache=True, nogil=True)
-def _hyperstar_kernel(  # type: ignore[no-untyped-def]
-    origin,
-    dest,
-    h,
-    in_ptr,
-    in_idx,
-    tail,
-    head,
-    C,
-    F,
-    blocked,
-    use_blocked,
-    u,
-    y,
-    P,
-    acc,
-    order,
-    sk,
-    f,
-    ptr,
-    state,
-    hn,
-    hk,
-    pos,
-    hlist,
-    touched,
-    best,
-    route_nodes,
-    route_links,
-):
-    """Label setting, loading and route extraction for one query.
-
-    ``u``, ``y``, ``P`` and ``acc`` are fresh result arrays (``inf``, 0, 0, False). The other
-    arrays are the graph's persistent workspace; on entry ``f = 0``, ``state = 0``,
-    ``pos = -1``, ``best = -1`` everywhere, and the kernel restores that for the nodes it
-    touched before returning.
+def _label_setting(  # type: ignore[no-untyped-def]
+    origin, h, in_ptr, in_idx, tail, C, F, blocked, use_blocked, u, acc, order, sk, f, ptr,
+    state, hn, hk, pos, hlist, touched, frozen, n_t, n_h, size,
+):  # fmt: skip
+    """The label-setting pass from a heap of ``size`` nodes, until no key is below
+    ``u[origin]``; the links of ``frozen`` tails (a repair's kept labels) are passed over.
 
     Returns
     -------
-    (links_scanned, n_route_nodes)
+    (n_touched, n_accepted, links_scanned, stop_key): ``stop_key`` is the least key left
+    on the heap (``inf`` when it ran empty), every link of a smaller key was scanned.
     """
     inf = np.inf
-    n = u.shape[0]
-    n_t = 0
-    n_h = 0
-    size = 0
     scanned = 0
-
-    # label the destination
-    u[dest] = 0.0
-    state[dest] = 1
-    touched[n_t] = dest
-    n_t += 1
-    s = in_ptr[dest]
-    e = in_ptr[dest + 1]
-    if e > s:
-        _sort_in_links(order, sk, in_idx, s, e, tail, C, h)
-        ptr[dest] = s
-        hn[0] = dest
-        hk[0] = sk[s]
-        pos[dest] = 0
-        size = 1
-
-    # label setting: heap over nodes, key = u_j + min over unscanned in-links of h_tail + c
+    stop_key = inf
     while size > 0:
         j = hn[0]
         key = hk[0]
         if key > u[origin]:
+            stop_key = key
             break
         k = ptr[j]
         a = order[k]
@@ -190,6 +142,8 @@ def _hyperstar_kernel(  # type: ignore[no-untyped-def]
             continue
 
         i = tail[a]
+        if frozen[i]:
+            continue
         t = u[j] + C[a]
         ui = u[i]
         if ui > t:
@@ -227,8 +181,17 @@ def _hyperstar_kernel(  # type: ignore[no-untyped-def]
                 if p >= 0:
                     hk[p] = ui + sk[ptr[i]]
                     _sift_up(hn, hk, pos, p)
+    return n_t, n_h, scanned, stop_key
 
-    # loading in reverse acceptance order (a topological order of H)
+
+@nb.njit(cache=True, nogil=True)
+def _load(  # type: ignore[no-untyped-def]
+    origin, dest, tail, head, F, u, y, P, acc, f, hlist, n_h, best, route_nodes, route_links
+):
+    """The loading pass in reverse acceptance order (a topological order of the
+    hyperpath) and the most-preferred route; returns the number of route nodes."""
+    inf = np.inf
+    n = u.shape[0]
     n_route = 0
     if u[origin] < inf:
         y[origin] = 1.0
@@ -268,15 +231,130 @@ def _hyperstar_kernel(  # type: ignore[no-untyped-def]
             a = hlist[q]
             if f[tail[a]] == inf and F[a] != inf:
                 acc[a] = False
+    return n_route
 
-    # reset the workspace of the touched nodes
+
+@nb.njit(cache=True, nogil=True)
+def _reset(touched, n_t, f, state, pos, best, frozen):  # type: ignore[no-untyped-def]
+    """Restore the workspace of the touched nodes."""
     for q in range(n_t):
         i = touched[q]
         f[i] = 0.0
         state[i] = 0
         pos[i] = -1
         best[i] = -1
-    return scanned, n_route
+        frozen[i] = False
+
+
+@nb.njit(cache=True, nogil=True)
+def _hyperstar_kernel(  # type: ignore[no-untyped-def]
+    origin, dest, h, in_ptr, in_idx, tail, head, C, F, blocked, use_blocked, u, y, P, acc,
+    order, sk, f, ptr, state, hn, hk, pos, hlist, touched, best, frozen, route_nodes,
+    route_links,
+):  # fmt: skip
+    """Label setting, loading and route extraction for one query.
+
+    ``u``, ``y``, ``P`` and ``acc`` are fresh result arrays (``inf``, 0, 0, False). The
+    other arrays are the graph's persistent workspace; on entry ``f = 0``, ``state = 0``,
+    ``pos = -1``, ``best = -1``, ``frozen = False`` everywhere, and the kernel restores
+    that for the nodes it touched before returning.
+
+    Returns
+    -------
+    (links_scanned, n_route_nodes, n_accepted, stop_key): the first ``n_accepted`` of
+    ``hlist`` are the accepted links in the order of acceptance; see
+    :func:`_label_setting` for ``stop_key``.
+    """
+    u[dest] = 0.0
+    state[dest] = 1
+    touched[0] = dest
+    size = 0
+    s = in_ptr[dest]
+    e = in_ptr[dest + 1]
+    if e > s:
+        _sort_in_links(order, sk, in_idx, s, e, tail, C, h)
+        ptr[dest] = s
+        hn[0] = dest
+        hk[0] = sk[s]
+        pos[dest] = 0
+        size = 1
+    n_t, n_h, scanned, stop_key = _label_setting(
+        origin, h, in_ptr, in_idx, tail, C, F, blocked, use_blocked, u, acc, order, sk, f,
+        ptr, state, hn, hk, pos, hlist, touched, frozen, 1, 0, size,
+    )  # fmt: skip
+    n_route = _load(
+        origin, dest, tail, head, F, u, y, P, acc, f, hlist, n_h, best, route_nodes, route_links
+    )
+    _reset(touched, n_t, f, state, pos, best, frozen)
+    return scanned, n_route, n_h, stop_key
+
+
+@nb.njit(cache=True, nogil=True)
+def _hyperstar_repair_kernel(  # type: ignore[no-untyped-def]
+    origin, dest, h, in_ptr, in_idx, tail, head, C, F, blocked, use_blocked, u, y, P, acc,
+    order, sk, f, ptr, state, hn, hk, pos, hlist, touched, best, frozen, route_nodes,
+    route_links, prev_u, keep, prev_accepted,
+):  # fmt: skip
+    """:func:`_hyperstar_kernel` that starts from a previous query's labels: every node
+    of ``keep`` keeps its label ``prev_u`` and its accepted links (those of
+    ``prev_accepted``, the previous query's in their order of acceptance), its out-links
+    are not scanned again, and the heap starts from those of its nodes with an in-link
+    from another node (``docs/models/hyperstar.md``, Re-planning that reuses its labels).
+    Same arguments and result otherwise."""
+    inf = np.inf
+    n = u.shape[0]
+    n_t = 0
+    for i in range(n):
+        if keep[i]:
+            frozen[i] = True
+            state[i] = 1
+            u[i] = prev_u[i]
+            touched[n_t] = i
+            n_t += 1
+    n_h = 0
+    for q in range(prev_accepted.shape[0]):  # their link preferences summed as they were
+        a = prev_accepted[q]
+        i = tail[a]
+        if frozen[i]:
+            fa = F[a]
+            fi = f[i]
+            if fa == inf:
+                fi = inf
+            elif fi == 0.0:
+                fi = fa
+            else:
+                fi = fi + fa
+            f[i] = fi
+            acc[a] = True
+            hlist[n_h] = a
+            n_h += 1
+    size = 0
+    for q in range(n_t):
+        j = touched[q]
+        s = in_ptr[j]
+        e = in_ptr[j + 1]
+        border = False
+        for k in range(s, e):
+            a = in_idx[k]
+            if not frozen[tail[a]] and not (use_blocked and blocked[a]):
+                border = True
+                break
+        if border:
+            _sort_in_links(order, sk, in_idx, s, e, tail, C, h)
+            ptr[j] = s
+            hn[size] = j
+            hk[size] = u[j] + sk[s]
+            size += 1
+            _sift_up(hn, hk, pos, size - 1)
+    n_t, n_h, scanned, stop_key = _label_setting(
+        origin, h, in_ptr, in_idx, tail, C, F, blocked, use_blocked, u, acc, order, sk, f,
+        ptr, state, hn, hk, pos, hlist, touched, frozen, n_t, n_h, size,
+    )  # fmt: skip
+    n_route = _load(
+        origin, dest, tail, head, F, u, y, P, acc, f, hlist, n_h, best, route_nodes, route_links
+    )
+    _reset(touched, n_t, f, state, pos, best, frozen)
+    return scanned, n_route, n_h, stop_key
 
 
 # --------------------------------------------------------------------------------------------
