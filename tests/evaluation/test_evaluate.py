@@ -174,6 +174,38 @@ def test_with_every_allowed_way_blocked_the_vehicle_tries_the_left_out_arcs():
     _oracle_is_a_lower_bound(runs)
 
 
+def test_the_last_resort_repaired_finds_the_routes_searched_afresh(lidar, hmmwv, soils):
+    """The last resort of a run (``_RepairedRoutes``, a D* Lite repair told the arcs found
+    blocked since its last re-plan) against the tree's search afresh
+    (:meth:`RoutesToGoal.route`) at every step of a vehicle that finds arcs of its route
+    blocked one after another, as in closed ground: the same routes, and the same
+    nothing-left at the end."""
+    from ugvplan.evaluation.evaluate import _RepairedRoutes
+
+    world = _lidar_world(lidar, hmmwv, soils)
+    ev = Evaluator(lidar[3], world, EvaluationSettings(realizations=1, seed=3, **NODE))
+    g, tree = ev.graph, ev.last_resort
+    repaired = _RepairedRoutes(ev, tree)
+    rng = np.random.default_rng(8)
+    blocked = np.zeros(g.n_arcs, dtype=bool)
+    node, steps, rerouted = g.origin, 0, 0
+    while steps < 400:
+        afresh = tree.route(node, blocked)
+        route = repaired.route(node, blocked)
+        np.testing.assert_array_equal(route, afresh)
+        if route.size == 0:
+            break
+        rerouted += tree.tree_route(node, blocked) is None
+        # block one of the next arcs of the route, then drive one arc of it
+        blocked[route[int(rng.integers(0, min(4, route.size)))]] = True
+        if not blocked[route[0]]:
+            node = int(g.head[route[0]])
+        if node == g.destination:
+            break
+        steps += 1
+    assert rerouted > 20  # the repairs were exercised
+
+
 def _oracle_is_a_lower_bound(runs: pd.DataFrame) -> None:
     t = runs.pivot(index="realization", columns="strategy", values="time_s")
     for name in STRATEGIES:
@@ -448,6 +480,39 @@ def test_node_only_sensing_reproduces_the_previous_runs_exactly(lidar, hmmwv, so
     for name, times in PREVIOUS.items():
         got = runs[runs.strategy == name].sort_values("realization")["time_s"].to_numpy()
         np.testing.assert_allclose(got, times, rtol=0, atol=1e-8, err_msg=name)
+
+
+def test_hyperpath_re_plans_reusing_their_searches_drive_as_searches_afresh(
+    lidar, hmmwv, soils, monkeypatch
+):
+    """The hyperpath strategies' re-plans repair the last search
+    (:meth:`Planner.hyperpath_again`) instead of searching afresh: the same runs, bit for
+    bit, on patchy and on wet uniform soil, with repairs among the re-plans."""
+    from ugvplan.evaluation.evaluate import _HyperpathPolicy
+    from ugvplan.plan.planner import Planner, plan_graph
+
+    world = _lidar_world(lidar, hmmwv, soils)
+    # the plan with its search kept, as the evaluation re-plans it (PlanSummary.replan)
+    plan = plan_graph(lidar[3].graph, lidar[3].options, sweep=False, keep_search=True)
+    assert plan.result.search is not None
+    repairs = []
+    again = Planner.hyperpath_again
+
+    def counted(self, *args, **kwargs):  # type: ignore[no-untyped-def]
+        res = again(self, *args, **kwargs)
+        repairs.append(res.links_scanned)
+        return res
+
+    monkeypatch.setattr(Planner, "hyperpath_again", counted)
+    for wetness, wet in (("patchy", 0.6), ("uniform", 0.9)):
+        settings = EvaluationSettings(realizations=8, seed=5, wetness=wetness, wet_probability=wet)
+        reused, m_reused = Evaluator(plan, world, settings).evaluate(workers=1)
+        with monkeypatch.context() as m:
+            m.setattr(_HyperpathPolicy, "reuse_searches", False)
+            afresh, m_afresh = Evaluator(plan, world, settings).evaluate(workers=1)
+        pd.testing.assert_frame_equal(reused, afresh)
+        assert m_reused == m_afresh
+    assert len(repairs) > 0
 
 
 def test_a_sensing_radius_senses_ahead_and_never_hurts_on_average(lidar, hmmwv, soils):
@@ -917,7 +982,8 @@ def test_prices_updated_where_the_belief_changed_equal_prices_afresh():
     priced afresh at their places' P(wet) (:meth:`PlanningGraph.under_belief` and
     :func:`arc_costs`) to the last bit, after each of a run of updates: small patches, a
     belief made certain everywhere (the state's own arrays) and mixed again; so do the
-    costs per second of any arcs; a place no arc is priced at weighs nothing."""
+    costs per second of any arcs; a place no arc is priced at weighs nothing; and the
+    record of the arcs re-priced since the last search, with the least cost each had."""
     from ugvplan.plan.planner import BeliefPrices, arc_costs, cost_factor
 
     plan = belief_plan()
@@ -930,8 +996,10 @@ def test_prices_updated_where_the_belief_changed_equal_prices_afresh():
     place = rng.integers(0, places - 1, n)  # the last place: no arc
     wet = np.full(places, 0.5)
     prices = BeliefPrices(g, options, wet, place)
+    assert prices.take_changes() is None  # priced afresh: every arc
     states_before = (C.copy(), D.copy(), pb.copy())
     for step in range(9):
+        costs_before = prices.costs.copy()
         if step == 4:
             moved = np.arange(places - 1)
             wet[moved] = 0.0  # certain: dry everywhere an arc is priced ...
@@ -943,8 +1011,15 @@ def test_prices_updated_where_the_belief_changed_equal_prices_afresh():
             wet[moved] = rng.uniform(0, 1, moved.size)
         done = prices.update(moved, wet[moved])
         assert isinstance(done, slice) == (step in (4, 5, 6))  # to, at and from certainty
+        changes = prices.take_changes()  # what a search reusing the last one must know
         if not isinstance(done, slice):
             np.testing.assert_array_equal(done, np.flatnonzero(np.isin(place, moved)))
+            assert changes is not None
+            np.testing.assert_array_equal(changes[0], done)
+            floor = np.minimum(costs_before[done], prices.costs[done])
+            np.testing.assert_array_equal(changes[1], floor)
+        else:
+            assert changes is None
         fresh = g.under_belief(wet[place], options)
         for name in ("C", "D", "p_block", "allowed"):
             np.testing.assert_array_equal(getattr(prices.graph, name), getattr(fresh, name))

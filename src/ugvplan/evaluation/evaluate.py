@@ -61,7 +61,7 @@ from scipy.stats import norm
 
 from ugvplan.engine import index_dtype, sorted_unique
 from ugvplan.engine.dstar import RouteRepair
-from ugvplan.engine.hyperstar import HyperpathResult
+from ugvplan.engine.hyperstar import HyperpathResult, SearchMemory
 from ugvplan.engine.shortest import grouped_positions
 from ugvplan.errors import InputError
 from ugvplan.evaluation.settings import EvaluationSettings
@@ -946,7 +946,7 @@ def heldout_tradeoff(evaluators: Evaluator | list[Evaluator]) -> dict:
                 try:
                     p = plan_graph(
                         leg.graph, at.options, sweep=False, planner=at, states=False,
-                        baselines=leg.baselines,
+                        baselines=leg.baselines, keep_search=True,
                     )  # fmt: skip
                 except InputError:
                     unplannable.add(lam)
@@ -1021,6 +1021,7 @@ class _Policy:
         self.k = 0
         self.in_last_resort = False
         self.stale = False
+        self._last_resort: _RepairedRoutes | None = None  # built when first needed
 
     def sense(self, node: int, sensed: np.ndarray, new_blocked: np.ndarray, t: np.ndarray) -> None:
         """What the vehicle sensed at ``node``: every arc of ``sensed`` (realized times
@@ -1042,7 +1043,9 @@ class _Policy:
         if not self.in_last_resort and self._replan(node, blocked):
             return True
         self.in_last_resort = True
-        return self._set_route(self.ev.last_resort.route(node, blocked))
+        if self._last_resort is None:
+            self._last_resort = _RepairedRoutes(self.ev, self.ev.last_resort)
+        return self._set_route(self._last_resort.route(node, blocked))
 
     def invalidate(self) -> None:
         """Forget the current plan (the vehicle backed out of a dead end)."""
@@ -1077,12 +1080,19 @@ class _HyperpathPolicy(_Policy):
     hyperpath stale: its labels counted on that arc, so it is planned again.
     """
 
+    #: Re-plans reuse the labels of the last search that no change since can reach
+    #: (:meth:`Planner.hyperpath_again`): the same hyperpath for less work.
+    reuse_searches = True
+
     def __init__(self, ev: Evaluator, by_p: bool, rng: np.random.Generator) -> None:
         super().__init__(ev)
         self.by_p = by_p
         self.rng = rng
         self.res: HyperpathResult | None = ev.plan.result
         self.acc = _AcceptedArcs(ev.graph, self.res)
+        # the last search (the plan's, then each re-plan's) and the arcs it left out
+        self.memory: SearchMemory | None = None if self.res is None else self.res.search
+        self._searched_blocked = np.zeros(ev.graph.tail.size, dtype=bool)
 
     def sense(self, node: int, sensed: np.ndarray, new_blocked: np.ndarray, t: np.ndarray) -> None:
         if self.in_last_resort:
@@ -1116,13 +1126,49 @@ class _HyperpathPolicy(_Policy):
 
     def _replan(self, node: int, blocked: np.ndarray) -> bool:
         self.res = None  # let go of the last hyperpath (arrays over every arc) first
-        res = self.ev.planner.hyperpath(origin=node, blocked=blocked)
+        res = self._search(node, blocked)
         if res.status != "ok":
-            self.res = None
             return False
         self.res = res
         self.acc = _AcceptedArcs(self.ev.graph, res)
         return True
+
+    def _search(
+        self,
+        node: int,
+        blocked: np.ndarray,
+        priced: tuple[PlanningGraph, np.ndarray] | None = None,
+        repriced: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> HyperpathResult:
+        """The hyperpath from ``node`` without ``blocked``, on the planner's costs or on
+        ``priced`` (a graph priced otherwise and its costs). The last re-plan's search is
+        reused where the arcs found blocked since and ``repriced`` (arcs priced again on
+        ``priced`` since, with the least cost each had; None: every arc) cannot reach."""
+        planner = self.ev.planner
+        memory, self.memory = self.memory, None
+        costs = None if priced is None else priced[1]
+        fresh = memory is None or not self.reuse_searches
+        if priced is not None and repriced is None:
+            fresh = True
+        if fresh:
+            if priced is None:
+                res = planner.hyperpath(origin=node, blocked=blocked, keep_search=True)
+            else:
+                res = planner.hyperpath_on(
+                    priced[0], origin=node, blocked=blocked, costs=costs, keep_search=True
+                )
+        else:
+            assert memory is not None
+            newly = np.flatnonzero(blocked & ~self._searched_blocked)
+            at = planner.hyperstar.C if costs is None else costs
+            changed, floor = newly, at[newly]
+            if repriced is not None:
+                changed = np.concatenate([repriced[0], newly])
+                floor = np.concatenate([repriced[1], floor])
+            res = planner.hyperpath_again(memory, node, blocked, changed, floor, costs)
+        self.memory = res.search
+        self._searched_blocked = np.array(blocked, dtype=bool)
+        return res
 
     def invalidate(self) -> None:
         super().invalidate()
@@ -1468,18 +1514,26 @@ class _SpatialBeliefPolicy(_HyperpathPolicy):
             if np.abs(now - self.flow_wet).max(initial=0.0) >= SPATIAL_REPLAN_SHIFT:
                 self.stale = True
 
-    def _priced(self) -> BeliefPrices:
+    def _priced(self) -> tuple[BeliefPrices, tuple[np.ndarray, np.ndarray] | None]:
         """The arcs priced under the belief now: priced afresh on the first plan, then
-        again only where the belief changed since."""
+        again only where the belief changed since; and the arcs whose cost changed since
+        the last search with the least cost each had (None: not known)."""
         belief = self.belief
         assert belief is not None
         cells = belief.changed_cells()
         if self.prices is None:
             wet = belief.wet_probability(np.arange(belief.x.size))
-            self.prices = BeliefPrices(self.ev.graph, self.ev.plan.options, wet, belief.arc_cell)
-        elif cells.size:
+            prices = self.prices = BeliefPrices(
+                self.ev.graph, self.ev.plan.options, wet, belief.arc_cell
+            )
+            prices.take_changes()  # from here on, the prices record what they re-price
+            # the last search was the plan's, on the planner's own costs
+            planned = self.ev.planner.hyperstar.C
+            differ = np.flatnonzero(planned != prices.costs)
+            return prices, (differ, np.minimum(planned[differ], prices.costs[differ]))
+        if cells.size:
             self.prices.update(cells, belief.wet_probability(cells))
-        return self.prices
+        return self.prices, self.prices.take_changes()
 
     def _cost_factor(self, arcs: np.ndarray) -> np.ndarray:
         if self.prices is None:  # the plan's own hyperpath
@@ -1490,14 +1544,11 @@ class _SpatialBeliefPolicy(_HyperpathPolicy):
         ev = self.ev
         if self.belief is None:
             return super()._replan(node, blocked)
-        prices = self._priced()
+        prices, repriced = self._priced()
         g = prices.graph
         self.res = None  # let go of the last hyperpath (arrays over every arc) first
-        res = ev.planner.hyperpath_on(
-            g, origin=node, blocked=blocked | ~g.allowed, costs=prices.costs
-        )
+        res = self._search(node, blocked | ~g.allowed, (g, prices.costs), repriced)
         if res.status != "ok":
-            self.res = None
             return False
         self.res = res
         self.acc = _AcceptedArcs(ev.graph, res)
@@ -1610,6 +1661,37 @@ class _ReplanningPolicy(_Policy):
         ok = self._set_route(arcs if np.isfinite(cost) else np.empty(0, np.int64))
         self._mark_route()
         return ok
+
+
+class _RepairedRoutes:
+    """The cheapest routes to the goal on a tree's weight without the arcs found blocked,
+    for one run (the last resort's): the tree's own route while it is clear, else a
+    D* Lite repair (:class:`ugvplan.engine.dstar.RouteRepair`) of the costs to the goal
+    kept since the last re-plan, told the arcs found blocked since. Cheapest routes as
+    :meth:`RoutesToGoal.route` searches them afresh, for the work of what changed: a run
+    that feels its way out of closed ground arc by arc re-plans hundreds of times."""
+
+    def __init__(self, ev: Evaluator, tree: RoutesToGoal) -> None:
+        self.ev = ev
+        self.tree = tree
+        self._repair: RouteRepair | None = None  # built on the first blocked tree route
+        self._known_blocked = np.zeros(ev.graph.n_arcs, dtype=bool)  # as the repair knows
+
+    def route(self, node: int, blocked: np.ndarray) -> np.ndarray:
+        """Arcs of the cheapest route from ``node`` without ``blocked`` (empty: none)."""
+        clear = self.tree.tree_route(node, blocked)
+        if clear is not None:
+            return clear
+        ev, g, tree = self.ev, self.ev.graph, self.tree
+        if self._repair is None:
+            self._repair = RouteRepair(
+                ev.paths, ev.planner.backward_paths, tree.weight, tree.to_goal,
+                g.destination, g.link_xy, g.h_scale,
+            )  # fmt: skip
+        newly = np.flatnonzero(blocked & ~self._known_blocked)
+        self._known_blocked[newly] = True
+        cost, arcs = self._repair.route(node, newly, np.full(newly.size, np.inf))
+        return arcs if np.isfinite(cost) else np.empty(0, dtype=np.int64)
 
 
 class _Sensor:
@@ -1881,7 +1963,7 @@ class PlanSummary:
 
         legs = []
         for graph, sf_cost in zip(graphs, self.sf_costs, strict=True):
-            plan = plan_graph(graph, self.options, sweep=False)
+            plan = plan_graph(graph, self.options, sweep=False, keep_search=True)
             if not math.isclose(plan.result.origin_cost, sf_cost, rel_tol=1e-9, abs_tol=1e-9):
                 raise InputError(
                     f"{self.folder}: the region's results changed since this plan was made "

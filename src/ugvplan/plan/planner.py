@@ -61,7 +61,7 @@ import numpy.typing as npt
 import pandas as pd
 
 from ugvplan.engine import index_dtype, search_floats
-from ugvplan.engine.hyperstar import HyperpathResult, HyperstarGraph
+from ugvplan.engine.hyperstar import HyperpathResult, HyperstarGraph, SearchMemory
 from ugvplan.engine.shortest import ShortestPaths
 from ugvplan.errors import InputError
 from ugvplan.models.mobility import FLANK_SHARE
@@ -505,9 +505,11 @@ class BeliefPrices:
         # the places some arc is priced at: whether the belief mixes the states is asked
         # of them only (what under_belief sees)
         self._priced_places = np.flatnonzero(np.bincount(self.place, minlength=self.wet.size))
+        self._changes: list[tuple[np.ndarray, np.ndarray]] | None = None
         self._price_all()
 
     def _price_all(self) -> None:
+        self._changes = None  # every arc priced again
         b = self.base
         g = b.under_belief(self.wet[self.place], self.options)
         # arrays of its own, as update writes into them: a copy of those under_belief
@@ -543,6 +545,7 @@ class BeliefPrices:
         arcs = np.flatnonzero(moved[self.place])
         b, st, g = self.base, self.base.states, self.graph
         assert st is not None
+        before = self.costs[arcs]
         C, D, p_block, passable = _price_under_belief(
             self.wet[self.place[arcs]],
             BELIEF_EPS,
@@ -554,7 +557,22 @@ class BeliefPrices:
         g.C[arcs], g.D[arcs], g.p_block[arcs] = C, D, p_block
         g.allowed[arcs] = allowed_arcs(p_block, b.R_max[arcs], self.options) & passable
         self.costs[arcs] = priced_costs(C, b.p[arcs], p_block, self.options)
+        if self._changes is not None:
+            self._changes.append((arcs, np.minimum(before, self.costs[arcs])))
         return arcs
+
+    def take_changes(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """The arcs priced again since the last call (or since the prices were made) and,
+        per arc, the least cost it had in between (repeats possible), for a search that
+        reuses the labels of one on the prices before (:meth:`Planner.hyperpath_again`);
+        ``None`` when every arc was priced again. Starts the record afresh."""
+        changes, self._changes = self._changes, []
+        if changes is None:
+            return None
+        if not changes:
+            return np.zeros(0, dtype=np.int64), np.zeros(0)
+        arcs, floors = zip(*changes, strict=True)
+        return np.concatenate(arcs), np.concatenate(floors)
 
     def cost_factor(self, arcs: np.ndarray) -> np.ndarray:
         """:func:`cost_factor` of ``arcs`` under the belief now, computed for the arcs
@@ -1176,16 +1194,51 @@ class Planner:
         weight: float | None = None,
         origin: int | None = None,
         blocked: np.ndarray | None = None,
+        keep_search: bool = False,
     ) -> HyperpathResult:
         """The hyperpath for exposure weight ``weight`` (default the options'), from
-        ``origin`` (default the mission's), leaving out ``blocked`` arcs."""
+        ``origin`` (default the mission's), leaving out ``blocked`` arcs; with
+        ``keep_search``, its search kept for :meth:`hyperpath_again`."""
         g = self.graph
         o = g.origin if origin is None else int(origin)
         costs = None
         if weight is not None and self.options.risk_model == "exposure":
             costs = arc_costs(g, self.options, weight)
         return self.hyperstar.run(
-            o, g.destination, heuristic=self._heuristic(o, weight), costs=costs, blocked=blocked
+            o,
+            g.destination,
+            heuristic=self._heuristic(o, weight),
+            costs=costs,
+            blocked=blocked,
+            keep_search=keep_search,
+        )
+
+    def hyperpath_again(
+        self,
+        previous: SearchMemory,
+        origin: int,
+        blocked: np.ndarray,
+        changed: np.ndarray,
+        cost_floor: np.ndarray,
+        costs: np.ndarray | None = None,
+    ) -> HyperpathResult:
+        """The hyperpath from ``origin`` at the options' exposure weight, leaving out
+        ``blocked``, on ``costs`` (default the planner's), reusing the labels of the
+        search ``previous`` that the ``changed`` arcs (their cost or blocking differs
+        since; ``cost_floor``: per entry, at most its cost in either search) cannot
+        reach: the hyperpath a fresh search gives (:meth:`HyperstarGraph.repair`, with
+        the landmarks' least cost to the goal as the labels' lower bound)."""
+        o = int(origin)
+        _, to_goal = self.landmarks()
+        return self.hyperstar.repair(
+            previous,
+            o,
+            changed,
+            cost_floor,
+            to_goal,
+            heuristic=self._heuristic(o),
+            costs=costs,
+            blocked=blocked,
         )
 
     def _heuristic(self, origin: int, weight: float | None = None) -> np.ndarray | None:
@@ -1252,17 +1305,24 @@ class Planner:
         origin: int | None = None,
         blocked: np.ndarray | None = None,
         costs: np.ndarray | None = None,
+        keep_search: bool = False,
     ) -> HyperpathResult:
         """The hyperpath on the costs of ``graph``, the same arcs priced otherwise (C, D,
         p_block of another belief about the soil), from ``origin``, leaving out
         ``blocked``; ``costs`` are its :func:`arc_costs` when the caller has them. The
         search structures, and so the preference between arcs (the Spiess–Florian
-        waiting term), stay this planner's."""
+        waiting term), stay this planner's. With ``keep_search``, its search is kept for
+        :meth:`hyperpath_again`."""
         o = self.graph.origin if origin is None else int(origin)
         if costs is None:
             costs = arc_costs(graph, self.options)
         return self.hyperstar.run(
-            o, graph.destination, heuristic=self._heuristic(o), costs=costs, blocked=blocked
+            o,
+            graph.destination,
+            heuristic=self._heuristic(o),
+            costs=costs,
+            blocked=blocked,
+            keep_search=keep_search,
         )
 
     def route_to_goal(self, weight: np.ndarray) -> RoutesToGoal:
@@ -1312,24 +1372,30 @@ class RoutesToGoal:
         self.to_goal, self.next_arc = planner.backward_paths.tree(self.weight, g.destination)
         self.to_goal_h = np.where(np.isfinite(self.to_goal), self.to_goal, 0.0)
 
-    def route(self, node: int, blocked: np.ndarray | None = None) -> np.ndarray:
-        """Arcs of the cheapest route from ``node`` to the goal without ``blocked`` arcs
-        (empty when none is left)."""
+    def tree_route(self, node: int, blocked: np.ndarray | None = None) -> np.ndarray | None:
+        """Arcs of the tree's route from ``node`` to the goal (empty when the tree has
+        none), or None when an arc of it is ``blocked``: while it is clear it is the
+        cheapest route without the blocked arcs."""
         g = self.graph
         arcs = []
         i = int(node)
-        clean = True
         while i != g.destination:
             a = int(self.next_arc[i])
             if a < 0:
                 return np.empty(0, dtype=np.int64)
             if blocked is not None and blocked[a]:
-                clean = False
-                break
+                return None
             arcs.append(a)
             i = int(g.head[a])
-        if clean:
-            return np.asarray(arcs, dtype=np.int64)
+        return np.asarray(arcs, dtype=np.int64)
+
+    def route(self, node: int, blocked: np.ndarray | None = None) -> np.ndarray:
+        """Arcs of the cheapest route from ``node`` to the goal without ``blocked`` arcs
+        (empty when none is left)."""
+        g = self.graph
+        clear = self.tree_route(node, blocked)
+        if clear is not None:
+            return clear
         # unreachable nodes keep a zero bound: any value is a bound where no path exists
         cost, found, _ = self.paths.search(
             self.weight, int(node), g.destination, heuristic=self.to_goal_h, blocked=blocked
@@ -1607,6 +1673,7 @@ def plan_graph(
     planner: Planner | None = None,
     states: bool = True,
     baselines: dict[str, np.ndarray] | None = None,
+    keep_search: bool = False,
 ) -> Plan:
     """Plan on an assembled planning graph (see :func:`plan_mission`).
 
@@ -1625,6 +1692,9 @@ def plan_graph(
     baselines : dict, optional
         The baseline routes of ``graph`` (``Plan.baselines`` of another plan of it: they
         depend on the graph alone), instead of searching them again.
+    keep_search : bool
+        Keep the hyperpath's search in ``result.search``, for re-plans that reuse it
+        (the evaluation's, :meth:`Planner.hyperpath_again`).
 
     Raises
     ------
@@ -1633,7 +1703,7 @@ def plan_graph(
     """
     if planner is None:
         planner = Planner(graph, options)
-    result = planner.hyperpath()
+    result = planner.hyperpath(keep_search=keep_search)
     if result.status != "ok":
         raise InputError(f"the goal is unreachable from the start: {_why_unreachable(planner)}")
     route = most_likely_route(graph, result)
