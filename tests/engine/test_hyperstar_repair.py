@@ -84,9 +84,14 @@ def test_repair_after_local_changes_is_a_fresh_query(seed):
         label_floor = least_cost_to(d, tail, head, np.minimum(costs, new), n)
         h = euclid_heuristic(xy, o)
         fresh = g.run(o, d, heuristic=h, costs=new, blocked=blocked_new)
-        repaired = g.repair(
-            res.search, o, changed, floor, label_floor, heuristic=h, costs=new, blocked=blocked_new
+        # the change in two parts, as a vehicle knows it: re-priced, found blocked
+        below = min(
+            g.reuse_bound(res.search, pick, np.minimum(costs, new)[pick], label_floor),
+            g.reuse_bound(res.search, newly, costs[newly], label_floor),
         )
+        assert below == g.reuse_bound(res.search, changed, floor, label_floor)
+        repaired = g.repair(res.search, o, below, heuristic=h, costs=new, blocked=blocked_new)
+
         assert_same(repaired, fresh, tail)
         saved.append(fresh.links_scanned - repaired.links_scanned)
         res, costs, blocked = repaired, new, blocked_new
@@ -105,7 +110,9 @@ def test_changes_that_reach_every_label_leave_nothing_to_reuse_and_stay_exact():
     changed = np.arange(C.size)
     label_floor = least_cost_to(n - 1, tail, head, np.minimum(C, new), n)
     fresh = g.run(5, n - 1, costs=new)
-    repaired = g.repair(res.search, 5, changed, np.minimum(C, new), label_floor, costs=new)
+    below = g.reuse_bound(res.search, changed, np.minimum(C, new), label_floor)
+    assert below <= np.min(C[head == n - 1])  # the destination's in-links changed
+    repaired = g.repair(res.search, 5, below, costs=new)
     assert_same(repaired, fresh, tail)
     assert repaired.links_scanned == fresh.links_scanned
 
@@ -122,11 +129,14 @@ def test_changes_behind_the_vehicle_need_no_search():
     new = C.copy()
     new[behind] *= 2.0
     label_floor = least_cost_to(n - 1, tail, head, C, n)
-    repaired = g.repair(res.search, o, behind, C[behind], label_floor, costs=new)
+    below = g.reuse_bound(res.search, behind, C[behind], label_floor)
+    repaired = g.repair(res.search, o, below, costs=new)
     assert repaired.links_scanned == 0
     assert_same(repaired, g.run(o, n - 1, costs=new), tail)
     # and with nothing changed at all
-    again = g.repair(res.search, o, np.array([], dtype=np.int64), np.array([]), label_floor)
+    nothing = g.reuse_bound(res.search, np.array([], dtype=np.int64), np.array([]), label_floor)
+    assert nothing == INF
+    again = g.repair(res.search, o, nothing)
     assert again.links_scanned == 0
     assert_same(again, g.run(o, n - 1), tail)
 
@@ -136,16 +146,24 @@ def test_repair_needs_a_kept_search_and_arrays_that_fit():
     g = HyperstarGraph(tail, head, C, R, D, n_nodes=25)
     floor = np.zeros(25)
     with pytest.raises(InputError, match="keep_search"):
-        g.repair(g.run(0, 24).search, 3, np.array([1]), np.array([1.0]), floor)
+        g.repair(g.run(0, 24).search, 3, 1.0)
     res = g.run(0, 24, keep_search=True)
     assert res.search is not None and res.search.destination == 24
     assert res.search.final[24] and res.search.final[0]
+    with pytest.raises(InputError, match="keep_search"):
+        g.reuse_bound(g.run(0, 24).search, np.array([1]), np.array([1.0]), floor)
     with pytest.raises(InputError, match="cost_floor"):
-        g.repair(res.search, 3, np.array([1, 2]), np.array([1.0]), floor)
+        g.reuse_bound(res.search, np.array([1, 2]), np.array([1.0]), floor)
     with pytest.raises(InputError, match="label_floor"):
-        g.repair(res.search, 3, np.array([1]), np.array([1.0]), floor[:3])
+        g.reuse_bound(res.search, np.array([1]), np.array([1.0]), floor[:3])
     with pytest.raises(InputError, match="changed links"):
-        g.repair(res.search, 3, np.array([tail.size]), np.array([1.0]), floor)
+        g.reuse_bound(res.search, np.array([tail.size]), np.array([1.0]), floor)
     # a label floor of inf where the destination cannot be reached is allowed
-    unbounded = g.repair(res.search, 3, np.array([1]), np.array([C[1]]), floor + INF)
-    assert np.isfinite(unbounded.origin_cost)
+    unbounded = g.reuse_bound(res.search, np.array([1]), np.array([C[1]]), floor + INF)
+    assert np.isfinite(g.repair(res.search, 3, unbounded).origin_cost)
+    # a link of no preference is never searched: it does not bound what is kept
+    no_preference = HyperstarGraph(
+        tail, head, C, R, np.where(np.arange(C.size) == 1, INF, D), n_nodes=25
+    )
+    kept = no_preference.run(0, 24, keep_search=True)
+    assert no_preference.reuse_bound(kept.search, np.array([1]), np.array([0.0]), floor) == INF

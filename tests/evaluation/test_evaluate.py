@@ -185,19 +185,24 @@ def test_the_last_resort_repaired_finds_the_routes_searched_afresh(lidar, hmmwv,
     world = _lidar_world(lidar, hmmwv, soils)
     ev = Evaluator(lidar[3], world, EvaluationSettings(realizations=1, seed=3, **NODE))
     g, tree = ev.graph, ev.last_resort
-    repaired = _RepairedRoutes(ev, tree)
+    repaired = _RepairedRoutes(ev, tree)  # told what is new by the blocked arcs
+    logged = _RepairedRoutes(ev, tree)  # by the list of arcs found, in order
     rng = np.random.default_rng(8)
     blocked = np.zeros(g.n_arcs, dtype=bool)
+    found: list[int] = []
     node, steps, rerouted = g.origin, 0, 0
     while steps < 400:
         afresh = tree.route(node, blocked)
         route = repaired.route(node, blocked)
         np.testing.assert_array_equal(route, afresh)
+        np.testing.assert_array_equal(logged.route(node, blocked, found), afresh)
         if route.size == 0:
             break
         rerouted += tree.tree_route(node, blocked) is None
         # block one of the next arcs of the route, then drive one arc of it
-        blocked[route[int(rng.integers(0, min(4, route.size)))]] = True
+        a = int(route[int(rng.integers(0, min(4, route.size)))])
+        blocked[a] = True
+        found.append(a)
         if not blocked[route[0]]:
             node = int(g.head[route[0]])
         if node == g.destination:
@@ -485,10 +490,11 @@ def test_node_only_sensing_reproduces_the_previous_runs_exactly(lidar, hmmwv, so
 def test_hyperpath_re_plans_reusing_their_searches_drive_as_searches_afresh(
     lidar, hmmwv, soils, monkeypatch
 ):
-    """The hyperpath strategies' re-plans repair the last search
-    (:meth:`Planner.hyperpath_again`) instead of searching afresh: the same runs, bit for
-    bit, on patchy and on wet uniform soil, with repairs among the re-plans."""
-    from ugvplan.evaluation.evaluate import _HyperpathPolicy
+    """The hyperpath strategies' re-plans (the belief strategy's per soil state among
+    them) repair the last search (:meth:`Planner.hyperpath_again`) instead of searching
+    afresh: the same runs, bit for bit, on patchy and on wet uniform soil, with repairs
+    among the re-plans."""
+    from ugvplan.evaluation.evaluate import _Searches
     from ugvplan.plan.planner import Planner, plan_graph
 
     world = _lidar_world(lidar, hmmwv, soils)
@@ -508,7 +514,7 @@ def test_hyperpath_re_plans_reusing_their_searches_drive_as_searches_afresh(
         settings = EvaluationSettings(realizations=8, seed=5, wetness=wetness, wet_probability=wet)
         reused, m_reused = Evaluator(plan, world, settings).evaluate(workers=1)
         with monkeypatch.context() as m:
-            m.setattr(_HyperpathPolicy, "reuse_searches", False)
+            m.setattr(_Searches, "reuse", False)
             afresh, m_afresh = Evaluator(plan, world, settings).evaluate(workers=1)
         pd.testing.assert_frame_equal(reused, afresh)
         assert m_reused == m_afresh

@@ -647,47 +647,97 @@ class HyperstarGraph:
         d = self._node("destination", destination)
         return self._query(o, d, heuristic, costs, blocked, keep_search)
 
-    def repair(
+    def reuse_bound(
         self,
         previous: SearchMemory,
-        origin: int,
         changed: np.ndarray,
         cost_floor: np.ndarray,
         label_floor: np.ndarray,
-        heuristic: npt.ArrayLike | str | None = None,
-        costs: np.ndarray | None = None,
-        blocked: np.ndarray | None = None,
-    ) -> HyperpathResult:
-        """The hyperpath from ``origin`` to the destination of a previous query after
-        some links' costs or blocking changed, reusing its final labels that no changed
-        link can reach: the hyperpath :meth:`run` gives with the same arguments.
+    ) -> float:
+        """The label below which a :meth:`repair` after a change may keep the labels of
+        the search ``previous``: the least of ``ĉ_a + û_head`` over the changed links.
 
         A label ``u_i`` of the Spiess–Florian label setting depends only on the links
         whose ``c_a + u_head`` is below ``u_i``. With ``m`` the least of ``c_a + u_head``
         over the changed links (``c_a`` the least of its old and new cost, ``u_head`` its
         final label or a lower bound of it), every label below ``m`` is the same before
-        and after the change, and so are its node's accepted links. The query keeps the
-        final ones of those, passes over their out-links and searches the rest from the
-        border of that set (``docs/models/hyperstar.md``, Re-planning that reuses its
-        labels). The result keeps its search for the next repair.
+        and after the change, and so are its node's accepted links
+        (``docs/models/hyperstar.md``, Re-planning that reuses its labels). Call it on
+        each part of a change and take the least.
 
         Parameters
         ----------
         previous : SearchMemory
             The ``search`` of a query on this graph (same link preferences) run with
             ``keep_search`` (or of a repair).
-        origin : int
-            The new origin.
         changed : ndarray of int
-            The links whose cost or blocking differs between ``previous``'s query and
-            this one (repeats allowed). A link left out makes the result wrong: the
-            caller's responsibility.
+            Links whose cost or blocking differs between ``previous``'s query and the
+            next (repeats allowed). A link left out makes the repair wrong: the caller's
+            responsibility. Links of no preference (``F = 0``) are never searched and
+            do not count.
         cost_floor : ndarray of float
             Per entry of ``changed``, at most the link's cost in either query.
         label_floor : ndarray of float
             Per node, a lower bound of its label (the expected cost to the destination)
             in ``previous``'s query, e.g. the least cost to the destination over the
             least cost of every link (``inf`` where no way leads there).
+
+        Returns
+        -------
+        float
+            ``inf`` when nothing changed.
+
+        Raises
+        ------
+        ugvplan.errors.InputError
+            ``previous`` is not a search of this graph, or the arrays do not fit.
+        """
+        memory = self._memory(previous)
+        changed = np.asarray(changed)
+        floor = np.asarray(cost_floor)
+        lower = np.asarray(label_floor)
+        if floor.shape != changed.shape or changed.ndim != 1:
+            raise InputError("repair: cost_floor must give one value per changed link")
+        if lower.shape != (self.n_nodes,):
+            raise InputError(f"repair: label_floor must give one value per node ({self.n_nodes})")
+        if not changed.size:
+            return _INF
+        if changed.dtype.kind not in "iu" or changed.min() < 0 or changed.max() >= self.n_links:
+            raise InputError(f"repair: changed links must be in 0..{self.n_links - 1}")
+        heads = self.head[changed]
+        label = np.where(memory.final[heads], memory.u[heads], lower[heads])
+        label += floor
+        label[self.F[changed] == 0] = _INF  # a link of no preference is never searched
+        return float(label.min())
+
+    def repair(
+        self,
+        previous: SearchMemory,
+        origin: int,
+        below: float,
+        heuristic: npt.ArrayLike | str | None = None,
+        costs: np.ndarray | None = None,
+        blocked: np.ndarray | None = None,
+    ) -> HyperpathResult:
+        """The hyperpath from ``origin`` to the destination of a previous query after
+        some links' costs or blocking changed, keeping the final labels of that query
+        below ``below`` (:meth:`reuse_bound` of the change): the hyperpath :meth:`run`
+        gives with the same arguments.
+
+        The nodes whose label is final and below ``below`` keep it and their accepted
+        links, their out-links are not scanned again, and the search runs from the
+        border of that set (``docs/models/hyperstar.md``, Re-planning that reuses its
+        labels). The result keeps its search for the next repair.
+
+        Parameters
+        ----------
+        previous : SearchMemory
+            The ``search`` of a query on this graph run with ``keep_search`` (or of a
+            repair).
+        origin : int
+            The new origin.
+        below : float
+            :meth:`reuse_bound` of the change (the least over its parts).
         heuristic, costs, blocked
             As in :meth:`run`, for the new query.
 
@@ -697,42 +747,29 @@ class HyperstarGraph:
             With its ``search`` kept. The same labels of the nodes on the hyperpath, the
             same accepted links at them and the same links with flow, bit for bit; the
             flow ``P`` to rounding (a node's inflow is summed in another order). When
-            nothing can be reused (the destination's own label changes) the search is
-            :meth:`run`'s.
+            nothing can be kept (``below`` is 0: the destination's own label changes)
+            the search is :meth:`run`'s.
 
         Raises
         ------
         ugvplan.errors.InputError
-            ``previous`` is not a :class:`SearchMemory` of this graph, or the arrays do not
-            fit.
+            ``previous`` is not a :class:`SearchMemory` of this graph.
         """
-        memory = previous
-        if not isinstance(memory, SearchMemory) or memory.final.shape != (self.n_nodes,):
+        memory = self._memory(previous)
+        o = self._node("origin", origin)
+        d = memory.destination
+        below = float(below)
+        if not below > 0.0:
+            return self._query(o, d, heuristic, costs, blocked, True)
+        return self._query(o, d, heuristic, costs, blocked, True, (memory, below))
+
+    def _memory(self, previous: SearchMemory) -> SearchMemory:
+        if not isinstance(previous, SearchMemory) or previous.final.shape != (self.n_nodes,):
             raise InputError(
                 "repair: previous must be the search of a query on this graph run with "
                 "keep_search=True"
             )
-        o = self._node("origin", origin)
-        d = memory.destination
-        changed = np.asarray(changed, dtype=np.int64)
-        floor = np.asarray(cost_floor, dtype=np.float64)
-        lower = np.asarray(label_floor, dtype=np.float64)
-        if floor.shape != changed.shape:
-            raise InputError("repair: cost_floor must give one value per changed link")
-        if lower.shape != (self.n_nodes,):
-            raise InputError(f"repair: label_floor must give one value per node ({self.n_nodes})")
-        if changed.size and (changed.min() < 0 or changed.max() >= self.n_links):
-            raise InputError(f"repair: changed links must be in 0..{self.n_links - 1}")
-        used = self.F[changed] > 0  # a link of no preference is never searched
-        changed, floor = changed[used], floor[used]
-        below = _INF
-        if changed.size:
-            heads = self.head[changed]
-            label = np.where(memory.final[heads], memory.u[heads], lower[heads])
-            below = float(np.min(label + floor))
-        if not below > 0.0:
-            return self._query(o, d, heuristic, costs, blocked, True)
-        return self._query(o, d, heuristic, costs, blocked, True, (previous, below))
+        return previous
 
     def _query(
         self,
@@ -767,18 +804,19 @@ class HyperstarGraph:
         )  # fmt: skip
         keep = None
         if reuse is None:
-            scanned, n_route, n_accepted, stop_key = _hyperstar_kernel(*args)
+            scanned, n_route, n_accepted, n_touched, stop_key = _hyperstar_kernel(*args)
         else:
             memory, below = reuse
             keep = memory.final & (memory.u < below)
-            scanned, n_route, n_accepted, stop_key = _hyperstar_repair_kernel(
+            scanned, n_route, n_accepted, n_touched, stop_key = _hyperstar_repair_kernel(
                 *args, memory.u, keep, memory.accepted_order
             )
         search = None
         if keep_search:
-            final = u + h < stop_key if np.isfinite(stop_key) else np.isfinite(u)
-            if keep is not None:
-                final |= keep
+            # the labelled nodes are the touched ones; a kept label is final
+            final = np.zeros(n, dtype=np.bool_) if keep is None else keep
+            touched = ws.touched[:n_touched]
+            final[touched] |= u[touched] + h[touched] < stop_key
             search = SearchMemory(d, u, final, ws.hlist[:n_accepted].copy())
         origin_cost = float(u[o])
         status = "ok" if np.isfinite(origin_cost) else "unreachable"

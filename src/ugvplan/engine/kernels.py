@@ -261,9 +261,10 @@ def _hyperstar_kernel(  # type: ignore[no-untyped-def]
 
     Returns
     -------
-    (links_scanned, n_route_nodes, n_accepted, stop_key): the first ``n_accepted`` of
-    ``hlist`` are the accepted links in the order of acceptance; see
-    :func:`_label_setting` for ``stop_key``.
+    (links_scanned, n_route_nodes, n_accepted, n_touched, stop_key): the first
+    ``n_accepted`` of ``hlist`` are the accepted links in the order of acceptance, the
+    first ``n_touched`` of ``touched`` the nodes labelled; see :func:`_label_setting`
+    for ``stop_key``.
     """
     u[dest] = 0.0
     state[dest] = 1
@@ -286,7 +287,7 @@ def _hyperstar_kernel(  # type: ignore[no-untyped-def]
         origin, dest, tail, head, F, u, y, P, acc, f, hlist, n_h, best, route_nodes, route_links
     )
     _reset(touched, n_t, f, state, pos, best, frozen)
-    return scanned, n_route, n_h, stop_key
+    return scanned, n_route, n_h, n_t, stop_key
 
 
 @nb.njit(cache=True, nogil=True)
@@ -354,7 +355,7 @@ def _hyperstar_repair_kernel(  # type: ignore[no-untyped-def]
         origin, dest, tail, head, F, u, y, P, acc, f, hlist, n_h, best, route_nodes, route_links
     )
     _reset(touched, n_t, f, state, pos, best, frozen)
-    return scanned, n_route, n_h, stop_key
+    return scanned, n_route, n_h, n_t, stop_key
 
 
 # --------------------------------------------------------------------------------------------

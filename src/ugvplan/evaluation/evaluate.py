@@ -46,7 +46,7 @@ import logging
 import math
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -95,6 +95,7 @@ from ugvplan.plan.planner import (
     KIND_MANEUVER,
     BeliefPrices,
     Plan,
+    Planner,
     PlannerOptions,
     PlanningGraph,
     RegionData,
@@ -589,6 +590,7 @@ class Evaluator:
         policy = self._policy(name, real)
         run = Run()
         blocked = np.zeros(g.n_arcs, dtype=bool)
+        found: list[int] = []  # the arcs of blocked, in the order they were found
         trail: list[int] = []
         node = g.origin
         replanned_at = -1  # a re-plan that leaves no arc to take here is no way on
@@ -597,11 +599,12 @@ class Evaluator:
             hit = sensed[~np.isfinite(t[sensed])]
             new = hit[~blocked[hit]]
             blocked[new] = True
+            found.extend(new.tolist())
             policy.sense(node, sensed, new, t)
             a = policy.next(node, t, blocked)
             if a is None:
                 run.replans += 1
-                if replanned_at != node and policy.replan(node, blocked):
+                if replanned_at != node and policy.replan(node, blocked, found):
                     replanned_at = node
                     continue
                 if not trail:
@@ -609,6 +612,7 @@ class Evaluator:
                     return run  # no route left from the start
                 back = trail.pop()
                 blocked[back] = True
+                found.append(back)
                 run.backtracks += 1
                 run.arcs.append(back)
                 run.time_s += float(t[back])
@@ -1038,14 +1042,16 @@ class _Policy:
             return None
         return self._follow(node, t) if self.in_last_resort else self._next(node, t)
 
-    def replan(self, node: int, blocked: np.ndarray) -> bool:
-        """Plan again from ``node`` without ``blocked`` arcs; False if no route is left."""
+    def replan(self, node: int, blocked: np.ndarray, found: Sequence[int] | None = None) -> bool:
+        """Plan again from ``node`` without ``blocked`` arcs (``found``: the same arcs in
+        the order they were found, when the caller keeps them); False if no route is
+        left."""
         if not self.in_last_resort and self._replan(node, blocked):
             return True
         self.in_last_resort = True
         if self._last_resort is None:
             self._last_resort = _RepairedRoutes(self.ev, self.ev.last_resort)
-        return self._set_route(self._last_resort.route(node, blocked))
+        return self._set_route(self._last_resort.route(node, blocked, found))
 
     def invalidate(self) -> None:
         """Forget the current plan (the vehicle backed out of a dead end)."""
@@ -1072,6 +1078,79 @@ class _Policy:
         return a
 
 
+class _Searches:
+    """The hyperpath searches of one planner in one run, each a repair of the last
+    (:meth:`Planner.hyperpath_again`) where that can be: the same hyperpath as a search
+    afresh, for the work of what changed. What changed since the last search are the
+    arcs found blocked and, on a graph priced otherwise (the spatial belief's prices),
+    the arcs the caller says were priced again.
+
+    Parameters
+    ----------
+    planner : Planner
+    first : HyperpathResult, optional
+        The plan's hyperpath (from the start, nothing blocked), whose search the first
+        re-plan repairs when it was kept.
+    """
+
+    #: Re-plans reuse the labels of the last search (False: each is a search afresh,
+    #: the same hyperpaths; for comparing the two).
+    reuse = True
+
+    def __init__(self, planner: Planner, first: HyperpathResult | None) -> None:
+        self.planner = planner
+        self.memory: SearchMemory | None = None if first is None else first.search
+        n_arcs = planner.graph.n_arcs
+        self._blocked = np.packbits(np.zeros(n_arcs, dtype=bool))  # left out by it, 1 bit each
+
+    def search(
+        self,
+        node: int,
+        blocked: np.ndarray,
+        priced: tuple[PlanningGraph, np.ndarray] | None = None,
+        repriced: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> HyperpathResult:
+        """The hyperpath from ``node`` without ``blocked``, on the planner's costs or on
+        ``priced`` (a graph priced otherwise and its costs); ``repriced``: the arcs
+        priced again on it since the last search, with the least cost each had (None:
+        not known, so a search afresh)."""
+        planner = self.planner
+        memory, self.memory = self.memory, None
+        costs = None if priced is None else priced[1]
+        if memory is None or not self.reuse or (priced is not None and repriced is None):
+            if priced is None:
+                res = planner.hyperpath(origin=node, blocked=blocked, keep_search=True)
+            else:
+                res = planner.hyperpath_on(
+                    priced[0], origin=node, blocked=blocked, costs=costs, keep_search=True
+                )
+        else:
+            below = self._reuse_bound(memory, blocked, costs, repriced)
+            res = planner.hyperpath_again(memory, node, blocked, below, costs)
+        self.memory = res.search
+        self._blocked = np.packbits(blocked)
+        return res
+
+    def _reuse_bound(
+        self,
+        memory: SearchMemory,
+        blocked: np.ndarray,
+        costs: np.ndarray | None,
+        repriced: tuple[np.ndarray, np.ndarray] | None,
+    ) -> float:
+        """:meth:`Planner.reuse_bound` of what changed since the last search: the arcs
+        found blocked since (at their cost) and the arcs ``repriced``."""
+        planner = self.planner
+        before = np.unpackbits(self._blocked, count=blocked.size).view(bool)
+        newly = np.flatnonzero(blocked & ~before)
+        del before
+        at = planner.hyperstar.C if costs is None else costs
+        below = planner.reuse_bound(memory, newly, at[newly])
+        if repriced is not None:
+            below = min(below, planner.reuse_bound(memory, *repriced))
+        return below
+
+
 class _HyperpathPolicy(_Policy):
     """``hyperpath_adaptive`` (best realized cost + label) or ``hyperpath_by_P``.
 
@@ -1080,19 +1159,13 @@ class _HyperpathPolicy(_Policy):
     hyperpath stale: its labels counted on that arc, so it is planned again.
     """
 
-    #: Re-plans reuse the labels of the last search that no change since can reach
-    #: (:meth:`Planner.hyperpath_again`): the same hyperpath for less work.
-    reuse_searches = True
-
     def __init__(self, ev: Evaluator, by_p: bool, rng: np.random.Generator) -> None:
         super().__init__(ev)
         self.by_p = by_p
         self.rng = rng
         self.res: HyperpathResult | None = ev.plan.result
         self.acc = _AcceptedArcs(ev.graph, self.res)
-        # the last search (the plan's, then each re-plan's) and the arcs it left out
-        self.memory: SearchMemory | None = None if self.res is None else self.res.search
-        self._searched_blocked = np.zeros(ev.graph.tail.size, dtype=bool)
+        self.searches = _Searches(ev.planner, self.res)
 
     def sense(self, node: int, sensed: np.ndarray, new_blocked: np.ndarray, t: np.ndarray) -> None:
         if self.in_last_resort:
@@ -1126,49 +1199,12 @@ class _HyperpathPolicy(_Policy):
 
     def _replan(self, node: int, blocked: np.ndarray) -> bool:
         self.res = None  # let go of the last hyperpath (arrays over every arc) first
-        res = self._search(node, blocked)
+        res = self.searches.search(node, blocked)
         if res.status != "ok":
             return False
         self.res = res
         self.acc = _AcceptedArcs(self.ev.graph, res)
         return True
-
-    def _search(
-        self,
-        node: int,
-        blocked: np.ndarray,
-        priced: tuple[PlanningGraph, np.ndarray] | None = None,
-        repriced: tuple[np.ndarray, np.ndarray] | None = None,
-    ) -> HyperpathResult:
-        """The hyperpath from ``node`` without ``blocked``, on the planner's costs or on
-        ``priced`` (a graph priced otherwise and its costs). The last re-plan's search is
-        reused where the arcs found blocked since and ``repriced`` (arcs priced again on
-        ``priced`` since, with the least cost each had; None: every arc) cannot reach."""
-        planner = self.ev.planner
-        memory, self.memory = self.memory, None
-        costs = None if priced is None else priced[1]
-        fresh = memory is None or not self.reuse_searches
-        if priced is not None and repriced is None:
-            fresh = True
-        if fresh:
-            if priced is None:
-                res = planner.hyperpath(origin=node, blocked=blocked, keep_search=True)
-            else:
-                res = planner.hyperpath_on(
-                    priced[0], origin=node, blocked=blocked, costs=costs, keep_search=True
-                )
-        else:
-            assert memory is not None
-            newly = np.flatnonzero(blocked & ~self._searched_blocked)
-            at = planner.hyperstar.C if costs is None else costs
-            changed, floor = newly, at[newly]
-            if repriced is not None:
-                changed = np.concatenate([repriced[0], newly])
-                floor = np.concatenate([repriced[1], floor])
-            res = planner.hyperpath_again(memory, node, blocked, changed, floor, costs)
-        self.memory = res.search
-        self._searched_blocked = np.array(blocked, dtype=bool)
-        return res
 
     def invalidate(self) -> None:
         super().invalidate()
@@ -1284,6 +1320,7 @@ class _BeliefPolicy(_Policy):
             self.factors = [
                 cost_factor(p.graph.C, arc_costs(p.graph, plan.options)) for p in self.planners
             ]
+        self.searches = [_Searches(p, r) for p, r in zip(self.planners, self.res, strict=True)]
         self.acc: list[_AcceptedArcs | None] = [
             _AcceptedArcs(g, r) if r is not None else None for r in self.res
         ]
@@ -1349,7 +1386,8 @@ class _BeliefPolicy(_Policy):
         """Each state's hyperpath from ``node`` without ``blocked``; True if one has a way on."""
         found = False
         for s in states:
-            res = self.planners[s].hyperpath(origin=node, blocked=blocked)
+            self.res[s] = self.acc[s] = None  # let go of the last hyperpath first
+            res = self.searches[s].search(node, blocked)
             ok = res.status == "ok"
             self.res[s] = res if ok else None
             self.acc[s] = _AcceptedArcs(self.ev.graph, res) if ok else None
@@ -1547,7 +1585,7 @@ class _SpatialBeliefPolicy(_HyperpathPolicy):
         prices, repriced = self._priced()
         g = prices.graph
         self.res = None  # let go of the last hyperpath (arrays over every arc) first
-        res = self._search(node, blocked | ~g.allowed, (g, prices.costs), repriced)
+        res = self.searches.search(node, blocked | ~g.allowed, (g, prices.costs), repriced)
         if res.status != "ok":
             return False
         self.res = res
@@ -1676,9 +1714,14 @@ class _RepairedRoutes:
         self.tree = tree
         self._repair: RouteRepair | None = None  # built on the first blocked tree route
         self._known_blocked = np.zeros(ev.graph.n_arcs, dtype=bool)  # as the repair knows
+        self._told = 0  # how many of the caller's found arcs the repair knows
 
-    def route(self, node: int, blocked: np.ndarray) -> np.ndarray:
-        """Arcs of the cheapest route from ``node`` without ``blocked`` (empty: none)."""
+    def route(
+        self, node: int, blocked: np.ndarray, found: Sequence[int] | None = None
+    ) -> np.ndarray:
+        """Arcs of the cheapest route from ``node`` without ``blocked`` (empty: none);
+        ``found``: the arcs of ``blocked`` in the order they were found (so that what is
+        new since the last re-plan is read off its end, not off every arc)."""
         clear = self.tree.tree_route(node, blocked)
         if clear is not None:
             return clear
@@ -1688,7 +1731,12 @@ class _RepairedRoutes:
                 ev.paths, ev.planner.backward_paths, tree.weight, tree.to_goal,
                 g.destination, g.link_xy, g.h_scale,
             )  # fmt: skip
-        newly = np.flatnonzero(blocked & ~self._known_blocked)
+        if found is None:
+            newly = np.flatnonzero(blocked & ~self._known_blocked)
+        else:
+            newly = np.asarray(found[self._told :], dtype=np.int64)
+            self._told = len(found)
+            newly = newly[~self._known_blocked[newly]]
         self._known_blocked[newly] = True
         cost, arcs = self._repair.route(node, newly, np.full(newly.size, np.inf))
         return arcs if np.isfinite(cost) else np.empty(0, dtype=np.int64)

@@ -557,8 +557,9 @@ class BeliefPrices:
         g.C[arcs], g.D[arcs], g.p_block[arcs] = C, D, p_block
         g.allowed[arcs] = allowed_arcs(p_block, b.R_max[arcs], self.options) & passable
         self.costs[arcs] = priced_costs(C, b.p[arcs], p_block, self.options)
-        if self._changes is not None:
-            self._changes.append((arcs, np.minimum(before, self.costs[arcs])))
+        if self._changes is not None:  # int32 positions where they fit: it is kept a while
+            at = arcs.astype(index_dtype(self.costs.size))
+            self._changes.append((at, np.minimum(before, self.costs[arcs])))
         return arcs
 
     def take_changes(self) -> tuple[np.ndarray, np.ndarray] | None:
@@ -1213,32 +1214,32 @@ class Planner:
             keep_search=keep_search,
         )
 
+    def reuse_bound(
+        self, previous: SearchMemory, changed: np.ndarray, cost_floor: np.ndarray
+    ) -> float:
+        """The label below which a re-plan may keep the labels of the search ``previous``
+        after the arcs ``changed`` changed their cost or blocking (``cost_floor``: per
+        entry, at most its cost in either search): :meth:`HyperstarGraph.reuse_bound`
+        with the landmarks' least cost to the goal as the labels' lower bound."""
+        _, to_goal = self.landmarks()
+        return self.hyperstar.reuse_bound(previous, changed, cost_floor, to_goal)
+
     def hyperpath_again(
         self,
         previous: SearchMemory,
         origin: int,
         blocked: np.ndarray,
-        changed: np.ndarray,
-        cost_floor: np.ndarray,
+        below: float,
         costs: np.ndarray | None = None,
     ) -> HyperpathResult:
         """The hyperpath from ``origin`` at the options' exposure weight, leaving out
-        ``blocked``, on ``costs`` (default the planner's), reusing the labels of the
-        search ``previous`` that the ``changed`` arcs (their cost or blocking differs
-        since; ``cost_floor``: per entry, at most its cost in either search) cannot
-        reach: the hyperpath a fresh search gives (:meth:`HyperstarGraph.repair`, with
-        the landmarks' least cost to the goal as the labels' lower bound)."""
+        ``blocked``, on ``costs`` (default the planner's), keeping the labels of the
+        search ``previous`` below ``below`` (the least :meth:`reuse_bound` of what
+        changed since): the hyperpath a search afresh gives
+        (:meth:`HyperstarGraph.repair`)."""
         o = int(origin)
-        _, to_goal = self.landmarks()
         return self.hyperstar.repair(
-            previous,
-            o,
-            changed,
-            cost_floor,
-            to_goal,
-            heuristic=self._heuristic(o),
-            costs=costs,
-            blocked=blocked,
+            previous, o, below, heuristic=self._heuristic(o), costs=costs, blocked=blocked
         )
 
     def _heuristic(self, origin: int, weight: float | None = None) -> np.ndarray | None:
@@ -1746,15 +1747,16 @@ def plan_graph(
             "heuristic": graph.heuristic_kind,
         },
     }
-    plan.states = state_plans(planner) if states else {}
+    plan.states = state_plans(planner, keep_search) if states else {}
     if plan.states:
         plan.summary["contingency"] = contingency(plan)
     return plan
 
 
-def state_plans(planner: Planner) -> dict[str, StatePlan]:
+def state_plans(planner: Planner, keep_search: bool = False) -> dict[str, StatePlan]:
     """The hyperpath and most likely route of each soil state (states without a route
-    from the start to the goal are left out)."""
+    from the start to the goal are left out); with ``keep_search``, each hyperpath's
+    search kept (:meth:`Planner.hyperpath_again`)."""
     from ugvplan.models.travel_times import STATES
 
     if planner.graph.states is None:
@@ -1762,7 +1764,7 @@ def state_plans(planner: Planner) -> dict[str, StatePlan]:
     out = {}
     for s, name in enumerate(STATES):
         sp = planner.in_state(s)
-        res = sp.hyperpath()
+        res = sp.hyperpath(keep_search=keep_search)
         if res.status == "ok":
             out[name] = StatePlan(name, sp, res, most_likely_route(sp.graph, res))
     return out
