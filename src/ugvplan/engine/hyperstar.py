@@ -18,9 +18,12 @@ Two entry points:
   queries; each query touches (and resets) only the nodes it labels, so an origin close to
   the destination costs little however large the network is.
 
+:meth:`HyperstarGraph.repair` answers a query after some links changed from the final labels
+of a previous one that the change cannot reach (a vehicle's re-plans), exactly.
 :func:`hyperpath_frame` is a thin wrapper that takes a :class:`pandas.DataFrame` whose node
-ids are any hashable labels. The numba kernel is ``_hyperstar_kernel`` in
-:mod:`ugvplan.engine.kernels` (it shares the heap helpers with :mod:`ugvplan.engine.shortest`).
+ids are any hashable labels. The numba kernels are ``_hyperstar_kernel`` and
+``_hyperstar_repair_kernel`` in :mod:`ugvplan.engine.kernels` (they share the label setting
+and the loading pass, and the heap helpers with :mod:`ugvplan.engine.shortest`).
 
 Decisions (see ``docs/models/hyperstar.md``, Edge cases):
 
