@@ -185,17 +185,15 @@ def test_the_last_resort_repaired_finds_the_routes_searched_afresh(lidar, hmmwv,
     world = _lidar_world(lidar, hmmwv, soils)
     ev = Evaluator(lidar[3], world, EvaluationSettings(realizations=1, seed=3, **NODE))
     g, tree = ev.graph, ev.last_resort
-    repaired = _RepairedRoutes(ev, tree)  # told what is new by the blocked arcs
-    logged = _RepairedRoutes(ev, tree)  # by the list of arcs found, in order
+    repaired = _RepairedRoutes(ev, tree)
     rng = np.random.default_rng(8)
     blocked = np.zeros(g.n_arcs, dtype=bool)
     found: list[int] = []
     node, steps, rerouted = g.origin, 0, 0
     while steps < 400:
         afresh = tree.route(node, blocked)
-        route = repaired.route(node, blocked)
+        route = repaired.route(node, blocked, found)
         np.testing.assert_array_equal(route, afresh)
-        np.testing.assert_array_equal(logged.route(node, blocked, found), afresh)
         if route.size == 0:
             break
         rerouted += tree.tree_route(node, blocked) is None
@@ -889,7 +887,7 @@ def test_the_spatial_belief_keeps_what_it_senses_without_a_hyperpath():
     before = policy.belief.wet_probability(np.array([0]))[0]
     policy.sense(X, np.array([1, 2, 5]), np.array([1]), t)
     assert policy.belief.wet_probability(np.array([0]))[0] > before + 0.4
-    assert policy.replan(X, np.isinf(t))
+    assert policy.replan(X, np.isinf(t), [1])
     assert policy.next(X, t, np.isinf(t)) == 5  # b3 blocks with b1: by V
 
 

@@ -102,6 +102,25 @@ def _sort_in_links(order, sk, in_idx, s, e, tail, C, h):  # type: ignore[no-unty
 
 
 @nb.njit(cache=True, nogil=True)
+def _push_node(  # type: ignore[no-untyped-def]
+    j, label, in_ptr, in_idx, tail, C, h, order, sk, ptr, hn, hk, pos, size
+):
+    """Put node ``j`` (label ``label``) on the heap keyed by its cheapest in-link, its
+    in-links sorted (:func:`_sort_in_links`); nothing for a node without in-links.
+    Returns the heap's new size."""
+    s = in_ptr[j]
+    e = in_ptr[j + 1]
+    if e > s:
+        _sort_in_links(order, sk, in_idx, s, e, tail, C, h)
+        ptr[j] = s
+        hn[size] = j
+        hk[size] = label + sk[s]
+        size += 1
+        _sift_up(hn, hk, pos, size - 1)
+    return size
+
+
+@nb.njit(cache=True, nogil=True)
 def _label_setting(  # type: ignore[no-untyped-def]
     origin, h, in_ptr, in_idx, tail, C, F, blocked, use_blocked, u, acc, order, sk, f, ptr,
     state, hn, hk, pos, hlist, touched, frozen, n_t, n_h, size,
@@ -167,15 +186,9 @@ def _label_setting(  # type: ignore[no-untyped-def]
                 state[i] = 1
                 touched[n_t] = i
                 n_t += 1
-                s = in_ptr[i]
-                e = in_ptr[i + 1]
-                if e > s:
-                    _sort_in_links(order, sk, in_idx, s, e, tail, C, h)
-                    ptr[i] = s
-                    hn[size] = i
-                    hk[size] = ui + sk[s]
-                    size += 1
-                    _sift_up(hn, hk, pos, size - 1)
+                size = _push_node(
+                    i, ui, in_ptr, in_idx, tail, C, h, order, sk, ptr, hn, hk, pos, size
+                )
             else:
                 p = pos[i]
                 if p >= 0:
@@ -269,19 +282,26 @@ def _hyperstar_kernel(  # type: ignore[no-untyped-def]
     u[dest] = 0.0
     state[dest] = 1
     touched[0] = dest
-    size = 0
-    s = in_ptr[dest]
-    e = in_ptr[dest + 1]
-    if e > s:
-        _sort_in_links(order, sk, in_idx, s, e, tail, C, h)
-        ptr[dest] = s
-        hn[0] = dest
-        hk[0] = sk[s]
-        pos[dest] = 0
-        size = 1
+    size = _push_node(dest, 0.0, in_ptr, in_idx, tail, C, h, order, sk, ptr, hn, hk, pos, 0)
+    return _search_load_reset(
+        origin, dest, h, in_ptr, in_idx, tail, head, C, F, blocked, use_blocked, u, y, P,
+        acc, order, sk, f, ptr, state, hn, hk, pos, hlist, touched, best, frozen,
+        route_nodes, route_links, 1, 0, size,
+    )  # fmt: skip
+
+
+@nb.njit(cache=True, nogil=True)
+def _search_load_reset(  # type: ignore[no-untyped-def]
+    origin, dest, h, in_ptr, in_idx, tail, head, C, F, blocked, use_blocked, u, y, P, acc,
+    order, sk, f, ptr, state, hn, hk, pos, hlist, touched, best, frozen, route_nodes,
+    route_links, n_t, n_h, size,
+):  # fmt: skip
+    """What a query does once its heap is started (``n_t`` nodes touched, ``n_h`` links
+    accepted, ``size`` nodes on the heap): the label setting, the loading pass and the
+    reset of the workspace; the result tuple of :func:`_hyperstar_kernel`."""
     n_t, n_h, scanned, stop_key = _label_setting(
         origin, h, in_ptr, in_idx, tail, C, F, blocked, use_blocked, u, acc, order, sk, f,
-        ptr, state, hn, hk, pos, hlist, touched, frozen, 1, 0, size,
+        ptr, state, hn, hk, pos, hlist, touched, frozen, n_t, n_h, size,
     )  # fmt: skip
     n_route = _load(
         origin, dest, tail, head, F, u, y, P, acc, f, hlist, n_h, best, route_nodes, route_links
@@ -341,21 +361,14 @@ def _hyperstar_repair_kernel(  # type: ignore[no-untyped-def]
                 border = True
                 break
         if border:
-            _sort_in_links(order, sk, in_idx, s, e, tail, C, h)
-            ptr[j] = s
-            hn[size] = j
-            hk[size] = u[j] + sk[s]
-            size += 1
-            _sift_up(hn, hk, pos, size - 1)
-    n_t, n_h, scanned, stop_key = _label_setting(
-        origin, h, in_ptr, in_idx, tail, C, F, blocked, use_blocked, u, acc, order, sk, f,
-        ptr, state, hn, hk, pos, hlist, touched, frozen, n_t, n_h, size,
+            size = _push_node(
+                j, u[j], in_ptr, in_idx, tail, C, h, order, sk, ptr, hn, hk, pos, size
+            )
+    return _search_load_reset(
+        origin, dest, h, in_ptr, in_idx, tail, head, C, F, blocked, use_blocked, u, y, P,
+        acc, order, sk, f, ptr, state, hn, hk, pos, hlist, touched, best, frozen,
+        route_nodes, route_links, n_t, n_h, size,
     )  # fmt: skip
-    n_route = _load(
-        origin, dest, tail, head, F, u, y, P, acc, f, hlist, n_h, best, route_nodes, route_links
-    )
-    _reset(touched, n_t, f, state, pos, best, frozen)
-    return scanned, n_route, n_h, n_t, stop_key
 
 
 # --------------------------------------------------------------------------------------------

@@ -1042,10 +1042,9 @@ class _Policy:
             return None
         return self._follow(node, t) if self.in_last_resort else self._next(node, t)
 
-    def replan(self, node: int, blocked: np.ndarray, found: Sequence[int] | None = None) -> bool:
+    def replan(self, node: int, blocked: np.ndarray, found: Sequence[int]) -> bool:
         """Plan again from ``node`` without ``blocked`` arcs (``found``: the same arcs in
-        the order they were found, when the caller keeps them); False if no route is
-        left."""
+        the order they were found); False if no route is left."""
         if not self.in_last_resort and self._replan(node, blocked):
             return True
         self.in_last_resort = True
@@ -1713,15 +1712,12 @@ class _RepairedRoutes:
         self.ev = ev
         self.tree = tree
         self._repair: RouteRepair | None = None  # built on the first blocked tree route
-        self._known_blocked = np.zeros(ev.graph.n_arcs, dtype=bool)  # as the repair knows
-        self._told = 0  # how many of the caller's found arcs the repair knows
+        self._told = 0  # how many of the found arcs the repair knows
 
-    def route(
-        self, node: int, blocked: np.ndarray, found: Sequence[int] | None = None
-    ) -> np.ndarray:
+    def route(self, node: int, blocked: np.ndarray, found: Sequence[int]) -> np.ndarray:
         """Arcs of the cheapest route from ``node`` without ``blocked`` (empty: none);
-        ``found``: the arcs of ``blocked`` in the order they were found (so that what is
-        new since the last re-plan is read off its end, not off every arc)."""
+        ``found``: the arcs of ``blocked``, each once, in the order they were found (what
+        is new since the last re-plan is read off its end, not off every arc)."""
         clear = self.tree.tree_route(node, blocked)
         if clear is not None:
             return clear
@@ -1731,13 +1727,8 @@ class _RepairedRoutes:
                 ev.paths, ev.planner.backward_paths, tree.weight, tree.to_goal,
                 g.destination, g.link_xy, g.h_scale,
             )  # fmt: skip
-        if found is None:
-            newly = np.flatnonzero(blocked & ~self._known_blocked)
-        else:
-            newly = np.asarray(found[self._told :], dtype=np.int64)
-            self._told = len(found)
-            newly = newly[~self._known_blocked[newly]]
-        self._known_blocked[newly] = True
+        newly = np.asarray(found[self._told :], dtype=np.int64)
+        self._told = len(found)
         cost, arcs = self._repair.route(node, newly, np.full(newly.size, np.inf))
         return arcs if np.isfinite(cost) else np.empty(0, dtype=np.int64)
 
