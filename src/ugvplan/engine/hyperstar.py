@@ -49,7 +49,7 @@ import numpy as np
 import numpy.typing as npt
 import pandas as pd
 
-from ugvplan.engine import search_floats
+from ugvplan.engine import index_dtype, search_floats
 from ugvplan.engine.kernels import _hyperstar_kernel, _hyperstar_repair_kernel
 from ugvplan.engine.shortest import grouped_positions
 from ugvplan.errors import InputError
@@ -314,20 +314,24 @@ class _Workspace:
     content between queries does not matter: one workspace can serve several graphs
     (:meth:`HyperstarGraph.share_workspace`)."""
 
-    def __init__(self, n: int, mu: int, idx: np.dtype) -> None:
+    def __init__(self, n: int, m: int, mu: int, idx: np.dtype) -> None:
         self.idx = idx
         self._links(mu)
+        # positions narrow where they fit (int32 below 2³¹): per node, on a big graph
+        # tens of megabytes less per workspace (one per evaluation thread)
+        node = index_dtype(n + 1)
+        link = index_dtype(max(m, mu) + 1)
         self.f = np.zeros(n, dtype=np.float64)
-        self.ptr = np.zeros(n, dtype=np.int64)
+        self.ptr = np.zeros(n, dtype=link)
         self.state = np.zeros(n, dtype=np.int8)
-        self.hn = np.zeros(n, dtype=np.int64)
+        self.hn = np.zeros(n, dtype=node)
         self.hk = np.zeros(n, dtype=np.float64)
-        self.pos = np.full(n, -1, dtype=np.int64)
-        self.touched = np.zeros(n, dtype=np.int64)
-        self.best = np.full(n, -1, dtype=np.int64)
+        self.pos = np.full(n, -1, dtype=node)
+        self.touched = np.zeros(n, dtype=node)
+        self.best = np.full(n, -1, dtype=link)
         self.frozen = np.zeros(n, dtype=np.bool_)
-        self.route_nodes = np.zeros(n + 1, dtype=np.int64)
-        self.route_links = np.zeros(n + 1, dtype=np.int64)
+        self.route_nodes = np.zeros(n + 1, dtype=node)
+        self.route_links = np.zeros(n + 1, dtype=link)
         self.zero_h = np.zeros(n, dtype=np.float64)
         self.no_block = np.zeros(1, dtype=np.bool_)
 
@@ -483,7 +487,7 @@ class HyperstarGraph:
 
     def _new_workspace(self) -> None:
         """The arrays each query works in (reset per touched node by the kernel)."""
-        self._ws = _Workspace(self.n_nodes, self._in_idx.shape[0], self._in_idx.dtype)
+        self._ws = _Workspace(self.n_nodes, self.n_links, self._in_idx.shape[0], self._in_idx.dtype)
 
     def share_workspace(self, other: HyperstarGraph) -> None:
         """Run this graph's queries in ``other``'s workspace from now on.
@@ -823,8 +827,8 @@ class HyperstarGraph:
             search = SearchMemory(d, u, final, ws.hlist[:n_accepted].copy())
         origin_cost = float(u[o])
         status = "ok" if np.isfinite(origin_cost) else "unreachable"
-        route_nodes = ws.route_nodes[:n_route].copy()
-        route_links = ws.route_links[: max(n_route - 1, 0)].copy()
+        route_nodes = ws.route_nodes[:n_route].astype(np.int64)
+        route_links = ws.route_links[: max(n_route - 1, 0)].astype(np.int64)
         return HyperpathResult(
             status=status,
             origin_cost=origin_cost,
