@@ -15,6 +15,7 @@ Usage::
 
     .venv/bin/python bench/tile_mission.py [--realizations 20] [--workdir DIR]
         [--skip-workflow] [--strategies ...] [--only R ...]
+        [--last-resort soil_state|pooled]
 """
 
 from __future__ import annotations
@@ -26,6 +27,8 @@ from pathlib import Path
 
 import pandas as pd
 from scale import region, run_snakemake
+
+from ugvplan.evaluation.settings import LAST_RESORTS
 
 REPO = Path(__file__).resolve().parents[1]
 START, GOAL = (377500, 3798000), (411000, 3798000)
@@ -43,19 +46,24 @@ def run_workflow(workdir: Path) -> float:
 
 
 def evaluate(
-    results: Path, realizations: int, strategies: tuple, only: list[int] | None = None
+    results: Path,
+    realizations: int,
+    strategies: tuple,
+    only: list[int] | None = None,
+    last_resort: str | None = None,
 ) -> pd.DataFrame:
     """The ``strategies`` through ``realizations`` test-stream realizations (or the
     realizations ``only``), one after the other on one evaluator (no second planner
-    workspace: the least memory); one row per realization and strategy, with the
-    realization's wall time ``seconds``."""
+    workspace: the least memory), with ``evaluation.last_resort`` set to ``last_resort``
+    (None: the default); one row per realization and strategy, with the realization's
+    wall time ``seconds``."""
     from ugvplan.evaluation.evaluate import mission_evaluators
 
     region_dir = results / "tile"
     t0 = time.perf_counter()
     _, by_mission = mission_evaluators(
         region_dir, {"west_east": region_dir / "plans" / "west_east"},
-        {"realizations": realizations},
+        {"realizations": realizations, **({"last_resort": last_resort} if last_resort else {})},
     )  # fmt: skip
     (base,) = by_mission["west_east"]
     print(f"re-planned the mission and loaded its world in {time.perf_counter() - t0:.1f} s "
@@ -106,16 +114,19 @@ def main() -> None:
                     help="the strategies driven (the oracles always run)")  # fmt: skip
     ap.add_argument("--only", type=int, nargs="+",
                     help="drive these realizations only (0 ≤ r < --realizations)")  # fmt: skip
+    ap.add_argument("--last-resort", choices=LAST_RESORTS,
+                    help="evaluation.last_resort (default: the project's)")  # fmt: skip
     args = ap.parse_args()
     if not args.skip_workflow:
         print(f"workflow (tile and plan): {run_workflow(args.workdir):.0f} s")
     t0 = time.perf_counter()
     runs = evaluate(args.workdir / "results", args.realizations, tuple(args.strategies),
-                    args.only)  # fmt: skip
+                    args.only, args.last_resort)  # fmt: skip
     n = len(args.only) if args.only else args.realizations
     print(f"evaluation of {n} realizations: {time.perf_counter() - t0:.0f} s")
     if not args.only:
-        runs.to_parquet(args.workdir / "runs.parquet")
+        suffix = f"_{args.last_resort}" if args.last_resort else ""
+        runs.to_parquet(args.workdir / f"runs{suffix}.parquet")
     report(runs)
 
 

@@ -230,6 +230,7 @@ $defs:
             description: "detection rates per observer-second at which P(detected) = 1 - exp(-r * sum t * n) is reported (default 1/600, 1/300, 1/60, 1/30)"
           stream: {enum: [test, validation], description: "which realization stream: test (reported) or validation (for choosing defaults)"}
           tradeoff_realizations: {type: integer, minimum: 0, description: "validation realizations on which each weight of the trade-off sweep is evaluated (0 = off; default 20)"}
+          last_resort: {enum: [pooled, soil_state], description: "the arcs a strategy's last resort may use: passable in some planning sample of that soil for a strategy that knows the soil (soil_state, default), or of either soil (pooled)"}
           truth:
             type: object
             additionalProperties: false

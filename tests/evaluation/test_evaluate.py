@@ -690,13 +690,18 @@ B_C = np.array([10.0, 10.0, 5.0, 10.0, 30.0, 20.0, 10.0])
 WET_BLOCKS = np.array([False, True, False, True, False, False, False])
 
 
-def belief_plan(wet_probability: float = 0.5):
-    """The network above with per-state costs, pooled at ``wet_probability``."""
+def belief_plan(
+    wet_probability: float = 0.5, unreliable: float = 0.0, max_block_probability: float = 1.0
+):
+    """The network above with per-state costs, pooled at ``wet_probability``; b2, b4 and
+    b5 block with probability ``unreliable`` in either soil (in the planner's samples;
+    the realizations never block them)."""
     from ugvplan.plan.planner import StateCosts
 
     n = B_TAIL.size
     D = np.full(n, 0.1)
     p_state = np.stack([np.zeros(n), WET_BLOCKS.astype(float)])
+    p_state[:, [2, 4, 5]] = unreliable
     C_state = np.stack([B_C, np.where(WET_BLOCKS, np.inf, B_C)])
     D_state = np.stack([D, np.where(WET_BLOCKS, np.inf, D)])
     states = StateCosts(C=C_state, D=D_state, p_block=p_state, mean=C_state)
@@ -709,12 +714,13 @@ def belief_plan(wet_probability: float = 0.5):
     g = PlanningGraph(
         tail=B_TAIL, head=B_HEAD, C=B_C, D=D, p_block=p_block, p=zeros, R_max=zeros,
         kind=kind, ref=np.arange(n), length_m=B_C * 10, from_cell=cells, via_cell=cells,
-        to_cell=cells, allowed=p_block < 1, origin=ORIGIN, destination=GOAL, n_nodes=5,
+        to_cell=cells, allowed=p_block <= max_block_probability, origin=ORIGIN,
+        destination=GOAL, n_nodes=5,
         start_cell=0, goal_cell=1, heuristic=np.zeros(5), link_xy=np.zeros((5, 2)),
         states=states, wet_probability=w,
     )  # fmt: skip
     options = PlannerOptions(tradeoff_weights=(), block_price=0.0, wet_probability=w,
-                             max_block_probability=1.0)  # fmt: skip
+                             max_block_probability=max_block_probability)  # fmt: skip
     return plan_graph(g, options)
 
 
@@ -763,6 +769,44 @@ def test_a_certain_soil_state_drives_that_states_own_hyperpath(w):
     own = runs[runs.strategy == "hyperpath_adaptive"].reset_index(drop=True)
     cols = ["realization", "arrived", "time_s", "replans", "steps"]
     pd.testing.assert_frame_equal(mine[cols], own[cols])
+
+
+def test_a_strategy_that_knows_the_soil_falls_back_on_that_soils_arcs():
+    """b2, b4 and b5 block in 60 % of the planner's samples of either soil, above its
+    maximum of 55 %: it allows b0, b1 and b3 only. Wet soil blocks b1, so at X every strategy's own
+    re-plan finds no way on and it falls back. The pooled last resort takes the quickest
+    way over the arcs passable in some sample of either soil: by W (b2 then b3, 15 s),
+    finds b3 blocked there and takes b4: 45 s, two re-plans. With ``last_resort:
+    soil_state``, the belief strategy, certain of wet once b1 is found blocked, falls back
+    on the arcs passable when wet and takes V: 40 s, one re-plan; so does the clairvoyant
+    route; the pooled hyperpath, which learns nothing of the soil, drives as before; and
+    dry runs go straight through either way."""
+    plan = belief_plan(unreliable=0.6, max_block_probability=0.55)
+    by = {}
+    for last_resort in ("pooled", "soil_state"):
+        settings = EvaluationSettings(realizations=2, seed=2, last_resort=last_resort, **NODE)
+        runs, _ = Evaluator(plan, SoilWorld(), settings).evaluate()
+        by[last_resort] = runs.set_index(["strategy", "realization"])
+    wet, dry = 0, 1
+    for name in ("hyperpath_belief", "hyperpath_adaptive"):
+        run = by["pooled"].loc[(name, wet)]
+        assert run.fell_back and run.time_s == pytest.approx(45.0), name
+        assert run.replans == 2, name
+    known = by["soil_state"].loc[("hyperpath_belief", wet)]
+    assert known.fell_back and known.time_s == pytest.approx(40.0) and known.replans == 1
+    assert by["soil_state"].loc[("hyperpath_adaptive", wet), "time_s"] == pytest.approx(45.0)
+    for name in STRATEGIES:
+        assert by["soil_state"].loc[(name, dry), "time_s"] == pytest.approx(20.0), name
+        assert by["pooled"].loc[(name, dry), "time_s"] == pytest.approx(20.0), name
+    pd.testing.assert_frame_equal(
+        by["pooled"].drop(index=["hyperpath_belief", "soil_clairvoyant"], level=0),
+        by["soil_state"].drop(index=["hyperpath_belief", "soil_clairvoyant"], level=0),
+    )
+
+
+def test_a_bad_last_resort_is_named():
+    with pytest.raises(InputError, match=r"evaluation\.last_resort = 'x'.*'soil_state'"):
+        EvaluationSettings(last_resort="x")
 
 
 def test_the_bayesian_update_by_hand():

@@ -28,8 +28,9 @@ re-planned on the sensed map; ``soil_clairvoyant``: planned knowing the soil), t
 baselines (``fastest_C``, ``fastest_C_plus_D``) and two oracles (``oracle`` on time,
 ``oracle_objective`` on time plus the exposure price). A strategy re-plans when its plan
 breaks; when its own re-plan finds no way on it takes the last resort
-(:data:`LAST_RESORT`), the same for every strategy. A run that cannot arrive, or takes more
-than ``max_time_factor`` times the oracle's time, has failed.
+(:data:`LAST_RESORT`), the same for every strategy but for the soil a strategy knows
+(``evaluation.last_resort``, :meth:`Evaluator.last_resort_for`). A run that cannot
+arrive, or takes more than ``max_time_factor`` times the oracle's time, has failed.
 
 **Metrics** (:func:`summarise`): arrival, the failure-counted time, time, exposure, the
 in-view share, P(detected) as a hazard over observer-seconds per detection rate, regret in
@@ -81,6 +82,7 @@ from ugvplan.models.mobility import FLANK_SHARE, ModelParams, half_link_times_on
 from ugvplan.models.observers import Candidates, member_observers
 from ugvplan.models.travel_times import (
     GRAPH_COLUMNS,
+    STATES,
     GraphArrays,
     maneuver_times_of,
     member_terrain,
@@ -139,8 +141,16 @@ ORACLES = ("oracle_objective", "oracle")
 #: Driven strategies.
 DRIVEN = tuple(s for s in STRATEGIES if s not in ORACLES)
 #: The fallback of every strategy whose own re-plan finds no way on: the fastest route on
-#: C over every arc of the map, without the arcs found blocked.
-LAST_RESORT = "fastest route on C over every arc, without the arcs found blocked"
+#: C over every arc of the map, without the arcs found blocked (of the soil the strategy
+#: knows, with ``evaluation.last_resort: soil_state``, :meth:`Evaluator.last_resort_for`).
+LAST_RESORTS_SAID = {
+    "pooled": "fastest route on C over every arc, without the arcs found blocked",
+    "soil_state": (
+        "fastest route on C over every arc, without the arcs found blocked; for a strategy "
+        "that knows the soil, over the arcs passable in some sample of that soil, on its C"
+    ),
+}
+LAST_RESORT = LAST_RESORTS_SAID["pooled"]
 #: ``replanning_route`` plans again when its route may be this much (relative) costlier
 #: than the cheapest on the sensed map (:class:`_ReplanningPolicy`).
 REPLAN_TOLERANCE = 0.05
@@ -551,6 +561,30 @@ class Evaluator:
         assert tree is not None
         return tree
 
+    def last_resort_for(self, soil: int | np.ndarray | None) -> RoutesToGoal:
+        """The tree a strategy that knows the soil ``soil`` falls back to: with
+        ``evaluation.last_resort: soil_state`` the fastest routes on C over the arcs
+        passable in some planning sample of that soil (``soil``: the state of the whole
+        region, 0 dry or 1 wet, or one per cell, an arc taking its crossed cell's), on the
+        state's own C; else, or without a known soil or per-state costs, the pooled
+        :attr:`last_resort`. The trees of one state for the whole region are kept."""
+        g = self.graph
+        if soil is None or self.settings.last_resort == "pooled" or g.states is None:
+            return self.last_resort
+        C = g.states.C
+        if np.ndim(soil) == 0:
+            s = int(soil)
+            name = f"last_resort_{STATES[s]}"
+            with self._lock:
+                hit = self._graph_trees.get(name)
+            if hit is None:
+                hit = self.planner.route_to_goal(C[s])
+                with self._lock:
+                    hit = self._graph_trees.setdefault(name, hit)
+            return hit
+        wet = np.asarray(soil)[g.via_cell] > 0
+        return self.planner.route_to_goal(np.where(wet, C[1], C[0]))
+
     @property
     def cell_tree(self) -> cKDTree:
         """A k-d tree of the cell centres (the sensor's, else built on first use)."""
@@ -645,7 +679,9 @@ class Evaluator:
             assert real.state is not None
             # the map's times in the realization's soil, priced like a sensed arc
             weight = self.world.map_times(self.graph, real.state) * self.exposure_factor
-            return _RoutePolicy(self, name, tree=self.planner.route_to_goal(weight))
+            state = np.asarray(real.state)
+            soil = int(state[0]) if (state == state[0]).all() else state
+            return _RoutePolicy(self, name, tree=self.planner.route_to_goal(weight), soil=soil)
         return _RoutePolicy(self, name)
 
     def _cheapest(self, weight: np.ndarray) -> tuple[np.ndarray, float]:
@@ -1049,12 +1085,18 @@ class _Policy:
             return True
         self.in_last_resort = True
         if self._last_resort is None:
-            self._last_resort = _RepairedRoutes(self.ev, self.ev.last_resort)
+            tree = self.ev.last_resort_for(self.known_soil())
+            self._last_resort = _RepairedRoutes(self.ev, tree)
         return self._set_route(self._last_resort.route(node, blocked, found))
 
     def invalidate(self) -> None:
         """Forget the current plan (the vehicle backed out of a dead end)."""
         self._set_route(np.empty(0, np.int64))
+
+    def known_soil(self) -> int | np.ndarray | None:
+        """The soil the strategy knows when it falls back (:meth:`Evaluator.last_resort_for`):
+        None, it does not."""
+        return None
 
     def _next(self, node: int, t: np.ndarray) -> int | None:
         return self._follow(node, t)
@@ -1326,6 +1368,11 @@ class _BeliefPolicy(_Policy):
 
     def _weights(self) -> tuple[float, ...]:
         return (1.0,) if self.belief is None else self.belief.weights
+
+    def known_soil(self) -> int | None:
+        """The soil state once the belief is certain of it."""
+        w = self._weights()
+        return w.index(1.0) if len(w) > 1 and 1.0 in w else None
 
     def sense(self, node: int, sensed: np.ndarray, new_blocked: np.ndarray, t: np.ndarray) -> None:
         if self.belief is not None:
@@ -1602,13 +1649,24 @@ class _RoutePolicy(_Policy):
     evaluator's tree of that name).
     """
 
-    def __init__(self, ev: Evaluator, name: str, tree: RoutesToGoal | None = None) -> None:
+    def __init__(
+        self,
+        ev: Evaluator,
+        name: str,
+        tree: RoutesToGoal | None = None,
+        soil: int | np.ndarray | None = None,
+    ) -> None:
         super().__init__(ev)
+        self.soil = soil
         self.tree = tree if tree is not None else ev.tree(name)
         if self.tree is None:
             self._set_route(ev.plan.route_arcs)
         else:
             self._set_route(self.tree.route(ev.graph.origin))
+
+    def known_soil(self) -> int | np.ndarray | None:
+        """The soil it was given (``soil_clairvoyant``'s)."""
+        return self.soil
 
     def _replan(self, node: int, blocked: np.ndarray) -> bool:
         if self.tree is not None:
@@ -2273,7 +2331,7 @@ def write_evaluation(
                 "seed": settings.seed,
                 "stream": settings.stream,
                 "truth": "the plan's own models" if settings.truth.is_plan else "overridden",
-                "last_resort": LAST_RESORT,
+                "last_resort": LAST_RESORTS_SAID[settings.last_resort],
                 "settings": settings.as_dict(),
                 "strategies": metrics,
                 "tradeoff_heldout": tradeoff or {},

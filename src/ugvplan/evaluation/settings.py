@@ -22,6 +22,12 @@ WETNESS = ("uniform", "patchy")
 #: The realization streams: ``test`` is reported, ``validation`` is for choosing defaults
 #: (``bench/planner_choices.py``); they share no realization.
 STREAMS = ("test", "validation")
+#: What a strategy falls back to when its own re-plan finds no way on
+#: (:data:`ugvplan.evaluation.evaluate.LAST_RESORT`): the fastest route over every arc
+#: passable in some planning sample of either soil state (``pooled``), or, for a strategy
+#: that knows the soil (``soil_clairvoyant``; ``hyperpath_belief`` once its belief is
+#: certain), in some sample of that soil (``soil_state``).
+LAST_RESORTS = ("pooled", "soil_state")
 #: Root key of the validation stream's realizations (the test stream's is HELD_OUT).
 HELD_OUT_VALIDATION = 0x56414C49
 
@@ -62,6 +68,9 @@ class EvaluationSettings:
     truth : Truth
         What the realizations are drawn from where it differs from the planner's models
         (:mod:`ugvplan.evaluation.truth`).
+    last_resort : {"soil_state", "pooled"}
+        The arcs a strategy's last resort may use (:data:`LAST_RESORTS`; ``soil_state``
+        chosen on the validation stream, ``bench/last_resort.py``).
     """
 
     realizations: int = 100
@@ -75,6 +84,7 @@ class EvaluationSettings:
     stream: str = "test"
     tradeoff_realizations: int = 20
     truth: Truth = field(default_factory=Truth)
+    last_resort: str = "soil_state"
 
     def __post_init__(self) -> None:
         def bad(key: str, why: str) -> InputError:
@@ -111,6 +121,8 @@ class EvaluationSettings:
         object.__setattr__(self, "detection_rates_per_s", tuple(float(v) for v in rates))
         if self.stream not in STREAMS:
             raise bad("stream", "use 'test' (reported) or 'validation' (for choosing)")
+        if self.last_resort not in LAST_RESORTS:
+            raise bad("last_resort", "use 'pooled' or 'soil_state'")
         if not isinstance(self.truth, Truth):
             object.__setattr__(self, "truth", Truth.from_config(self.truth))
 
