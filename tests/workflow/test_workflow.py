@@ -959,16 +959,18 @@ def _grouped_config(tmp_path: Path, per_job: int, missions=GROUPED) -> None:
 
 
 def _mem_mb(proc: subprocess.CompletedProcess, rule: str) -> list[int]:
-    """The mem_mb of every job of ``rule`` a dry run lists."""
+    """The mem_mb of every job of ``rule`` a dry run lists, in the order of the jobs'
+    wildcards (a dry run lists the jobs in no fixed order)."""
     text = proc.stdout + proc.stderr
     jobs = re.split(r"\n(?=(?:local)?rule \w+:)", text)
-    return [
-        int(m[1])
+    found = [
+        (w[1] if (w := re.search(r"wildcards: ([^\n]*)", job)) else "", int(m[1]))
         for job in jobs
         if job.startswith((f"rule {rule}:", f"localrule {rule}:"))
         for m in [re.search(r"mem_mb=(\d+)", job)]
         if m
     ]
+    return [mb for _, mb in sorted(found)]
 
 
 def _mission_contents(res: Path) -> dict:
