@@ -522,14 +522,17 @@ class Evaluator:
         self._cell_tree: cKDTree | None = getattr(self.sensor, "tree", None)
 
     #: The trees of :meth:`tree` that depend on the graph alone (not on the plan's λ).
-    GRAPH_TREES = ("fastest_C", "fastest_C_plus_D")
+    GRAPH_TREES = ("fastest_C", "fastest_C_plus_D", *(f"last_resort_{s}" for s in STATES))
 
     def tree(self, name: str) -> RoutesToGoal | None:
         """The tree of cheapest routes to the goal that route strategy ``name`` re-plans
         on (None for one without: ``most_likely_route``), built on first use and shared
         by this evaluator's clones: ``fastest_C`` on C over every arc (also every
         strategy's last resort, :class:`_Policy`), ``fastest_C_plus_D`` on C + D over the
-        arcs the planner allows, ``priced_route`` on the priced cost."""
+        arcs the planner allows, ``priced_route`` on the priced cost; and
+        ``last_resort_dry`` / ``last_resort_wet``, on a soil state's C over the arcs
+        passable in some sample of it (:meth:`last_resort_for`; a graph with per-state
+        costs)."""
         if name not in (*self.GRAPH_TREES, "priced_route"):
             return None
         trees = self._graph_trees if name in self.GRAPH_TREES else self._trees
@@ -541,6 +544,9 @@ class Evaluator:
                     weight = g.C
                 elif name == "fastest_C_plus_D":
                     weight = np.where(g.allowed, g.C + g.D, np.inf)
+                elif name.startswith("last_resort_"):
+                    assert g.states is not None
+                    weight = g.states.C[STATES.index(name.removeprefix("last_resort_"))]
                 else:
                     weight = self.priced
                 hit = trees[name] = self.planner.route_to_goal(weight)
@@ -567,21 +573,16 @@ class Evaluator:
         passable in some planning sample of that soil (``soil``: the state of the whole
         region, 0 dry or 1 wet, or one per cell, an arc taking its crossed cell's), on the
         state's own C; else, or without a known soil or per-state costs, the pooled
-        :attr:`last_resort`. The trees of one state for the whole region are kept."""
+        :attr:`last_resort`. The trees of one state for the whole region are kept
+        (:meth:`tree`)."""
         g = self.graph
         if soil is None or self.settings.last_resort == "pooled" or g.states is None:
             return self.last_resort
-        C = g.states.C
         if np.ndim(soil) == 0:
-            s = int(soil)
-            name = f"last_resort_{STATES[s]}"
-            with self._lock:
-                hit = self._graph_trees.get(name)
-            if hit is None:
-                hit = self.planner.route_to_goal(C[s])
-                with self._lock:
-                    hit = self._graph_trees.setdefault(name, hit)
-            return hit
+            tree = self.tree(f"last_resort_{STATES[int(soil)]}")
+            assert tree is not None
+            return tree
+        C = g.states.C
         wet = np.asarray(soil)[g.via_cell] > 0
         return self.planner.route_to_goal(np.where(wet, C[1], C[0]))
 
