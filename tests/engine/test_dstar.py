@@ -50,10 +50,11 @@ def test_every_repair_is_the_cheapest_route_as_a_vehicle_moves(seed: int) -> Non
     xy = np.column_stack([np.arange(n) % nx, np.arange(n) // nx]).astype(float)
     vmax = 2.0
     w = 1.0 / rng.uniform(0.2, vmax, m)  # unit arcs: at least 1 / vmax
+    given = w.copy()
     goal = n - 1
     for scale in (0.0, (1 - 1e-9) / vmax):
-        cur = w.copy()
-        rep, fwd = _repair(tail, head, n, cur, goal, xy, scale)
+        cur = w.copy()  # the weights now; the repair keeps w, which must not change
+        rep, fwd = _repair(tail, head, n, w, goal, xy, scale)
         node, steps = 0, 0
         h = np.hypot(*(xy - xy[goal]).T) * scale
         while node != goal and steps < 200:
@@ -76,6 +77,8 @@ def test_every_repair_is_the_cheapest_route_as_a_vehicle_moves(seed: int) -> Non
             node = int(head[arcs[0]])
             steps += 1
         assert node == goal
+        # the repair kept the weights it was given as they were: the changes live beside
+        assert np.array_equal(w, given)
 
 
 def test_shapes_that_do_not_match_are_refused() -> None:

@@ -26,6 +26,7 @@ import math
 import numba as nb
 import numpy as np
 
+from ugvplan.engine import search_floats
 from ugvplan.engine.shortest import ShortestPaths
 from ugvplan.errors import InputError
 
@@ -115,14 +116,39 @@ def _update_vertex(u, g, rhs, hn, k1, k2, pos, size, xy, scale, start, km):  # t
     return size
 
 
+@nb.njit(cache=True, nogil=True, inline="always")
+def _weight(w, bits, ids, vals, a):  # type: ignore[no-untyped-def]
+    """The weight of arc ``a``: its changed weight where bit ``a`` of ``bits`` is set
+    (``vals`` at ``a``'s place in the sorted ``ids``), else the base weight ``w[a]``."""
+    if bits[a >> 3] & (1 << (a & 7)):
+        return vals[np.searchsorted(ids, a)]
+    return w[a]
+
+
 @nb.njit(cache=True, nogil=True)
-def _best_out(u, g, w, fptr, farcs, head):  # type: ignore[no-untyped-def]
+def _weights(arcs, w, bits, ids, vals):  # type: ignore[no-untyped-def]
+    """The current weights of ``arcs`` (:func:`_weight`)."""
+    out = np.empty(arcs.size)
+    for i in range(arcs.size):
+        out[i] = _weight(w, bits, ids, vals, arcs[i])
+    return out
+
+
+@nb.njit(cache=True, nogil=True)
+def _set_bits(bits, arcs):  # type: ignore[no-untyped-def]
+    for i in range(arcs.size):
+        a = arcs[i]
+        bits[a >> 3] |= np.uint8(1 << (a & 7))
+
+
+@nb.njit(cache=True, nogil=True)
+def _best_out(u, g, w, bits, ids, vals, fptr, farcs, head):  # type: ignore[no-untyped-def]
     """min over the arcs a leaving u of w[a] + g[head[a]], and the first arc reaching it."""
     best = np.inf
     arc = -1
     for k in range(fptr[u], fptr[u + 1]):
         a = farcs[k]
-        v = w[a] + g[head[a]]
+        v = _weight(w, bits, ids, vals, a) + g[head[a]]
         if v < best:
             best = v
             arc = a
@@ -131,15 +157,15 @@ def _best_out(u, g, w, fptr, farcs, head):  # type: ignore[no-untyped-def]
 
 @nb.njit(cache=True, nogil=True)
 def _repair(  # type: ignore[no-untyped-def]
-    changed, new_w, w, g, rhs, fptr, farcs, head, bptr, barcs, tail, goal, start, km,
-    hn, k1, k2, pos, size, xy, scale,
+    changed, old_w, new_w, w, bits, ids, vals, g, rhs, fptr, farcs, head, bptr, barcs,
+    tail, goal, start, km, hn, k1, k2, pos, size, xy, scale,
 ):  # fmt: skip
-    """Set the weights of the ``changed`` arcs, then ComputeShortestPath until the start
+    """Update the vertices of the ``changed`` arcs (weights ``old_w`` before, ``new_w``
+    now, as :func:`_weight` gives them already), then ComputeShortestPath until the start
     is consistent and no queued key is below its own. Returns the heap size."""
     for i in range(changed.size):
         a = changed[i]
-        old = w[a]
-        w[a] = new_w[i]
+        old = old_w[i]
         u = tail[a]
         if u == goal:
             continue
@@ -149,7 +175,7 @@ def _repair(  # type: ignore[no-untyped-def]
             if c < rhs[u]:
                 rhs[u] = c
         elif rhs[u] == old + g[v]:
-            rhs[u], _ = _best_out(u, g, w, fptr, farcs, head)
+            rhs[u], _ = _best_out(u, g, w, bits, ids, vals, fptr, farcs, head)
         size = _update_vertex(u, g, rhs, hn, k1, k2, pos, size, xy, scale, start, km)
     while size > 0:
         m = min(g[start], rhs[start])
@@ -171,7 +197,7 @@ def _repair(  # type: ignore[no-untyped-def]
                 s = tail[a]
                 if s == goal:
                     continue
-                c = w[a] + g[u]
+                c = _weight(w, bits, ids, vals, a) + g[u]
                 if c < rhs[s]:
                     rhs[s] = c
                     size = _update_vertex(s, g, rhs, hn, k1, k2, pos, size, xy, scale, start, km)
@@ -183,8 +209,8 @@ def _repair(  # type: ignore[no-untyped-def]
                 s = tail[a]
                 if s == goal:
                     continue
-                if rhs[s] == w[a] + g_old:
-                    rhs[s], _ = _best_out(s, g, w, fptr, farcs, head)
+                if rhs[s] == _weight(w, bits, ids, vals, a) + g_old:
+                    rhs[s], _ = _best_out(s, g, w, bits, ids, vals, fptr, farcs, head)
                 size = _update_vertex(s, g, rhs, hn, k1, k2, pos, size, xy, scale, start, km)
             # rhs[u] does not depend on g[u] (no arc loops): u is queued again if it can
             # still reach the goal
@@ -193,7 +219,7 @@ def _repair(  # type: ignore[no-untyped-def]
 
 
 @nb.njit(cache=True, nogil=True)
-def _extract(start, goal, g, w, fptr, farcs, head, out):  # type: ignore[no-untyped-def]
+def _extract(start, goal, g, w, bits, ids, vals, fptr, farcs, head, out):  # type: ignore[no-untyped-def]
     """The arcs of the route from ``start`` down the costs to the goal; their number (-1
     when the route breaks off)."""
     n = 0
@@ -201,7 +227,7 @@ def _extract(start, goal, g, w, fptr, farcs, head, out):  # type: ignore[no-unty
     while s != goal:
         if n >= out.size:
             return -1
-        best, a = _best_out(s, g, w, fptr, farcs, head)
+        best, a = _best_out(s, g, w, bits, ids, vals, fptr, farcs, head)
         if a < 0 or not (best < np.inf):
             return -1
         out[n] = a
@@ -218,7 +244,9 @@ class RouteRepair:
     forward, backward : ShortestPaths
         The adjacency of the arcs and of the reversed arcs (the planner's).
     weight : ndarray of float, shape (n_arcs,)
-        The weights the search starts from (``inf`` = unusable).
+        The weights the search starts from (``inf`` = unusable); kept, not copied (float32
+        or float64), so it must not change while the repair is used: the changes are told
+        to :meth:`route`.
     to_goal : ndarray of float, shape (n_nodes,)
         The exact cost of every node to ``goal`` on ``weight`` (``inf`` where none), e.g.
         from :meth:`ShortestPaths.tree` on the reversed arcs.
@@ -252,7 +280,13 @@ class RouteRepair:
                 f"route repair: need {m} weights, {n} costs to the goal and {n} positions"
             )
         self.forward, self.backward = forward, backward
-        self.w = np.array(weight, dtype=np.float64)
+        # the weights as the search started, shared (not copied: on the whole tile a
+        # float64 copy is 0.6 GB per run), and the changed ones beside them: a bit per arc
+        # says which, their weights in the order of their ids
+        self.w = search_floats(weight)
+        self._bits = np.zeros((m + 7) // 8, dtype=np.uint8)
+        self._ids = np.empty(0, dtype=np.int64)
+        self._vals = np.empty(0, dtype=np.float64)
         self.g = np.array(to_goal, dtype=np.float64)
         self.rhs = self.g.copy()
         self.goal = int(goal)
@@ -284,12 +318,14 @@ class RouteRepair:
             self._km += _h(self.xy, self.scale, self._last, start)
         self._last = start
         f, b = self.forward, self.backward
+        changed = np.ascontiguousarray(changed, dtype=np.int64)
+        new_weight = np.ascontiguousarray(new_weight, dtype=np.float64)
+        old_weight = self._change(changed, new_weight)
+        w, bits, ids, vals = self.w, self._bits, self._ids, self._vals
         self._size = _repair(
-            np.ascontiguousarray(changed, dtype=np.int64),
-            np.ascontiguousarray(new_weight, dtype=np.float64),
-            self.w, self.g, self.rhs, f._ptr, f._arcs, f.head, b._ptr, b._arcs, f.tail,
-            self.goal, start, self._km, self._hn, self._k1, self._k2, self._pos,
-            self._size, self.xy, self.scale,
+            changed, old_weight, new_weight, w, bits, ids, vals, self.g, self.rhs,
+            f._ptr, f._arcs, f.head, b._ptr, b._arcs, f.tail, self.goal, start, self._km,
+            self._hn, self._k1, self._k2, self._pos, self._size, self.xy, self.scale,
         )  # fmt: skip
         # the start may be left over-consistent (g above rhs): rhs, the cheapest way on
         # through its successors, whose costs are exact, is its cost
@@ -297,7 +333,19 @@ class RouteRepair:
         if not np.isfinite(cost):
             return np.inf, np.empty(0, dtype=np.int64)
         out = np.empty(self.forward.n_nodes, dtype=np.int64)
-        k = _extract(start, self.goal, self.g, self.w, f._ptr, f._arcs, f.head, out)
+        k = _extract(start, self.goal, self.g, w, bits, ids, vals, f._ptr, f._arcs, f.head, out)
         if k < 0:
             return np.inf, np.empty(0, dtype=np.int64)
         return cost, out[:k].copy()
+
+    def _change(self, arcs: np.ndarray, weight: np.ndarray) -> np.ndarray:
+        """Give ``arcs`` (each once) the weights ``weight``; their weights before."""
+        old: np.ndarray = _weights(arcs, self.w, self._bits, self._ids, self._vals)
+        ids = np.concatenate([self._ids, arcs])
+        vals = np.concatenate([self._vals, weight])
+        order = np.argsort(ids, kind="stable")  # an arc changed again: its new weight last
+        ids, vals = ids[order], vals[order]
+        last = np.append(ids[1:] != ids[:-1], True)
+        self._ids, self._vals = ids[last], vals[last]
+        _set_bits(self._bits, arcs)
+        return old
