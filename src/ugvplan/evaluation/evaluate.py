@@ -84,6 +84,7 @@ from ugvplan.models.travel_times import (
     GRAPH_COLUMNS,
     STATES,
     GraphArrays,
+    maneuver_times_into,
     maneuver_times_of,
     member_terrain,
 )
@@ -325,13 +326,18 @@ class TerrainWorld:
         a = self.arrays
         terrain = member_terrain(a, z, self.vehicle, self.soils, params, cell_state=state[None, :])
         rows, where = self._maneuvers_of(graphs)
-        t_union = maneuver_times_of(terrain, a, rows)
         dep, arr, _, _ = half_link_times_on(terrain)
+        # one graph: each maneuver's time written to its arc; several: every maneuver any
+        # of them uses computed once, then taken by each
+        t_union = maneuver_times_of(terrain, a, rows) if len(graphs) > 1 else None
         out = []
         for g, pos in zip(graphs, where, strict=True):
             arcs = g.arcs_by_kind
             t_arc = np.empty(g.n_arcs)
-            _put_taken(t_arc, arcs[KIND_MANEUVER], t_union, pos)
+            if t_union is None:
+                maneuver_times_into(t_arc, arcs[KIND_MANEUVER], terrain, a, rows, pos)
+            else:
+                _put_taken(t_arc, arcs[KIND_MANEUVER], t_union, pos)
             t_arc[arcs[KIND_DEPART]] = dep[0][g.ref[arcs[KIND_DEPART]]]
             t_arc[arcs[KIND_ARRIVE]] = arr[0][g.ref[arcs[KIND_ARRIVE]]]
             out.append(t_arc)
@@ -489,11 +495,6 @@ class Evaluator:
         self.priced += costs
         self.priced[~g.allowed] = np.inf
         del costs
-        # the exposure price of a realized second: the objective of the objective oracle,
-        # and the cost of an arc sensed passable (its block price and wait are known)
-        self.exposure_factor = g.p.astype(np.float64)
-        self.exposure_factor *= self.lam
-        self.exposure_factor += 1.0
         # the route strategies re-plan on trees of cheapest routes to the goal, built on
         # first use (:meth:`tree`); the trees on C and C + D and what else depends on the
         # graph alone are shared with ``like``, an evaluator of another plan of the graph
@@ -520,6 +521,18 @@ class Evaluator:
             cx, cy = world.cell_xy if radius > 0 else (np.zeros(0), np.zeros(0))
             self.sensor = _Sensor(g, self.paths, np.asarray(cx), np.asarray(cy), radius)
         self._cell_tree: cKDTree | None = getattr(self.sensor, "tree", None)
+
+    def exposure_priced(self, t: np.ndarray, arcs: np.ndarray | None = None) -> np.ndarray:
+        """Times ``t`` of ``arcs`` (default every arc) priced by their exposure, ``t·(1 +
+        λ·p)``: the objective of the objective oracle, and the cost of an arc sensed
+        passable (its block price and wait are known); ``inf`` where ``t`` is. Computed
+        when asked, not kept (an array over every arc: on the whole tile 0.35 GB)."""
+        p = self.graph.p if arcs is None else self.graph.p[arcs]
+        out: np.ndarray = p.astype(np.float64)
+        out *= self.lam
+        out += 1.0
+        out *= t
+        return out
 
     #: The trees of :meth:`tree` that depend on the graph alone (not on the plan's λ).
     GRAPH_TREES = ("fastest_C", "fastest_C_plus_D", *(f"last_resort_{s}" for s in STATES))
@@ -679,7 +692,7 @@ class Evaluator:
         if name == "soil_clairvoyant":
             assert real.state is not None
             # the map's times in the realization's soil, priced like a sensed arc
-            weight = self.world.map_times(self.graph, real.state) * self.exposure_factor
+            weight = self.exposure_priced(self.world.map_times(self.graph, real.state))
             state = np.asarray(real.state)
             soil = int(state[0]) if (state == state[0]).all() else state
             return _RoutePolicy(self, name, tree=self.planner.route_to_goal(weight), soil=soil)
@@ -695,7 +708,7 @@ class Evaluator:
     def _oracle_objective(self, real: Realization) -> Run:
         """The route of least realized objective Σ t·(1 + λ·p): the bound of regret in
         the planner's own terms."""
-        arcs, cost = self._cheapest(real.t_arc * self.exposure_factor)
+        arcs, cost = self._cheapest(self.exposure_priced(real.t_arc))
         if not np.isfinite(cost):
             return Run()
         time_s = float(np.sum(real.t_arc[arcs]))
@@ -783,7 +796,7 @@ class Evaluator:
             runs.update({name: Run() for name in driven})
         exposure = self._exposure(real, runs)
         objective = {
-            name: float(np.sum(real.t_arc[idx] * self.exposure_factor[idx]))
+            name: float(np.sum(self.exposure_priced(real.t_arc[idx], idx)))
             for name, run in runs.items()
             for idx in [np.asarray(run.arcs, dtype=np.int64)]
         }
@@ -1698,8 +1711,11 @@ class _ReplanningPolicy(_Policy):
 
     def __init__(self, ev: Evaluator) -> None:
         super().__init__(ev)
-        self.weight = ev.priced.astype(np.float64, copy=True)
+        # the map: an arc sensed (seen) costs its realized time priced by its exposure,
+        # any other its priced cost (:meth:`weight`; not a copy of the priced costs per
+        # run, 0.6 GB on the whole tile)
         self.seen = np.zeros(ev.graph.n_arcs, dtype=bool)
+        self._t = np.empty(0)  # the realization's times, as sensed
         self._set_route(ev.priced_tree.route(ev.graph.origin))
         self.on_route = np.zeros(ev.graph.n_arcs, dtype=bool)
         self._mark_route()
@@ -1716,14 +1732,14 @@ class _ReplanningPolicy(_Policy):
         if self.in_last_resort:
             super().sense(node, sensed, new_blocked, t)
             return
+        self._t = t
         fresh = sensed[~self.seen[sensed]]
         if fresh.size == 0:
             return
+        old = self.weight(fresh)
         self.seen[fresh] = True
         self._sensed.append(fresh)
-        old = self.weight[fresh]
-        new = t[fresh] * self.ev.exposure_factor[fresh]  # inf where blocked
-        self.weight[fresh] = new
+        new = self.weight(fresh)  # inf where blocked
         on = self.on_route[fresh]
         if not np.isfinite(new[on]).all():
             self.stale = True
@@ -1733,9 +1749,17 @@ class _ReplanningPolicy(_Policy):
             down = np.maximum(old[~on] - new[~on], 0.0)
         self.slack += float(np.sum(up[np.isfinite(up)]) + np.sum(down[np.isfinite(down)]))
         ahead = self.route[self.k :]
-        cost = float(np.sum(self.weight[ahead])) if ahead.size else 0.0
+        cost = float(np.sum(self.weight(ahead))) if ahead.size else 0.0
         if self.slack > REPLAN_TOLERANCE * cost:
             self.stale = True
+
+    def weight(self, arcs: np.ndarray) -> np.ndarray:
+        """The cost of ``arcs`` on the map as sensed so far."""
+        ev = self.ev
+        seen = self.seen[arcs]
+        out: np.ndarray = ev.priced[arcs]
+        out[seen] = ev.exposure_priced(self._t[arcs[seen]], arcs[seen])
+        return out
 
     def _replan(self, node: int, blocked: np.ndarray) -> bool:
         ev = self.ev
@@ -1752,7 +1776,7 @@ class _ReplanningPolicy(_Policy):
         self._known_blocked[newly] = True
         changed = np.unique(np.concatenate([*self._sensed, newly]))
         self._sensed = []
-        w = np.where(self._known_blocked[changed], np.inf, self.weight[changed])
+        w = np.where(self._known_blocked[changed], np.inf, self.weight(changed))
         cost, arcs = self._repair.route(node, changed, w)
         ok = self._set_route(arcs if np.isfinite(cost) else np.empty(0, np.int64))
         self._mark_route()

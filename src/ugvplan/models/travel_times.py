@@ -348,16 +348,39 @@ def maneuver_times_of(
     out = np.empty(ids.size)
     for a in range(0, ids.size, chunk):
         sel = ids[a : a + chunk]
-        t, _ = maneuver_times_on(
-            terrain,
-            arrays.in_link[sel],
-            arrays.out_link[sel],
-            arrays.via_cell[sel],
-            arrays.turn_deg[sel],
-            check=False,
-        )
-        out[a : a + sel.size] = t[0]
+        out[a : a + sel.size] = _first_row_times(terrain, arrays, sel)
     return out
+
+
+def maneuver_times_into(
+    out: np.ndarray,
+    at: np.ndarray,
+    terrain: TerrainState,
+    arrays: GraphArrays,
+    ids: np.ndarray,
+    pick: np.ndarray,
+    chunk: int = CHUNK,
+) -> None:
+    """``out[at[k]]`` = the time of maneuver ``ids[pick[k]]`` in the first soil-state row,
+    chunk by chunk: the times of :func:`maneuver_times_of` (``ids[pick]``) written where
+    they go, with no array of them beside ``out`` (on the whole tile a realization's 44 M
+    maneuvers take 0.35 GB)."""
+    for a in range(0, pick.size, chunk):
+        sel = ids[pick[a : a + chunk]]
+        out[at[a : a + sel.size]] = _first_row_times(terrain, arrays, sel)
+
+
+def _first_row_times(terrain: TerrainState, arrays: GraphArrays, sel: np.ndarray) -> np.ndarray:
+    t, _ = maneuver_times_on(
+        terrain,
+        arrays.in_link[sel],
+        arrays.out_link[sel],
+        arrays.via_cell[sel],
+        arrays.turn_deg[sel],
+        check=False,
+    )
+    first: np.ndarray = t[0]
+    return first
 
 
 def member_times(
