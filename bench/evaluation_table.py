@@ -6,8 +6,9 @@ mission, the strategy (``--strategy``, default ``hyperpath_belief``) minus each 
 failure-counted time (a failed run counts ``max_time_factor`` ×
 the oracle's time; realizations without any route are left out) and in exposure (over the
 realizations where both arrived), with paired standard errors, and McNemar's test on
-arrival; then, across missions, the mean of the per-mission ratios with its 95 % interval
-over missions (:mod:`ugvplan.evaluation.statistics`). Also a per-strategy table and the
+arrival; the count of missions on which it is significantly better or worse than each;
+then, across missions, the mean of the per-mission ratios with its 95 % interval over
+missions (:mod:`ugvplan.evaluation.statistics`). Also a per-strategy table and the
 split by soil.
 
 Run after ``make run`` (the test stream)::
@@ -76,12 +77,18 @@ def _mean(v: pd.Series, digits: int = 0) -> str:
     return f"{v.mean():.{digits}f}" if len(v) else "–"
 
 
-def _stars(d: dict) -> str:
-    """A significance mark: the 95 % interval excludes 0."""
+def _sign(d: dict) -> int:
+    """-1 when the paired 95 % interval lies below 0 (the strategy is significantly
+    lower), +1 when above, 0 otherwise."""
     lo, hi = d.get("ci95_low"), d.get("ci95_high")
     if lo is None or hi is None:
-        return ""
-    return " *" if lo > 0 or hi < 0 else ""
+        return 0
+    return -1 if hi < 0 else 1 if lo > 0 else 0
+
+
+def _stars(d: dict) -> str:
+    """A significance mark: the 95 % interval excludes 0."""
+    return " *" if _sign(d) else ""
 
 
 def paired_table(evals: list, factor_of: dict) -> tuple[str, dict]:
@@ -93,6 +100,7 @@ def paired_table(evals: list, factor_of: dict) -> tuple[str, dict]:
         "(both arrived) |\n|---|---|---|---|---|---|\n"
     )
     rows, ratios = [], {(c, k): [] for c in COMPETITORS for k in ("time", "exposure")}
+    signs: dict[str, list[tuple[str, int, int]]] = {c: [] for c in COMPETITORS}
     for region, mission, _, runs in evals:
         table = with_derived_columns(runs, factor_of[(region, mission)])
         routes = int(runs.loc[runs.strategy == "oracle", "arrived"].sum())
@@ -113,8 +121,38 @@ def paired_table(evals: list, factor_of: dict) -> tuple[str, dict]:
             )
             ratios[(other, "time")].append(t["ratio"])
             ratios[(other, "exposure")].append(e["ratio"])
+            signs[other].append((f"{region}/{mission}", _sign(t), _sign(e)))
     note = "\n\n`*`: the paired 95 % interval excludes 0."
-    return head + "\n".join(rows) + note, ratios
+    return head + "\n".join(rows) + note, ratios, signs
+
+
+def verdict_table(signs: dict) -> str:
+    """Per competitor, on how many missions the strategy is significantly better (paired
+    95 % interval below 0) in failure-counted time or in exposure, and on which it is
+    significantly worse in time or in exposure: the per-mission checks of the issues'
+    targets ("not significantly worse than ...", "significantly better than ... on at
+    least five of the seven missions")."""
+    head = (
+        f"| `{STRATEGY}` against | missions | better in time or exposure | better in time "
+        "| worse in time | worse in exposure |\n|---|---|---|---|---|---|\n"
+    )
+    rows = []
+    for other, found in signs.items():
+        if not found:
+            continue
+
+        def named(keep: list[str]) -> str:
+            return f"{len(keep)}" + (f" ({', '.join(f'`{m}`' for m in keep)})" if keep else "")
+
+        better = sum(1 for _, t, e in found if t < 0 or e < 0)
+        quicker = sum(1 for _, t, _ in found if t < 0)
+        slower = [m for m, t, _ in found if t > 0]
+        exposed = [m for m, _, e in found if e > 0]
+        rows.append(
+            f"| `{other}` | {len(found)} | {better} | {quicker} | {named(slower)} "
+            f"| {named(exposed)} |"
+        )
+    return head + "\n".join(rows)
 
 
 def across_table(ratios: dict) -> str:
@@ -220,8 +258,10 @@ def main() -> None:
     factor_of = {(r, m): ev["settings"]["max_time_factor"] for r, m, ev, _ in evals}
     streams = sorted({ev.get("stream", "test") for _, _, ev, _ in evals})
     print(f"stream(s): {', '.join(streams)}\n")
-    text, ratios = paired_table(evals, factor_of)
+    text, ratios, signs = paired_table(evals, factor_of)
     print(text)
+    print()
+    print(verdict_table(signs))
     print()
     print(across_table(ratios))
     print()

@@ -71,9 +71,11 @@ def main() -> None:
     for name in names:
         evals = evaluation_table.evaluations(args.results, f"truths/{name}")
         factor_of = {(r, m): ev["settings"]["max_time_factor"] for r, m, ev, _ in evals}
-        text, ratios = evaluation_table.paired_table(evals, factor_of)
+        text, ratios, signs = evaluation_table.paired_table(evals, factor_of)
         print(f"### truth: {name}\n")
         print(text)
+        print()
+        print(evaluation_table.verdict_table(signs))
         print()
         print(evaluation_table.across_table(ratios))
         print()

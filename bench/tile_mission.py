@@ -5,10 +5,10 @@ observers on the highest ground, ``bench/scale.py``'s tile settings) with the mi
 (377500, 3798000) → (411000, 3798000). The workflow computes the region and plans the
 mission (``evaluation.realizations: 0``, so that its evaluation job does not run); this
 script then drives the strategies through the held-out realizations itself, one after the
-other, and prints per realization its soil (wet share), its
-wall time and per strategy whether it arrived, its time and its re-plans; then per
-strategy over the wet realizations in which the oracle arrives: the share that arrives,
-the re-plans per run and the share that fell back to the last resort (the strategy's own
+other, and prints per realization its soil (wet share), its wall time, the peak memory
+so far and per strategy whether it arrived, its time and its re-plans; then per strategy
+over the wet realizations in which the oracle arrives: the share that arrives, the
+re-plans per run and the share that fell back to the last resort (the strategy's own
 re-plan found no way on), and the peak RSS.
 
 Usage::
@@ -67,7 +67,7 @@ def evaluate(
     )  # fmt: skip
     (base,) = by_mission["west_east"]
     print(f"re-planned the mission and loaded its world in {time.perf_counter() - t0:.1f} s "
-          f"({base.graph.n_arcs:,} arcs)")  # fmt: skip
+          f"({base.graph.n_arcs:,} arcs), peak RSS so far {_peak_gb():.2f} GB")  # fmt: skip
     out = []
     for r in only if only is not None else range(realizations):
         t = time.perf_counter()
@@ -77,9 +77,14 @@ def evaluate(
             row["seconds"] = seconds
         out += rows
         wet = rows[0]["wet_share"]
-        print(f"realization {r:2d} ({'wet' if wet > 0.5 else 'dry'}): {seconds:6.1f} s",
-              flush=True)  # fmt: skip
+        print(f"realization {r:2d} ({'wet' if wet > 0.5 else 'dry'}): {seconds:6.1f} s, "
+              f"peak RSS so far {_peak_gb():.2f} GB", flush=True)  # fmt: skip
     return pd.DataFrame(out)
+
+
+def _peak_gb() -> float:
+    """The peak resident memory of this process so far, GB."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6
 
 
 def report(runs: pd.DataFrame) -> None:
@@ -100,8 +105,7 @@ def report(runs: pd.DataFrame) -> None:
         print(summary.loc[[s for s in SHOWN if s in summary.index]].round(2).to_string())
     secs = runs.drop_duplicates("realization").groupby("wet")["seconds"].agg(["min", "max"])
     print("\nrealization wall time (s) by soil:\n" + secs.round(1).to_string())
-    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6
-    print(f"peak RSS of the evaluation: {rss:.2f} GB")
+    print(f"peak RSS of the evaluation: {_peak_gb():.2f} GB")
 
 
 def main() -> None:
