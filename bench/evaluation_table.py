@@ -3,13 +3,13 @@
 Every strategy drives the same realizations, so the comparisons are **paired**: per
 mission, the strategy (``--strategy``, default ``hyperpath_belief``) minus each competitor
 (``fastest_C``, ``priced_route``, ``replanning_route``, ``hyperpath_adaptive``) in
-failure-counted time (a failed run counts ``max_time_factor`` ×
-the oracle's time; realizations without any route are left out) and in exposure (over the
-realizations where both arrived), with paired standard errors, and McNemar's test on
-arrival; the count of missions on which it is significantly better or worse than each;
-then, across missions, the mean of the per-mission ratios with its 95 % interval over
-missions (:mod:`ugvplan.evaluation.statistics`). Also a per-strategy table and the
-split by soil.
+failure-counted time (a failed run counts ``max_time_factor`` × the oracle's time;
+realizations without any route are left out), in exposure and in the planner's objective
+Σ t·(1 + λ·p) (both over the realizations where both arrived), with paired standard
+errors, and McNemar's test on arrival; the count of missions on which it is
+significantly better or worse than each; then, across missions, the mean of the
+per-mission ratios with its 95 % interval over missions
+(:mod:`ugvplan.evaluation.statistics`). Also a per-strategy table and the split by soil.
 
 Run after ``make run`` (the test stream)::
 
@@ -97,7 +97,8 @@ def paired_table(evals: list, factor_of: dict) -> tuple[str, dict]:
     head = (
         f"| mission | realizations (with a route) | `{STRATEGY}` vs | arrived: it / other "
         "(McNemar p) | failure-counted time, s: it − other | exposure, s: it − other "
-        "(both arrived) |\n|---|---|---|---|---|---|\n"
+        "(both arrived) | objective Σ t·(1 + λ·p), s: it − other (both arrived) "
+        "|\n|---|---|---|---|---|---|---|\n"
     )
     rows, ratios = [], {(c, k): [] for c in COMPETITORS for k in ("time", "exposure")}
     signs: dict[str, list[tuple[str, int, int]]] = {c: [] for c in COMPETITORS}
@@ -110,6 +111,7 @@ def paired_table(evals: list, factor_of: dict) -> tuple[str, dict]:
                 continue
             t = paired(table, STRATEGY, other, "failure_counted_time_s")
             e = paired(table, STRATEGY, other, "exposure_s")
+            o = paired(table, STRATEGY, other, "objective_s")
             mc = mcnemar(table, STRATEGY, other)
             a = runs.loc[runs.strategy == STRATEGY, "arrived"].mean()
             b = runs.loc[runs.strategy == other, "arrived"].mean()
@@ -117,7 +119,8 @@ def paired_table(evals: list, factor_of: dict) -> tuple[str, dict]:
                 f"| `{region}/{mission}` | {n} ({routes}) | `{other}` "
                 f"| {a:.2f} / {b:.2f} (p = {mc['p_value']:.2g}) "
                 f"| {_pm(t['mean_difference'], t['se'])}{_stars(t)} "
-                f"| {_pm(e['mean_difference'], e['se'])}{_stars(e)} |"
+                f"| {_pm(e['mean_difference'], e['se'])}{_stars(e)} "
+                f"| {_pm(o['mean_difference'], o['se'])}{_stars(o)} |"
             )
             ratios[(other, "time")].append(t["ratio"])
             ratios[(other, "exposure")].append(e["ratio"])
