@@ -565,3 +565,50 @@ def test_grouped_positions_are_the_stable_argsort(seed) -> None:
         np.testing.assert_array_equal(pos, want)
         np.testing.assert_array_equal(np.diff(starts), np.bincount(keys[sel], minlength=45))
         assert starts[0] == 0 and starts[7] == starts[8]
+
+
+def test_cut_off_tells_a_pocket_by_hand() -> None:
+    """0 → 1 → 2 → 3 (the goal) and 1 → 4: with 2 → 3 blocked the start's pocket is
+    {0, 1, 2, 4}, told cut off; visiting at most 2 nodes it cannot tell; unblocked, or
+    from the goal, it is not cut off; a link of no preference does not count."""
+    from ugvplan.engine.shortest import ShortestPaths
+
+    tail, head = np.array([0, 1, 2, 1]), np.array([1, 2, 3, 4])
+    paths = ShortestPaths(tail, head, 5)
+    C, F = np.ones(4), np.ones(4)
+    blocked = np.array([False, False, True, False])
+    assert paths.cut_off(0, 3, C, F, blocked, 10) is True
+    assert paths.cut_off(0, 3, C, F, blocked, 2) is None
+    assert paths.cut_off(0, 3, C, F, np.zeros(4, bool), 10) is False
+    assert paths.cut_off(3, 3, C, F, blocked, 10) is False
+    assert paths.cut_off(0, 3, C, np.array([1.0, 0.0, 1.0, 1.0]), np.zeros(4, bool), 10)
+    with pytest.raises(InputError, match="one preference and block per arc"):
+        paths.cut_off(0, 3, C, F, blocked[:3], 10)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_cut_off_agrees_with_the_hyperstar_search(seed: int) -> None:
+    """On a grid with many links blocked and some of no preference, the walk from an
+    origin says it is cut off exactly when Hyperstar finds it unreachable, and with a
+    small limit it says so or says it cannot tell, never the opposite."""
+    from ugvplan.engine.shortest import ShortestPaths
+
+    rng = np.random.default_rng(seed)
+    tail, head, C, R, D, _ = geometric_grid(12, 10, seed=seed)
+    n = 12 * 10
+    F = link_preference(R, D)
+    F[rng.random(F.size) < 0.1] = 0.0
+    g = HyperstarGraph.from_preference(tail, head, C, F, n)
+    paths = ShortestPaths(tail, head, n)
+    told = {True: 0, False: 0}
+    for share in (0.15, 0.3, 0.45):
+        blocked = rng.random(C.size) < share
+        for origin in range(n - 1):
+            cut = paths.cut_off(origin, n - 1, C, F, blocked, n)
+            assert cut is not None
+            res = g.run(origin, n - 1, blocked=blocked)
+            assert cut == (res.status == "unreachable")
+            told[cut] += 1
+            small = paths.cut_off(origin, n - 1, C, F, blocked, 5)
+            assert small is None or small == cut
+    assert told[True] and told[False]  # both cases met

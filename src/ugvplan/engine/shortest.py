@@ -42,6 +42,37 @@ def _trace(pred, tail, origin, dest, out):  # type: ignore[no-untyped-def]
 
 
 @nb.njit(cache=True, nogil=True)
+def _reach(origin, goal, ptr, arcs, head, weight, F, blocked, limit):  # type: ignore[no-untyped-def]
+    """Walk from ``origin`` over the arcs of finite ``weight``, ``F > 0`` and not
+    ``blocked``: 1 when it reaches ``goal``, 0 when every node it can reach is visited
+    without it, -1 when more than ``limit`` nodes are visited first."""
+    if origin == goal:
+        return 1
+    seen = np.zeros(ptr.size - 1, dtype=np.bool_)
+    stack = np.empty(limit + 1, dtype=np.int64)
+    seen[origin] = True
+    stack[0] = origin
+    top, visited = 1, 1
+    while top > 0:
+        top -= 1
+        i = stack[top]
+        for k in range(ptr[i], ptr[i + 1]):
+            a = arcs[k]
+            j = head[a]
+            if seen[j] or blocked[a] or not (F[a] > 0.0) or not (weight[a] < np.inf):
+                continue
+            if j == goal:
+                return 1
+            if visited == limit:
+                return -1
+            seen[j] = True
+            visited += 1
+            stack[top] = j
+            top += 1
+    return 0
+
+
+@nb.njit(cache=True, nogil=True)
 def _group_starts(keys, use, use_all, n):  # type: ignore[no-untyped-def]
     """Start of each key's group among the used positions (``n + 1`` values)."""
     ptr = np.zeros(n + 1, dtype=np.int64)
@@ -193,6 +224,33 @@ class ShortestPaths:
         out = np.empty(n, dtype=np.int64)
         k = _trace(pred, self.tail, int(origin), int(destination), out)
         return cost, out[:k].copy(), int(settled)
+
+    def cut_off(
+        self,
+        origin: int,
+        goal: int,
+        weight: np.ndarray,
+        preference: np.ndarray,
+        blocked: np.ndarray,
+        limit: int,
+    ) -> bool | None:
+        """Whether ``origin`` is cut off from ``goal`` over the arcs of finite ``weight``,
+        positive ``preference`` (a hyperpath's link preference F) and not ``blocked``:
+        True when at most ``limit`` nodes can be reached from it and the goal is not one,
+        False when the goal is reached, None (not known) when more than ``limit`` nodes
+        are reached first. Costs the nodes it visits: a vehicle shut in a pocket of the
+        graph is told so for the size of the pocket, where a search from the goal would
+        label everything the goal can reach before it gives up."""
+        weight = self._weight(weight)
+        pref = np.asarray(preference)
+        blk = np.asarray(blocked, dtype=np.bool_)
+        if pref.shape != (self.n_arcs,) or blk.shape != (self.n_arcs,):
+            raise InputError(
+                f"shortest paths: need one preference and block per arc ({self.n_arcs})"
+            )
+        found = _reach(int(origin), int(goal), self._ptr, self._arcs, self.head, weight, pref,
+                       blk, int(limit))  # fmt: skip
+        return None if found < 0 else found == 0
 
     def tree(self, weight: np.ndarray, origin: int) -> tuple[np.ndarray, np.ndarray]:
         """Cheapest cost from ``origin`` to every node, and the arc reaching each node on

@@ -1151,6 +1151,11 @@ class _Searches:
     #: Re-plans reuse the labels of the last search (False: each is a search afresh,
     #: the same hyperpaths; for comparing the two).
     reuse = True
+    #: A re-plan on the planner's costs first walks forward from the vehicle's node over
+    #: the links the search could use, up to this many nodes: when the goal cannot be
+    #: reached it is told so without the search (which would label all the goal's side of
+    #: the graph before it gave up), and the last search stays the one the next repairs.
+    CUT_OFF_NODES = 200_000
 
     def __init__(self, planner: Planner, first: HyperpathResult | None) -> None:
         self.planner = planner
@@ -1170,6 +1175,15 @@ class _Searches:
         priced again on it since the last search, with the least cost each had (None:
         not known, so a search afresh)."""
         planner = self.planner
+        if self.memory is not None and self.reuse and priced is None:
+            hs = planner.hyperstar
+            cut = planner.paths.cut_off(
+                node, planner.graph.destination, hs.C, hs.F, blocked, self.CUT_OFF_NODES
+            )
+            if cut:
+                # no way on: the last search and what it left out stay the ones the next
+                # re-plan repairs (its bound counts every arc blocked since)
+                return _cut_off_result(planner.graph)
         memory, self.memory = self.memory, None
         costs = None if priced is None else priced[1]
         if memory is None or not self.reuse or (priced is not None and repriced is None):
@@ -1204,6 +1218,18 @@ class _Searches:
         if repriced is not None:
             below = min(below, planner.reuse_bound(memory, *repriced))
         return below
+
+
+def _cut_off_result(graph: PlanningGraph) -> HyperpathResult:
+    """The hyperpath of a query whose origin cannot reach the goal (:meth:`_Searches.search`):
+    status ``unreachable``, no labels, flows or accepted links kept."""
+    none = np.empty(0)
+    return HyperpathResult(
+        status="unreachable", origin_cost=np.inf, u=none, y=none,
+        accepted=np.empty(0, dtype=bool), P=none, F=none,
+        route_nodes=np.empty(0, np.int64), route_links=np.empty(0, np.int64),
+        links_scanned=0, search=None,
+    )  # fmt: skip
 
 
 class _HyperpathPolicy(_Policy):
