@@ -1183,7 +1183,7 @@ class _Searches:
             if cut:
                 # no way on: the last search and what it left out stay the ones the next
                 # re-plan repairs (its bound counts every arc blocked since)
-                return _cut_off_result(planner.graph)
+                return _cut_off_result()
         memory, self.memory = self.memory, None
         costs = None if priced is None else priced[1]
         if memory is None or not self.reuse or (priced is not None and repriced is None):
@@ -1220,7 +1220,7 @@ class _Searches:
         return below
 
 
-def _cut_off_result(graph: PlanningGraph) -> HyperpathResult:
+def _cut_off_result() -> HyperpathResult:
     """The hyperpath of a query whose origin cannot reach the goal (:meth:`_Searches.search`):
     status ``unreachable``, no labels, flows or accepted links kept."""
     none = np.empty(0)
