@@ -567,6 +567,21 @@ def test_grouped_positions_are_the_stable_argsort(seed) -> None:
         assert starts[0] == 0 and starts[7] == starts[8]
 
 
+def test_positions_in_groups_concatenate_the_groups_asked() -> None:
+    """The positions of the groups asked, one group after the other in the order asked
+    (an empty group and no group at all included)."""
+    from ugvplan.engine.shortest import grouped_positions, positions_in_groups
+
+    rng = np.random.default_rng(3)
+    keys = rng.integers(0, 30, 2000).astype(np.int32)
+    keys[keys == 4] = 5  # group 4 is empty
+    pos, starts = grouped_positions(keys, 30)
+    for groups in ([17, 4, 2, 29], [4], [], list(rng.permutation(30))):
+        want = [pos[starts[k] : starts[k + 1]] for k in groups]
+        got = positions_in_groups(pos, starts, np.array(groups, dtype=np.int64))
+        np.testing.assert_array_equal(got, np.concatenate([np.zeros(0, pos.dtype), *want]))
+
+
 def test_cut_off_tells_a_pocket_by_hand() -> None:
     """0 → 1 → 2 → 3 (the goal) and 1 → 4: with 2 → 3 blocked the start's pocket is
     {0, 1, 2, 4}, told cut off; visiting at most 2 nodes it cannot tell; unblocked, or

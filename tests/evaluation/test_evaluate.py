@@ -935,6 +935,34 @@ def test_the_spatial_belief_keeps_what_it_senses_without_a_hyperpath():
     assert policy.next(X, t, np.isinf(t)) == 5  # b3 blocks with b1: by V
 
 
+@pytest.mark.parametrize("reach", [95.0, 100.0, 1e7])
+def test_cells_within_reach_are_scipys(reach):
+    """The spatial belief's buckets find the cells scipy's k-d tree finds within reach:
+    on a lattice (cells at exactly the reach included) with random cells among it, and
+    with a reach far beyond the cells' extent."""
+    from scipy.spatial import cKDTree
+
+    from ugvplan.evaluation.evaluate import _CellBuckets
+
+    rng = np.random.default_rng(4)
+    gx, gy = np.meshgrid(np.arange(40) * 50.0, np.arange(30) * 50.0 * np.sqrt(0.75))
+    x = np.concatenate([gx.ravel(), rng.uniform(0, 2000, 300)]) + 377500.0
+    y = np.concatenate([gy.ravel(), rng.uniform(0, 1300, 300)]) + 3798000.0
+    buckets = _CellBuckets(x, y, reach)
+    cells = rng.choice(x.size, 60, replace=False)
+    source, around, d2 = buckets.within(cells)
+    assert np.all(np.diff(source) >= 0)  # grouped by source, in the order of the cells
+    near = cKDTree(np.column_stack([x, y])).query_ball_point(
+        np.column_stack([x[cells], y[cells]]), reach
+    )
+    for k, c in enumerate(cells):
+        mine = around[source == k]
+        np.testing.assert_array_equal(np.sort(mine), np.sort(near[k]))
+        np.testing.assert_array_equal(
+            d2[source == k], (x[mine] - x[c]) ** 2 + (y[mine] - y[c]) ** 2
+        )
+
+
 def test_the_spatial_belief_is_the_global_one_for_one_patch():
     """With a correlation length far beyond the region, every cell's P(wet) is the
     global belief's after the same arcs; at a cell far beyond it, the prior."""
@@ -1061,7 +1089,11 @@ def test_prices_updated_where_the_belief_changed_equal_prices_afresh():
         assert isinstance(done, slice) == (step in (4, 5, 6))  # to, at and from certainty
         changes = prices.take_changes()  # what a search reusing the last one must know
         if not isinstance(done, slice):
-            np.testing.assert_array_equal(done, np.flatnonzero(np.isin(place, moved)))
+            # each arc of the moved places once, place by place
+            np.testing.assert_array_equal(np.sort(done), np.flatnonzero(np.isin(place, moved)))
+            np.testing.assert_array_equal(
+                place[done], np.repeat(moved, np.bincount(place, minlength=places)[moved])
+            )
             assert changes is not None
             np.testing.assert_array_equal(changes[0], done)
             floor = np.minimum(costs_before[done], prices.costs[done])

@@ -50,7 +50,11 @@ import numpy.typing as npt
 import pandas as pd
 
 from ugvplan.engine import index_dtype, search_floats
-from ugvplan.engine.kernels import _hyperstar_kernel, _hyperstar_repair_kernel
+from ugvplan.engine.kernels import (
+    _hyperstar_kernel,
+    _hyperstar_repair_kernel,
+    _reuse_bound_kernel,
+)
 from ugvplan.engine.shortest import grouped_positions
 from ugvplan.errors import InputError
 
@@ -709,13 +713,14 @@ class HyperstarGraph:
             raise InputError(f"repair: label_floor must give one value per node ({self.n_nodes})")
         if not changed.size:
             return _INF
-        if changed.dtype.kind not in "iu" or changed.min() < 0 or changed.max() >= self.n_links:
+        bound = -1.0  # a link out of range
+        if changed.dtype.kind in "iu":
+            bound = _reuse_bound_kernel(
+                changed, floor, self.head, self.F, memory.final, memory.u, lower
+            )
+        if bound < 0:
             raise InputError(f"repair: changed links must be in 0..{self.n_links - 1}")
-        heads = self.head[changed]
-        label = np.where(memory.final[heads], memory.u[heads], lower[heads])
-        label += floor
-        label[self.F[changed] == 0] = _INF  # a link of no preference is never searched
-        return float(label.min())
+        return float(bound)
 
     def repair(
         self,

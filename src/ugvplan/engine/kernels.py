@@ -371,6 +371,26 @@ def _hyperstar_repair_kernel(  # type: ignore[no-untyped-def]
     )  # fmt: skip
 
 
+@nb.njit(cache=True, nogil=True)
+def _reuse_bound_kernel(changed, cost_floor, head, F, final, u, label_floor):  # type: ignore[no-untyped-def]
+    """:meth:`HyperstarGraph.reuse_bound` in one pass: the least of ``cost_floor + û_head``
+    over the ``changed`` links of some preference (``F > 0``), û the head's final label
+    ``u`` or else its ``label_floor``; -1 when a link is out of range."""
+    n = head.shape[0]
+    least = np.inf
+    for q in range(changed.shape[0]):
+        a = changed[q]
+        if a < 0 or a >= n:
+            return -1.0
+        if F[a] == 0:  # a link of no preference is never searched
+            continue
+        j = head[a]
+        label = (u[j] if final[j] else label_floor[j]) + np.float64(cost_floor[q])
+        if label < least:
+            least = label
+    return least
+
+
 # --------------------------------------------------------------------------------------------
 # Dijkstra / A* (ugvplan.engine.shortest)
 # --------------------------------------------------------------------------------------------

@@ -125,6 +125,22 @@ def grouped_positions(
     return out, ptr
 
 
+def positions_in_groups(
+    positions: np.ndarray, starts: np.ndarray, groups: np.ndarray
+) -> np.ndarray:
+    """The positions of the groups ``groups`` of :func:`grouped_positions`'s
+    ``(positions, starts)``, one group after the other in the order given, each in its
+    own (increasing) order."""
+    groups = np.asarray(groups, dtype=np.int64)
+    first = starts[groups]
+    size = starts[groups + 1] - first
+    ends = np.cumsum(size)
+    # the output's k-th position is the group's (k − its first rank)-th
+    shift = np.repeat(first - (ends - size), size)
+    out: np.ndarray = positions[shift + np.arange(int(ends[-1]) if ends.size else 0)]
+    return out
+
+
 class ShortestPaths:
     """Forward adjacency of a directed arc set, for many shortest-path queries.
 

@@ -63,7 +63,7 @@ from scipy.stats import norm
 from ugvplan.engine import index_dtype, sorted_unique
 from ugvplan.engine.dstar import RouteRepair
 from ugvplan.engine.hyperstar import HyperpathResult, SearchMemory
-from ugvplan.engine.shortest import grouped_positions
+from ugvplan.engine.shortest import grouped_positions, positions_in_groups
 from ugvplan.errors import InputError
 from ugvplan.evaluation.settings import EvaluationSettings
 from ugvplan.evaluation.statistics import compare, failure_counted_time, stratified_wet
@@ -111,8 +111,6 @@ from ugvplan.plan.planner import (
 from ugvplan.terrain.soils import SoilTable
 
 if TYPE_CHECKING:
-    from scipy.spatial import cKDTree
-
     from ugvplan.settings import Mission, RegionSettings
 
 log = logging.getLogger(__name__)
@@ -520,7 +518,6 @@ class Evaluator:
             radius = settings.sensing_radius_m
             cx, cy = world.cell_xy if radius > 0 else (np.zeros(0), np.zeros(0))
             self.sensor = _Sensor(g, self.paths, np.asarray(cx), np.asarray(cy), radius)
-        self._cell_tree: cKDTree | None = getattr(self.sensor, "tree", None)
 
     def exposure_priced(self, t: np.ndarray, arcs: np.ndarray | None = None) -> np.ndarray:
         """Times ``t`` of ``arcs`` (default every arc) priced by their exposure, ``t·(1 +
@@ -598,16 +595,6 @@ class Evaluator:
         C = g.states.C
         wet = np.asarray(soil)[g.via_cell] > 0
         return self.planner.route_to_goal(np.where(wet, C[1], C[0]))
-
-    @property
-    def cell_tree(self) -> cKDTree:
-        """A k-d tree of the cell centres (the sensor's, else built on first use)."""
-        if self._cell_tree is None:
-            from scipy.spatial import cKDTree
-
-            cx, cy = self.world.cell_xy
-            self._cell_tree = cKDTree(np.column_stack([np.asarray(cx), np.asarray(cy)]))
-        return self._cell_tree
 
     # ------------------------------------------------------------------ realizations
 
@@ -1512,16 +1499,14 @@ class SpatialSoilBelief:
         Cell centres.
     corr_length_m : float
         L, the soil field's correlation length.
-    tree : cKDTree, optional
-        A k-d tree of the cell centres (the evaluator's, shared by its realizations);
-        built here when not given.
 
     Notes
     -----
     The log-odds field is kept for every cell and updated as evidence arrives: a sensed
     cell's new ℓ is added once, weighed by ρ, to the cells within reach of it, so that a
     query is a lookup and the cost of the belief grows with what is sensed, not with how
-    often it is asked.
+    often it is asked. The cells within reach are found on a grid of square buckets as
+    wide as the reach (:class:`_CellBuckets`), built at the first evidence.
     """
 
     def __init__(
@@ -1532,14 +1517,13 @@ class SpatialSoilBelief:
         cell_x: np.ndarray,
         cell_y: np.ndarray,
         corr_length_m: float,
-        tree: cKDTree | None = None,
     ) -> None:
         self.likelihood = SoilBelief(states, prior)
         self.prior = float(prior)
         self.arc_cell = np.asarray(arc_cell)  # the graph's own via_cell (int32)
         self.x, self.y = np.asarray(cell_x, np.float64), np.asarray(cell_y, np.float64)
         self.corr = float(corr_length_m)
-        self._tree = tree
+        self._buckets: _CellBuckets | None = None
         self.seen = np.zeros(states.C.shape[1], dtype=bool)
         certain = self.prior in (0.0, 1.0)
         self.logit = np.full(
@@ -1560,17 +1544,11 @@ class SpatialSoilBelief:
         cells, evidence = cells[evidence != 0], evidence[evidence != 0]
         if cells.size == 0:
             return
-        if self._tree is None:
-            from scipy.spatial import cKDTree
-
-            self._tree = cKDTree(np.column_stack([self.x, self.y]))
-        reach = SPATIAL_REACH * self.corr
-        near = self._tree.query_ball_point(np.column_stack([self.x[cells], self.y[cells]]), reach)
-        for c, e, around in zip(cells, evidence, near, strict=True):
-            around = np.asarray(around, dtype=np.int64)
-            d2 = (self.x[around] - self.x[c]) ** 2 + (self.y[around] - self.y[c]) ** 2
-            self.logit[around] += np.exp(-d2 / (self.corr * self.corr)) * e
-            self._changed[around] = True
+        if self._buckets is None:
+            self._buckets = _CellBuckets(self.x, self.y, SPATIAL_REACH * self.corr)
+        source, around, d2 = self._buckets.within(cells)
+        weighed = np.exp(-d2 / (self.corr * self.corr)) * evidence[source]
+        _add_evidence(self.logit, self._changed, around, weighed)
 
     def wet_probability(self, cells: np.ndarray) -> np.ndarray:
         """P(wet) at ``cells``."""
@@ -1591,6 +1569,102 @@ class SpatialSoilBelief:
     def arc_wet_probability(self, arcs: np.ndarray) -> np.ndarray:
         """P(wet) at the cells ``arcs`` cross."""
         return self.wet_probability(self.arc_cell[arcs])
+
+
+class _CellBuckets:
+    """The cells within a distance of given cells, found on a grid of square buckets.
+
+    Parameters
+    ----------
+    x, y : ndarray of float
+        Cell centres.
+    reach : float
+        The distance (metres); a cell at exactly ``reach`` is within it.
+
+    Notes
+    -----
+    The buckets are at least ``reach`` wide, so that the cells within reach of a cell lie
+    in its bucket and the eight around it; at most :data:`_MAX_BUCKETS_ACROSS` across
+    the cells' extent, so that a small reach on a large region does not make a grid
+    larger than the cells. Kept: the cells in bucket order (int32 below 2³¹ cells) and
+    each bucket's first position.
+    """
+
+    def __init__(self, x: np.ndarray, y: np.ndarray, reach: float) -> None:
+        self.x, self.y = x, y
+        self.reach = float(reach)
+        self.x0, self.y0 = float(x.min()), float(y.min())
+        extent = max(float(x.max()) - self.x0, float(y.max()) - self.y0)
+        # a hair over the reach: a cell within reach is never two buckets away by rounding
+        self.size = max(self.reach * (1.0 + 1e-9), extent / _MAX_BUCKETS_ACROSS, 1e-9)
+        self.nx = int((float(x.max()) - self.x0) / self.size) + 1
+        self.ny = int((float(y.max()) - self.y0) / self.size) + 1
+        bx = ((x - self.x0) / self.size).astype(np.int64)
+        by = ((y - self.y0) / self.size).astype(np.int64)
+        self.members, self.start = grouped_positions(bx * self.ny + by, self.nx * self.ny)
+
+    def within(self, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """For each of ``cells`` in turn, the cells within reach of it.
+
+        Returns
+        -------
+        (source, around, d2)
+            Per pair: the position in ``cells`` of the cell reached from, the cell within
+            reach and their squared distance (dx² + dy²), grouped by ``source`` in the
+            order of ``cells``.
+        """
+        source, around, d2 = _cells_within(
+            np.asarray(cells, dtype=np.int64), self.x, self.y, self.reach * self.reach,
+            self.x0, self.y0, self.size, self.nx, self.ny, self.start, self.members,
+        )  # fmt: skip
+        return source, around, d2
+
+
+#: :class:`_CellBuckets` has at most this many buckets across the cells' extent.
+_MAX_BUCKETS_ACROSS = 2048
+
+
+@numba.njit(cache=True, nogil=True)
+def _cells_within(cells, x, y, reach2, x0, y0, size, nx, ny, start, members):  # type: ignore[no-untyped-def]
+    """:meth:`_CellBuckets.within`: two passes over the buckets around each cell, the
+    first counting the pairs, the second writing them."""
+    total = 0
+    source = np.empty(0, np.int64)
+    around = np.empty(0, np.int64)
+    d2 = np.empty(0)
+    for write in range(2):
+        if write:
+            source = np.empty(total, np.int64)
+            around = np.empty(total, np.int64)
+            d2 = np.empty(total)
+            total = 0
+        for k in range(cells.size):
+            cx, cy = x[cells[k]], y[cells[k]]
+            bx, by = int((cx - x0) / size), int((cy - y0) / size)
+            for i in range(max(bx - 1, 0), min(bx + 2, nx)):
+                for j in range(max(by - 1, 0), min(by + 2, ny)):
+                    b = i * ny + j
+                    for q in range(start[b], start[b + 1]):
+                        v = members[q]
+                        dx = x[v] - cx
+                        dy = y[v] - cy
+                        d = dx * dx + dy * dy
+                        if d <= reach2:
+                            if write:
+                                source[total] = k
+                                around[total] = v
+                                d2[total] = d
+                            total += 1
+    return source, around, d2
+
+
+@numba.njit(cache=True, nogil=True)
+def _add_evidence(logit, changed, around, weighed):  # type: ignore[no-untyped-def]
+    """``logit[around] += weighed`` one pair after the other (a cell reached twice gets
+    both, in order) and ``changed[around] = True``."""
+    for k in range(around.size):
+        logit[around[k]] += weighed[k]
+        changed[around[k]] = True
 
 
 class _SpatialBeliefPolicy(_HyperpathPolicy):
@@ -1614,9 +1688,7 @@ class _SpatialBeliefPolicy(_HyperpathPolicy):
         if g.states is not None and ev.plan.states:
             cx, cy = ev.world.cell_xy
             corr = ev.settings.soil[2]
-            self.belief = SpatialSoilBelief(
-                g.states, g.wet_probability, g.via_cell, cx, cy, corr, tree=ev.cell_tree
-            )
+            self.belief = SpatialSoilBelief(g.states, g.wet_probability, g.via_cell, cx, cy, corr)
         self._mark_flow()
 
     def _mark_flow(self) -> None:
@@ -1648,8 +1720,9 @@ class _SpatialBeliefPolicy(_HyperpathPolicy):
         if self.prices is None:
             wet = belief.wet_probability(np.arange(belief.x.size))
             prices = self.prices = BeliefPrices(
-                self.ev.graph, self.ev.plan.options, wet, belief.arc_cell
-            )
+                self.ev.graph, self.ev.plan.options, wet, belief.arc_cell,
+                self.ev.sensor.arcs_by_cell(belief.x.size),
+            )  # fmt: skip
             prices.take_changes()  # from here on, the prices record what they re-price
             # the last search was the plan's, on the planner's own costs
             planned = self.ev.planner.hyperstar.C
@@ -1864,12 +1937,21 @@ class _Sensor:
         self.radius = float(radius_m)
         self._cache: dict[int, np.ndarray] = {}
         self._lock = threading.Lock()
+        self._by_cell: tuple[np.ndarray, np.ndarray] | None = None
         if self.radius > 0:
             from scipy.spatial import cKDTree
 
             self.tree = cKDTree(np.column_stack([cell_x, cell_y]))
-            # the arcs by crossed cell: cell c's are by_cell[starts[c]:starts[c + 1]]
-            self.by_cell, self.starts = grouped_positions(graph.via_cell, cell_x.size)
+            self.arcs_by_cell(cell_x.size)
+
+    def arcs_by_cell(self, n_cells: int) -> tuple[np.ndarray, np.ndarray]:
+        """The arcs grouped by the cell they cross, ``(positions, starts)`` of
+        :func:`grouped_positions` (cell c's are ``positions[starts[c]:starts[c + 1]]``):
+        built once, on first use, and shared by every evaluator of the graph."""
+        with self._lock:
+            if self._by_cell is None:
+                self._by_cell = grouped_positions(self.g.via_cell, n_cells)
+            return self._by_cell
 
     def at(self, node: int) -> np.ndarray:
         """The arcs sensed at ``node`` (sorted, unique)."""
@@ -1882,8 +1964,9 @@ class _Sensor:
                 self.tree.query_ball_point(self.g.link_xy[node], self.radius), dtype=np.int64
             )
             if cells.size:
-                parts = [self.by_cell[self.starts[c] : self.starts[c + 1]] for c in cells]
-                out = np.unique(np.concatenate([out, *parts]))
+                assert self._by_cell is not None
+                around = positions_in_groups(*self._by_cell, cells)
+                out = np.unique(np.concatenate([out, around]))
         with self._lock:
             self._cache[node] = out
         return out

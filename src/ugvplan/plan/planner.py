@@ -62,7 +62,7 @@ import pandas as pd
 
 from ugvplan.engine import index_dtype, search_floats
 from ugvplan.engine.hyperstar import HyperpathResult, HyperstarGraph, SearchMemory
-from ugvplan.engine.shortest import ShortestPaths
+from ugvplan.engine.shortest import ShortestPaths, grouped_positions, positions_in_groups
 from ugvplan.errors import InputError
 from ugvplan.models.mobility import FLANK_SHARE
 from ugvplan.models.risk import PROBABILITY_MEASURES
@@ -489,10 +489,18 @@ class BeliefPrices:
         Per arc, the index into ``wet`` of its place (the cell it crosses: the graph's
         ``via_cell``; ``arange(n_arcs)`` for a belief per arc). The belief is kept per
         place, not per arc: on a big graph that is tens of megabytes less per thread.
+    by_place : (ndarray, ndarray), optional
+        The arcs grouped by place, ``grouped_positions(place, wet.size)`` (an evaluator's,
+        shared by its realizations); computed here when not given.
     """
 
     def __init__(
-        self, graph: PlanningGraph, options: PlannerOptions, wet: np.ndarray, place: np.ndarray
+        self,
+        graph: PlanningGraph,
+        options: PlannerOptions,
+        wet: np.ndarray,
+        place: np.ndarray,
+        by_place: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> None:
         if graph.states is None:
             raise ValueError("prices under a belief need a graph with per-state costs")
@@ -502,6 +510,9 @@ class BeliefPrices:
         self.place = np.asarray(place)
         if self.place.shape != graph.C.shape:
             raise ValueError(f"place must give one index per arc ({graph.C.size})")
+        if by_place is None:
+            by_place = grouped_positions(self.place, self.wet.size)
+        self.by_place = by_place
         # the places some arc is priced at: whether the belief mixes the states is asked
         # of them only (what under_belief sees)
         self._priced_places = np.flatnonzero(np.bincount(self.place, minlength=self.wet.size))
@@ -532,29 +543,23 @@ class BeliefPrices:
         return _mixes_states(self.wet[self._priced_places])
 
     def update(self, places: np.ndarray, wet: np.ndarray) -> np.ndarray | slice:
-        """Set P(wet) of ``places`` to ``wet`` and price their arcs again; every arc when
-        the belief starts or stops weighing both states (under_belief prices a certain
-        belief by the state's own arrays). Returns the arcs priced (``slice(None)``:
-        all)."""
+        """Set P(wet) of ``places`` (unique) to ``wet`` and price their arcs again; every
+        arc when the belief starts or stops weighing both states (under_belief prices a
+        certain belief by the state's own arrays). Returns the arcs priced, place by
+        place (``slice(None)``: all)."""
         self.wet[places] = wet
         if not (self._mixed and self._mixes()):
             self._price_all()
             return slice(None)
-        moved = np.zeros(self.wet.size, dtype=bool)
-        moved[places] = True
-        arcs = np.flatnonzero(moved[self.place])
+        arcs = positions_in_groups(*self.by_place, places)
         b, st, g = self.base, self.base.states, self.graph
         assert st is not None
         before = self.costs[arcs]
-        C, D, p_block, passable = _price_under_belief(
-            self.wet[self.place[arcs]],
-            BELIEF_EPS,
-            st.C[:, arcs],
-            st.D[:, arcs],
-            st.p_block[:, arcs],
-            b.C[arcs],
-        )
-        g.C[arcs], g.D[arcs], g.p_block[arcs] = C, D, p_block
+        passable = _reprice_under_belief(
+            arcs, self.wet, self.place, BELIEF_EPS, st.C, st.D, st.p_block, b.C, g.C, g.D,
+            g.p_block,
+        )  # fmt: skip
+        C, p_block = g.C[arcs], g.p_block[arcs]
         g.allowed[arcs] = allowed_arcs(p_block, b.R_max[arcs], self.options) & passable
         self.costs[arcs] = priced_costs(C, b.p[arcs], p_block, self.options)
         if self._changes is not None:  # int32 positions where they fit: it is kept a while
@@ -651,38 +656,58 @@ def _price_under_belief(wet, eps, C, D, p_block, C_pooled):  # type: ignore[no-u
     (C, D, p_block, passable)
     """
     n = wet.size
-    inf = np.inf
     C_out = np.empty(n, np.float32)
     D_out = np.empty(n, np.float32)
     p_out = np.empty(n, np.float32)
     passable = np.empty(n, np.bool_)
     for a in range(n):
-        wa = wet[a]
-        if wa <= eps:
-            wa = 0.0
-        elif wa >= 1.0 - eps:
-            wa = 1.0
-        p_out[a] = (1.0 - wa) * np.float64(p_block[0, a]) + wa * np.float64(p_block[1, a])
-        c = inf
-        top = -inf
-        for k in range(2):
-            if (wa < 1.0) if k == 0 else (wa > 0.0):
-                ck = C[k, a]
-                if ck < c:
-                    c = ck
-                if ck < inf:
-                    t = ck + D[k, a]  # in the input's precision, as numpy sums it
-                    if t > top:
-                        top = t
-        if c < inf:
-            C_out[a] = c
-            D_out[a] = top - c  # exact float32 values: one rounding, as in float32
-            passable[a] = True
-        else:
-            C_out[a] = C_pooled[a]
-            D_out[a] = inf
-            passable[a] = False
+        C_out[a], D_out[a], p_out[a], passable[a] = _price_arc(
+            a, wet[a], eps, C, D, p_block, C_pooled
+        )
     return C_out, D_out, p_out, passable
+
+
+@nb.njit(cache=True, nogil=True)
+def _reprice_under_belief(  # type: ignore[no-untyped-def]
+    arcs, wet, place, eps, C, D, p_block, C_pooled, C_out, D_out, p_out
+):
+    """:func:`_price_under_belief` of ``arcs`` only, at P(wet) ``wet[place[arc]]``,
+    written into ``C_out``, ``D_out`` and ``p_out`` at the arcs (arrays over every arc).
+    Returns whether each of ``arcs`` is passable."""
+    passable = np.empty(arcs.size, np.bool_)
+    for q in range(arcs.size):
+        a = arcs[q]
+        C_out[a], D_out[a], p_out[a], passable[q] = _price_arc(
+            a, wet[place[a]], eps, C, D, p_block, C_pooled
+        )
+    return passable
+
+
+@nb.njit(cache=True, nogil=True)
+def _price_arc(a, wa, eps, C, D, p_block, C_pooled):  # type: ignore[no-untyped-def]
+    """Arc ``a`` priced at P(wet) ``wa`` (:func:`_price_under_belief`): its C, D,
+    p_block and whether it is passable."""
+    inf = np.inf
+    if wa <= eps:
+        wa = 0.0
+    elif wa >= 1.0 - eps:
+        wa = 1.0
+    p = (1.0 - wa) * np.float64(p_block[0, a]) + wa * np.float64(p_block[1, a])
+    c = inf
+    top = -inf
+    for k in range(2):
+        if (wa < 1.0) if k == 0 else (wa > 0.0):
+            ck = C[k, a]
+            if ck < c:
+                c = ck
+            if ck < inf:
+                t = ck + D[k, a]  # in the input's precision, as numpy sums it
+                if t > top:
+                    top = t
+    if c < inf:
+        # exact float32 values: one rounding, as in float32
+        return c, top - c, p, True
+    return C_pooled[a], inf, p, False
 
 
 def allowed_arcs(p_block: np.ndarray, R_max: np.ndarray, options: PlannerOptions) -> np.ndarray:
