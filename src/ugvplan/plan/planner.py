@@ -515,7 +515,7 @@ class BeliefPrices:
         self.by_place = by_place
         # the places some arc is priced at: whether the belief mixes the states is asked
         # of them only (what under_belief sees)
-        self._priced_places = np.flatnonzero(np.bincount(self.place, minlength=self.wet.size))
+        self._priced_places = np.flatnonzero(np.diff(self.by_place[1]))  # groups not empty
         self._changes: list[tuple[np.ndarray, np.ndarray]] | None = None
         self._price_all()
 
