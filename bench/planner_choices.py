@@ -51,6 +51,11 @@ VARIANTS = {
     "λ=1, β=16, n_mean": dict(exposure_weight=1.0, block_price=16.0, risk_measure="n_mean"),
     "λ=0.5, β=16, n_mean": dict(exposure_weight=0.5, block_price=16.0, risk_measure="n_mean"),
     "λ=1, β=64": dict(exposure_weight=1.0, block_price=64.0),
+    "λ=1, β=256": dict(exposure_weight=1.0, block_price=256.0),
+    "λ=1, β=16, p_block ≤ 0.25": dict(exposure_weight=1.0, block_price=16.0,
+                                      max_block_probability=0.25),
+    "λ=1, β=16, p_block ≤ 0.1": dict(exposure_weight=1.0, block_price=16.0,
+                                     max_block_probability=0.1),
     "λ=2, β=4": dict(exposure_weight=2.0, block_price=4.0),
     "λ=4, β=4": dict(exposure_weight=4.0, block_price=4.0),
 }  # fmt: skip
