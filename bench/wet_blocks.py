@@ -56,7 +56,8 @@ def least_blocks(ev: Evaluator, p_block: np.ndarray) -> tuple[float, float]:
 
 def sensed_blocked(ev: Evaluator, run: Run, t_arc: np.ndarray) -> np.ndarray:
     """The arcs a run sensed blocked: those impassable among the arcs sensed at the start
-    and at the head of every arc it drove."""
+    and at the head of every arc it drove (an arc it backed out along counted at its head,
+    where it had stood: the run's arcs do not say which were driven backwards)."""
     g = ev.graph
     nodes = np.unique(np.concatenate([[g.origin], g.head[np.asarray(run.arcs, dtype=np.int64)]]))
     sensed = np.unique(np.concatenate([ev.sensor.at(int(n)) for n in nodes]))
