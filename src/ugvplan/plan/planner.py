@@ -1574,12 +1574,16 @@ def likely_routes(
 
 @nb.njit(cache=True, nogil=True)
 def _most_probable_kernel(order, tail, head, log_share, origin, n_nodes):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """Per node, the last arc of its most probable route from ``origin`` (-1: none), over
+    the arcs ``order`` (in topological order) whose log shares ``log_share`` are given
+    in the same order."""
     best = np.full(n_nodes, -np.inf)
     pred = np.full(n_nodes, -1, dtype=np.int64)
     best[origin] = 0.0
-    for a in order:
+    for k in range(order.size):
+        a = order[k]
         i, j = tail[a], head[a]
-        v = best[i] + log_share[a]
+        v = best[i] + log_share[k]
         if v > best[j]:
             best[j] = v
             pred[j] = a
@@ -1601,9 +1605,10 @@ def most_likely_route(
     if flow.size == 0:
         return np.empty(0, np.int64)
     order = flow[np.argsort(-result.u[graph.tail[flow]], kind="stable")]
-    y = result.y[graph.tail]
+    # the log share P(a)/y(tail a) of the arcs with flow only, in their order
+    y = result.y[graph.tail[order]]
     with np.errstate(divide="ignore", invalid="ignore"):
-        log_share = np.where(y > 0, np.log(result.P / np.where(y > 0, y, 1.0)), -np.inf)
+        log_share = np.where(y > 0, np.log(result.P[order] / np.where(y > 0, y, 1.0)), -np.inf)
     pred = _most_probable_kernel(order, graph.tail, graph.head, log_share, origin, graph.n_nodes)
     route = []
     node = graph.destination
