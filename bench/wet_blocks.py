@@ -47,8 +47,6 @@ from ugvplan.plan.planner import KIND_MANEUVER
 STRATEGIES = ("hyperpath_belief", "soil_clairvoyant", "replanning_route")
 #: Bin edges of the calibration table (0 on its own: the arcs that never block).
 BINS = np.array([0.0, 1e-9, 0.05, 0.1, 0.2, 0.3, 0.5, 0.7, 0.9, 1.0 + 1e-9])
-
-
 #: Distance bins [m] between the cells of two arcs, for the lift of :class:`BlockLift`.
 LIFT_BINS = (0.0, 60.0, 150.0, 300.0, 600.0)
 #: Heading bins of a maneuver (the direction from the cell it leaves to the cell it enters).
@@ -59,8 +57,8 @@ class BlockLift:
     """Accumulates, over wet realizations, how much a blocked arc raises the chance that
     other arcs block beyond the map's wet p_block (maneuvers with 0 < p_block < 1 only):
     for arcs of the same heading (within 15°), of the opposite heading, and of any, through
-    the same cell or cells a distance apart. A DEM error steepens a maneuver and flattens
-    the one the other way, so a lift that only same-heading arcs show is the error's."""
+    the same cell or cells a distance apart (a slope error steepens a maneuver and flattens
+    the one the other way: the split by heading tells whether a lift is directional)."""
 
     def __init__(self, ev: Evaluator, p_block_wet: np.ndarray) -> None:
         g = ev.graph
@@ -76,6 +74,8 @@ class BlockLift:
         self.shape = (cells.size, HEADINGS)
         self.expected = np.bincount(self.group, weights=self.p, minlength=cells.size * HEADINGS)
         self.expected = self.expected.reshape(self.shape)
+        self.expected_any = self.expected.sum(axis=1)  # per cell, whatever the heading
+        self.flip = (np.arange(HEADINGS) + HEADINGS // 2) % HEADINGS  # the opposite heading
         xy = np.c_[cx[cells], cy[cells]]
         tree = cKDTree(xy)
         self.pairs = []
@@ -93,9 +93,8 @@ class BlockLift:
         n = self.shape[0] * HEADINGS
         k = np.bincount(self.group, weights=b, minlength=n).reshape(self.shape)
         own = np.bincount(self.group, weights=b * self.p, minlength=n).reshape(self.shape)
-        s = self.expected
-        flip = (np.arange(HEADINGS) + HEADINGS // 2) % HEADINGS
-        kt, st = k.sum(axis=1), s.sum(axis=1)
+        s, st, flip = self.expected, self.expected_any, self.flip
+        kt = k.sum(axis=1)
         self.same_cell += [
             (np.sum(k * (k - 1)), np.sum(k * s - own)),
             (np.sum(k * k[:, flip]), np.sum(k * s[:, flip])),
@@ -182,8 +181,10 @@ def main() -> None:
         impassable = ~np.isfinite(real.t_arc)
         arcs[s] += np.bincount(bins[s], minlength=n_bins)[:n_bins]
         hits[s] += np.bincount(bins[s], weights=impassable, minlength=n_bins)[:n_bins]
+        if s == 0:
+            continue
         oracle = ev._oracle(real)
-        if s == 0 or not oracle.arrived:
+        if not oracle.arrived:
             continue
         wet_runs += 1
         for name in args.strategies:

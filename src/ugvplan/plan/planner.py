@@ -1044,6 +1044,14 @@ def _clean_arrival(order, tail, head, P, y, clean, origin, dest):  # type: ignor
     return w[dest]
 
 
+def flow_order(graph: PlanningGraph, result: HyperpathResult) -> np.ndarray:
+    """The arcs with flow (P > 0) in a topological order of the hyperpath: by decreasing
+    label of their tail (ties in arc order)."""
+    flow = np.flatnonzero(result.P > 0)
+    order: np.ndarray = flow[np.argsort(-result.u[graph.tail[flow]], kind="stable")]
+    return order
+
+
 def strategy_stats(
     graph: PlanningGraph, result: HyperpathResult, n_links: int | None = None
 ) -> dict:
@@ -1062,8 +1070,7 @@ def strategy_stats(
     flow = P > 0
     Pf = P[flow]
     clean = graph.p_block == 0
-    ids = np.flatnonzero(flow)
-    order = ids[np.argsort(-result.u[graph.tail[ids]], kind="stable")]
+    order = flow_order(graph, result)
     p_clean = _clean_arrival(
         order, graph.tail, graph.head, P, result.y, clean, graph.origin, graph.destination
     )
@@ -1557,8 +1564,7 @@ def likely_routes(
     """
     origin = graph.origin if origin is None else int(origin)
     P, y = result.P, result.y
-    flow = np.flatnonzero(P > 0)
-    order = flow[np.argsort(-result.u[graph.tail[flow]], kind="stable")]
+    order = flow_order(graph, result)
     best: dict[int, list[tuple[float, tuple]]] = {origin: [(1.0, ())]}
     for a in order:
         i, j = int(graph.tail[a]), int(graph.head[a])
@@ -1601,10 +1607,9 @@ def most_likely_route(
     the strategy does not reach the destination.
     """
     origin = graph.origin if origin is None else int(origin)
-    flow = np.flatnonzero(result.P > 0)
-    if flow.size == 0:
+    order = flow_order(graph, result)
+    if order.size == 0:
         return np.empty(0, np.int64)
-    order = flow[np.argsort(-result.u[graph.tail[flow]], kind="stable")]
     # the log share P(a)/y(tail a) of the arcs with flow only, in their order
     y = result.y[graph.tail[order]]
     with np.errstate(divide="ignore", invalid="ignore"):
