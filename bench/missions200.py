@@ -29,7 +29,7 @@ the per-mission job times.
 Usage::
 
     .venv/bin/python bench/missions200.py [-n] [--per-job 2] [--realizations 20]
-        [--missions 200] [--workdir DIR]
+        [--missions 200] [--workdir DIR] [--evaluate-threads 1]
 """
 
 from __future__ import annotations
@@ -128,6 +128,11 @@ def report(results: Path, elapsed: float, n: int, per_job: int) -> None:
         print(f"  {rule:24s} {per_mission[rule]:8.2f} s   {group.loc[rule, 'max_rss']:8.0f} MB")
     print(f"  total {per_mission.sum():.2f} s per mission")
     print(f"region stages (once): {once.sum():.0f} s of job time")
+    summed = float(jobs["s"].sum())
+    print(
+        f"wall time {elapsed:.0f} s = {elapsed / (summed / 2):.2f}x the job time summed over "
+        f"2 cores ({summed:.0f} s / 2)"
+    )
     missions, nodes = PROJECT
     groups = math.ceil(missions / per_job)
     rounds = math.ceil(groups / nodes)
@@ -147,6 +152,9 @@ def main() -> None:
                     help="missions_per_job (on 25 GB at most 9 fit on the square)")  # fmt: skip
     ap.add_argument("--realizations", type=int, default=20, help="held-out realizations")
     ap.add_argument("--workdir", type=Path, default=None, help="default a temporary folder")
+    ap.add_argument("--evaluate-threads", type=int, default=None,
+                    help="threads of an evaluate_batch job (snakemake --set-threads; default "
+                         "the rule's 2: one job at a time on 2 cores)")  # fmt: skip
     args = ap.parse_args()
     workdir = (args.workdir or Path(tempfile.mkdtemp(prefix=f"{CASE}-"))).resolve()
     r = write_config(workdir, args.missions, args.per_job, args.realizations)
@@ -161,6 +169,8 @@ def main() -> None:
         "--configfile", str(workdir / "config.yaml"), "--replace-workflow-config",
         "--cores", "2", "--resources", f"mem_mb={limit}",
     ]  # fmt: skip
+    if args.evaluate_threads is not None:
+        cmd += ["--set-threads", f"evaluate_batch={args.evaluate_threads}"]
     if args.dry_run:
         proc = subprocess.run([*cmd, "-n"], cwd=workdir, capture_output=True, text=True)
         text = proc.stdout + proc.stderr
