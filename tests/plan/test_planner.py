@@ -563,3 +563,43 @@ def test_each_soil_state_is_planned_on_its_own_costs(terrain) -> None:
         assert only.result.origin_cost == pytest.approx(
             plan.states[name].result.origin_cost, rel=1e-6
         )
+
+
+def test_graph_built_chunk_by_chunk_is_the_graph_built_at_once(terrain, monkeypatch) -> None:
+    """The maneuver arcs' columns, the pooled costs and the heuristic's consistency check
+    go chunk by chunk (planner.CHUNK_ROWS) to bound their temporaries on big regions: with
+    chunks of 7 rows (many, the last one short) every array of the graph is the same as
+    with one chunk, on a risk field that differs from cell to cell (the flank shares, the
+    via cell's risk and the lengths all enter p)."""
+    import ugvplan.plan.planner as planner
+
+    graph, vehicle, _, _ = terrain
+    risk = _risk(graph, np.random.default_rng(5).uniform(0, 1, len(graph.cells)))
+    s = locate_cell(graph, X0 + 20, Y0 + 130)
+    g = locate_cell(graph, X0 + 130, Y0 + 20)
+
+    def built(rows: int):
+        monkeypatch.setattr(planner, "CHUNK_ROWS", rows)
+        data = _data(terrain, risk)
+        return build_planning_graph(data, data.cell_risk("p_mean"), s, g, vehicle.v_max_mps)
+
+    whole, chunked = built(1 << 30), built(7)
+    assert whole.n_arcs > 1000 and whole.heuristic_kind == "euclidean"
+    for f in dataclasses.fields(whole):
+        a, b = getattr(whole, f.name), getattr(chunked, f.name)
+        if f.name == "states":
+            for k in ("C", "D", "p_block", "mean"):
+                np.testing.assert_array_equal(getattr(a, k), getattr(b, k))
+        elif isinstance(a, np.ndarray):
+            assert a.dtype == b.dtype, f.name
+            np.testing.assert_array_equal(a, b, err_msg=f.name)
+        else:
+            assert a == b, f.name
+    # the consistency check counts the same arcs in chunks as at once
+    h = whole.heuristic.copy()
+    h[whole.head[::5]] += 1e3  # breaks the bound on the arcs into those nodes
+    expected = int(
+        np.count_nonzero(h[whole.tail] + whole.C < h[whole.head] - 1e-9 * np.maximum(whole.C, 1.0))
+    )
+    assert expected > 0
+    assert planner._inconsistent_arcs(h, whole.tail, whole.head, whole.C) == expected

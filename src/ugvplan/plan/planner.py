@@ -51,7 +51,7 @@ import functools
 import logging
 import math
 import threading
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from typing import TYPE_CHECKING
 
@@ -825,31 +825,23 @@ def build_planning_graph(
     C = cat(mc[mid], c_dep[dep], c_arr[arr])
     D = cat(costs["D_s"][mid], hc["D_depart_s"][dep], hc["D_arrive_s"][arr])
     p_block = cat(costs["p_block"][mid], hc["p_block_depart"][dep], hc["p_block_arrive"][arr])
+    del costs, mc, keep  # the pooled costs of every maneuver (0.9 GB on the whole tile)
 
     # risk of each piece: the crossed cell, and the flanking edge of ring-2 halves
     flank_r, ring2 = _piece_risk(links, cell_risk)
     share = np.where(ring2, FLANK_SHARE, 0.0)
-    a_in, a_out = m_in[mid], m_out[mid]
-    l_in, l_out = 0.5 * llen[a_in], 0.5 * llen[a_out]
-    rj = cell_risk[m_via[mid]]
-    p_m = (
-        l_in * ((1 - share[a_in]) * rj + share[a_in] * flank_r[a_in])
-        + l_out * ((1 - share[a_out]) * rj + share[a_out] * flank_r[a_out])
-    ) / (l_in + l_out)
-    r_m = np.maximum(rj, np.maximum(flank_r[a_in], flank_r[a_out]))
+    arcs = _maneuver_arcs(mid, man, links, cell_risk, share, flank_r)
     # terminal halves: their start/goal cell carries no risk, their flanking edge does
-    p_d, p_a = share[dep] * flank_r[dep], share[arr] * flank_r[arr]
-    p = cat(p_m, p_d, p_a)
-    R_max = cat(r_m, flank_r[dep], flank_r[arr])
-
+    p = cat(arcs["p"], share[dep] * flank_r[dep], share[arr] * flank_r[arr])
+    R_max = cat(arcs["R_max"], flank_r[dep], flank_r[arr])
     kind = cat(np.full(n_m, KIND_MANEUVER), np.full(n_d, KIND_DEPART),
                np.full(n_a, KIND_ARRIVE), np.int8)  # fmt: skip
     ref = cat(mid, dep, arr, index_dtype(max(n_links, mid.size)))
-    length = cat(l_in + l_out, 0.5 * llen[dep], 0.5 * llen[arr])
-    from_cell = cat(lf[a_in], np.full(n_d, start_cell), lf[arr], np.int32)
+    length = cat(arcs["length_m"], 0.5 * llen[dep], 0.5 * llen[arr])
+    from_cell = cat(arcs["from_cell"], np.full(n_d, start_cell), lf[arr], np.int32)
     via_cell = cat(m_via[mid], np.full(n_d, start_cell), lt[arr], np.int32)
-    to_cell = cat(lt[a_out], lt[dep], lt[arr], np.int32)
-    del a_in, a_out, l_in, l_out, rj, p_m, r_m
+    to_cell = cat(arcs["to_cell"], lt[dep], lt[arr], np.int32)
+    del arcs
 
     allowed = allowed_arcs(p_block, R_max, options)
     states = _state_costs(data, mid, dep, arr, cat)
@@ -873,12 +865,12 @@ def build_planning_graph(
         # The bound holds when every passable half-segment takes at least its horizontal
         # length over v_max (the speed model's top speed). Check it on every arc (O(m));
         # an inconsistent bound would change P, so fall back to none.
-        bad = h[tail] + C < h[head] - 1e-9 * np.maximum(C, 1.0)
-        if bad.any():
+        bad = _inconsistent_arcs(h, tail, head, C)
+        if bad:
             log.warning(
                 "straight-line heuristic inconsistent on %d arcs (time below distance / "
                 "top speed %.3f m/s); planning without a heuristic",
-                int(bad.sum()),
+                bad,
                 v_max_mps,
             )
             h = np.zeros(n_links + 2)
@@ -915,6 +907,72 @@ def build_planning_graph(
     )
 
 
+#: Arcs or maneuvers whose columns are computed at a time where a step over every one at
+#: once would hold float64 temporaries over all of them (on the whole tile's 44 M arcs
+#: 0.35 GB each): :func:`_maneuver_arcs`, :func:`_inconsistent_arcs`,
+#: :func:`_pool_in_chunks`. The values are the same, element by element.
+CHUNK_ROWS = 1 << 22
+
+
+def _chunks(n: int) -> Iterator[slice]:
+    """Slices of :data:`CHUNK_ROWS` covering ``range(n)``."""
+    for start in range(0, n, CHUNK_ROWS):
+        yield slice(start, min(start + CHUNK_ROWS, n))
+
+
+def _maneuver_arcs(
+    mid: np.ndarray,
+    maneuvers: pd.DataFrame,
+    links: pd.DataFrame,
+    cell_risk: np.ndarray,
+    share: np.ndarray,
+    flank_r: np.ndarray,
+) -> dict[str, np.ndarray]:
+    """The columns of the maneuver arcs ``mid`` that combine their two half-links: the
+    length-weighted exposure ``p`` of the via cell and of the flanking edges (each
+    half-link's ``share`` on its flank), the largest risk ``R_max``, the horizontal length
+    (half of each link) and the cells they come from and go to; float32 and int32, chunk by
+    chunk (:data:`CHUNK_ROWS`)."""
+    m_in = maneuvers["in_link"].to_numpy()
+    m_out = maneuvers["out_link"].to_numpy()
+    m_via = maneuvers["via_cell"].to_numpy()
+    lf = links["from_cell"].to_numpy()
+    lt = links["to_cell"].to_numpy()
+    llen = links["length_m"].to_numpy(np.float64)
+    n = mid.size
+    out = {
+        "p": np.empty(n, np.float32),
+        "R_max": np.empty(n, np.float32),
+        "length_m": np.empty(n, np.float32),
+        "from_cell": np.empty(n, np.int32),
+        "to_cell": np.empty(n, np.int32),
+    }
+    for part in _chunks(n):
+        ids = mid[part]
+        a_in, a_out = m_in[ids], m_out[ids]
+        l_in, l_out = 0.5 * llen[a_in], 0.5 * llen[a_out]
+        rj = cell_risk[m_via[ids]]
+        out["p"][part] = (
+            l_in * ((1 - share[a_in]) * rj + share[a_in] * flank_r[a_in])
+            + l_out * ((1 - share[a_out]) * rj + share[a_out] * flank_r[a_out])
+        ) / (l_in + l_out)
+        out["R_max"][part] = np.maximum(rj, np.maximum(flank_r[a_in], flank_r[a_out]))
+        out["length_m"][part] = l_in + l_out
+        out["from_cell"][part] = lf[a_in]
+        out["to_cell"][part] = lt[a_out]
+    return out
+
+
+def _inconsistent_arcs(h: np.ndarray, tail: np.ndarray, head: np.ndarray, C: np.ndarray) -> int:
+    """How many arcs break the straight-line bound's consistency, h(tail) + C < h(head)
+    (less a 10⁻⁹ relative tolerance), chunk by chunk (:data:`CHUNK_ROWS`)."""
+    bad = 0
+    for part in _chunks(tail.size):
+        c = C[part]
+        bad += int(np.count_nonzero(h[tail[part]] + c < h[head[part]] - 1e-9 * np.maximum(c, 1.0)))
+    return bad
+
+
 def pooled_costs(data: RegionData, wet_probability: float) -> tuple[dict, dict]:
     """The pooled C, D and p_block of the maneuvers (``C_s``, ``D_s``, ``p_block``) and of
     the half-links (``C_depart_s``, …) at the prior ``wet_probability``, from the per-state
@@ -930,12 +988,29 @@ def pooled_costs(data: RegionData, wet_probability: float) -> tuple[dict, dict]:
             for k, u in (("C", "_s"), ("D", "_s"), ("p_block", ""))
         }
         return man, half
-    man = pool_states(data.costs, wet_probability)
+    man = _pool_in_chunks(data.costs, wet_probability)
     half = {
         **pool_states(data.half_costs, wet_probability, "depart"),
         **pool_states(data.half_costs, wet_probability, "arrive"),
     }
     return man, half
+
+
+def _pool_in_chunks(costs: pd.DataFrame, wet_probability: float) -> dict:
+    """:func:`ugvplan.models.costs.pool_states` of the maneuver costs, chunk by chunk
+    (:data:`CHUNK_ROWS`), into arrays over every maneuver: the same values (it works row
+    by row), without its float64 temporaries over every maneuver at once."""
+    from ugvplan.models.costs import pool_states
+
+    columns = {c: costs[c].to_numpy() for c in costs.columns}
+    out: dict[str, np.ndarray] = {}
+    for part in _chunks(len(costs)):
+        pooled = pool_states({c: v[part] for c, v in columns.items()}, wet_probability)
+        if not out:
+            out = {k: np.empty(len(costs), dtype=v.dtype) for k, v in pooled.items()}
+        for k, v in pooled.items():
+            out[k][part] = v
+    return out or pool_states(costs, wet_probability)
 
 
 def _state_costs(

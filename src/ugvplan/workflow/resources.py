@@ -17,7 +17,9 @@ from ugvplan.errors import InputError
 #: grew from 0.45 to 0.78 GB from 2 to 10 member batches on the 100 km² square).
 #: ``plan`` was refitted on the tile's plan job once it dropped the region's tables
 #: before planning: 11.26 GB on 74.2 M maneuvers (16.5 GB before, above the previous
-#: estimate of 9.9 GB).
+#: estimate of 9.9 GB). Its benchmark file had missed the peak of the graph's build:
+#: sampled every 0.2 s (bench/peak_rss.py) the job took 13,653 MiB, and 11,829 MiB once the
+#: graph is built chunk by chunk; 175 bytes per maneuver put it 10 % under the estimate.
 JOB_MEMORY = {
     "tessellate": (800, 70, 0),
     "visibility": (500, 0, 650),
@@ -25,7 +27,7 @@ JOB_MEMORY = {
     "member_times": (550, 140, 0),
     "aggregate_risk": (400, 0, 2300),
     "aggregate_costs": (900, 0, 0),
-    "plan": (650, 160, 0),
+    "plan": (650, 175, 0),
     "evaluate": (900, 300, 0),
     "region_maps": (1200, 58, 0),
 }
