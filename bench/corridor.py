@@ -43,6 +43,9 @@ from ugvplan.plan.mission import read_region
 from ugvplan.plan.planner import Planner, PlanningGraph
 from ugvplan.settings import RegionSettings
 
+#: The node sets of :func:`node_sets`.
+KINDS = ("settled", "ellipse", "paced")
+
 
 def pace_bound_to_goal(graph: PlanningGraph, links: pd.DataFrame, weight: float) -> np.ndarray:
     """Per planner node, a lower bound of the planner cost at exposure weight ``weight``
@@ -72,21 +75,24 @@ def pace_bound_to_goal(graph: PlanningGraph, links: pd.DataFrame, weight: float)
     return node
 
 
-def shares(
+def node_sets(
     graph: PlanningGraph, result: HyperpathResult, to_goal: np.ndarray
-) -> tuple[float, float, float]:
-    """The share of the graph's nodes the search settled, the share in the ellipse of
-    the straight-line bound at its origin label and the share that the cells' pace bound
-    to the goal (:func:`pace_bound_to_goal`) and the straight line from the start keep."""
-    U = float(result.origin_cost)
+) -> dict[str, np.ndarray]:
+    """The nodes the search settled, the nodes in the ellipse of the straight-line bound at
+    its origin label, and the nodes that the cells' pace bound to the goal
+    (:func:`pace_bound_to_goal`) and the straight line from the start keep (bool masks)."""
+    U = float(result.origin_cost) * (1 + 1e-9)
     h = graph.heuristic
-    settled = np.isfinite(result.u) & (result.u + h <= U * (1 + 1e-9))
-    paced = to_goal + h <= U * (1 + 1e-9)
     xy = graph.link_xy
-    to_goal = np.min([np.hypot(xy[:, 0] - gx, xy[:, 1] - gy) for gx, gy in graph.goal_xy], axis=0)
+    to_nearest_goal = np.min(
+        [np.hypot(xy[:, 0] - gx, xy[:, 1] - gy) for gx, gy in graph.goal_xy], axis=0
+    )
     from_start = np.hypot(*(xy - xy[graph.origin]).T)
-    ellipse = (from_start + to_goal) * graph.h_scale <= U
-    return float(settled.mean()), float(ellipse.mean()), float(paced.mean())
+    return {
+        "settled": np.isfinite(result.u) & (result.u + h <= U),
+        "ellipse": (from_start + to_nearest_goal) * graph.h_scale <= U,
+        "paced": to_goal + h <= U,
+    }
 
 
 def main() -> None:
@@ -97,7 +103,7 @@ def main() -> None:
     region = RegionSettings.read(args.region_dir / "region.json")
     v_max = load_vehicle(region.vehicle).v_max_mps
     data = read_region(args.region_dir)
-    rows = []
+    rows, unions = [], []
     for folder in sorted((args.region_dir / "plans").iterdir()):
         if args.missions and folder.name not in args.missions:
             continue
@@ -105,10 +111,10 @@ def main() -> None:
             continue  # a mission that did not plan (its summary says why)
         summary = PlanSummary.read(folder / "summary.json")
         graph = summary.graphs(data, v_max)[0]
-        planner = Planner(graph, summary.options)
         if graph.heuristic_kind == "none":
             print(f"{folder.name}: no straight-line bound; skipped")
             continue
+        planner = Planner(graph, summary.options)
         opts = summary.options
         d = float(np.hypot(*(graph.goal_xy[0] - graph.link_xy[graph.origin])))
         top = max(opts.tradeoff_weights)
@@ -118,33 +124,29 @@ def main() -> None:
         }
         for s, name in enumerate(STATES):
             searches[name] = (planner.in_state(s).hyperpath(), opts.exposure_weight)
+        to_goal = {lam: pace_bound_to_goal(graph, data.links, lam) for _, lam in searches.values()}
+        union = {k: np.zeros(graph.n_nodes, bool) for k in KINDS}
         for what, (res, lam) in searches.items():
-            if res.status != "ok":
-                rows.append({"mission": folder.name, "km": d / 1e3, "search": what})
-                continue
-            to_goal = pace_bound_to_goal(graph, data.links, lam)
-            settled, ellipse, paced = shares(graph, res, to_goal)
-            rows.append(
-                {
-                    "mission": folder.name,
-                    "km": d / 1e3,
-                    "search": what,
-                    "U_s": float(res.origin_cost),
-                    "settled": settled,
-                    "ellipse": ellipse,
-                    "paced": paced,
-                }
-            )
+            row = {"mission": folder.name, "km": d / 1e3, "search": what}
+            if res.status == "ok":
+                sets = node_sets(graph, res, to_goal[lam])
+                row["U_s"] = float(res.origin_cost)
+                for k in KINDS:
+                    row[k] = float(sets[k].mean())
+                    union[k] |= sets[k]
+            rows.append(row)
+        unions.append({"mission": folder.name, **{k: float(union[k].mean()) for k in KINDS}})
         print(f"{folder.name} done", flush=True)
     table = pd.DataFrame(rows)
     with pd.option_context("display.width", 160, "display.max_rows", 500):
         print(table.round(3).to_string(index=False))
         kinds = table["search"].str.split(" ").str[0]
-        print("\nmedian share of nodes (settled / in the ellipse) per search:")
-        print(table.groupby(kinds)[["settled", "ellipse", "paced"]].median().round(3).to_string())
-        union = table.groupby("mission")[["settled", "ellipse", "paced"]].max()
-        print("\nper mission, the union over its searches (what one plan job's corridor holds):")
-        print(union.round(3).to_string())
+        print("\nmedian share of nodes per search:")
+        print(table.groupby(kinds)[list(KINDS)].median().round(3).to_string())
+        print(
+            "\nper mission, the union of its searches' nodes (what one plan job's corridor holds):"
+        )
+        print(pd.DataFrame(unions).set_index("mission").round(3).to_string())
 
 
 if __name__ == "__main__":
