@@ -26,7 +26,7 @@ with rule_logging(snakemake.log[0], "ugvplan.plan.planner", threads=snakemake.th
                 # a missions-file mission rebuilt alone: the summary plan_batch writes
                 **({"batch": True} if p.points.get("batch") else {}),
             },
-            base=MapBase.read(i.dem, i.cells, i.observers, data),
+            base=MapBase(i.dem, i.cells, i.observers, data),
             release_tables=True,  # one mission: the tables go once its graphs are built
         )
     log.info(

@@ -16,7 +16,7 @@ with rule_logging(snakemake.log[0], "ugvplan.plan.planner", threads=snakemake.th
     i, p, o = snakemake.input, job_blocks(snakemake.params), snakemake.output
     data = read_region({k: i[k] for k in REGION_FILES})
     vehicle = load_vehicle(i.vehicle)
-    base = MapBase.read(i.dem, i.cells, i.observers, data)
+    base = MapBase(i.dem, i.cells, i.observers, data)
     plans_dir = Path(o.index).parents[2] / "plans"  # results/<region>/batch/g<group>/
     index = {}
     for name, pts in p.points.items():

@@ -211,7 +211,7 @@ def test_the_maps_of_a_two_leg_mission_and_of_several_goals(region, hmmwv, tmp_p
     from ugvplan.plan.mission import MapBase
 
     data = read_region(region)
-    base = MapBase.read(region / "flat.tif", region / "grid" / "cells.parquet", None, data)
+    base = MapBase(region / "flat.tif", region / "grid" / "cells.parquet", None, data)
     for name, mission in (
         ("detour", Mission(start=START, goals=(END,), via=(TOP,))),
         ("any", Mission(start=START, goals=(FAR, NEAR))),

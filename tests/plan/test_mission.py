@@ -69,12 +69,12 @@ def test_a_short_cost_table_is_named_not_broadcast(region: Path, tmp_path: Path)
 
 def test_a_table_with_other_columns_is_named(region: Path, tmp_path: Path) -> None:
     base = _copy(region, tmp_path)
-    costs = pd.read_parquet(base / "maneuver_costs.parquet").rename(columns={"D_s": "delay"})
-    write_table(costs, base / "maneuver_costs.parquet")
-    assert "missing column D_s" in _fails(base, "costs")
+    costs = pd.read_parquet(base / "maneuver_costs.parquet")
+    write_table(costs.rename(columns={"D_wet_s": "delay"}), base / "maneuver_costs.parquet")
+    assert "missing column D_wet_s" in _fails(base, "costs")
     risk = pd.read_parquet(base / "risk.parquet").drop(columns="cell")
     write_table(risk, base / "risk.parquet")
-    write_table(costs.rename(columns={"delay": "D_s"}), base / "maneuver_costs.parquet")
+    write_table(costs, base / "maneuver_costs.parquet")
     assert "missing column cell" in _fails(base, "risk")
 
 
@@ -91,3 +91,29 @@ def test_a_start_that_is_not_a_point_is_named(region: Path) -> None:
     data = read_region(region)
     with pytest.raises(InputError, match=r"^start: point \(inf, inf\) is not a finite point"):
         plan_region_mission(data, (np.inf, np.inf), (500030.0, 4000030.0), 10.0)
+
+
+def test_a_plan_released_for_writing_writes_the_same_files(region: Path, tmp_path: Path) -> None:
+    """Once a plan is made, what only further searches use goes before it is written
+    (Plan.release_search: the search structures, the soil states' hyperpaths): the plan
+    folder is the same file for file, and a search with the released planner raises."""
+    from ugvplan.plan.mission import write_plan
+
+    data = read_region(region)
+    start, goal = (500010.0, 4000010.0), (500050.0, 4000050.0)
+    kept = plan_region_mission(data, start, goal, 10.0)
+    released = plan_region_mission(data, start, goal, 10.0)
+    assert released.states  # the contingency's routes are written from the states
+    released.release_search()
+    assert all(sp.result is None for sp in released.states.values())
+    for name, plan in (("kept", kept), ("released", released)):
+        write_plan(plan, data, tmp_path / name)
+    for f in ("summary.json", "waypoints.csv", "routes.gpx", "routes.kml"):
+        assert (tmp_path / "kept" / f).read_bytes() == (tmp_path / "released" / f).read_bytes(), f
+    assert "route_if_dry" in (tmp_path / "released" / "routes.gpx").read_text()
+    pd.testing.assert_frame_equal(
+        pd.read_parquet(tmp_path / "kept" / "hyperpath.parquet"),
+        pd.read_parquet(tmp_path / "released" / "hyperpath.parquet"),
+    )
+    with pytest.raises(RuntimeError, match="released"):
+        released.planner.hyperpath()

@@ -565,6 +565,45 @@ def test_each_soil_state_is_planned_on_its_own_costs(terrain) -> None:
         )
 
 
+def _assert_same_graph(a, b) -> None:
+    """Every field of two planning graphs is the same (arrays: values and dtypes)."""
+    for f in dataclasses.fields(a):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        if f.name == "states":
+            for k in ("C", "D", "p_block", "mean"):
+                np.testing.assert_array_equal(getattr(x, k), getattr(y, k))
+        elif isinstance(x, np.ndarray):
+            assert x.dtype == y.dtype, f.name
+            np.testing.assert_array_equal(x, y, err_msg=f.name)
+        else:
+            assert x == y, f.name
+
+
+def test_a_graph_that_releases_the_tables_is_the_same_graph(terrain) -> None:
+    """The last graph built from a region may drop its tables as it goes (a plan job's
+    memory on a big region): the graph is the one built keeping them, the tables are
+    gone afterwards (another build is refused), and a build that fails its checks drops
+    nothing."""
+    graph, vehicle, _, _ = terrain
+    s = locate_cell(graph, X0 + 20, Y0 + 130)
+    g = locate_cell(graph, X0 + 130, Y0 + 20)
+    kept = _data(terrain)
+    expected = build_planning_graph(kept, kept.cell_risk("p_mean"), s, g, vehicle.v_max_mps)
+    assert not kept.arc_tables_released and len(kept.costs) == len(kept.maneuvers) > 0
+    # tables of its own: the build drops the columns of the frames it is given
+    data = dataclasses.replace(kept, costs=kept.costs.copy(), half_costs=kept.half_costs.copy())
+    risk = data.cell_risk("p_mean")
+    with pytest.raises(InputError, match="same cell"):
+        build_planning_graph(data, risk, s, s, vehicle.v_max_mps, release_tables=True)
+    assert not data.arc_tables_released and data.costs.shape == kept.costs.shape
+    released = build_planning_graph(data, risk, s, g, vehicle.v_max_mps, release_tables=True)
+    _assert_same_graph(expected, released)
+    assert data.arc_tables_released
+    assert len(data.costs) == len(data.half_costs) == len(data.maneuvers) == 0
+    with pytest.raises(RuntimeError, match="released"):
+        build_planning_graph(data, risk, s, g, vehicle.v_max_mps)
+
+
 def test_graph_built_chunk_by_chunk_is_the_graph_built_at_once(terrain, monkeypatch) -> None:
     """The maneuver arcs' columns, the pooled costs and the heuristic's consistency check
     go chunk by chunk (planner.CHUNK_ROWS) to bound their temporaries on big regions: with
@@ -585,16 +624,7 @@ def test_graph_built_chunk_by_chunk_is_the_graph_built_at_once(terrain, monkeypa
 
     whole, chunked = built(1 << 30), built(7)
     assert whole.n_arcs > 1000 and whole.heuristic_kind == "euclidean"
-    for f in dataclasses.fields(whole):
-        a, b = getattr(whole, f.name), getattr(chunked, f.name)
-        if f.name == "states":
-            for k in ("C", "D", "p_block", "mean"):
-                np.testing.assert_array_equal(getattr(a, k), getattr(b, k))
-        elif isinstance(a, np.ndarray):
-            assert a.dtype == b.dtype, f.name
-            np.testing.assert_array_equal(a, b, err_msg=f.name)
-        else:
-            assert a == b, f.name
+    _assert_same_graph(whole, chunked)
     # the consistency check counts the same arcs in chunks as at once
     h = whole.heuristic.copy()
     h[whole.head[::5]] += 1e3  # breaks the bound on the arcs into those nodes

@@ -165,7 +165,7 @@ def run(args: argparse.Namespace) -> int:
     options = PlannerOptions.from_config(block)
     dem = args.dem or (region.dem if region and Path(region.dem).exists() else None)
     map_base = (
-        MapBase.read(dem, base / "grid" / "cells.parquet", base / "observers.parquet", data)
+        MapBase(dem, base / "grid" / "cells.parquet", base / "observers.parquet", data)
         if dem
         else None
     )

@@ -484,6 +484,7 @@ class HyperstarGraph:
         # CSC over the usable links: in-links of each node, by increasing link index
         self._in_idx, self._in_ptr = grouped_positions(hd, n, where=F > 0)
         self._labels = node_labels
+        self.searchable = True
         if share_with is None:
             self._new_workspace()
         else:
@@ -491,7 +492,24 @@ class HyperstarGraph:
 
     def _new_workspace(self) -> None:
         """The arrays each query works in (reset per touched node by the kernel)."""
+        self._check_searchable()
         self._ws = _Workspace(self.n_nodes, self.n_links, self._in_idx.shape[0], self._in_idx.dtype)
+
+    def release_search(self) -> None:
+        """Drop the search structure and the workspace, keeping the links, costs ``C`` and
+        preference ``F``: for a graph that will not be queried again (a plan about to be
+        written; on 44 M links about 1.5 GB). A query afterwards raises."""
+        self._in_idx = np.zeros(0, self._in_idx.dtype)
+        self._in_ptr = np.zeros(1, self._in_ptr.dtype)
+        self._ws = _Workspace(0, 0, 0, self._in_idx.dtype)
+        self.searchable = False
+
+    def _check_searchable(self) -> None:
+        if not self.searchable:
+            raise RuntimeError(
+                "this Hyperstar graph's search structure was released (release_search); "
+                "build the graph again to query it"
+            )
 
     def share_workspace(self, other: HyperstarGraph) -> None:
         """Run this graph's queries in ``other``'s workspace from now on.
@@ -509,6 +527,7 @@ class HyperstarGraph:
         """
         if other.n_nodes != self.n_nodes or other.n_links != self.n_links:
             raise InputError("share_workspace: the graphs must have the same nodes and links")
+        other._check_searchable()
         other._ws.fit(self._in_idx.shape[0])
         self._ws = other._ws
 
@@ -795,6 +814,7 @@ class HyperstarGraph:
     ) -> HyperpathResult:
         """One query: fresh, or reusing ``reuse = (previous, below)``'s labels below
         ``below`` (:meth:`repair`)."""
+        self._check_searchable()
         h = self._heuristic(heuristic, o)
         n, m = self.n_nodes, self.n_links
         C = self.C if costs is None else self._checked_costs(costs, "costs")

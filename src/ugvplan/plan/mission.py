@@ -32,6 +32,7 @@ from __future__ import annotations
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, cast
 
@@ -73,19 +74,12 @@ REGION_FILES = {
         ["link", "from_cell", "to_cell", "length_m", "flank_a", "flank_b", "road_speed_mps"],
     ),
     "maneuvers": ("grid/maneuvers.parquet", ["in_link", "out_link", "via_cell"]),
-    "costs": ("maneuver_costs.parquet", ["C_s", "D_s", "p_block", *state_costs_read()]),
+    # the per-state costs alone: the planner pools them at its own prior
+    # (:func:`ugvplan.plan.planner.pooled_costs`), so the tables' pooled columns are not read
+    "costs": ("maneuver_costs.parquet", state_costs_read()),
     "half_costs": (
         "half_costs.parquet",
-        [
-            "C_depart_s",
-            "D_depart_s",
-            "p_block_depart",
-            "C_arrive_s",
-            "D_arrive_s",
-            "p_block_arrive",
-            *state_costs_read("depart"),
-            *state_costs_read("arrive"),
-        ],
+        [*state_costs_read("depart"), *state_costs_read("arrive")],
     ),
     "risk": ("risk.parquet", None),
 }
@@ -282,16 +276,26 @@ class _Leg:
 
 
 def _leg_graphs(
-    data: RegionData, mission: Mission, v_max_mps: float, options: PlannerOptions
+    data: RegionData,
+    mission: Mission,
+    v_max_mps: float,
+    options: PlannerOptions,
+    release_tables: bool = False,
 ) -> list[_Leg]:
     """Every leg of ``mission`` with its planning graph (errors name the point and, with
-    via points, the leg)."""
+    via points, the leg); with ``release_tables`` the region's maneuver tables are dropped
+    from ``data`` while the last leg's graph is built (``build_planning_graph``'s
+    ``release_tables``, which drops nothing before its own checks pass)."""
+    legs = _legs(mission)
     out = []
-    for name, origin, target, labels in _legs(mission):
+    for k, (name, origin, target, labels) in enumerate(legs):
         t0 = time.perf_counter()
+        last = k == len(legs) - 1
         with _naming_leg(name):
             cells, goals, several = _leg_cells(data, origin, target, labels)
-            graph = mission_graph(data, cells[0], cells[1:], v_max_mps, options)
+            graph = mission_graph(
+                data, cells[0], cells[1:], v_max_mps, options, release_tables and last
+            )
         out.append(_Leg(name, origin, cells, goals, several, graph, time.perf_counter() - t0))
     return out
 
@@ -309,9 +313,9 @@ def plan_legs(
     ``work`` with its ``planning_time_s`` (its graph built and planned).
 
     Every leg's graph is built first; with ``release_tables`` the region's maneuver
-    tables are then dropped from ``data`` (:meth:`RegionData.release_arc_tables`) before
-    any leg is planned: for a caller that plans this one mission from ``data`` (on a
-    big region they are the largest part of the memory).
+    tables are dropped from ``data`` (:meth:`RegionData.release_arc_tables`) as the last
+    leg's graph is built, before any leg is planned: for a caller that plans this one
+    mission from ``data`` (on a big region they are the largest part of the memory).
 
     Raises
     ------
@@ -320,9 +324,7 @@ def plan_legs(
         and, with via points, the leg.
     """
     options = options or PlannerOptions()
-    legs = _leg_graphs(data, mission, v_max_mps, options)
-    if release_tables:
-        data.release_arc_tables()
+    legs = _leg_graphs(data, mission, v_max_mps, options, release_tables)
     plans = []
     for leg in legs:
         t0 = time.perf_counter()
@@ -578,33 +580,53 @@ def write_plan(
     return layers
 
 
-@dataclass
 class MapBase:
     """What a plan's map draws besides the plan: the DEM, the cells (with their no-go
-    flag), the observers and the roads. Read once for many missions of a region."""
+    flag), the observers and the roads, from the region's files (``observers`` may be
+    absent).
 
-    dem: Dem
-    cells: gpd.GeoDataFrame
-    observers: pd.DataFrame | None
-    roads: np.ndarray | None = None
+    The files are read on first use (:meth:`load`, which :func:`plan_and_write` calls
+    once the mission is planned) and kept: a job that plans one mission reads them after
+    the region's tables and the plan's searches are gone (on the whole tile 0.8 GB that
+    the graph's build does not then hold), a batch once for all its missions.
+    """
 
-    @classmethod
-    def read(
-        cls, dem: str | Path, cells: str | Path, observers: str | Path | None, data: RegionData
-    ) -> MapBase:
-        """From the region's files (``observers`` may be absent)."""
-        from ugvplan.figures.maps import road_segments
+    def __init__(
+        self, dem: str | Path, cells: str | Path, observers: str | Path | None, data: RegionData
+    ) -> None:
+        self.dem_path = Path(dem)
+        self.cells_path = Path(cells)
+        self.observers_path = None if observers is None else Path(observers)
+        self._data = data  # its links give the roads (its graph, not a reference to it:
+        # releasing the tables replaces the graph)
+
+    def load(self) -> None:
+        """Read every file now (a missing or unreadable one fails here, before a plan
+        folder is written)."""
+        for name in ("dem", "cells", "observers", "roads"):
+            getattr(self, name)
+
+    @cached_property
+    def dem(self) -> Dem:
         from ugvplan.io.raster import read_dem
 
-        obs = None
-        if observers is not None and Path(observers).exists():
-            obs = pd.read_parquet(observers)
-        return cls(
-            dem=read_dem(dem),
-            cells=gpd.read_parquet(cells, columns=["cell", "no_go", "geometry"]),
-            observers=obs,
-            roads=road_segments(data.graph),
-        )
+        return read_dem(self.dem_path)
+
+    @cached_property
+    def cells(self) -> gpd.GeoDataFrame:
+        return gpd.read_parquet(self.cells_path, columns=["cell", "no_go", "geometry"])
+
+    @cached_property
+    def observers(self) -> pd.DataFrame | None:
+        if self.observers_path is None or not self.observers_path.exists():
+            return None
+        return pd.read_parquet(self.observers_path)
+
+    @cached_property
+    def roads(self) -> np.ndarray | None:
+        from ugvplan.figures.maps import road_segments
+
+        return road_segments(self._data.graph)
 
 
 def plan_and_write(
@@ -661,6 +683,10 @@ def plan_and_write(
 
     out = Path(out_dir)
     legs = plan_legs(data, mission, vehicle.v_max_mps, options, release_tables=release_tables)
+    for leg in legs:  # planned: what is left is written
+        leg.release_search()
+    if base is not None:
+        base.load()
     layers = write_plan(legs, data, out, extra=extra, dem=None if base is None else base.dem)
     summary = {**extra, **mission_summary(legs)}
     tradeoff_figure(summary, out / "tradeoff.png")

@@ -388,6 +388,13 @@ class PlanningGraph:
     def n_arcs(self) -> int:
         return int(self.tail.size)
 
+    def of_arcs(self, arcs: np.ndarray) -> PlanningGraph:
+        """The same nodes with the arcs ``arcs`` alone, in that order (arc i is arc
+        ``arcs[i]`` here), without per-state costs; the node arrays are shared."""
+        fields = ("tail", "head", "C", "D", "p_block", "p", "R_max", "kind", "ref",
+                  "length_m", "from_cell", "via_cell", "to_cell", "allowed")  # fmt: skip
+        return replace(self, states=None, **{f: getattr(self, f)[arcs] for f in fields})
+
     @functools.cached_property
     def arcs_by_kind(self) -> dict[int, np.ndarray]:
         """Arc positions of each kind (:data:`KIND_MANEUVER`, …), int32 below 2³¹ arcs."""
@@ -741,6 +748,7 @@ def build_planning_graph(
     goal_cell: int | Sequence[int],
     v_max_mps: float,
     options: PlannerOptions | None = None,
+    release_tables: bool = False,
 ) -> PlanningGraph:
     """Assemble the planner's arcs for one mission (one leg).
 
@@ -757,6 +765,13 @@ def build_planning_graph(
     v_max_mps : float
         Vehicle top speed, for the heuristic.
     options : PlannerOptions, optional
+    release_tables : bool
+        This is the last graph built from ``data``: drop the region's maneuver tables
+        (:meth:`RegionData.release_arc_tables`) as the build goes, each cost column once
+        its arcs' values are gathered and the maneuver table once the arcs are made, so
+        that the build never holds both the tables and the graph (on the whole tile 2.4 GB
+        of cost columns against the graph's 1.4 GB of per-state costs). The graph is the
+        same.
 
     Returns
     -------
@@ -766,7 +781,7 @@ def build_planning_graph(
     ------
     InputError
         Start and goal in one cell, an impassable start or goal cell, a thesis-model risk
-        outside [0, 1].
+        outside [0, 1] (``data`` is then left whole).
     """
     if data.arc_tables_released:
         raise RuntimeError(
@@ -826,6 +841,7 @@ def build_planning_graph(
     D = cat(costs["D_s"][mid], hc["D_depart_s"][dep], hc["D_arrive_s"][arr])
     p_block = cat(costs["p_block"][mid], hc["p_block_depart"][dep], hc["p_block_arrive"][arr])
     del costs, mc, keep  # the pooled costs of every maneuver (0.9 GB on the whole tile)
+    states = _state_costs(data, mid, dep, arr, cat, release_tables)
 
     # risk of each piece: the crossed cell, and the flanking edge of ring-2 halves
     flank_r, ring2 = _piece_risk(links, cell_risk)
@@ -842,9 +858,11 @@ def build_planning_graph(
     via_cell = cat(m_via[mid], np.full(n_d, start_cell), lt[arr], np.int32)
     to_cell = cat(arcs["to_cell"], lt[dep], lt[arr], np.int32)
     del arcs
+    if release_tables:
+        del man, m_in, m_out, m_via  # the last views of the maneuver table
+        data.release_arc_tables()
 
     allowed = allowed_arcs(p_block, R_max, options)
-    states = _state_costs(data, mid, dep, arr, cat)
 
     x = data.cells["x"].to_numpy(np.float64)
     y = data.cells["y"].to_numpy(np.float64)
@@ -1014,23 +1032,37 @@ def _pool_in_chunks(costs: pd.DataFrame, wet_probability: float) -> dict:
 
 
 def _state_costs(
-    data: RegionData, mid: np.ndarray, dep: np.ndarray, arr: np.ndarray, cat: Callable
+    data: RegionData,
+    mid: np.ndarray,
+    dep: np.ndarray,
+    arr: np.ndarray,
+    cat: Callable,
+    release: bool = False,
 ) -> StateCosts | None:
-    """The per-state costs of the planner's arcs, when the cost tables have them."""
+    """The per-state costs of the planner's arcs, when the cost tables have them; with
+    ``release``, each column is dropped from the tables once gathered (and its memory
+    handed back)."""
+    from ugvplan.io.files import release_table_memory
     from ugvplan.models.costs import state_column
     from ugvplan.models.travel_times import STATES
 
     if state_column("C", "dry") not in data.costs.columns:
         return None
-    hc = data.half_costs
+
+    def gather(table: pd.DataFrame, column: str, rows: np.ndarray) -> np.ndarray:
+        values: np.ndarray = (table.pop(column) if release else table[column]).to_numpy()[rows]
+        if release:
+            release_table_memory()
+        return values
+
     out = {}
     for k in STATE_COSTS:
         out[k] = np.stack(
             [
                 cat(
-                    data.costs[state_column(k, st)].to_numpy()[mid],
-                    hc[state_column(k, st, "depart")].to_numpy()[dep],
-                    hc[state_column(k, st, "arrive")].to_numpy()[arr],
+                    gather(data.costs, state_column(k, st), mid),
+                    gather(data.half_costs, state_column(k, st, "depart"), dep),
+                    gather(data.half_costs, state_column(k, st, "arrive"), arr),
                 )
                 for st in STATES
             ]
@@ -1263,6 +1295,16 @@ class Planner:
             other._states[s] = state
         return other
 
+    def release_search(self) -> None:
+        """Drop what only further searches use: the Hyperstar search structure and
+        workspace, the shortest-path engines, the soil states' planners and the landmark
+        bounds. Its graph, preference ``F`` and priced costs (``hyperstar.C``) stay: what
+        writing its plan reads. A hyperpath search afterwards raises."""
+        self.hyperstar.release_search()
+        self._paths = self._backward = None
+        self._states = {}
+        self._landmarks = {}
+
     def at_weight(self, weight: float) -> Planner:
         """This planner at exposure weight ``weight``: the same graph, preference and
         search structures (the Hyperstar adjacency and workspace, the shortest-path
@@ -1277,15 +1319,18 @@ class Planner:
         other._states = {}
         return other
 
-    def in_state(self, state: int) -> Planner:
+    def in_state(self, state: int, keep: bool = True) -> Planner:
         """The planner of the same arcs in soil state ``state`` (0 dry, 1 wet;
-        :meth:`PlanningGraph.in_state`), built once; it shares this planner's adjacency."""
+        :meth:`PlanningGraph.in_state`), built once and kept (``keep``: for a caller that
+        queries it once, built, or taken from those kept, and not kept); it shares this
+        planner's adjacency."""
         if self.graph.states is None:
             return self
         hit = self._states.get(state)
         if hit is None:
             hit = Planner(self.graph.in_state(state, self.options), self.options, base=self)
-            self._states[state] = hit
+            if keep:
+                self._states[state] = hit
         return hit
 
     @property
@@ -1537,16 +1582,21 @@ def _why_unreachable(planner: Planner) -> str:
 @dataclass
 class StatePlan:
     """The plan for one soil state (the contingency plan): its hyperpath and most likely
-    route on the state's costs (:meth:`Planner.in_state`)."""
+    route on the state's costs (:meth:`Planner.in_state`), whose graph it is planned
+    on."""
 
     state: str
-    planner: Planner
-    result: HyperpathResult
+    graph: PlanningGraph
+    #: None once the plan kept its most likely route alone (:meth:`route_only`)
+    result: HyperpathResult | None
     route_arcs: np.ndarray
 
-    @property
-    def graph(self) -> PlanningGraph:
-        return self.planner.graph
+    def route_only(self) -> StatePlan:
+        """This plan's most likely route on a graph of its arcs alone, without the
+        hyperpath: what writing the contingency reads (its route's export)."""
+        return StatePlan(
+            self.state, self.graph.of_arcs(self.route_arcs), None, np.arange(self.route_arcs.size)
+        )
 
 
 @dataclass
@@ -1568,6 +1618,16 @@ class Plan:
     @property
     def F(self) -> np.ndarray:
         return self.planner.F
+
+    def release_search(self) -> None:
+        """Keep what writing the plan reads (:func:`ugvplan.plan.mission.write_plan`): its
+        graph, hyperpath, routes, priced costs, preference and summary, and of each soil
+        state's plan its most likely route (:meth:`StatePlan.route_only`). For a plan made
+        to be written, once it is made: on the whole tile's 44 M arcs the searches'
+        structures and the states' hyperpaths and costs are about 3.5 GB. Searching with
+        its planner afterwards raises."""
+        self.planner.release_search()
+        self.states = {name: sp.route_only() for name, sp in self.states.items()}
 
 
 def tradeoff_sweep(
@@ -1707,10 +1767,12 @@ def mission_graph(
     goal_cell: int | Sequence[int],
     v_max_mps: float,
     options: PlannerOptions,
+    release_tables: bool = False,
 ) -> PlanningGraph:
     """The planning graph of a mission from ``start_cell`` to ``goal_cell`` (or the
     candidates of ``goal_any``), with the risk measure ``options`` name: what
-    :func:`plan_mission` plans (:func:`build_planning_graph`).
+    :func:`plan_mission` plans (:func:`build_planning_graph`, which ``release_tables``
+    is passed to).
 
     Raises
     ------
@@ -1718,7 +1780,9 @@ def mission_graph(
         As :func:`build_planning_graph`.
     """
     cell_risk = data.cell_risk(options.risk_measure)
-    return build_planning_graph(data, cell_risk, start_cell, goal_cell, v_max_mps, options)
+    return build_planning_graph(
+        data, cell_risk, start_cell, goal_cell, v_max_mps, options, release_tables
+    )
 
 
 def plan_mission(
@@ -1866,17 +1930,21 @@ def plan_graph(
 def state_plans(planner: Planner, keep_search: bool = False) -> dict[str, StatePlan]:
     """The hyperpath and most likely route of each soil state (states without a route
     from the start to the goal are left out); with ``keep_search``, each hyperpath's
-    search kept (:meth:`Planner.hyperpath_again`)."""
+    search kept (:meth:`Planner.hyperpath_again`) and each state's planner kept by
+    ``planner`` for those re-plans (:meth:`Planner.in_state`). Without it a state's
+    planner (its preference, costs and search structure: 0.7 GB on the whole tile) goes
+    once its state is planned, before the next state's is built."""
     from ugvplan.models.travel_times import STATES
 
     if planner.graph.states is None:
         return {}
     out = {}
     for s, name in enumerate(STATES):
-        sp = planner.in_state(s)
+        sp = planner.in_state(s, keep=keep_search)
         res = sp.hyperpath(keep_search=keep_search)
         if res.status == "ok":
-            out[name] = StatePlan(name, sp, res, most_likely_route(sp.graph, res))
+            out[name] = StatePlan(name, sp.graph, res, most_likely_route(sp.graph, res))
+        del sp
     return out
 
 
@@ -1899,6 +1967,8 @@ def contingency(plan: Plan) -> dict:
                 "Monte Carlo sample; turn back or wait"
             )
             continue
+        if sp.result is None:
+            raise RuntimeError("contingency: the state plans' hyperpaths were released")
         route = [int(a) for a in sp.route_arcs]
         shared = 0
         while shared < min(len(route), len(main)) and route[shared] == main[shared]:
