@@ -595,9 +595,14 @@ def test_code_digest_follows_package_edits(tmp_path: Path, monkeypatch) -> None:
 
     before_plan = digest("ugvplan.plan.planner")
     before_grid = digest("ugvplan.terrain.grid")
+    before_times = digest("ugvplan.models.travel_times")
     edit("engine/hyperstar.py")
     assert digest("ugvplan.plan.planner") != before_plan  # the planner imports hyperstar
     assert digest("ugvplan.terrain.grid") == before_grid
+    # the speed model imports helpers of ugvplan.engine's __init__, not the searches
+    assert digest("ugvplan.models.travel_times") == before_times
+    edit("engine/__init__.py")
+    assert digest("ugvplan.models.travel_times") != before_times
     # The two Monte Carlo stages depend on disjoint physics: editing the speed model
     # re-runs the travel times but not the visibility, and the other way round.
     vis = digest("ugvplan.models.visibility")

@@ -46,8 +46,11 @@ def _imports_in(source: str) -> frozenset[str]:
     return frozenset(names)
 
 
-def _module_files(name: str) -> list[Path]:
-    """The file of module ``name``; for a subpackage, every module in it."""
+def _module_files(name: str, whole_package: bool = True) -> list[Path]:
+    """The file of module ``name``; for a subpackage, every module in it
+    (``whole_package``) or its ``__init__.py`` alone (what importing a name from the
+    package runs: ``from ugvplan.engine import index_dtype`` does not import
+    ``ugvplan.engine.hyperstar``)."""
     parts = name.split(".")[1:]
     rel = Path(*parts) if parts else Path()
     module = PACKAGE_DIR / rel.with_suffix(".py") if parts else None
@@ -55,7 +58,7 @@ def _module_files(name: str) -> list[Path]:
         return [module]
     init = PACKAGE_DIR / rel / "__init__.py"
     if init.is_file():
-        return sorted((PACKAGE_DIR / rel).rglob("*.py"))
+        return sorted((PACKAGE_DIR / rel).rglob("*.py")) if whole_package else [init]
     return []
 
 
@@ -73,21 +76,24 @@ def code_digest(*modules: str) -> str:
     rules that use it (Snakemake only tracks the rule's own script). A rule names the
     subpackage it stands on (``ugvplan.evaluation``: editing the evaluation re-runs only
     the evaluations) or, where a subpackage serves stages that must not re-run each other
-    (``ugvplan.models``: the speed model and the line of sight), its modules.
+    (``ugvplan.models``: the speed model and the line of sight), its modules. An import of
+    a subpackage's name follows its ``__init__.py`` (and what that imports), not every
+    module in it.
     """
-    todo = [m if m.startswith("ugvplan") else f"ugvplan.{m}" for m in modules]
+    named = [m if m.startswith("ugvplan") else f"ugvplan.{m}" for m in modules]
+    todo = [(name, True) for name in named]
     done: set[str] = set()
     seen: dict[str, Path] = {}
     while todo:
-        name = todo.pop()
+        name, whole = todo.pop()
         if name in done:
             continue
         done.add(name)
-        for path in _module_files(name):
+        for path in _module_files(name, whole):
             key = _module_name(path)
             if key not in seen:
                 seen[key] = path
-                todo.extend(_imports(path) - done)
+                todo.extend((imported, False) for imported in _imports(path) - done)
     h = hashlib.sha256()
     for name in sorted(seen):
         h.update(name.encode())
