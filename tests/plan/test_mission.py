@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -97,7 +98,8 @@ def test_a_plan_released_for_writing_writes_the_same_files(region: Path, tmp_pat
     """Once a plan is made, what only further searches use goes before it is written
     (Plan.release_search: the search structures, the soil states' hyperpaths): the plan
     folder is the same file for file, and a search with the released planner raises."""
-    from ugvplan.plan.mission import write_plan
+    from ugvplan.plan.mission import plan_legs, write_plan
+    from ugvplan.settings import Mission
 
     data = read_region(region)
     start, goal = (500010.0, 4000010.0), (500050.0, 4000050.0)
@@ -105,15 +107,25 @@ def test_a_plan_released_for_writing_writes_the_same_files(region: Path, tmp_pat
     released = plan_region_mission(data, start, goal, 10.0)
     assert released.states  # the contingency's routes are written from the states
     released.release_search()
-    assert all(sp.result is None for sp in released.states.values())
-    for name, plan in (("kept", kept), ("released", released)):
+    # a plan whose states keep their routes alone as they are planned (plan_and_write's)
+    (routes_only,) = plan_legs(data, Mission(start=start, goals=(goal,)), 10.0, keep_states=False)
+    assert routes_only.summary["contingency"] == kept.summary["contingency"]
+    for plan in (released, routes_only):
+        assert set(plan.states) == set(kept.states)
+        assert all(sp.result is None for sp in plan.states.values())
+    routes_only.release_search()
+    for name, plan in (("kept", kept), ("released", released), ("routes_only", routes_only)):
         write_plan(plan, data, tmp_path / name)
-    for f in ("summary.json", "waypoints.csv", "routes.gpx", "routes.kml"):
-        assert (tmp_path / "kept" / f).read_bytes() == (tmp_path / "released" / f).read_bytes(), f
+    for other in ("released", "routes_only"):
+        for f in ("waypoints.csv", "routes.gpx", "routes.kml"):
+            assert (tmp_path / "kept" / f).read_bytes() == (tmp_path / other / f).read_bytes(), f
+        summary = json.loads((tmp_path / other / "summary.json").read_text())
+        summary["work"].pop("planning_time_s", None)  # plan_legs times its legs
+        assert summary == json.loads((tmp_path / "kept" / "summary.json").read_text())
+        pd.testing.assert_frame_equal(
+            pd.read_parquet(tmp_path / "kept" / "hyperpath.parquet"),
+            pd.read_parquet(tmp_path / other / "hyperpath.parquet"),
+        )
     assert "route_if_dry" in (tmp_path / "released" / "routes.gpx").read_text()
-    pd.testing.assert_frame_equal(
-        pd.read_parquet(tmp_path / "kept" / "hyperpath.parquet"),
-        pd.read_parquet(tmp_path / "released" / "hyperpath.parquet"),
-    )
     with pytest.raises(RuntimeError, match="released"):
         released.planner.hyperpath()

@@ -307,6 +307,7 @@ def plan_legs(
     options: PlannerOptions | None = None,
     sweep: bool = True,
     release_tables: bool = False,
+    keep_states: bool = True,
 ) -> list[Plan]:
     """Plan a mission leg by leg (:mod:`ugvplan.plan.legs`): one plan per stretch between
     its start, via points and goal (one plan without via points), each summary's
@@ -316,6 +317,7 @@ def plan_legs(
     tables are dropped from ``data`` (:meth:`RegionData.release_arc_tables`) as the last
     leg's graph is built, before any leg is planned: for a caller that plans this one
     mission from ``data`` (on a big region they are the largest part of the memory).
+    ``keep_states`` as in :func:`ugvplan.plan.planner.plan_graph`.
 
     Raises
     ------
@@ -329,7 +331,7 @@ def plan_legs(
     for leg in legs:
         t0 = time.perf_counter()
         with _naming_leg(leg.name):
-            plan = plan_on_graph(leg.graph, data.links, options, sweep)
+            plan = plan_on_graph(leg.graph, data.links, options, sweep, keep_states)
         _summarise_points(plan, leg.origin, leg.cells, leg.goals, leg.several)
         plan.summary["work"]["planning_time_s"] = leg.seconds + time.perf_counter() - t0
         plans.append(plan)
@@ -682,8 +684,12 @@ def plan_and_write(
     from ugvplan.plan.legs import mission_summary
 
     out = Path(out_dir)
-    legs = plan_legs(data, mission, vehicle.v_max_mps, options, release_tables=release_tables)
-    for leg in legs:  # planned: what is left is written
+    # planned to be written: of each soil state its route alone, and before the writing
+    # nothing of the searches
+    legs = plan_legs(
+        data, mission, vehicle.v_max_mps, options, release_tables=release_tables, keep_states=False
+    )
+    for leg in legs:
         leg.release_search()
     if base is not None:
         base.load()

@@ -1822,17 +1822,22 @@ def plan_mission(
 
 
 def plan_on_graph(
-    graph: PlanningGraph, links: pd.DataFrame, options: PlannerOptions, sweep: bool = True
+    graph: PlanningGraph,
+    links: pd.DataFrame,
+    options: PlannerOptions,
+    sweep: bool = True,
+    keep_states: bool = True,
 ) -> Plan:
     """:func:`plan_mission` on a graph built before (:func:`mission_graph`): the plan
-    and its summary, with the road share of its routes (from the region's ``links``).
+    and its summary, with the road share of its routes (from the region's ``links``);
+    ``keep_states`` as in :func:`plan_graph`.
 
     Raises
     ------
     InputError
         The goal is unreachable from the start.
     """
-    plan = plan_graph(graph, options, sweep)
+    plan = plan_graph(graph, options, sweep, keep_states=keep_states)
     s = plan.summary
     s["most_likely_route"]["road_share"] = road_share(graph, links, plan.route_arcs)
     for name, arcs in plan.baselines.items():
@@ -1849,6 +1854,7 @@ def plan_graph(
     states: bool = True,
     baselines: dict[str, np.ndarray] | None = None,
     keep_search: bool = False,
+    keep_states: bool = True,
 ) -> Plan:
     """Plan on an assembled planning graph (see :func:`plan_mission`).
 
@@ -1870,6 +1876,12 @@ def plan_graph(
     keep_search : bool
         Keep the hyperpath's search in ``result.search``, for re-plans that reuse it
         (the evaluation's, :meth:`Planner.hyperpath_again`).
+    keep_states : bool
+        Keep each soil state's hyperpath in ``Plan.states`` (what the evaluation's
+        strategies start from); without it a state keeps its most likely route alone
+        (:meth:`StatePlan.route_only`) once the contingency has its figures, before the
+        next state is planned: for a plan that is only written (on the whole tile about
+        1 GB less while the wet state is planned).
 
     Raises
     ------
@@ -1921,86 +1933,96 @@ def plan_graph(
             "heuristic": graph.heuristic_kind,
         },
     }
-    plan.states = state_plans(planner, keep_search) if states else {}
-    if plan.states:
-        plan.summary["contingency"] = contingency(plan)
+    if states:
+        main = [int(a) for a in route]
+        advice: dict = {"wet_probability": graph.wet_probability}
+        for name, sp in state_plans(planner, keep_search):
+            advice.update(state_contingency(graph, main, name, sp))
+            if sp is not None:
+                plan.states[name] = sp if keep_states else sp.route_only()
+            del sp
+        if plan.states:
+            plan.summary["contingency"] = advice
     return plan
 
 
-def state_plans(planner: Planner, keep_search: bool = False) -> dict[str, StatePlan]:
-    """The hyperpath and most likely route of each soil state (states without a route
-    from the start to the goal are left out); with ``keep_search``, each hyperpath's
-    search kept (:meth:`Planner.hyperpath_again`) and each state's planner kept by
-    ``planner`` for those re-plans (:meth:`Planner.in_state`). Without it a state's
-    planner (its preference, costs and search structure: 0.7 GB on the whole tile) goes
-    once its state is planned, before the next state's is built."""
+def state_plans(
+    planner: Planner, keep_search: bool = False
+) -> Iterator[tuple[str, StatePlan | None]]:
+    """The hyperpath and most likely route of each soil state, one state after the other
+    (``None`` for a state without a route from the start to the goal; nothing for a graph
+    without per-state costs); with ``keep_search``, each hyperpath's search kept
+    (:meth:`Planner.hyperpath_again`) and each state's planner kept by ``planner`` for
+    those re-plans (:meth:`Planner.in_state`). Without it a state's planner (its
+    preference, costs and search structure: 0.7 GB on the whole tile) goes once its state
+    is planned, and a caller that keeps less of a state's plan (:meth:`StatePlan.
+    route_only`) has it gone before the next state's is built."""
     from ugvplan.models.travel_times import STATES
 
     if planner.graph.states is None:
-        return {}
-    out = {}
+        return
     for s, name in enumerate(STATES):
         sp = planner.in_state(s, keep=keep_search)
         res = sp.hyperpath(keep_search=keep_search)
-        if res.status == "ok":
-            out[name] = StatePlan(name, sp.graph, res, most_likely_route(sp.graph, res))
-        del sp
-    return out
+        ok = res.status == "ok"
+        plan = StatePlan(name, sp.graph, res, most_likely_route(sp.graph, res)) if ok else None
+        del sp, res
+        yield name, plan
+        del plan
 
 
-def contingency(plan: Plan) -> dict:
-    """What to do when the soil turns out dry or wet: per state, the strategy's and the
-    most likely route's figures on that state's costs, where the state's route leaves
-    the plan's most likely route, and one sentence of advice (``summary.json``'s
-    ``contingency``)."""
+def state_contingency(
+    graph: PlanningGraph, main: list[int], name: str, sp: StatePlan | None
+) -> dict:
+    """What to do when the soil turns out ``name`` (``summary.json``'s ``contingency``
+    holds one per state): the strategy's and the most likely route's figures on that
+    state's costs (its plan ``sp``, ``None`` without a route), where the state's route
+    leaves the plan's most likely route ``main`` (arcs of ``graph``), and one sentence of
+    advice (``if_<state>``)."""
     from ugvplan.models.travel_times import STATES
 
-    g = plan.graph
-    main = [int(a) for a in plan.route_arcs]
-    out: dict = {"wet_probability": g.wet_probability}
-    for name in ("dry", "wet"):
-        sp = plan.states.get(name)
-        if sp is None:
-            out[name] = {"status": "unreachable"}
-            out[f"if_{name}"] = (
+    g = graph
+    if sp is None:
+        return {
+            name: {"status": "unreachable"},
+            f"if_{name}": (
                 f"if the soil turns out {name}: no route reaches the goal in any {name} "
                 "Monte Carlo sample; turn back or wait"
-            )
-            continue
-        if sp.result is None:
-            raise RuntimeError("contingency: the state plans' hyperpaths were released")
-        route = [int(a) for a in sp.route_arcs]
-        shared = 0
-        while shared < min(len(route), len(main)) and route[shared] == main[shared]:
-            shared += 1
-        along = float(np.sum(g.length_m[route[:shared]])) if shared else 0.0
-        stats = route_stats(sp.graph, sp.route_arcs)
-        if g.states is not None:
-            mean = g.states.mean[STATES.index(name)]
-            stats["mean_time_s"] = float(np.sum(mean[sp.route_arcs]))
-        out[name] = {
-            "status": "ok",
-            "sf_cost": float(sp.result.origin_cost),
-            "strategy": strategy_stats(sp.graph, sp.result, g.n_nodes - 2),
-            "most_likely_route": stats,
-            "same_as_plan": route == main,
-            "shared_from_start_m": along,
+            ),
         }
-        if route == main:
-            how = "keep to the plan's most likely route"
-        elif shared:
-            how = (
-                f"follow the plan's most likely route for its first {along:.0f} m, then "
-                f"take the {name} route ({stats['length_m']:.0f} m, about "
-                f"{stats['time_s']:.0f} s in all)"
-            )
-        else:
-            how = (
-                f"take the {name} route from the start ({stats['length_m']:.0f} m, about "
-                f"{stats['time_s']:.0f} s)"
-            )
-        out[f"if_{name}"] = f"if the soil turns out {name}: {how}"
-    return out
+    if sp.result is None:
+        raise RuntimeError("contingency: the state plan's hyperpath was released")
+    route = [int(a) for a in sp.route_arcs]
+    shared = 0
+    while shared < min(len(route), len(main)) and route[shared] == main[shared]:
+        shared += 1
+    along = float(np.sum(g.length_m[route[:shared]])) if shared else 0.0
+    stats = route_stats(sp.graph, sp.route_arcs)
+    if g.states is not None:
+        mean = g.states.mean[STATES.index(name)]
+        stats["mean_time_s"] = float(np.sum(mean[sp.route_arcs]))
+    entry = {
+        "status": "ok",
+        "sf_cost": float(sp.result.origin_cost),
+        "strategy": strategy_stats(sp.graph, sp.result, g.n_nodes - 2),
+        "most_likely_route": stats,
+        "same_as_plan": route == main,
+        "shared_from_start_m": along,
+    }
+    if route == main:
+        how = "keep to the plan's most likely route"
+    elif shared:
+        how = (
+            f"follow the plan's most likely route for its first {along:.0f} m, then "
+            f"take the {name} route ({stats['length_m']:.0f} m, about "
+            f"{stats['time_s']:.0f} s in all)"
+        )
+    else:
+        how = (
+            f"take the {name} route from the start ({stats['length_m']:.0f} m, about "
+            f"{stats['time_s']:.0f} s)"
+        )
+    return {name: entry, f"if_{name}": f"if the soil turns out {name}: {how}"}
 
 
 # --------------------------------------------------------------------------- tables
