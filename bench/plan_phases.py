@@ -1,6 +1,7 @@
 """Benchmark: where a plan job's memory goes, phase by phase. Plans one mission of a
 finished run in this process as the ``plan`` rule does (:func:`ugvplan.plan.mission.
-plan_and_write`, the region's tables released once the graph is built) while a thread
+plan_and_write`, the region's tables released as the graph is built; the planner's default
+options, which a region without a ``planner`` block plans with) while a thread
 samples the process's resident memory every ``--every`` seconds together with the
 ``ugvplan`` functions on the main thread's stack; prints one line per change of the
 innermost functions (time, MiB, stack), then the peak and where it came.

@@ -17,6 +17,7 @@ with rule_logging(snakemake.log[0], "ugvplan.plan.planner", threads=snakemake.th
     data = read_region({k: i[k] for k in REGION_FILES})
     vehicle = load_vehicle(i.vehicle)
     base = MapBase(i.dem, i.cells, i.observers, data)
+    base.load()  # once for every mission (a bad DEM fails the job, not each mission)
     plans_dir = Path(o.index).parents[2] / "plans"  # results/<region>/batch/g<group>/
     index = {}
     for name, pts in p.points.items():

@@ -121,7 +121,8 @@ def test_a_plan_released_for_writing_writes_the_same_files(region: Path, tmp_pat
             assert (tmp_path / "kept" / f).read_bytes() == (tmp_path / other / f).read_bytes(), f
         summary = json.loads((tmp_path / other / "summary.json").read_text())
         summary["work"].pop("planning_time_s", None)  # plan_legs times its legs
-        assert summary == json.loads((tmp_path / "kept" / "summary.json").read_text())
+        expected = json.loads((tmp_path / "kept" / "summary.json").read_text())
+        assert json.dumps(summary) == json.dumps(expected)  # key order too
         pd.testing.assert_frame_equal(
             pd.read_parquet(tmp_path / "kept" / "hyperpath.parquet"),
             pd.read_parquet(tmp_path / other / "hyperpath.parquet"),

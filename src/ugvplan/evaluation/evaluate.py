@@ -1383,6 +1383,11 @@ class _BeliefPolicy(_Policy):
             self.res: list[HyperpathResult | None] = [plan.result]
             self.factors = [ev.cost_factor]
         else:
+            if any(sp.result is None for sp in plan.states.values()):
+                raise RuntimeError(
+                    "the plan keeps its soil states' routes alone (keep_states=False); plan "
+                    "it with its states' hyperpaths to evaluate it"
+                )
             self.planners = [ev.planner.in_state(s) for s in (0, 1)]
             self.res = [plan.states[n].result if n in plan.states else None for n in ("dry", "wet")]
             self.factors = [

@@ -590,7 +590,12 @@ class MapBase:
     The files are read on first use (:meth:`load`, which :func:`plan_and_write` calls
     once the mission is planned) and kept: a job that plans one mission reads them after
     the region's tables and the plan's searches are gone (on the whole tile 0.8 GB that
-    the graph's build does not then hold), a batch once for all its missions.
+    the graph's build does not then hold); a batch loads them once before its missions.
+
+    Raises
+    ------
+    InputError
+        The DEM or the cells file is not there (when made, before any planning).
     """
 
     def __init__(
@@ -598,13 +603,16 @@ class MapBase:
     ) -> None:
         self.dem_path = Path(dem)
         self.cells_path = Path(cells)
+        for what, path in (("DEM", self.dem_path), ("cells file", self.cells_path)):
+            if not path.is_file():
+                raise InputError(f"{path}: the map's {what} is not there; give its path")
         self.observers_path = None if observers is None else Path(observers)
         self._data = data  # its links give the roads (its graph, not a reference to it:
         # releasing the tables replaces the graph)
 
     def load(self) -> None:
-        """Read every file now (a missing or unreadable one fails here, before a plan
-        folder is written)."""
+        """Read every file now: an unreadable one fails here, before a plan folder is
+        written."""
         for name in ("dem", "cells", "observers", "roads"):
             getattr(self, name)
 

@@ -212,9 +212,12 @@ class RegionData:
         length_m, flank_a, flank_b`` (and ``road_speed_mps``), maneuvers ``in_link,
         out_link, via_cell``; ids equal row numbers.
     costs : DataFrame
-        ``C_s, D_s, p_block`` per maneuver (row = maneuver id).
+        Per maneuver (row = maneuver id), the per-state ``C_dry_s, D_dry_s, p_block_dry,
+        mean_dry_s`` and the same for ``wet`` (what :func:`ugvplan.plan.mission.read_region`
+        reads), or ``C_s, D_s, p_block`` alone for a network given without states.
     half_costs : DataFrame
-        ``C_depart_s, D_depart_s, p_block_depart``, the same for ``arrive`` (row = link id).
+        The same per terminal half-link (row = link id): ``C_depart_dry_s``, …, and the
+        same for ``arrive``.
     risk : DataFrame
         ``cell`` and the risk measures.
     """
@@ -841,7 +844,8 @@ def build_planning_graph(
     D = cat(costs["D_s"][mid], hc["D_depart_s"][dep], hc["D_arrive_s"][arr])
     p_block = cat(costs["p_block"][mid], hc["p_block_depart"][dep], hc["p_block_arrive"][arr])
     del costs, mc, keep  # the pooled costs of every maneuver (0.9 GB on the whole tile)
-    states = _state_costs(data, mid, dep, arr, cat, release_tables)
+    if release_tables:  # first, so that the cost columns go before the arcs' are made
+        states = _state_costs(data, mid, dep, arr, cat, release=True)
 
     # risk of each piece: the crossed cell, and the flanking edge of ring-2 halves
     flank_r, ring2 = _piece_risk(links, cell_risk)
@@ -862,6 +866,8 @@ def build_planning_graph(
         del man, m_in, m_out, m_via  # the last views of the maneuver table
         data.release_arc_tables()
 
+    if not release_tables:  # last, beside the fewest of the build's temporaries
+        states = _state_costs(data, mid, dep, arr, cat)
     allowed = allowed_arcs(p_block, R_max, options)
 
     x = data.cells["x"].to_numpy(np.float64)

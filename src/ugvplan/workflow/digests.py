@@ -82,18 +82,18 @@ def code_digest(*modules: str) -> str:
     """
     named = [m if m.startswith("ugvplan") else f"ugvplan.{m}" for m in modules]
     todo = [(name, True) for name in named]
-    done: set[str] = set()
+    done: dict[str, bool] = {}  # name → followed as a whole package
     seen: dict[str, Path] = {}
     while todo:
         name, whole = todo.pop()
-        if name in done:
-            continue
-        done.add(name)
+        if name in done and (done[name] or not whole):
+            continue  # a package named after an import of it still counts whole
+        done[name] = whole
         for path in _module_files(name, whole):
             key = _module_name(path)
             if key not in seen:
                 seen[key] = path
-                todo.extend((imported, False) for imported in _imports(path) - done)
+                todo.extend((imported, False) for imported in _imports(path) - done.keys())
     h = hashlib.sha256()
     for name in sorted(seen):
         h.update(name.encode())
