@@ -1599,7 +1599,10 @@ class StatePlan:
 
     def route_only(self) -> StatePlan:
         """This plan's most likely route on a graph of its arcs alone, without the
-        hyperpath: what writing the contingency reads (its route's export)."""
+        hyperpath: what writing the contingency reads (its route's export). A plan that
+        is route-only already is returned as it is."""
+        if self.result is None:
+            return self
         return StatePlan(
             self.state, self.graph.of_arcs(self.route_arcs), None, np.arange(self.route_arcs.size)
         )
@@ -1987,7 +1990,6 @@ def state_contingency(
     advice (``if_<state>``)."""
     from ugvplan.models.travel_times import STATES
 
-    g = graph
     if sp is None:
         return {
             name: {"status": "unreachable"},
@@ -2002,15 +2004,15 @@ def state_contingency(
     shared = 0
     while shared < min(len(route), len(main)) and route[shared] == main[shared]:
         shared += 1
-    along = float(np.sum(g.length_m[route[:shared]])) if shared else 0.0
+    along = float(np.sum(graph.length_m[route[:shared]])) if shared else 0.0
     stats = route_stats(sp.graph, sp.route_arcs)
-    if g.states is not None:
-        mean = g.states.mean[STATES.index(name)]
+    if graph.states is not None:
+        mean = graph.states.mean[STATES.index(name)]
         stats["mean_time_s"] = float(np.sum(mean[sp.route_arcs]))
     entry = {
         "status": "ok",
         "sf_cost": float(sp.result.origin_cost),
-        "strategy": strategy_stats(sp.graph, sp.result, g.n_nodes - 2),
+        "strategy": strategy_stats(sp.graph, sp.result, graph.n_nodes - 2),
         "most_likely_route": stats,
         "same_as_plan": route == main,
         "shared_from_start_m": along,
