@@ -22,6 +22,7 @@ from ugvplan.plan.planner import (
     least_arc_costs,
     likely_routes,
     link_flow,
+    mission_graph,
     most_likely_route,
     plan_graph,
     plan_mission,
@@ -562,6 +563,41 @@ def test_each_soil_state_is_planned_on_its_own_costs(terrain) -> None:
         only = _plan(terrain, start, goal, options=options)
         assert only.result.origin_cost == pytest.approx(
             plan.states[name].result.origin_cost, rel=1e-6
+        )
+
+
+def test_planning_the_soil_states_first_changes_nothing_of_the_plan(terrain) -> None:
+    """The soil states are planned before the hyperpath, in its planner's workspace: the
+    hyperpath, its routes and the summary are those of the plan without the states; a
+    plan made to be written has the same summary and lets go of the per-state costs."""
+    graph, vehicle, _, _ = terrain
+    s = locate_cell(graph, X0 + 25, Y0 + 125)
+    g = locate_cell(graph, X0 + 125, Y0 + 30)
+    options = PlannerOptions(tradeoff_weights=(0.0, 4.0))
+    with_states = plan_graph(
+        mission_graph(_data(terrain), s, g, vehicle.v_max_mps, options), options
+    )
+    assert set(with_states.states) == {"dry", "wet"}
+    alone = plan_graph(with_states.graph, options, states=False)
+    for field in ("u", "y", "P", "accepted"):
+        np.testing.assert_array_equal(
+            getattr(with_states.result, field), getattr(alone.result, field)
+        )
+    np.testing.assert_array_equal(with_states.route_arcs, alone.route_arcs)
+    summary = dict(with_states.summary)
+    contingency = summary.pop("contingency")
+    assert summary == alone.summary
+    assert list(contingency) == ["wet_probability", "dry", "if_dry", "wet", "if_wet"]
+    # a plan made to be written: the same summary, the states' routes alone, and the
+    # graph without its per-state costs once the states are planned
+    graph_copy = dataclasses.replace(with_states.graph)
+    written = plan_graph(graph_copy, options, keep_states=False)
+    assert written.summary == with_states.summary
+    assert graph_copy.states is None and with_states.graph.states is not None
+    for name, sp in written.states.items():
+        assert sp.result is None
+        np.testing.assert_array_equal(
+            sp.graph.ref, with_states.graph.ref[with_states.states[name].route_arcs]
         )
 
 

@@ -17,7 +17,7 @@ A plan's folder holds:
 * ``summary.json`` — the strategy's expected time, delay and exposure, the Spiess–Florian
   objective, the most-likely route and its probability, the baselines, the time–
   exposure trade-off and the ``contingency`` (what to do when the soil turns out dry or
-  wet: :func:`ugvplan.plan.planner.contingency`);
+  wet: :class:`ugvplan.plan.planner.StateContingency`);
 * ``routes.gpx``, ``routes.kml`` — the most-likely route and the two next likeliest, then
   ``route_if_dry`` and ``route_if_wet``, for GPS units and mission planners (with the
   DEM's elevation and the planned times);

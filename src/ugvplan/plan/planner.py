@@ -436,7 +436,7 @@ class PlanningGraph:
         belief)."""
         if self.states is None:
             return self
-        certain = self.under_belief(np.full(self.n_arcs, float(state)), options)
+        certain = self._priced_in_state(state, options)
         return replace(certain, states=None, wet_probability=float(state))
 
     def under_belief(self, wet: np.ndarray, options: PlannerOptions) -> PlanningGraph:
@@ -450,20 +450,36 @@ class PlanningGraph:
         not change are shared."""
         if self.states is None:
             return self
-        st = self.states
         wet = np.asarray(wet, dtype=np.float64)
-        some_wet = bool((wet > BELIEF_EPS).any())
-        if not _mixes_states(wet):
-            # one state everywhere: that state's own arrays
-            s = int(some_wet)
-            C, D, p_block = st.C[s], st.D[s], st.p_block[s]
-            passable = np.isfinite(C)
-            D = np.where(passable, D, np.inf)
-            C = np.where(passable, C, self.C).astype(np.float32, copy=False)
-        else:  # one pass over the arcs (a re-plan under a spatial belief prices them all)
-            C, D, p_block, passable = _price_under_belief(
-                wet, BELIEF_EPS, st.C, st.D, st.p_block, self.C
-            )
+        if not _mixes_states(wet):  # one state everywhere: that state's own arrays
+            return self._priced_in_state(int(bool((wet > BELIEF_EPS).any())), options)
+        st = self.states
+        # one pass over the arcs (a re-plan under a spatial belief prices them all)
+        C, D, p_block, passable = _price_under_belief(
+            wet, BELIEF_EPS, st.C, st.D, st.p_block, self.C
+        )
+        return self._priced(C, D, p_block, passable, options)
+
+    def _priced_in_state(self, s: int, options: PlannerOptions) -> PlanningGraph:
+        """:meth:`under_belief` certain of soil state ``s`` everywhere, without a belief
+        over every arc: that state's own arrays, the pooled ``C`` where it is impassable."""
+        assert self.states is not None
+        st = self.states
+        C, D, p_block = st.C[s], st.D[s], st.p_block[s]
+        passable = np.isfinite(C)
+        D = np.where(passable, D, np.inf)
+        C = np.where(passable, C, self.C).astype(np.float32, copy=False)
+        return self._priced(C, D, p_block, passable, options)
+
+    def _priced(
+        self,
+        C: np.ndarray,
+        D: np.ndarray,
+        p_block: np.ndarray,
+        passable: np.ndarray,
+        options: PlannerOptions,
+    ) -> PlanningGraph:
+        """These arcs at the costs given, the arcs allowed under them."""
         return replace(
             self,
             C=C,
@@ -1311,6 +1327,11 @@ class Planner:
         self._states = {}
         self._landmarks = {}
 
+    def release_paths(self) -> None:
+        """Drop the forward shortest-path engine (:attr:`paths`: rebuilt if used again),
+        for a planner whose route searches are done."""
+        self._paths = None
+
     def at_weight(self, weight: float) -> Planner:
         """This planner at exposure weight ``weight``: the same graph, preference and
         search structures (the Hyperstar adjacency and workspace, the shortest-path
@@ -1889,8 +1910,10 @@ def plan_graph(
         Keep each soil state's hyperpath in ``Plan.states`` (what the evaluation's
         strategies start from); without it a state keeps its most likely route alone
         (:meth:`StatePlan.route_only`) once the contingency has its figures, before the
-        next state is planned: for a plan that is only written (on the whole tile about
-        1 GB less while the wet state is planned).
+        next state is planned, and once the states are planned ``graph`` lets go of its
+        per-state costs (``graph.states`` is None afterwards; nothing after reads them):
+        for a graph planned once, to be written (on the whole tile 1 GB less while the
+        wet state is planned and 1.3 GB less from there on).
 
     Raises
     ------
@@ -1899,17 +1922,27 @@ def plan_graph(
     """
     if planner is None:
         planner = Planner(graph, options)
+    if baselines is None:
+        baselines = baseline_routes(planner)
+        if not keep_search:  # the routes' forward adjacency: the search's alone from here
+            planner.release_paths()
+    # the soil states before the hyperpath, so that no state's plan sits beside the plan's
+    # hyperpath and trade-off (on the whole tile 0.5 GB less at the job's peak); none
+    # when no allowed arc leads to the goal, whose hyperpath is then unreachable too
+    contingencies: list[StateContingency] = []
+    planned: dict[str, StatePlan] = {}
+    if states and baselines["fastest_C_allowed"].size and graph.states is not None:
+        for name, sp in state_plans(planner, keep_search):
+            contingencies.append(StateContingency.of(graph, name, sp))
+            if sp is not None:
+                planned[name] = sp if keep_states else sp.route_only()
+            del sp
+        if not keep_states:
+            graph.states = None
     result = planner.hyperpath(keep_search=keep_search)
     if result.status != "ok":
         raise InputError(f"the goal is unreachable from the start: {_why_unreachable(planner)}")
     route = most_likely_route(graph, result)
-    if baselines is None:
-        allowed_C = np.where(graph.allowed, graph.C, np.inf)
-        baselines = {
-            "fastest_C_allowed": planner.shortest(allowed_C),
-            "fastest_C_plus_D": planner.shortest(allowed_C + graph.D),
-            "fastest_C": planner.shortest(graph.C),
-        }
     n_links = graph.n_nodes - 2
     chosen = {options.exposure_weight: result} if options.risk_model == "exposure" else {}
     tradeoff = tradeoff_sweep(planner, n_links, chosen) if sweep else []
@@ -1921,6 +1954,7 @@ def plan_graph(
         route_arcs=route,
         baselines=baselines,
         tradeoff=tradeoff,
+        states=planned,
     )
     most_likely = route_stats(graph, route)
     most_likely["probability"] = route_probability(graph, result, route)
@@ -1942,17 +1976,26 @@ def plan_graph(
             "heuristic": graph.heuristic_kind,
         },
     }
-    if states:
-        main = [int(a) for a in route]
+    if plan.states:
         advice: dict = {"wet_probability": graph.wet_probability}
-        for name, sp in state_plans(planner, keep_search):
-            advice.update(state_contingency(graph, main, name, sp))
-            if sp is not None:
-                plan.states[name] = sp if keep_states else sp.route_only()
-            del sp
-        if plan.states:
-            plan.summary["contingency"] = advice
+        main = [int(a) for a in route]
+        for c in contingencies:
+            advice.update(c.against(graph, main))
+        plan.summary["contingency"] = advice
     return plan
+
+
+def baseline_routes(planner: Planner) -> dict[str, np.ndarray]:
+    """The baseline routes of a planner's graph (``Plan.baselines``): the fastest on C
+    over the allowed arcs, on C + D over them, and on C over every arc (arcs; empty
+    where none reaches the goal)."""
+    graph = planner.graph
+    allowed_C = np.where(graph.allowed, graph.C, np.inf)
+    return {
+        "fastest_C_allowed": planner.shortest(allowed_C),
+        "fastest_C_plus_D": planner.shortest(allowed_C + graph.D),
+        "fastest_C": planner.shortest(graph.C),
+    }
 
 
 def state_plans(
@@ -1980,57 +2023,75 @@ def state_plans(
         del plan
 
 
-def state_contingency(
-    graph: PlanningGraph, main: list[int], name: str, sp: StatePlan | None
-) -> dict:
-    """What to do when the soil turns out ``name`` (``summary.json``'s ``contingency``
-    holds one per state): the strategy's and the most likely route's figures on that
-    state's costs (its plan ``sp``, ``None`` without a route), where the state's route
-    leaves the plan's most likely route ``main`` (arcs of ``graph``), and one sentence of
-    advice (``if_<state>``)."""
-    from ugvplan.models.travel_times import STATES
+@dataclass
+class StateContingency:
+    """What to do when the soil turns out ``state`` (``summary.json``'s ``contingency``
+    holds one per state): the state's plan's figures on that state's costs, taken while
+    its hyperpath is there (:meth:`of`), and, against the plan's most likely route once
+    that is planned, the advice (:meth:`against`)."""
 
-    if sp is None:
-        return {
-            name: {"status": "unreachable"},
-            f"if_{name}": (
-                f"if the soil turns out {name}: no route reaches the goal in any {name} "
-                "Monte Carlo sample; turn back or wait"
-            ),
+    state: str
+    #: the state's most likely route (arcs of the plan's graph); None without a route
+    route: list[int] | None
+    #: ``status``, ``sf_cost``, ``strategy`` and ``most_likely_route`` on its costs
+    figures: dict
+
+    @classmethod
+    def of(cls, graph: PlanningGraph, name: str, sp: StatePlan | None) -> StateContingency:
+        """The contingency of state ``name`` from its plan ``sp`` on ``graph`` (``None``
+        for a state without a route)."""
+        from ugvplan.models.travel_times import STATES
+
+        if sp is None:
+            return cls(name, None, {"status": "unreachable"})
+        if sp.result is None:
+            raise RuntimeError("contingency: the state plan's hyperpath was released")
+        stats = route_stats(sp.graph, sp.route_arcs)
+        if graph.states is not None:
+            mean = graph.states.mean[STATES.index(name)]
+            stats["mean_time_s"] = float(np.sum(mean[sp.route_arcs]))
+        figures = {
+            "status": "ok",
+            "sf_cost": float(sp.result.origin_cost),
+            "strategy": strategy_stats(sp.graph, sp.result, graph.n_nodes - 2),
+            "most_likely_route": stats,
         }
-    if sp.result is None:
-        raise RuntimeError("contingency: the state plan's hyperpath was released")
-    route = [int(a) for a in sp.route_arcs]
-    shared = 0
-    while shared < min(len(route), len(main)) and route[shared] == main[shared]:
-        shared += 1
-    along = float(np.sum(graph.length_m[route[:shared]])) if shared else 0.0
-    stats = route_stats(sp.graph, sp.route_arcs)
-    if graph.states is not None:
-        mean = graph.states.mean[STATES.index(name)]
-        stats["mean_time_s"] = float(np.sum(mean[sp.route_arcs]))
-    entry = {
-        "status": "ok",
-        "sf_cost": float(sp.result.origin_cost),
-        "strategy": strategy_stats(sp.graph, sp.result, graph.n_nodes - 2),
-        "most_likely_route": stats,
-        "same_as_plan": route == main,
-        "shared_from_start_m": along,
-    }
-    if route == main:
-        how = "keep to the plan's most likely route"
-    elif shared:
-        how = (
-            f"follow the plan's most likely route for its first {along:.0f} m, then "
-            f"take the {name} route ({stats['length_m']:.0f} m, about "
-            f"{stats['time_s']:.0f} s in all)"
-        )
-    else:
-        how = (
-            f"take the {name} route from the start ({stats['length_m']:.0f} m, about "
-            f"{stats['time_s']:.0f} s)"
-        )
-    return {name: entry, f"if_{name}": f"if the soil turns out {name}: {how}"}
+        return cls(name, [int(a) for a in sp.route_arcs], figures)
+
+    def against(self, graph: PlanningGraph, main: list[int]) -> dict:
+        """The summary's entries of this state (``<state>``, and ``if_<state>``: one
+        sentence of advice), with where its route leaves ``main``, the plan's most likely
+        route (arcs of ``graph``)."""
+        name = self.state
+        if self.route is None:
+            return {
+                name: dict(self.figures),
+                f"if_{name}": (
+                    f"if the soil turns out {name}: no route reaches the goal in any {name} "
+                    "Monte Carlo sample; turn back or wait"
+                ),
+            }
+        route = self.route
+        shared = 0
+        while shared < min(len(route), len(main)) and route[shared] == main[shared]:
+            shared += 1
+        along = float(np.sum(graph.length_m[route[:shared]])) if shared else 0.0
+        stats = self.figures["most_likely_route"]
+        entry = {**self.figures, "same_as_plan": route == main, "shared_from_start_m": along}
+        if route == main:
+            how = "keep to the plan's most likely route"
+        elif shared:
+            how = (
+                f"follow the plan's most likely route for its first {along:.0f} m, then "
+                f"take the {name} route ({stats['length_m']:.0f} m, about "
+                f"{stats['time_s']:.0f} s in all)"
+            )
+        else:
+            how = (
+                f"take the {name} route from the start ({stats['length_m']:.0f} m, about "
+                f"{stats['time_s']:.0f} s)"
+            )
+        return {name: entry, f"if_{name}": f"if the soil turns out {name}: {how}"}
 
 
 # --------------------------------------------------------------------------- tables
