@@ -1,9 +1,11 @@
 """Benchmark: where a plan or evaluation job's memory goes, step by step. Runs one job's
-work in this process while a thread samples the process's resident memory every
-``--every`` seconds together with the ``ugvplan`` functions on the stacks of the threads
-that run them (the main thread's innermost frames, then each worker thread's innermost
-one); prints one line per change of those frames (time, MiB, stacks), then the peak and
-where it came.
+work in a child process and samples, every ``--every`` seconds, its resident memory
+(``/proc``) and its threads' stacks (``py-spy dump``, from outside: a sampler inside the
+process would hold the frames it reads, and with them the locals of functions that have
+returned, such as a region's tables, until Python's cycle collector runs); prints one line
+per change of the ``ugvplan`` frames (time, MiB, the main thread's innermost frames, then
+each worker thread's innermost one), then the peak and where it came. Needs ``py-spy``
+(``.venv/bin/pip install -e '.[bench]'``).
 
 ``bench/peak_rss.py`` gives a job's peak as Snakemake runs it; this says which step of it
 holds what.
@@ -30,76 +32,81 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
+import shutil
+import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
-from types import FrameType
 
 PAGE = os.sysconf("SC_PAGE_SIZE")
+#: a thread's header and a frame in ``py-spy dump``'s output
+THREAD = re.compile(r"^Thread (0x[0-9A-Fa-f]+|\d+)")
+FRAME = re.compile(r"^\s+(\S+) \((\S*ugvplan/\S+?)\.py:(\d+)\)")
 
 
-def rss_mib() -> float:
-    """This process's resident memory, MiB."""
-    return int(Path("/proc/self/statm").read_text().split()[1]) * PAGE / 2**20
+def rss_mib(pid: int) -> float:
+    """A process's resident memory, MiB (0 once it has ended)."""
+    try:
+        return int(Path(f"/proc/{pid}/statm").read_text().split()[1]) * PAGE / 2**20
+    except (FileNotFoundError, ProcessLookupError):
+        return 0.0
 
 
-def ugvplan_frames(frame: FrameType | None) -> list[str]:
-    """The ``ugvplan`` frames of a stack, outermost first (``module.function:line``)."""
-    stack = []
-    while frame is not None:
-        code = frame.f_code
-        if "ugvplan" in code.co_filename:
-            stack.append(f"{Path(code.co_filename).stem}.{code.co_name}:{frame.f_lineno}")
-        frame = frame.f_back
-    return stack[::-1]
+def ugvplan_stacks(py_spy: str, pid: int) -> list[list[str]]:
+    """The ``ugvplan`` frames of each thread of ``pid`` (``module.function:line``,
+    outermost first; the main thread's first), from ``py-spy dump``."""
+    out = subprocess.run(
+        [py_spy, "dump", "--pid", str(pid), "--nonblocking"],
+        capture_output=True, text=True, check=False,
+    ).stdout  # fmt: skip
+    stacks: list[list[str]] = []
+    main = 0
+    for line in out.splitlines():
+        if t := THREAD.match(line):
+            if t.group(1) == str(pid):
+                main = len(stacks)
+            stacks.append([])
+        elif stacks and (m := FRAME.match(line)):
+            func, path, lineno = m.groups()
+            stacks[-1].append(f"{Path(path).stem}.{func}:{lineno}")
+    if stacks:
+        stacks.insert(0, stacks.pop(main))
+    return [stack[::-1] for stack in stacks]
 
 
-class StackSampler:
-    """Samples (seconds, MiB, the main thread's ``ugvplan`` frames outermost first, the
-    innermost ``ugvplan`` frame of each other thread in one)."""
+def sample(cmd: list[str], every: float) -> list[tuple[float, float, list[str], list[str]]]:
+    """Run ``cmd`` and sample it until it ends: (seconds, MiB, the main thread's frames,
+    the innermost frame of each other thread with ``ugvplan`` frames)."""
+    py_spy = shutil.which("py-spy", path=str(Path(sys.executable).parent)) or shutil.which("py-spy")
+    if py_spy is None:
+        sys.exit("memory_phases: py-spy is not installed (.venv/bin/pip install -e '.[bench]')")
+    child = subprocess.Popen(cmd)
+    t0 = time.perf_counter()
+    samples = []
+    while child.poll() is None:
+        mib = rss_mib(child.pid)
+        stacks = ugvplan_stacks(py_spy, child.pid)
+        if stacks:
+            workers = [stack[-1] for stack in stacks[1:] if stack]
+            samples.append((time.perf_counter() - t0, mib, stacks[0], workers))
+        time.sleep(every)
+    if child.returncode:
+        sys.exit(f"memory_phases: the job failed (exit {child.returncode})")
+    return samples
 
-    def __init__(self, every: float) -> None:
-        self.every = every
-        self.samples: list[tuple[float, float, list[str], list[str]]] = []
-        self._main = threading.get_ident()
-        self._stop = threading.Event()
-        self._t0 = time.perf_counter()
-        self._thread = threading.Thread(target=self._run, daemon=True)
 
-    def _run(self) -> None:
-        me = threading.get_ident()
-        while not self._stop.is_set():
-            frames = sys._current_frames()
-            main = ugvplan_frames(frames.get(self._main))
-            workers = []
-            for ident, frame in frames.items():
-                if ident not in (self._main, me):
-                    stack = ugvplan_frames(frame)
-                    if stack:
-                        workers.append(stack[-1])
-            self.samples.append((time.perf_counter() - self._t0, rss_mib(), main, workers))
-            self._stop.wait(self.every)
-
-    def __enter__(self) -> StackSampler:
-        self._thread.start()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self._stop.set()
-        self._thread.join()
-
-    def report(self, depth: int) -> None:
-        """Print a line per change of the frames shown, then the peak."""
-        last = None
-        for t, mib, stack, workers in self.samples:
-            where = " > ".join(stack[-depth:]) + "".join(f" | {w}" for w in sorted(workers))
-            if where != last:
-                print(f"{t:7.1f} s {mib:8,.0f} MiB  {where}")
-                last = where
-        t, mib, stack, workers = max(self.samples, key=lambda s: s[1])
-        threads = "".join(f" | {w}" for w in sorted(workers))
-        print(f"peak {mib:,.0f} MiB at {t:.1f} s: {' > '.join(stack)}{threads}")
+def report(samples: list[tuple[float, float, list[str], list[str]]], depth: int) -> None:
+    """Print a line per change of the frames shown, then the peak."""
+    last = None
+    for t, mib, stack, workers in samples:
+        where = " > ".join(stack[-depth:]) + "".join(f" | {w}" for w in sorted(workers))
+        if where != last:
+            print(f"{t:7.1f} s {mib:8,.0f} MiB  {where}")
+            last = where
+    t, mib, stack, workers = max(samples, key=lambda s: s[1])
+    threads = "".join(f" | {w}" for w in sorted(workers))
+    print(f"peak {mib:,.0f} MiB at {t:.1f} s: {' > '.join(stack)}{threads}")
 
 
 def plan(args: argparse.Namespace) -> None:
@@ -110,14 +117,12 @@ def plan(args: argparse.Namespace) -> None:
 
     region = args.region
     settings = RegionSettings.read(region / "region.json")
-    with StackSampler(args.every) as sampler:
-        data = read_region(region)
-        vehicle = load_vehicle(settings.vehicle)
-        base = MapBase(settings.dem, region / "grid" / "cells.parquet",
-                       region / "observers.parquet", data)  # fmt: skip
-        mission = Mission.from_dict({"start": list(args.start), "goal": list(args.goal)})
-        plan_and_write(data, mission, vehicle, PlannerOptions(), args.out, {}, base, True)
-    sampler.report(args.depth)
+    data = read_region(region)
+    vehicle = load_vehicle(settings.vehicle)
+    base = MapBase(settings.dem, region / "grid" / "cells.parquet",
+                   region / "observers.parquet", data)  # fmt: skip
+    mission = Mission.from_dict({"start": list(args.start), "goal": list(args.goal)})
+    plan_and_write(data, mission, vehicle, PlannerOptions(), args.out, {}, base, True)
 
 
 def evaluate(args: argparse.Namespace) -> None:
@@ -130,15 +135,14 @@ def evaluate(args: argparse.Namespace) -> None:
         if value is not None
     }  # fmt: skip
     args.out.mkdir(parents=True, exist_ok=True)
-    with StackSampler(args.every) as sampler:
-        evaluate_plan(args.region, args.plan, args.out, overrides, workers=args.workers)
-    sampler.report(args.depth)
+    evaluate_plan(args.region, args.plan, args.out, overrides, workers=args.workers)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--every", type=float, default=0.2, help="seconds between samples")
     ap.add_argument("--depth", type=int, default=3, help="innermost frames printed")
+    ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     sub = ap.add_subparsers(dest="job", required=True)
     p = sub.add_parser("plan", help="plan one mission as the plan rule does")
     p.add_argument("region", type=Path, help="results/<region> of a finished run")
@@ -159,7 +163,10 @@ def main() -> None:
     e.add_argument("--workers", type=int, help="realizations at once (default numba's threads)")
     e.set_defaults(run=evaluate)
     args = ap.parse_args()
-    args.run(args)
+    if args.child:  # the job itself, sampled by the parent
+        args.run(args)
+        return
+    report(sample([sys.executable, __file__, "--child", *sys.argv[1:]], args.every), args.depth)
 
 
 if __name__ == "__main__":
