@@ -21,7 +21,8 @@ from ugvplan.errors import InputError
 #: sampled every 0.2 s (bench/peak_rss.py) the job took 13,653 MiB, and 11,829 MiB once the
 #: graph is built chunk by chunk; 175 bytes per maneuver put it 10 % under the estimate.
 #: Since the last graph's build drops the tables as it goes and a plan keeps what writing
-#: reads, the tile's plan job takes 9,033 MiB; the estimate is kept for the plan_batch
+#: reads, the tile's plan job takes 9,033 MiB, and 8,032 MiB since it plans the soil
+#: states first and drops their costs after them; the estimate is kept for the plan_batch
 #: jobs it also sizes, which hold the tables for their next mission.
 JOB_MEMORY = {
     "tessellate": (800, 70, 0),
