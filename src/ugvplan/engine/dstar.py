@@ -16,6 +16,17 @@ from the start as heuristic and the key modifier ``km`` of the algorithm's final
 moves. It starts from an exact tree of costs to the goal (every node consistent, the queue
 empty): the first repair costs only what changed since.
 
+One case is D* Lite's worst: a start that no longer reaches the goal (a vehicle that drove
+into a dead-end pocket of closed ground). Its key is then infinite, so the repair runs
+until the queue is empty and carries the change to every node whose cost went through the
+pocket's closed exits (1.4 M nodes, 6–8 s, on the whole tile). A repair therefore checks,
+once it has taken :data:`REACH_CHECK_POPS` nodes off the queue, whether the start still
+reaches the goal over the arcs of finite weight (a depth-first search over the pocket,
+:func:`_reaches`). If it does not, it answers "no route" and leaves the rest of the queue
+for later repairs; if it does, it goes on to the end. Either way the answer is exact: the
+repair may stop and go on between any two steps of its loop (its invariants hold there),
+and a start that reaches nothing has no route.
+
 Model reference: ``docs/models/evaluation.md`` (Re-planning that reuses its work).
 """
 
@@ -29,6 +40,11 @@ import numpy as np
 from ugvplan.engine import search_floats
 from ugvplan.engine.shortest import ShortestPaths
 from ugvplan.errors import InputError
+
+#: Nodes a repair takes off its queue before it checks whether the start still reaches the
+#: goal (:class:`RouteRepair`): about 0.1–0.2 s of repair on the whole tile, where the check
+#: costs about what a search over the reachable part costs (≤ 0.8 s there).
+REACH_CHECK_POPS = 100_000
 
 
 @nb.njit(cache=True, nogil=True, inline="always")
@@ -158,11 +174,13 @@ def _best_out(u, g, w, bits, ids, vals, fptr, farcs, head):  # type: ignore[no-u
 @nb.njit(cache=True, nogil=True)
 def _repair(  # type: ignore[no-untyped-def]
     changed, old_w, new_w, w, bits, ids, vals, g, rhs, fptr, farcs, head, bptr, barcs,
-    tail, goal, start, km, hn, k1, k2, pos, size, xy, scale,
+    tail, goal, start, km, hn, k1, k2, pos, size, xy, scale, budget,
 ):  # fmt: skip
     """Update the vertices of the ``changed`` arcs (weights ``old_w`` before, ``new_w``
     now, as :func:`_weight` gives them already), then ComputeShortestPath until the start
-    is consistent and no queued key is below its own. Returns the heap size."""
+    is consistent and no queued key is below its own, or until ``budget`` nodes have been
+    taken off the queue (``budget`` < 0: no limit). Returns the heap size and whether the
+    repair is complete; an incomplete one goes on where it stopped when called again."""
     for i in range(changed.size):
         a = changed[i]
         old = old_w[i]
@@ -177,7 +195,11 @@ def _repair(  # type: ignore[no-untyped-def]
         elif rhs[u] == old + g[v]:
             rhs[u], _ = _best_out(u, g, w, bits, ids, vals, fptr, farcs, head)
         size = _update_vertex(u, g, rhs, hn, k1, k2, pos, size, xy, scale, start, km)
+    pops = 0
     while size > 0:
+        if pops == budget:
+            return size, False
+        pops += 1
         m = min(g[start], rhs[start])
         s1 = m + km  # the start's key: h(start, start) = 0
         if not (_less(k1[0], k2[0], s1, m) or rhs[start] > g[start]):
@@ -215,7 +237,34 @@ def _repair(  # type: ignore[no-untyped-def]
             # rhs[u] does not depend on g[u] (no arc loops): u is queued again if it can
             # still reach the goal
             size = _update_vertex(u, g, rhs, hn, k1, k2, pos, size, xy, scale, start, km)
-    return size
+    return size, True
+
+
+@nb.njit(cache=True, nogil=True)
+def _reaches(start, goal, w, bits, ids, vals, fptr, farcs, head):  # type: ignore[no-untyped-def]
+    """Whether a path of arcs of finite weight (:func:`_weight`) leads from ``start`` to
+    ``goal``: a depth-first search that stops at the goal."""
+    if start == goal:
+        return True
+    seen = np.zeros(fptr.size - 1, dtype=np.bool_)
+    stack = np.empty(fptr.size - 1, dtype=np.int64)
+    seen[start] = True
+    stack[0] = start
+    top = 1
+    while top > 0:
+        top -= 1
+        u = stack[top]
+        for k in range(fptr[u], fptr[u + 1]):
+            a = farcs[k]
+            v = head[a]
+            if seen[v] or not (_weight(w, bits, ids, vals, a) < np.inf):
+                continue
+            if v == goal:
+                return True
+            seen[v] = True
+            stack[top] = v
+            top += 1
+    return False
 
 
 @nb.njit(cache=True, nogil=True)
@@ -257,6 +306,9 @@ class RouteRepair:
         Seconds per metre of straight line: ``scale`` × the distance between two nodes
         must be at most the cheapest weight between them, under every weight given
         (0: no heuristic, plain Dijkstra order).
+    reach_check_pops : int, optional
+        Nodes a repair takes off its queue before it checks that the start still reaches
+        the goal (default :data:`REACH_CHECK_POPS`); the routes do not depend on it.
 
     Raises
     ------
@@ -273,6 +325,7 @@ class RouteRepair:
         goal: int,
         xy: np.ndarray,
         scale: float,
+        reach_check_pops: int = REACH_CHECK_POPS,
     ) -> None:
         n, m = forward.n_nodes, forward.n_arcs
         if weight.shape != (m,) or to_goal.shape != (n,) or xy.shape != (n, 2):
@@ -299,6 +352,7 @@ class RouteRepair:
         self._size = 0
         self._km = 0.0
         self._last: int | None = None
+        self.reach_check_pops = int(reach_check_pops)
 
     def route(
         self, start: int, changed: np.ndarray, new_weight: np.ndarray
@@ -322,11 +376,21 @@ class RouteRepair:
         new_weight = np.ascontiguousarray(new_weight, dtype=np.float64)
         old_weight = self._change(changed, new_weight)
         w, bits, ids, vals = self.w, self._bits, self._ids, self._vals
-        self._size = _repair(
-            changed, old_weight, new_weight, w, bits, ids, vals, self.g, self.rhs,
-            f._ptr, f._arcs, f.head, b._ptr, b._arcs, f.tail, self.goal, start, self._km,
-            self._hn, self._k1, self._k2, self._pos, self._size, self.xy, self.scale,
-        )  # fmt: skip
+        budget = self.reach_check_pops
+        while True:
+            self._size, complete = _repair(
+                changed, old_weight, new_weight, w, bits, ids, vals, self.g, self.rhs,
+                f._ptr, f._arcs, f.head, b._ptr, b._arcs, f.tail, self.goal, start,
+                self._km, self._hn, self._k1, self._k2, self._pos, self._size, self.xy,
+                self.scale, budget,
+            )  # fmt: skip
+            if complete:
+                break
+            # a long repair: a start cut off from the goal would run it to an empty queue
+            if not _reaches(start, self.goal, w, bits, ids, vals, f._ptr, f._arcs, f.head):
+                return np.inf, np.empty(0, dtype=np.int64)
+            changed, old_weight, new_weight = changed[:0], old_weight[:0], new_weight[:0]
+            budget = -1
         # the start may be left over-consistent (g above rhs): rhs, the cheapest way on
         # through its successors, whose costs are exact, is its cost
         cost = float(self.rhs[start]) if start != self.goal else 0.0
