@@ -21,11 +21,11 @@ into a dead-end pocket of closed ground). Its key is then infinite, so the repai
 until the queue is empty and carries the change to every node whose cost went through the
 pocket's closed exits (1.4 M nodes, 6–8 s, on the whole tile). A repair therefore checks,
 once it has taken :data:`REACH_CHECK_POPS` nodes off the queue, whether the start still
-reaches the goal over the arcs of finite weight (a depth-first search over the pocket,
-:func:`_reaches`). If it does not, it answers "no route" and leaves the rest of the queue
-for later repairs; if it does, it goes on to the end. Either way the answer is exact: the
-repair may stop and go on between any two steps of its loop (its invariants hold there),
-and a start that reaches nothing has no route.
+reaches the goal over the arcs of finite weight (a depth-first walk over the pocket,
+:func:`ugvplan.engine.shortest.reach`). If it does not, it answers "no route" and leaves
+the rest of the queue for later repairs; if it does, it goes on to the end. Either way the
+answer is exact: the repair may stop and go on between any two steps of its loop (its
+invariants hold there), and a start that reaches nothing has no route.
 
 Model reference: ``docs/models/evaluation.md`` (Re-planning that reuses its work).
 """
@@ -38,7 +38,7 @@ import numba as nb
 import numpy as np
 
 from ugvplan.engine import search_floats
-from ugvplan.engine.shortest import ShortestPaths
+from ugvplan.engine.shortest import ShortestPaths, changed_weight, reach
 from ugvplan.errors import InputError
 
 #: Nodes a repair takes off its queue before it checks whether the start still reaches the
@@ -132,21 +132,12 @@ def _update_vertex(u, g, rhs, hn, k1, k2, pos, size, xy, scale, start, km):  # t
     return size
 
 
-@nb.njit(cache=True, nogil=True, inline="always")
-def _weight(w, bits, ids, vals, a):  # type: ignore[no-untyped-def]
-    """The weight of arc ``a``: its changed weight where bit ``a`` of ``bits`` is set
-    (``vals`` at ``a``'s place in the sorted ``ids``), else the base weight ``w[a]``."""
-    if bits[a >> 3] & (1 << (a & 7)):
-        return vals[np.searchsorted(ids, a)]
-    return w[a]
-
-
 @nb.njit(cache=True, nogil=True)
 def _weights(arcs, w, bits, ids, vals):  # type: ignore[no-untyped-def]
-    """The current weights of ``arcs`` (:func:`_weight`)."""
+    """The current weights of ``arcs`` (:func:`changed_weight`)."""
     out = np.empty(arcs.size)
     for i in range(arcs.size):
-        out[i] = _weight(w, bits, ids, vals, arcs[i])
+        out[i] = changed_weight(w, bits, ids, vals, arcs[i])
     return out
 
 
@@ -164,7 +155,7 @@ def _best_out(u, g, w, bits, ids, vals, fptr, farcs, head):  # type: ignore[no-u
     arc = -1
     for k in range(fptr[u], fptr[u + 1]):
         a = farcs[k]
-        v = _weight(w, bits, ids, vals, a) + g[head[a]]
+        v = changed_weight(w, bits, ids, vals, a) + g[head[a]]
         if v < best:
             best = v
             arc = a
@@ -177,10 +168,10 @@ def _repair(  # type: ignore[no-untyped-def]
     tail, goal, start, km, hn, k1, k2, pos, size, xy, scale, budget,
 ):  # fmt: skip
     """Update the vertices of the ``changed`` arcs (weights ``old_w`` before, ``new_w``
-    now, as :func:`_weight` gives them already), then ComputeShortestPath until the start
-    is consistent and no queued key is below its own, or until ``budget`` nodes have been
-    taken off the queue (``budget`` < 0: no limit). Returns the heap size and whether the
-    repair is complete; an incomplete one goes on where it stopped when called again."""
+    now, as :func:`changed_weight` gives them already), then ComputeShortestPath until the
+    start is consistent and no queued key is below its own, or until ``budget`` nodes have
+    been taken off the queue (``budget`` < 0: no limit). Returns the heap size and whether
+    the repair is complete; an incomplete one goes on where it stopped when called again."""
     for i in range(changed.size):
         a = changed[i]
         old = old_w[i]
@@ -219,7 +210,7 @@ def _repair(  # type: ignore[no-untyped-def]
                 s = tail[a]
                 if s == goal:
                     continue
-                c = _weight(w, bits, ids, vals, a) + g[u]
+                c = changed_weight(w, bits, ids, vals, a) + g[u]
                 if c < rhs[s]:
                     rhs[s] = c
                     size = _update_vertex(s, g, rhs, hn, k1, k2, pos, size, xy, scale, start, km)
@@ -231,40 +222,13 @@ def _repair(  # type: ignore[no-untyped-def]
                 s = tail[a]
                 if s == goal:
                     continue
-                if rhs[s] == _weight(w, bits, ids, vals, a) + g_old:
+                if rhs[s] == changed_weight(w, bits, ids, vals, a) + g_old:
                     rhs[s], _ = _best_out(s, g, w, bits, ids, vals, fptr, farcs, head)
                 size = _update_vertex(s, g, rhs, hn, k1, k2, pos, size, xy, scale, start, km)
             # rhs[u] does not depend on g[u] (no arc loops): u is queued again if it can
             # still reach the goal
             size = _update_vertex(u, g, rhs, hn, k1, k2, pos, size, xy, scale, start, km)
     return size, True
-
-
-@nb.njit(cache=True, nogil=True)
-def _reaches(start, goal, w, bits, ids, vals, fptr, farcs, head):  # type: ignore[no-untyped-def]
-    """Whether a path of arcs of finite weight (:func:`_weight`) leads from ``start`` to
-    ``goal``: a depth-first search that stops at the goal."""
-    if start == goal:
-        return True
-    seen = np.zeros(fptr.size - 1, dtype=np.bool_)
-    stack = np.empty(fptr.size - 1, dtype=np.int64)
-    seen[start] = True
-    stack[0] = start
-    top = 1
-    while top > 0:
-        top -= 1
-        u = stack[top]
-        for k in range(fptr[u], fptr[u + 1]):
-            a = farcs[k]
-            v = head[a]
-            if seen[v] or not (_weight(w, bits, ids, vals, a) < np.inf):
-                continue
-            if v == goal:
-                return True
-            seen[v] = True
-            stack[top] = v
-            top += 1
-    return False
 
 
 @nb.njit(cache=True, nogil=True)
@@ -387,7 +351,9 @@ class RouteRepair:
             if complete:
                 break
             # a long repair: a start cut off from the goal would run it to an empty queue
-            if not _reaches(start, self.goal, w, bits, ids, vals, f._ptr, f._arcs, f.head):
+            every_arc = np.empty(0), np.empty(0, dtype=np.bool_)  # no preference or block
+            if not reach(start, self.goal, f._ptr, f._arcs, f.head, w, bits, ids, vals,
+                         *every_arc, f.n_nodes):  # fmt: skip
                 return np.inf, np.empty(0, dtype=np.int64)
             changed, old_weight, new_weight = changed[:0], old_weight[:0], new_weight[:0]
             budget = -1

@@ -41,11 +41,23 @@ def _trace(pred, tail, origin, dest, out):  # type: ignore[no-untyped-def]
     return n
 
 
+@nb.njit(cache=True, nogil=True, inline="always")
+def changed_weight(w, bits, ids, vals, a):  # type: ignore[no-untyped-def]
+    """The weight of arc ``a`` among weights ``w`` with some changed beside them: where bit
+    ``a`` of ``bits`` is set, its changed weight (``vals`` at ``a``'s place in the sorted
+    ``ids``); else, and always when ``bits`` is empty, ``w[a]``."""
+    if bits.size and bits[a >> 3] & (1 << (a & 7)):
+        return vals[np.searchsorted(ids, a)]
+    return w[a]
+
+
 @nb.njit(cache=True, nogil=True)
-def _reach(origin, goal, ptr, arcs, head, weight, F, blocked, limit):  # type: ignore[no-untyped-def]
-    """Walk from ``origin`` over the arcs of finite ``weight``, ``F > 0`` and not
-    ``blocked``: 1 when it reaches ``goal``, 0 when every node it can reach is visited
-    without it, -1 when more than ``limit`` nodes are visited first."""
+def reach(origin, goal, ptr, arcs, head, weight, bits, ids, vals, F, blocked, limit):  # type: ignore[no-untyped-def]
+    """Walk depth first from ``origin`` over the arcs of finite weight (``weight`` with the
+    changes ``bits, ids, vals`` of :func:`changed_weight`), ``F > 0`` and not ``blocked``
+    (``F``, ``blocked`` empty: every arc): 1 when it reaches ``goal``, 0 when every node it
+    can reach is visited without it, -1 when more than ``limit`` nodes are visited first.
+    ``ptr``, ``arcs``: the arcs grouped by tail (:func:`grouped_positions`)."""
     if origin == goal:
         return 1
     seen = np.zeros(ptr.size - 1, dtype=np.bool_)
@@ -59,7 +71,9 @@ def _reach(origin, goal, ptr, arcs, head, weight, F, blocked, limit):  # type: i
         for k in range(ptr[i], ptr[i + 1]):
             a = arcs[k]
             j = head[a]
-            if seen[j] or blocked[a] or not (F[a] > 0.0) or not (weight[a] < np.inf):
+            if seen[j] or (blocked.size and blocked[a]) or (F.size and not (F[a] > 0.0)):
+                continue
+            if not (changed_weight(weight, bits, ids, vals, a) < np.inf):
                 continue
             if j == goal:
                 return 1
@@ -172,6 +186,10 @@ class ShortestPaths:
         self._arcs, self._ptr = grouped_positions(tail, self.n_nodes)
         self._zero_h = np.zeros(self.n_nodes)
         self._no_block = np.zeros(1, dtype=np.bool_)
+        # no weights changed beside the given ones (:func:`changed_weight`)
+        self._no_changes = (
+            np.zeros(0, np.uint8), np.zeros(0, np.int64), np.zeros(0, np.float64)
+        )  # fmt: skip
 
     def _weight(self, weight: np.ndarray) -> np.ndarray:
         weight = search_floats(weight)
@@ -264,8 +282,9 @@ class ShortestPaths:
             raise InputError(
                 f"shortest paths: need one preference and block per arc ({self.n_arcs})"
             )
-        found = _reach(int(origin), int(goal), self._ptr, self._arcs, self.head, weight, pref,
-                       blk, int(limit))  # fmt: skip
+        none = self._no_changes
+        found = reach(int(origin), int(goal), self._ptr, self._arcs, self.head, weight,
+                      none[0], none[1], none[2], pref, blk, int(limit))  # fmt: skip
         return None if found < 0 else found == 0
 
     def tree(self, weight: np.ndarray, origin: int) -> tuple[np.ndarray, np.ndarray]:
