@@ -24,6 +24,7 @@ import argparse
 import resource
 import time
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 from scale import region, run_snakemake
@@ -45,6 +46,24 @@ def run_workflow(workdir: Path) -> float:
     return run_snakemake(workdir, {"tile": r}, targets)
 
 
+def load_mission(results: Path, realizations: int, last_resort: str | None = None) -> Any:
+    """The mission's evaluator (an ``ugvplan.evaluation.evaluate.Evaluator``) on the
+    workflow's ``results``, with ``evaluation.realizations`` and ``evaluation.last_resort``
+    set (None: the default); prints the time it took and the peak memory."""
+    from ugvplan.evaluation.evaluate import mission_evaluators
+
+    region_dir = results / "tile"
+    t0 = time.perf_counter()
+    _, by_mission = mission_evaluators(
+        region_dir, {"west_east": region_dir / "plans" / "west_east"},
+        {"realizations": realizations, **({"last_resort": last_resort} if last_resort else {})},
+    )  # fmt: skip
+    (base,) = by_mission["west_east"]
+    print(f"re-planned the mission and loaded its world in {time.perf_counter() - t0:.1f} s "
+          f"({base.graph.n_arcs:,} arcs), peak RSS so far {_peak_gb():.2f} GB")  # fmt: skip
+    return base
+
+
 def evaluate(
     results: Path,
     realizations: int,
@@ -57,17 +76,7 @@ def evaluate(
     workspace: the least memory), with ``evaluation.last_resort`` set to ``last_resort``
     (None: the default); one row per realization and strategy, with the realization's
     wall time ``seconds``."""
-    from ugvplan.evaluation.evaluate import mission_evaluators
-
-    region_dir = results / "tile"
-    t0 = time.perf_counter()
-    _, by_mission = mission_evaluators(
-        region_dir, {"west_east": region_dir / "plans" / "west_east"},
-        {"realizations": realizations, **({"last_resort": last_resort} if last_resort else {})},
-    )  # fmt: skip
-    (base,) = by_mission["west_east"]
-    print(f"re-planned the mission and loaded its world in {time.perf_counter() - t0:.1f} s "
-          f"({base.graph.n_arcs:,} arcs), peak RSS so far {_peak_gb():.2f} GB")  # fmt: skip
+    base = load_mission(results, realizations, last_resort)
     out = []
     for r in only if only is not None else range(realizations):
         t = time.perf_counter()

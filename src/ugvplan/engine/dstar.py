@@ -272,7 +272,8 @@ class RouteRepair:
         (0: no heuristic, plain Dijkstra order).
     reach_check_pops : int, optional
         Nodes a repair takes off its queue before it checks that the start still reaches
-        the goal (default :data:`REACH_CHECK_POPS`); the routes do not depend on it.
+        the goal (default: :data:`REACH_CHECK_POPS` as it is when the repair is made; < 0:
+        never); the routes do not depend on it.
 
     Raises
     ------
@@ -289,7 +290,7 @@ class RouteRepair:
         goal: int,
         xy: np.ndarray,
         scale: float,
-        reach_check_pops: int = REACH_CHECK_POPS,
+        reach_check_pops: int | None = None,
     ) -> None:
         n, m = forward.n_nodes, forward.n_arcs
         if weight.shape != (m,) or to_goal.shape != (n,) or xy.shape != (n, 2):
@@ -316,7 +317,9 @@ class RouteRepair:
         self._size = 0
         self._km = 0.0
         self._last: int | None = None
-        self.reach_check_pops = int(reach_check_pops)
+        self.reach_check_pops = int(
+            REACH_CHECK_POPS if reach_check_pops is None else reach_check_pops
+        )
 
     def route(
         self, start: int, changed: np.ndarray, new_weight: np.ndarray
