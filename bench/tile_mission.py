@@ -15,12 +15,14 @@ Usage::
 
     .venv/bin/python bench/tile_mission.py [--realizations 20] [--workdir DIR]
         [--skip-workflow] [--strategies ...] [--only R ...]
-        [--last-resort soil_state|pooled]
+        [--last-resort soil_state|pooled] [--profile]
 """
 
 from __future__ import annotations
 
 import argparse
+import cProfile
+import pstats
 import resource
 import time
 from pathlib import Path
@@ -70,24 +72,33 @@ def evaluate(
     strategies: tuple,
     only: list[int] | None = None,
     last_resort: str | None = None,
+    profile: bool = False,
 ) -> pd.DataFrame:
     """The ``strategies`` through ``realizations`` test-stream realizations (or the
     realizations ``only``), one after the other on one evaluator (no second planner
     workspace: the least memory), with ``evaluation.last_resort`` set to ``last_resort``
     (None: the default); one row per realization and strategy, with the realization's
-    wall time ``seconds``."""
+    wall time ``seconds``. With ``profile``, each realization runs under cProfile and its
+    30 costliest calls (cumulative) are printed after it."""
     base = load_mission(results, realizations, last_resort)
     out = []
     for r in only if only is not None else range(realizations):
+        prof = cProfile.Profile() if profile else None
         t = time.perf_counter()
+        if prof is not None:
+            prof.enable()
         rows = base._one(r, strategies=strategies)
         seconds = time.perf_counter() - t
+        if prof is not None:
+            prof.disable()
         for row in rows:
             row["seconds"] = seconds
         out += rows
         wet = rows[0]["wet_share"]
         print(f"realization {r:2d} ({'wet' if wet > 0.5 else 'dry'}): {seconds:6.1f} s, "
               f"peak RSS so far {_peak_gb():.2f} GB", flush=True)  # fmt: skip
+        if prof is not None:
+            pstats.Stats(prof).sort_stats("cumulative").print_stats(30)
     return pd.DataFrame(out)
 
 
@@ -129,12 +140,14 @@ def main() -> None:
                     help="drive these realizations only (0 ≤ r < --realizations)")  # fmt: skip
     ap.add_argument("--last-resort", choices=LAST_RESORTS,
                     help="evaluation.last_resort (default: the project's)")  # fmt: skip
+    ap.add_argument("--profile", action="store_true",
+                    help="each realization under cProfile, its costliest calls shown")  # fmt: skip
     args = ap.parse_args()
     if not args.skip_workflow:
         print(f"workflow (tile and plan): {run_workflow(args.workdir):.0f} s")
     t0 = time.perf_counter()
     runs = evaluate(args.workdir / "results", args.realizations, tuple(args.strategies),
-                    args.only, args.last_resort)  # fmt: skip
+                    args.only, args.last_resort, args.profile)  # fmt: skip
     n = len(args.only) if args.only else args.realizations
     print(f"evaluation of {n} realizations: {time.perf_counter() - t0:.0f} s")
     if not args.only:
