@@ -26,6 +26,14 @@ part)::
     .venv/bin/python bench/memory_phases.py evaluate bench/out/tile_west_east/results/tile \\
         --plan /tmp/plan_phases --out /tmp/evaluate_phases --realizations 2 \\
         --tradeoff-realizations 1
+
+``travel_times`` times the maneuvers of a member batch as the ``travel_times`` rule does
+(:func:`ugvplan.models.travel_times.batch_partials`, then
+:func:`~ugvplan.models.travel_times.write_batch`), members ``0 .. --members - 1``; the whole
+tile, after ``bench/scale.py tile``'s member stages::
+
+    .venv/bin/python bench/memory_phases.py travel_times bench/out/tile/results/tile \\
+        --members 2 --out /tmp/times_phases
 """
 
 from __future__ import annotations
@@ -138,6 +146,31 @@ def evaluate(args: argparse.Namespace) -> None:
     evaluate_plan(args.region, args.plan, args.out, overrides, workers=args.workers)
 
 
+def travel_times(args: argparse.Namespace) -> None:
+    from ugvplan.io.raster import read_dem
+    from ugvplan.models.travel_times import GRAPH_COLUMNS, batch_partials, write_batch
+    from ugvplan.models.vehicle import load_vehicle
+    from ugvplan.settings import RegionSettings, job_blocks
+    from ugvplan.terrain.grid import read_graph
+    from ugvplan.terrain.soils import load_soil_table
+
+    region = args.region
+    settings = RegionSettings.read(region / "region.json")
+    # the rule's params.speed_model: the typed block, None when the region sets none
+    params = job_blocks({"speed_model": settings.speed_model or None}).speed_model
+    partials = batch_partials(
+        read_dem(settings.dem),
+        read_graph(region / "grid", geometry=False, columns=GRAPH_COLUMNS),
+        range(args.members),
+        settings.member,
+        load_vehicle(settings.vehicle),
+        load_soil_table(settings.soil_table),
+        params,
+    )
+    args.out.mkdir(parents=True, exist_ok=True)
+    write_batch(partials, args.out / "partial.parquet", args.out / "half_partial.parquet")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--every", type=float, default=0.2, help="seconds between samples")
@@ -162,6 +195,11 @@ def main() -> None:
     )
     e.add_argument("--workers", type=int, help="realizations at once (default numba's threads)")
     e.set_defaults(run=evaluate)
+    t = sub.add_parser("travel_times", help="time a member batch as the travel_times rule does")
+    t.add_argument("region", type=Path, help="results/<region> of a finished run")
+    t.add_argument("--members", type=int, default=2, help="members 0 .. N - 1 (default 2)")
+    t.add_argument("--out", type=Path, required=True, help="folder of the batch's partials")
+    t.set_defaults(run=travel_times)
     args = ap.parse_args()
     if args.child:  # the job itself, sampled by the parent
         args.run(args)
