@@ -641,6 +641,8 @@ def batch_partials(
             time.perf_counter() - t0,
             n_inf_dry,
         )
+        # let this member's tables go before the next member's are built beside them
+        del z, terrain, d, r, d_c, r_c
     return BatchPartials(maneuvers=man, depart=dep, arrive=arr, members=list(members))
 
 

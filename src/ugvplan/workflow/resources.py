@@ -23,11 +23,15 @@ from ugvplan.errors import InputError
 #: Since the last graph's build drops the tables as it goes and a plan keeps what writing
 #: reads, the tile's plan job takes 9,033 MiB, and 8,032 MiB since it plans the soil
 #: states first and drops their costs after them; the estimate is kept for the plan_batch
-#: jobs it also sizes, which hold the tables for their next mission.
+#: jobs it also sizes, which hold the tables for their next mission. ``travel_times`` was
+#: below its job on the tile (9,211 MiB against 6,752 MiB estimated: a member's link tables
+#: were still held while the next member's were built); sampled from outside
+#: (bench/memory_phases.py travel_times), the batch now peaks at 7,906 MiB while a member's
+#: half-links are timed, and 115 bytes per maneuver put it 10 % under the estimate.
 JOB_MEMORY = {
     "tessellate": (800, 70, 0),
     "visibility": (500, 0, 650),
-    "travel_times": (550, 88, 0),
+    "travel_times": (550, 115, 0),
     "member_times": (550, 140, 0),
     "aggregate_risk": (400, 0, 2300),
     "aggregate_costs": (900, 0, 0),
