@@ -21,6 +21,7 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import contextlib
 import cProfile
 import pstats
 import resource
@@ -85,12 +86,9 @@ def evaluate(
     for r in only if only is not None else range(realizations):
         prof = cProfile.Profile() if profile else None
         t = time.perf_counter()
-        if prof is not None:
-            prof.enable()
-        rows = base._one(r, strategies=strategies)
+        with prof or contextlib.nullcontext():
+            rows = base._one(r, strategies=strategies)
         seconds = time.perf_counter() - t
-        if prof is not None:
-            prof.disable()
         for row in rows:
             row["seconds"] = seconds
         out += rows
