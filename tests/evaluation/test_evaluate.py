@@ -335,10 +335,14 @@ def test_an_evaluator_sharing_with_another_drives_as_one_of_its_own(lidar, hmmwv
         base.on_stream(replace(settings, seed=4))
 
 
-def test_the_held_out_tradeoff_in_groups_is_the_tradeoff_at_once(lidar, hmmwv, soils, monkeypatch):
+@pytest.mark.parametrize("redraw", [False, True, None])
+def test_the_held_out_tradeoff_in_groups_is_the_tradeoff_at_once(
+    lidar, hmmwv, soils, monkeypatch, redraw
+):
     """The trade-off holds its validation realizations in groups that fit
-    (``TRADEOFF_HELD_BYTES``), each λ planned again per group: the same points and
-    baselines as with every realization held at once."""
+    (``TRADEOFF_HELD_BYTES``), each λ planned again per group (``redraw`` False) or
+    each realization drawn again per λ (True), or the cheaper of the two (None): the
+    same points and baselines as with every realization held at once."""
     import ugvplan.evaluation.evaluate as evaluate
 
     plan = lidar[3]
@@ -350,7 +354,8 @@ def test_the_held_out_tradeoff_in_groups_is_the_tradeoff_at_once(lidar, hmmwv, s
     assert [pt["exposure_weight"] for pt in whole["points"]] == [0.0, 4.0]
     assert whole["baselines"]["priced_route"]["arrived_fraction"] > 0
     monkeypatch.setattr(evaluate, "TRADEOFF_HELD_BYTES", 2 * 8 * swept.graph.n_arcs)
-    assert heldout_tradeoff(Evaluator(swept, world, settings)) == whole  # groups of 2, 2, 1
+    grouped = heldout_tradeoff(Evaluator(swept, world, settings), redraw=redraw)
+    assert grouped == whole  # groups of 2, 2, 1
 
 
 def test_exposure_is_zero_with_observers_that_see_nothing(lidar, hmmwv, soils):

@@ -172,7 +172,8 @@ _STRATA = 2**32
 BOOTSTRAP = 200
 #: Most bytes of realized arc times the held-out trade-off holds at once: its
 #: realizations are taken in groups that fit (on the 100 km² square 11 of the 20, 47 MB
-#: each), each λ planned again per group.
+#: each), every λ planned again per group or every realization drawn again per λ,
+#: whichever costs less (:func:`_tradeoff_runs`).
 TRADEOFF_HELD_BYTES = 512 * 2**20
 
 
@@ -926,7 +927,7 @@ def evaluate_together(
     return out
 
 
-def heldout_tradeoff(evaluators: Evaluator | list[Evaluator]) -> dict:
+def heldout_tradeoff(evaluators: Evaluator | list[Evaluator], redraw: bool | None = None) -> dict:
     """The trade-off sweep of an evaluator's plan judged on held-out axes.
 
     Each λ of the plan's ``tradeoff_weights`` is planned again and its
@@ -937,6 +938,17 @@ def heldout_tradeoff(evaluators: Evaluator | list[Evaluator]) -> dict:
     joined (:func:`ugvplan.plan.legs.join_leg_runs`); a λ unplannable on some leg is left
     out. The plan's evaluators lend their trees and arrays (:meth:`Evaluator.on_stream`),
     and are queried in this thread.
+
+    Parameters
+    ----------
+    evaluators : Evaluator or list of Evaluator
+        The plan's evaluator, or one per leg of a mission.
+    redraw : bool, optional
+        Where the realizations do not fit in memory together (more than one group of
+        :data:`TRADEOFF_HELD_BYTES`): True plans each λ once and draws every realization
+        again for each λ, False draws each realization once and plans every λ again for
+        each group; None (default) takes whichever costs less by the times of the first
+        group (:func:`_tradeoff_runs`). The points do not depend on it.
 
     Returns
     -------
@@ -949,8 +961,6 @@ def heldout_tradeoff(evaluators: Evaluator | list[Evaluator]) -> dict:
         ``tradeoff_realizations: 0``.
     """
 
-    from ugvplan.plan.planner import plan_graph
-
     leg_evaluators = [evaluators] if isinstance(evaluators, Evaluator) else evaluators
     settings = leg_evaluators[0].settings
     options = leg_evaluators[0].plan.options
@@ -961,46 +971,8 @@ def heldout_tradeoff(evaluators: Evaluator | list[Evaluator]) -> dict:
     val = replace(settings, stream="validation", realizations=n)
     per_leg: list[dict[object, pd.DataFrame]] = []
     for leg_ev in leg_evaluators:
-        leg, world = leg_ev.plan, leg_ev.world
-        base = leg_ev.on_stream(val)
-        rows_of: dict[object, list[dict]] = {"baselines": []}
-        unplannable: set[float] = set()
-        # the realizations are drawn once per group and shared by every λ (the same
-        # graph); one λ's planner and evaluator at a time, so the memory is that of one
-        # plan and a group's realizations
-        group = max(1, TRADEOFF_HELD_BYTES // (8 * leg.graph.n_arcs))
-        for first in range(0, n, group):
-            indices = range(first, min(n, first + group))
-            reals = [world.realize(leg.graph, r, val) for r in indices]
-            # the oracle of a realization is the same for every λ (the same graph); the
-            # objective oracle, which depends on λ, judges no point and is not searched
-            oracles = [base._oracle(real) for real in reals]
-            rows_of["baselines"] += [
-                row for r, real, oracle in zip(indices, reals, oracles, strict=True)
-                for row in base._one(r, real, ("fastest_C", "priced_route"), oracle)
-            ]  # fmt: skip
-            for lam in sorted(set(options.tradeoff_weights) - unplannable):
-                # the leg's planner at λ: its search structures, no soil-state plans
-                # (the strategy judged does not use them), the baseline routes of the
-                # graph; the planner is deterministic, so every group gets the same plan
-                at = leg.planner.at_weight(lam)
-                try:
-                    p = plan_graph(
-                        leg.graph, at.options, sweep=False, planner=at, states=False,
-                        baselines=leg.baselines, keep_search=True,
-                    )  # fmt: skip
-                except InputError:
-                    unplannable.add(lam)
-                    continue
-                ev = Evaluator(p, world, val, like=base)
-                rows_of.setdefault(lam, []).extend(
-                    row for r, real, oracle in zip(indices, reals, oracles, strict=True)
-                    for row in ev._one(r, real, ("hyperpath_adaptive",), oracle)
-                )  # fmt: skip
-                del ev, p, at
-            del reals, oracles
+        rows_of = _tradeoff_runs(leg_ev, val, sorted(set(options.tradeoff_weights)), redraw)
         per_leg.append({key: pd.DataFrame(rows) for key, rows in rows_of.items()})
-        del base
     rows = {
         key: join_leg_runs([t[key] for t in per_leg])
         for key in per_leg[0]
@@ -1044,6 +1016,122 @@ def heldout_tradeoff(evaluators: Evaluator | list[Evaluator]) -> dict:
     out["points"] = points
     out["baselines"] = {name: point(table, name) for name in ("fastest_C", "priced_route")}
     return out
+
+
+def _tradeoff_runs(
+    base: Evaluator, val: EvaluationSettings, weights: list[float], redraw: bool | None
+) -> dict[object, list[dict]]:
+    """The held-out trade-off's runs on one leg (:func:`heldout_tradeoff`): per λ of
+    ``weights`` that can be planned, ``hyperpath_adaptive``'s rows, and under
+    ``"baselines"`` those of ``fastest_C`` and ``priced_route``, each in realization order.
+
+    The realizations are held in groups of at most :data:`TRADEOFF_HELD_BYTES` (8 bytes per
+    arc each). With one group, it is drawn once and every λ planned once. With G > 1
+    groups, either each group is drawn once and every λ planned again for it (``redraw``
+    False: G·L plans of the L weights, n draws of the n realizations), or each λ is
+    planned once and every realization drawn again for it (True: L plans, L·n draws).
+    None takes the cheaper by the times of the first group's draws and the first λ's
+    plan: the second when (L − 1)·n draws cost less than (G − 1)·L plans. On the 100
+    km² square the first (2 groups; 8 plans of about a second against 140 draws of
+    half a second); on the whole tile's west–east mission (44 M arcs, one realization per
+    group) the second (152 plans of about 22 s against 140 draws of 5–8 s). The
+    planner and the draws are deterministic and a realization's oracle is kept, so the
+    rows are the same either way."""
+    from ugvplan.plan.planner import plan_graph
+
+    leg, world = base.plan, base.world
+    base = base.on_stream(val)
+    n = val.realizations
+    group = max(1, TRADEOFF_HELD_BYTES // (8 * leg.graph.n_arcs))
+    groups = [range(first, min(n, first + group)) for first in range(0, n, group)]
+    rows_of: dict[object, list[dict]] = {"baselines": []}
+    oracles: dict[int, Run] = {}  # of a realization, the same for every λ (the same graph)
+    baselines = ("fastest_C", "priced_route")
+
+    def drawn(indices: range) -> list[Realization]:
+        """The realizations ``indices``; the first time, their oracles and baselines."""
+        reals = [world.realize(leg.graph, r, val) for r in indices]
+        if indices.start not in oracles:
+            for r, real in zip(indices, reals, strict=True):
+                oracles[r] = base._oracle(real)
+            drive(base, "baselines", baselines, indices, reals)
+        return reals
+
+    def at(lam: float) -> Evaluator | None:
+        """λ's evaluator: the leg's planner at λ (its search structures, no soil-state
+        plans, which the strategy judged does not use, the graph's baseline routes);
+        None when no hyperpath reaches the goal at λ."""
+        planner = leg.planner.at_weight(lam)
+        try:
+            p = plan_graph(
+                leg.graph, planner.options, sweep=False, planner=planner, states=False,
+                baselines=leg.baselines, keep_search=True,
+            )  # fmt: skip
+        except InputError:
+            return None
+        return Evaluator(p, world, val, like=base)
+
+    def drive(ev: Evaluator, key: object, names: tuple, indices: range, reals: list) -> None:
+        # the objective oracle, which depends on λ, judges no point and is not searched
+        rows_of.setdefault(key, []).extend(
+            row for r, real in zip(indices, reals, strict=True)
+            for row in ev._one(r, real, names, oracles[r])
+        )  # fmt: skip
+
+    def judge(lam: float, ev: Evaluator | None, indices: range, reals: list) -> None:
+        if ev is not None:
+            drive(ev, lam, ("hyperpath_adaptive",), indices, reals)
+
+    clock = time.perf_counter()
+    first = [world.realize(leg.graph, r, val) for r in groups[0]]
+    draw_s = (time.perf_counter() - clock) / len(first)
+    for r, real in zip(groups[0], first, strict=True):
+        oracles[r] = base._oracle(real)
+    drive(base, "baselines", baselines, groups[0], first)
+    clock = time.perf_counter()
+    ev = at(weights[0])
+    plan_s = time.perf_counter() - clock
+    judge(weights[0], ev, groups[0], first)
+    if len(groups) > 1 and redraw is None:
+        redraw = (len(weights) - 1) * n * draw_s < (len(groups) - 1) * len(weights) * plan_s
+        log.info(
+            "held-out trade-off: %d groups of %d realizations, %s (a draw %.1f s, a plan "
+            "%.1f s)", len(groups), group,
+            "each λ planned once, the realizations drawn again for each"
+            if redraw else "each group drawn once, every λ planned again for it",
+            draw_s, plan_s,
+        )  # fmt: skip
+    if len(groups) > 1 and redraw:
+        del first
+        for indices in groups[1:]:
+            reals = drawn(indices)
+            judge(weights[0], ev, indices, reals)
+            del reals
+        del ev  # one λ's plan at a time
+        for lam in weights[1:]:
+            ev = at(lam)
+            for indices in groups:
+                reals = drawn(indices)
+                judge(lam, ev, indices, reals)
+                del reals
+            del ev
+        return rows_of
+    del ev
+    for lam in weights[1:]:
+        ev = at(lam)
+        judge(lam, ev, groups[0], first)
+        del ev
+    del first
+    planned = [lam for lam in weights if lam in rows_of]
+    for indices in groups[1:]:
+        reals = drawn(indices)
+        for lam in planned:
+            ev = at(lam)
+            assert ev is not None  # planned already: the planner is deterministic
+            judge(lam, ev, indices, reals)
+            del ev
+        del reals
+    return rows_of
 
 
 class _Policy:
