@@ -9,6 +9,7 @@ import pandas as pd
 import pytest
 from conftest import DATA, REPO, region_costs
 
+from ugvplan.engine.dstar import RouteRepair
 from ugvplan.errors import InputError
 from ugvplan.evaluation.evaluate import (
     STRATEGIES,
@@ -174,39 +175,47 @@ def test_with_every_allowed_way_blocked_the_vehicle_tries_the_left_out_arcs():
     _oracle_is_a_lower_bound(runs)
 
 
-def test_the_last_resort_repaired_finds_the_routes_searched_afresh(lidar, hmmwv, soils):
-    """The last resort of a run (``_RepairedRoutes``, a D* Lite repair told the arcs found
-    blocked since its last re-plan) against the tree's search afresh
-    (:meth:`RoutesToGoal.route`) at every step of a vehicle that finds arcs of its route
-    blocked one after another, as in closed ground: the same routes, and the same
-    nothing-left at the end."""
-    from ugvplan.evaluation.evaluate import _RepairedRoutes
-
+def test_the_last_resort_in_a_kept_workspace_finds_the_routes_searched_afresh(lidar, hmmwv, soils):
+    """The last resort of a run searches every re-plan in the one workspace it keeps
+    (:meth:`RoutesToGoal.route` with the run's ``workspace``), at every step of a vehicle
+    that finds arcs of its route blocked one after another, as in closed ground: the
+    same routes as a search in fresh arrays and as a D* Lite repair told the arcs found
+    blocked since its last re-plan (:class:`RouteRepair`, the peer algorithm), the same
+    nothing-left at the end, and the workspace put back as it was after each search."""
     world = _lidar_world(lidar, hmmwv, soils)
     ev = Evaluator(lidar[3], world, EvaluationSettings(realizations=1, seed=3, **NODE))
     g, tree = ev.graph, ev.last_resort
-    repaired = _RepairedRoutes(ev, tree)
+    space = ev.paths.workspace()
+    repair = RouteRepair(
+        ev.paths, ev.planner.backward_paths, tree.weight, tree.to_goal, g.destination,
+        g.link_xy, g.h_scale,
+    )  # fmt: skip
     rng = np.random.default_rng(8)
     blocked = np.zeros(g.n_arcs, dtype=bool)
-    found: list[int] = []
+    told = np.zeros(0, dtype=np.int64)  # blocked since the repair's last route
     node, steps, rerouted = g.origin, 0, 0
     while steps < 400:
         afresh = tree.route(node, blocked)
-        route = repaired.route(node, blocked, found)
+        route = tree.route(node, blocked, space)
         np.testing.assert_array_equal(route, afresh)
+        assert np.isinf(space.dist).all() and (space.pred == -1).all() and (space.pos == -1).all()
+        if tree.tree_route(node, blocked) is None:
+            rerouted += 1
+            _, repaired = repair.route(node, told, np.full(told.size, np.inf))
+            told = told[:0]
+            np.testing.assert_array_equal(repaired, route)
         if route.size == 0:
             break
-        rerouted += tree.tree_route(node, blocked) is None
         # block one of the next arcs of the route, then drive one arc of it
         a = int(route[int(rng.integers(0, min(4, route.size)))])
         blocked[a] = True
-        found.append(a)
+        told = np.append(told, a)
         if not blocked[route[0]]:
             node = int(g.head[route[0]])
         if node == g.destination:
             break
         steps += 1
-    assert rerouted > 20  # the repairs were exercised
+    assert rerouted > 20  # the searches were exercised
 
 
 def _oracle_is_a_lower_bound(runs: pd.DataFrame) -> None:
@@ -936,7 +945,7 @@ def test_the_spatial_belief_keeps_what_it_senses_without_a_hyperpath():
     before = policy.belief.wet_probability(np.array([0]))[0]
     policy.sense(X, np.array([1, 2, 5]), np.array([1]), t)
     assert policy.belief.wet_probability(np.array([0]))[0] > before + 0.4
-    assert policy.replan(X, np.isinf(t), [1])
+    assert policy.replan(X, np.isinf(t))
     assert policy.next(X, t, np.isinf(t)) == 5  # b3 blocks with b1: by V
 
 

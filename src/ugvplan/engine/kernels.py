@@ -398,13 +398,18 @@ def _reuse_bound_kernel(changed, cost_floor, head, F, final, u, label_floor):  #
 
 @nb.njit(cache=True, nogil=True)
 def _search(  # type: ignore[no-untyped-def]
-    ptr, arcs, head, weight, blocked, use_blocked, h, origin, dest, dist, pred, pos, hn, hk
-):
+    ptr, arcs, head, weight, blocked, use_blocked, h, origin, dest, dist, pred, pos, hn, hk,
+    done,
+):  # fmt: skip
     """A* from ``origin`` to ``dest``; fills ``dist``/``pred`` for settled nodes.
 
-    ``dist`` must be ``inf``, ``pred`` -1 and ``pos`` -1 everywhere on entry (the caller
-    allocates fresh arrays). Returns the number of settled nodes.
+    ``dist`` must be ``inf``, ``pred`` -1 and ``pos`` -1 everywhere on entry (fresh
+    arrays, or arrays put back by :func:`_reset_search`). The settled nodes are written to
+    ``done`` in order when it has room for every node (size 0: not written). Returns the
+    number of settled nodes and of nodes left on the heap ``hn``: every node the search
+    touched is one or the other.
     """
+    record = done.size > 0
     dist[origin] = 0.0
     hn[0] = origin
     hk[0] = h[origin]
@@ -420,6 +425,8 @@ def _search(  # type: ignore[no-untyped-def]
             hk[0] = hk[size]
             pos[hn[0]] = 0
             _sift_down(hn, hk, pos, 0, size)
+        if record:
+            done[settled] = i
         settled += 1
         if i == dest:  # dest = -1: no early stop, the whole tree
             break
@@ -449,4 +456,21 @@ def _search(  # type: ignore[no-untyped-def]
                     p = pos[j]
                     hk[p] = key
                     _sift_up(hn, hk, pos, p)
-    return settled
+    return settled, size
+
+
+@nb.njit(cache=True, nogil=True)
+def _reset_search(dist, pred, pos, hn, done, settled, size):  # type: ignore[no-untyped-def]
+    """Put back what :func:`_search` changed (its settled nodes ``done[:settled]`` and
+    those left on the heap ``hn[:size]``), for the next search on the same arrays: the
+    work of the nodes touched, not of every node."""
+    for q in range(settled):
+        i = done[q]
+        dist[i] = np.inf
+        pred[i] = -1
+        pos[i] = -1
+    for q in range(size):
+        i = hn[q]
+        dist[i] = np.inf
+        pred[i] = -1
+        pos[i] = -1

@@ -15,12 +15,14 @@ and its cost are the same, only fewer nodes are settled.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numba as nb
 import numpy as np
 import numpy.typing as npt
 
 from ugvplan.engine import index_dtype, search_floats
-from ugvplan.engine.kernels import _search
+from ugvplan.engine.kernels import _reset_search, _search
 from ugvplan.errors import InputError
 
 
@@ -155,6 +157,34 @@ def positions_in_groups(
     return out
 
 
+@dataclass
+class SearchWorkspace:
+    """The arrays of one search at a time (:meth:`ShortestPaths.workspace`), put back as
+    they were after each: distances ``inf``, predecessor arcs and heap positions -1; the
+    heap's nodes and keys and the settled nodes as scratch."""
+
+    dist: np.ndarray
+    pred: np.ndarray
+    pos: np.ndarray
+    hn: np.ndarray
+    hk: np.ndarray
+    done: np.ndarray
+
+    def arrays(self, n_nodes: int) -> tuple[np.ndarray, ...]:
+        """The six arrays, checked to fit ``n_nodes`` nodes.
+
+        Raises
+        ------
+        InputError
+            A workspace made for another number of nodes.
+        """
+        if self.dist.shape != (n_nodes,):
+            raise InputError(
+                f"shortest paths: a workspace for {self.dist.size} nodes, not {n_nodes}"
+            )
+        return self.dist, self.pred, self.pos, self.hn, self.hk, self.done
+
+
 class ShortestPaths:
     """Forward adjacency of a directed arc set, for many shortest-path queries.
 
@@ -186,6 +216,7 @@ class ShortestPaths:
         self._arcs, self._ptr = grouped_positions(tail, self.n_nodes)
         self._zero_h = np.zeros(self.n_nodes)
         self._no_block = np.zeros(1, dtype=np.bool_)
+        self._none_done = np.zeros(0, dtype=np.int64)  # a search that records no nodes
         # no weights changed beside the given ones (:func:`changed_weight`)
         self._no_changes = (
             np.zeros(0, np.uint8), np.zeros(0, np.int64), np.zeros(0, np.float64)
@@ -209,6 +240,14 @@ class ShortestPaths:
             np.empty(n, dtype=np.float64),
         )
 
+    def workspace(self) -> SearchWorkspace:
+        """Search arrays to pass to :meth:`search` again and again (one caller, one
+        thread at a time): each search then costs the nodes it touches, not the setting
+        of an array over every node (on the whole tile's graph of 10.6 M nodes, 25 ms per
+        search for arrays of 0.4 GB, where a re-plan's A* settles a few hundred nodes)."""
+        dist, pred, pos, hn, hk = self._workspace()
+        return SearchWorkspace(dist, pred, pos, hn, hk, np.empty(self.n_nodes, np.int64))
+
     def out_arcs(self, node: int) -> np.ndarray:
         """Arc ids leaving ``node``, by increasing arc id."""
         return self._arcs[self._ptr[node] : self._ptr[node + 1]]
@@ -220,6 +259,7 @@ class ShortestPaths:
         destination: int,
         heuristic: np.ndarray | None = None,
         blocked: np.ndarray | None = None,
+        workspace: SearchWorkspace | None = None,
     ) -> tuple[float, np.ndarray, int]:
         """Cheapest path from ``origin`` to ``destination``.
 
@@ -232,6 +272,9 @@ class ShortestPaths:
             Consistent lower bound of the cost to ``destination`` (A*); default 0.
         blocked : ndarray of bool, shape (n_arcs,), optional
             Arcs to leave out.
+        workspace : SearchWorkspace, optional
+            Arrays of :meth:`workspace` to search in, put back as they were afterwards
+            (default: fresh arrays for this search).
 
         Returns
         -------
@@ -246,18 +289,24 @@ class ShortestPaths:
         h = self._zero_h if heuristic is None else np.ascontiguousarray(heuristic, np.float64)
         use_blocked = blocked is not None
         blk = np.ascontiguousarray(blocked, dtype=np.bool_) if use_blocked else self._no_block
-        n = self.n_nodes
-        dist, pred, pos, hn, hk = self._workspace()
-        settled = _search(
+        if workspace is None:
+            dist, pred, pos, hn, hk = self._workspace()
+            done = self._none_done
+        else:
+            dist, pred, pos, hn, hk, done = workspace.arrays(self.n_nodes)
+        settled, size = _search(
             self._ptr, self._arcs, self.head, weight, blk, use_blocked, h,
-            int(origin), int(destination), dist, pred, pos, hn, hk,
+            int(origin), int(destination), dist, pred, pos, hn, hk, done,
         )  # fmt: skip
         cost = float(dist[destination])
-        if not np.isfinite(cost):
-            return np.inf, np.empty(0, dtype=np.int64), int(settled)
-        out = np.empty(n, dtype=np.int64)
-        k = _trace(pred, self.tail, int(origin), int(destination), out)
-        return cost, out[:k].copy(), int(settled)
+        arcs = np.empty(0, dtype=np.int64)
+        if np.isfinite(cost):
+            out = np.empty(settled, dtype=np.int64)  # a path runs through settled nodes
+            k = _trace(pred, self.tail, int(origin), int(destination), out)
+            arcs = out[:k].copy()
+        if workspace is not None:
+            _reset_search(dist, pred, pos, hn, done, settled, size)
+        return (cost if np.isfinite(cost) else np.inf), arcs, int(settled)
 
     def cut_off(
         self,
@@ -294,6 +343,6 @@ class ShortestPaths:
         dist, pred, pos, hn, hk = self._workspace()
         _search(
             self._ptr, self._arcs, self.head, weight, self._no_block, False, self._zero_h,
-            int(origin), -1, dist, pred, pos, hn, hk,
+            int(origin), -1, dist, pred, pos, hn, hk, self._none_done,
         )  # fmt: skip
         return dist, pred

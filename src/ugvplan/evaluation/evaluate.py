@@ -47,7 +47,7 @@ import logging
 import math
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -63,7 +63,7 @@ from scipy.stats import norm
 from ugvplan.engine import index_dtype, sorted_unique
 from ugvplan.engine.dstar import RouteRepair
 from ugvplan.engine.hyperstar import HyperpathResult, SearchMemory
-from ugvplan.engine.shortest import grouped_positions, positions_in_groups
+from ugvplan.engine.shortest import SearchWorkspace, grouped_positions, positions_in_groups
 from ugvplan.errors import InputError
 from ugvplan.evaluation.settings import EvaluationSettings
 from ugvplan.evaluation.statistics import compare, failure_counted_time, stratified_wet
@@ -626,7 +626,6 @@ class Evaluator:
         policy = self._policy(name, real)
         run = Run()
         blocked = np.zeros(g.n_arcs, dtype=bool)
-        found: list[int] = []  # the arcs of blocked, in the order they were found
         trail: list[int] = []
         node = g.origin
         replanned_at = -1  # a re-plan that leaves no arc to take here is no way on
@@ -635,12 +634,11 @@ class Evaluator:
             hit = sensed[~np.isfinite(t[sensed])]
             new = hit[~blocked[hit]]
             blocked[new] = True
-            found.extend(new.tolist())
             policy.sense(node, sensed, new, t)
             a = policy.next(node, t, blocked)
             if a is None:
                 run.replans += 1
-                if replanned_at != node and policy.replan(node, blocked, found):
+                if replanned_at != node and policy.replan(node, blocked):
                     replanned_at = node
                     continue
                 if not trail:
@@ -648,7 +646,6 @@ class Evaluator:
                     return run  # no route left from the start
                 back = trail.pop()
                 blocked[back] = True
-                found.append(back)
                 run.backtracks += 1
                 run.arcs.append(back)
                 run.time_s += float(t[back])
@@ -1150,7 +1147,8 @@ class _Policy:
         self.k = 0
         self.in_last_resort = False
         self.stale = False
-        self._last_resort: _RepairedRoutes | None = None  # built when first needed
+        self._last_resort: RoutesToGoal | None = None  # taken when first needed
+        self._workspace: SearchWorkspace | None = None
 
     def sense(self, node: int, sensed: np.ndarray, new_blocked: np.ndarray, t: np.ndarray) -> None:
         """What the vehicle sensed at ``node``: every arc of ``sensed`` (realized times
@@ -1167,16 +1165,23 @@ class _Policy:
             return None
         return self._follow(node, t) if self.in_last_resort else self._next(node, t)
 
-    def replan(self, node: int, blocked: np.ndarray, found: Sequence[int]) -> bool:
-        """Plan again from ``node`` without ``blocked`` arcs (``found``: the same arcs in
-        the order they were found); False if no route is left."""
+    def replan(self, node: int, blocked: np.ndarray) -> bool:
+        """Plan again from ``node`` without ``blocked`` arcs; False if no route is left."""
         if not self.in_last_resort and self._replan(node, blocked):
             return True
         self.in_last_resort = True
         if self._last_resort is None:
-            tree = self.ev.last_resort_for(self.known_soil())
-            self._last_resort = _RepairedRoutes(self.ev, tree)
-        return self._set_route(self._last_resort.route(node, blocked, found))
+            self._last_resort = self.ev.last_resort_for(self.known_soil())
+        return self._set_route(self._last_resort.route(node, blocked, self.workspace))
+
+    @property
+    def workspace(self) -> SearchWorkspace:
+        """The run's arrays for its route searches (:meth:`RoutesToGoal.route`), made on
+        first use: a run that feels its way out of closed ground re-plans hundreds of
+        times, each search settling a few hundred nodes of millions."""
+        if self._workspace is None:
+            self._workspace = self.ev.paths.workspace()
+        return self._workspace
 
     def invalidate(self) -> None:
         """Forget the current plan (the vehicle backed out of a dead end)."""
@@ -1876,7 +1881,7 @@ class _RoutePolicy(_Policy):
 
     def _replan(self, node: int, blocked: np.ndarray) -> bool:
         if self.tree is not None:
-            return self._set_route(self.tree.route(node, blocked))
+            return self._set_route(self.tree.route(node, blocked, self.workspace))
         res = self.ev.planner.hyperpath(origin=node, blocked=blocked)
         if res.status != "ok":
             return False
@@ -1973,39 +1978,6 @@ class _ReplanningPolicy(_Policy):
         ok = self._set_route(arcs if np.isfinite(cost) else np.empty(0, np.int64))
         self._mark_route()
         return ok
-
-
-class _RepairedRoutes:
-    """The cheapest routes to the goal on a tree's weight without the arcs found blocked,
-    for one run (the last resort's): the tree's own route while it is clear, else a
-    D* Lite repair (:class:`ugvplan.engine.dstar.RouteRepair`) of the costs to the goal
-    kept since the last re-plan, told the arcs found blocked since. Cheapest routes as
-    :meth:`RoutesToGoal.route` searches them afresh, for the work of what changed: a run
-    that feels its way out of closed ground arc by arc re-plans hundreds of times."""
-
-    def __init__(self, ev: Evaluator, tree: RoutesToGoal) -> None:
-        self.ev = ev
-        self.tree = tree
-        self._repair: RouteRepair | None = None  # built on the first blocked tree route
-        self._told = 0  # how many of the found arcs the repair knows
-
-    def route(self, node: int, blocked: np.ndarray, found: Sequence[int]) -> np.ndarray:
-        """Arcs of the cheapest route from ``node`` without ``blocked`` (empty: none);
-        ``found``: the arcs of ``blocked``, each once, in the order they were found (what
-        is new since the last re-plan is read off its end, not off every arc)."""
-        clear = self.tree.tree_route(node, blocked)
-        if clear is not None:
-            return clear
-        ev, g, tree = self.ev, self.ev.graph, self.tree
-        if self._repair is None:
-            self._repair = RouteRepair(
-                ev.paths, ev.planner.backward_paths, tree.weight, tree.to_goal,
-                g.destination, g.link_xy, g.h_scale,
-            )  # fmt: skip
-        newly = np.asarray(found[self._told :], dtype=np.int64)
-        self._told = len(found)
-        cost, arcs = self._repair.route(node, newly, np.full(newly.size, np.inf))
-        return arcs if np.isfinite(cost) else np.empty(0, dtype=np.int64)
 
 
 class _Sensor:

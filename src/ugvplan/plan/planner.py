@@ -62,7 +62,12 @@ import pandas as pd
 
 from ugvplan.engine import index_dtype, search_floats
 from ugvplan.engine.hyperstar import HyperpathResult, HyperstarGraph, SearchMemory
-from ugvplan.engine.shortest import ShortestPaths, grouped_positions, positions_in_groups
+from ugvplan.engine.shortest import (
+    SearchWorkspace,
+    ShortestPaths,
+    grouped_positions,
+    positions_in_groups,
+)
 from ugvplan.errors import InputError
 from ugvplan.models.mobility import FLANK_SHARE
 from ugvplan.models.risk import PROBABILITY_MEASURES
@@ -1569,17 +1574,26 @@ class RoutesToGoal:
             i = int(g.head[a])
         return np.asarray(arcs, dtype=np.int64)
 
-    def route(self, node: int, blocked: np.ndarray | None = None) -> np.ndarray:
+    def route(
+        self,
+        node: int,
+        blocked: np.ndarray | None = None,
+        workspace: SearchWorkspace | None = None,
+    ) -> np.ndarray:
         """Arcs of the cheapest route from ``node`` to the goal without ``blocked`` arcs
-        (empty when none is left)."""
+        (empty when none is left), searched in ``workspace`` if given
+        (:meth:`ShortestPaths.workspace` of :attr:`paths`: a caller that re-plans many
+        times then pays for the nodes each search settles, often a few hundred, not for
+        arrays over every node)."""
         g = self.graph
         clear = self.tree_route(node, blocked)
         if clear is not None:
             return clear
         # unreachable nodes keep a zero bound: any value is a bound where no path exists
         cost, found, _ = self.paths.search(
-            self.weight, int(node), g.destination, heuristic=self.to_goal_h, blocked=blocked
-        )
+            self.weight, int(node), g.destination, heuristic=self.to_goal_h, blocked=blocked,
+            workspace=workspace,
+        )  # fmt: skip
         return found if np.isfinite(cost) else np.empty(0, dtype=np.int64)
 
 
