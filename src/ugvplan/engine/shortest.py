@@ -306,7 +306,7 @@ class ShortestPaths:
             arcs = out[:k].copy()
         if workspace is not None:
             _reset_search(dist, pred, pos, hn, done, settled, size)
-        return (cost if np.isfinite(cost) else np.inf), arcs, int(settled)
+        return cost, arcs, int(settled)
 
     def cut_off(
         self,

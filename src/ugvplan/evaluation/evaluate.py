@@ -1044,10 +1044,14 @@ def _tradeoff_runs(
     rows_of: dict[object, list[dict]] = {"baselines": []}
     oracles: dict[int, Run] = {}  # of a realization, the same for every λ (the same graph)
     baselines = ("fastest_C", "priced_route")
+    draw_s: list[float] = []  # the first group's seconds per draw (no oracle search)
 
     def drawn(indices: range) -> list[Realization]:
         """The realizations ``indices``; the first time, their oracles and baselines."""
+        clock = time.perf_counter()
         reals = [world.realize(leg.graph, r, val) for r in indices]
+        if not draw_s:
+            draw_s.append((time.perf_counter() - clock) / len(reals))
         if indices.start not in oracles:
             for r, real in zip(indices, reals, strict=True):
                 oracles[r] = base._oracle(real)
@@ -1079,24 +1083,19 @@ def _tradeoff_runs(
         if ev is not None:
             drive(ev, lam, ("hyperpath_adaptive",), indices, reals)
 
-    clock = time.perf_counter()
-    first = [world.realize(leg.graph, r, val) for r in groups[0]]
-    draw_s = (time.perf_counter() - clock) / len(first)
-    for r, real in zip(groups[0], first, strict=True):
-        oracles[r] = base._oracle(real)
-    drive(base, "baselines", baselines, groups[0], first)
+    first = drawn(groups[0])
     clock = time.perf_counter()
     ev = at(weights[0])
     plan_s = time.perf_counter() - clock
     judge(weights[0], ev, groups[0], first)
     if len(groups) > 1 and redraw is None:
-        redraw = (len(weights) - 1) * n * draw_s < (len(groups) - 1) * len(weights) * plan_s
+        redraw = (len(weights) - 1) * n * draw_s[0] < (len(groups) - 1) * len(weights) * plan_s
         log.info(
             "held-out trade-off: %d groups of %d realizations, %s (a draw %.1f s, a plan "
             "%.1f s)", len(groups), group,
             "each λ planned once, the realizations drawn again for each"
             if redraw else "each group drawn once, every λ planned again for it",
-            draw_s, plan_s,
+            draw_s[0], plan_s,
         )  # fmt: skip
     if len(groups) > 1 and redraw:
         del first
