@@ -17,6 +17,7 @@ with rule_logging(
     plan_dir = Path(i.summary).parent
     with mission_error(w.region, w.mission):
         metrics = evaluate_plan(
-            Path(i.settings).parent, plan_dir, plan_dir, progress=progress, dem=i.dem
-        )
+            Path(i.settings).parent, plan_dir, plan_dir, progress=progress, dem=i.dem,
+            memory_mb=snakemake.resources.mem_mb,
+        )  # fmt: skip
     log_metrics(metrics, log)

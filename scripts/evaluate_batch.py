@@ -20,7 +20,10 @@ with rule_logging(
         log.info("realization %d/%d in %.2f s (%d missions)", done, total, seconds, len(planned))
 
     metrics = (
-        evaluate_plans(Path(i.settings).parent, planned, progress=progress, dem=i.dem)
+        evaluate_plans(
+            Path(i.settings).parent, planned, progress=progress, dem=i.dem,
+            memory_mb=snakemake.resources.mem_mb,
+        )  # fmt: skip
         if planned
         else {}
     )

@@ -344,27 +344,50 @@ def test_an_evaluator_sharing_with_another_drives_as_one_of_its_own(lidar, hmmwv
         base.on_stream(replace(settings, seed=4))
 
 
-@pytest.mark.parametrize("redraw", [False, True, None])
+@pytest.mark.parametrize(
+    ("redraw", "workers", "memory_mb"),
+    [(False, 1, None), (True, 1, None), (None, 1, None), (False, 2, None), (True, 2, None),
+     (None, 3, None), (True, 2, 1.0)],
+)  # fmt: skip
 def test_the_held_out_tradeoff_in_groups_is_the_tradeoff_at_once(
-    lidar, hmmwv, soils, monkeypatch, redraw
+    lidar, hmmwv, soils, monkeypatch, redraw, workers, memory_mb
 ):
     """The trade-off holds its validation realizations in groups that fit
     (``TRADEOFF_HELD_BYTES``), each λ planned again per group (``redraw`` False) or
-    each realization drawn again per λ (True), or the cheaper of the two (None): the
-    same points and baselines as with every realization held at once."""
+    each realization drawn again per λ (True), or the cheaper of the two (None), in
+    one thread or several (or in one where a second would not fit in ``memory_mb``): the
+    same points and baselines as with every realization held at once in one thread."""
     import ugvplan.evaluation.evaluate as evaluate
 
     plan = lidar[3]
     observers = pd.DataFrame({"x": [429400.0], "y": [5150720.0], "height_m": [1.5]})
     world = _world(lidar, hmmwv, soils, observers)
-    swept = plan_graph(plan.graph, replace(plan.options, tradeoff_weights=(0.0, 4.0)), sweep=False)
+    weights = (0.0, 1.0, 4.0)
+    swept = plan_graph(plan.graph, replace(plan.options, tradeoff_weights=weights), sweep=False)
     settings = EvaluationSettings(realizations=2, seed=3, tradeoff_realizations=5)
-    whole = heldout_tradeoff(Evaluator(swept, world, settings))
-    assert [pt["exposure_weight"] for pt in whole["points"]] == [0.0, 4.0]
+    whole = heldout_tradeoff(Evaluator(swept, world, settings), workers=1)
+    assert [pt["exposure_weight"] for pt in whole["points"]] == list(weights)
     assert whole["baselines"]["priced_route"]["arrived_fraction"] > 0
+    # every realization held at once, the weights shared out among the threads
+    ev = Evaluator(swept, world, settings)
+    assert heldout_tradeoff(ev, workers=workers, memory_mb=memory_mb) == whole
     monkeypatch.setattr(evaluate, "TRADEOFF_HELD_BYTES", 2 * 8 * swept.graph.n_arcs)
-    grouped = heldout_tradeoff(Evaluator(swept, world, settings), redraw=redraw)
+    ev = Evaluator(swept, world, settings)
+    grouped = heldout_tradeoff(ev, redraw=redraw, workers=workers, memory_mb=memory_mb)
     assert grouped == whole  # groups of 2, 2, 1
+
+
+def test_the_held_out_tradeoff_runs_in_the_threads_that_fit():
+    """k threads hold the first one's peak and k − 1 further shares: as many as fit in
+    the budget, at least one, and one where the resident memory is unknown."""
+    from ugvplan.evaluation.evaluate import _tradeoff_threads
+
+    assert _tradeoff_threads(2, 10, 5, budget=15) == 2
+    assert _tradeoff_threads(2, 10, 5, budget=14.9) == 1
+    assert _tradeoff_threads(4, 10, 5, budget=21) == 3
+    assert _tradeoff_threads(3, 30, 5, budget=20) == 1  # over it already: one, as before
+    assert _tradeoff_threads(4, None, 5, budget=1e12) == 1
+    assert _tradeoff_threads(1, 10, 5, budget=1e12) == 1
 
 
 def test_exposure_is_zero_with_observers_that_see_nothing(lidar, hmmwv, soils):

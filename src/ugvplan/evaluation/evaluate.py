@@ -50,6 +50,7 @@ import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field, replace
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -68,7 +69,11 @@ from ugvplan.errors import InputError
 from ugvplan.evaluation.settings import EvaluationSettings
 from ugvplan.evaluation.statistics import compare, failure_counted_time, stratified_wet
 from ugvplan.evaluation.truth import STREAM_TRUTH_OBSERVERS, Truth
-from ugvplan.io.files import free_large_arrays_at_once, release_table_memory
+from ugvplan.io.files import (
+    ResidentPeak,
+    free_large_arrays_at_once,
+    release_table_memory,
+)
 from ugvplan.io.raster import Dem, bilinear
 from ugvplan.models.dem_error import (
     HELD_OUT,
@@ -175,6 +180,14 @@ BOOTSTRAP = 200
 #: each), every λ planned again per group or every realization drawn again per λ,
 #: whichever costs less (:func:`_tradeoff_runs`).
 TRADEOFF_HELD_BYTES = 512 * 2**20
+#: Bytes per arc of the mission's graph that each thread of the held-out trade-off after
+#: the first holds beside its group of realizations (8 bytes per arc each): a λ's plan
+#: and its evaluator's priced costs, a planner workspace, the drives' search arrays.
+#: Measured as the second thread's addition to the trade-off's peak resident memory
+#: (``bench/tradeoff_order.py``): 3.77 GB on the whole tile's west–east mission (44.2 M
+#: arcs, groups of one realization), 77 bytes per arc; 0.97–1.01 GB on the 100 km²
+#: square (5.85 M arcs, groups of 11), 78–84; raised by 10 %.
+TRADEOFF_THREAD_BYTES_PER_ARC = 92
 
 
 @dataclass
@@ -924,7 +937,12 @@ def evaluate_together(
     return out
 
 
-def heldout_tradeoff(evaluators: Evaluator | list[Evaluator], redraw: bool | None = None) -> dict:
+def heldout_tradeoff(
+    evaluators: Evaluator | list[Evaluator],
+    redraw: bool | None = None,
+    workers: int | None = None,
+    memory_mb: float | None = None,
+) -> dict:
     """The trade-off sweep of an evaluator's plan judged on held-out axes.
 
     Each λ of the plan's ``tradeoff_weights`` is planned again and its
@@ -946,6 +964,13 @@ def heldout_tradeoff(evaluators: Evaluator | list[Evaluator], redraw: bool | Non
         again for each λ, False draws each realization once and plans every λ again for
         each group; None (default) takes whichever costs less by the times of the first
         group (:func:`_tradeoff_runs`). The points do not depend on it.
+    workers : int, optional
+        Threads the sweep runs in after its first plan (default numba's thread count: the
+        job's threads), each holding one λ's plan or one group of realizations at a time
+        (:func:`_tradeoff_runs`). The points do not depend on it.
+    memory_mb : float, optional
+        The memory the job may take, MB (default the machine's): the threads after the
+        first are those whose share of it fits (:func:`_tradeoff_threads`).
 
     Returns
     -------
@@ -966,9 +991,16 @@ def heldout_tradeoff(evaluators: Evaluator | list[Evaluator], redraw: bool | Non
     if n == 0 or options.risk_model != "exposure" or not options.tradeoff_weights:
         return out
     val = replace(settings, stream="validation", realizations=n)
+    workers = numba.get_num_threads() if workers is None else max(1, int(workers))
+    if memory_mb is None:
+        from ugvplan.workflow.resources import memory_limit_mb
+
+        memory_mb = memory_limit_mb()
+    memory_bytes = memory_mb * 1e6
     per_leg: list[dict[object, pd.DataFrame]] = []
     for leg_ev in leg_evaluators:
-        rows_of = _tradeoff_runs(leg_ev, val, sorted(set(options.tradeoff_weights)), redraw)
+        weights = sorted(set(options.tradeoff_weights))
+        rows_of = _tradeoff_runs(leg_ev, val, weights, redraw, workers, memory_bytes)
         per_leg.append({key: pd.DataFrame(rows) for key, rows in rows_of.items()})
     rows = {
         key: join_leg_runs([t[key] for t in per_leg])
@@ -1016,7 +1048,12 @@ def heldout_tradeoff(evaluators: Evaluator | list[Evaluator], redraw: bool | Non
 
 
 def _tradeoff_runs(
-    base: Evaluator, val: EvaluationSettings, weights: list[float], redraw: bool | None
+    base: Evaluator,
+    val: EvaluationSettings,
+    weights: list[float],
+    redraw: bool | None,
+    workers: int = 1,
+    memory_bytes: float = math.inf,
 ) -> dict[object, list[dict]]:
     """The held-out trade-off's runs on one leg (:func:`heldout_tradeoff`): per λ of
     ``weights`` that can be planned, ``hyperpath_adaptive``'s rows, and under
@@ -1031,9 +1068,17 @@ def _tradeoff_runs(
     plan: the second when (L − 1)·n draws cost less than (G − 1)·L plans. On the 100
     km² square the first (2 groups; 8 plans of about a second against 140 draws of
     half a second); on the whole tile's west–east mission (44 M arcs, one realization per
-    group) the second (152 plans of about 22 s against 140 draws of 5–8 s). The
-    planner and the draws are deterministic and a realization's oracle is kept, so the
-    rows are the same either way."""
+    group) the second (152 plans of about 22 s against 140 draws of 5–8 s).
+
+    The first λ on the first group is run in this thread (it times the two and measures
+    the memory they take). The rest runs in up to ``workers`` threads, as many as fit in
+    ``memory_bytes`` (:func:`_tradeoff_threads`), each with a planner workspace of its own,
+    in units that each hold one group or one λ's plan: a λ over every group (redraw), a
+    group over every λ (the other order), or a share of the weights on the one group.
+    Each thread thus holds what the one thread does. The planner and the draws are
+    deterministic, a realization's oracle and baselines are computed once (by the first
+    thread to reach its group) and the rows are put in realization order, so the rows
+    are the same in any order and any number of threads."""
     from ugvplan.plan.planner import plan_graph
 
     leg, world = base.plan, base.world
@@ -1041,10 +1086,18 @@ def _tradeoff_runs(
     n = val.realizations
     group = max(1, TRADEOFF_HELD_BYTES // (8 * leg.graph.n_arcs))
     groups = [range(first, min(n, first + group)) for first in range(0, n, group)]
-    rows_of: dict[object, list[dict]] = {"baselines": []}
+    rows: dict[tuple[object, int], list[dict]] = {}  # (λ or "baselines", r) → its rows
     oracles: dict[int, Run] = {}  # of a realization, the same for every λ (the same graph)
+    group_locks = {indices.start: threading.Lock() for indices in groups}
+    unplannable: set[float] = set()
     baselines = ("fastest_C", "priced_route")
     draw_s: list[float] = []  # the first group's seconds per draw (no oracle search)
+    local = threading.local()
+
+    def mine() -> Evaluator:
+        """This thread's evaluator of the plan: ``base`` in the calling thread and the
+        first lane, a clone with a planner workspace of its own in the others."""
+        return getattr(local, "base", base)
 
     def drawn(indices: range) -> list[Realization]:
         """The realizations ``indices``; the first time, their oracles and baselines."""
@@ -1052,42 +1105,63 @@ def _tradeoff_runs(
         reals = [world.realize(leg.graph, r, val) for r in indices]
         if not draw_s:
             draw_s.append((time.perf_counter() - clock) / len(reals))
-        if indices.start not in oracles:
-            for r, real in zip(indices, reals, strict=True):
-                oracles[r] = base._oracle(real)
-            drive(base, "baselines", baselines, indices, reals)
+        with group_locks[indices.start]:
+            if indices.start not in oracles:
+                ev = mine()
+                found = {r: ev._oracle(real) for r, real in zip(indices, reals, strict=True)}
+                oracles.update(found)
+                drive(ev, "baselines", baselines, indices, reals)
         return reals
 
     def at(lam: float) -> Evaluator | None:
-        """λ's evaluator: the leg's planner at λ (its search structures, no soil-state
+        """λ's evaluator: this thread's planner at λ (its search structures, no soil-state
         plans, which the strategy judged does not use, the graph's baseline routes);
         None when no hyperpath reaches the goal at λ."""
-        planner = leg.planner.at_weight(lam)
+        if lam in unplannable:
+            return None
+        ev = mine()
+        planner = ev.planner.at_weight(lam)
         try:
             p = plan_graph(
                 leg.graph, planner.options, sweep=False, planner=planner, states=False,
                 baselines=leg.baselines, keep_search=True,
             )  # fmt: skip
         except InputError:
+            unplannable.add(lam)
             return None
-        return Evaluator(p, world, val, like=base)
+        return Evaluator(p, world, val, like=ev)
 
     def drive(ev: Evaluator, key: object, names: tuple, indices: range, reals: list) -> None:
         # the objective oracle, which depends on λ, judges no point and is not searched
-        rows_of.setdefault(key, []).extend(
-            row for r, real in zip(indices, reals, strict=True)
-            for row in ev._one(r, real, names, oracles[r])
-        )  # fmt: skip
+        for r, real in zip(indices, reals, strict=True):
+            rows[key, r] = ev._one(r, real, names, oracles[r])
 
     def judge(lam: float, ev: Evaluator | None, indices: range, reals: list) -> None:
         if ev is not None:
             drive(ev, lam, ("hyperpath_adaptive",), indices, reals)
 
-    first = drawn(groups[0])
-    clock = time.perf_counter()
-    ev = at(weights[0])
-    plan_s = time.perf_counter() - clock
-    judge(weights[0], ev, groups[0], first)
+    def each_group(lam: float, ev: Evaluator | None, among: list[range]) -> None:
+        """λ (planned as ``ev``, or now) on every group of ``among``, each drawn."""
+        ev = at(lam) if ev is None else ev
+        if ev is None:
+            return
+        for indices in among:
+            reals = drawn(indices)
+            judge(lam, ev, indices, reals)
+            del reals
+
+    def each_weight(lams: list[float], indices: range, reals: list | None) -> None:
+        """Every λ of ``lams`` on the group ``indices`` (drawn now unless given)."""
+        reals = drawn(indices) if reals is None else reals
+        for lam in lams:
+            judge(lam, at(lam), indices, reals)
+
+    with ResidentPeak() as one_thread:  # what one thread's group, λ plan and drives hold
+        first = drawn(groups[0])
+        clock = time.perf_counter()
+        ev = at(weights[0])
+        plan_s = time.perf_counter() - clock
+        judge(weights[0], ev, groups[0], first)
     if len(groups) > 1 and redraw is None:
         redraw = (len(weights) - 1) * n * draw_s[0] < (len(groups) - 1) * len(weights) * plan_s
         log.info(
@@ -1097,37 +1171,81 @@ def _tradeoff_runs(
             if redraw else "each group drawn once, every λ planned again for it",
             draw_s[0], plan_s,
         )  # fmt: skip
+    # the units of work left, each holding one group or one λ's plan; the first is run by
+    # this thread's evaluator (it may drive the first λ's plan, which shares its workspace)
+    units: list[Callable[[], None]] = []
     if len(groups) > 1 and redraw:
-        del first
-        for indices in groups[1:]:
-            reals = drawn(indices)
-            judge(weights[0], ev, indices, reals)
-            del reals
-        del ev  # one λ's plan at a time
-        for lam in weights[1:]:
-            ev = at(lam)
-            for indices in groups:
-                reals = drawn(indices)
-                judge(lam, ev, indices, reals)
-                del reals
-            del ev
-        return rows_of
-    del ev
-    for lam in weights[1:]:
-        ev = at(lam)
-        judge(lam, ev, groups[0], first)
-        del ev
-    del first
-    planned = [lam for lam in weights if lam in rows_of]
-    for indices in groups[1:]:
-        reals = drawn(indices)
-        for lam in planned:
-            ev = at(lam)
-            assert ev is not None  # planned already: the planner is deterministic
-            judge(lam, ev, indices, reals)
-            del ev
-        del reals
+        units.append(partial(each_group, weights[0], ev, groups[1:]))
+        units += [partial(each_group, lam, None, groups) for lam in weights[1:]]
+    elif len(groups) > 1:
+        units.append(partial(each_weight, weights[1:], groups[0], first))
+        units += [partial(each_weight, weights, g, None) for g in groups[1:]]
+    else:  # one group, held: the weights shared out among the threads
+        shares = min(max(1, workers), len(weights) - 1)
+        units += [
+            partial(each_weight, weights[1 + k :: shares], groups[0], first) for k in range(shares)
+        ]
+    del ev, first  # held by the units that use them, and by no one else
+    per_thread = (TRADEOFF_THREAD_BYTES_PER_ARC + 8 * min(group, n)) * leg.graph.n_arcs
+    threads = _tradeoff_threads(min(workers, len(units)), one_thread.peak, per_thread, memory_bytes)
+    lanes = [base, *(base._clone() for _ in range(threads - 1))]
+    if len(lanes) == 1:
+        while units:
+            units.pop(0)()  # each unit's plan and realizations gone after it
+    else:
+        queue = units[1:]
+        queue_lock = threading.Lock()
+        lane_units = [[units[0]], *([] for _ in lanes[1:])]
+        del units
+
+        def lane(evaluator: Evaluator, mine_first: list[Callable[[], None]]) -> None:
+            numba.set_num_threads(1)  # thread-local: one core per lane
+            local.base = evaluator
+            while True:
+                if mine_first:
+                    unit = mine_first.pop()
+                else:
+                    with queue_lock:
+                        if not queue:
+                            return
+                        unit = queue.pop(0)
+                try:
+                    unit()
+                except BaseException:
+                    with queue_lock:
+                        queue.clear()  # the other lanes stop after their unit
+                    raise
+                del unit
+
+        with ThreadPoolExecutor(max_workers=len(lanes)) as pool:
+            futures = [pool.submit(lane, e, u) for e, u in zip(lanes, lane_units, strict=True)]
+            del lanes, lane_units
+            for fut in as_completed(futures):
+                fut.result()
+    rows_of: dict[object, list[dict]] = {}
+    for key in ("baselines", *weights):
+        if any((key, r) in rows for r in range(n)):
+            rows_of[key] = [row for r in range(n) for row in rows.get((key, r), [])]
     return rows_of
+
+
+def _tradeoff_threads(workers: int, one_thread: int | None, per_thread: int, budget: float) -> int:
+    """How many of ``workers`` threads the held-out trade-off runs in: with k threads it
+    holds about ``one_thread`` (this process's resident bytes at the peak of the first
+    λ on the first group) + (k − 1) × ``per_thread`` (a further thread's group of
+    realizations and :data:`TRADEOFF_THREAD_BYTES_PER_ARC`), which must stay within
+    ``budget`` bytes. One where the system does not tell the resident memory."""
+    if workers <= 1 or one_thread is None:
+        return 1
+    k = workers
+    while k > 1 and one_thread + (k - 1) * per_thread > budget:
+        k -= 1
+    log.info(
+        "held-out trade-off in %d of %d threads (%d would hold about %.1f GB of the job's "
+        "%.1f GB)", k, workers, workers, (one_thread + (workers - 1) * per_thread) / 1e9,
+        budget / 1e9,
+    )  # fmt: skip
+    return k
 
 
 class _Policy:
@@ -2405,6 +2523,7 @@ def evaluate_plans(
     progress: Progress | None = None,
     dem: str | Path | None = None,
     workers: int | None = None,
+    memory_mb: float | None = None,
 ) -> dict[str, dict]:
     """Evaluate plan folders of one computed region on shared realizations, and write each
     plan's ``evaluation.json``, ``evaluation.parquet`` and ``evaluation.png``.
@@ -2425,7 +2544,11 @@ def evaluate_plans(
         The region's DEM (a rule's declared input); default the one ``region.json`` names.
     workers : int, optional
         Realizations evaluated at once, in threads (default numba's thread count: the
-        job's threads).
+        job's threads); the held-out trade-off's threads too.
+    memory_mb : float, optional
+        The memory the job may take, MB (a rule's ``mem_mb``; default the machine's):
+        the held-out trade-off runs in as many of the threads as fit in it
+        (:func:`heldout_tradeoff`).
 
     Returns
     -------
@@ -2442,10 +2565,13 @@ def evaluate_plans(
     # setting: the evaluation is what runs in it)
     free_large_arrays_at_once()
     settings, by_mission = mission_evaluators(region_dir, plan_dirs, overrides, dem)
-    # each mission's held-out trade-off first, in this thread: it holds its validation
-    # realizations (in groups of TRADEOFF_HELD_BYTES), so it runs before the threads'
-    # workspaces exist
-    tradeoffs = {name: heldout_tradeoff(legs) for name, legs in by_mission.items()}
+    # each mission's held-out trade-off first, in threads of its own: it holds its
+    # validation realizations (in groups of TRADEOFF_HELD_BYTES) and one λ's plan per
+    # thread, so it runs before the test realizations' workspaces exist
+    tradeoffs = {
+        name: heldout_tradeoff(legs, workers=workers, memory_mb=memory_mb)
+        for name, legs in by_mission.items()
+    }
     # every leg of every mission on the same realizations, then each mission's legs
     # joined into its runs (driven one after the other)
     evaluators = [ev for legs in by_mission.values() for ev in legs]
@@ -2477,12 +2603,14 @@ def evaluate_plan(
     progress: Progress | None = None,
     dem: str | Path | None = None,
     workers: int | None = None,
+    memory_mb: float | None = None,
 ) -> dict:
     """Evaluate one plan folder (see :func:`evaluate_plans`); returns its metrics."""
     name = Path(plan_dir).name
     one = evaluate_plans(
-        region_dir, {name: plan_dir}, {name: out_dir}, overrides, progress, dem, workers
-    )
+        region_dir, {name: plan_dir}, {name: out_dir}, overrides, progress, dem, workers,
+        memory_mb,
+    )  # fmt: skip
     return one[name]
 
 
