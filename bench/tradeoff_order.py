@@ -27,7 +27,7 @@ import time
 from pathlib import Path
 
 from ugvplan.evaluation.evaluate import heldout_tradeoff, mission_evaluators
-from ugvplan.io.files import ResidentPeak, resident_bytes
+from ugvplan.io.memory import ResidentPeak, resident_bytes
 
 REPO = Path(__file__).resolve().parents[1]
 ORDERS = {"groups": False, "redraw": True, "auto": None}

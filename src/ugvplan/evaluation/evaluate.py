@@ -69,11 +69,8 @@ from ugvplan.errors import InputError
 from ugvplan.evaluation.settings import EvaluationSettings
 from ugvplan.evaluation.statistics import compare, failure_counted_time, stratified_wet
 from ugvplan.evaluation.truth import STREAM_TRUTH_OBSERVERS, Truth
-from ugvplan.io.files import (
-    ResidentPeak,
-    free_large_arrays_at_once,
-    release_table_memory,
-)
+from ugvplan.io.files import free_large_arrays_at_once, release_table_memory
+from ugvplan.io.memory import ResidentPeak
 from ugvplan.io.raster import Dem, bilinear
 from ugvplan.models.dem_error import (
     HELD_OUT,
