@@ -19,12 +19,10 @@ with rule_logging(
     def progress(done: int, total: int, seconds: float) -> None:
         log.info("realization %d/%d in %.2f s (%d missions)", done, total, seconds, len(planned))
 
-    metrics = (
-        evaluate_plans(
+    metrics = {}
+    if planned:
+        metrics = evaluate_plans(
             Path(i.settings).parent, planned, progress=progress, dem=i.dem,
             memory_mb=snakemake.resources.mem_mb,
         )  # fmt: skip
-        if planned
-        else {}
-    )
     write_json({"missions": {name: {"evaluated": name in metrics} for name in index}}, o.index)
