@@ -994,9 +994,9 @@ def heldout_tradeoff(
 
         memory_mb = memory_limit_mb()
     memory_bytes = memory_mb * 1e6
+    weights = sorted(set(options.tradeoff_weights))
     per_leg: list[dict[object, pd.DataFrame]] = []
     for leg_ev in leg_evaluators:
-        weights = sorted(set(options.tradeoff_weights))
         rows_of = _tradeoff_runs(leg_ev, val, weights, redraw, workers, memory_bytes)
         per_leg.append({key: pd.DataFrame(rows) for key, rows in rows_of.items()})
     rows = {
@@ -1105,8 +1105,8 @@ def _tradeoff_runs(
         with group_locks[indices.start]:
             if indices.start not in oracles:
                 ev = mine()
-                found = {r: ev._oracle(real) for r, real in zip(indices, reals, strict=True)}
-                oracles.update(found)
+                for r, real in zip(indices, reals, strict=True):
+                    oracles[r] = ev._oracle(real)
                 drive(ev, "baselines", baselines, indices, reals)
         return reals
 
@@ -1190,18 +1190,16 @@ def _tradeoff_runs(
         while units:
             units.pop(0)()  # each unit's plan and realizations gone after it
     else:
-        queue = units[1:]
+        first_unit, queue = units[0], units[1:]
         queue_lock = threading.Lock()
-        lane_units = [[units[0]], *([] for _ in lanes[1:])]
         del units
 
-        def lane(evaluator: Evaluator, mine_first: list[Callable[[], None]]) -> None:
+        def lane(evaluator: Evaluator, unit: Callable[[], None] | None) -> None:
+            """Run ``unit`` (when given), then units from the queue until it is empty."""
             numba.set_num_threads(1)  # thread-local: one core per lane
             local.base = evaluator
             while True:
-                if mine_first:
-                    unit = mine_first.pop()
-                else:
+                if unit is None:
                     with queue_lock:
                         if not queue:
                             return
@@ -1212,11 +1210,12 @@ def _tradeoff_runs(
                     with queue_lock:
                         queue.clear()  # the other lanes stop after their unit
                     raise
-                del unit
+                unit = None  # its plan and realizations go with it
 
         with ThreadPoolExecutor(max_workers=len(lanes)) as pool:
-            futures = [pool.submit(lane, e, u) for e, u in zip(lanes, lane_units, strict=True)]
-            del lanes, lane_units
+            futures = [pool.submit(lane, lanes[0], first_unit)]
+            futures += [pool.submit(lane, e, None) for e in lanes[1:]]
+            del lanes, first_unit
             for fut in as_completed(futures):
                 fut.result()
     rows_of: dict[object, list[dict]] = {}
